@@ -1,0 +1,1 @@
+"""DDPG for UAV maneuvering decisions under endpoint constraints (EUCASS 2019-419)."""
