@@ -1,0 +1,60 @@
+"""The paper's two tasks as Gymnasium envs: ``UAVPosition-v0`` and ``UAVAttitude-v0``.
+
+Each task is one native NumPy vector env (``PositionVectorEnv``, ``AttitudeVectorEnv``: all N aircraft in
+one object, no per-aircraft Python loop, same-step autoreset) and a one-aircraft ``gymnasium.Env`` view
+(``PositionEnv``, ``AttitudeEnv``). :func:`register_envs` registers both ids with an ``entry_point`` and a
+``vector_entry_point``, so ``gymnasium.make_vec(id, num_envs=N)`` returns the native vector env.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from ddpg_uav.envs.attitude import AttitudeEnv, AttitudeVectorEnv, attitude_success, heading_error
+from ddpg_uav.envs.base import UAVEnv, UAVVectorEnv, wrap_angle
+from ddpg_uav.envs.params import AttitudeParams, FlightParams, PositionParams, RewardForm, TurnModel
+from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv, distance_and_bearing, position_success
+from ddpg_uav.envs.rewards import attitude_reward, position_reward, potential_shaping, terminal_reward
+
+__all__ = [
+    "ENV_IDS",
+    "register_envs",
+    "TurnModel",
+    "RewardForm",
+    "FlightParams",
+    "PositionParams",
+    "AttitudeParams",
+    "UAVVectorEnv",
+    "UAVEnv",
+    "PositionVectorEnv",
+    "PositionEnv",
+    "AttitudeVectorEnv",
+    "AttitudeEnv",
+    "wrap_angle",
+    "distance_and_bearing",
+    "position_success",
+    "heading_error",
+    "attitude_success",
+    "position_reward",
+    "attitude_reward",
+    "terminal_reward",
+    "potential_shaping",
+]
+
+ENV_IDS: dict[str, tuple[str, str]] = {
+    "UAVPosition-v0": ("ddpg_uav.envs.position:PositionEnv", "ddpg_uav.envs.position:PositionVectorEnv"),
+    "UAVAttitude-v0": ("ddpg_uav.envs.attitude:AttitudeEnv", "ddpg_uav.envs.attitude:AttitudeVectorEnv"),
+}
+"""Gymnasium id -> (entry_point, vector_entry_point)."""
+
+
+def register_envs() -> None:
+    """Register ``UAVPosition-v0`` and ``UAVAttitude-v0`` with Gymnasium; calling it again does nothing.
+
+    Both take ``params=`` (a ``PositionParams`` / ``AttitudeParams``): ``gymnasium.make(id, params=p)`` gives
+    the one-aircraft env, ``gymnasium.make_vec(id, num_envs=N, params=p)`` the native vector env. No
+    ``max_episode_steps`` is registered: the envs truncate at ``params.max_steps`` themselves.
+    """
+    for env_id, (entry_point, vector_entry_point) in ENV_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=entry_point, vector_entry_point=vector_entry_point)

@@ -1,0 +1,361 @@
+"""Shared machinery of the two tasks: one native NumPy vector env stepping N aircraft, and a one-aircraft view.
+
+A task (``position.py``, ``attitude.py``) supplies four hooks: its observation bounds, how to draw start
+states and targets, how to turn (state, target, |N_a|) into (observation, potential, success, error), and
+how to parse a ``reset(options=...)`` target. Everything else lives here: action checks and scaling, the
+RK4 of eq. (3), the arena check, the rewards, termination vs truncation, and the same-step autoreset.
+
+Sign convention (team contract): x north, y up, z east; angles right-handed about +y (counter-clockwise seen
+from above, psi_c = 0 north); N_a > 0 is a right turn; signed errors are positive to the left; so the action
+that turns towards the goal is N_a = -sign(delta) * na_max in both tasks.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar, Generic, TypeVar
+
+import gymnasium as gym
+import numpy as np
+import numpy.typing as npt
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ddpg_uav.dynamics import STATE_DIM, control_terms, rk4_inplace, rk4_level_inplace, rk4_workspace
+from ddpg_uav.envs.params import FlightParams, RewardForm, TurnModel
+from ddpg_uav.envs.rewards import potential_shaping, terminal_reward
+
+__all__ = ["wrap_angle", "UAVVectorEnv", "UAVEnv"]
+
+FloatArray = npt.NDArray[np.float64]
+Obs = npt.NDArray[np.float32]
+P = TypeVar("P", bound=FlightParams)
+
+_TWO_PI = 2.0 * math.pi
+_INV_TWO_PI = 1.0 / _TWO_PI
+_BELOW_PI = math.nextafter(math.pi, 0.0)
+
+
+def wrap_angle(angle: npt.ArrayLike, out: FloatArray | None = None) -> FloatArray:
+    """Wrap angles [rad] to [-pi, pi): a - 2 pi floor(a / 2 pi + 1/2), then clamped into the interval.
+
+    pi maps to -pi. The clamp only moves values that rounding left a hair outside [-pi, pi) (by an ulp),
+    so the half-open interval holds exactly. Cheaper than ``np.mod`` (~2x here); ``out`` may alias ``angle``.
+    """
+    a = np.asarray(angle, dtype=np.float64)
+    k = np.multiply(a, _INV_TWO_PI)
+    k += 0.5
+    np.floor(k, out=k)
+    k *= _TWO_PI
+    r = np.subtract(a, k, out=out)
+    np.maximum(r, -math.pi, out=r)
+    np.minimum(r, _BELOW_PI, out=r)
+    return r
+
+
+def _check_num_envs(num_envs: Any) -> int:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
+def _check_render_mode(render_mode: Any) -> None:
+    if render_mode is not None:
+        raise ValueError(f"render_mode must be None (these envs do not render), got {render_mode!r}")
+
+
+class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
+    """Base of the native vector envs; see :class:`~ddpg_uav.envs.position.PositionVectorEnv` for the spec.
+
+    State is kept as structure-of-arrays (6, N) so every ufunc runs on contiguous rows; buffers are
+    preallocated; the only Python-level branching per step is "did any aircraft end", and the ending
+    aircraft are handled by index (there is no loop over aircraft anywhere).
+    """
+
+    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 10, "autoreset_mode": AutoresetMode.SAME_STEP}
+    params_type: ClassVar[type[FlightParams]]
+    error_key: ClassVar[str]  # info key of the task's error measure ("distance" | "heading_error")
+    target_shape: ClassVar[tuple[int, ...]]  # shape of one aircraft's target: (2,) or ()
+
+    def __init__(self, num_envs: int = 1, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
+        self.num_envs = _check_num_envs(num_envs)
+        _check_render_mode(render_mode)
+        self.render_mode = render_mode
+        self.params: P = self._coerce_params(params)
+        p = self.params
+        n = self.num_envs
+        low, high = self._observation_bounds()
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.metadata = dict(self.metadata, render_fps=round(1.0 / p.dt))
+
+        self._shaped = p.reward is RewardForm.SHAPED
+        self._coordinated = p.turn_model is TurnModel.COORDINATED
+        # Arena bounds in state-row order (x, y, z) for the cheap "everyone inside" test.
+        self._arena_hi = (p.arena_x, p.arena_height, p.arena_z)
+        self._state = np.zeros((STATE_DIM, n))
+        self._target = np.zeros((n, *self.target_shape))
+        self._phi = np.zeros(n)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._work = rk4_workspace(n)
+        self._level = self._coordinated
+        self._autoreset = True  # the single-aircraft view turns it off: gymnasium.Env does not autoreset
+        self._needs_reset = True
+
+    # ---- task hooks --------------------------------------------------------------------------------------------
+
+    def _observation_bounds(self) -> tuple[Obs, Obs]:
+        raise NotImplementedError
+
+    def _sample(self, rng: np.random.Generator, k: int) -> tuple[FloatArray, FloatArray]:
+        """k start states (6, k) and targets (k, *target_shape), from ``rng`` only."""
+        raise NotImplementedError
+
+    def _outcome(
+        self, state: FloatArray, target: FloatArray, overload: FloatArray
+    ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], FloatArray]:
+        """(observation (k, obs_dim) float32, potential Phi (k,), success (k,), error measure (k,))."""
+        raise NotImplementedError
+
+    # ---- construction helpers ----------------------------------------------------------------------------------
+
+    def _coerce_params(self, params: Any) -> P:
+        if params is None:
+            return self.params_type()  # type: ignore[return-value]
+        if isinstance(params, self.params_type):
+            return params  # type: ignore[return-value]
+        if isinstance(params, Mapping):
+            known = {f.name for f in dataclasses.fields(self.params_type)}
+            unknown = sorted(set(params) - known)
+            if unknown:
+                raise ValueError(f"params has no fields {unknown}; {self.params_type.__name__} has {sorted(known)}")
+            return self.params_type(**params)  # type: ignore[return-value]
+        kind = self.params_type.__name__
+        raise ValueError(f"params must be a {kind}, a mapping of its fields or None, got {type(params).__name__}")
+
+    # ---- reset ---------------------------------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Obs, dict[str, Any]]:
+        """Start a new episode in every env; ``seed`` reseeds the env's generator (``self.np_random``).
+
+        ``options`` (all optional, for evaluation on fixed starts): ``"state"``, (N, 6) or (6,) aircraft
+        states (v, theta, psi_c, x, y, z) inside the arena with v > 0; ``"target"``, (N, 2) or (2,) [x, z]
+        (position) or (N,) or () headings [rad] (attitude). Starts are drawn as usual first (so the
+        generator advances the same way) and then overwritten. Later autoresets draw from the distribution.
+        """
+        super().reset(seed=seed)
+        n = self.num_envs
+        state, target = self._sample(self.np_random, n)
+        if options:
+            state, target = self._apply_options(options, state, target)
+        self._state[...] = state
+        self._target[...] = target
+        self._steps[:] = 0
+        obs, phi, success, error = self._outcome(self._state, self._target, np.zeros(n))
+        self._phi = phi
+        self._level = self._coordinated and not self._state[1].any()
+        self._needs_reset = False
+        info = {
+            "final_obs": obs.copy(),
+            "_final_obs": np.zeros(n, dtype=bool),
+            "success": success,
+            self.error_key: error,
+            "state": self._state.T.copy(),  # always a copy (for N = 1 the transpose is contiguous)
+            "target": self._target_info(),
+        }
+        return obs, info
+
+    def _apply_options(
+        self, options: Mapping[str, Any], state: FloatArray, target: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        unknown = sorted(set(options) - {"state", "target"})
+        if unknown:
+            raise ValueError(f"options keys must be 'state' and/or 'target', got {unknown}")
+        n = self.num_envs
+        if "state" in options:
+            s = np.asarray(options["state"], dtype=np.float64)
+            if s.shape not in ((STATE_DIM,), (n, STATE_DIM)):
+                raise ValueError(f"options['state'] must have shape (6,) or ({n}, 6), got {s.shape}")
+            s = np.broadcast_to(s, (n, STATE_DIM)).T
+            if not np.isfinite(s).all():
+                raise ValueError("options['state'] must be finite")
+            if not (s[0] > 0).all():
+                raise ValueError("options['state'] speed v (column 0) must be > 0")
+            p = self.params
+            x, y, z = s[3], s[4], s[5]
+            inside = (x >= 0) & (x <= p.arena_x) & (y >= 0) & (y <= p.arena_height) & (z >= 0) & (z <= p.arena_z)
+            if not inside.all():
+                raise ValueError("options['state'] positions (columns 3-5) must lie inside the arena")
+            state = np.array(s)
+        if "target" in options:
+            target = self._parse_target(options["target"])
+        return state, target
+
+    def _parse_target(self, value: Any) -> FloatArray:
+        raise NotImplementedError
+
+    def _target_info(self) -> np.ndarray:
+        return self._target.copy()
+
+    # ---- step ----------------------------------------------------------------------------------------------
+
+    def _actions_to_na(self, actions: Any) -> FloatArray:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 1):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {a.shape}")
+        a = a[:, 0]
+        if not np.isfinite(a).all():
+            bad = int(np.flatnonzero(~np.isfinite(a))[0])
+            raise ValueError(f"actions must be finite (no NaN/inf), got {a[bad]} for env {bad}")
+        # Finite actions outside the Box are clipped to [-1, 1] (documented), then scaled to +-na_max.
+        na = np.maximum(a, -1.0)
+        np.minimum(na, 1.0, out=na)
+        na *= self.params.na_max
+        return na
+
+    def _outside(self) -> npt.NDArray[np.bool_] | None:
+        """Aircraft outside the arena, or None when none is (the common case, tested with two reductions).
+
+        NaN compares false, so a non-finite state (reachable only in the paper turn model, whose eq. (3) is
+        singular at v cos(theta) = 0) counts as outside: a failure that ends the episode.
+        """
+        pos = self._state[3:6]
+        if pos.min() >= 0.0:
+            hx, hy, hz = pos.max(axis=1).tolist()
+            ax, ah, az = self._arena_hi
+            if hx <= ax and hy <= ah and hz <= az:
+                return None
+        x, y, z = pos
+        ax, ah, az = self._arena_hi
+        inside = (x >= 0.0) & (x <= ax) & (y >= 0.0) & (y <= ah) & (z >= 0.0) & (z <= az)
+        return ~inside
+
+    def step(
+        self, actions: Any
+    ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
+        """Advance every aircraft one decision (dt) and autoreset the ones whose episode ended (SAME_STEP)."""
+        if self._needs_reset:
+            raise ResetNeeded("call reset() before step()")
+        p = self.params
+        na = self._actions_to_na(actions)
+        overload = np.abs(na)
+        g_nx, g_ny_cos, neg_g_ny_sin = control_terms(na, p.turn_model, p.g)
+        if self._level:
+            rk4_level_inplace(self._state, neg_g_ny_sin, p.dt, p.substeps, self._work)
+        else:
+            rk4_inplace(self._state, g_nx, g_ny_cos, neg_g_ny_sin, p.dt, p.substeps, p.g, self._work)
+        self._steps += 1
+
+        obs, phi, success, error = self._outcome(self._state, self._target, overload)
+        outside = self._outside()
+        if outside is None:
+            terminated = success.copy()
+        else:
+            success &= ~outside  # entering the ring while leaving the arena is not a success
+            terminated = success | outside
+        truncated = self._steps >= p.max_steps
+        if self._shaped:
+            reward = potential_shaping(self._phi, phi, p.shaping_gamma)
+        else:
+            reward = phi.copy()
+        done = terminated | truncated
+        info: dict[str, Any] = {
+            "final_obs": obs,  # s' of every env, before any reset (what the replay buffer stores)
+            "_final_obs": done,
+            "success": success,
+            self.error_key: error,
+            "state": self._state.T.copy(),  # always a copy (for N = 1 the transpose is contiguous)
+            "target": self._target_info(),
+        }
+        out_obs = obs.copy()
+        if done.any():
+            t_idx = np.flatnonzero(terminated)
+            if t_idx.size:
+                truncated[t_idx] = False
+                ending = terminal_reward(success[t_idx])
+                if self._shaped:
+                    ending += potential_shaping(self._phi[t_idx], phi[t_idx], p.shaping_gamma, next_terminal=True)
+                else:
+                    ending += reward[t_idx]
+                if outside is not None:
+                    # A non-finite state (paper turn model only) counts as outside; it must not put NaN into
+                    # rewards or observations, and a step out of the arena may overshoot the obs bounds.
+                    ending = np.nan_to_num(ending)
+                    low, high = self.single_observation_space.low, self.single_observation_space.high
+                    obs[t_idx] = np.clip(np.nan_to_num(obs[t_idx]), low, high)
+                    out_obs[t_idx] = obs[t_idx]
+                reward[t_idx] = ending
+            self._phi = phi
+            if self._autoreset:
+                out_obs[done] = self._reset_rows(np.flatnonzero(done))
+        else:
+            self._phi = phi
+        return out_obs, reward, terminated, truncated, info
+
+    def _reset_rows(self, idx: npt.NDArray[np.intp]) -> Obs:
+        """Same-step autoreset of the envs ``idx``: new starts, step counters and potentials; their start obs."""
+        k = idx.size
+        state, target = self._sample(self.np_random, k)
+        self._state[:, idx] = state
+        self._target[idx] = target
+        self._steps[idx] = 0
+        obs, phi, _, _ = self._outcome(state, target, np.zeros(k))
+        self._phi[idx] = phi
+        if not self._level and self._coordinated:
+            self._level = not self._state[1].any()
+        return obs
+
+
+class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
+    """One aircraft, as a plain ``gymnasium.Env`` (no autoreset): a view on a one-aircraft vector env.
+
+    It shares the vector env's code, so the two agree exactly on the same starts and actions; its
+    randomness is its own ``self.np_random``, handed to the inner env at every reset.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 10}
+    vector_type: ClassVar[type[UAVVectorEnv[Any]]]
+
+    def __init__(self, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
+        _check_render_mode(render_mode)
+        self.render_mode = render_mode
+        self._vec: UAVVectorEnv[P] = self.vector_type(1, params, render_mode)
+        self._vec._autoreset = False
+        self.params: P = self._vec.params
+        self.observation_space = copy.deepcopy(self._vec.single_observation_space)
+        self.action_space = copy.deepcopy(self._vec.single_action_space)
+        self.metadata = dict(self.metadata, render_fps=self._vec.metadata["render_fps"])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Obs, dict[str, Any]]:
+        """Start an episode; ``options`` as the vector env's (``"state"`` (6,), ``"target"``)."""
+        super().reset(seed=seed)
+        self._vec.np_random = self.np_random
+        obs, info = self._vec.reset(options=options)
+        return obs[0], self._unbatch(info)
+
+    def step(self, action: Any) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
+        """One decision; ``action`` shape (1,), clipped to [-1, 1] if finite, ValueError if NaN/inf."""
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (1,):
+            raise ValueError(f"action must have shape (1,), got {a.shape}")
+        obs, reward, terminated, truncated, info = self._vec.step(a.reshape(1, 1))
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), self._unbatch(info)
+
+    def _unbatch(self, info: dict[str, Any]) -> dict[str, Any]:
+        key = self._vec.error_key
+        target = info["target"][0]
+        return {
+            "success": bool(info["success"][0]),
+            key: float(info[key][0]),
+            "state": info["state"][0],
+            "target": target if np.ndim(target) else float(target),
+        }

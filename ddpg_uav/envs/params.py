@@ -1,0 +1,204 @@
+"""Typed task constants of the two envs; they double as Hydra structured-config schemas.
+
+Only plain scalars and enums (Hydra/OmegaConf schemas), every field has a default, and ``__post_init__``
+validates and raises ``ValueError("<field> must be <range>, got <value>")``, so a bad value fails at env
+construction, not in the middle of a run. The env keeps the object it was given as ``env.unwrapped.params``
+and derives its constants from it once: treat it as read-only after the env is built.
+
+Where the paper fixes a value (section 4: arena 50 km x 50 km x 5 km, T = 500 decisions, decision cycle 0.1 s,
+3 deg heading tolerance of section 4.2) the default is the paper's; every other default is a stated choice,
+with its reason beside it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+from numbers import Integral, Real
+from typing import Any
+
+__all__ = ["TurnModel", "RewardForm", "FlightParams", "PositionParams", "AttitudeParams"]
+
+
+class TurnModel(str, Enum):
+    """How the action N_a becomes the controls of eq. (3) (see ``ddpg_uav.dynamics.controls_from_action``)."""
+
+    COORDINATED = "coordinated"
+    """Coordinated level turn: N_y = sqrt(1 + N_a^2), gamma_c = atan(N_a); theta = 0, v constant (default)."""
+    PAPER = "paper"
+    """Eq. (5) as printed: N_y = |N_a|, gamma_c in {0, pi}; the aircraft pitches and never turns."""
+    # Lower-case aliases: OmegaConf parses enum overrides by member name (task.turn_model=paper).
+    coordinated = "coordinated"
+    paper = "paper"
+
+
+class RewardForm(str, Enum):
+    """Which per-step reward the envs pay (PAPER-NOTES item 7)."""
+
+    SHAPED = "shaped"
+    """Default. r = shaping_gamma * Phi(s') - Phi(s) + eq. (14), Phi = eq. (11) or (13), Phi(terminal) = 0:
+    potential-based shaping (Ng, Harada and Russell 1999), which keeps the optimal policy of the sparse
+    +-1 problem, so entering the ring / tolerance is always worth more than loitering outside it."""
+    PAPER = "paper"
+    """As printed: eq. (11) or (13) every step, plus eq. (14) on the ending step. Every step pays a positive
+    amount, so with gamma = 0.99 loitering just outside the goal is worth more than reaching it."""
+    shaped = "shaped"  # lower-case aliases for OmegaConf, see TurnModel
+    paper = "paper"
+
+
+def _fail(name: str, rule: str, value: Any) -> ValueError:
+    return ValueError(f"{name} must be {rule}, got {value!r}")
+
+
+def _positive(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value) or value <= 0:
+        raise _fail(name, "a finite number > 0", value)
+    return float(value)
+
+
+def _unit(name: str, value: Any, *, open_low: bool = False) -> float:
+    ok = isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or value > 1 or value < 0 or (open_low and value == 0):
+        raise _fail(name, "in (0, 1]" if open_low else "in [0, 1]", value)
+    return float(value)
+
+
+def _count(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:
+        raise _fail(name, "an integer >= 1", value)
+    return int(value)
+
+
+def _enum(name: str, kind: type[Enum], value: Any) -> Any:
+    try:
+        return kind(value)
+    except ValueError:
+        raise _fail(name, f"one of {[m.value for m in kind]}", value) from None
+
+
+@dataclass
+class FlightParams:
+    """Constants shared by both tasks: aircraft, decision cycle, arena, turn model and reward form."""
+
+    speed: float = 200.0
+    """Airspeed v [m/s] at the start (constant in the coordinated turn model). Not in the paper; a typical
+    UAV cruise speed, with which the paper's 50 s episode covers 10 km."""
+    na_max: float = 4.0
+    """Largest lateral overload |N_a| (the paper's N_y^max) [g]: turn radius v^2/(g na_max) = 1019 m and turn
+    rate 11.2 deg/s at 200 m/s. Not in the paper; a moderate UAV load limit."""
+    dt: float = 0.1
+    """Decision cycle [s] (paper section 4)."""
+    max_steps: int = 500
+    """Decisions per episode T (paper section 4); reaching it truncates the episode."""
+    substeps: int = 1
+    """RK4 sub-steps per decision. One is enough: RK4 with dt = 0.1 s on a max-rate level turn is off the
+    closed-form circle by 1e-7 m after 50 s (measured by ``python -m ddpg_uav.bench.env``)."""
+    g: float = 9.81
+    """Gravitational acceleration [m/s^2]."""
+    arena_x: float = 50_000.0
+    """Arena extent north, x in [0, arena_x] [m] (paper section 4: 50 km)."""
+    arena_z: float = 50_000.0
+    """Arena extent east, z in [0, arena_z] [m] (paper section 4: 50 km)."""
+    arena_height: float = 5_000.0
+    """Arena height, y in [0, arena_height] [m] (paper section 4: 5 km). Aircraft start at mid-height."""
+    turn_model: TurnModel = TurnModel.COORDINATED
+    """Action mapping, see :class:`TurnModel`. Default coordinated: eq. (5) as printed cannot turn."""
+    reward: RewardForm = RewardForm.SHAPED
+    """Reward form, see :class:`RewardForm`. Default shaped: the printed one pays for not succeeding."""
+    shaping_gamma: float = 0.99
+    """gamma of the potential shaping; set it to the agent's discount (0.99) so the optimum is kept exactly."""
+
+    def __post_init__(self) -> None:
+        self.speed = _positive("speed", self.speed)
+        self.na_max = _positive("na_max", self.na_max)
+        self.dt = _positive("dt", self.dt)
+        self.max_steps = _count("max_steps", self.max_steps)
+        self.substeps = _count("substeps", self.substeps)
+        self.g = _positive("g", self.g)
+        self.arena_x = _positive("arena_x", self.arena_x)
+        self.arena_z = _positive("arena_z", self.arena_z)
+        self.arena_height = _positive("arena_height", self.arena_height)
+        self.turn_model = _enum("turn_model", TurnModel, self.turn_model)
+        self.reward = _enum("reward", RewardForm, self.reward)
+        self.shaping_gamma = _unit("shaping_gamma", self.shaping_gamma)
+
+    @property
+    def turn_radius(self) -> float:
+        """Tightest level-turn radius v^2 / (g na_max) [m] (PAPER-NOTES item 2)."""
+        return self.speed**2 / (self.g * self.na_max)
+
+    @property
+    def max_turn_rate(self) -> float:
+        """Fastest level-turn rate g na_max / v [rad/s]."""
+        return self.g * self.na_max / self.speed
+
+    @property
+    def episode_distance(self) -> float:
+        """Distance flown in one full episode, max_steps * dt * speed [m] (10 km by default)."""
+        return self.max_steps * self.dt * self.speed
+
+
+@dataclass
+class PositionParams(FlightParams):
+    """Position task (paper sections 2.3(2), 2.4(1), 4.1): fly into the ring D_T <= d_min around a fixed point.
+
+    The target is the arena centre at mid-height; the start is ``start_distance`` from it, drawn uniformly in
+    [start_distance_min, start_distance_max], at a uniform random bearing, with a uniform random heading.
+    """
+
+    d_min: float = 500.0
+    """End-condition radius D_min of eq. (10) [m] ("the endpoint ring"). Not in the paper; about half the
+    turn radius, so the ring is entered by a deliberate approach, not by a lucky pass."""
+    d_max: float = 10_000.0
+    """D_T^max of eq. (11) and the observation scale [m]: one episode's flight distance (500 x 0.1 s x 200 m/s),
+    the farthest a target can be and still be reached in time. (D_max - D_T)/D_max is in [0.4, 0.8] at the
+    start and is not clipped; it goes negative only if the aircraft flies away for most of the episode."""
+    w_distance: float = 0.5
+    """omega_D of eq. (11), in [0, 1]. Not in the paper; equal weights."""
+    w_overload: float = 0.5
+    """omega_N of eq. (11), in [0, 1]. Not in the paper; equal weights."""
+    start_distance_min: float = 2_000.0
+    """Closest start [m]; > d_min so no episode starts in the ring (about two turn radii)."""
+    start_distance_max: float = 6_000.0
+    """Farthest start [m]. Not 8 km: pointing straight away at 8 km, the turn-around (~3.5 km of arc) plus the
+    run back needs ~55 s > the 50 s episode; at 6 km the worst case takes 45 s, leaving 10% slack
+    (PAPER-NOTES item 5)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.d_min = _positive("d_min", self.d_min)
+        self.d_max = _positive("d_max", self.d_max)
+        self.w_distance = _unit("w_distance", self.w_distance)
+        self.w_overload = _unit("w_overload", self.w_overload)
+        self.start_distance_min = _positive("start_distance_min", self.start_distance_min)
+        self.start_distance_max = _positive("start_distance_max", self.start_distance_max)
+        if self.start_distance_min <= self.d_min:
+            raise _fail("start_distance_min", f"> d_min ({self.d_min})", self.start_distance_min)
+        if self.start_distance_max < self.start_distance_min:
+            raise _fail(
+                "start_distance_max", f">= start_distance_min ({self.start_distance_min})", self.start_distance_max
+            )
+        half = 0.5 * min(self.arena_x, self.arena_z)
+        if self.start_distance_max >= half:
+            raise _fail("start_distance_max", f"< half the arena's smaller side ({half})", self.start_distance_max)
+
+
+@dataclass
+class AttitudeParams(FlightParams):
+    """Attitude task (paper sections 2.3(3), 2.4(2), 4.2): turn onto a target heading within a tolerance.
+
+    The aircraft starts at the arena centre at mid-height; target heading and start heading are uniform in
+    [-pi, pi); the start heading is drawn uniformly among the headings more than ``heading_tolerance`` off
+    the target (so no episode starts finished), which leaves it uniform on the circle outside that arc.
+    """
+
+    heading_tolerance: float = math.radians(3.0)
+    """delta_psi^min of eq. (12) [rad]: 3 deg (paper section 4.2). Must be in (0, pi)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        tol = self.heading_tolerance
+        if isinstance(tol, bool) or not isinstance(tol, Real) or not (0.0 < tol < math.pi):
+            raise _fail("heading_tolerance", "in (0, pi) rad", tol)
+        self.heading_tolerance = float(tol)

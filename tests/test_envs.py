@@ -1,0 +1,531 @@
+"""The two task envs (ddpg_uav/envs): spaces, eqs. (7), (9)-(14), episode ends, autoreset, seeding, checker."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.error import ResetNeeded
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+from ddpg_uav.bench.env import python_loop_attitude_step, python_loop_position_step
+from ddpg_uav.envs import (
+    AttitudeEnv,
+    AttitudeParams,
+    AttitudeVectorEnv,
+    PositionEnv,
+    PositionParams,
+    PositionVectorEnv,
+    RewardForm,
+    TurnModel,
+    attitude_reward,
+    attitude_success,
+    distance_and_bearing,
+    heading_error,
+    position_reward,
+    position_success,
+    potential_shaping,
+    register_envs,
+    terminal_reward,
+    wrap_angle,
+)
+
+register_envs()
+
+CX = CZ = 25_000.0  # arena centre = default target
+H = 2_500.0  # mid-height
+
+
+def _state(x: float, z: float, psi: float, v: float = 200.0) -> list[float]:
+    return [v, 0.0, psi, x, H, z]
+
+
+def _toward(obs: np.ndarray, column: int, params: Any) -> np.ndarray:
+    """Turn towards the goal as fast as allowed, without overshooting: Na = -delta / (rate dt), saturated."""
+    step_turn = params.max_turn_rate * params.dt
+    return np.clip(-obs[:, column : column + 1] * math.pi / step_turn, -1.0, 1.0).astype(np.float32)
+
+
+def _discounted(rewards: list[float], gamma: float = 0.99) -> float:
+    return float(sum(r * gamma**t for t, r in enumerate(rewards)))
+
+
+# ---- registration, spaces, checker ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("env_id", ["UAVPosition-v0", "UAVAttitude-v0"])
+def test_gymnasium_env_checker_passes_without_warnings(env_id: str) -> None:
+    env = gym.make(env_id)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert [str(w.message) for w in caught] == []
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("env_id", "vector_type", "single_type", "obs_dim"),
+    [("UAVPosition-v0", PositionVectorEnv, PositionEnv, 3), ("UAVAttitude-v0", AttitudeVectorEnv, AttitudeEnv, 1)],
+)
+def test_make_vec_returns_the_native_vector_env(
+    env_id: str, vector_type: type, single_type: type, obs_dim: int
+) -> None:
+    params = PositionParams(speed=150.0) if obs_dim == 3 else AttitudeParams(speed=150.0)
+    env = gym.make_vec(env_id, num_envs=7, params=params)
+    assert type(env) is vector_type and env.num_envs == 7
+    assert env.unwrapped.params is params
+    assert env.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+    assert env.single_action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    assert env.action_space.shape == (7, 1) and env.observation_space.shape == (7, obs_dim)
+    assert env.single_observation_space.dtype == np.float32
+    space = env.single_observation_space
+    assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
+    single = gym.make(env_id, params=params)
+    assert type(single.unwrapped) is single_type and single.unwrapped.params is params
+    assert single.observation_space == env.single_observation_space
+    env.close()
+    single.close()
+
+
+def test_bad_params_raise_at_construction() -> None:
+    bad = [
+        (PositionParams, {"dt": 0.0}, "dt must be"),
+        (PositionParams, {"speed": -1.0}, "speed must be"),
+        (PositionParams, {"max_steps": 0}, "max_steps must be"),
+        (PositionParams, {"substeps": 1.5}, "substeps must be"),
+        (PositionParams, {"na_max": math.inf}, "na_max must be"),
+        (PositionParams, {"w_distance": 2.0}, "w_distance must be"),
+        (PositionParams, {"start_distance_min": 400.0}, "start_distance_min must be"),
+        (PositionParams, {"start_distance_max": 1000.0}, "start_distance_max must be"),
+        (PositionParams, {"start_distance_max": 30_000.0}, "start_distance_max must be"),
+        (PositionParams, {"turn_model": "banked"}, "turn_model must be"),
+        (PositionParams, {"shaping_gamma": 1.5}, "shaping_gamma must be"),
+        (AttitudeParams, {"heading_tolerance": 0.0}, "heading_tolerance must be"),
+        (AttitudeParams, {"reward": "dense"}, "reward must be"),
+    ]
+    for kind, kwargs, message in bad:
+        with pytest.raises(ValueError, match=message):
+            kind(**kwargs)
+    with pytest.raises(ValueError, match="num_envs must be"):
+        PositionVectorEnv(0)
+    with pytest.raises(ValueError, match="no fields"):
+        PositionVectorEnv(2, params={"name": "position"})
+    with pytest.raises(ValueError, match="render_mode must be None"):
+        PositionEnv(render_mode="human")
+    assert PositionParams(turn_model="paper", reward="paper").turn_model is TurnModel.PAPER
+    assert PositionVectorEnv(2, params={"speed": 120.0}).params == PositionParams(speed=120.0)
+
+
+def test_defaults_are_the_stated_choices() -> None:
+    p = PositionParams()
+    assert (p.speed, p.na_max, p.dt, p.max_steps, p.substeps) == (200.0, 4.0, 0.1, 500, 1)
+    assert (p.arena_x, p.arena_z, p.arena_height) == (50_000.0, 50_000.0, 5_000.0)
+    assert (p.d_min, p.d_max, p.w_distance, p.w_overload) == (500.0, 10_000.0, 0.5, 0.5)
+    assert (p.start_distance_min, p.start_distance_max) == (2_000.0, 6_000.0)
+    assert p.turn_model is TurnModel.COORDINATED and p.reward is RewardForm.SHAPED and p.shaping_gamma == 0.99
+    assert p.turn_radius == pytest.approx(1019.37, abs=0.01) and p.episode_distance == pytest.approx(10_000.0)
+    assert AttitudeParams().heading_tolerance == pytest.approx(math.radians(3.0))
+
+
+# ---- eq. (7), (9), (10), (12): geometry ------------------------------------------------------------------------
+
+
+def test_signed_bearing_is_positive_for_a_target_on_the_left() -> None:
+    # heading north (psi = 0): west (-z) is on the left, east (+z) on the right
+    def bearing(tx: float, tz: float) -> tuple[float, float]:
+        d, b = distance_and_bearing(*(np.array([v]) for v in (0.0, 0.0, tx, tz, 0.0)))
+        return float(d[0]), float(b[0])
+
+    (d, left), (_, right), (_, ahead) = bearing(0.0, -1000.0), bearing(0.0, 1000.0), bearing(500.0, 0.0)
+    assert d == pytest.approx(1000.0)
+    assert left == pytest.approx(math.pi / 2) and right == pytest.approx(-math.pi / 2) and ahead == 0.0
+    # and through the env: a target on the left gives obs[1] = +0.5, so the toward action is negative (left)
+    env = PositionVectorEnv(2)
+    obs, _ = env.reset(seed=0, options={"state": [_state(CX, CZ + 3000.0, 0.0), _state(CX, CZ - 3000.0, 0.0)]})
+    np.testing.assert_allclose(obs[:, 1], [0.5, -0.5], atol=1e-7)
+    assert _toward(obs, 1, env.params)[0, 0] < 0 < _toward(obs, 1, env.params)[1, 0]
+
+
+def test_bearing_magnitude_is_the_papers_arccos() -> None:
+    rng = np.random.default_rng(3)
+    x, z, tx, tz = rng.uniform(0, 1e4, (4, 1000))
+    psi = rng.uniform(-10.0, 10.0, 1000)  # integrated headings, not wrapped
+    d, bearing = distance_and_bearing(x, z, tx, tz, psi)
+    los = np.stack([tx - x, tz - z])
+    axis = np.stack([np.cos(psi), -np.sin(psi)])  # (dx, dz) direction of flight, eq. (3)
+    arccos = np.arccos(np.clip((axis * los).sum(0) / d, -1.0, 1.0))
+    np.testing.assert_allclose(np.abs(bearing), arccos, atol=1e-6)
+    assert np.all((bearing >= -math.pi) & (bearing < math.pi))
+
+
+def test_heading_error_wraps_across_pi() -> None:
+    psi_target = np.array([math.pi - 0.01, -math.pi + 0.01, 0.5])
+    err = heading_error(psi_target, np.array([-math.pi + 0.01, math.pi - 0.01, 0.5 + 2 * math.pi]))
+    np.testing.assert_allclose(err, [-0.02, 0.02, 0.0], atol=1e-12)
+    w = wrap_angle(np.array([math.pi, -math.pi, 3 * math.pi, -7.0, 7.0, 1e-17]))
+    assert np.all((w >= -math.pi) & (w < math.pi))
+    expected = [-math.pi, -math.pi, -math.pi, 2 * math.pi - 7.0, 7.0 - 2 * math.pi, 1e-17]
+    np.testing.assert_allclose(w, expected, atol=1e-12)
+
+
+def test_end_conditions_eq10_and_eq12() -> None:
+    np.testing.assert_array_equal(position_success(np.array([499.0, 500.0, 501.0]), 500.0), [True, True, False])
+    tol = math.radians(3.0)
+    np.testing.assert_array_equal(attitude_success(np.array([-tol, 0.9 * tol, 1.1 * tol]), tol), [True, True, False])
+
+
+# ---- eq. (11), (13), (14) and the shaping ------------------------------------------------------------------------
+
+
+def test_reward_equations_on_hand_built_values() -> None:
+    # eq. (11): 0.5 (10000 - 2000)/10000 + 0.5 (4 - 2)/4 = 0.4 + 0.25
+    r11 = position_reward(np.array([2000.0, 10_000.0, 0.0]), np.array([2.0, 4.0, 0.0]), 10_000.0, 4.0, 0.5, 0.5)
+    np.testing.assert_allclose(r11, [0.65, 0.0, 1.0])
+    r13 = attitude_reward(np.array([math.pi / 2, -math.pi / 4, 0.0, -math.pi]))
+    np.testing.assert_allclose(r13, [0.5, 0.75, 1.0, 0.0])
+    np.testing.assert_array_equal(terminal_reward(np.array([True, False])), [1.0, -1.0])
+    np.testing.assert_allclose(potential_shaping(np.array([0.5]), np.array([0.6]), 0.99), [0.99 * 0.6 - 0.5])
+    np.testing.assert_allclose(potential_shaping(np.array([0.5]), np.array([0.6]), 0.99, next_terminal=True), [-0.5])
+
+
+@pytest.mark.parametrize("form", [RewardForm.SHAPED, RewardForm.PAPER])
+def test_env_pays_eq11_as_potential_or_as_printed(form: RewardForm) -> None:
+    params = PositionParams(reward=form)
+    env = PositionVectorEnv(1, params)
+    obs0, info0 = env.reset(options={"state": _state(CX + 3000.0, CZ, 1.0)})
+    obs1, reward, terminated, truncated, info1 = env.step(np.array([[0.5]], dtype=np.float32))
+    phi0 = position_reward(info0["distance"], np.zeros(1), 10_000.0, 4.0, 0.5, 0.5)
+    phi1 = position_reward(info1["distance"], np.array([2.0]), 10_000.0, 4.0, 0.5, 0.5)
+    expected = 0.99 * phi1 - phi0 if form is RewardForm.SHAPED else phi1
+    np.testing.assert_allclose(reward, expected, rtol=1e-12)
+    # observation normalisation: [D / d_max, bearing / pi, |Na| / na_max]
+    np.testing.assert_allclose(obs1[0, [0, 2]], [info1["distance"][0] / 10_000.0, 0.5], rtol=1e-6)
+    assert not terminated[0] and not truncated[0]
+
+
+# ---- episode ends ---------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("form", [RewardForm.SHAPED, RewardForm.PAPER])
+def test_success_and_leaving_the_arena_terminate_with_eq14(form: RewardForm) -> None:
+    env = PositionVectorEnv(2, PositionParams(reward=form))
+    starts = [
+        _state(CX + 510.0, CZ, math.pi),  # 510 m north of the target heading south: in the ring next step
+        _state(50_000.0 - 5.0, CZ, 0.0),  # 5 m from the north edge heading north: out next step
+    ]
+    _, info0 = env.reset(seed=1, options={"state": starts})
+    obs, reward, terminated, truncated, info = env.step(np.zeros((2, 1), dtype=np.float32))
+    np.testing.assert_array_equal(terminated, [True, True])
+    np.testing.assert_array_equal(truncated, [False, False])
+    np.testing.assert_array_equal(info["success"], [True, False])
+    phi0 = position_reward(info0["distance"], np.zeros(2), 10_000.0, 4.0, 0.5, 0.5)
+    phi1 = position_reward(info["distance"], np.zeros(2), 10_000.0, 4.0, 0.5, 0.5)
+    ending = np.array([1.0, -1.0])
+    expected = ending - phi0 if form is RewardForm.SHAPED else ending + phi1  # Phi(terminal) = 0 when shaped
+    np.testing.assert_allclose(reward, expected, rtol=1e-12)
+    assert info["distance"][0] <= 500.0 and info["state"][1, 3] > 50_000.0  # the outcome, before the reset
+    assert env.single_observation_space.contains(info["final_obs"][1])
+
+
+def test_time_limit_truncates_and_never_terminates() -> None:
+    env = PositionVectorEnv(3, PositionParams(max_steps=4))
+    env.reset(seed=2)
+    for step in range(1, 9):
+        _, _, terminated, truncated, info = env.step(np.zeros((3, 1), dtype=np.float32))
+        assert not terminated.any()
+        assert truncated.all() == (step % 4 == 0) and truncated.any() == (step % 4 == 0)
+        assert not (terminated & truncated).any()
+        np.testing.assert_array_equal(info["_final_obs"], truncated)
+
+
+def test_same_step_autoreset_gives_the_true_final_observation() -> None:
+    env = PositionVectorEnv(2)
+    env.reset(seed=3, options={"state": [_state(CX + 510.0, CZ, math.pi), _state(CX + 4000.0, CZ, 0.0)]})
+    obs, _, terminated, _, info = env.step(np.zeros((2, 1), dtype=np.float32))
+    assert terminated[0] and not terminated[1]
+    np.testing.assert_array_equal(info["_final_obs"], [True, False])
+    assert info["final_obs"][0, 0] <= 0.05  # reached the ring: D / d_max <= 500 / 10000
+    assert 0.2 <= obs[0, 0] <= 0.6 and obs[0, 2] == 0.0  # a new start, 2-6 km out, no action yet
+    np.testing.assert_array_equal(info["final_obs"][1], obs[1])
+    # the next step continues from the new start, not from the ring
+    _, _, terminated, _, info = env.step(np.zeros((2, 1), dtype=np.float32))
+    assert not terminated.any() and info["distance"][0] > 1900.0
+
+
+def test_info_keys_shapes_and_dtypes() -> None:
+    cases = ((PositionVectorEnv(5), "distance", (5, 2)), (AttitudeVectorEnv(5), "heading_error", (5,)))
+    for env, key, target_shape in cases:
+        obs, info = env.reset(seed=0)
+        _, reward, terminated, truncated, info_step = env.step(np.zeros((5, 1), dtype=np.float32))
+        assert set(info) == set(info_step) == {"final_obs", "_final_obs", "success", key, "state", "target"}
+        for i in (info, info_step):
+            assert i["final_obs"].dtype == np.float32 and i["final_obs"].shape == obs.shape
+            assert i["_final_obs"].dtype == bool and i["success"].dtype == bool and i["success"].shape == (5,)
+            assert i[key].dtype == np.float64 and i[key].shape == (5,)
+            assert i["state"].dtype == np.float64 and i["state"].shape == (5, 6) and i["state"].flags.c_contiguous
+            assert i["target"].shape == target_shape
+        assert reward.dtype == np.float64 and terminated.dtype == bool and truncated.dtype == bool
+
+
+def test_actions_nan_and_wrong_shapes_raise_out_of_range_is_clipped() -> None:
+    env = PositionVectorEnv(2)
+    with pytest.raises(ResetNeeded):
+        env.step(np.zeros((2, 1)))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([[0.0], [np.nan]]))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([[np.inf], [0.0]]))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(2))
+    single = PositionEnv()
+    single.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        single.step(np.zeros((1, 1)))
+    with pytest.raises(ValueError, match="finite"):
+        single.step(np.array([np.nan]))
+    a, b = PositionVectorEnv(2), PositionVectorEnv(2)
+    a.reset(seed=4)
+    b.reset(seed=4)
+    out_a = a.step(np.array([[5.0], [-7.5]]))
+    out_b = b.step(np.array([[1.0], [-1.0]]))
+    np.testing.assert_array_equal(out_a[0], out_b[0])
+    np.testing.assert_array_equal(out_a[4]["state"], out_b[4]["state"])
+
+
+def test_reset_options_are_validated() -> None:
+    env = PositionVectorEnv(2)
+    with pytest.raises(ValueError, match="options keys"):
+        env.reset(options={"start": 1})
+    with pytest.raises(ValueError, match=r"options\['state'\] must have shape"):
+        env.reset(options={"state": np.zeros((3, 6))})
+    with pytest.raises(ValueError, match="inside the arena"):
+        env.reset(options={"state": _state(-1.0, CZ, 0.0)})
+    with pytest.raises(ValueError, match="target"):
+        env.reset(options={"target": [1.0, 2.0, 3.0]})
+    obs, info = env.reset(options={"state": _state(CX, CZ + 1000.0, 0.0), "target": [CX, CZ]})
+    np.testing.assert_allclose(info["distance"], [1000.0, 1000.0])
+
+
+# ---- starts, seeding, vector vs single --------------------------------------------------------------------------
+
+
+def test_start_distribution_is_the_stated_one() -> None:
+    p = PositionParams()
+    _, info = PositionVectorEnv(4000, p).reset(seed=5)
+    d = info["distance"]
+    assert d.min() >= p.start_distance_min and d.max() <= p.start_distance_max
+    assert abs(d.mean() - 4000.0) < 100.0  # uniform in [2, 6] km
+    np.testing.assert_array_equal(info["target"], np.tile([CX, CZ], (4000, 1)))
+    assert np.all(info["state"][:, 4] == H) and np.all(info["state"][:, 1] == 0.0)
+    assert np.all(info["state"][:, 0] == 200.0)
+    _, info = AttitudeVectorEnv(4000).reset(seed=5)
+    err = np.abs(info["heading_error"])
+    assert err.min() > math.radians(3.0) and err.max() <= math.pi and not info["success"].any()
+    assert np.all(info["state"][:, 3] == CX) and np.all(info["state"][:, 5] == CZ)
+
+
+def _rollout(env: Any, seed: int, steps: int, actions_seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(actions_seed)
+    obs, info = env.reset(seed=seed)
+    out = [obs, info["state"]]
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, (env.num_envs, 1)).astype(np.float32))
+        out += [obs, reward, terminated, truncated, info["state"]]
+    return out
+
+
+@pytest.mark.parametrize("vector_type", [PositionVectorEnv, AttitudeVectorEnv])
+def test_same_seed_same_episodes(vector_type: type) -> None:
+    # 8 envs, max_steps 20: the 60 steps cross three autoresets, whose starts come from the env's generator
+    params = vector_type.params_type(max_steps=20)
+    first = _rollout(vector_type(8, params), seed=11, steps=60)
+    again = _rollout(vector_type(8, params), seed=11, steps=60)
+    other = _rollout(vector_type(8, params), seed=12, steps=60)
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(first[0], other[0])
+
+
+@pytest.mark.parametrize(
+    ("vector_type", "single_type"), [(PositionVectorEnv, PositionEnv), (AttitudeVectorEnv, AttitudeEnv)]
+)
+def test_vector_env_agrees_with_single_envs(vector_type: type, single_type: type) -> None:
+    params = vector_type.params_type(max_steps=30)
+    n = 3
+    vec = vector_type(n, params)
+    obs, info = vec.reset(seed=21)
+    starts, targets = info["state"], info["target"]
+    singles = [single_type(params) for _ in range(n)]
+    single_obs = [s.reset(options={"state": starts[i], "target": targets[i]})[0] for i, s in enumerate(singles)]
+    np.testing.assert_allclose(obs, np.stack(single_obs), rtol=1e-12, atol=1e-12)
+    rng = np.random.default_rng(0)
+    for _ in range(29):  # up to (not across) the first autoreset
+        actions = rng.uniform(-1.2, 1.2, (n, 1)).astype(np.float32)
+        obs, reward, terminated, truncated, info = vec.step(actions)
+        for i, s in enumerate(singles):
+            o, r, te, tr, inf = s.step(actions[i])
+            np.testing.assert_allclose(o, obs[i], rtol=1e-12, atol=1e-12)
+            assert r == pytest.approx(reward[i], rel=1e-12, abs=1e-12)
+            assert (te, tr) == (terminated[i], truncated[i])
+            np.testing.assert_allclose(inf["state"], info["state"][i], rtol=1e-12)
+    # and with the same seed a one-aircraft vector env and the single env draw the same episodes
+    one = vector_type(1, params)
+    single = single_type(params)
+    o_vec, _ = one.reset(seed=5)
+    o_single, _ = single.reset(seed=5)
+    np.testing.assert_array_equal(o_vec[0], o_single)
+
+
+# ---- PAPER-NOTES item 5 and 7: reachable starts, and loitering does not pay when shaped --------------------------
+
+
+def test_worst_case_start_is_reachable_in_time() -> None:
+    # 6 km out pointing straight away: turn-around plus the run back must fit the 500 decisions
+    env = PositionVectorEnv(1)
+    p = env.params
+    obs, _ = env.reset(options={"state": _state(CX + p.start_distance_max, CZ, 0.0)})
+    for step in range(1, p.max_steps + 1):
+        obs, _, terminated, truncated, info = env.step(_toward(obs, 1, p))
+        if terminated[0] or truncated[0]:
+            break
+    assert info["success"][0] and step <= 0.95 * p.max_steps
+    # and from random starts, the same pursuit always gets there
+    env = PositionVectorEnv(128)
+    obs, _ = env.reset(seed=9)
+    done = np.zeros(128, dtype=bool)
+    for _ in range(p.max_steps):
+        obs, _, terminated, truncated, info = env.step(_toward(obs, 1, p))
+        assert not (truncated & ~done).any()
+        done |= terminated
+    assert done.all()
+
+
+def _position_loiter_returns(form: RewardForm) -> tuple[float, float, bool, bool]:
+    """From 600 m out, on a tangent: enter the ring (pursuit) vs orbit the target at 600 m until truncated.
+
+    A 100 m/s aircraft with na_max 4 turns on 255 m, so it can hold a 600 m orbit just outside the 500 m ring
+    (Na = v^2 / (g 600) = 1.7) for the whole episode.
+    """
+    params = PositionParams(speed=100.0, reward=form)
+    start = _state(CX + 600.0, CZ, math.pi / 2, v=100.0)  # north of the target, flying west: target on the left
+    orbit = -(100.0**2 / (9.81 * 600.0)) / params.na_max  # steady left turn
+    results = []
+    for policy in ("enter", "loiter"):
+        env = PositionVectorEnv(1, params)
+        obs, _ = env.reset(options={"state": start})
+        rewards = []
+        while True:
+            action = _toward(obs, 1, params) if policy == "enter" else np.array([[orbit]], dtype=np.float32)
+            obs, reward, terminated, truncated, info = env.step(action)
+            rewards.append(float(reward[0]))
+            if terminated[0] or truncated[0]:
+                break
+        results.append((_discounted(rewards), bool(info["success"][0]), bool(truncated[0])))
+    (enter, entered, _), (loiter, loiter_success, loiter_truncated) = results
+    assert entered and not loiter_success and loiter_truncated
+    return enter, loiter, entered, loiter_truncated
+
+
+def test_shaped_position_reward_pays_entering_more_than_loitering() -> None:
+    enter, loiter, _, _ = _position_loiter_returns(RewardForm.SHAPED)
+    assert enter > loiter
+
+
+def test_printed_position_reward_pays_loitering_more_than_entering() -> None:
+    enter, loiter, _, _ = _position_loiter_returns(RewardForm.PAPER)
+    assert loiter > enter
+
+
+def _attitude_loiter_returns(form: RewardForm) -> tuple[float, float]:
+    """Just outside the 3 deg tolerance: turn in (one step) vs fly straight on at that error until truncated."""
+    params = AttitudeParams(reward=form)
+    start = _state(CX, CZ, 0.0)
+    target = params.heading_tolerance + 0.01  # target heading 0.01 rad beyond the tolerance, to the left
+    returns = []
+    for action in (-1.0, 0.0):  # Na < 0 turns left, towards the target; 0 keeps the error constant
+        env = AttitudeVectorEnv(1, params)
+        env.reset(options={"state": start, "target": target})
+        rewards = []
+        while True:
+            _, reward, terminated, truncated, info = env.step(np.array([[action]], dtype=np.float32))
+            rewards.append(float(reward[0]))
+            if terminated[0] or truncated[0]:
+                break
+        assert bool(info["success"][0]) == (action != 0.0) and bool(truncated[0]) == (action == 0.0)
+        returns.append(_discounted(rewards))
+    return returns[0], returns[1]
+
+
+def test_shaped_attitude_reward_pays_entering_more_than_loitering() -> None:
+    enter, loiter = _attitude_loiter_returns(RewardForm.SHAPED)
+    assert enter > loiter
+
+
+def test_printed_attitude_reward_pays_loitering_more_than_entering() -> None:
+    enter, loiter = _attitude_loiter_returns(RewardForm.PAPER)
+    assert loiter > enter
+
+
+# ---- turn models, bounds, and the independent Python reference -------------------------------------------------
+
+
+def test_paper_turn_model_never_turns_in_the_env() -> None:
+    env = AttitudeVectorEnv(16, AttitudeParams(turn_model=TurnModel.PAPER))
+    _, info = env.reset(seed=0)
+    psi0 = info["state"][:, 2].copy()
+    rng = np.random.default_rng(0)
+    for _ in range(30):  # 3 s: no episode can end (no success possible, the arena is 2.5 km away)
+        _, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, (16, 1)))
+        assert not (terminated | truncated).any()
+        np.testing.assert_array_equal(info["state"][:, 2], psi0)  # heading exactly constant
+    assert np.abs(info["state"][:, 1]).max() > 0.1  # it pitches instead
+    assert not info["success"].any()
+
+
+@pytest.mark.parametrize("turn_model", [TurnModel.COORDINATED, TurnModel.PAPER])
+@pytest.mark.parametrize("vector_type", [PositionVectorEnv, AttitudeVectorEnv])
+def test_random_rollouts_stay_in_the_observation_space(vector_type: type, turn_model: TurnModel) -> None:
+    params = vector_type.params_type(turn_model=turn_model, max_steps=150)
+    env = vector_type(64, params)
+    obs, _ = env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    for _ in range(400):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1.5, 1.5, (64, 1)))
+        assert env.observation_space.contains(obs) and env.observation_space.contains(info["final_obs"])
+        assert np.all(np.isfinite(reward)) and not (terminated & truncated).any()
+
+
+def test_vector_env_matches_the_per_aircraft_python_loop() -> None:
+    # the benchmark's plain-Python step is an independent implementation of the same task step
+    n, rng = 6, np.random.default_rng(2)
+    env = PositionVectorEnv(n)
+    _, info = env.reset(seed=3)
+    states, steps = [list(map(float, s)) for s in info["state"]], [0] * n
+    phis = list(position_reward(info["distance"], np.zeros(n), 10_000.0, 4.0, 0.5, 0.5))
+    for _ in range(40):  # 40 steps = 1.6 km: nobody can reach the ring from >= 2 km, so no resets
+        actions = rng.uniform(-1.0, 1.0, (n, 1))
+        obs, reward, _, _, info = env.step(actions)
+        ref_obs, ref_reward, _, _ = python_loop_position_step(states, phis, steps, actions[:, 0], env.params, rng)
+        np.testing.assert_allclose(obs, np.array(ref_obs, dtype=np.float32), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(reward, ref_reward, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(info["state"], np.array(states), rtol=1e-12, atol=1e-9)
+    env = AttitudeVectorEnv(n)
+    _, info = env.reset(seed=3)
+    states, targets, steps = [list(map(float, s)) for s in info["state"]], list(info["target"]), [0] * n
+    phis = list(attitude_reward(info["heading_error"]))
+    for _ in range(40):
+        actions = rng.uniform(-1.0, 1.0, (n, 1))
+        obs, reward, terminated, truncated, info = env.step(actions)
+        ref = python_loop_attitude_step(states, targets, phis, steps, actions[:, 0], env.params, rng)
+        alive = ~info["_final_obs"]  # the loop draws its resets differently; compare until an env ends
+        np.testing.assert_allclose(obs[alive], np.array(ref[0], dtype=np.float32)[alive], atol=1e-6)
+        np.testing.assert_allclose(reward, ref[1], rtol=1e-9, atol=1e-12)
+        np.testing.assert_array_equal(terminated, ref[2])
+        if not alive.all():
+            break
