@@ -1,0 +1,193 @@
+"""Experience replay buffer D = {[s, a, r, s']} (paper eq. 22), plus the `terminated` flag of each row.
+
+One preallocated float32 tensor of shape (capacity, width) on the agent's device holds every transition as a
+row [s | a | r | terminated | s'], so that memory is exactly capacity x transition size (``nbytes``), adding N
+transitions is one or two slice copies, and sampling is one index tensor and one ``index_select``; the
+fields of a ``ReplayBatch`` are column views of that one gathered block.
+
+Only `terminated` is stored, never `truncated`: a time-limit end must still bootstrap in the TD target
+(PAPER-NOTES, "What the paper leaves open"), so the training loop passes ``terminated`` only.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch
+
+__all__ = ["ReplayBatch", "ReplayBuffer"]
+
+
+class ReplayBatch(NamedTuple):
+    """A sampled minibatch {[s, a, r, s']} (eq. 22) with terminations; float32 tensors on the buffer's device.
+
+    Shapes: observations (B, obs_dim), actions (B, action_dim), rewards (B,), next_observations (B, obs_dim),
+    terminations (B,) with 1.0 where s' is a true terminal state.
+    """
+
+    observations: torch.Tensor
+    actions: torch.Tensor
+    rewards: torch.Tensor
+    next_observations: torch.Tensor
+    terminations: torch.Tensor
+
+
+def _make_generator(seed: int | torch.Generator, device: torch.device) -> torch.Generator:
+    if isinstance(seed, torch.Generator):
+        if seed.device.type != device.type:
+            raise ValueError(f"generator must live on {device.type}, got a generator on {seed.device}")
+        return seed
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed must be an int or a torch.Generator, got {seed!r}")
+    gen = torch.Generator(device=device)
+    gen.manual_seed(int(seed))
+    return gen
+
+
+class ReplayBuffer:
+    """Fixed-capacity ring of transitions (eq. 22) with uniform sampling from a seeded ``torch.Generator``.
+
+    Args:
+        capacity: number of transitions kept; the oldest are overwritten first.
+        obs_dim, action_dim: sizes of s and a.
+        device: where the storage lives (the agent's device), so sampled batches need no copy.
+        seed: an int, or a ``torch.Generator`` on ``device``; the only source of sampling randomness.
+    """
+
+    def __init__(
+        self,
+        capacity: int,
+        obs_dim: int,
+        action_dim: int,
+        device: torch.device | str,
+        seed: int | torch.Generator,
+    ) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        if obs_dim < 1:
+            raise ValueError(f"obs_dim must be >= 1, got {obs_dim}")
+        if action_dim < 1:
+            raise ValueError(f"action_dim must be >= 1, got {action_dim}")
+        self.capacity = int(capacity)
+        self.obs_dim = int(obs_dim)
+        self.action_dim = int(action_dim)
+        self.device = torch.device(device)
+        self.generator = _make_generator(seed, self.device)
+        o, a = self.obs_dim, self.action_dim
+        # Column layout of a row: [s | a | r | terminated | s'].
+        self._a0, self._r, self._d, self._s1 = o, o + a, o + a + 1, o + a + 2
+        self.width = 2 * o + a + 2
+        # torch.empty: pages are only touched when written, so an unfilled 1e6 buffer costs little RSS.
+        self._storage = torch.empty((self.capacity, self.width), dtype=torch.float32, device=self.device)
+        self._pos = 0
+        self._size = 0
+
+    def __len__(self) -> int:
+        return self._size
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the preallocated storage: capacity x (2 obs_dim + action_dim + 2) x 4."""
+        return self._storage.numel() * self._storage.element_size()
+
+    @property
+    def full(self) -> bool:
+        return self._size == self.capacity
+
+    def add(
+        self,
+        observations: np.ndarray | torch.Tensor,
+        actions: np.ndarray | torch.Tensor,
+        rewards: np.ndarray | torch.Tensor,
+        next_observations: np.ndarray | torch.Tensor,
+        terminated: np.ndarray | torch.Tensor,
+    ) -> None:
+        """Store N transitions at once (one row per env): shapes (N, obs_dim), (N, action_dim), (N,), (N, obs_dim), (N,).
+
+        ``next_observations`` is the observation each step reached (the env's ``final_obs``), not the reset
+        observation; ``terminated`` excludes truncation so that time limits bootstrap.
+        """
+        n = observations.shape[0]
+        o, a = self.obs_dim, self.action_dim
+        if tuple(observations.shape) != (n, o) or tuple(next_observations.shape) != (n, o):
+            raise ValueError(
+                f"observations and next_observations must have shape ({n}, {o}), "
+                f"got {tuple(observations.shape)} and {tuple(next_observations.shape)}"
+            )
+        if tuple(actions.shape) != (n, a):
+            raise ValueError(f"actions must have shape ({n}, {a}), got {tuple(actions.shape)}")
+        if tuple(rewards.shape) != (n,) or tuple(terminated.shape) != (n,):
+            raise ValueError(
+                f"rewards and terminated must have shape ({n},), got {tuple(rewards.shape)} and {tuple(terminated.shape)}"
+            )
+        if n == 0:
+            return
+        parts = (observations, actions, rewards, terminated, next_observations)
+        if all(isinstance(p, np.ndarray) for p in parts):
+            # Assemble the rows on the host and move them in one copy.
+            host = np.empty((n, self.width), dtype=np.float32)
+            host[:, : self._a0] = observations
+            host[:, self._a0 : self._r] = actions
+            host[:, self._r] = rewards
+            host[:, self._d] = terminated
+            host[:, self._s1 :] = next_observations
+            rows = torch.from_numpy(host)
+        else:
+            ts = [torch.as_tensor(p, dtype=torch.float32, device=self.device) for p in parts]
+            rows = torch.cat((ts[0], ts[1], ts[2][:, None], ts[3][:, None], ts[4]), dim=1)
+        if n > self.capacity:
+            # Only the newest `capacity` rows survive a ring this small; write them in the order they came.
+            rows = rows[n - self.capacity :]
+            self._pos = (self._pos + n - self.capacity) % self.capacity
+            n = self.capacity
+        first = min(n, self.capacity - self._pos)
+        self._storage[self._pos : self._pos + first].copy_(rows[:first])
+        if first < n:
+            self._storage[: n - first].copy_(rows[first:])
+        self._pos = (self._pos + n) % self.capacity
+        self._size = min(self._size + n, self.capacity)
+
+    def sample(self, batch_size: int) -> ReplayBatch:
+        """Uniform sample with replacement of ``batch_size`` rows from the filled part only."""
+        if self._size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        idx = torch.randint(self._size, (batch_size,), generator=self.generator, device=self.device)
+        rows = self._storage.index_select(0, idx)
+        return ReplayBatch(
+            rows[:, : self._a0],
+            rows[:, self._a0 : self._r],
+            rows[:, self._r],
+            rows[:, self._s1 :],
+            rows[:, self._d],
+        )
+
+    def state_dict(self) -> dict[str, Any]:
+        """Filled rows, ring position, sizes and generator state: tensors and ints only (weights_only-loadable)."""
+        return {
+            "capacity": self.capacity,
+            "obs_dim": self.obs_dim,
+            "action_dim": self.action_dim,
+            "pos": self._pos,
+            "size": self._size,
+            # clone: torch.save of a view would write the whole (capacity-sized) storage.
+            "storage": self._storage[: self._size].clone().cpu(),
+            "generator_state": self.generator.get_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a ``state_dict()``; capacity and dims must match this buffer."""
+        for key in ("capacity", "obs_dim", "action_dim"):
+            if int(state[key]) != getattr(self, key):
+                raise ValueError(f"replay buffer {key} must be {getattr(self, key)}, got {state[key]}")
+        size, pos = int(state["size"]), int(state["pos"])
+        storage = state["storage"]
+        if not (0 <= size <= self.capacity) or tuple(storage.shape) != (size, self.width):
+            raise ValueError(f"replay buffer storage must have shape ({size}, {self.width}), got {tuple(storage.shape)}")
+        if not (0 <= pos < self.capacity):
+            raise ValueError(f"replay buffer pos must be in [0, {self.capacity}), got {pos}")
+        self._storage[:size].copy_(storage)
+        self._size, self._pos = size, pos
+        self.generator.set_state(state["generator_state"])

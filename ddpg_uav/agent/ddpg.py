@@ -1,0 +1,494 @@
+"""DDPG (paper section 3.3): configuration, the update formulas (eqs. 18, 21, 23) and the agent.
+
+The formulas are pure functions, each tested on its own (tests/test_ddpg.py):
+  td_target      eq. (18) target, DDPG form y = r + gamma (1 - terminated) Q'(s', mu'(s'))
+  critic_loss    eq. (18)/(19): mean squared TD error
+  actor_loss     eq. (21) as the loss -mean Q(s, mu(s))
+  soft_update_   eq. (23): theta' <- tau theta + (1 - tau) theta', in place
+``DDPG.update`` chains them in Table 1's order (critic, actor, targets). The training loop (Table 1) lives in
+``ddpg_uav.train``; exploration noise (eq. 24) in ``noise.py``; the replay buffer (eq. 22) in ``buffer.py``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, List, NamedTuple, Optional
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torch.optim.adam import adam as _functional_adam
+
+from ddpg_uav.agent.buffer import ReplayBatch
+from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
+
+__all__ = [
+    "ActionInput",
+    "Activation",
+    "AgentConfig",
+    "DDPG",
+    "NoiseKind",
+    "UpdateMetrics",
+    "actor_loss",
+    "critic_loss",
+    "resolve_device",
+    "soft_update_",
+    "td_target",
+]
+
+
+class NoiseKind(str, Enum):
+    """Exploration noise of eq. (24): the paper's Ornstein-Uhlenbeck process, or plain Gaussian."""
+
+    OU = "ou"
+    GAUSSIAN = "gaussian"
+    ou = "ou"  # lower-case aliases for OmegaConf, see networks.Activation
+    gaussian = "gaussian"
+
+
+def _default_hidden_sizes() -> List[int]:
+    return [256, 256]
+
+
+# Typing note: Optional[...] and List[...] rather than `X | None` / `list[int]`, because OmegaConf 2.3 reads
+# this dataclass as a structured-config schema and does not understand PEP 604 unions.
+@dataclass
+class AgentConfig:
+    """DDPG hyperparameters; a plain dataclass that doubles as the Hydra schema of the `agent` group.
+
+    The paper gives none of these (PAPER-NOTES, "What the paper leaves open"); defaults follow Lillicrap et al.
+    (2015) unless stated:
+      hidden_sizes     [256, 256]  hidden widths of actor and critic (the team contract's default).
+      activation       relu        hidden nonlinearity (Lillicrap et al.).
+      batch_norm       False       BN on the state input and the pre-action layers (the paper names BN among
+                                   DDPG's techniques; off by default because our states are already normalised
+                                   and BN costs per-op time and couples samples within a batch).
+      action_input     first       critic input [s, a] as in the paper's Fig. 7 ("second" = Lillicrap et al.).
+      final_layer_init 3e-3        U(-f, f) for both output layers (Lillicrap et al.).
+      batch_size       256         minibatch (Lillicrap et al. use 64; 256 is cheap per sample and smoother).
+      buffer_size      1_000_000   replay capacity (Lillicrap et al.).
+      gamma            0.99        discount (Lillicrap et al.; also the env's potential-shaping gamma).
+      tau              0.005       soft update (Lillicrap et al. use 0.001; 0.005 is TD3/SB3's, faster tracking).
+      actor_lr         1e-4        Adam, actor (Lillicrap et al.).
+      critic_lr        1e-3        Adam, critic (Lillicrap et al.).
+      weight_decay     0.0         L2 on the critic only, as Lillicrap et al. (who use 1e-2; off by default).
+      max_grad_norm    None        gradient-norm clipping of both networks; None = off.
+      noise            ou          eq. (24)'s OU process.
+      noise_sigma      0.2         OU sigma (Lillicrap et al.); stationary std sigma/sqrt(2 theta) = 0.37.
+      noise_theta      0.15        OU theta [1/s]: correlation time 1/theta = 6.7 s of a 50 s episode.
+      noise_mu         0.0         OU mean.
+      noise_dt         None        OU time step [s]; None = the env's decision cycle (0.1 s in the paper).
+    """
+
+    hidden_sizes: List[int] = field(default_factory=_default_hidden_sizes)
+    activation: Activation = Activation.RELU
+    batch_norm: bool = False
+    action_input: ActionInput = ActionInput.FIRST
+    final_layer_init: float = 3e-3
+    batch_size: int = 256
+    buffer_size: int = 1_000_000
+    gamma: float = 0.99
+    tau: float = 0.005
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-3
+    weight_decay: float = 0.0
+    max_grad_norm: Optional[float] = None
+    noise: NoiseKind = NoiseKind.OU
+    noise_sigma: float = 0.2
+    noise_theta: float = 0.15
+    noise_mu: float = 0.0
+    noise_dt: Optional[float] = None
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError("agent.<key> must be <range>, got <value>") on the first bad field.
+
+        Hydra/OmegaConf do not run ``__post_init__`` on a composed config, so the training loop calls this.
+        """
+
+        def bad(key: str, rng: str, value: object) -> ValueError:
+            return ValueError(f"agent.{key} must be {rng}, got {value!r}")
+
+        def finite(x: object) -> bool:
+            return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+        try:
+            hs = None if isinstance(self.hidden_sizes, str) else list(self.hidden_sizes)
+        except TypeError:
+            hs = None
+        if not hs or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in hs):
+            raise bad("hidden_sizes", "a non-empty list of positive ints", self.hidden_sizes)
+        for key, enum in (("activation", Activation), ("action_input", ActionInput), ("noise", NoiseKind)):
+            try:
+                enum(getattr(self, key))
+            except ValueError:
+                raise bad(key, f"one of {[e.value for e in enum]}", getattr(self, key)) from None
+        if not isinstance(self.batch_norm, bool):
+            raise bad("batch_norm", "a bool", self.batch_norm)
+        if not (finite(self.final_layer_init) and self.final_layer_init >= 0):
+            raise bad("final_layer_init", ">= 0", self.final_layer_init)
+        for key in ("batch_size", "buffer_size"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise bad(key, "an int >= 1", v)
+        if self.batch_size > self.buffer_size:
+            raise bad("batch_size", f"<= agent.buffer_size ({self.buffer_size})", self.batch_size)
+        if not (finite(self.gamma) and 0.0 <= self.gamma <= 1.0):
+            raise bad("gamma", "in [0, 1]", self.gamma)
+        if not (finite(self.tau) and 0.0 < self.tau <= 1.0):
+            raise bad("tau", "in (0, 1]", self.tau)
+        for key in ("actor_lr", "critic_lr"):
+            if not (finite(getattr(self, key)) and getattr(self, key) > 0):
+                raise bad(key, "> 0", getattr(self, key))
+        if not (finite(self.weight_decay) and self.weight_decay >= 0):
+            raise bad("weight_decay", ">= 0", self.weight_decay)
+        if self.max_grad_norm is not None and not (finite(self.max_grad_norm) and self.max_grad_norm > 0):
+            raise bad("max_grad_norm", "> 0 or null", self.max_grad_norm)
+        if not (finite(self.noise_sigma) and self.noise_sigma >= 0):
+            raise bad("noise_sigma", ">= 0", self.noise_sigma)
+        if not (finite(self.noise_theta) and self.noise_theta > 0):
+            raise bad("noise_theta", "> 0", self.noise_theta)
+        if not finite(self.noise_mu):
+            raise bad("noise_mu", "finite", self.noise_mu)
+        if self.noise_dt is not None and not (finite(self.noise_dt) and self.noise_dt > 0):
+            raise bad("noise_dt", "> 0 or null", self.noise_dt)
+        if self.noise_dt is not None and self.noise_theta * self.noise_dt >= 2.0:
+            raise bad("noise_theta", f"< 2 / agent.noise_dt ({2.0 / self.noise_dt})", self.noise_theta)
+
+
+def resolve_device(spec: str | torch.device = "auto") -> torch.device:
+    """"auto" -> CUDA when available, else CPU; anything else is parsed by torch.device and checked to exist."""
+    if isinstance(spec, torch.device):
+        device = spec
+    elif spec == "auto":
+        return torch.device("cuda") if torch.cuda.is_available() else torch.device("cpu")
+    else:
+        try:
+            device = torch.device(spec)
+        except (RuntimeError, TypeError):
+            raise ValueError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:<i>', got {spec!r}") from None
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError(f"device must be available, got {str(device)!r} but CUDA is not available")
+        if device.index is not None and device.index >= torch.cuda.device_count():
+            raise ValueError(f"device must be available, got {str(device)!r} ({torch.cuda.device_count()} GPUs)")
+    return device
+
+
+class UpdateMetrics(NamedTuple):
+    """0-d detached tensors from one ``DDPG.update`` (read them every K steps to avoid a host sync)."""
+
+    critic_loss: torch.Tensor
+    actor_loss: torch.Tensor
+    q_mean: torch.Tensor
+
+
+@torch.no_grad()
+def td_target(
+    rewards: torch.Tensor,
+    terminations: torch.Tensor,
+    next_observations: torch.Tensor,
+    actor_target: nn.Module,
+    critic_target: nn.Module,
+    gamma: float,
+) -> torch.Tensor:
+    """TD target of the critic loss, eq. (18), in DDPG's correct form (PAPER-NOTES item 4):
+
+        y = r + gamma (1 - terminated) Q'(s', mu'(s'))
+
+    The paper prints ``max_a' Q'(s, a)``: that is a misprint (max over a continuous action is what DDPG
+    replaces by the target actor mu', and the bootstrap is at the next state s'). Only `terminated` rows stop
+    the bootstrap; truncated (time-limit) rows are stored with terminated = 0, so they bootstrap.
+    """
+    next_q = critic_target(next_observations, actor_target(next_observations))
+    # r + gamma * (1 - d) * Q' as two fused ops (rsub, addcmul) instead of four.
+    return torch.addcmul(rewards, 1.0 - terminations, next_q, value=gamma)
+
+
+def critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Eq. (18) averaged over the minibatch (the expectation of eq. 19): mean (y - Q(s, a))^2."""
+    return F.mse_loss(q, target)
+
+
+def actor_loss(observations: torch.Tensor, actor: nn.Module, critic: nn.Module) -> torch.Tensor:
+    """Eq. (21) as a loss: -mean Q(s, mu(s)); its gradient in theta^mu is -E[grad_a Q grad_theta mu]."""
+    return critic(observations, actor(observations)).mean().neg()
+
+
+def _lerp_tensors(module: nn.Module) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    """(float tensors to interpolate, other buffers to copy): parameters plus BN running stats."""
+    floats = list(module.parameters())
+    others: list[torch.Tensor] = []
+    for b in module.buffers():
+        (floats if b.is_floating_point() else others).append(b)
+    return floats, others
+
+
+@torch.no_grad()
+def soft_update_(
+    target: nn.Module | Sequence[torch.Tensor],
+    source: nn.Module | Sequence[torch.Tensor],
+    tau: float,
+) -> None:
+    """Eq. (23), in place: theta' <- tau theta + (1 - tau) theta' = lerp(theta', theta, tau).
+
+    Modules: parameters and floating-point buffers (batch-norm running mean and variance) are interpolated,
+    integer buffers (BN's num_batches_tracked) copied. Tensor sequences: interpolated pairwise.
+    """
+    if not 0.0 <= tau <= 1.0:
+        raise ValueError(f"tau must be in [0, 1], got {tau}")
+    if isinstance(target, nn.Module) != isinstance(source, nn.Module):
+        raise ValueError("target and source must both be modules or both be tensor sequences")
+    if isinstance(target, nn.Module):
+        assert isinstance(source, nn.Module)
+        t_f, t_o = _lerp_tensors(target)
+        s_f, s_o = _lerp_tensors(source)
+    else:
+        t_f, t_o, s_f, s_o = list(target), [], list(source), []  # type: ignore[arg-type]
+    if len(t_f) != len(s_f) or len(t_o) != len(s_o):
+        raise ValueError(f"target and source must have the same tensors, got {len(t_f)} and {len(s_f)}")
+    torch._foreach_lerp_(t_f, s_f, tau)
+    if t_o:
+        torch._foreach_copy_(t_o, s_o)
+
+
+def _make_cpu_generator(seed: int | torch.Generator) -> torch.Generator:
+    if isinstance(seed, torch.Generator):
+        return seed
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed must be an int or a torch.Generator, got {seed!r}")
+    gen = torch.Generator()
+    gen.manual_seed(int(seed))
+    return gen
+
+
+class DDPG:
+    """Actor, critic, their targets and optimizers; ``act`` (eqs. 24/25 without noise) and ``update``.
+
+    Args:
+        obs_dim, action_dim: sizes of s and a (a in [-1, 1]; see ``scaling.py`` for env bounds).
+        config: AgentConfig (validated here).
+        device: where networks live; batches passed to ``update`` must be on it (the replay buffer's device).
+        seed: int or CPU ``torch.Generator`` for the weight initialisation. Weights are drawn on the CPU and
+            then moved, so a seed gives the same initial networks on every device.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        config: AgentConfig,
+        device: torch.device | str,
+        seed: int | torch.Generator,
+    ) -> None:
+        config.validate()
+        self.config = config
+        self.obs_dim, self.action_dim = int(obs_dim), int(action_dim)
+        self.device = torch.device(device)
+        self.gamma, self.tau = float(config.gamma), float(config.tau)
+        self.max_grad_norm = None if config.max_grad_norm is None else float(config.max_grad_norm)
+        gen = _make_cpu_generator(seed)
+        hs = [int(h) for h in config.hidden_sizes]
+        self.actor = Actor(
+            obs_dim, action_dim, hs, config.activation, config.batch_norm, config.final_layer_init, gen
+        ).to(self.device)
+        self.critic = Critic(
+            obs_dim, action_dim, hs, config.activation, config.batch_norm, config.final_layer_init,
+            config.action_input, gen,
+        ).to(self.device)
+        # Table 1: the targets start as copies. They never train: eval mode (BN uses the running statistics
+        # they receive through eq. 23) and no grad.
+        self.actor_target = copy.deepcopy(self.actor).eval().requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).eval().requires_grad_(False)
+        self._actor_params = list(self.actor.parameters())
+        self._critic_params = list(self.critic.parameters())
+        # Fused Adam: one kernel for all tensors of a network (CPU support since torch 2.4); foreach otherwise.
+        adam_kw: dict[str, Any] = {"fused": True} if _fused_adam_supported(self.device) else {"foreach": True}
+        self.actor_optimizer = torch.optim.Adam(self._actor_params, lr=config.actor_lr, **adam_kw)
+        self.critic_optimizer = torch.optim.Adam(
+            self._critic_params, lr=config.critic_lr, weight_decay=config.weight_decay, **adam_kw
+        )
+        self._actor_step = _AdamStep(self.actor_optimizer)
+        self._critic_step = _AdamStep(self.critic_optimizer)
+        # Eq. (23) for both networks in one _foreach_lerp_ call: the tensor lists are built once.
+        a_f, a_o = _lerp_tensors(self.actor)
+        c_f, c_o = _lerp_tensors(self.critic)
+        at_f, at_o = _lerp_tensors(self.actor_target)
+        ct_f, ct_o = _lerp_tensors(self.critic_target)
+        self._soft_src, self._soft_dst = a_f + c_f, at_f + ct_f
+        self._copy_src, self._copy_dst = a_o + c_o, at_o + ct_o
+
+    # ------------------------------------------------------------------ acting (eq. 24 / 25)
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """mu(s) for a batch (N, obs_dim) -> (N, action_dim) float32 in [-1, 1] (eq. 25; add noise for eq. 24).
+
+        Eval mode (BN running statistics) and no grad; the actor's previous mode is restored afterwards.
+        A single observation of shape (obs_dim,) gives an action of shape (action_dim,).
+        """
+        x = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        single = x.ndim == 1
+        if single:
+            x = x.unsqueeze(0)
+        if x.ndim != 2 or x.shape[1] != self.obs_dim:
+            raise ValueError(f"obs must have shape (N, {self.obs_dim}), got {tuple(np.shape(obs))}")
+        was_training = self.actor.training
+        self.actor.eval()
+        try:
+            a = self.actor(x)
+        finally:
+            self.actor.train(was_training)
+        out = a.cpu().numpy()
+        return out[0] if single else out
+
+    # ------------------------------------------------------------------ learning (eqs. 18, 21, 23)
+    def update(self, batch: ReplayBatch) -> UpdateMetrics:
+        """One gradient step of critic (eq. 18) then actor (eq. 21), then the soft target update (eq. 23).
+
+        Table 1's order: the actor step uses the critic just updated. No host synchronisation: the returned
+        metrics are 0-d tensors.
+        """
+        obs, actions, rewards, next_obs, terms = batch
+        if self.config.batch_norm:
+            # BN must use batch statistics here even if someone left the networks in eval mode.
+            self.actor.train()
+            self.critic.train()
+
+        # Critic, eq. (18). Gradients come from autograd.grad and go straight into the optimizer's Adam
+        # kernel (_AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
+        y = td_target(rewards, terms, next_obs, self.actor_target, self.critic_target, self.gamma)
+        q = self.critic(obs, actions)
+        c_loss = critic_loss(q, y)
+        c_grads = torch.autograd.grad(c_loss, self._critic_params)
+        if self.max_grad_norm is not None:
+            _clip_grad_norm_(c_grads, self.max_grad_norm)
+        self._critic_step(c_grads)
+
+        # Actor, eq. (21), through the critic just updated. Asking autograd for the actor's gradients only
+        # leaves every critic gradient untouched and skips computing the critic's weight gradients (the
+        # engine prunes those dW products); measured as fast as toggling requires_grad, and simpler.
+        a_loss = actor_loss(obs, self.actor, self.critic)
+        a_grads = torch.autograd.grad(a_loss, self._actor_params)
+        if self.max_grad_norm is not None:
+            _clip_grad_norm_(a_grads, self.max_grad_norm)
+        self._actor_step(a_grads)
+
+        # Targets, eq. (23): both networks, parameters and BN running statistics, in one call.
+        with torch.no_grad():
+            torch._foreach_lerp_(self._soft_dst, self._soft_src, self.tau)
+            if self._copy_dst:
+                torch._foreach_copy_(self._copy_dst, self._copy_src)
+        return UpdateMetrics(c_loss.detach(), a_loss.detach(), q.detach().mean())
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, targets and optimizer states: tensors and plain data only (torch.load(weights_only=True))."""
+        return {
+            "obs_dim": self.obs_dim,
+            "action_dim": self.action_dim,
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a ``state_dict()`` into networks built with the same dims and config (copies in place)."""
+        if int(state["obs_dim"]) != self.obs_dim or int(state["action_dim"]) != self.action_dim:
+            raise ValueError(
+                f"checkpoint dims must be (obs {self.obs_dim}, action {self.action_dim}), "
+                f"got (obs {state['obs_dim']}, action {state['action_dim']})"
+            )
+        # load_state_dict copies into the existing tensors, so the cached foreach lists stay valid.
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.actor_target.load_state_dict(state["actor_target"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        # Optimizer.load_state_dict replaces the state tensors: re-cache them.
+        self._actor_step = _AdamStep(self.actor_optimizer)
+        self._critic_step = _AdamStep(self.critic_optimizer)
+
+
+class _AdamStep:
+    """Apply one ``torch.optim.Adam`` step with given gradients, through the functional Adam kernel.
+
+    Same maths and same state as ``optimizer.step()`` (so ``optimizer.state_dict()`` stays the checkpoint
+    format, and ``param_groups[0]["lr"]`` changes take effect), without the per-step Python bookkeeping of
+    ``Optimizer.step`` and without ``.grad`` fields (with autograd.grad in ``DDPG.update``: measured 0.2-0.5 ms
+    faster per update than zero_grad / backward / step on this CPU, same weights bit for bit).
+    The state is created up front exactly as ``Adam`` creates it lazily on its first step.
+    """
+
+    def __init__(self, optimizer: torch.optim.Adam) -> None:
+        if len(optimizer.param_groups) != 1:
+            raise ValueError(f"optimizer must have one param group, got {len(optimizer.param_groups)}")
+        self.group = optimizer.param_groups[0]
+        if self.group["amsgrad"] or self.group["maximize"] or self.group["capturable"] or self.group["differentiable"]:
+            raise ValueError("optimizer must be plain Adam (no amsgrad, maximize, capturable, differentiable)")
+        self.params: list[torch.Tensor] = list(self.group["params"])
+        fused = bool(self.group["fused"])
+        for p in self.params:
+            state = optimizer.state[p]
+            if not state:
+                # As Adam._init_group: a 0-d float32 step on the param's device for fused, on the CPU otherwise.
+                state["step"] = (
+                    torch.zeros((), dtype=torch.float32, device=p.device) if fused else torch.tensor(0.0)
+                )
+                state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+        self.exp_avgs = [optimizer.state[p]["exp_avg"] for p in self.params]
+        self.exp_avg_sqs = [optimizer.state[p]["exp_avg_sq"] for p in self.params]
+        self.steps = [optimizer.state[p]["step"] for p in self.params]
+        self.fused = fused
+        self.foreach = bool(self.group["foreach"]) if not fused else False
+
+    def __call__(self, grads: Sequence[torch.Tensor]) -> None:
+        g = self.group
+        beta1, beta2 = g["betas"]
+        if self.fused and not g.get("decoupled_weight_decay", False):
+            # What torch.optim.adam._fused_adam does for one device and dtype, minus its regrouping and
+            # checks: measured 60-200 us faster per DDPG update than the public functional adam() below.
+            # test_ddpg.py checks it against torch.optim.Adam.step bit for bit.
+            torch._foreach_add_(self.steps, 1)
+            torch._fused_adam_(
+                self.params, list(grads), self.exp_avgs, self.exp_avg_sqs, [], self.steps,
+                amsgrad=False, lr=g["lr"], beta1=beta1, beta2=beta2, weight_decay=g["weight_decay"],
+                eps=g["eps"], maximize=False, grad_scale=None, found_inf=None,
+            )
+            return
+        _functional_adam(
+            self.params, list(grads), self.exp_avgs, self.exp_avg_sqs, [], self.steps,
+            foreach=self.foreach, fused=self.fused, amsgrad=False, beta1=beta1, beta2=beta2, lr=g["lr"],
+            weight_decay=g["weight_decay"], eps=g["eps"], maximize=False,
+            decoupled_weight_decay=bool(g.get("decoupled_weight_decay", False)),
+        )
+
+
+def _clip_grad_norm_(grads: Sequence[torch.Tensor], max_norm: float) -> None:
+    """Scale ``grads`` in place to a total 2-norm of at most ``max_norm`` (clip_grad_norm_'s maths, no sync)."""
+    total = torch.nn.utils.get_total_norm(grads, 2.0, foreach=True)
+    torch._foreach_mul_(list(grads), torch.clamp(max_norm / (total + 1e-6), max=1.0))
+
+
+def _fused_adam_supported(device: torch.device) -> bool:
+    """Fused Adam exists for CUDA, and for CPU since torch 2.4; probe once rather than parse versions."""
+    if device.type == "cuda":
+        return True
+    try:
+        p = nn.Parameter(torch.zeros(1, device=device))
+        p.grad = torch.zeros(1, device=device)
+        torch.optim.Adam([p], fused=True).step()
+        return True
+    except (RuntimeError, TypeError):
+        return False

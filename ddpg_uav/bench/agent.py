@@ -1,0 +1,198 @@
+"""Agent benchmark (a command, never a test): ``python -m ddpg_uav.bench.agent`` (``make bench-agent``).
+
+Prints, for batch 256 and the UAV position task's dims (obs 3, action 1):
+  * gradient updates per second of ``DDPG.update`` (critic step, actor step, soft update; eqs. 18, 21, 23)
+    for the default networks and for hidden_sizes [64, 64] and [256, 256], at 1 and at all torch threads,
+    alone and with the replay-buffer sample included; median of several repeats, with min-max;
+  * side by side, in the same run, the "minimal eager update" of the speed issue (zero_grad / backward /
+    fused ``Adam.step``, requires_grad toggling for the actor step, ``_foreach_lerp_``) on the same networks,
+    and the ratio of the two (the machine is shared and noisy: compare ratios, not absolute numbers);
+  * the replay buffer's byte size and the measured peak-RSS growth of filling it at capacity 1e6.
+``--json PATH`` also writes the numbers (for bench/results.json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+import torch
+
+from ddpg_uav.agent.buffer import ReplayBatch, ReplayBuffer
+from ddpg_uav.agent.ddpg import DDPG, AgentConfig, UpdateMetrics
+
+OBS_DIM, ACTION_DIM = 3, 1  # UAV position task: {D_T, delta_psi_T, N_y} (eq. 6) and {Na} (eq. 4)
+
+
+def _peak_rss_bytes() -> int:
+    """High-water mark of this process's resident set (Linux /proc), in bytes."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    raise RuntimeError("VmHWM not found in /proc/self/status")
+
+
+def measure_buffer_memory(capacity: int = 1_000_000, chunk: int = 65_536) -> dict[str, Any]:
+    """Byte size of a ReplayBuffer(capacity) and the peak RSS growth of creating and filling it completely.
+
+    Run first in the process, before the networks, so the high-water mark reflects the buffer alone.
+    """
+    rng = np.random.default_rng(0)
+    before = _peak_rss_bytes()
+    buf = ReplayBuffer(capacity, OBS_DIM, ACTION_DIM, torch.device("cpu"), 0)
+    obs = rng.standard_normal((chunk, OBS_DIM)).astype(np.float32)
+    act = rng.uniform(-1, 1, (chunk, ACTION_DIM)).astype(np.float32)
+    rew = rng.standard_normal(chunk).astype(np.float32)
+    term = np.zeros(chunk, dtype=bool)
+    for _ in range(-(-capacity // chunk)):
+        buf.add(obs, act, rew, obs, term)
+    peak = _peak_rss_bytes() - before
+    return {"capacity": capacity, "obs_dim": OBS_DIM, "action_dim": ACTION_DIM, "nbytes": buf.nbytes,
+            "peak_rss_growth_bytes": peak, "filled": len(buf)}
+
+
+class MinimalEagerUpdate:
+    """The speed issue's baseline: a plain eager DDPG update on ``agent``'s networks (same maths as
+    ``DDPG.update``), written the textbook way: zero_grad, backward, fused ``Adam.step``, critic
+    ``requires_grad`` off for the actor step, one ``_foreach_lerp_`` for the targets."""
+
+    def __init__(self, agent: DDPG) -> None:
+        self.a = agent
+        self.opt_a = torch.optim.Adam(agent.actor.parameters(), lr=agent.config.actor_lr, fused=True)
+        self.opt_c = torch.optim.Adam(agent.critic.parameters(), lr=agent.config.critic_lr, fused=True)
+        self.critic_params = list(agent.critic.parameters())
+        self.src = [*agent.actor.parameters(), *agent.critic.parameters()]
+        self.dst = [*agent.actor_target.parameters(), *agent.critic_target.parameters()]
+
+    def __call__(self, batch: ReplayBatch) -> UpdateMetrics:
+        a = self.a
+        obs, act, rew, nxt, term = batch
+        with torch.no_grad():
+            y = rew + a.gamma * (1.0 - term) * a.critic_target(nxt, a.actor_target(nxt))
+        q = a.critic(obs, act)
+        c_loss = torch.nn.functional.mse_loss(q, y)
+        self.opt_c.zero_grad(set_to_none=True)
+        c_loss.backward()
+        self.opt_c.step()
+        for p in self.critic_params:
+            p.requires_grad_(False)
+        a_loss = -a.critic(obs, a.actor(obs)).mean()
+        self.opt_a.zero_grad(set_to_none=True)
+        a_loss.backward()
+        self.opt_a.step()
+        for p in self.critic_params:
+            p.requires_grad_(True)
+        with torch.no_grad():
+            torch._foreach_lerp_(self.dst, self.src, a.tau)
+        return UpdateMetrics(c_loss.detach(), a_loss.detach(), q.detach().mean())
+
+
+def time_updates(
+    hidden_sizes: list[int],
+    batch_size: int = 256,
+    threads: int = 1,
+    updates: int = 200,
+    repeats: int = 7,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Milliseconds per update for three ways of running one step, interleaved block by block so that the
+    machine's load drifts hit all three alike: ``DDPG.update`` on a fixed batch, buffer sample +
+    ``DDPG.update``, and the minimal eager baseline on a fixed batch. Median and min-max over ``repeats``."""
+    torch.set_num_threads(threads)
+    cfg = AgentConfig(hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000)
+    agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
+    baseline_agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
+    baseline = MinimalEagerUpdate(baseline_agent)
+    buf = ReplayBuffer(cfg.buffer_size, OBS_DIM, ACTION_DIM, torch.device("cpu"), seed)
+    rng = np.random.default_rng(seed)
+    n = 50_000
+    buf.add(rng.standard_normal((n, OBS_DIM)), rng.uniform(-1, 1, (n, ACTION_DIM)), rng.standard_normal(n),
+            rng.standard_normal((n, OBS_DIM)), rng.random(n) < 0.01)
+    fixed = buf.sample(batch_size)
+    ways = {
+        "update": lambda: agent.update(fixed),
+        "sample+update": lambda: agent.update(buf.sample(batch_size)),
+        "minimal eager baseline": lambda: baseline(fixed),
+    }
+    for fn in ways.values():
+        for _ in range(30):  # warm-up: allocator, oneDNN primitive caches
+            fn()
+    ms: dict[str, list[float]] = {k: [] for k in ways}
+    for _ in range(repeats):
+        for name, fn in ways.items():
+            t0 = time.perf_counter()
+            for _ in range(updates):
+                m = fn()
+            m.critic_loss.item()  # one sync per block, as the training loop logs every K steps
+            ms[name].append(1e3 * (time.perf_counter() - t0) / updates)
+    out: dict[str, Any] = {"hidden_sizes": list(hidden_sizes), "batch_size": batch_size, "threads": threads,
+                           "repeats": repeats, "updates_per_block": updates, "ways": {}}
+    for name, v in ms.items():
+        med = statistics.median(v)
+        out["ways"][name] = {"ms_median": med, "ms_min": min(v), "ms_max": max(v),
+                             "updates_per_s_median": 1e3 / med}
+    ratios = [u / b for u, b in zip(ms["update"], ms["minimal eager baseline"])]
+    out["update_over_baseline_median"] = statistics.median(ratios)
+    return out
+
+
+def run_benchmark(repeats: int = 7, updates: int = 200, buffer_capacity: int = 1_000_000) -> dict[str, Any]:
+    """Everything this module prints, as a dict."""
+    memory = measure_buffer_memory(buffer_capacity)  # first, so the RSS high-water mark is the buffer's
+    default_hs = list(AgentConfig().hidden_sizes)
+    configs: list[tuple[str, list[int]]] = []
+    for hs in (default_hs, [64, 64], [256, 256]):
+        if all(hs != c for _, c in configs):
+            configs.append(("default" if hs == default_hs else "", hs))
+    max_threads = torch.get_num_threads()
+    rows = []
+    for label, hs in configs:
+        for threads in sorted({1, max_threads}):
+            r = time_updates(hs, 256, threads, updates, repeats)
+            r["label"] = label
+            rows.append(r)
+    torch.set_num_threads(max_threads)
+    return {"torch": torch.__version__, "cpu_threads_available": max_threads,
+            "default_config": asdict(AgentConfig()), "updates": rows, "buffer": memory}
+
+
+def _print(results: dict[str, Any]) -> None:
+    print(f"Gradient updates at batch 256, obs {OBS_DIM}, action {ACTION_DIM}, torch {results['torch']} CPU "
+          f"(median of {results['updates'][0]['repeats']} blocks of {results['updates'][0]['updates_per_block']}"
+          " updates, min-max in brackets)")
+    head = f"{'hidden':<20} {'thr':>3} | {'update/s':>8} {'ms [min-max]':>20} | {'sample+update/s':>15} | "
+    print(head + f"{'baseline/s':>10} {'ms [min-max]':>20} | {'ms ratio':>8}")
+    for r in results["updates"]:
+        hs = "[" + ",".join(map(str, r["hidden_sizes"])) + "]" + (f" ({r['label']})" if r["label"] else "")
+        u, su, b = (r["ways"][k] for k in ("update", "sample+update", "minimal eager baseline"))
+        rng = lambda w: f"{w['ms_median']:.2f} [{w['ms_min']:.2f}-{w['ms_max']:.2f}]"  # noqa: E731
+        print(f"{hs:<20} {r['threads']:>3} | {u['updates_per_s_median']:>8.0f} {rng(u):>20} | "
+              f"{su['updates_per_s_median']:>15.0f} | {b['updates_per_s_median']:>10.0f} {rng(b):>20} | "
+              f"{r['update_over_baseline_median']:>8.2f}")
+    b = results["buffer"]
+    print(f"Replay buffer, capacity {b['capacity']:,} (obs {b['obs_dim']}, action {b['action_dim']}, float32 rows "
+          f"[s|a|r|d|s']): nbytes {b['nbytes'] / 2**20:.1f} MiB; measured peak-RSS growth creating and filling "
+          f"it: {b['peak_rss_growth_bytes'] / 2**20:.1f} MiB")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=7, help="timed blocks per row (median, min-max)")
+    parser.add_argument("--updates", type=int, default=200, help="updates per timed block")
+    parser.add_argument("--json", default=None, help="also write the results to this JSON file")
+    args = parser.parse_args(argv)
+    results = run_benchmark(args.repeats, args.updates)
+    _print(results)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2, default=str)
+
+
+if __name__ == "__main__":
+    main()

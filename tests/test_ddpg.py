@@ -1,0 +1,365 @@
+"""DDPG formulas (eqs. 18, 21, 23) against hand values, and the DDPG agent's update, acting and checkpoints."""
+
+from __future__ import annotations
+
+import copy
+import io
+import math
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from ddpg_uav.agent.buffer import ReplayBatch
+from ddpg_uav.agent.ddpg import (
+    DDPG,
+    ActionInput,
+    Activation,
+    AgentConfig,
+    NoiseKind,
+    UpdateMetrics,
+    actor_loss,
+    critic_loss,
+    resolve_device,
+    soft_update_,
+    td_target,
+)
+from ddpg_uav.agent.networks import Actor, Critic
+
+CPU = torch.device("cpu")
+
+
+def _set(layer: nn.Linear, weight: list[list[float]], bias: list[float]) -> None:
+    with torch.no_grad():
+        layer.weight.copy_(torch.tensor(weight))
+        layer.bias.copy_(torch.tensor(bias))
+
+
+def _tiny_nets() -> tuple[Actor, Critic]:
+    """obs 1, action 1, one hidden unit, ReLU; weights chosen so the values below are exact by hand.
+
+    actor:  mu(s) = tanh(0 * relu(s) + atanh(0.5)) = 0.5 for every s
+    critic: Q(s, a) = 3 relu(2 s + a) + 0.5
+    """
+    actor = Actor(1, 1, [1])
+    _set(actor.hidden[0], [[1.0]], [0.0])
+    _set(actor.out, [[0.0]], [math.atanh(0.5)])
+    critic = Critic(1, 1, [1], action_input=ActionInput.FIRST)
+    _set(critic.hidden[0], [[2.0, 1.0]], [0.0])
+    _set(critic.out, [[3.0]], [0.5])
+    return actor, critic
+
+
+def _hand_batch() -> ReplayBatch:
+    # rows: bootstrap; terminated (no bootstrap); truncated (stored as terminated = 0: bootstraps); relu dead zone.
+    return ReplayBatch(
+        observations=torch.zeros(4, 1),
+        actions=torch.ones(4, 1),
+        rewards=torch.tensor([1.0, 1.0, -1.0, 0.0]),
+        next_observations=torch.tensor([[1.0], [1.0], [0.5], [-1.0]]),
+        terminations=torch.tensor([0.0, 1.0, 0.0, 0.0]),
+    )
+
+
+def test_td_target_eq18_hand_values_terminated_rows_do_not_bootstrap() -> None:
+    actor, critic = _tiny_nets()
+    b = _hand_batch()
+    y = td_target(b.rewards, b.terminations, b.next_observations, actor, critic, gamma=0.9)
+    # Q'(1, .5) = 3 * 2.5 + .5 = 8;  Q'(.5, .5) = 3 * 1.5 + .5 = 5;  Q'(-1, .5) = 3 * 0 + .5 = .5
+    expected = torch.tensor([1 + 0.9 * 8.0, 1.0, -1 + 0.9 * 5.0, 0 + 0.9 * 0.5])
+    torch.testing.assert_close(y, expected, rtol=0, atol=1e-6)
+    assert not y.requires_grad
+
+
+def test_critic_loss_eq18_hand_value() -> None:
+    actor, critic = _tiny_nets()
+    b = _hand_batch()
+    y = td_target(b.rewards, b.terminations, b.next_observations, actor, critic, gamma=0.9)
+    q = critic(b.observations, b.actions)  # Q(0, 1) = 3 * 1 + .5 = 3.5 on every row
+    torch.testing.assert_close(q, torch.full((4,), 3.5))
+    # errors 4.7, -2.5, 0, -3.05 -> mean of squares (22.09 + 6.25 + 0 + 9.3025) / 4
+    torch.testing.assert_close(critic_loss(q, y), torch.tensor(37.6425 / 4), rtol=0, atol=1e-5)
+
+
+def test_actor_loss_eq21_gradient_is_explicit_chain_rule() -> None:
+    gen = torch.Generator().manual_seed(3)
+    obs_dim, act_dim, batch = 3, 2, 7
+    actor = Actor(obs_dim, act_dim, [5, 4], Activation.TANH, final_layer_init=0.5, generator=gen)
+    critic = Critic(obs_dim, act_dim, [6, 5], Activation.TANH, final_layer_init=0.5, generator=gen)
+    s = torch.randn(batch, obs_dim, generator=gen)
+    params = dict(actor.named_parameters())
+
+    loss = actor_loss(s, actor, critic)
+    grads = torch.autograd.grad(loss, list(params.values()))
+
+    # Explicit eq. (21): grad_theta J = E_s[ grad_a Q(s, a)|a=mu(s) . grad_theta mu(s) ], loss = -J.
+    a = actor(s).detach().requires_grad_(True)
+    dq_da = torch.autograd.grad(critic(s, a).sum(), a)[0]  # (B, A): row b is grad_a Q(s_b, a_b)
+    jac = torch.func.jacrev(lambda p: torch.func.functional_call(actor, p, (s,)))(
+        {k: v.detach() for k, v in params.items()}
+    )  # name -> (B, A, *param shape): d mu_a(s_b) / d theta
+    for g, (name, j) in zip(grads, jac.items()):
+        expected = -torch.einsum("ba,ba...->...", dq_da, j) / batch
+        torch.testing.assert_close(g, expected, rtol=1e-5, atol=1e-7, msg=name)
+
+
+def test_soft_update_eq23_exact_at_tau_03_and_copy_at_tau_1() -> None:
+    gen = torch.Generator().manual_seed(0)
+    src = Critic(3, 1, [4, 4], generator=gen)
+    dst = Critic(3, 1, [4, 4], generator=gen)
+    before = [p.detach().clone() for p in dst.parameters()]
+    soft_update_(dst, src, 0.3)
+    for p_new, p_old, p_src in zip(dst.parameters(), before, src.parameters()):
+        expected = 0.3 * p_src.double() + 0.7 * p_old.double()
+        torch.testing.assert_close(p_new.double(), expected, rtol=0, atol=1e-7)
+    soft_update_(dst, src, 1.0)
+    for p_new, p_src in zip(dst.parameters(), src.parameters()):
+        assert torch.equal(p_new, p_src)
+
+
+def test_soft_update_eq23_moves_batch_norm_statistics() -> None:
+    gen = torch.Generator().manual_seed(0)
+    src = Actor(3, 1, [4, 4], batch_norm=True, generator=gen)
+    dst = copy.deepcopy(src)
+    src.train()
+    src(torch.randn(16, 3, generator=gen) * 5 + 2)  # moves src's running stats
+    stats = [(n, b) for n, b in src.named_buffers() if b.is_floating_point()]
+    assert stats, "batch norm should register running statistics"
+    old = {n: b.clone() for n, b in dst.named_buffers()}
+    soft_update_(dst, src, 0.3)
+    dst_buffers = dict(dst.named_buffers())
+    for name, b_src in stats:
+        torch.testing.assert_close(dst_buffers[name], 0.3 * b_src + 0.7 * old[name], rtol=0, atol=1e-6)
+    for name, b_src in src.named_buffers():
+        if not b_src.is_floating_point():  # num_batches_tracked is copied
+            assert torch.equal(dst_buffers[name], b_src)
+
+
+def test_soft_update_rejects_bad_tau() -> None:
+    a, b = Actor(2, 1, [3]), Actor(2, 1, [3])
+    with pytest.raises(ValueError, match="tau must be in"):
+        soft_update_(a, b, 1.5)
+
+
+def _batch(gen: torch.Generator, n: int = 32, obs_dim: int = 3, act_dim: int = 1) -> ReplayBatch:
+    return ReplayBatch(
+        torch.randn(n, obs_dim, generator=gen),
+        torch.rand(n, act_dim, generator=gen) * 2 - 1,
+        torch.randn(n, generator=gen),
+        torch.randn(n, obs_dim, generator=gen),
+        (torch.rand(n, generator=gen) < 0.2).float(),
+    )
+
+
+def _reference_update(ref: dict, batch: ReplayBatch, cfg: AgentConfig) -> None:
+    """Textbook DDPG step with torch.optim.Adam.step, zero_grad/backward, requires_grad toggling, eq. (23)."""
+    obs, act, rew, nxt, term = batch
+    with torch.no_grad():
+        y = rew + cfg.gamma * (1 - term) * ref["critic_t"](nxt, ref["actor_t"](nxt))
+    loss = ((ref["critic"](obs, act) - y) ** 2).mean()
+    ref["opt_c"].zero_grad()
+    loss.backward()
+    if cfg.max_grad_norm is not None:
+        nn.utils.clip_grad_norm_(ref["critic"].parameters(), cfg.max_grad_norm)
+    ref["opt_c"].step()
+    ref["critic"].requires_grad_(False)
+    a_loss = -ref["critic"](obs, ref["actor"](obs)).mean()
+    ref["opt_a"].zero_grad()
+    a_loss.backward()
+    if cfg.max_grad_norm is not None:
+        nn.utils.clip_grad_norm_(ref["actor"].parameters(), cfg.max_grad_norm)
+    ref["opt_a"].step()
+    ref["critic"].requires_grad_(True)
+    with torch.no_grad():
+        for t, s in ((ref["actor_t"], ref["actor"]), (ref["critic_t"], ref["critic"])):
+            for pt, ps in zip(t.parameters(), s.parameters()):
+                pt.copy_(cfg.tau * ps + (1 - cfg.tau) * pt)
+
+
+def _reference_from(agent: DDPG, cfg: AgentConfig, fused: bool) -> dict:
+    ref = {
+        "actor": copy.deepcopy(agent.actor),
+        "critic": copy.deepcopy(agent.critic),
+        "actor_t": copy.deepcopy(agent.actor_target),
+        "critic_t": copy.deepcopy(agent.critic_target),
+    }
+    ref["opt_a"] = torch.optim.Adam(ref["actor"].parameters(), lr=cfg.actor_lr, fused=fused)
+    ref["opt_c"] = torch.optim.Adam(
+        ref["critic"].parameters(), lr=cfg.critic_lr, weight_decay=cfg.weight_decay, fused=fused
+    )
+    return ref
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        AgentConfig(hidden_sizes=[8, 8], tau=0.3, actor_lr=1e-2, critic_lr=1e-2),
+        AgentConfig(hidden_sizes=[8, 6], tau=0.1, actor_lr=1e-2, critic_lr=1e-2, weight_decay=0.01,
+                    max_grad_norm=0.05, action_input=ActionInput.SECOND, activation=Activation.TANH),
+    ],
+    ids=["plain", "clip-decay-second"],
+)
+def test_update_matches_textbook_ddpg_and_actor_step_leaves_critic_alone(cfg: AgentConfig) -> None:
+    agent = DDPG(3, 1, cfg, CPU, seed=0)
+    ref = _reference_from(agent, cfg, fused=True)
+    gen = torch.Generator().manual_seed(1)
+    batches = [_batch(gen) for _ in range(4)]
+    agent.update(batches[0])
+    _reference_update(ref, batches[0], cfg)
+    # One step: identical kernels, so the online networks agree bit for bit. The critic equals a critic that
+    # only took its own Adam step on eq. (18): the actor step did not touch its weights.
+    for mine, theirs in ((agent.actor, ref["actor"]), (agent.critic, ref["critic"])):
+        for p, q in zip(mine.parameters(), theirs.parameters()):
+            assert torch.equal(p, q)
+    for b in batches[1:]:
+        agent.update(b)
+        _reference_update(ref, b, cfg)
+    for mine, key in ((agent.actor, "actor"), (agent.critic, "critic"), (agent.actor_target, "actor_t"),
+                      (agent.critic_target, "critic_t")):
+        for p, q in zip(mine.parameters(), ref[key].parameters()):
+            torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)
+    # The optimizers' own state is what advanced (checkpoint format = torch.optim.Adam's).
+    assert int(agent.critic_optimizer.state[agent.critic.out.weight]["step"]) == len(batches)
+
+
+def test_update_returns_0d_detached_tensors() -> None:
+    agent = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0)
+    m = agent.update(_batch(torch.Generator().manual_seed(0)))
+    assert isinstance(m, UpdateMetrics)
+    for t in m:
+        assert isinstance(t, torch.Tensor) and t.ndim == 0 and not t.requires_grad
+
+
+def test_targets_start_as_copies_in_eval_mode_without_grad() -> None:
+    agent = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], batch_norm=True), CPU, seed=0)
+    for net, tgt in ((agent.actor, agent.actor_target), (agent.critic, agent.critic_target)):
+        assert not tgt.training
+        assert all(not p.requires_grad for p in tgt.parameters())
+        for (n1, a), (n2, b) in zip(net.state_dict().items(), tgt.state_dict().items()):
+            assert n1 == n2 and torch.equal(a, b)
+    agent.update(_batch(torch.Generator().manual_seed(0)))
+    assert not agent.actor_target.training and not agent.critic_target.training
+
+
+def test_update_with_batch_norm_moves_target_statistics_by_tau() -> None:
+    cfg = AgentConfig(hidden_sizes=[8, 8], batch_norm=True, tau=0.3)
+    agent = DDPG(3, 1, cfg, CPU, seed=0)
+    old = {n: b.clone() for n, b in agent.critic_target.named_buffers()}
+    agent.update(_batch(torch.Generator().manual_seed(0)))
+    online = dict(agent.critic.named_buffers())
+    moved = 0
+    for name, b in agent.critic_target.named_buffers():
+        if b.is_floating_point():
+            torch.testing.assert_close(b, 0.3 * online[name] + 0.7 * old[name], rtol=0, atol=1e-6)
+            moved += int(not torch.equal(b, old[name]))
+    assert moved > 0
+
+
+def test_act_eq25_is_eval_mode_no_grad_and_restores_mode() -> None:
+    agent = DDPG(3, 2, AgentConfig(hidden_sizes=[8, 8], batch_norm=True), CPU, seed=0)
+    agent.update(ReplayBatch(*_batch(torch.Generator().manual_seed(0), act_dim=2)))  # non-trivial BN stats
+    obs = np.random.default_rng(0).standard_normal((5, 3)).astype(np.float32)
+    agent.actor.train()
+    a = agent.act(obs)
+    assert agent.actor.training  # restored
+    assert a.shape == (5, 2) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+    agent.actor.eval()
+    with torch.no_grad():
+        expected = agent.actor(torch.from_numpy(obs)).numpy()
+    np.testing.assert_array_equal(a, expected)  # eval mode: running statistics, batch-independent
+    np.testing.assert_array_equal(agent.act(obs[0]), expected[0])  # single observation
+    with pytest.raises(ValueError, match="obs must have shape"):
+        agent.act(np.zeros((2, 4)))
+
+
+def test_seeded_runs_are_bit_for_bit_repeatable() -> None:
+    cfg = AgentConfig(hidden_sizes=[16, 16])
+    agents = [DDPG(3, 1, cfg, CPU, seed=7) for _ in range(2)]
+    other = DDPG(3, 1, cfg, CPU, seed=8)
+    assert not torch.equal(agents[0].actor.out.weight, other.actor.out.weight)
+    for agent in agents:
+        gen = torch.Generator().manual_seed(5)
+        for _ in range(10):
+            agent.update(_batch(gen))
+    for a, b in zip(agents[0].state_dict()["critic"].values(), agents[1].state_dict()["critic"].values()):
+        assert torch.equal(a, b)
+    for a, b in zip(agents[0].actor_target.parameters(), agents[1].actor_target.parameters()):
+        assert torch.equal(a, b)
+
+
+def test_seeding_does_not_touch_global_rng() -> None:
+    state = torch.random.get_rng_state()
+    DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0)
+    assert torch.equal(state, torch.random.get_rng_state())
+
+
+def test_state_dict_roundtrip_weights_only_and_continues_identically() -> None:
+    cfg = AgentConfig(hidden_sizes=[8, 8], batch_norm=True)
+    agent = DDPG(3, 1, cfg, CPU, seed=0)
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(3):
+        agent.update(_batch(gen))
+    f = io.BytesIO()
+    torch.save(agent.state_dict(), f)
+    f.seek(0)
+    state = torch.load(f, weights_only=True)
+    clone = DDPG(3, 1, cfg, CPU, seed=123)
+    clone.load_state_dict(state)
+    b = _batch(gen)
+    agent.update(b)
+    clone.update(b)
+    for key in ("actor", "critic", "actor_target", "critic_target"):
+        for x, y in zip(agent.state_dict()[key].values(), clone.state_dict()[key].values()):
+            assert torch.equal(x, y)
+    with pytest.raises(ValueError, match="checkpoint dims"):
+        DDPG(4, 1, cfg, CPU, seed=0).load_state_dict(state)
+
+
+def test_agent_config_defaults_and_validation_messages() -> None:
+    cfg = AgentConfig()
+    assert cfg.hidden_sizes == [256, 256] and cfg.batch_size == 256 and cfg.buffer_size == 1_000_000
+    assert (cfg.gamma, cfg.tau, cfg.actor_lr, cfg.critic_lr) == (0.99, 0.005, 1e-4, 1e-3)
+    assert cfg.noise is NoiseKind.OU and cfg.noise_dt is None
+    assert AgentConfig().hidden_sizes is not AgentConfig().hidden_sizes  # no shared mutable default
+    cases = {
+        "gamma": ({"gamma": 1.5}, "agent.gamma must be in [0, 1], got 1.5"),
+        "tau": ({"tau": 0.0}, "agent.tau must be in (0, 1], got 0.0"),
+        "hidden_sizes": ({"hidden_sizes": []}, "agent.hidden_sizes must be"),
+        "batch_size": ({"batch_size": 0}, "agent.batch_size must be an int >= 1, got 0"),
+        "batch>buffer": ({"batch_size": 64, "buffer_size": 10}, "agent.batch_size must be <="),
+        "actor_lr": ({"actor_lr": -1.0}, "agent.actor_lr must be > 0, got -1.0"),
+        "max_grad_norm": ({"max_grad_norm": 0.0}, "agent.max_grad_norm must be > 0 or null"),
+        "activation": ({"activation": "swish"}, "agent.activation must be one of"),
+        "noise_theta": ({"noise_theta": 30.0, "noise_dt": 0.1}, "agent.noise_theta must be < 2 / agent.noise_dt"),
+    }
+    for kwargs, msg in cases.values():
+        with pytest.raises(ValueError, match=msg.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
+            AgentConfig(**kwargs)
+
+
+def test_agent_config_is_an_omegaconf_structured_schema() -> None:
+    omegaconf = pytest.importorskip("omegaconf")
+    OmegaConf = omegaconf.OmegaConf
+    schema = OmegaConf.structured(AgentConfig)
+    merged = OmegaConf.merge(schema, OmegaConf.from_dotlist(
+        ["hidden_sizes=[64,64]", "activation=tanh", "action_input=SECOND", "noise=gaussian", "max_grad_norm=1.0"]
+    ))
+    merged_obj = OmegaConf.to_object(merged)
+    assert isinstance(merged_obj, AgentConfig)
+    assert merged_obj.hidden_sizes == [64, 64] and merged_obj.activation is Activation.TANH
+    assert merged_obj.action_input is ActionInput.SECOND and merged_obj.noise is NoiseKind.GAUSSIAN
+    bad = OmegaConf.merge(schema, OmegaConf.from_dotlist(["gamma=2.0"]))
+    with pytest.raises(ValueError, match="agent.gamma"):
+        AgentConfig.validate(bad)  # validate() also works on the DictConfig itself
+
+
+def test_resolve_device() -> None:
+    assert resolve_device("cpu") == CPU
+    assert resolve_device(CPU) == CPU
+    assert resolve_device("auto") == (torch.device("cuda") if torch.cuda.is_available() else CPU)
+    with pytest.raises(ValueError, match="device must be"):
+        resolve_device("tpu-please")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="CUDA is not available"):
+            resolve_device("cuda")

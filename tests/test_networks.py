@@ -1,0 +1,116 @@
+"""Actor mu(s) and critic Q(s, a) (paper section 3.2): layout options, initialisation, batch norm."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from torch import nn
+
+from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
+
+
+def _gen(seed: int = 0) -> torch.Generator:
+    return torch.Generator().manual_seed(seed)
+
+
+def test_actor_output_is_tanh_bounded_with_right_shape() -> None:
+    actor = Actor(3, 2, [16, 16], generator=_gen())
+    a = actor(torch.randn(5, 3) * 1e4)
+    assert a.shape == (5, 2) and torch.all(a.abs() <= 1)
+
+
+def test_final_layers_small_uniform_and_hidden_fan_in_uniform() -> None:
+    f = 3e-3
+    actor = Actor(3, 1, [64, 32], final_layer_init=f, generator=_gen())
+    critic = Critic(3, 1, [64, 32], final_layer_init=f, generator=_gen(1))
+    for out in (actor.out, critic.out):
+        assert out.weight.abs().max() <= f and out.bias.abs().max() <= f
+    for layer in [*actor.hidden, *critic.hidden]:
+        bound = 1 / math.sqrt(layer.in_features)
+        assert layer.weight.abs().max() <= bound and layer.weight.abs().max() > 0.8 * bound
+
+
+def test_init_is_seeded_and_leaves_global_rng_alone() -> None:
+    state = torch.random.get_rng_state()
+    a, b, c = (Actor(3, 1, [8, 8], generator=_gen(s)) for s in (0, 0, 1))
+    assert torch.equal(torch.random.get_rng_state(), state)
+    assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters()))
+    assert not torch.equal(a.hidden[0].weight, c.hidden[0].weight)
+
+
+def test_critic_action_at_first_layer_hand_value() -> None:
+    critic = Critic(1, 1, [1, 1], action_input=ActionInput.FIRST)
+    assert critic.hidden[0].in_features == 2 and critic.hidden[1].in_features == 1
+    with torch.no_grad():
+        critic.hidden[0].weight.copy_(torch.tensor([[2.0, -1.0]]))
+        critic.hidden[0].bias.zero_()
+        critic.hidden[1].weight.fill_(1.0)
+        critic.hidden[1].bias.fill_(0.25)
+        critic.out.weight.fill_(3.0)
+        critic.out.bias.fill_(0.5)
+    # relu(2*1 - 0.5) = 1.5 -> relu(1.5 + .25) = 1.75 -> 3 * 1.75 + .5 = 5.75
+    q = critic(torch.tensor([[1.0]]), torch.tensor([[0.5]]))
+    assert q.shape == (1,)
+    torch.testing.assert_close(q, torch.tensor([5.75]))
+
+
+def test_critic_action_at_second_layer_hand_value() -> None:
+    critic = Critic(1, 1, [1, 1], action_input=ActionInput.SECOND)
+    assert critic.hidden[0].in_features == 1 and critic.hidden[1].in_features == 2
+    with torch.no_grad():
+        critic.hidden[0].weight.fill_(2.0)
+        critic.hidden[0].bias.zero_()
+        critic.hidden[1].weight.copy_(torch.tensor([[1.0, -1.0]]))  # input [h, a]
+        critic.hidden[1].bias.zero_()
+        critic.out.weight.fill_(3.0)
+        critic.out.bias.fill_(0.5)
+    # h0 = relu(2 * 1) = 2 -> h1 = relu(2 - 0.5) = 1.5 -> 3 * 1.5 + .5 = 5
+    torch.testing.assert_close(critic(torch.tensor([[1.0]]), torch.tensor([[0.5]])), torch.tensor([5.0]))
+
+
+def test_critic_second_with_one_hidden_layer_feeds_action_to_output() -> None:
+    critic = Critic(3, 2, [8], action_input="second", generator=_gen())
+    assert critic.out.in_features == 8 + 2
+    a = torch.zeros(4, 2, requires_grad=True)
+    critic(torch.randn(4, 3), a).sum().backward()
+    assert a.grad is not None and a.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize("activation", list(Activation))
+def test_every_activation_runs_forward_and_backward(activation: Activation) -> None:
+    actor = Actor(3, 1, [8], activation=activation, generator=_gen())
+    critic = Critic(3, 1, [8, 8], activation=activation.value, generator=_gen())
+    s = torch.randn(6, 3)
+    loss = critic(s, actor(s)).mean()
+    loss.backward()
+    assert all(p.grad is not None for p in actor.parameters())
+
+
+def test_batch_norm_layout_and_eval_mode_uses_running_statistics() -> None:
+    actor = Actor(3, 1, [8, 8], batch_norm=True, generator=_gen())
+    critic = Critic(3, 1, [8, 8], batch_norm=True, action_input=ActionInput.SECOND, generator=_gen())
+    n_bn = lambda m: sum(isinstance(x, nn.BatchNorm1d) for x in m.modules())  # noqa: E731
+    assert n_bn(actor) == 3  # state input + both hidden layers
+    assert n_bn(critic) == 2  # state input + the layer before the action enters
+    assert n_bn(Critic(3, 1, [8, 8], batch_norm=True)) == 1  # action at the first layer: state input only
+    s = torch.randn(32, 3) * 3 + 1
+    actor.train()
+    actor(s)
+    actor.eval()
+    with torch.no_grad():
+        single = actor(s[:1])
+        batch = actor(s)[:1]
+    torch.testing.assert_close(single, batch)  # eval: per-sample, no batch coupling
+
+
+def test_bad_arguments_raise() -> None:
+    with pytest.raises(ValueError, match="hidden_sizes must be"):
+        Actor(3, 1, [])
+    with pytest.raises(ValueError, match="activation must be one of"):
+        Actor(3, 1, [4], activation="swish")
+    with pytest.raises(ValueError, match="action_input must be one of"):
+        Critic(3, 1, [4], action_input="third")
+    with pytest.raises(ValueError, match="obs_dim must be"):
+        Critic(0, 1, [4])
