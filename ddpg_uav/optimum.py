@@ -1,0 +1,310 @@
+"""Minimum-time references for both tasks (PAPER-NOTES item 6): the physical limit a policy is measured against.
+
+Both routines assume the coordinated level turn of PAPER-NOTES item 2 (eq. 3 with theta = 0): constant speed v,
+heading psi_c (counter-clockwise, x north, z east), dx/dt = v cos psi_c, dz/dt = -v sin psi_c and
+d psi_c/dt = -g Na / v with abs(Na) <= Na_max.  The turn rate is therefore bounded by w = g Na_max / v and the
+turn radius by R = v^2 / (g Na_max).
+
+Geometry of `position_min_time` (the paragraph the README quotes)
+------------------------------------------------------------------
+Work in the aircraft's frame, lengths in units of R: the aircraft sits at the origin heading along +a, +b is its
+left, the target centre is C = (a_T, b_T) and the goal is the closed disc of radius d = D_min / R around C (eq. 10).
+The time to first enter the disc is the minimum, over paths of bounded curvature, of their length to the disc
+boundary.  Pontryagin's principle for this problem (free final heading, target set a disc) says an optimal path is
+made of minimum-radius arcs (C) and straight segments (S), that every switch happens on the line through the entry
+point parallel to the terminal costate, which transversality makes the disc's normal there, and hence that a
+final straight segment points at C; the known point-target result (Bui, Souères, Boissonnat and Laumond) leaves
+C, CS and CC.  The routine therefore takes the minimum over, for both first-turn directions:
+(i) C: the first angle at which the minimum-radius circle enters the disc (circle-circle intersection, exact);
+(ii) CS: the arc that leaves the circle on the tangent through C, of length phi_t + sqrt(rho^2 - 1) - d, rho the
+distance from the circle centre to C (exact);
+(iii) "turn a, then go straight or turn the other way until first contact": for every first-arc angle a the
+straight continuation (ray-disc intersection) and the opposite-turn circle (circle-circle intersection) are exact,
+and a is searched on a grid of `grid_size` points over [0, 2 pi], seeded with the two exact angles at which the
+opposite circle passes through C (the point-target CC solutions, so that small discs are not missed) and refined
+by repeated local zooms around the best value.  Every candidate is a feasible path, so the result never
+undershoots the true optimum by more than rounding; the grid only decides how closely it approaches it.
+A start already inside the disc gives 0.  Time = length * R / v.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "G",
+    "attitude_min_time",
+    "max_turn_rate",
+    "position_min_time",
+    "turn_radius",
+]
+
+G: float = 9.81
+"""Standard gravity [m/s^2], the default of every routine here (the env's g must match)."""
+
+_TWO_PI = 2.0 * math.pi
+# A turn this close to a full circle is the same path as no turn: snapping it to 0 stops rounding in mod 2 pi
+# from turning "straight ahead" into "one full circle, then straight ahead".
+_FULL_TURN_SNAP = 1e-9
+# Elements per chunk of the (starts x grid) search, so memory stays bounded for any number of starts.
+_CHUNK_ELEMENTS = 1 << 21
+
+
+def _positive_scalar(name: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value}")
+    return value
+
+
+def _nonnegative_scalar(name: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value) or value < 0.0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+    return value
+
+
+def _finite_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    array = np.asarray(value, dtype=np.float64)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got non-finite entries")
+    return array
+
+
+def turn_radius(speed: float, na_max: float, g: float = G) -> float:
+    """Minimum turn radius of the coordinated level turn, R = v^2 / (g Na_max) [m] (PAPER-NOTES item 2)."""
+    speed = _positive_scalar("speed", speed)
+    return speed * speed / (_positive_scalar("g", g) * _positive_scalar("na_max", na_max))
+
+
+def max_turn_rate(speed: float, na_max: float, g: float = G) -> float:
+    """Maximum turn rate of the coordinated level turn, w = g Na_max / v [rad/s] (eq. 3 with theta = 0)."""
+    return _positive_scalar("g", g) * _positive_scalar("na_max", na_max) / _positive_scalar("speed", speed)
+
+
+def attitude_min_time(
+    heading_error0: ArrayLike,
+    speed: float,
+    na_max: float,
+    tolerance: float,
+    g: float = G,
+) -> NDArray[np.float64]:
+    """Minimum time to bring the heading error within `tolerance` (attitude task, eqs. 9 and 12).
+
+    With the turn rate bounded by w = g Na_max / v the fastest manoeuvre is bang-bang the shortest way round:
+    T* = max(abs(wrap(delta_psi_c0)) - tolerance, 0) * v / (g Na_max), with abs(wrap(.)) in [0, pi].
+
+    Args:
+        heading_error0: initial heading errors delta_psi_c0 = psi_T - psi_c0 [rad], any shape, any winding.
+        speed: v [m/s].
+        na_max: bound on the lateral overload abs(Na).
+        tolerance: end condition delta_psi_min of eq. (12) [rad].
+        g: gravity [m/s^2].
+
+    Returns:
+        float64 array of the shape of `heading_error0`, seconds.
+    """
+    error = _finite_array("heading_error0", heading_error0)
+    tolerance = _nonnegative_scalar("tolerance", tolerance)
+    rate = max_turn_rate(speed, na_max, g)
+    # Shortest way round: the magnitude of the error wrapped to [-pi, pi) lies in [0, pi].
+    magnitude = np.abs(np.mod(error + math.pi, _TWO_PI) - math.pi)
+    return np.maximum(magnitude - tolerance, 0.0) / rate
+
+
+def _circle_first_entry(
+    rel_a: NDArray[np.float64],
+    rel_b: NDArray[np.float64],
+    d: NDArray[np.float64],
+    theta0: NDArray[np.float64],
+    counter_clockwise: bool,
+) -> NDArray[np.float64]:
+    """Angle travelled on a unit circle from polar angle theta0 until first inside the disc (centre rel, radius d).
+
+    rel is the disc centre relative to the circle's centre.  Points of the circle at polar angle theta are inside
+    when 1 + rho^2 - 2 rho cos(theta - beta) <= d^2, i.e. cos(theta - beta) >= k = (1 + rho^2 - d^2) / (2 rho);
+    moving counter-clockwise the first such angle is beta - acos(k), clockwise beta + acos(k).  inf where the
+    circle misses the disc.  Callers handle starts already inside the disc.
+    """
+    rho = np.hypot(rel_a, rel_b)
+    beta = np.arctan2(rel_b, rel_a)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = (1.0 + rho * rho - d * d) / (2.0 * rho)
+    hits = k <= 1.0  # NaN (rho = 0, circle concentric with the disc) compares False: handled by the caller's inside test
+    half_width = np.arccos(np.clip(np.where(hits, k, 1.0), -1.0, 1.0))
+    if counter_clockwise:
+        angle = np.mod(beta - half_width - theta0, _TWO_PI)
+    else:
+        angle = np.mod(theta0 - beta - half_width, _TWO_PI)
+    angle = np.where(angle > _TWO_PI - _FULL_TURN_SNAP, 0.0, angle)
+    return np.where(hits, angle, np.inf)
+
+
+def _left_circle_entry(ca: NDArray[np.float64], cb: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Length of the pure left arc until it first enters the disc (family C; the left circle is centred at (0, 1))."""
+    return _circle_first_entry(ca, cb - 1.0, d, np.full_like(ca, -0.5 * math.pi), counter_clockwise=True)
+
+
+def _left_tangent(ca: NDArray[np.float64], cb: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Length of the left arc + straight path that ends aimed at C, stopped at the disc (family CS, exact).
+
+    The tangent from the unit circle centred at O = (0, 1) (travelled counter-clockwise from polar angle -pi/2)
+    to C leaves at polar angle beta - acos(1 / rho); the arc is phi_t = mod(beta - acos(1/rho) + pi/2, 2 pi) and
+    the straight part sqrt(rho^2 - 1).  Valid where C is outside the circle and the straight part reaches the disc
+    (otherwise the arc itself entered it first, which `_left_circle_entry` covers).
+    """
+    rel_b = cb - 1.0
+    rho = np.hypot(ca, rel_b)
+    outside = rho >= 1.0
+    safe_rho = np.where(outside, rho, 1.0)
+    phi = np.mod(np.arctan2(rel_b, ca) - np.arccos(1.0 / safe_rho) + 0.5 * math.pi, _TWO_PI)
+    phi = np.where(phi > _TWO_PI - _FULL_TURN_SNAP, 0.0, phi)
+    straight = np.sqrt(np.maximum(safe_rho * safe_rho - 1.0, 0.0))
+    return np.where(outside & (straight >= d), phi + straight - d, np.inf)
+
+
+def _after_left_arc(
+    a: NDArray[np.float64], ca: NDArray[np.float64], cb: NDArray[np.float64], d: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Length of "left arc of angle a, then straight or a right arc, until first inside the disc" (families CS, CC).
+
+    After the arc the pose is P = (sin a, 1 - cos a), heading a.  Straight on: ray-disc intersection at
+    s = along - sqrt(d^2 - perp^2).  Turning right: the circle centred at P + (sin a, -cos a), travelled clockwise
+    from polar angle a + pi/2.  Where P is already inside the disc the value is a, never below the exact C entry.
+    """
+    sin_a, cos_a = np.sin(a), np.cos(a)
+    pa, pb = sin_a, 1.0 - cos_a
+    wa, wb = ca - pa, cb - pb
+    inside = wa * wa + wb * wb <= d * d
+    along = wa * cos_a + wb * sin_a
+    perp_sq = np.maximum(wa * wa + wb * wb - along * along, 0.0)
+    chord_sq = d * d - perp_sq
+    ray = along - np.sqrt(np.maximum(chord_sq, 0.0))
+    ray = np.where((chord_sq >= 0.0) & (ray >= 0.0), ray, np.inf)
+    right = _circle_first_entry(ca - 2.0 * sin_a, cb - (1.0 - 2.0 * cos_a), d, a + 0.5 * math.pi, counter_clockwise=False)
+    return np.where(inside, a, a + np.minimum(ray, right))
+
+
+def _left_then_right_through_centre(ca: NDArray[np.float64], cb: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The (up to two) first-arc angles a at which the right circle after a left arc passes through C, shape (N, 2).
+
+    That circle is centred at (2 sin a, 1 - 2 cos a); unit distance to C gives
+    4 a_T sin a + 4 (1 - b_T) cos a = 3 + a_T^2 + (1 - b_T)^2, i.e. M cos(a - phi) = rhs.  These are the
+    point-target CC solutions; they seed the search so that a small disc inside the turning circle is not missed.
+    Missing solutions are returned as 0 (a harmless extra sample).
+    """
+    coef_sin, coef_cos = 4.0 * ca, 4.0 * (1.0 - cb)
+    rhs = 3.0 + ca * ca + (1.0 - cb) ** 2
+    magnitude = np.hypot(coef_sin, coef_cos)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = rhs / magnitude
+    solvable = np.abs(ratio) <= 1.0
+    offset = np.arccos(np.clip(np.where(solvable, ratio, 1.0), -1.0, 1.0))
+    phase = np.arctan2(coef_sin, coef_cos)
+    seeds = np.mod(np.stack([phase + offset, phase - offset], axis=-1), _TWO_PI)
+    return np.where(solvable[..., None], seeds, 0.0)
+
+
+def _left_first_length(
+    ca: NDArray[np.float64],
+    cb: NDArray[np.float64],
+    d: NDArray[np.float64],
+    grid_size: int,
+    refine_steps: int,
+    refine_points: int,
+) -> NDArray[np.float64]:
+    """Shortest length (units of R) to the disc over paths whose first turn, if any, is to the left."""
+    exact = np.minimum(_left_circle_entry(ca, cb, d), _left_tangent(ca, cb, d))
+    col_a, col_b, col_d = ca[:, None], cb[:, None], d[:, None]
+    grid = np.linspace(0.0, _TWO_PI, grid_size)
+    angles = np.concatenate([np.broadcast_to(grid, (ca.size, grid_size)), _left_then_right_through_centre(ca, cb)], axis=1)
+    values = _after_left_arc(angles, col_a, col_b, col_d)
+    best = np.argmin(values, axis=1)
+    rows = np.arange(ca.size)
+    centre, length = angles[rows, best], values[rows, best]
+    half_width = _TWO_PI / (grid_size - 1)
+    offsets = np.linspace(-1.0, 1.0, refine_points)
+    for _ in range(refine_steps):
+        # Zoom: the previous best is one of the samples (offset 0), so the value never gets worse.
+        local = np.clip(centre[:, None] + half_width * offsets, 0.0, _TWO_PI)
+        local_values = _after_left_arc(local, col_a, col_b, col_d)
+        best = np.argmin(local_values, axis=1)
+        centre, length = local[rows, best], np.minimum(length, local_values[rows, best])
+        half_width *= 2.0 / (refine_points - 1)
+    return np.minimum(exact, length)
+
+
+def position_min_time(
+    start_x: ArrayLike,
+    start_z: ArrayLike,
+    start_heading: ArrayLike,
+    target_x: ArrayLike,
+    target_z: ArrayLike,
+    speed: float,
+    na_max: float,
+    d_min: float,
+    g: float = G,
+    *,
+    grid_size: int = 1025,
+    refine_steps: int = 6,
+    refine_points: int = 17,
+) -> NDArray[np.float64]:
+    """Minimum time from a start pose to the D_min disc around a fixed target (position task, eqs. 6, 7 and 10).
+
+    The vehicle flies at constant speed v with turn radius at least R = v^2 / (g Na_max) and a free final heading
+    (PAPER-NOTES item 6).  T* = L* R / v, where L* is the shortest bounded-curvature length, in units of R, to the
+    disc of radius D_min / R: the minimum over the C, CS and CC families described in this module's docstring.
+    Starts already inside the disc give 0.
+
+    Args:
+        start_x, start_z: start position [m] (x north, z east); all position arguments broadcast together.
+        start_heading: psi_c at the start [rad] (0 = north, counter-clockwise positive).
+        target_x, target_z: target position [m].
+        speed: v [m/s].
+        na_max: bound on abs(Na).
+        d_min: radius of the end ring D_min [m], >= 0.
+        g: gravity [m/s^2].
+        grid_size: samples of the first-arc angle over [0, 2 pi] (family "turn, then straight or turn back").
+        refine_steps: local zooms around the best sample, each shrinking the window by (refine_points - 1) / 2.
+        refine_points: samples per zoom (odd, so the previous best is kept).
+
+    Returns:
+        float64 array of the broadcast shape of the position arguments, seconds.
+    """
+    radius = turn_radius(speed, na_max, g)
+    d_min = _nonnegative_scalar("d_min", d_min)
+    if grid_size < 3:
+        raise ValueError(f"grid_size must be >= 3, got {grid_size}")
+    if refine_steps < 0:
+        raise ValueError(f"refine_steps must be >= 0, got {refine_steps}")
+    if refine_points < 3 or refine_points % 2 == 0:
+        raise ValueError(f"refine_points must be odd and >= 3, got {refine_points}")
+    arrays = np.broadcast_arrays(
+        _finite_array("start_x", start_x),
+        _finite_array("start_z", start_z),
+        _finite_array("start_heading", start_heading),
+        _finite_array("target_x", target_x),
+        _finite_array("target_z", target_z),
+    )
+    shape = arrays[0].shape
+    sx, sz, heading, tx, tz = (array.reshape(-1) for array in arrays)
+    # Aircraft frame in units of R: forward a along the heading, b to the left.  In (x, -z) the heading is an
+    # ordinary counter-clockwise angle (contract: psi_los = atan2(-(z_T - z), x_T - x)).
+    north, west = (tx - sx) / radius, -(tz - sz) / radius
+    cos_h, sin_h = np.cos(heading), np.sin(heading)
+    ca = north * cos_h + west * sin_h
+    cb = -north * sin_h + west * cos_h
+    d = np.full_like(ca, d_min / radius)
+    length = np.empty_like(ca)
+    chunk = max(1, _CHUNK_ELEMENTS // grid_size)
+    for start in range(0, ca.size, chunk):  # chunks of starts bound memory; each chunk is fully vectorised
+        part = slice(start, start + chunk)
+        pa, pb, pd = ca[part], cb[part], d[part]
+        # Right-first paths are the mirror image (b -> -b) of left-first ones.
+        left = _left_first_length(pa, pb, pd, grid_size, refine_steps, refine_points)
+        right = _left_first_length(pa, -pb, pd, grid_size, refine_steps, refine_points)
+        length[part] = np.where(np.hypot(pa, pb) <= pd, 0.0, np.minimum(left, right))
+    return (length * radius / speed).reshape(shape)
