@@ -1,0 +1,4 @@
+# The paper's attitude task (section 4.2). Every key and its meaning: ddpg_uav/envs/params.py, AttitudeParams.
+defaults:
+  - attitude_schema
+  - _self_

@@ -1,0 +1,4 @@
+# The paper's position task (section 4.1). Every key and its meaning: ddpg_uav/envs/params.py, PositionParams.
+defaults:
+  - position_schema
+  - _self_

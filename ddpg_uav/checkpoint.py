@@ -1,0 +1,69 @@
+"""Checkpoint files: atomic writes, and loads that cannot run code.
+
+A checkpoint is a dict of tensors and plain data (numbers, strings, lists, dicts) only, so it loads
+with ``torch.load(..., weights_only=True)``: a file that carries pickled code is refused and nothing
+in it runs. Writes go to a temporary file in the same directory, are flushed and fsynced, then renamed
+over the target, so a crash at any moment leaves the previous checkpoint intact.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+FORMAT_VERSION = 1
+KIND = "ddpg-uav-checkpoint"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used: unsafe, corrupt, of another format, or of another shape."""
+
+
+def save_checkpoint(payload: dict[str, Any], path: Path) -> Path:
+    """Write ``payload`` (plus format tags) to ``path`` atomically; return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"kind": KIND, "format_version": FORMAT_VERSION, **payload}
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            torch.save(data, handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp_name, path)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)  # make the rename itself durable
+    finally:
+        os.close(dir_fd)
+    return path
+
+
+def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Load a checkpoint safely (``weights_only=True``) and check its format tags."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path} does not exist")
+    try:
+        data = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as err:
+        first_line = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise CheckpointError(
+            f"checkpoint {path} was refused: it holds more than tensors and plain data ({first_line})"
+        ) from None
+    except (RuntimeError, EOFError, OSError) as err:
+        raise CheckpointError(f"checkpoint {path} cannot be read: {err}") from None
+    if not isinstance(data, dict) or data.get("kind") != KIND:
+        raise CheckpointError(f"{path} is not a ddpg-uav checkpoint")
+    version = data.get("format_version")
+    if version != FORMAT_VERSION:
+        raise CheckpointError(f"checkpoint {path} has format version {version}, this code reads {FORMAT_VERSION}")
+    return data

@@ -1,0 +1,212 @@
+"""Typed configuration: the dataclass schemas Hydra composes ``conf/`` against.
+
+Each group has a schema in Hydra's ConfigStore, so an unknown key or a wrong type fails at start with
+Hydra's own message. Range checks (``dt > 0``, ``0 < tau <= 1``, ...) are not expressible as types;
+:func:`validate` runs them before any work and raises :class:`ConfigError` with one line naming the key.
+
+The dataclasses of the parts live with the code that uses them (:class:`~ddpg_uav.envs.params.PositionParams`,
+:class:`~ddpg_uav.agent.ddpg.AgentConfig`, :class:`TrainConfig`, :class:`EvalConfig`); this module only
+assembles them into one tree and registers it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from ddpg_uav.agent.ddpg import AgentConfig
+from ddpg_uav.envs.params import AttitudeParams, PositionParams
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "conf"  # the repo's conf/ (editable install)
+
+
+class ConfigError(ValueError):
+    """A configuration value outside its allowed range; the message is one line naming the key."""
+
+
+class TaskName(str, Enum):
+    POSITION = "position"
+    ATTITUDE = "attitude"
+    GYM = "gym"
+    # Lower-case aliases: OmegaConf parses enum values by member name (a checkpoint stores "position").
+    position = "position"
+    attitude = "attitude"
+    gym = "gym"
+
+
+@dataclass
+class PositionTaskConfig(PositionParams):
+    """``task=position``: the paper's position task (section 4.1); every field of :class:`PositionParams`."""
+
+    name: TaskName = TaskName.POSITION
+    env_id: str = "UAVPosition-v0"
+
+
+@dataclass
+class AttitudeTaskConfig(AttitudeParams):
+    """``task=attitude``: the paper's attitude task (section 4.2); every field of :class:`AttitudeParams`."""
+
+    name: TaskName = TaskName.ATTITUDE
+    env_id: str = "UAVAttitude-v0"
+
+
+@dataclass
+class GymTaskConfig:
+    """``task=gym task.env_id=Pendulum-v1``: any Gymnasium env with Box observation and action spaces."""
+
+    name: TaskName = TaskName.GYM
+    env_id: str = "Pendulum-v1"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class TrainConfig:
+    """The training budget and its bookkeeping (Table 1's M and T live in the task and here)."""
+
+    total_steps: int = 100_000  # env transitions, all envs together
+    max_episodes: Optional[int] = None  # Table 1's M; None: only total_steps bounds the run
+    num_envs: int = 1
+    learning_starts: int = 0  # random-action warm-up transitions; Table 1 has none
+    updates_per_step: Optional[int] = None  # gradient updates per vector step; None: num_envs (one per transition)
+    log_every: int = 1_000  # env transitions between scalar logs (the only host syncs of the loop)
+    eval_every: int = 10_000  # env transitions between evaluations (rolling best checkpoint, trajectory figure)
+    eval_episodes: int = 100
+    checkpoint_every: int = 50_000
+    success_window: int = 100  # episodes in the rolling success rate
+    torch_threads: Optional[int] = None  # None: leave torch's default
+    progress: bool = True
+
+
+@dataclass
+class EvalConfig:
+    """``ddpg_uav.evaluate``: test episodes with a = mu(s) (eq. 25)."""
+
+    episodes: int = 1_000
+    seed_offset: int = 1_000_000  # evaluation seeds = seed + offset: disjoint from training seeds
+    num_envs: int = 1_000  # episodes run side by side in one vector env
+    figure_episodes: int = 4  # trajectories in the paper-style figure (Fig. 8 / Fig. 9 show four)
+    out_dir: Optional[str] = None  # default: <run>/eval, or outputs/eval/<task>/<time> for a shipped policy
+    run: Optional[str] = None  # run dir or checkpoint; None: newest run of the task, else the shipped policy
+    outputs_root: str = "outputs"
+
+
+@dataclass
+class Config:
+    task: Any = MISSING
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    seed: int = 0
+    device: str = "auto"
+
+
+def register_configs() -> None:
+    """Register every schema with Hydra's ConfigStore (idempotent)."""
+    cs = ConfigStore.instance()
+    cs.store(name="config_schema", node=Config)
+    cs.store(group="task", name="position_schema", node=PositionTaskConfig)
+    cs.store(group="task", name="attitude_schema", node=AttitudeTaskConfig)
+    cs.store(group="task", name="gym_schema", node=GymTaskConfig)
+    cs.store(group="agent", name="ddpg_schema", node=AgentConfig)
+
+
+def _require(ok: bool, key: str, allowed: str, value: Any) -> None:
+    if not ok:
+        raise ConfigError(f"{key} must be {allowed}, got {value!r}")
+
+
+def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
+    _require(train.total_steps >= 1, "train.total_steps", ">= 1", train.total_steps)
+    _require(train.num_envs >= 1, "train.num_envs", ">= 1", train.num_envs)
+    _require(train.learning_starts >= 0, "train.learning_starts", ">= 0", train.learning_starts)
+    if train.max_episodes is not None:
+        _require(train.max_episodes >= 1, "train.max_episodes", ">= 1 or null", train.max_episodes)
+    if train.updates_per_step is not None:
+        _require(train.updates_per_step >= 0, "train.updates_per_step", ">= 0 or null", train.updates_per_step)
+    for key in ("log_every", "eval_every", "eval_episodes", "checkpoint_every", "success_window"):
+        value = getattr(train, key)
+        _require(value >= 1, f"train.{key}", ">= 1", value)
+    if train.torch_threads is not None:
+        _require(train.torch_threads >= 1, "train.torch_threads", ">= 1 or null", train.torch_threads)
+    _require(
+        agent.batch_size <= agent.buffer_size,
+        "agent.batch_size",
+        f"<= agent.buffer_size ({agent.buffer_size})",
+        agent.batch_size,
+    )
+
+
+def _check_eval(ev: EvalConfig) -> None:
+    for key in ("episodes", "num_envs", "figure_episodes"):
+        value = getattr(ev, key)
+        _require(value >= 1, f"eval.{key}", ">= 1", value)
+    _require(ev.seed_offset >= 0, "eval.seed_offset", ">= 0", ev.seed_offset)
+
+
+def _check_device(device: str) -> None:
+    ok = device in ("auto", "cpu", "mps") or device == "cuda" or device.startswith("cuda:")
+    _require(ok, "device", "'auto', 'cpu', 'cuda', 'cuda:N' or 'mps'", device)
+
+
+def _typed_group(node: Any, prefix: str) -> Any:
+    """One group as its dataclass; the dataclass's own checks (``__post_init__``) name the key with its group."""
+    try:
+        return OmegaConf.to_object(node) if isinstance(node, DictConfig) else node
+    except ValueError as err:
+        message = str(err).strip().splitlines()[0]
+        raise ConfigError(message if message.startswith(prefix) else prefix + message) from None
+
+
+def validate(cfg: DictConfig | Config) -> Config:
+    """Run every range check; return the config as typed dataclass objects.
+
+    Raises :class:`ConfigError` (one line, naming the key) on the first value out of range, before any work.
+    """
+    if isinstance(cfg, DictConfig):
+        typed = Config(
+            task=_typed_group(cfg.task, "task."),
+            agent=_typed_group(cfg.agent, "agent."),
+            train=_typed_group(cfg.train, "train."),
+            eval=_typed_group(cfg.eval, "eval."),
+            seed=int(cfg.seed),
+            device=str(cfg.device),
+        )
+    else:
+        typed = cfg
+    from ddpg_uav.tasks import task_params  # the task module imports this one
+
+    try:
+        task_params(typed.task)
+    except ValueError as err:
+        raise ConfigError(f"task.{err}") from None
+    try:
+        typed.agent.validate()
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    _check_train(typed.train, typed.agent)
+    _check_eval(typed.eval)
+    _check_device(typed.device)
+    return typed
+
+
+def _plain_values(value: Any) -> Any:
+    if isinstance(value, Enum):
+        return value.value
+    if isinstance(value, dict):
+        return {k: _plain_values(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain_values(v) for v in value]
+    return value
+
+
+def to_plain(cfg: Any) -> dict[str, Any]:
+    """The config as plain data (enums as their values): what checkpoints and metrics.json store."""
+    if dataclasses.is_dataclass(cfg):
+        cfg = OmegaConf.structured(cfg)
+    return _plain_values(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[return-value]

@@ -1,0 +1,148 @@
+"""Test episodes with the deterministic policy a = mu(s) (eq. 25), vectorised, and their statistics."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+from ddpg_uav.tasks import make_vector_env, task_name, task_params
+
+PolicyFn = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class Trajectory:
+    """One recorded test episode: aircraft states s_0..s_T (T+1 rows), rewards r_1..r_T, its target."""
+
+    states: np.ndarray
+    rewards: np.ndarray
+    target: np.ndarray
+    success: bool
+    dt: float
+
+
+@dataclass
+class EpisodeResults:
+    """Per-episode outcomes of a batch of test episodes (arrays of length ``episodes``)."""
+
+    returns: np.ndarray
+    steps: np.ndarray
+    success: Optional[np.ndarray]  # None for envs without a success notion (task=gym)
+    final_error: Optional[np.ndarray]  # distance [m] or heading error [rad]; None for task=gym
+    start_states: Optional[np.ndarray]  # (episodes, 6) aircraft states at reset
+    targets: Optional[np.ndarray]  # position: (episodes, 2) [x, z]; attitude: (episodes,) heading
+    trajectories: list[Trajectory]
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion (95% for the default z)."""
+    if trials <= 0:
+        return (math.nan, math.nan)
+    p = successes / trials
+    denom = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def error_key(task: str) -> Optional[str]:
+    return {"position": "distance", "attitude": "heading_error"}.get(task)
+
+
+def run_episodes(
+    policy: PolicyFn,
+    task_cfg: Any,
+    episodes: int,
+    seed: int,
+    num_envs: int = 1_000,
+    record: int = 4,
+) -> EpisodeResults:
+    """Run ``episodes`` test episodes, ``num_envs`` side by side, each env's first episode counted once.
+
+    Episode k of chunk c starts from ``reset(seed=seed + c)``: the same seed gives the same starts.
+    The first ``record`` episodes are kept whole for the figures.
+    """
+    name = task_name(task_cfg)
+    key = error_key(name)
+    params = task_params(task_cfg)
+    dt = float(params.dt) if params is not None else 1.0
+    chunks: list[dict[str, np.ndarray]] = []
+    trajectories: list[Trajectory] = []
+    done_so_far = 0
+    for chunk in range(math.ceil(episodes / num_envs)):
+        n = min(num_envs, episodes - done_so_far)
+        env = make_vector_env(task_cfg, n)
+        try:
+            obs, info = env.reset(seed=seed + chunk)
+            out = {"returns": np.zeros(n), "steps": np.zeros(n, dtype=np.int64)}
+            if key is not None:
+                out.update(success=np.zeros(n, dtype=bool), final_error=np.zeros(n),
+                           start_states=np.array(info["state"], dtype=np.float64),
+                           targets=np.array(info["target"], dtype=np.float64))
+            n_rec = min(max(record - len(trajectories), 0), n) if key is not None else 0
+            rec_states = [[info["state"][i].copy()] for i in range(n_rec)]
+            rec_rewards: list[list[float]] = [[] for _ in range(n_rec)]
+            active = np.ones(n, dtype=bool)
+            while active.any():
+                obs, reward, terminated, truncated, info = env.step(policy(obs))
+                out["returns"][active] += reward[active]
+                out["steps"][active] += 1
+                for i in range(n_rec):
+                    if active[i]:
+                        rec_states[i].append(info["state"][i].copy())
+                        rec_rewards[i].append(float(reward[i]))
+                ended = (terminated | truncated) & active
+                if key is not None and ended.any():
+                    out["success"][ended] = info["success"][ended]
+                    out["final_error"][ended] = info[key][ended]
+                active &= ~ended
+            for i in range(n_rec):
+                trajectories.append(Trajectory(np.array(rec_states[i]), np.array(rec_rewards[i]),
+                                               out["targets"][i], bool(out["success"][i]), dt))
+        finally:
+            env.close()
+        chunks.append(out)
+        done_so_far += n
+
+    def cat(field: str) -> Optional[np.ndarray]:
+        return np.concatenate([c[field] for c in chunks]) if field in chunks[0] else None
+
+    return EpisodeResults(cat("returns"), cat("steps"), cat("success"), cat("final_error"),
+                          cat("start_states"), cat("targets"), trajectories)
+
+
+def summarize(results: EpisodeResults, time_ratio: Optional[np.ndarray] = None) -> dict[str, Any]:
+    """Scalar statistics of a batch of test episodes (what metrics.json holds, less the config)."""
+    n = len(results.returns)
+    summary: dict[str, Any] = {
+        "episodes": n,
+        "mean_return": float(np.mean(results.returns)),
+        "std_return": float(np.std(results.returns)),
+        "mean_steps": float(np.mean(results.steps)),
+    }
+    if results.success is not None and results.final_error is not None:
+        wins = int(results.success.sum())
+        lo, hi = wilson_interval(wins, n)
+        won_steps = results.steps[results.success]
+        err = np.abs(results.final_error)
+        summary.update(
+            success_rate=wins / n,
+            success_ci95=[lo, hi],
+            successes=wins,
+            mean_steps_to_success=float(np.mean(won_steps)) if wins else None,
+            median_steps_to_success=float(np.median(won_steps)) if wins else None,
+            final_error_mean=float(np.mean(err)),
+            final_error_median=float(np.median(err)),
+            final_error_p95=float(np.percentile(err, 95)),
+            final_error_max=float(np.max(err)),
+        )
+    if time_ratio is not None and results.success is not None:
+        ratios = time_ratio[results.success & np.isfinite(time_ratio)]
+        summary.update(
+            time_ratio_mean=float(np.mean(ratios)) if ratios.size else None,
+            time_ratio_median=float(np.median(ratios)) if ratios.size else None,
+        )
+    return summary

@@ -1,0 +1,99 @@
+"""Figures in the paper's layout: Fig. 8 (position task) and Fig. 9 (attitude task), and a return histogram.
+
+Top-down maps put east (z) to the right and north (x) up, so a right turn (Na > 0) looks like one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: no display needed, in CI or over ssh
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from ddpg_uav.evaluation import Trajectory  # noqa: E402
+
+STATE_X, STATE_Z, STATE_PSI = 3, 5, 2
+
+
+def position_figure(trajectories: Sequence[Trajectory], d_min: float) -> Figure:
+    """Fig. 8 layout: trajectories with start (red), end (green) and the endpoint ring; rewards below."""
+    cols = max(len(trajectories), 1)
+    fig, axes = plt.subplots(2, cols, figsize=(3.6 * cols, 6.4), squeeze=False)
+    for col, traj in enumerate(trajectories):
+        top, bottom = axes[0, col], axes[1, col]
+        x_km, z_km = traj.states[:, STATE_X] / 1e3, traj.states[:, STATE_Z] / 1e3
+        tx, tz = traj.target[0] / 1e3, traj.target[1] / 1e3
+        top.plot(z_km, x_km, "r-", lw=1.5, label="trajectory")
+        top.plot(z_km[0], x_km[0], "o", color="red", label="start")
+        top.plot(z_km[-1], x_km[-1], "o", color="green", label="end")
+        top.add_patch(plt.Circle((tz, tx), d_min / 1e3, fill=False, ls="--", color="k", label="endpoint ring"))
+        top.plot(tz, tx, "k+")
+        top.set_aspect("equal", adjustable="datalim")
+        top.set_xlabel("z (east) [km]")
+        top.set_ylabel("x (north) [km]")
+        top.set_title(f"{'success' if traj.success else 'failure'}, {len(traj.rewards)} steps", fontsize=9)
+        bottom.plot(np.arange(1, len(traj.rewards) + 1) * traj.dt, traj.rewards, "b-")
+        bottom.set_xlabel("time [s]")
+        bottom.set_ylabel("reward")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    fig.suptitle("Position task: test episodes, a = mu(s) (eq. 25)")
+    fig.tight_layout()
+    return fig
+
+
+def attitude_figure(trajectories: Sequence[Trajectory]) -> Figure:
+    """Fig. 9 layout: trajectories with final (green) and target (blue) heading lines; heading and reward below."""
+    cols = max(len(trajectories), 1)
+    fig, axes = plt.subplots(2, cols, figsize=(3.6 * cols, 6.4), squeeze=False)
+    for col, traj in enumerate(trajectories):
+        top, bottom = axes[0, col], axes[1, col]
+        x_km, z_km = traj.states[:, STATE_X] / 1e3, traj.states[:, STATE_Z] / 1e3
+        psi_end, psi_target = traj.states[-1, STATE_PSI], float(traj.target)
+        span = max(np.ptp(x_km), np.ptp(z_km), 1.0)
+        top.plot(z_km, x_km, "r-", lw=1.5, label="trajectory")
+        top.plot(z_km[0], x_km[0], "o", color="red", label="start")
+        for psi, style, label in ((psi_end, "g:", "final heading"), (psi_target, "b:", "target heading")):
+            # heading psi points along (dx, dz) = (cos psi, -sin psi)
+            top.plot([z_km[-1], z_km[-1] - span * np.sin(psi)], [x_km[-1], x_km[-1] + span * np.cos(psi)], style,
+                     lw=1.5, label=label)
+        top.set_aspect("equal", adjustable="datalim")
+        top.set_xlabel("z (east) [km]")
+        top.set_ylabel("x (north) [km]")
+        top.set_title(f"end {np.degrees(psi_end):.1f} deg, target {np.degrees(psi_target):.1f} deg", fontsize=9)
+        time = np.arange(len(traj.states)) * traj.dt
+        heading_deg = np.degrees(np.unwrap(traj.states[:, STATE_PSI]))
+        target_deg = np.degrees(psi_target) + 360.0 * np.round((heading_deg[-1] - np.degrees(psi_target)) / 360.0)
+        bottom.plot(time, heading_deg, "r-", label="heading")
+        bottom.axhline(target_deg, color="g", ls="--", label="target")
+        bottom.set_xlabel("time [s]")
+        bottom.set_ylabel("heading [deg]")
+        twin = bottom.twinx()
+        twin.plot(time[1:], traj.rewards, "b-", lw=0.8, alpha=0.6, label="reward")
+        twin.set_ylabel("reward")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    axes[1, 0].legend(fontsize=7, loc="best")
+    fig.suptitle("Attitude task: test episodes, a = mu(s) (eq. 25)")
+    fig.tight_layout()
+    return fig
+
+
+def return_histogram(returns: np.ndarray, title: str) -> Figure:
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.hist(returns, bins=30, color="tab:blue")
+    ax.set_xlabel("episode return")
+    ax.set_ylabel("episodes")
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def save_figure(fig: Figure, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

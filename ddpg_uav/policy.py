@@ -1,0 +1,157 @@
+"""The trained deterministic policy a = mu(s) (eq. 25) as a plain callable, and how to load one.
+
+``load_policy("position")`` loads the policy shipped with the package; ``load_policy(path)`` loads a
+checkpoint file or the best (else latest) checkpoint of a run directory. The result maps a batch of raw
+env observations, shape (N, obs_dim), to env actions, shape (N, action_dim), deterministically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from omegaconf import OmegaConf
+
+from ddpg_uav.agent.ddpg import AgentConfig
+from ddpg_uav.agent.networks import Actor
+from ddpg_uav.agent.scaling import scale_action
+from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
+
+SHIPPED_DIR = Path(__file__).resolve().parent / "policies"
+SHIPPED_TASKS = ("position", "attitude")
+
+
+@dataclass(frozen=True)
+class ObservationScaler:
+    """Affine map of observations to [-1, 1] from finite Box bounds (the paper normalises states before the
+    networks, section 3.2). The UAV envs already give normalised observations, and a Box with an infinite
+    bound has no range to normalise by: both pass through unchanged (offset 0, scale 1)."""
+
+    offset: np.ndarray
+    scale: np.ndarray
+
+    @classmethod
+    def for_space(cls, space: spaces.Box, already_normalized: bool) -> "ObservationScaler":
+        low = np.asarray(space.low, dtype=np.float64).reshape(-1)
+        high = np.asarray(space.high, dtype=np.float64).reshape(-1)
+        if already_normalized or not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+            return cls(np.zeros_like(low, dtype=np.float32), np.ones_like(low, dtype=np.float32))
+        half_range = np.where(high > low, (high - low) / 2.0, 1.0)
+        return cls(((high + low) / 2.0).astype(np.float32), (1.0 / half_range).astype(np.float32))
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return ((np.asarray(obs, dtype=np.float32) - self.offset) * self.scale).astype(np.float32, copy=False)
+
+    def state(self) -> dict[str, list[float]]:
+        return {"offset": self.offset.tolist(), "scale": self.scale.tolist()}
+
+    @classmethod
+    def from_state(cls, state: dict[str, list[float]]) -> "ObservationScaler":
+        return cls(np.asarray(state["offset"], dtype=np.float32), np.asarray(state["scale"], dtype=np.float32))
+
+
+def agent_config_from_plain(values: dict[str, Any]) -> AgentConfig:
+    """Rebuild a typed :class:`AgentConfig` (enums included) from the plain dict a checkpoint stores."""
+    merged = OmegaConf.merge(OmegaConf.structured(AgentConfig), values)
+    return OmegaConf.to_object(merged)  # type: ignore[return-value]
+
+
+class Policy:
+    """Deterministic policy a = mu(s) (eq. 25) on raw env observations, returning env actions."""
+
+    def __init__(
+        self,
+        actor: torch.nn.Module,
+        observation_scaler: ObservationScaler,
+        action_low: np.ndarray,
+        action_high: np.ndarray,
+        meta: dict[str, Any] | None = None,
+    ) -> None:
+        self.actor = actor
+        self.observation_scaler = observation_scaler
+        self.action_low = np.asarray(action_low, dtype=np.float32)
+        self.action_high = np.asarray(action_high, dtype=np.float32)
+        self.meta = dict(meta or {})
+        self._device = next(actor.parameters()).device
+        self.obs_dim = int(observation_scaler.offset.shape[0])
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(f"observations must have shape (N, {self.obs_dim}), got {obs.shape}")
+        was_training = self.actor.training  # the training loop evaluates its live actor: restore its mode
+        self.actor.eval()
+        try:
+            with torch.inference_mode():
+                normalized = torch.as_tensor(self.observation_scaler(obs), device=self._device)
+                action = self.actor(normalized).cpu().numpy()
+        finally:
+            self.actor.train(was_training)
+        return scale_action(action, self.action_low, self.action_high).astype(np.float32, copy=False)
+
+
+def policy_payload(
+    actor: torch.nn.Module,
+    agent_config: dict[str, Any],
+    observation_scaler: ObservationScaler,
+    action_space: spaces.Box,
+    task: dict[str, Any],
+) -> dict[str, Any]:
+    """The part of a checkpoint that :func:`load_policy` reads: the actor and what it needs around it."""
+    return {
+        "actor": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
+        "agent_config": agent_config,
+        "obs_dim": int(observation_scaler.offset.shape[0]),
+        "action_dim": int(np.prod(action_space.shape)),
+        "observation_scaler": observation_scaler.state(),
+        "action_low": np.asarray(action_space.low, dtype=np.float64).reshape(-1).tolist(),
+        "action_high": np.asarray(action_space.high, dtype=np.float64).reshape(-1).tolist(),
+        "task": task,
+    }
+
+
+def resolve_checkpoint(task_or_path: str | Path) -> Path:
+    """A shipped task name, a checkpoint file, or a run dir (its best, else latest, checkpoint) -> file."""
+    if str(task_or_path) in SHIPPED_TASKS:
+        return SHIPPED_DIR / f"{task_or_path}.pt"
+    path = Path(task_or_path)
+    if path.is_dir():
+        for name in ("best.pt", "latest.pt"):
+            candidate = path / "checkpoints" / name
+            if candidate.is_file():
+                return candidate
+        raise CheckpointError(f"run dir {path} has no checkpoints/best.pt or checkpoints/latest.pt")
+    if not path.exists():
+        raise CheckpointError(
+            f"{task_or_path!r} is neither a shipped task ({', '.join(SHIPPED_TASKS)}) nor an existing file or run dir"
+        )
+    return path
+
+
+def load_policy(task_or_path: str | Path, device: str | torch.device = "cpu") -> Policy:
+    """Load a deterministic policy: a shipped task name (``"position"``, ``"attitude"``), a checkpoint
+    file, or a run directory. Loading never runs code from the file (``weights_only=True``)."""
+    path = resolve_checkpoint(task_or_path)
+    data = load_checkpoint(path, map_location=device)
+    payload = data.get("policy")
+    if not isinstance(payload, dict):
+        raise CheckpointError(f"checkpoint {path} has no policy section")
+    config = agent_config_from_plain(payload["agent_config"])
+    actor = Actor(payload["obs_dim"], payload["action_dim"], config.hidden_sizes, config.activation,
+                  config.batch_norm, config.final_layer_init).to(device)
+    try:
+        actor.load_state_dict(payload["actor"])
+    except RuntimeError as err:
+        raise CheckpointError(f"checkpoint {path}: actor weights do not fit the network it describes: {err}") from None
+    meta = {"checkpoint": str(path), "task": payload.get("task", {}), "step": data.get("progress", {}).get("step")}
+    return Policy(
+        actor,
+        ObservationScaler.from_state(payload["observation_scaler"]),
+        np.asarray(payload["action_low"]),
+        np.asarray(payload["action_high"]),
+        meta,
+    )

@@ -1,0 +1,24 @@
+"""Shared fixtures: Hydra composition of the repo's conf/ with the compose API."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig
+
+import ddpg_uav  # noqa: F401  (registers the envs)
+from ddpg_uav.config import CONFIG_DIR, register_configs
+
+
+@pytest.fixture
+def compose_config() -> Callable[..., DictConfig]:
+    """compose_config("task=attitude", "agent.tau=0.1") -> the composed (untyped-checked) DictConfig."""
+    register_configs()
+
+    def _compose(*overrides: str, config_name: str = "config") -> DictConfig:
+        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+            return compose(config_name=config_name, overrides=list(overrides))
+
+    return _compose

@@ -1,0 +1,86 @@
+"""Checkpoints: atomic writes, safe loads, format tags."""
+
+from __future__ import annotations
+
+import os
+import pickle
+from pathlib import Path
+
+import pytest
+import torch
+
+from ddpg_uav.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+
+
+def test_round_trip(tmp_path: Path) -> None:
+    payload = {"weights": torch.arange(5.0), "progress": {"step": 3, "name": "x", "values": [1.0, float("inf")]}}
+    path = save_checkpoint(payload, tmp_path / "a" / "ckpt.pt")
+    loaded = load_checkpoint(path)
+    assert torch.equal(loaded["weights"], payload["weights"])
+    assert loaded["progress"] == payload["progress"]
+    assert list(path.parent.iterdir()) == [path]  # no temporary file left behind
+
+
+class _WritesMarker:
+    """Unpickling this object would create a marker file: proof that a load ran code."""
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (Path(self.marker),))
+
+
+def test_file_carrying_code_is_refused_and_nothing_runs(tmp_path: Path) -> None:
+    marker = tmp_path / "code_ran"
+    path = tmp_path / "evil.pt"
+    torch.save({"kind": "ddpg-uav-checkpoint", "format_version": 1, "x": _WritesMarker(str(marker))}, path)
+    with pytest.raises(CheckpointError, match="refused"):
+        load_checkpoint(path)
+    assert not marker.exists()
+    # the same file does run code under a plain pickle load: the test's file really is dangerous
+    with path.open("rb") as handle:
+        torch.load(handle, weights_only=False)
+    assert marker.exists()
+
+
+def test_foreign_or_versioned_files_are_refused(tmp_path: Path) -> None:
+    torch.save({"something": 1}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="not a ddpg-uav checkpoint"):
+        load_checkpoint(tmp_path / "other.pt")
+    torch.save({"kind": "ddpg-uav-checkpoint", "format_version": 999}, tmp_path / "future.pt")
+    with pytest.raises(CheckpointError, match="format version 999"):
+        load_checkpoint(tmp_path / "future.pt")
+    with pytest.raises(CheckpointError, match="does not exist"):
+        load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_truncated_file_is_refused(tmp_path: Path) -> None:
+    path = save_checkpoint({"w": torch.zeros(1000)}, tmp_path / "c.pt")
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError):
+        load_checkpoint(path)
+
+
+def test_failed_write_keeps_previous_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = save_checkpoint({"w": torch.ones(3)}, tmp_path / "latest.pt")
+
+    def failing_save(obj, handle, *args, **kwargs):
+        handle.write(b"partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(torch, "save", failing_save)
+    with pytest.raises(OSError):
+        save_checkpoint({"w": torch.zeros(3)}, path)
+    monkeypatch.undo()
+    assert torch.equal(load_checkpoint(path)["w"], torch.ones(3))
+    assert sorted(os.listdir(tmp_path)) == ["latest.pt"]
+
+
+def test_pickle_error_type_is_what_torch_raises(tmp_path: Path) -> None:
+    # guards the except clause in load_checkpoint against a change in torch's refusal type
+    path = tmp_path / "evil.pt"
+    torch.save({"x": _WritesMarker(str(tmp_path / "m"))}, path)
+    with pytest.raises(pickle.UnpicklingError):
+        torch.load(path, weights_only=True)

@@ -1,0 +1,123 @@
+"""Config composition (Hydra compose API) and the refusals of bad keys, types and values."""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+import sys
+
+import pytest
+
+from hydra.errors import ConfigCompositionException
+
+from ddpg_uav.agent.ddpg import AgentConfig
+from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, TaskName, validate
+from ddpg_uav.envs.params import AttitudeParams, PositionParams
+
+TASKS = [p.stem for p in (CONFIG_DIR / "task").glob("*.yaml")]
+AGENTS = [p.stem for p in (CONFIG_DIR / "agent").glob("*.yaml")]
+EXPERIMENTS = [None] + [p.stem for p in (CONFIG_DIR / "experiment").glob("*.yaml")]
+
+
+def test_groups_exist() -> None:
+    assert {"position", "attitude", "gym"} <= set(TASKS)
+    assert "ddpg" in AGENTS
+    assert "paper" in EXPERIMENTS
+
+
+@pytest.mark.parametrize("task,agent,experiment", list(itertools.product(TASKS, AGENTS, EXPERIMENTS)))
+def test_every_combination_composes_and_validates(compose_config, task, agent, experiment) -> None:
+    overrides = [f"task={task}", f"agent={agent}"] + ([f"experiment={experiment}"] if experiment else [])
+    cfg = compose_config(*overrides)
+    typed = validate(cfg)
+    assert isinstance(typed, Config)
+    assert isinstance(typed.agent, AgentConfig)
+    assert typed.task.name == TaskName(task)
+
+
+def test_task_schema_defaults_are_the_params_defaults(compose_config) -> None:
+    position = validate(compose_config("task=position")).task
+    attitude = validate(compose_config("task=attitude")).task
+    assert position.speed == PositionParams().speed and position.d_min == PositionParams().d_min
+    assert attitude.heading_tolerance == AttitudeParams().heading_tolerance
+
+
+def test_paper_preset_is_section_4(compose_config) -> None:
+    typed = validate(compose_config("experiment=paper"))
+    assert typed.train.max_episodes == 1000
+    assert typed.task.max_steps == 500
+    assert typed.task.dt == pytest.approx(0.1)
+    assert typed.train.num_envs == 1 and typed.train.learning_starts == 0
+
+
+def test_user_facing_keys_exist(compose_config) -> None:
+    cfg = compose_config(
+        "agent.hidden_sizes=[256,256]", "agent.batch_size=128", "agent.buffer_size=5000", "agent.gamma=0.98",
+        "agent.tau=0.01", "agent.actor_lr=3e-4", "agent.critic_lr=3e-4", "train.total_steps=123",
+        "train.num_envs=4", "train.learning_starts=10", "seed=7",
+    )
+    typed = validate(cfg)
+    assert typed.agent.hidden_sizes == [256, 256]
+    assert (typed.agent.batch_size, typed.agent.buffer_size, typed.train.num_envs, typed.seed) == (128, 5000, 4, 7)
+
+
+@pytest.mark.parametrize("override", ["agent.bogus=1", "train.bogus=1", "task.bogus=1", "bogus=1"])
+def test_unknown_key_fails_at_composition(compose_config, override) -> None:
+    with pytest.raises(ConfigCompositionException):
+        compose_config(override)
+
+
+@pytest.mark.parametrize("override", ["seed=abc", "agent.batch_size=big", "task.speed=fast", "train.num_envs=1.5"])
+def test_wrong_type_fails_at_composition(compose_config, override) -> None:
+    with pytest.raises(ConfigCompositionException):
+        compose_config(override)
+
+
+@pytest.mark.parametrize(
+    "overrides,key",
+    [
+        (["task.dt=0"], "task.dt"),
+        (["task.dt=-0.1"], "task.dt"),
+        (["task.speed=0"], "task.speed"),
+        (["task.na_max=0"], "task.na_max"),
+        (["task=attitude", "task.na_max=-1"], "task.na_max"),
+        (["agent.tau=0"], "agent.tau"),
+        (["agent.tau=1.5"], "agent.tau"),
+        (["agent.gamma=1.01"], "agent.gamma"),
+        (["agent.gamma=-0.1"], "agent.gamma"),
+        (["agent.batch_size=0"], "agent.batch_size"),
+        (["agent.batch_size=512", "agent.buffer_size=100"], "agent.batch_size"),
+        (["train.num_envs=0"], "train.num_envs"),
+        (["train.total_steps=0"], "train.total_steps"),
+        (["device=tpu"], "device"),
+        (["eval.episodes=0"], "eval.episodes"),
+    ],
+)
+def test_out_of_range_value_names_the_key(compose_config, overrides, key) -> None:
+    with pytest.raises(ConfigError) as info:
+        validate(compose_config(*overrides))
+    message = str(info.value)
+    assert message.startswith(key + " "), message
+    assert "\n" not in message
+
+
+def test_cli_refuses_bad_value_with_one_line_and_no_work(tmp_path) -> None:
+    run_dir = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ddpg_uav.train", "agent.tau=2", f"hydra.run.dir={run_dir}"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert proc.returncode == 2
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "agent.tau" in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (run_dir / "checkpoints").exists()
+
+
+def test_cli_refuses_unknown_task(tmp_path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "ddpg_uav.train", "task=nosuchtask", f"hydra.run.dir={tmp_path}"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert proc.returncode != 0
+    assert "nosuchtask" in proc.stderr

@@ -1,0 +1,179 @@
+"""End to end: a short training run writes config, events, checkpoints and an evaluation; evaluate and
+load_policy read it back; TensorBoard serves its scalars over HTTP."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+import ddpg_uav
+from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.config import validate
+from ddpg_uav.train import train, true_next_observations
+
+SHORT = ["task.max_steps=60", "train.total_steps=600", "train.num_envs=4", "train.log_every=200", "train.eval_every=400",
+         "train.eval_episodes=8", "train.checkpoint_every=400", "train.progress=false", "agent.batch_size=32",
+         "agent.buffer_size=2000", "agent.hidden_sizes=[32,32]", "eval.episodes=16", "eval.num_envs=16"]
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory) -> Path:
+    """One real short training run through the CLI (Hydra composes, writes .hydra/ and the run dir)."""
+    run_dir = tmp_path_factory.mktemp("run") / "position"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ddpg_uav.train", "task=position", *SHORT, f"hydra.run.dir={run_dir}"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "run dir:" in proc.stdout
+    return run_dir
+
+
+def test_run_dir_layout(trained_run: Path) -> None:
+    assert (trained_run / ".hydra" / "config.yaml").is_file()
+    assert list(trained_run.glob("events.out.tfevents.*"))
+    ckpts = {p.name for p in (trained_run / "checkpoints").iterdir()}
+    assert {"latest.pt", "best.pt", "step_000000400.pt"} <= ckpts
+    for name in ("metrics.json", "episodes.csv", "trajectories.png"):
+        assert (trained_run / "eval" / name).is_file(), name
+
+
+def test_event_file_has_the_scalar_tags(trained_run: Path) -> None:
+    events = EventAccumulator(str(trained_run))
+    events.Reload()
+    tags = set(events.Tags()["scalars"])
+    expected = {"charts/episodic_return", "charts/success_rate", "charts/episodic_length", "charts/SPS",
+                "charts/noise_scale", "losses/critic_loss", "losses/actor_loss", "losses/q_mean",
+                "eval/success_rate", "eval/final_success_rate"}
+    assert expected <= tags, expected - tags
+    assert "eval/trajectories" in events.Tags()["images"]
+    assert "hyperparameters/text_summary" in events.Tags()["tensors"]
+    assert all(np.isfinite(e.value) for e in events.Scalars("losses/critic_loss"))
+
+
+def test_metrics_json_content(trained_run: Path) -> None:
+    metrics = json.loads((trained_run / "eval" / "metrics.json").read_text())
+    assert metrics["episodes"] == 16
+    lo, hi = metrics["success_ci95"]
+    assert 0.0 <= lo <= metrics["success_rate"] <= hi <= 1.0
+    assert metrics["task"]["name"] == "position" and metrics["task"]["d_min"] > 0
+    assert "mean_return" in metrics and metrics["train_steps"] == 600
+    rows = (trained_run / "eval" / "episodes.csv").read_text().splitlines()
+    assert len(rows) == 17 and rows[0].startswith("episode,return,steps,success,final_error")
+
+
+def test_evaluate_cli_writes_into_chosen_dir(trained_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "eval_out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ddpg_uav.evaluate", f"eval.run={trained_run}", "eval.episodes=12", "seed=123",
+         f"eval.out_dir={out}"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "success rate" in proc.stdout and str(out / "metrics.json") in proc.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["episodes"] == 12 and metrics["seed"] == 123 + 1_000_000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["eval_out"]  # nothing written to the cwd
+
+
+def test_evaluate_refuses_task_mismatch(trained_run: Path, tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "ddpg_uav.evaluate", "task=attitude", f"eval.run={trained_run}"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )
+    assert proc.returncode == 2
+    assert "position policy" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_load_policy_round_trip(trained_run: Path) -> None:
+    policy = ddpg_uav.load_policy(trained_run)
+    assert policy.meta["checkpoint"].endswith("best.pt")
+    direct = ddpg_uav.load_policy(trained_run / "checkpoints" / "latest.pt")
+    obs = np.random.default_rng(0).uniform(0, 1, size=(5, 3)).astype(np.float32)
+    actions = direct(obs)
+    assert actions.shape == (5, 1) and actions.dtype == np.float32
+    assert np.all(np.abs(actions) <= 1.0)
+    assert np.array_equal(actions, direct(obs))  # deterministic (eq. 25)
+    ckpt = load_checkpoint(trained_run / "checkpoints" / "latest.pt")
+    assert ckpt["progress"]["step"] == 600
+    with pytest.raises(ValueError, match="shape"):
+        direct(np.zeros((5, 4), dtype=np.float32))
+    with pytest.raises(CheckpointError):
+        ddpg_uav.load_policy("no-such-task-or-file")
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_tensorboard_serves_the_scalar_tags(trained_run: Path) -> None:
+    port = _free_port()
+    tensorboard = Path(sys.executable).with_name("tensorboard")
+    proc = subprocess.Popen([str(tensorboard), "--logdir", str(trained_run), "--host", "127.0.0.1",
+                             "--port", str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        body = None
+        while time.monotonic() < deadline and body is None:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/data/plugin/scalars/tags", timeout=5) as r:
+                    tags = json.loads(r.read())
+                    if tags:
+                        body = tags
+            except OSError:
+                time.sleep(0.5)
+        assert body is not None, "tensorboard did not answer"
+        run_tags = set().union(*(set(t) for t in body.values()))
+        assert {"charts/success_rate", "losses/critic_loss"} <= run_tags
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def test_train_function_repeatable_bit_for_bit(compose_config, tmp_path: Path) -> None:
+    overrides = ["task=attitude", "train.total_steps=300", "train.num_envs=2", "train.log_every=100",
+                 "train.eval_every=1000", "train.checkpoint_every=1000", "train.progress=false",
+                 "agent.batch_size=16", "agent.hidden_sizes=[16,16]", "eval.episodes=4", "eval.num_envs=4"]
+    first = train(validate(compose_config(*overrides)), tmp_path / "a")
+    second = train(validate(compose_config(*overrides)), tmp_path / "b")
+    a = load_checkpoint(tmp_path / "a" / "checkpoints" / "latest.pt")["agent"]
+    b = load_checkpoint(tmp_path / "b" / "checkpoints" / "latest.pt")["agent"]
+    for net in ("actor", "critic"):
+        for key, value in a[net].items():
+            assert np.array_equal(value.numpy(), b[net][key].numpy()), (net, key)
+    assert first.final_metrics["mean_return"] == second.final_metrics["mean_return"]
+
+
+def test_generic_gym_task_trains(compose_config, tmp_path: Path) -> None:
+    cfg = validate(compose_config("task=gym", "task.env_id=MountainCarContinuous-v0", "train.total_steps=200",
+                                  "train.num_envs=2", "train.log_every=100", "train.eval_every=1000",
+                                  "train.checkpoint_every=1000", "train.progress=false", "agent.batch_size=16",
+                                  "agent.hidden_sizes=[16,16]", "eval.episodes=2", "eval.num_envs=2"))
+    summary = train(cfg, tmp_path)
+    assert summary.steps == 200
+    assert (tmp_path / "eval" / "returns.png").is_file()
+    policy = ddpg_uav.load_policy(tmp_path)
+    action = policy(np.zeros((3, 2), dtype=np.float32))
+    assert action.shape == (3, 1) and np.all(np.abs(action) <= 1.0)
+
+
+def test_true_next_observations_replaces_only_ended_rows() -> None:
+    next_obs = np.array([[1.0], [2.0], [3.0]])
+    final = np.empty(3, dtype=object)
+    final[1] = np.array([9.0])
+    info = {"final_obs": final, "_final_obs": np.array([False, True, False])}
+    out = true_next_observations(next_obs, info)
+    assert out.tolist() == [[1.0], [9.0], [3.0]]
+    assert next_obs.tolist() == [[1.0], [2.0], [3.0]]
+    assert true_next_observations(next_obs, {}) is next_obs
