@@ -3,7 +3,8 @@
 A checkpoint is a dict of tensors and plain data (numbers, strings, lists, dicts) only, so it loads
 with ``torch.load(..., weights_only=True)``: a file that carries pickled code is refused and nothing
 in it runs. Writes go to a temporary file in the same directory, are flushed and fsynced, then renamed
-over the target, so a crash at any moment leaves the previous checkpoint intact.
+over the target, so a crash at any moment leaves the previous checkpoint intact. Every checkpoint names
+the task and network shape it was written for (``"shape"``); :func:`check_compatible` refuses a mismatch.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import os
 import pickle
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional, Sequence
 
 import torch
 
@@ -67,3 +68,46 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
     if version != FORMAT_VERSION:
         raise CheckpointError(f"checkpoint {path} has format version {version}, this code reads {FORMAT_VERSION}")
     return data
+
+
+def task_shape(task: str, obs_dim: int, action_dim: int, hidden_sizes: Sequence[int]) -> dict[str, Any]:
+    """The ``"shape"`` section of a checkpoint: what a network loaded from it must match."""
+    return {"task": str(task), "obs_dim": int(obs_dim), "action_dim": int(action_dim),
+            "hidden_sizes": [int(h) for h in hidden_sizes]}
+
+
+def checkpoint_shape(data: dict[str, Any]) -> dict[str, Any]:
+    """The shape a checkpoint was written for; derived from its policy section if it predates ``"shape"``."""
+    shape = data.get("shape")
+    if isinstance(shape, dict):
+        return shape
+    policy = data.get("policy") or {}
+    return task_shape(
+        (policy.get("task") or {}).get("name", "?"),
+        policy.get("obs_dim", -1),
+        policy.get("action_dim", -1),
+        (policy.get("agent_config") or {}).get("hidden_sizes", []),
+    )
+
+
+def _describe(shape: dict[str, Any]) -> str:
+    return (f"task {shape['task']}, obs {shape['obs_dim']}, action {shape['action_dim']}, "
+            f"hidden {list(shape['hidden_sizes'])}")
+
+
+def check_compatible(
+    data: dict[str, Any],
+    obs_dim: int,
+    action_dim: int,
+    hidden_sizes: Sequence[int],
+    task: Optional[str] = None,
+    source: str | Path = "checkpoint",
+) -> None:
+    """Refuse (one-line :class:`CheckpointError` naming both shapes) a checkpoint of another task or network.
+
+    ``task=None`` skips the task-name check (a caller that only needs matching tensor shapes).
+    """
+    saved = checkpoint_shape(data)
+    wanted = task_shape(task if task is not None else saved["task"], obs_dim, action_dim, hidden_sizes)
+    if any(saved.get(key) != value for key, value in wanted.items()):
+        raise CheckpointError(f"{source} holds ({_describe(saved)}), which does not fit ({_describe(wanted)})")

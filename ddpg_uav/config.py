@@ -78,9 +78,16 @@ class TrainConfig:
     eval_every: int = 10_000  # env transitions between evaluations (rolling best checkpoint, trajectory figure)
     eval_episodes: int = 100
     checkpoint_every: int = 50_000
-    success_window: int = 100  # episodes in the rolling success rate
-    torch_threads: Optional[int] = None  # None: leave torch's default
+    success_window: int = 100  # episodes in the rolling success rate (logged once that many have ended)
+    # 1: measured on 2 shared cores, a second OpenMP thread made [64,64] updates 1.2-18x slower whenever a
+    # neighbour held a core (README, "Performance"); null leaves torch's default (all cores)
+    torch_threads: Optional[int] = 1
     progress: bool = True
+    # Exact resume (ddpg_uav/train.py): a run dir whose checkpoints/latest.pt the run continues in place, with
+    # the saved config (only train.total_steps / max_episodes / progress / torch_threads and eval.episodes /
+    # num_envs / figure_episodes may be overridden).
+    resume: Optional[str] = None
+    save_buffer: bool = True  # False: smaller checkpoints, but a resumed run then is not exact (warned once)
 
 
 @dataclass
@@ -179,12 +186,13 @@ def validate(cfg: DictConfig | Config) -> Config:
         )
     else:
         typed = cfg
-    from ddpg_uav.tasks import task_params  # the task module imports this one
+    from ddpg_uav.tasks import check_env_id, task_params  # the task module imports this one
 
     try:
         task_params(typed.task)
     except ValueError as err:
         raise ConfigError(f"task.{err}") from None
+    check_env_id(typed.task)
     try:
         typed.agent.validate()
     except ValueError as err:

@@ -106,11 +106,12 @@ def write_report(
     paths[0].write_text(json.dumps(metrics, indent=2, default=float) + "\n")
     name = task_name(task_cfg)
     if name == "position":
-        fig = plotting.position_figure(results.trajectories, task_params(task_cfg).d_min)
+        fig = plotting.position_figure(results.trajectories, task_params(task_cfg))
     elif name == "attitude":
         fig = plotting.attitude_figure(results.trajectories)
     else:
-        fig = plotting.return_histogram(results.returns, f"{task_cfg.env_id}: {len(results.returns)} test episodes")
+        fig = plotting.histogram(results.returns, f"{task_cfg.env_id}: {len(results.returns)} test episodes",
+                                 "episode return")
     paths.append(plotting.save_figure(fig, out_dir / ("returns.png" if name == "gym" else "trajectories.png")))
     return metrics, paths
 

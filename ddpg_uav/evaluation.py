@@ -15,9 +15,11 @@ PolicyFn = Callable[[np.ndarray], np.ndarray]
 
 @dataclass
 class Trajectory:
-    """One recorded test episode: aircraft states s_0..s_T (T+1 rows), rewards r_1..r_T, its target."""
+    """One recorded test episode: aircraft states s_0..s_T (T+1 rows), env actions and rewards a_1..a_T,
+    r_1..r_T, and its target."""
 
     states: np.ndarray
+    actions: np.ndarray
     rewards: np.ndarray
     target: np.ndarray
     success: bool
@@ -85,22 +87,26 @@ def run_episodes(
             n_rec = min(max(record - len(trajectories), 0), n) if key is not None else 0
             rec_states = [[info["state"][i].copy()] for i in range(n_rec)]
             rec_rewards: list[list[float]] = [[] for _ in range(n_rec)]
+            rec_actions: list[list[np.ndarray]] = [[] for _ in range(n_rec)]
             active = np.ones(n, dtype=bool)
             while active.any():
-                obs, reward, terminated, truncated, info = env.step(policy(obs))
+                action = policy(obs)
+                obs, reward, terminated, truncated, info = env.step(action)
                 out["returns"][active] += reward[active]
                 out["steps"][active] += 1
                 for i in range(n_rec):
                     if active[i]:
                         rec_states[i].append(info["state"][i].copy())
                         rec_rewards[i].append(float(reward[i]))
+                        rec_actions[i].append(np.array(action[i], dtype=np.float64))
                 ended = (terminated | truncated) & active
                 if key is not None and ended.any():
                     out["success"][ended] = info["success"][ended]
                     out["final_error"][ended] = info[key][ended]
                 active &= ~ended
             for i in range(n_rec):
-                trajectories.append(Trajectory(np.array(rec_states[i]), np.array(rec_rewards[i]),
+                trajectories.append(Trajectory(np.array(rec_states[i]), np.array(rec_actions[i]),
+                                               np.array(rec_rewards[i]),
                                                out["targets"][i], bool(out["success"][i]), dt))
         finally:
             env.close()

@@ -15,13 +15,31 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from ddpg_uav.envs import wrap_angle  # noqa: E402
+from ddpg_uav.envs.params import PositionParams  # noqa: E402
+from ddpg_uav.envs.rewards import attitude_reward, position_reward  # noqa: E402
 from ddpg_uav.evaluation import Trajectory  # noqa: E402
 
 STATE_X, STATE_Z, STATE_PSI = 3, 5, 2
 
 
-def position_figure(trajectories: Sequence[Trajectory], d_min: float) -> Figure:
-    """Fig. 8 layout: trajectories with start (red), end (green) and the endpoint ring; rewards below."""
+def paper_position_reward(traj: Trajectory, params: PositionParams) -> np.ndarray:
+    """Eq. (11) along a trajectory, on the state after each decision: what Fig. 8's bottom row shows (the
+    training reward may be its shaped form; this is the paper's own term whichever form was trained)."""
+    after = traj.states[1:]
+    distance = np.hypot(after[:, STATE_X] - traj.target[0], after[:, STATE_Z] - traj.target[1])
+    overload = np.abs(traj.actions[:, 0])
+    return position_reward(distance, overload, params.d_max, params.na_max, params.w_distance, params.w_overload)
+
+
+def paper_attitude_reward(traj: Trajectory) -> np.ndarray:
+    """Eq. (13) along a trajectory, on the state after each decision (Fig. 9's reward curve)."""
+    return attitude_reward(wrap_angle(float(traj.target) - traj.states[1:, STATE_PSI]))
+
+
+def position_figure(trajectories: Sequence[Trajectory], params: PositionParams) -> Figure:
+    """Fig. 8 layout: trajectories with start (red), end (green) and the endpoint ring; eq. (11) below."""
+    d_min = params.d_min
     cols = max(len(trajectories), 1)
     fig, axes = plt.subplots(2, cols, figsize=(3.6 * cols, 6.4), squeeze=False)
     for col, traj in enumerate(trajectories):
@@ -37,9 +55,9 @@ def position_figure(trajectories: Sequence[Trajectory], d_min: float) -> Figure:
         top.set_xlabel("z (east) [km]")
         top.set_ylabel("x (north) [km]")
         top.set_title(f"{'success' if traj.success else 'failure'}, {len(traj.rewards)} steps", fontsize=9)
-        bottom.plot(np.arange(1, len(traj.rewards) + 1) * traj.dt, traj.rewards, "b-")
+        bottom.plot(np.arange(1, len(traj.rewards) + 1) * traj.dt, paper_position_reward(traj, params), "b-")
         bottom.set_xlabel("time [s]")
-        bottom.set_ylabel("reward")
+        bottom.set_ylabel("reward, eq. (11)")
     axes[0, 0].legend(fontsize=7, loc="best")
     fig.suptitle("Position task: test episodes, a = mu(s) (eq. 25)")
     fig.tight_layout()
@@ -53,7 +71,7 @@ def attitude_figure(trajectories: Sequence[Trajectory]) -> Figure:
     for col, traj in enumerate(trajectories):
         top, bottom = axes[0, col], axes[1, col]
         x_km, z_km = traj.states[:, STATE_X] / 1e3, traj.states[:, STATE_Z] / 1e3
-        psi_end, psi_target = traj.states[-1, STATE_PSI], float(traj.target)
+        psi_end, psi_target = float(wrap_angle(traj.states[-1, STATE_PSI])), float(wrap_angle(traj.target))
         span = max(np.ptp(x_km), np.ptp(z_km), 1.0)
         top.plot(z_km, x_km, "r-", lw=1.5, label="trajectory")
         top.plot(z_km[0], x_km[0], "o", color="red", label="start")
@@ -73,8 +91,8 @@ def attitude_figure(trajectories: Sequence[Trajectory]) -> Figure:
         bottom.set_xlabel("time [s]")
         bottom.set_ylabel("heading [deg]")
         twin = bottom.twinx()
-        twin.plot(time[1:], traj.rewards, "b-", lw=0.8, alpha=0.6, label="reward")
-        twin.set_ylabel("reward")
+        twin.plot(time[1:], paper_attitude_reward(traj), "b-", lw=0.8, alpha=0.6, label="reward")
+        twin.set_ylabel("reward, eq. (13)")
     axes[0, 0].legend(fontsize=7, loc="best")
     axes[1, 0].legend(fontsize=7, loc="best")
     fig.suptitle("Attitude task: test episodes, a = mu(s) (eq. 25)")
@@ -82,10 +100,10 @@ def attitude_figure(trajectories: Sequence[Trajectory]) -> Figure:
     return fig
 
 
-def return_histogram(returns: np.ndarray, title: str) -> Figure:
+def histogram(values: np.ndarray, title: str, xlabel: str) -> Figure:
     fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.hist(returns, bins=30, color="tab:blue")
-    ax.set_xlabel("episode return")
+    ax.hist(values, bins=30, color="tab:blue")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("episodes")
     ax.set_title(title)
     fig.tight_layout()

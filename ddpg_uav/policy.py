@@ -19,7 +19,7 @@ from omegaconf import OmegaConf
 from ddpg_uav.agent.ddpg import AgentConfig
 from ddpg_uav.agent.networks import Actor
 from ddpg_uav.agent.scaling import scale_action
-from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.checkpoint import CheckpointError, check_compatible, load_checkpoint
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "policies"
 SHIPPED_TASKS = ("position", "attitude")
@@ -132,15 +132,22 @@ def resolve_checkpoint(task_or_path: str | Path) -> Path:
     return path
 
 
-def load_policy(task_or_path: str | Path, device: str | torch.device = "cpu") -> Policy:
+def load_policy(
+    task_or_path: str | Path, device: str | torch.device = "cpu", expected_obs_dim: int | None = None
+) -> Policy:
     """Load a deterministic policy: a shipped task name (``"position"``, ``"attitude"``), a checkpoint
-    file, or a run directory. Loading never runs code from the file (``weights_only=True``)."""
+    file, or a run directory. Loading never runs code from the file (``weights_only=True``); a file whose
+    actor does not fit the shape it declares, or (with ``expected_obs_dim``) another task's, is refused."""
     path = resolve_checkpoint(task_or_path)
     data = load_checkpoint(path, map_location=device)
     payload = data.get("policy")
     if not isinstance(payload, dict):
         raise CheckpointError(f"checkpoint {path} has no policy section")
     config = agent_config_from_plain(payload["agent_config"])
+    check_compatible(data, payload["obs_dim"], payload["action_dim"], config.hidden_sizes, source=path)
+    if expected_obs_dim is not None and expected_obs_dim != payload["obs_dim"]:
+        raise CheckpointError(f"{path} holds a policy for {payload['obs_dim']}-dim observations, "
+                              f"not the {expected_obs_dim} asked for")
     actor = Actor(payload["obs_dim"], payload["action_dim"], config.hidden_sizes, config.activation,
                   config.batch_norm, config.final_layer_init).to(device)
     try:
@@ -155,3 +162,22 @@ def load_policy(task_or_path: str | Path, device: str | torch.device = "cpu") ->
         np.asarray(payload["action_high"]),
         meta,
     )
+
+
+def export_policy(checkpoint: str | Path, out: str | Path, command: str) -> Path:
+    """Write the policy part of a training checkpoint (actor, scalers, task, config; no critic, optimizer or
+    replay state) as a small checkpoint that :func:`load_policy` reads, with the command that trained it."""
+    from ddpg_uav.checkpoint import save_checkpoint
+
+    data = load_checkpoint(Path(checkpoint))
+    payload = {key: data[key] for key in ("policy", "config", "progress", "shape") if key in data}
+    payload["provenance"] = {"trained_by": command, "source_checkpoint": str(checkpoint)}
+    return save_checkpoint(payload, Path(out))
+
+
+if __name__ == "__main__":  # python -m ddpg_uav.policy CHECKPOINT OUT "COMMAND THAT TRAINED IT"
+    import sys
+
+    if len(sys.argv) != 4:
+        sys.exit("usage: python -m ddpg_uav.policy CHECKPOINT OUT 'command that trained it'")
+    print(f"wrote {export_policy(sys.argv[1], sys.argv[2], sys.argv[3])}")

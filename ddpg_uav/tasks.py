@@ -8,6 +8,7 @@ from typing import Any, Union
 import gymnasium as gym
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from ddpg_uav.config import ConfigError
 from ddpg_uav.envs.params import AttitudeParams, PositionParams
 
 UAVParams = Union[PositionParams, AttitudeParams]
@@ -29,6 +30,17 @@ def task_params(task_cfg: Any) -> UAVParams | None:
     return params_type(**values)
 
 
+def check_env_id(task_cfg: Any) -> None:
+    """``task=gym``: refuse an unregistered ``task.env_id`` before any work (one-line :class:`ConfigError`)."""
+    if task_params(task_cfg) is not None:
+        return
+    try:
+        gym.spec(task_cfg.env_id)
+    except gym.error.Error as err:
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ConfigError(f"task.env_id {task_cfg.env_id!r} is not a registered Gymnasium env: {reason}") from None
+
+
 def make_vector_env(task_cfg: Any, num_envs: int) -> VectorEnv:
     """The task's vector env: the native batched env for the UAV tasks, a same-step-autoreset
     ``SyncVectorEnv`` for any other Gymnasium id, so that ``info["final_obs"]`` always holds s'."""
@@ -44,4 +56,4 @@ def make_vector_env(task_cfg: Any, num_envs: int) -> VectorEnv:
             **dict(task_cfg.env_kwargs),
         )
     except gym.error.Error as err:
-        raise ValueError(f"task.env_id {task_cfg.env_id!r} cannot be made: {err}") from None
+        raise ConfigError(f"task.env_id {task_cfg.env_id!r} cannot be made: {err}") from None

@@ -3,38 +3,88 @@
 :func:`train` is the paper's Table 1, top to bottom in one function; :func:`main` is the Hydra entry point
 that composes ``conf/``, checks every value, and gives :func:`train` its run directory
 ``outputs/<task>/<time>/`` (config in ``.hydra/``, TensorBoard events, ``checkpoints/``, ``eval/``).
+
+Reliability (issue 7):
+
+* ``checkpoints/latest.pt`` (every ``train.checkpoint_every`` transitions, on SIGINT/SIGTERM, at the end)
+  holds everything the loop needs to continue exactly: networks, targets, optimizers, the replay buffer
+  (``train.save_buffer``), the noise process and every generator state, the envs' full state, the current
+  observations, counters, accumulators and rolling metrics. ``train.resume=<run dir>`` continues that run
+  in place and ends with the same weights, bit for bit on CPU, as a run that was never stopped.
+* SIGINT / SIGTERM: the loop finishes its vector step, writes latest.pt and exits with 128 + signal
+  (130 / 143), printing the command that resumes it. A second signal stops at once (the previous
+  latest.pt stays intact: writes are atomic).
+* A non-finite action, loss or Q value stops training with an error naming the step and the quantity;
+  a checkpoint is never written from non-finite weights, so latest.pt stays the last good one (exit 3).
+* A run dir that cannot be written, or a checkpoint write that fails (disk full), is one line and exit 4;
+  config and checkpoint refusals are one line and exit 2.
 """
 
 from __future__ import annotations
 
+import copy
+import json
+import signal
 import sys
+import tempfile
+import threading
 import time
+import warnings
 from collections import deque
 from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Callable, Optional, Sequence
 
 import hydra
 import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 from ddpg_uav import plotting
 from ddpg_uav.agent.buffer import ReplayBuffer
-from ddpg_uav.agent.ddpg import DDPG, NoiseKind, resolve_device
+from ddpg_uav.agent.ddpg import DDPG, NoiseKind, UpdateMetrics, resolve_device
 from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from ddpg_uav.agent.scaling import scale_action
-from ddpg_uav.checkpoint import save_checkpoint
-from ddpg_uav.config import Config, ConfigError, register_configs, to_plain, validate
-from ddpg_uav.evaluate import write_report
+from ddpg_uav.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint, task_shape
+from ddpg_uav.config import Config, ConfigError, EvalConfig, TrainConfig, register_configs, to_plain, validate
+from ddpg_uav.evaluate import task_config_from_plain, write_report
 from ddpg_uav.evaluation import run_episodes, summarize
-from ddpg_uav.policy import ObservationScaler, Policy, policy_payload
-from ddpg_uav.tasks import make_vector_env, task_name, task_params
+from ddpg_uav.policy import ObservationScaler, Policy, agent_config_from_plain, policy_payload
+from ddpg_uav.tasks import check_env_id, make_vector_env, task_name, task_params
 
 TRAIN_SEED_STREAMS = 4  # env, noise, warm-up actions, evaluation: independent children of `seed`
+
+# The keys a resume may change: they decide how long the run goes on and what the final evaluation does,
+# never what the continued training computes. Everything else comes from the run's saved config.
+RESUMABLE_KEYS = ("train.total_steps", "train.max_episodes", "train.progress", "train.torch_threads",
+                  "eval.episodes", "eval.num_envs", "eval.figure_episodes")
+
+EXIT_CONFIG, EXIT_NUMERICAL, EXIT_IO = 2, 3, 4  # signals exit with 128 + signum (SIGINT 130, SIGTERM 143)
+
+
+class TrainingInterrupted(Exception):
+    """SIGINT / SIGTERM stopped the loop; latest.pt was written. ``exit_code`` is 128 + the signal number."""
+
+    def __init__(self, signum: int, message: str) -> None:
+        super().__init__(message)
+        self.signum = signum
+        self.exit_code = 128 + signum
+
+
+class NumericalFault(FloatingPointError):
+    """A non-finite action, loss, Q value or weight; the message names the step and the quantity."""
+
+
+class RunDirError(OSError):
+    """The run directory or a checkpoint in it cannot be written; the message is one line."""
+
+
+class ResumeNotExactWarning(UserWarning):
+    """A resumed run will not match an uninterrupted one (no replay buffer saved, or a generic gym env)."""
 
 
 @dataclass
@@ -46,6 +96,26 @@ class TrainSummary:
     rolling_success_rate: Optional[float]
     best_eval_score: Optional[float]
     final_metrics: dict[str, Any]
+
+
+@dataclass
+class LoopState:
+    """The training loop's own variables: what a checkpoint needs, besides the agent, buffer, noise and envs."""
+
+    obs: np.ndarray
+    episode_return: np.ndarray
+    episode_length: np.ndarray
+    recent_success: deque[bool]
+    recent_returns: list[float]
+    recent_lengths: list[int]
+    exploration: np.ndarray
+    metrics: Optional[UpdateMetrics]
+    step: int
+    episodes: int
+    next_log: int
+    next_eval: int
+    next_ckpt: int
+    best_score: Optional[float]
 
 
 def true_next_observations(next_obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
@@ -79,9 +149,9 @@ def _hparams_text(plain: dict[str, Any]) -> str:
 class _Progress:
     """A tqdm bar on a terminal; plain periodic lines otherwise (CI logs)."""
 
-    def __init__(self, total: int, enabled: bool) -> None:
+    def __init__(self, total: int, enabled: bool, initial: int = 0) -> None:
         self.tty = enabled and sys.stdout.isatty()
-        self.bar = tqdm(total=total, unit="step", dynamic_ncols=True, disable=not self.tty)
+        self.bar = tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True, disable=not self.tty)
         self.enabled = enabled
 
     def update(self, n: int) -> None:
@@ -95,6 +165,200 @@ class _Progress:
 
     def close(self) -> None:
         self.bar.close()
+
+
+# ---- run directory, signals, numerical checks ---------------------------------------------------------------
+
+
+def check_writable(directory: Path) -> None:
+    """Create ``directory`` if needed and prove a file can be written in it; else one-line :class:`RunDirError`.
+
+    A real write, not ``os.access``: we may run as root (access says yes to everything) and the path may
+    lie under a regular file or in /proc, which no permission bit describes.
+    """
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as err:
+        reason = err.strerror or str(err)
+        raise RunDirError(f"cannot write the run directory {directory}: {reason}") from None
+
+
+class _StopSignals:
+    """While active, SIGINT and SIGTERM only set a flag the loop checks once per vector step; a second
+    signal raises KeyboardInterrupt at once. Handlers are installed from the main thread only."""
+
+    def __init__(self) -> None:
+        self.signum: Optional[int] = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def __enter__(self) -> "_StopSignals":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+
+def _non_finite_weights(agent: DDPG) -> Optional[str]:
+    """The name of the first network holding a non-finite parameter or buffer, else None (checkpoint time only:
+    one host sync per tensor)."""
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        for tensor in getattr(agent, name).state_dict().values():
+            if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+                return f"{name} weights"
+    return None
+
+
+def _first_non_finite(metrics: Optional[UpdateMetrics]) -> Optional[tuple[str, float]]:
+    if metrics is None:
+        return None
+    for name, value in zip(metrics._fields, metrics):
+        number = float(value)
+        if not np.isfinite(number):
+            return name, number
+    return None
+
+
+# ---- resume: state capture and restore ---------------------------------------------------------------------
+
+
+def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict) and key != "env_kwargs":
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _resume_payload(state: LoopState, agent: DDPG, buffer: ReplayBuffer, noise: Any,
+                    warmup_rng: np.random.Generator, envs: Any, save_buffer: bool) -> dict[str, Any]:
+    """Everything :func:`train` restores on resume, as tensors and plain data (``weights_only`` loadable)."""
+    env = envs.unwrapped
+    noise_state = getattr(noise, "state", None)  # OU has a state; Gaussian noise has none
+    return {
+        "buffer": buffer.state_dict() if save_buffer else None,
+        "noise_state": torch.from_numpy(np.array(noise_state)) if noise_state is not None else None,
+        "noise_rng": copy.deepcopy(noise.rng.bit_generator.state),
+        "warmup_rng": copy.deepcopy(warmup_rng.bit_generator.state),
+        "torch_rng": torch.get_rng_state(),
+        "env": env.get_state() if hasattr(env, "get_state") else None,
+        "obs": torch.from_numpy(np.array(state.obs)),
+        "episode_return": torch.from_numpy(state.episode_return.copy()),
+        "episode_length": torch.from_numpy(state.episode_length.copy()),
+        "recent_success": [bool(x) for x in state.recent_success],
+        "recent_returns": [float(x) for x in state.recent_returns],
+        "recent_lengths": [int(x) for x in state.recent_lengths],
+        "exploration": torch.from_numpy(np.array(state.exploration, dtype=np.float64)),
+        "metrics": None if state.metrics is None else {k: v.detach().cpu() for k, v in state.metrics._asdict().items()},
+        "next_log": state.next_log, "next_eval": state.next_eval, "next_ckpt": state.next_ckpt,
+    }
+
+
+def _restore(data: dict[str, Any], agent: DDPG, buffer: ReplayBuffer, noise: Any, warmup_rng: np.random.Generator,
+             envs: Any, tc: TrainConfig, device: torch.device, env_seed: int) -> LoopState:
+    """Put a latest.pt back into the freshly built objects; returns the loop's variables."""
+    saved, progress = data["resume"], data["progress"]
+    agent.load_state_dict(data["agent"])
+    if saved["buffer"] is not None:
+        buffer.load_state_dict(saved["buffer"])
+    else:
+        warnings.warn("the checkpoint holds no replay buffer (train.save_buffer=false): the resumed run starts "
+                      "with an empty buffer and will not match an uninterrupted run", ResumeNotExactWarning,
+                      stacklevel=3)
+    if saved["noise_state"] is not None:
+        noise.state[...] = saved["noise_state"].numpy()
+    noise.rng.bit_generator.state = saved["noise_rng"]
+    warmup_rng.bit_generator.state = saved["warmup_rng"]
+    torch.set_rng_state(saved["torch_rng"])
+    step = int(progress["step"])
+    state = LoopState(
+        obs=saved["obs"].numpy().copy(),
+        episode_return=saved["episode_return"].numpy().copy(),
+        episode_length=saved["episode_length"].numpy().copy(),
+        recent_success=deque(saved["recent_success"], maxlen=tc.success_window),
+        recent_returns=list(saved["recent_returns"]),
+        recent_lengths=list(saved["recent_lengths"]),
+        exploration=saved["exploration"].numpy().copy(),
+        metrics=None if saved["metrics"] is None else UpdateMetrics(**{k: v.to(device)
+                                                                        for k, v in saved["metrics"].items()}),
+        step=step, episodes=int(progress["episode"]),
+        next_log=int(saved["next_log"]), next_eval=int(saved["next_eval"]), next_ckpt=int(saved["next_ckpt"]),
+        best_score=progress["best_eval_score"],
+    )
+    env = envs.unwrapped
+    if saved["env"] is not None and hasattr(env, "set_state"):
+        env.set_state(saved["env"])
+    else:  # a generic Gymnasium env: its internals are not plain data, so every env restarts its episode
+        warnings.warn("task=gym: the env's internal state cannot be saved, so every env restarts its episode "
+                      "and the resumed run will not match an uninterrupted run", ResumeNotExactWarning, stacklevel=3)
+        reseed = int(np.random.SeedSequence([env_seed, step]).generate_state(1)[0])
+        state.obs, _ = envs.reset(seed=reseed)
+        state.episode_return[:] = 0.0
+        state.episode_length[:] = 0
+        noise.reset()
+    return state
+
+
+def _check_same_run(saved: dict[str, Any], plain_cfg: dict[str, Any], path: Path) -> None:
+    """A resume must use the saved config, except :data:`RESUMABLE_KEYS` (one-line ConfigError otherwise)."""
+    old, new = _flat(saved), _flat(plain_cfg)
+    for key in sorted(set(old) | set(new)):
+        if key in RESUMABLE_KEYS or key == "train.resume" or key not in old or key not in new:
+            continue  # keys missing on one side: a config written before they existed
+        if old[key] != new[key]:
+            raise ConfigError(f"train.resume: {key} is {old[key]!r} in the run at {path}, got {new[key]!r}; a resume "
+                              f"keeps the saved config except {', '.join(RESUMABLE_KEYS)}")
+
+
+def _load_resume(resume: str) -> dict[str, Any]:
+    """``<resume>/checkpoints/latest.pt``, loaded safely; refused (one line) if it holds no resume state."""
+    path = Path(resume) / "checkpoints" / "latest.pt"
+    data = load_checkpoint(path)
+    if "resume" not in data:
+        raise CheckpointError(f"{path} holds no resume state (written before train.resume existed)")
+    return data
+
+
+def _finished_summary(resumed: dict[str, Any], tc: TrainConfig, run_dir: Path) -> Optional[TrainSummary]:
+    """The summary of a run that has nothing left to do (budget spent and its final evaluation written at that
+    step), else None. A run stopped during its final evaluation is not finished: the resume redoes it."""
+    progress = resumed["progress"]
+    step, episodes = int(progress["step"]), int(progress["episode"])
+    limit = tc.max_episodes if tc.max_episodes is not None else np.inf
+    if step < tc.total_steps and episodes < limit:
+        return None
+    try:
+        metrics = json.loads((run_dir / "eval" / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if metrics.get("train_steps") != step:
+        return None
+    print(f"run {run_dir} already finished at step {step}: nothing to do (raise train.total_steps to train longer)",
+          flush=True)
+    success = resumed["resume"]["recent_success"]
+    return TrainSummary(run_dir, step, episodes, float(metrics.get("train_wall_time_s", 0.0)),
+                        float(np.mean(success)) if success else None, progress["best_eval_score"], metrics)
+
+
+def resume_hint(cfg: Config, run_dir: Path) -> str:
+    return f'make train TASK={task_name(cfg.task)} ARGS="train.resume={run_dir}"'
+
+
+# ---- the Table-1 loop ----------------------------------------------------------------------------------------
 
 
 def train(cfg: Config, run_dir: Path) -> TrainSummary:
@@ -118,9 +382,23 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     With ``num_envs=1``, ``learning_starts=0`` and ``updates_per_step=None`` this is Table 1 as printed:
     one transition, then one sampled update. With N envs, each vector step stores N transitions and, by
     default, makes N updates, keeping one update per stored transition.
+
+    ``cfg.train.resume`` set: continue the run saved in ``<resume>/checkpoints/latest.pt`` (normally
+    ``run_dir`` itself) exactly where it stopped; a run whose final evaluation is already written does nothing.
+
+    Raises :class:`TrainingInterrupted` (SIGINT/SIGTERM, after writing latest.pt), :class:`NumericalFault`,
+    :class:`RunDirError`, :class:`ConfigError` / :class:`CheckpointError` (a resume that does not fit).
     """
     started = time.perf_counter()
     tc = cfg.train
+    check_env_id(cfg.task)
+    check_writable(run_dir)
+    resumed = _load_resume(tc.resume) if tc.resume else None
+    if resumed is not None and (finished := _finished_summary(resumed, tc, run_dir)) is not None:
+        return finished
+    if not tc.save_buffer and resumed is None:  # a resume says it once, in _restore
+        warnings.warn("train.save_buffer=false: checkpoints leave out the replay buffer, so a resumed run will not "
+                      "match an uninterrupted run", ResumeNotExactWarning, stacklevel=2)
     if tc.torch_threads is not None:
         torch.set_num_threads(tc.torch_threads)
     device = resolve_device(cfg.device)
@@ -137,6 +415,7 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     dt = float(params.dt) if params is not None else 1.0
     scale_obs = ObservationScaler.for_space(obs_space, already_normalized=params is not None)
     act_low, act_high = np.asarray(act_space.low, np.float32), np.asarray(act_space.high, np.float32)
+    shape = task_shape(task_name(cfg.task), obs_dim, action_dim, cfg.agent.hidden_sizes)
 
     buffer = ReplayBuffer(cfg.agent.buffer_size, obs_dim, action_dim, device, seed=agent_seed)  # T1.1
     agent = DDPG(obs_dim, action_dim, cfg.agent, device, seed=agent_seed)  # T1.2
@@ -145,19 +424,48 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     updates_per_step = tc.updates_per_step if tc.updates_per_step is not None else n_envs
 
     plain_cfg = to_plain(cfg)
-    writer = SummaryWriter(log_dir=str(run_dir))
-    writer.add_text("hyperparameters", _hparams_text(plain_cfg))
     ckpt_dir = run_dir / "checkpoints"
     task_plain = plain_cfg["task"]
+    last_good: dict[str, Any] = {"path": None, "step": None}
+    prior_wall = 0.0
 
-    def checkpoint(name: str, step: int, episodes: int, best: Optional[float]) -> Path:
-        payload = {
+    def checkpoint(name: str, with_resume_state: bool = False) -> Path:
+        """Write checkpoints/<name>; never from non-finite weights, so latest.pt stays the last good one."""
+        path = ckpt_dir / name
+        bad = _non_finite_weights(agent)
+        bad_metric = _first_non_finite(metrics)
+        if bad is not None or bad_metric is not None:
+            quantity = bad if bad is not None else f"{bad_metric[0]} ({bad_metric[1]})"
+            raise NumericalFault(f"non-finite {quantity} at step {step}: training stopped, {name} not written; "
+                                 f"{_last_good_text()}")
+        payload: dict[str, Any] = {
             "policy": policy_payload(agent.actor, plain_cfg["agent"], scale_obs, act_space, task_plain),
             "agent": agent.state_dict(),
             "config": plain_cfg,
-            "progress": {"step": step, "episode": episodes, "best_eval_score": best},
+            "shape": shape,
+            "progress": {"step": step, "episode": episodes, "best_eval_score": best_score,
+                         "wall_time_s": prior_wall + time.perf_counter() - started},
         }
-        return save_checkpoint(payload, ckpt_dir / name)
+        if with_resume_state:
+            payload["resume"] = _resume_payload(loop_state(), agent, buffer, noise, warmup_rng, envs, tc.save_buffer)
+        try:
+            save_checkpoint(payload, path)
+        except OSError as err:
+            raise RunDirError(f"cannot write checkpoint {path} at step {step}: {err.strerror or err}; "
+                              f"{_last_good_text()}") from None
+        if with_resume_state:
+            last_good.update(path=path, step=step)
+        return path
+
+    def _last_good_text() -> str:
+        if last_good["path"] is None:
+            return "no checkpoint was written yet"
+        return (f"the last good checkpoint is {last_good['path']} (step {last_good['step']}); "
+                f"resume with: {resume_hint(cfg, run_dir)}")
+
+    def loop_state() -> LoopState:
+        return LoopState(obs, episode_return, episode_length, recent_success, recent_returns, recent_lengths,
+                         exploration, metrics, step, episodes, next_log, next_eval, next_ckpt, best_score)
 
     def current_policy() -> Policy:
         return Policy(agent.actor, scale_obs, act_low, act_high)
@@ -174,122 +482,304 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     recent_success: deque[bool] = deque(maxlen=tc.success_window)
     recent_returns: list[float] = []
     recent_lengths: list[int] = []
-    metrics = None
+    metrics: Optional[UpdateMetrics] = None
     exploration = np.zeros((n_envs, action_dim))
     step = episodes = 0
     next_log, next_eval, next_ckpt = tc.log_every, tc.eval_every, tc.checkpoint_every
     best_score: Optional[float] = None
-    last_log_time, last_log_step = time.perf_counter(), 0
-    progress = _Progress(tc.total_steps, tc.progress)
+    if resumed is not None:  # continue exactly where latest.pt left off
+        _check_same_run(resumed["config"], plain_cfg, Path(tc.resume))
+        check_compatible(resumed, obs_dim, action_dim, cfg.agent.hidden_sizes, task_name(cfg.task),
+                         source=f"checkpoint {tc.resume}/checkpoints/latest.pt")
+        s = _restore(resumed, agent, buffer, noise, warmup_rng, envs, tc, device, env_seed)
+        obs, episode_return, episode_length, exploration, metrics = (s.obs, s.episode_return, s.episode_length,
+                                                                     s.exploration, s.metrics)
+        recent_success, recent_returns, recent_lengths = s.recent_success, s.recent_returns, s.recent_lengths
+        step, episodes, best_score = s.step, s.episodes, s.best_score
+        next_log, next_eval, next_ckpt = s.next_log, s.next_eval, s.next_ckpt
+        prior_wall = float(resumed["progress"].get("wall_time_s", 0.0))
+        last_good.update(path=Path(tc.resume) / "checkpoints" / "latest.pt", step=step)
+        print(f"resuming {run_dir} at step {step} (episode {episodes})", flush=True)
+    # purge_step: TensorBoard drops the events the stopped run logged after this checkpoint (steps > step:
+    # the loop logs before it checkpoints), so the resumed run's new event file continues the curves
+    # without duplicates.
+    try:
+        writer = SummaryWriter(log_dir=str(run_dir), purge_step=step + 1 if resumed is not None else None)
+    except OSError as err:
+        raise RunDirError(f"cannot write TensorBoard events in {run_dir}: {err.strerror or err}") from None
+    if resumed is None:
+        writer.add_text("hyperparameters", _hparams_text(plain_cfg))
+    last_log_time, last_log_step = time.perf_counter(), step
+    progress = _Progress(tc.total_steps, tc.progress, initial=min(step, tc.total_steps))
     max_episodes = tc.max_episodes if tc.max_episodes is not None else np.inf
 
+    stop = _StopSignals()
     try:
-        while step < tc.total_steps and episodes < max_episodes:
-            obs_n = scale_obs(obs)
-            if step < tc.learning_starts:
-                action = warmup_rng.uniform(-1.0, 1.0, size=(n_envs, action_dim)).astype(np.float32)
-            else:  # T1.6, eq. (24)
-                exploration = noise.sample()
-                action = np.clip(agent.act(obs_n) + exploration, -1.0, 1.0).astype(np.float32)
-            next_obs, reward, terminated, truncated, info = envs.step(scale_action(action, act_low, act_high))
-            buffer.add(obs_n, action, reward, scale_obs(true_next_observations(next_obs, info)), terminated)  # T1.9
-            obs = next_obs
-            step += n_envs
-            episode_return += reward
-            episode_length += 1
-            ended = terminated | truncated
-            if ended.any():
-                noise.reset(ended)  # T1.4 for the envs whose next episode starts now
-                recent_returns += episode_return[ended].tolist()
-                recent_lengths += episode_length[ended].tolist()
-                if "success" in info:
-                    recent_success.extend(np.asarray(info["success"])[ended].tolist())
-                episodes += int(ended.sum())
-                episode_return[ended] = 0.0
-                episode_length[ended] = 0
-            if step >= tc.learning_starts:
-                for _ in range(updates_per_step):  # T1.10-T1.12
-                    metrics = agent.update(buffer.sample(cfg.agent.batch_size))
-            progress.update(n_envs)
+        with stop:
+            while step < tc.total_steps and episodes < max_episodes and stop.signum is None:
+                obs_n = scale_obs(obs)
+                if step < tc.learning_starts:
+                    action = warmup_rng.uniform(-1.0, 1.0, size=(n_envs, action_dim)).astype(np.float32)
+                else:  # T1.6, eq. (24)
+                    exploration = noise.sample()
+                    action = np.clip(agent.act(obs_n) + exploration, -1.0, 1.0).astype(np.float32)
+                if not np.isfinite(action).all():  # NaN survives the clip; stop before it reaches D
+                    raise NumericalFault(f"non-finite action at step {step}: training stopped; {_last_good_text()}")
+                next_obs, reward, terminated, truncated, info = envs.step(scale_action(action, act_low, act_high))
+                buffer.add(obs_n, action, reward, scale_obs(true_next_observations(next_obs, info)),
+                           terminated)  # T1.9
+                obs = next_obs
+                step += n_envs
+                episode_return += reward
+                episode_length += 1
+                ended = terminated | truncated
+                if ended.any():
+                    noise.reset(ended)  # T1.4 for the envs whose next episode starts now
+                    recent_returns += episode_return[ended].tolist()
+                    recent_lengths += episode_length[ended].tolist()
+                    if "success" in info:
+                        recent_success.extend(np.asarray(info["success"])[ended].tolist())
+                    episodes += int(ended.sum())
+                    episode_return[ended] = 0.0
+                    episode_length[ended] = 0
+                if step >= tc.learning_starts:
+                    for batch in buffer.sample_many(updates_per_step, cfg.agent.batch_size):  # T1.10
+                        metrics = agent.update(batch)  # T1.11-T1.12
+                progress.update(n_envs)
 
-            if step >= next_log:  # the only host syncs of the loop happen here, every log_every transitions
-                next_log += tc.log_every
-                now = time.perf_counter()
-                sps = (step - last_log_step) / max(now - last_log_time, 1e-9)
-                last_log_time, last_log_step = now, step
-                fields = {"episodes": str(episodes), "steps/s": f"{sps:.0f}"}
-                writer.add_scalar("charts/SPS", sps, step)
-                writer.add_scalar("charts/episodes", episodes, step)
-                if recent_returns:
-                    writer.add_scalar("charts/episodic_return", float(np.mean(recent_returns)), step)
-                    writer.add_scalar("charts/episodic_length", float(np.mean(recent_lengths)), step)
-                    fields["return"] = f"{np.mean(recent_returns):.2f}"
-                    recent_returns, recent_lengths = [], []
-                if recent_success:
-                    rate = float(np.mean(recent_success))
-                    writer.add_scalar("charts/success_rate", rate, step)
-                    fields["success"] = f"{rate:.2f}"
-                writer.add_scalar("charts/noise_scale", float(np.abs(exploration).mean()), step)
-                if metrics is not None:
-                    values = {name: float(value) for name, value in zip(metrics._fields, metrics)}
-                    for name, value in values.items():
-                        if not np.isfinite(value):
-                            raise FloatingPointError(f"non-finite {name} ({value}) at step {step}: training stopped")
-                        writer.add_scalar(f"losses/{name}", value, step)
-                    fields["critic"] = f"{values['critic_loss']:.3g}"
-                progress.report(step, tc.total_steps, fields)
+                if step >= next_log:  # the only host syncs of the loop happen here, every log_every transitions
+                    next_log += tc.log_every
+                    now = time.perf_counter()
+                    sps = (step - last_log_step) / max(now - last_log_time, 1e-9)
+                    last_log_time, last_log_step = now, step
+                    fields = {"episodes": str(episodes), "steps/s": f"{sps:.0f}"}
+                    writer.add_scalar("charts/SPS", sps, step)
+                    writer.add_scalar("charts/episodes", episodes, step)
+                    if recent_returns:
+                        writer.add_scalar("charts/episodic_return", float(np.mean(recent_returns)), step)
+                        writer.add_scalar("charts/episodic_length", float(np.mean(recent_lengths)), step)
+                        fields["return"] = f"{np.mean(recent_returns):.2f}"
+                        recent_returns, recent_lengths = [], []
+                    if len(recent_success) == tc.success_window:  # the rolling rate exists once its window is full
+                        rate = float(np.mean(recent_success))
+                        writer.add_scalar("charts/success_rate", rate, step)
+                        fields["success"] = f"{rate:.2f}"
+                    writer.add_scalar("charts/noise_scale", float(np.abs(exploration).mean()), step)
+                    if metrics is not None:
+                        bad_metric = _first_non_finite(metrics)
+                        if bad_metric is not None:
+                            raise NumericalFault(f"non-finite {bad_metric[0]} ({bad_metric[1]}) at step {step}: "
+                                                 f"training stopped; {_last_good_text()}")
+                        values = {name: float(value) for name, value in zip(metrics._fields, metrics)}
+                        for name, value in values.items():
+                            writer.add_scalar(f"losses/{name}", value, step)
+                        fields["critic"] = f"{values['critic_loss']:.3g}"
+                    progress.report(step, tc.total_steps, fields)
 
-            if step >= next_eval:
-                next_eval += tc.eval_every
-                results, summary = evaluate_now(tc.eval_episodes, record=4)
-                score = summary.get("success_rate", summary["mean_return"])
-                writer.add_scalar("eval/mean_return", summary["mean_return"], step)
-                if "success_rate" in summary:
-                    writer.add_scalar("eval/success_rate", summary["success_rate"], step)
-                if params is not None:
-                    fig = (plotting.position_figure(results.trajectories, params.d_min)
-                           if task_name(cfg.task) == "position" else plotting.attitude_figure(results.trajectories))
-                    writer.add_figure("eval/trajectories", fig, step)
-                if best_score is None or score > best_score:
-                    best_score = score
-                    checkpoint("best.pt", step, episodes, best_score)
+                if step >= next_eval:
+                    next_eval += tc.eval_every
+                    results, summary = evaluate_now(tc.eval_episodes, record=4)
+                    score = summary.get("success_rate", summary["mean_return"])
+                    writer.add_scalar("eval/mean_return", summary["mean_return"], step)
+                    if "success_rate" in summary:
+                        writer.add_scalar("eval/success_rate", summary["success_rate"], step)
+                    if params is not None:
+                        fig = (plotting.position_figure(results.trajectories, params)
+                               if task_name(cfg.task) == "position"
+                               else plotting.attitude_figure(results.trajectories))
+                        writer.add_figure("eval/trajectories", fig, step)
+                    if best_score is None or score > best_score:
+                        best_score = score
+                        checkpoint("best.pt")
 
-            if step >= next_ckpt:
-                next_ckpt += tc.checkpoint_every
-                checkpoint(f"step_{step:09d}.pt", step, episodes, best_score)
-                checkpoint("latest.pt", step, episodes, best_score)
+                if step >= next_ckpt:
+                    next_ckpt += tc.checkpoint_every
+                    checkpoint(f"step_{step:09d}.pt")
+                    checkpoint("latest.pt", with_resume_state=True)
+            checkpoint("latest.pt", with_resume_state=True)  # end of the loop, or a signal asked to stop
+        if stop.signum is not None:
+            raise TrainingInterrupted(stop.signum, f"{signal.Signals(stop.signum).name} at step {step}: saved "
+                                                   f"{ckpt_dir / 'latest.pt'}; resume with: {resume_hint(cfg, run_dir)}")
+
+        results = run_episodes(current_policy(), cfg.task, cfg.eval.episodes, cfg.seed + cfg.eval.seed_offset,
+                               cfg.eval.num_envs, cfg.eval.figure_episodes)
+        final_score = summarize(results).get("success_rate", float(np.mean(results.returns)))
+        if best_score is None or final_score >= best_score:
+            best_score = final_score
+            checkpoint("best.pt")
+        wall = prior_wall + time.perf_counter() - started
+        try:
+            final_metrics, paths = write_report(run_dir / "eval", cfg.task, results,
+                                                {"checkpoint": str(ckpt_dir / "latest.pt"), "train_steps": step,
+                                                 "train_episodes": episodes, "train_wall_time_s": wall})
+        except OSError as err:
+            raise RunDirError(f"cannot write the evaluation report in {run_dir / 'eval'}: {err.strerror or err}; "
+                              f"{_last_good_text()}") from None
+        writer.add_scalar("eval/final_mean_return", final_metrics["mean_return"], step)
+        if "success_rate" in final_metrics:
+            writer.add_scalar("eval/final_success_rate", final_metrics["success_rate"], step)
     finally:
         progress.close()
-
-    checkpoint("latest.pt", step, episodes, best_score)
-    results = run_episodes(current_policy(), cfg.task, cfg.eval.episodes, cfg.seed + cfg.eval.seed_offset,
-                           cfg.eval.num_envs, cfg.eval.figure_episodes)
-    final_score = summarize(results).get("success_rate", float(np.mean(results.returns)))
-    if best_score is None or final_score >= best_score:
-        best_score = final_score
-        checkpoint("best.pt", step, episodes, best_score)
-    wall = time.perf_counter() - started
-    final_metrics, paths = write_report(run_dir / "eval", cfg.task, results,
-                                        {"checkpoint": str(ckpt_dir / "latest.pt"), "train_steps": step,
-                                         "train_episodes": episodes, "train_wall_time_s": wall})
-    writer.add_scalar("eval/final_mean_return", final_metrics["mean_return"], step)
-    if "success_rate" in final_metrics:
-        writer.add_scalar("eval/final_success_rate", final_metrics["success_rate"], step)
-    writer.close()
-    envs.close()
+        writer.close()
+        envs.close()
     rolling = float(np.mean(recent_success)) if recent_success else None
     return TrainSummary(run_dir, step, episodes, wall, rolling, best_score, final_metrics)
+
+
+# ---- command line --------------------------------------------------------------------------------------------
+
+
+def config_from_plain(plain: dict[str, Any]) -> Config:
+    """The typed config a checkpoint's plain ``"config"`` describes (keys added since it was written get defaults)."""
+    try:
+        return Config(
+            task=task_config_from_plain(plain["task"]),
+            agent=agent_config_from_plain(plain["agent"]),
+            train=OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), plain["train"])),
+            eval=OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(EvalConfig), plain["eval"])),
+            seed=int(plain["seed"]),
+            device=str(plain["device"]),
+        )
+    except (KeyError, ValueError, TypeError) as err:  # omegaconf's errors are ValueErrors
+        message = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise CheckpointError(f"the checkpoint's config cannot be read: {message}") from None
+
+
+def _override_key(override: str) -> tuple[str, str]:
+    key, _, value = override.partition("=")
+    return key.lstrip("+~"), value
+
+
+def resume_config(composed: DictConfig, overrides: Sequence[str]) -> Config:
+    """The config of ``train.resume=<run dir>``: the run's saved config (from its latest.pt), plus the command
+    line's :data:`RESUMABLE_KEYS`. Any other override that changes a saved value is refused (one line), as is a
+    ``task=`` naming another task; overrides equal to the saved values (``make train TASK=...``) pass."""
+    run_dir = Path(str(composed.train.resume))
+    data = load_checkpoint(run_dir / "checkpoints" / "latest.pt")
+    saved = data["config"]
+    effective = copy.deepcopy(saved)
+    for override in overrides:
+        key, value = _override_key(override)
+        if key.startswith("hydra") or key == "train.resume":  # hydra.run.dir, hydra/launcher=...
+            continue
+        if key == "task":
+            if value != saved["task"]["name"]:
+                raise ConfigError(f"train.resume: {run_dir} is a run of task {saved['task']['name']}; task={value} "
+                                  f"cannot resume it")
+            continue
+        if "." not in key and key not in ("seed", "device"):  # a group choice (experiment=paper): same as saved?
+            saved_choice = _saved_choices(run_dir).get(key)
+            if saved_choice is None or str(saved_choice) != value:
+                raise ConfigError(f"train.resume: {override} would replace part of the saved config of {run_dir} "
+                                  f"(it ran with {key}={saved_choice}); a resume accepts only the saved group "
+                                  f"choices and {', '.join(RESUMABLE_KEYS)}")
+            continue
+        new = _plain_value(OmegaConf.select(composed, key))
+        group, _, leaf = key.rpartition(".")
+        node: Any = effective
+        for part in group.split(".") if group else []:
+            node = node.get(part, {}) if isinstance(node, dict) else {}
+        old = node.get(leaf) if isinstance(node, dict) else None
+        if new == old:
+            continue
+        if key not in RESUMABLE_KEYS:
+            raise ConfigError(f"train.resume: {key} is {old!r} in the run at {run_dir}, got {new!r}; a resume keeps "
+                              f"the saved config except {', '.join(RESUMABLE_KEYS)}")
+        node[leaf] = new
+    effective["train"]["resume"] = str(run_dir)
+    return validate(config_from_plain(effective))
+
+
+def _saved_choices(run_dir: Path) -> dict[str, Any]:
+    """The config-group choices the run was composed with (Hydra's ``.hydra/hydra.yaml``), or {} if unknown."""
+    try:
+        choices = OmegaConf.load(run_dir / ".hydra" / "hydra.yaml").hydra.runtime.choices
+        return dict(OmegaConf.to_container(choices, resolve=False))  # type: ignore[arg-type]
+    except Exception:  # noqa: BLE001  (no file, or not Hydra's: the choices are unknown)
+        return {}
+
+
+def _plain_value(value: Any) -> Any:
+    """A composed config value as the plain data a checkpoint stores (containers as dicts/lists, enums as values)."""
+    if isinstance(value, (DictConfig, ListConfig)):
+        value = OmegaConf.to_container(value, resolve=True)
+    if isinstance(value, dict):
+        return {k: _plain_value(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain_value(v) for v in value]
+    return value.value if isinstance(value, Enum) else value
+
+
+def _quote(path: str) -> str:
+    safe = all(c.isalnum() or c in "_./-:" for c in path)
+    return path if safe else "'" + path.replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
+def prepare_argv(argv: list[str]) -> list[str]:
+    """Before Hydra runs: ``train.resume=<dir>`` makes Hydra's run dir that dir, and stops Hydra from rewriting
+    its ``.hydra/`` (the saved config stays the run's record); a fresh run's output dir is checked writable.
+
+    Raises :class:`ConfigError` / :class:`RunDirError` (one line) before any work.
+    """
+    args = argv[1:]
+    if any(a.startswith("-") for a in args):  # --help, --cfg, -m: leave Hydra's own modes alone
+        return argv
+    values = dict(_override_key(a) for a in args if "=" in a)
+    resume = values.get("train.resume")
+    run_dir = values.get("hydra.run.dir")
+    if resume not in (None, "", "null", "None"):
+        target = Path(resume.strip("'\""))
+        if not (target / "checkpoints" / "latest.pt").is_file():
+            raise ConfigError(f"train.resume: {target} has no checkpoints/latest.pt (is it a run directory?)")
+        if run_dir is not None and Path(run_dir.strip("'\"")).resolve() != target.resolve():
+            raise ConfigError(f"train.resume continues {target} in place; drop hydra.run.dir={run_dir}")
+        check_writable(target)
+        extra = [f"hydra.run.dir={_quote(str(target))}"] if run_dir is None else []
+        return [argv[0], *args, *extra, "hydra.output_subdir=null"]
+    if run_dir is not None and "${" not in run_dir:
+        check_writable(Path(run_dir.strip("'\"")))
+    elif run_dir is None:
+        root = values.get("eval.outputs_root", "outputs")
+        if "${" not in root:
+            check_writable(Path(root.strip("'\"")))
+    return argv
+
+
+def train_or_exit(cfg: Config, run_dir: Path, train_fn: Callable[[Config, Path], TrainSummary] = train
+                  ) -> TrainSummary:
+    """Run :func:`train`; turn each known failure into one line on stderr and its exit code."""
+    def fail(kind: str, err: object, code: int) -> None:
+        print(f"ddpg-uav-train: {kind}: {err}", file=sys.stderr, flush=True)
+        sys.exit(code)
+
+    try:
+        return train_fn(cfg, run_dir)
+    except TrainingInterrupted as err:
+        fail("stopped", err, err.exit_code)
+    except KeyboardInterrupt:  # a second signal, or Ctrl-C during the final evaluation
+        fail("interrupted", f"the last checkpoint is {run_dir / 'checkpoints' / 'latest.pt'}; resume with: "
+                            f"{resume_hint(cfg, run_dir)}", 128 + signal.SIGINT)
+    except NumericalFault as err:
+        fail("numerical fault", err, EXIT_NUMERICAL)
+    except RunDirError as err:
+        fail("cannot write", err, EXIT_IO)
+    except (ConfigError, CheckpointError) as err:
+        fail("config error", err, EXIT_CONFIG)
+    raise AssertionError("unreachable")
 
 
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> Optional[float]:
     try:
         typed = validate(cfg)
-    except ConfigError as err:
+        if typed.train.resume is not None:
+            typed = resume_config(cfg, HydraConfig.get().overrides.task)
+        check_env_id(typed.task)
+    except (ConfigError, CheckpointError) as err:
         print(f"ddpg-uav-train: config error: {err}", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(EXIT_CONFIG)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    summary = train(typed, run_dir)
+    summary = train_or_exit(typed, run_dir)
     m = summary.final_metrics
     headline = f"success {m['success_rate']:.3f}" if "success_rate" in m else f"mean return {m['mean_return']:.2f}"
     print(f"done: {summary.steps} steps, {summary.episodes} episodes in {summary.wall_time_s:.0f} s; "
@@ -300,6 +790,14 @@ def _hydra_main(cfg: DictConfig) -> Optional[float]:
 
 def main() -> None:
     register_configs()
+    try:
+        sys.argv = prepare_argv(sys.argv)
+    except ConfigError as err:
+        print(f"ddpg-uav-train: config error: {err}", file=sys.stderr)
+        sys.exit(EXIT_CONFIG)
+    except RunDirError as err:
+        print(f"ddpg-uav-train: cannot write: {err}", file=sys.stderr)
+        sys.exit(EXIT_IO)
     _hydra_main()
 
 

@@ -9,7 +9,14 @@ from pathlib import Path
 import pytest
 import torch
 
-from ddpg_uav.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from ddpg_uav.checkpoint import (
+    CheckpointError,
+    check_compatible,
+    checkpoint_shape,
+    load_checkpoint,
+    save_checkpoint,
+    task_shape,
+)
 
 
 def test_round_trip(tmp_path: Path) -> None:
@@ -84,3 +91,25 @@ def test_pickle_error_type_is_what_torch_raises(tmp_path: Path) -> None:
     torch.save({"x": _WritesMarker(str(tmp_path / "m"))}, path)
     with pytest.raises(pickle.UnpicklingError):
         torch.load(path, weights_only=True)
+
+
+def test_check_compatible_names_both_shapes() -> None:
+    data = {"shape": task_shape("position", 3, 1, [64, 64])}
+    check_compatible(data, 3, 1, [64, 64], "position")
+    check_compatible(data, 3, 1, (64, 64))  # task=None: tensor shapes only
+    cases = [((3, 1, [32, 32], "position"), "hidden [32, 32]"), ((1, 1, [64, 64], "attitude"), "task attitude, obs 1"),
+             ((3, 2, [64, 64], "position"), "action 2")]
+    for (obs_dim, action_dim, hidden, task), wanted in cases:
+        with pytest.raises(CheckpointError) as info:
+            check_compatible(data, obs_dim, action_dim, hidden, task, source="x.pt")
+        message = str(info.value)
+        assert message.startswith("x.pt holds (task position, obs 3, action 1, hidden [64, 64]), which does not fit (")
+        assert wanted in message and "\n" not in message
+
+
+def test_shape_of_a_file_without_shape_section_comes_from_its_policy() -> None:
+    data = {"policy": {"task": {"name": "attitude"}, "obs_dim": 1, "action_dim": 1,
+                       "agent_config": {"hidden_sizes": [16, 16]}}}
+    assert checkpoint_shape(data) == task_shape("attitude", 1, 1, [16, 16])
+    with pytest.raises(CheckpointError, match=r"which does not fit \(task position"):
+        check_compatible(data, 1, 1, [16, 16], "position")

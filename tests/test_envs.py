@@ -171,6 +171,7 @@ def test_heading_error_wraps_across_pi() -> None:
     assert np.all((w >= -math.pi) & (w < math.pi))
     expected = [-math.pi, -math.pi, -math.pi, 2 * math.pi - 7.0, 7.0 - 2 * math.pi, 1e-17]
     np.testing.assert_allclose(w, expected, atol=1e-12)
+    assert float(wrap_angle(7.0)) == pytest.approx(7.0 - 2 * math.pi)  # scalars too
 
 
 def test_end_conditions_eq10_and_eq12() -> None:

@@ -20,7 +20,7 @@ from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import validate
 from ddpg_uav.train import train, true_next_observations
 
-SHORT = ["task.max_steps=60", "train.total_steps=600", "train.num_envs=4", "train.log_every=200", "train.eval_every=400",
+SHORT = ["task.max_steps=60", "train.success_window=5", "train.total_steps=600", "train.num_envs=4", "train.log_every=200", "train.eval_every=400",
          "train.eval_episodes=8", "train.checkpoint_every=400", "train.progress=false", "agent.batch_size=32",
          "agent.buffer_size=2000", "agent.hidden_sizes=[32,32]", "eval.episodes=16", "eval.num_envs=16"]
 

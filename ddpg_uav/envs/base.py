@@ -48,6 +48,8 @@ def wrap_angle(angle: npt.ArrayLike, out: FloatArray | None = None) -> FloatArra
     so the half-open interval holds exactly. Cheaper than ``np.mod`` (~2x here); ``out`` may alias ``angle``.
     """
     a = np.asarray(angle, dtype=np.float64)
+    if a.ndim == 0:  # numpy's out= arguments refuse 0-d results: wrap a scalar as a 1-element array
+        return wrap_angle(a.reshape(1))[0]
     k = np.multiply(a, _INV_TWO_PI)
     k += 0.5
     np.floor(k, out=k)
@@ -205,6 +207,56 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
 
     def _target_info(self) -> np.ndarray:
         return self._target.copy()
+
+    # ---- state capture (exact resume of a training run) -------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything the next ``step()`` depends on, as plain data (lists, ints, bools, the generator's state).
+
+        Aircraft states, targets, potentials Phi (the shaping of eq. 12 needs the previous one), step counters,
+        the level-flight fast path flag, whether a reset is due, and ``np_random``'s bit-generator state. The
+        dict survives ``torch.load(weights_only=True)``; :meth:`set_state` on an env built with the same
+        ``num_envs`` and params continues bit for bit as this one would.
+        """
+        return {
+            "num_envs": self.num_envs,
+            "state": self._state.tolist(),
+            "target": self._target.tolist(),
+            "phi": self._phi.tolist(),
+            "steps": self._steps.tolist(),
+            "level": bool(self._level),
+            "needs_reset": bool(self._needs_reset),
+            "np_random": copy.deepcopy(self.np_random.bit_generator.state),
+            "np_random_seed": int(self.np_random_seed),
+        }
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a :meth:`get_state` dict; ValueError (one line) if it was taken from another number of envs."""
+        n = self.num_envs
+        if int(state["num_envs"]) != n:
+            raise ValueError(f"env state is of {state['num_envs']} envs, this vector env has {n}")
+        aircraft = np.asarray(state["state"], dtype=np.float64)
+        target = np.asarray(state["target"], dtype=np.float64)
+        phi = np.asarray(state["phi"], dtype=np.float64)
+        steps = np.asarray(state["steps"], dtype=np.int64)
+        for name, value, shape in (("state", aircraft, self._state.shape), ("target", target, self._target.shape),
+                                   ("phi", phi, (n,)), ("steps", steps, (n,))):
+            if value.shape != shape:
+                raise ValueError(f"env state {name!r} must have shape {shape}, got {value.shape}")
+        generator_state = dict(state["np_random"])
+        bit_generator_type = getattr(np.random, str(generator_state.get("bit_generator")), None)
+        if not (isinstance(bit_generator_type, type) and issubclass(bit_generator_type, np.random.BitGenerator)):
+            raise ValueError(f"env state names an unknown bit generator {generator_state.get('bit_generator')!r}")
+        bit_generator = bit_generator_type()
+        bit_generator.state = generator_state
+        self._state[...] = aircraft
+        self._target[...] = target
+        self._phi = phi
+        self._steps[...] = steps
+        self._level = bool(state["level"])
+        self._needs_reset = bool(state["needs_reset"])
+        self.np_random = np.random.Generator(bit_generator)
+        self._np_random_seed = int(state["np_random_seed"])  # the setter above marks it -1 (unknown)
 
     # ---- step ----------------------------------------------------------------------------------------------
 

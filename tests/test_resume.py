@@ -1,0 +1,452 @@
+"""Issue 7: exact resume after a crash or a signal, refusals of resumes that do not fit, numerical faults,
+a run dir that cannot be written and a disk that fills. Every resumed run is checked against one
+uninterrupted run of the same seed: the final latest.pt must be identical (networks, targets, optimizer
+states, replay buffer, noise, generators, env state, counters), bit for bit, on CPU."""
+
+from __future__ import annotations
+
+import errno
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Iterator
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import torch  # noqa: E402
+from hydra import compose, initialize_config_dir  # noqa: E402
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: E402
+
+import ddpg_uav  # noqa: E402,F401  (registers the envs)
+import ddpg_uav.checkpoint as checkpoint_module  # noqa: E402
+from ddpg_uav import plotting  # noqa: E402
+from ddpg_uav import train as train_module  # noqa: E402
+from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics  # noqa: E402
+from ddpg_uav.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
+from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, validate  # noqa: E402
+from ddpg_uav.train import (  # noqa: E402
+    NumericalFault,
+    ResumeNotExactWarning,
+    RunDirError,
+    TrainingInterrupted,
+    resume_config,
+    train,
+    train_or_exit,
+)
+
+TOTAL = 1200
+# Tiny nets, short episodes (T = 60, so autoresets happen), a warm-up that spans the first checkpoint, one
+# update per vector step, no evaluation during training (figures are the slow part), one torch thread.
+BASE = ["task=attitude", "task.max_steps=60", "train.num_envs=2", f"train.total_steps={TOTAL}",
+        "train.updates_per_step=1", "train.learning_starts=150", "train.log_every=100", "train.eval_every=100000",
+        "train.checkpoint_every=100", "train.progress=false", "train.torch_threads=1", "agent.batch_size=16",
+        "agent.buffer_size=5000", "agent.hidden_sizes=[16,16]", "eval.episodes=2", "eval.num_envs=2",
+        "eval.figure_episodes=1"]
+
+
+def _compose(*overrides: str):
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def _cfg(*extra: str) -> Config:
+    return validate(_compose(*BASE, *extra))
+
+
+def _resume_cfg(run_dir: Path, *extra: str) -> Config:
+    """The config `make train TASK=attitude ARGS="train.resume=<run dir> <extra>"` resumes with."""
+    task = [] if any(e.startswith("task=") for e in extra) else ["task=attitude"]
+    overrides = [*task, f"train.resume={run_dir}", *extra]
+    return resume_config(_compose(*overrides), overrides)
+
+
+def _tiny_figure(*args: Any, **kwargs: Any):
+    return plt.figure(figsize=(1, 1))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fast_figures() -> Iterator[None]:
+    """In-process runs skip drawing the trajectory figure (seconds each on this machine; no effect on weights),
+    and the test process gets its torch thread count back (the runs use train.torch_threads=1)."""
+    threads = torch.get_num_threads()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plotting, "attitude_figure", _tiny_figure)
+        yield
+    torch.set_num_threads(threads)
+
+
+def _same(a: Any, b: Any, where: str = "") -> None:
+    """Recursive bit-for-bit equality of checkpoint sections (tensors with torch.equal, the rest with ==)."""
+    if isinstance(a, torch.Tensor):
+        assert isinstance(b, torch.Tensor) and a.dtype == b.dtype and torch.equal(a, b), where
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), (where, set(a) ^ set(b))
+        for key in a:
+            _same(a[key], b[key], f"{where}.{key}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{where}[{i}]")
+    else:
+        assert a == b, (where, a, b)
+
+
+def _assert_identical_runs(resumed_dir: Path, reference_dir: Path) -> None:
+    got = load_checkpoint(resumed_dir / "checkpoints" / "latest.pt")
+    want = load_checkpoint(reference_dir / "checkpoints" / "latest.pt")
+    _same(got["agent"], want["agent"], "agent")  # actor, critic, targets, optimizer states
+    _same(got["resume"], want["resume"], "resume")  # buffer, noise, generators, env, obs, counters
+    for key in ("step", "episode", "best_eval_score"):
+        assert got["progress"][key] == want["progress"][key], key
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The uninterrupted run every resumed run must reproduce."""
+    run_dir = tmp_path_factory.mktemp("reference") / "run"
+    summary = train(_cfg(), run_dir)
+    assert summary.steps == TOTAL
+    return run_dir
+
+
+def _wait_for(predicate, proc: subprocess.Popen, what: str, timeout: float = 180.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if proc.poll() is not None:
+            out, err = proc.communicate()
+            pytest.fail(f"training ended (rc {proc.returncode}) before {what}:\n{err[-3000:]}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"timed out waiting for {what}")
+        time.sleep(0.01)
+
+
+def _saved_steps(run_dir: Path) -> list[int]:
+    return sorted(int(p.stem.split("_")[1]) for p in (run_dir / "checkpoints").glob("step_*.pt"))
+
+
+def test_sigkill_then_cli_resume_then_sigterm_then_resume_matches_uninterrupted(reference: Path,
+                                                                                 tmp_path: Path) -> None:
+    """A run killed by SIGKILL right after its first checkpoint is resumed through the CLI; that run gets
+    SIGTERM mid-run (saves, exits 143, says how to resume) and is resumed again: the end is identical."""
+    run_dir = tmp_path / "run"
+    first = subprocess.Popen([sys.executable, "-m", "ddpg_uav.train", *BASE, f"hydra.run.dir={run_dir}"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    _wait_for(lambda: (run_dir / "checkpoints" / "latest.pt").is_file(), first, "the first checkpoint")
+    first.kill()  # SIGKILL: no handler runs, nothing is saved on the way out
+    first.communicate()
+    assert first.returncode == -signal.SIGKILL
+    killed_at = load_checkpoint(run_dir / "checkpoints" / "latest.pt")["progress"]["step"]
+    assert 0 < killed_at < TOTAL
+    config_before = (run_dir / ".hydra" / "config.yaml").read_text()
+
+    # `make train TASK=attitude ARGS="train.resume=<run dir>"`; agent=ddpg: the group choice the run was made with
+    second = subprocess.Popen([sys.executable, "-m", "ddpg_uav.train", "task=attitude", "agent=ddpg",
+                               f"train.resume={run_dir}"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    _wait_for(lambda: any(s > killed_at + 100 for s in _saved_steps(run_dir)), second, "a checkpoint of the resume")
+    second.send_signal(signal.SIGTERM)
+    out, err = second.communicate(timeout=120)
+    assert second.returncode == 128 + signal.SIGTERM, err[-3000:]
+    assert f"resuming {run_dir} at step {killed_at}" in out
+    message = [line for line in err.splitlines() if "SIGTERM" in line]
+    assert len(message) == 1 and f'make train TASK=attitude ARGS="train.resume={run_dir}"' in message[0], err
+    stopped_at = load_checkpoint(run_dir / "checkpoints" / "latest.pt")["progress"]["step"]
+    assert killed_at < stopped_at < TOTAL
+    assert (run_dir / ".hydra" / "config.yaml").read_text() == config_before  # the saved config stays
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # the resume wrote nowhere else
+
+    summary = train(_resume_cfg(run_dir), run_dir)
+    assert summary.steps == TOTAL
+    _assert_identical_runs(run_dir, reference)
+
+    # TensorBoard: three event files in the one run dir; the curves equal the uninterrupted run's.
+    assert len(list(run_dir.glob("events.out.tfevents.*"))) == 3
+    curves = []
+    for directory in (run_dir, reference):
+        events = EventAccumulator(str(directory))
+        events.Reload()
+        curves.append([(e.step, e.value) for e in events.Scalars("losses/critic_loss")])
+    assert curves[0] == curves[1] and len(curves[0]) == TOTAL // 100 - 1
+
+
+def test_crash_at_a_checkpoint_boundary_then_resume_in_process(reference: Path, tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    run_dir = tmp_path / "run"
+    real_save = checkpoint_module.save_checkpoint
+    writes = []
+
+    def save_then_crash(payload, path):
+        out = real_save(payload, path)
+        writes.append(Path(path).name)
+        if writes.count("latest.pt") == 7:
+            raise RuntimeError("simulated crash right after a checkpoint")
+        return out
+
+    monkeypatch.setattr(train_module, "save_checkpoint", save_then_crash)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        train(_cfg(), run_dir)
+    monkeypatch.undo()
+    assert load_checkpoint(run_dir / "checkpoints" / "latest.pt")["progress"]["step"] == 700
+    train(_resume_cfg(run_dir), run_dir)
+    _assert_identical_runs(run_dir, reference)
+
+
+def test_sigint_saves_exits_130_and_resumes_exactly(reference: Path, tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """Ctrl-C between two checkpoints (vector step 377): latest.pt is written there, exit code 130."""
+    run_dir = tmp_path / "run"
+    handler_before = signal.getsignal(signal.SIGINT)
+    real_scale = train_module.scale_action
+    calls = []
+
+    def scale_and_interrupt(*args):
+        calls.append(1)
+        if len(calls) == 377:
+            signal.raise_signal(signal.SIGINT)
+        return real_scale(*args)
+
+    monkeypatch.setattr(train_module, "scale_action", scale_and_interrupt)
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg(), run_dir)
+    monkeypatch.undo()
+    assert info.value.code == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "SIGINT at step 754" in err[0] and f"train.resume={run_dir}" in err[0]
+    assert load_checkpoint(run_dir / "checkpoints" / "latest.pt")["progress"]["step"] == 754
+    assert signal.getsignal(signal.SIGINT) is handler_before  # the handlers are put back
+    train(_resume_cfg(run_dir), run_dir)
+    _assert_identical_runs(run_dir, reference)
+
+
+def test_finished_run_does_nothing_and_can_train_longer(reference: Path, tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    run_dir = tmp_path / "run"
+    train(_cfg(f"train.total_steps={TOTAL // 2}"), run_dir)
+    latest = run_dir / "checkpoints" / "latest.pt"
+    before = (latest.read_bytes(), sorted(p.name for p in run_dir.rglob("*")))
+    capsys.readouterr()
+    summary = train(_resume_cfg(run_dir), run_dir)
+    assert f"already finished at step {TOTAL // 2}: nothing to do" in capsys.readouterr().out
+    assert summary.steps == TOTAL // 2 and "success_rate" in summary.final_metrics
+    assert (latest.read_bytes(), sorted(p.name for p in run_dir.rglob("*"))) == before
+
+    summary = train(_resume_cfg(run_dir, f"train.total_steps={TOTAL}"), run_dir)  # train longer
+    assert summary.steps == TOTAL
+    _assert_identical_runs(run_dir, reference)
+
+
+@pytest.mark.parametrize(
+    "override,needle",
+    [
+        ("task=position", "is a run of task attitude; task=position cannot resume it"),
+        ("agent.hidden_sizes=[32,32]", "agent.hidden_sizes is [16, 16] in the run"),
+        ("task.dt=0.2", "task.dt is 0.1"),
+        ("seed=5", "seed is 0"),
+        ("experiment=paper", "would replace part of the saved config"),
+    ],
+)
+def test_resume_refuses_overrides_that_change_the_run(reference: Path, override: str, needle: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        _resume_cfg(reference, override)
+    assert needle in str(info.value) and "\n" not in str(info.value)
+
+
+def test_resume_keeps_saved_config_and_accepts_longer_budget(reference: Path) -> None:
+    cfg = _resume_cfg(reference, "train.total_steps=5000", "eval.episodes=7", "train.log_every=100")
+    assert (cfg.train.total_steps, cfg.eval.episodes) == (5000, 7)
+    assert cfg.task.max_steps == 60 and cfg.agent.hidden_sizes == [16, 16] and cfg.train.num_envs == 2
+    assert cfg.train.resume == str(reference)
+
+
+def test_resume_refuses_a_checkpoint_of_another_shape(reference: Path, tmp_path: Path) -> None:
+    """A library caller handing train() a config of another network: one line naming both shapes."""
+    data = load_checkpoint(reference / "checkpoints" / "latest.pt")
+    data["config"]["agent"]["hidden_sizes"] = [32, 32]  # a config that disagrees with the file's tensors
+    run_dir = tmp_path / "run"
+    checkpoint_module.save_checkpoint({k: v for k, v in data.items() if k not in ("kind", "format_version")},
+                                      run_dir / "checkpoints" / "latest.pt")
+    with pytest.raises(ConfigError, match=r"agent.hidden_sizes is \[32, 32\] in the run"):
+        train(_cfg(f"train.resume={run_dir}"), run_dir)
+    cfg = _cfg(f"train.resume={run_dir}", "agent.hidden_sizes=[32,32]")
+    with pytest.raises(CheckpointError, match=r"hidden \[16, 16\]\), which does not fit \(task attitude, obs 1, "
+                                             r"action 1, hidden \[32, 32\]\)"):
+        train(cfg, run_dir)  # the config matches the file's, the tensors do not
+
+
+def test_save_buffer_false_warns_that_resume_is_not_exact(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    with pytest.warns(ResumeNotExactWarning, match="save_buffer=false"):
+        train(_cfg("train.save_buffer=false", "train.total_steps=200"), run_dir)
+    data = load_checkpoint(run_dir / "checkpoints" / "latest.pt")
+    assert data["resume"]["buffer"] is None
+    with pytest.warns(ResumeNotExactWarning, match="empty buffer"):
+        summary = train(_resume_cfg(run_dir, "train.total_steps=400"), run_dir)
+    assert summary.steps == 400
+
+
+# ---- numerical faults ---------------------------------------------------------------------------------------
+
+
+def _poison_after(monkeypatch: pytest.MonkeyPatch, updates: int, poison) -> None:
+    real_update = DDPG.update
+    count = []
+
+    def update(self, batch):
+        metrics = real_update(self, batch)
+        count.append(1)
+        return poison(self, metrics) if len(count) >= updates else metrics
+
+    monkeypatch.setattr(DDPG, "update", update)
+
+
+def _nan_q(agent: DDPG, metrics: UpdateMetrics) -> UpdateMetrics:
+    return metrics._replace(q_mean=torch.tensor(float("nan")))
+
+
+def _nan_actor(agent: DDPG, metrics: UpdateMetrics) -> UpdateMetrics:
+    with torch.no_grad():
+        next(agent.actor.parameters()).fill_(float("nan"))
+    return metrics
+
+
+@pytest.mark.parametrize(
+    "poison,extra,message,last_good",
+    [
+        (_nan_q, [], "non-finite q_mean (nan) at step 400: training stopped", 300),  # caught at the log
+        (_nan_actor, [], "non-finite action at step 360: training stopped", 300),  # caught before env.step
+        # logs too rare to see it: the checkpoint refuses to write non-finite values over the good one
+        (_nan_q, ["train.log_every=100000"], "non-finite q_mean (nan) at step 400: training stopped, "
+                                             "step_000000400.pt not written", 300),
+    ],
+)
+def test_numerical_fault_stops_with_step_and_quantity_and_keeps_last_good_checkpoint(
+    poison, extra, message, last_good, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    run_dir = tmp_path / "run"
+    _poison_after(monkeypatch, 106, poison)  # updates start at step 150 (vector step 75): 106th at step 360
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg(*extra), run_dir)
+    assert info.value.code == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert f"the last good checkpoint is {run_dir / 'checkpoints' / 'latest.pt'} (step {last_good})" in err[0]
+    data = load_checkpoint(run_dir / "checkpoints" / "latest.pt")
+    assert data["progress"]["step"] == last_good
+    assert all(torch.isfinite(t).all() for t in data["agent"]["actor"].values())
+    assert not (run_dir / "checkpoints" / "step_000000400.pt").exists()
+
+
+# ---- run dir and disk ---------------------------------------------------------------------------------------
+
+
+def test_disk_full_during_checkpoint_is_one_line_and_keeps_last_good(reference: Path, tmp_path: Path,
+                                                                    monkeypatch: pytest.MonkeyPatch,
+                                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    run_dir = tmp_path / "run"
+    real_save = torch.save
+    latest_writes = []
+
+    def filling_disk(obj, handle, *args, **kwargs):
+        if "resume" in obj:
+            latest_writes.append(1)
+            if len(latest_writes) == 3:
+                handle.write(b"partial")
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_save(obj, handle, *args, **kwargs)
+
+    monkeypatch.setattr(checkpoint_module.torch, "save", filling_disk)
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg(), run_dir)
+    monkeypatch.undo()
+    assert info.value.code == 4
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "No space left on device" in err[0], err
+    assert "cannot write checkpoint" in err[0] and "latest.pt at step 300" in err[0]
+    assert "the last good checkpoint is" in err[0] and "(step 200)" in err[0]
+    assert not [p for p in (run_dir / "checkpoints").iterdir() if p.name.endswith(".tmp")]
+    assert load_checkpoint(run_dir / "checkpoints" / "latest.pt")["progress"]["step"] == 200
+    train(_resume_cfg(run_dir), run_dir)  # space freed: the run goes on and loses nothing
+    _assert_identical_runs(run_dir, reference)
+
+
+def test_unwritable_run_dir_is_refused_before_any_work(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    # root ignores permission bits, so the unwritable places are a path under a regular file and /proc
+    for bad in (blocker / "sub", Path("/proc/ddpg-uav-test/sub")):
+        with pytest.raises(RunDirError, match=re.escape(f"cannot write the run directory {bad}: ")):
+            train(_cfg(), bad)
+        monkeypatch.setattr(sys, "argv", ["ddpg_uav.train", "task=attitude", f"hydra.run.dir={bad}"])
+        with pytest.raises(SystemExit) as info:
+            train_module.main()
+        assert info.value.code == 4
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"cannot write the run directory {bad}" in err[0], err
+    monkeypatch.setattr(sys, "argv", ["ddpg_uav.train", f"eval.outputs_root={blocker}"])
+    with pytest.raises(SystemExit) as info:
+        train_module.main()
+    assert info.value.code == 4
+
+
+def test_resume_of_a_dir_without_checkpoint_is_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setattr(sys, "argv", ["ddpg_uav.train", f"train.resume={tmp_path}"])
+    with pytest.raises(SystemExit) as info:
+        train_module.main()
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"train.resume: {tmp_path} has no checkpoints/latest.pt" in err[0]
+
+
+def test_unknown_gym_env_id_is_refused_before_any_work(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError) as info:  # refused by the config checks, before train() exists
+        train(validate(_compose("task=gym", "task.env_id=NoSuchEnv-v0")), tmp_path / "run")
+    assert str(info.value).startswith("task.env_id 'NoSuchEnv-v0' is not a registered Gymnasium env")
+    assert "\n" not in str(info.value)
+    assert not (tmp_path / "run").exists()
+
+
+def test_env_state_round_trip_is_exact() -> None:
+    import gymnasium as gym
+
+    for env_id in ("UAVPosition-v0", "UAVAttitude-v0"):
+        a, b = gym.make_vec(env_id, num_envs=3), gym.make_vec(env_id, num_envs=3)
+        a.reset(seed=3)
+        rng = np.random.default_rng(0)
+        for _ in range(40):
+            a.step(rng.uniform(-1, 1, (3, 1)))
+        b.set_state(a.get_state())
+        for _ in range(600):  # long enough for autoresets, which draw from the restored generator
+            action = rng.uniform(-1, 1, (3, 1))
+            for x, y in zip(a.step(action)[:4], b.step(action)[:4]):
+                assert np.array_equal(x, y)
+        with pytest.raises(ValueError, match="env state is of 3 envs, this vector env has 2"):
+            gym.make_vec(env_id, num_envs=2).set_state(a.get_state())
+
+
+def test_gym_task_resume_is_inexact_with_a_warning(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A generic Gymnasium env's internals are not plain data: its episodes restart on resume (warned)."""
+    monkeypatch.setattr(plotting, "histogram", _tiny_figure)
+    run_dir = tmp_path / "run"
+    gym_args = ["task=gym", "task.env_id=Pendulum-v1", "train.num_envs=2", "train.total_steps=100",
+                "train.log_every=50", "train.eval_every=100000", "train.checkpoint_every=50", "train.progress=false",
+                "agent.batch_size=16", "agent.hidden_sizes=[16,16]", "eval.episodes=1", "eval.num_envs=1"]
+    train(validate(_compose(*gym_args)), run_dir)
+    assert load_checkpoint(run_dir / "checkpoints" / "latest.pt")["resume"]["env"] is None
+    overrides = ["task=gym", f"train.resume={run_dir}", "train.total_steps=200"]
+    with pytest.warns(ResumeNotExactWarning, match="task=gym"):
+        summary = train(resume_config(_compose(*overrides), overrides), run_dir)
+    assert summary.steps == 200
