@@ -140,3 +140,20 @@ def test_bad_input_raises_one_line_value_errors() -> None:
         ReplayBuffer(0, 2, 1, CPU, seed=0)
     with pytest.raises(ValueError, match="seed must be"):
         ReplayBuffer(4, 2, 1, CPU, seed=1.5)  # type: ignore[arg-type]
+
+
+def test_sample_many_equals_repeated_sample_bit_for_bit() -> None:
+    """K batches from one index tensor are the K batches of K sample() calls (the speed path of K updates)."""
+    bufs = [ReplayBuffer(500, 2, 1, CPU, seed=3) for _ in range(2)]
+    for buf in bufs:
+        buf.add(*_rows(0, 300))
+    many = bufs[0].sample_many(5, 32)
+    one_by_one = [bufs[1].sample(32) for _ in range(5)]
+    assert len(many) == 5
+    for a, b in zip(many, one_by_one):
+        for x, y in zip(a, b):
+            assert x.shape == y.shape and torch.equal(x, y)
+    assert torch.equal(bufs[0].generator.get_state(), bufs[1].generator.get_state())
+    assert bufs[0].sample_many(0, 32) == []
+    with pytest.raises(ValueError, match="num_batches must be >= 0"):
+        bufs[0].sample_many(-1, 32)

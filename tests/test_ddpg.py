@@ -363,3 +363,35 @@ def test_resolve_device() -> None:
     if not torch.cuda.is_available():
         with pytest.raises(ValueError, match="CUDA is not available"):
             resolve_device("cuda")
+
+
+def test_adam_step_counts_stay_per_parameter_adam_state() -> None:
+    """The step counters shared as views of one tensor (speed) still behave as Adam's per-parameter state:
+    update() counts once, Optimizer.step() counts once, and the state_dict round trip keeps the values."""
+    cfg = AgentConfig(hidden_sizes=[8, 8])
+    agent = DDPG(3, 1, cfg, CPU, seed=0)
+    agent.update(_batch(torch.Generator().manual_seed(0)))
+    opt = agent.actor_optimizer
+    assert all(float(opt.state[p]["step"]) == 1.0 for p in agent.actor.parameters())
+    for p in agent.actor.parameters():
+        p.grad = torch.zeros_like(p)
+    opt.step()
+    assert all(float(opt.state[p]["step"]) == 2.0 for p in agent.actor.parameters())
+    for p in agent.actor.parameters():
+        p.grad = None
+    other = DDPG(3, 1, cfg, CPU, seed=1)
+    other.load_state_dict(agent.state_dict())
+    other.update(_batch(torch.Generator().manual_seed(1)))
+    assert all(float(other.actor_optimizer.state[p]["step"]) == 3.0 for p in other.actor.parameters())
+    assert all(float(other.critic_optimizer.state[p]["step"]) == 2.0 for p in other.critic.parameters())
+
+
+def test_act_without_batch_norm_keeps_mode_and_equals_forward() -> None:
+    agent = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0)
+    obs = np.random.default_rng(0).standard_normal((4, 3)).astype(np.float32)
+    for training in (True, False):
+        agent.actor.train(training)
+        a = agent.act(obs)
+        assert agent.actor.training is training
+        with torch.no_grad():
+            np.testing.assert_array_equal(a, agent.actor(torch.from_numpy(obs)).numpy())

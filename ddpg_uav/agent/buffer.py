@@ -164,6 +164,32 @@ class ReplayBuffer:
             rows[:, self._d],
         )
 
+    def sample_many(self, num_batches: int, batch_size: int) -> list[ReplayBatch]:
+        """``num_batches`` uniform samples of ``batch_size`` rows, drawn with one index tensor and one gather.
+
+        The same batches, bit for bit, as ``num_batches`` calls of ``sample(batch_size)`` with nothing added in
+        between (the CPU generator draws a (K B,) ``randint`` in the order of K draws of (B,); the tests check
+        this), for ``num_batches`` gradient updates per vector step at the cost of one sample.
+        """
+        if num_batches < 0:
+            raise ValueError(f"num_batches must be >= 0, got {num_batches}")
+        if num_batches == 0:
+            return []
+        if num_batches == 1:
+            return [self.sample(batch_size)]
+        if self._size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        idx = torch.randint(self._size, (num_batches * batch_size,), generator=self.generator, device=self.device)
+        rows = self._storage.index_select(0, idx)
+        obs, act, rew = rows[:, : self._a0], rows[:, self._a0 : self._r], rows[:, self._r]
+        nxt, term = rows[:, self._s1 :], rows[:, self._d]
+        return [
+            ReplayBatch(*(t[k * batch_size : (k + 1) * batch_size] for t in (obs, act, rew, nxt, term)))
+            for k in range(num_batches)
+        ]
+
     def state_dict(self) -> dict[str, Any]:
         """Filled rows, ring position, sizes and generator state: tensors and ints only (weights_only-loadable)."""
         return {

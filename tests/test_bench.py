@@ -1,0 +1,33 @@
+"""Benchmark helpers (ddpg_uav.bench.training): progress-line parsing and the time-to-threshold reading.
+No timings are asserted; the benchmarks themselves are commands (python -m ddpg_uav.bench)."""
+
+from __future__ import annotations
+
+import sys
+
+from ddpg_uav.bench.training import first_crossing, parse_progress, run_process
+
+
+def test_parse_progress_reads_both_programs_lines() -> None:
+    lines = [
+        (1.0, "step 1000/5000 | episodes 2 | steps/s 300 | return -1.00 | success 0.50 | critic 1e-05"),
+        (2.0, "step 2000/5000 | success 0.97"),  # the SB3 runner's format
+        (2.5, "step 2500/5000 | episodes 3 | steps/s 300"),  # no success yet: skipped
+        (3.0, "done: 5000 steps"),
+    ]
+    assert parse_progress(lines) == [(1.0, 1000, 0.50), (2.0, 2000, 0.97)]
+
+
+def test_first_crossing_time_steps_and_hold() -> None:
+    curve = [(1.0, 1000, 0.2), (2.0, 2000, 0.95), (3.0, 3000, 0.85), (4.0, 4000, 0.96)]
+    hit = first_crossing(curve, 0.95)
+    assert (hit["seconds"], hit["steps"], hit["final_success"], hit["max_success"]) == (2.0, 2000, 0.96, 0.96)
+    assert abs(hit["held_fraction"] - 2 / 3) < 1e-12
+    never = first_crossing(curve[:1], 0.95)
+    assert never["seconds"] is None and never["held_fraction"] is None and never["final_success"] == 0.2
+
+
+def test_run_process_returns_lines_code_and_peak_rss() -> None:
+    res = run_process([sys.executable, "-c", "print('a'); print('b')"], timeout_s=60)
+    assert res["returncode"] == 0 and [t for _, t in res["lines"]] == ["a", "b"]
+    assert res["peak_rss_bytes"] > 0 and res["wall_s"] > 0
