@@ -8,22 +8,34 @@ TASK ?= position
 ARGS ?=
 RUN ?=
 PORT ?= 6006
+# sweeps: make sweep TASK=position SEEDS=5 ARGS="agent.actor_lr=1e-4,1e-3" [JOBS=N] [LAUNCHER=ray_cluster] [DIR=...]
+SEEDS ?= 3
+NPROC := $(shell nproc 2>/dev/null || echo 1)
+JOBS ?= $(NPROC)
+THREADS ?= $(shell echo $$(( $(NPROC) / $(JOBS) > 0 ? $(NPROC) / $(JOBS) : 1 )))
+LAUNCHER ?= joblib
+DIR ?=
+SWEEP_DIR := $(if $(DIR),$(abspath $(DIR)),$(CURDIR)/outputs/multirun/$(TASK)/$(shell date +%Y-%m-%d_%H-%M-%S))
+SWEEP_STAMP := $(VENV)/.installed-sweep
+CLUSTER_STAMP := $(VENV)/.installed-cluster
+LAUNCH_ARGS := $(if $(filter joblib,$(LAUNCHER)),hydra/launcher=joblib hydra.launcher.n_jobs=$(JOBS),hydra/launcher=$(LAUNCHER))
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test train eval tensorboard bench bench-env bench-agent clean
+.PHONY: help setup test train eval tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 16
 
+# flock: two make targets started at once on a fresh clone must not run two pips into one venv
 $(STAMP): pyproject.toml constraints.txt
-	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
+	flock .venv.lock $(PYTHON) -m venv $(VENV)
+	flock .venv.lock $(PY) -m pip install --quiet --upgrade pip
+	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
 setup: $(STAMP) ## build .venv/ (torch CPU build pinned by constraints.txt)
 
-test: $(STAMP) ## run the test suite
+test: $(CLUSTER_STAMP) ## run the test suite (with the sweep and cluster extras: their tests run a local Ray head)
 	$(PY) -m pytest -q
 
 train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_steps=50000"
@@ -35,13 +47,39 @@ eval: $(STAMP) ## evaluate: make eval TASK=position [RUN=run dir or checkpoint] 
 tensorboard: $(STAMP) ## serve outputs/ on 127.0.0.1:$(PORT)
 	$(VENV)/bin/tensorboard --logdir outputs --host 127.0.0.1 --port $(PORT)
 
+$(SWEEP_STAMP): $(STAMP)
+	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,sweep]'
+	touch $(SWEEP_STAMP)
+
+$(CLUSTER_STAMP): $(SWEEP_STAMP)
+	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,sweep,cluster]'
+	touch $(CLUSTER_STAMP)
+
+sweep: $(if $(filter ray%,$(LAUNCHER)),$(CLUSTER_STAMP),$(SWEEP_STAMP)) ## seeds x swept keys: make sweep TASK=position SEEDS=5 ARGS="agent.actor_lr=1e-4,1e-3"
+	$(PY) -m ddpg_uav.sweep -m task=$(TASK) 'seed=range($(SEEDS))' train.torch_threads=$(THREADS) \
+		$(LAUNCH_ARGS) hydra.sweep.dir=$(SWEEP_DIR) $(ARGS); status=$$?; \
+	$(PY) -m ddpg_uav.aggregate $(SWEEP_DIR); exit $$status
+
+aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate DIR=outputs/multirun/<task>/<time>
+	@test -n "$(DIR)" || { echo "make aggregate: DIR=<multirun dir> is required" >&2; exit 2; }
+	$(PY) -m ddpg_uav.aggregate $(DIR)
+
 bench-env: $(STAMP) ## env steps per second, native vector env vs a per-aircraft loop
 	$(PY) -m ddpg_uav.bench.env
 
 bench-agent: $(STAMP) ## gradient updates per second and replay-buffer memory
 	$(PY) -m ddpg_uav.bench.agent
 
-bench: bench-env bench-agent ## all benchmarks
+BENCH_STAMP := $(VENV)/.installed-bench
+$(BENCH_STAMP): $(STAMP)
+	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,bench]'
+	touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP) ## every comparison side by side (incl. Stable-Baselines3): bench/results.json, bench/scaling.png
+	$(PY) -m ddpg_uav.bench $(ARGS)
+
+bench-quick: $(BENCH_STAMP) ## a short smoke run of make bench
+	$(PY) -m ddpg_uav.bench --quick $(ARGS)
 
 clean: ## remove .venv/ and caches (outputs/ is kept)
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

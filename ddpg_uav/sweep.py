@@ -1,0 +1,181 @@
+"""Sweeps over seeds and hyperparameters: ``python -m ddpg_uav.sweep -m task=position 'seed=range(5)' ...``.
+
+The same Hydra app as :mod:`ddpg_uav.train` (same ``conf/``, same run dirs), with a task function that makes a
+multirun safe to run long and to run again:
+
+* each job records its outcome in ``<job>/job_status.json`` (``running`` -> ``completed`` / ``failed`` /
+  ``interrupted``, with the error's type, its one-line message and the traceback). Hydra itself keeps a failed
+  job's exception only in memory (``JobReturn.return_value``) and re-raises it after the whole batch; nothing
+  lands in the job dir, so without this file the aggregate could not say why a job died;
+* a config error is raised as an exception, not ``sys.exit(2)`` as the CLI does: ``SystemExit`` is not an
+  ``Exception``, so Hydra's ``run_job`` would not catch it and, in a joblib worker, it takes the pool (and every
+  other job of the sweep) down with it;
+* a job whose dir already holds a finished run (``checkpoints/latest.pt`` and ``eval/metrics.json``, which
+  training writes last) of the same config is skipped: rerunning a sweep with ``hydra.sweep.dir=<that dir>``
+  trains only what is missing. A job cut off midway resumes when training supports ``train.resume``.
+
+Hydra runs every job of a batch even when one fails (the basic sweeper sends one batch by default and reads
+the results afterwards), then exits non-zero naming the first failure; ``python -m ddpg_uav.aggregate`` reads
+what the others wrote.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import socket
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from ddpg_uav.config import register_configs, validate
+
+STATUS_FILE = "job_status.json"
+FINAL_CHECKPOINT = Path("checkpoints") / "latest.pt"
+FINAL_METRICS = Path("eval") / "metrics.json"
+# Keys that say where or how verbosely a run works, not what it computes: a rerun may change them freely.
+NON_IDENTITY_KEYS = (("train", "progress"), ("train", "resume"), ("eval", "outputs_root"), ("eval", "run"),
+                     ("eval", "out_dir"))
+
+
+class SweepError(RuntimeError):
+    """A job that must not run as asked (its dir holds a finished run of another config)."""
+
+
+class JobFailed(RuntimeError):
+    """Training ended through ``sys.exit``; the message is the error it exited on.
+
+    The CLI turns each known failure into a line on stderr and an exit status, inside the ``except`` block that
+    caught it, so the original exception is the ``SystemExit``'s ``__context__``.
+    """
+
+    def __init__(self, exit_: SystemExit) -> None:
+        cause = exit_.__context__
+        code = exit_.code
+        self.exit_code = code if isinstance(code, int) else 1
+        # 128 + SIGINT / SIGTERM: the run was stopped by a signal and saved latest.pt (a rerun resumes it)
+        self.interrupted = self.exit_code in (130, 143) or isinstance(cause, KeyboardInterrupt)
+        reason = error_line(cause) if cause is not None else "no error recorded"
+        super().__init__(f"{reason} (training exited with status {self.exit_code})")
+
+
+def config_digest(cfg: DictConfig) -> str:
+    """A short hash of the resolved job config, less :data:`NON_IDENTITY_KEYS`: equal digests, same run."""
+    plain = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
+    assert isinstance(plain, dict)
+    plain.pop("hydra", None)
+    for group, key in NON_IDENTITY_KEYS:
+        section = plain.get(group)
+        if isinstance(section, dict):
+            section.pop(key, None)
+    text = json.dumps(plain, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def is_finished(run_dir: Path) -> bool:
+    """Whether ``run_dir`` holds a finished training run (its final checkpoint and its test metrics)."""
+    return (run_dir / FINAL_CHECKPOINT).is_file() and (run_dir / FINAL_METRICS).is_file()
+
+
+def read_status(run_dir: Path) -> Optional[dict[str, Any]]:
+    """The job's ``job_status.json``, or None if it has none (or an unreadable one)."""
+    try:
+        data = json.loads((run_dir / STATUS_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def write_status(run_dir: Path, **fields: Any) -> None:
+    """Replace ``job_status.json`` atomically (a reader never sees half a file, even if the job is killed)."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    tmp = run_dir / f".{STATUS_FILE}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(fields, indent=2, default=str) + "\n")
+    os.replace(tmp, run_dir / STATUS_FILE)
+
+
+def error_line(err: BaseException) -> str:
+    """``Type: first line of the message`` (what the aggregate prints for a failed job)."""
+    if isinstance(err, JobFailed):
+        return str(err)
+    message = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {message[0]}" if message else type(err).__name__
+
+
+def _train_task() -> Callable[[DictConfig], Optional[float]]:
+    """The CLI's own task function (``ddpg_uav.train._hydra_main`` without Hydra's wrapper), so a sweep job
+    does exactly what ``python -m ddpg_uav.train`` does with the same overrides."""
+    from ddpg_uav import train as train_module
+
+    return getattr(train_module._hydra_main, "__wrapped__")
+
+
+def _set_resume(cfg: DictConfig, run_dir: Path) -> bool:
+    """Point ``train.resume`` at ``run_dir`` when it holds a checkpoint of a cut-off run and training has the key."""
+    if not (run_dir / FINAL_CHECKPOINT).is_file() or "resume" not in cfg.train or cfg.train.resume is not None:
+        return False
+    with open_dict(cfg):
+        cfg.train.resume = str(run_dir)
+    return True
+
+
+def run_job(cfg: DictConfig, run_dir: Path, task: Optional[Callable[[DictConfig], Any]] = None) -> Any:
+    """One sweep job in ``run_dir``: skip it if finished, else train (resuming a cut-off run), recording the outcome.
+
+    Raises :class:`SweepError` if ``run_dir`` holds a finished run of another config, and re-raises whatever
+    training raised (a :class:`~ddpg_uav.config.ConfigError` for a bad value) after recording it.
+    """
+    overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+    digest = config_digest(cfg)
+    previous = read_status(run_dir)
+    common = {"overrides": overrides, "config_digest": digest, "host": socket.gethostname(), "pid": os.getpid()}
+    known = previous.get("config_digest") if previous else None
+    if known is not None and known != digest:
+        # a job number names another config when the sweep's overrides changed: never mix two runs in one dir
+        state = "finished run" if is_finished(run_dir) else f"{previous.get('status', 'unknown')} job"
+        raise SweepError(f"{run_dir} holds a {state} of another config (overrides {previous.get('overrides')}); "
+                         f"rerun the same sweep, or sweep into a new hydra.sweep.dir")
+    if is_finished(run_dir):
+        print(f"ddpg-uav-sweep: {run_dir} is finished; skipped", flush=True)
+        write_status(run_dir, **{**(previous or {}), **common, "status": "completed",
+                                 "skipped_at": time.strftime("%Y-%m-%dT%H:%M:%S")})
+        return None
+    started = time.time()
+    write_status(run_dir, **common, status="running", started=started)
+    try:
+        validate(cfg)  # a bad value becomes an ordinary exception here, before the CLI would sys.exit(2)
+        resumed = _set_resume(cfg, run_dir)
+        try:
+            result = (task or _train_task())(cfg)
+        except SystemExit as err:  # the CLI's exit; keep it from killing a joblib worker pool
+            raise JobFailed(err) from err
+    except BaseException as err:
+        interrupted = isinstance(err, KeyboardInterrupt) or (isinstance(err, JobFailed) and err.interrupted)
+        write_status(run_dir, **common, status="interrupted" if interrupted else "failed", started=started,
+                     ended=time.time(), error=error_line(err), error_type=type(err).__name__,
+                     traceback="".join(traceback.format_exception(type(err), err, err.__traceback__)))
+        raise
+    write_status(run_dir, **common, status="completed", started=started, ended=time.time(), resumed=resumed,
+                 result=result)
+    return result
+
+
+@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+def _sweep_main(cfg: DictConfig) -> Any:
+    return run_job(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+def main() -> None:
+    register_configs()
+    _sweep_main()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
