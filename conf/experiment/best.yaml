@@ -1,0 +1,18 @@
+# @package _global_
+# The project's tuned configuration (README, "Results"): what changed from the defaults and why.
+# - actor_lr 1e-3 (from Lillicrap's 1e-4): the shaped reward's per-step signal is small (~1e-3); with 1e-4 the
+#   position task had not left 0% success after 35k transitions, with 1e-3 it reached 92% test success at 40k.
+# - [64, 64] nets: the policy is a smooth function of 1-3 inputs; [256, 256] costs ~3x per update for nothing.
+# - Gaussian exploration sigma 0.1 (instead of OU): measured side by side at 40k transitions, 92% vs 88%.
+# - 4 envs side by side, one update per transition (Table 1's ratio), 1000 random warm-up transitions.
+agent:
+  hidden_sizes: [64, 64]
+  actor_lr: 1.0e-3
+  critic_lr: 1.0e-3
+  noise: gaussian
+  noise_sigma: 0.1
+train:
+  num_envs: 4
+  learning_starts: 1000
+  total_steps: 100000
+  torch_threads: 1

@@ -1,0 +1,222 @@
+"""Reproduce the paper's two experiments and regenerate ``results/``: ``python -m ddpg_uav.reproduce``.
+
+For each task (position, attitude) and configuration (``best``: ``experiment=best``; ``paper``:
+``experiment=paper``, section 4 as printed) it trains ``--seeds`` seeds as one Hydra multirun
+(:mod:`ddpg_uav.sweep`, joblib launcher, jobs side by side), aggregates them across seeds
+(:mod:`ddpg_uav.aggregate`), evaluates the baselines (:mod:`ddpg_uav.baselines`) on the very starts each
+seed's policy was tested on, and writes:
+
+- ``results/runs/<task>/<config>/``: the multirun (every job a normal run dir) and its ``aggregate/``;
+- ``results/<task>_<config>.json`` / ``.csv``: per-seed metrics and the across-seed summary;
+- ``results/<task>_baselines.json``: the baselines' metrics on the same starts;
+- ``results/summary.md``: the README's results table; ``results/figures/``: learning curves, the time-to-goal
+  histogram and the paper-style figures (Fig. 8 / Fig. 9 layouts) of the best seed.
+
+``--quick`` runs a few-minute version (2 seeds, small budgets, 200 test episodes) that exercises every step.
+Rerunning skips the training jobs that already finished (the sweep's own skip).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+import numpy as np
+from hydra import compose, initialize_config_dir
+
+from ddpg_uav import plotting
+from ddpg_uav.aggregate import aggregate
+from ddpg_uav.baselines import baselines_for, make_baseline
+from ddpg_uav.config import CONFIG_DIR, Config, register_configs, validate
+from ddpg_uav.evaluate import time_to_goal_ratio
+from ddpg_uav.evaluation import run_episodes, summarize
+from ddpg_uav.tasks import task_params
+
+TASKS = ("position", "attitude")
+CONFIGS = ("best", "paper")
+# Transitions per run; the paper preset's budget is its own (M = 1000 episodes, at most 500k transitions).
+BUDGET = {("position", "best"): [], ("attitude", "best"): ["train.total_steps=30000"],
+          ("position", "paper"): [], ("attitude", "paper"): []}
+QUICK = ["train.total_steps=4000", "train.max_episodes=null", "train.eval_every=2000", "train.eval_episodes=50",
+         "eval.episodes=200", "eval.num_envs=200"]
+
+
+def _sweep(task: str, config: str, seeds: int, jobs: int, sweep_dir: Path, extra: Sequence[str]) -> int:
+    """Train ``seeds`` seeds of one task and configuration as a Hydra multirun; ``extra`` (the quick budget)
+    replaces the configuration's own budget."""
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    cmd = [sys.executable, "-m", "ddpg_uav.sweep", "-m", f"task={task}", f"experiment={config}",
+           f"seed=range({seeds})", f"train.torch_threads={threads}", "train.progress=false",
+           "hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}", f"hydra.sweep.dir={sweep_dir}",
+           *(extra if extra else BUDGET[(task, config)])]
+    print("$ " + " ".join(cmd), flush=True)
+    return subprocess.run(cmd).returncode
+
+
+def _compose(task: str) -> Config:
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return validate(compose(config_name="config", overrides=[f"task={task}"]))
+
+
+def _baselines(task: str, seeds: Sequence[int], episodes: int) -> dict[str, Any]:
+    """Every baseline of ``task`` on the test starts of each training seed (``seed + eval.seed_offset``, as
+    the trained policies' final evaluation)."""
+    cfg = _compose(task)
+    params = task_params(cfg.task)
+    out: dict[str, Any] = {}
+    for name in baselines_for(task):
+        per_seed = []
+        for seed in seeds:
+            policy = make_baseline(name, task, params, np.random.default_rng(seed))
+            results = run_episodes(policy, cfg.task, episodes, seed + cfg.eval.seed_offset,
+                                   num_envs=min(episodes, 1000), record=0)
+            per_seed.append(summarize(results, time_to_goal_ratio(cfg.task, results)))
+        out[name] = {"per_seed": per_seed, **_across(per_seed)}
+    return out
+
+
+def _across(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    summary: dict[str, Any] = {}
+    for key in ("success_rate", "time_ratio_mean", "mean_return"):
+        values = [m[key] for m in per_seed if m.get(key) is not None]
+        if values:
+            summary[f"{key}_mean"] = float(np.mean(values))
+            summary[f"{key}_std"] = float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+            summary[f"{key}_min"] = float(np.min(values))
+    return summary
+
+
+def _fmt(value: Optional[float], digits: int = 3) -> str:
+    return "n/a" if value is None or (isinstance(value, float) and not np.isfinite(value)) else f"{value:.{digits}f}"
+
+
+def _job_records(sweep_dir: Path, agg: dict[str, Any]) -> list[dict[str, Any]]:
+    records = []
+    for job in agg["jobs"]:
+        metrics = job.metrics or {}
+        records.append({
+            "seed": job.seed, "status": "ok" if job.ok else "failed", "error": job.error or "",
+            "success_rate": metrics.get("success_rate"), "success_ci95": metrics.get("success_ci95"),
+            "time_ratio_mean": metrics.get("time_ratio_mean"), "mean_steps_to_success": metrics.get("mean_steps_to_success"),
+            "mean_return": metrics.get("mean_return"), "train_steps": metrics.get("train_steps"),
+            "train_episodes": metrics.get("train_episodes"), "train_wall_time_s": metrics.get("train_wall_time_s"),
+            "steps_to_95": job.steps_to_threshold, "wall_s_to_95": job.wall_to_threshold,
+            "run_dir": str(sweep_dir / job.name),
+        })
+    return records
+
+
+def _write_config_results(out: Path, task: str, config: str, records: list[dict[str, Any]]) -> dict[str, Any]:
+    ok = [r for r in records if r["status"] == "ok"]
+    summary = {"task": task, "config": config, "seeds": len(records), "failed": len(records) - len(ok),
+               **_across(ok)}
+    for key in ("steps_to_95", "wall_s_to_95"):
+        values = [r[key] for r in ok if r[key] is not None]
+        summary[f"{key}_median"] = float(np.median(values)) if values else None
+        summary[f"{key}_reached"] = len(values)
+    (out / f"{task}_{config}.json").write_text(json.dumps({"summary": summary, "seeds": records}, indent=2) + "\n")
+    columns = [k for k in records[0] if k != "success_ci95"] if records else []
+    with (out / f"{task}_{config}.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(records)
+    return summary
+
+
+def _figures(out: Path, task: str, config: str, sweep_dir: Path, records: list[dict[str, Any]]) -> None:
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    curves = sweep_dir / "aggregate" / "learning_curves.png"
+    if curves.is_file():
+        shutil.copy(curves, figures / f"{task}_{config}_learning.png")
+    ok = [r for r in records if r["status"] == "ok" and r["success_rate"] is not None]
+    if not ok:
+        return
+    best = max(ok, key=lambda r: (r["success_rate"], -(r["time_ratio_mean"] or np.inf)))
+    shutil.copy(Path(best["run_dir"]) / "eval" / "trajectories.png", figures / f"{task}_{config}_episodes.png")
+    ratios = []
+    for record in ok:
+        with (Path(record["run_dir"]) / "eval" / "episodes.csv").open() as handle:
+            for row in csv.DictReader(handle):
+                if row.get("success") == "1" and row.get("time_ratio") not in (None, "", "inf"):
+                    ratios.append(float(row["time_ratio"]))
+    if ratios:
+        fig = plotting.histogram(np.asarray(ratios), f"{task}, {config}: {len(ratios)} successful test episodes",
+                                 "time to goal / optimum")
+        plotting.save_figure(fig, figures / f"{task}_{config}_time_ratio.png")
+
+
+def _summary_markdown(rows: list[dict[str, Any]], baselines: dict[str, dict[str, Any]], seeds: int,
+                      episodes: int) -> str:
+    lines = [
+        f"Per task and configuration: mean +- std over {seeds} seeds (min in brackets) of the test success rate on "
+        f"{episodes} held-out starts per seed, and of the mean time-to-goal ratio over successful episodes "
+        "(1.00 = the physical optimum); median over seeds of the env steps and wall seconds until the rolling "
+        "training success (last 100 episodes) first reached 95% (n = seeds that reached it).",
+        "",
+        "| task | policy | success rate | time / optimum | steps to 95% | wall s to 95% |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['task']} | DDPG, `{row['config']}` | {_fmt(row.get('success_rate_mean'))} +- "
+            f"{_fmt(row.get('success_rate_std'))} [{_fmt(row.get('success_rate_min'))}] | "
+            f"{_fmt(row.get('time_ratio_mean_mean'))} +- {_fmt(row.get('time_ratio_mean_std'))} | "
+            f"{_fmt(row.get('steps_to_95_median'), 0)} (n={row.get('steps_to_95_reached')}) | "
+            f"{_fmt(row.get('wall_s_to_95_median'), 0)} |"
+            + (f" ({row['failed']} failed)" if row.get("failed") else ""))
+    for task, table in baselines.items():
+        for name, result in table.items():
+            lines.append(f"| {task} | baseline `{name}` | {_fmt(result.get('success_rate_mean'))} +- "
+                         f"{_fmt(result.get('success_rate_std'))} | {_fmt(result.get('time_ratio_mean_mean'))} | - | - |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.reproduce", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS))
+    parser.add_argument("--configs", nargs="+", choices=CONFIGS, default=list(CONFIGS))
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="training jobs side by side")
+    parser.add_argument("--out", type=Path, default=Path("results"))
+    parser.add_argument("--quick", action="store_true", help="2 seeds, small budgets: a few minutes")
+    args = parser.parse_args(argv)
+    if args.seeds < 1 or args.jobs < 1:
+        parser.error("--seeds and --jobs must be >= 1")
+    seeds = 2 if args.quick else args.seeds
+    extra = QUICK if args.quick else []
+    episodes = 200 if args.quick else 1000
+    out = args.out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    rows, failures = [], 0
+    for task in args.tasks:
+        for config in args.configs:
+            sweep_dir = out / "runs" / task / config
+            failures += _sweep(task, config, seeds, args.jobs, sweep_dir, extra) != 0
+            agg = aggregate(sweep_dir)
+            records = _job_records(sweep_dir, agg)
+            rows.append(_write_config_results(out, task, config, records))
+            _figures(out, task, config, sweep_dir, records)
+    baselines = {}
+    for task in args.tasks:
+        baselines[task] = _baselines(task, range(seeds), episodes)
+        (out / f"{task}_baselines.json").write_text(json.dumps(baselines[task], indent=2) + "\n")
+    table = _summary_markdown(rows, baselines, seeds, episodes)
+    (out / "summary.md").write_text(table)
+    print(table)
+    print(f"results in {out} ({time.perf_counter() - started:.0f} s)")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
