@@ -64,6 +64,12 @@ aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate 
 	@test -n "$(DIR)" || { echo "make aggregate: DIR=<multirun dir> is required" >&2; exit 2; }
 	$(PY) -m ddpg_uav.aggregate $(DIR)
 
+reproduce: $(SWEEP_STAMP) ## both experiments, 5 seeds, best + paper presets, baselines: regenerates results/
+	$(PY) -m ddpg_uav.reproduce --out results $(ARGS)
+
+reproduce-quick: $(SWEEP_STAMP) ## the same pipeline in a few minutes (2 seeds, small budgets) into results-quick/
+	$(PY) -m ddpg_uav.reproduce --quick --out results-quick $(ARGS)
+
 bench-env: $(STAMP) ## env steps per second, native vector env vs a per-aircraft loop
 	$(PY) -m ddpg_uav.bench.env
 

@@ -111,3 +111,23 @@ def check_compatible(
     wanted = task_shape(task if task is not None else saved["task"], obs_dim, action_dim, hidden_sizes)
     if any(saved.get(key) != value for key, value in wanted.items()):
         raise CheckpointError(f"{source} holds ({_describe(saved)}), which does not fit ({_describe(wanted)})")
+
+
+class RunDirError(OSError):
+    """The run directory or a checkpoint in it cannot be written; the message is one line."""
+
+
+def check_writable(directory: Path) -> None:
+    """Create ``directory`` if needed and prove a file can be written in it; else one-line :class:`RunDirError`.
+
+    A real write, not ``os.access``: we may run as root (access says yes to everything) and the path may
+    lie under a regular file or in /proc, which no permission bit describes.
+    """
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as err:
+        reason = err.strerror or str(err)
+        raise RunDirError(f"cannot write the run directory {directory}: {reason}") from None
