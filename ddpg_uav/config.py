@@ -95,7 +95,10 @@ class EvalConfig:
     """``ddpg_uav.evaluate``: test episodes with a = mu(s) (eq. 25)."""
 
     episodes: int = 1_000
-    seed_offset: int = 1_000_000  # evaluation seeds = seed + offset: disjoint from training seeds
+    seed_offset: int = 1_000_000  # test seeds = seed + offset: disjoint from training seeds
+    # the periodic evaluations during training (which pick checkpoints/best.pt) use seed + this offset:
+    # disjoint from the test seeds, so the final test never scores a checkpoint on the starts that chose it
+    validation_seed_offset: int = 2_000_000
     num_envs: int = 1_000  # episodes run side by side in one vector env
     figure_episodes: int = 4  # trajectories in the paper-style figure (Fig. 8 / Fig. 9 show four)
     out_dir: Optional[str] = None  # default: <run>/eval, or outputs/eval/<task>/<time> for a shipped policy
@@ -154,6 +157,9 @@ def _check_eval(ev: EvalConfig) -> None:
         value = getattr(ev, key)
         _require(value >= 1, f"eval.{key}", ">= 1", value)
     _require(ev.seed_offset >= 0, "eval.seed_offset", ">= 0", ev.seed_offset)
+    _require(ev.validation_seed_offset >= 0 and ev.validation_seed_offset != ev.seed_offset,
+             "eval.validation_seed_offset", f">= 0 and != eval.seed_offset ({ev.seed_offset})",
+             ev.validation_seed_offset)
 
 
 def _check_device(device: str) -> None:

@@ -50,13 +50,13 @@ QUICK = ["train.total_steps=4000", "train.max_episodes=null", "train.eval_every=
 
 
 def _sweep(task: str, config: str, seeds: int, jobs: int, sweep_dir: Path, extra: Sequence[str]) -> int:
-    """Train ``seeds`` seeds of one task and configuration as a Hydra multirun; ``extra`` (the quick budget)
-    replaces the configuration's own budget."""
+    """Train ``seeds`` seeds of one task and configuration as a Hydra multirun; ``extra`` (the quick budget,
+    ``--override``) comes last, so it wins over the configuration's own budget."""
     threads = max(1, (os.cpu_count() or 1) // jobs)
     cmd = [sys.executable, "-m", "ddpg_uav.sweep", "-m", f"task={task}", f"experiment={config}",
            f"seed=range({seeds})", f"train.torch_threads={threads}", "train.progress=false",
            "hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}", f"hydra.sweep.dir={sweep_dir}",
-           *(extra if extra else BUDGET[(task, config)])]
+           *BUDGET[(task, config)], *extra]  # later overrides win: extra replaces the budget
     print("$ " + " ".join(cmd), flush=True)
     return subprocess.run(cmd).returncode
 
@@ -155,29 +155,30 @@ def _figures(out: Path, task: str, config: str, sweep_dir: Path, records: list[d
         plotting.save_figure(fig, figures / f"{task}_{config}_time_ratio.png")
 
 
-def _summary_markdown(rows: list[dict[str, Any]], baselines: dict[str, dict[str, Any]], seeds: int,
-                      episodes: int) -> str:
+def _summary_markdown(rows: list[dict[str, Any]], baselines: dict[str, dict[str, Any]], episodes: int) -> str:
     lines = [
-        f"Per task and configuration: mean +- std over {seeds} seeds (min in brackets) of the test success rate on "
-        f"{episodes} held-out starts per seed, and of the mean time-to-goal ratio over successful episodes "
-        "(1.00 = the physical optimum); median over seeds of the env steps and wall seconds until the rolling "
-        "training success (last 100 episodes) first reached 95% (n = seeds that reached it).",
+        f"Test success rate on {episodes} held-out starts per seed and mean time-to-goal ratio over successful "
+        "episodes (1.00 = the physical optimum): mean +- std over seeds, worst seed in brackets. Steps and wall "
+        "seconds until the rolling training success (last 100 episodes, with exploration noise) first reached "
+        "95%: median over the seeds that reached it (n). Baselines run on the same starts.",
         "",
-        "| task | policy | success rate | time / optimum | steps to 95% | wall s to 95% |",
-        "|---|---|---|---|---|---|",
+        "| task | policy | seeds | success rate | time / optimum | steps to 95% | wall s to 95% |",
+        "|---|---|---|---|---|---|---|",
     ]
     for row in rows:
+        failed = f", {row['failed']} failed" if row.get("failed") else ""
         lines.append(
-            f"| {row['task']} | DDPG, `{row['config']}` | {_fmt(row.get('success_rate_mean'))} +- "
-            f"{_fmt(row.get('success_rate_std'))} [{_fmt(row.get('success_rate_min'))}] | "
+            f"| {row['task']} | DDPG, `experiment={row['config']}` | {row['seeds']}{failed} | "
+            f"{_fmt(row.get('success_rate_mean'))} +- {_fmt(row.get('success_rate_std'))} "
+            f"[{_fmt(row.get('success_rate_min'))}] | "
             f"{_fmt(row.get('time_ratio_mean_mean'))} +- {_fmt(row.get('time_ratio_mean_std'))} | "
             f"{_fmt(row.get('steps_to_95_median'), 0)} (n={row.get('steps_to_95_reached')}) | "
-            f"{_fmt(row.get('wall_s_to_95_median'), 0)} |"
-            + (f" ({row['failed']} failed)" if row.get("failed") else ""))
+            f"{_fmt(row.get('wall_s_to_95_median'), 0)} |")
     for task, table in baselines.items():
         for name, result in table.items():
-            lines.append(f"| {task} | baseline `{name}` | {_fmt(result.get('success_rate_mean'))} +- "
-                         f"{_fmt(result.get('success_rate_std'))} | {_fmt(result.get('time_ratio_mean_mean'))} | - | - |")
+            lines.append(f"| {task} | baseline `{name}` | {len(result['per_seed'])} | "
+                         f"{_fmt(result.get('success_rate_mean'))} +- {_fmt(result.get('success_rate_std'))} "
+                         f"[{_fmt(result.get('success_rate_min'))}] | {_fmt(result.get('time_ratio_mean_mean'))} | - | - |")
     return "\n".join(lines) + "\n"
 
 
@@ -189,29 +190,35 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="training jobs side by side")
     parser.add_argument("--out", type=Path, default=Path("results"))
     parser.add_argument("--quick", action="store_true", help="2 seeds, small budgets: a few minutes")
+    parser.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                        help="a Hydra override for every training job (repeatable), e.g. train.total_steps=100000")
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.jobs < 1:
         parser.error("--seeds and --jobs must be >= 1")
     seeds = 2 if args.quick else args.seeds
-    extra = QUICK if args.quick else []
+    extra = (QUICK if args.quick else []) + list(args.override)
     episodes = 200 if args.quick else 1000
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    rows, failures = [], 0
+    failures = 0
     for task in args.tasks:
         for config in args.configs:
             sweep_dir = out / "runs" / task / config
             failures += _sweep(task, config, seeds, args.jobs, sweep_dir, extra) != 0
             agg = aggregate(sweep_dir)
             records = _job_records(sweep_dir, agg)
-            rows.append(_write_config_results(out, task, config, records))
+            _write_config_results(out, task, config, records)
             _figures(out, task, config, sweep_dir, records)
-    baselines = {}
     for task in args.tasks:
-        baselines[task] = _baselines(task, range(seeds), episodes)
-        (out / f"{task}_baselines.json").write_text(json.dumps(baselines[task], indent=2) + "\n")
-    table = _summary_markdown(rows, baselines, seeds, episodes)
+        table = _baselines(task, range(seeds), episodes)
+        (out / f"{task}_baselines.json").write_text(json.dumps(table, indent=2) + "\n")
+    # the table covers every task and configuration in `out`, also those of earlier invocations
+    rows = [json.loads((out / f"{t}_{c}.json").read_text())["summary"] for t in TASKS for c in CONFIGS
+            if (out / f"{t}_{c}.json").is_file()]
+    baselines = {t: json.loads((out / f"{t}_baselines.json").read_text()) for t in TASKS
+                 if (out / f"{t}_baselines.json").is_file()}
+    table = _summary_markdown(rows, baselines, episodes)
     (out / "summary.md").write_text(table)
     print(table)
     print(f"results in {out} ({time.perf_counter() - started:.0f} s)")

@@ -334,8 +334,8 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
         return Policy(agent.actor, scale_obs, act_low, act_high)
 
     def evaluate_now(episodes: int, record: int):
-        results = run_episodes(current_policy(), cfg.task, episodes, cfg.seed + cfg.eval.seed_offset,
-                               cfg.eval.num_envs, record)
+        validation_seed = cfg.seed + cfg.eval.validation_seed_offset
+        results = run_episodes(current_policy(), cfg.task, episodes, validation_seed, cfg.eval.num_envs, record)
         return results, summarize(results)
 
     obs, _ = envs.reset(seed=env_seed)  # T1.4: s_0 of every env
@@ -464,12 +464,14 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
             raise TrainingInterrupted(stop.signum, f"{signal.Signals(stop.signum).name} at step {step}: saved "
                                                    f"{ckpt_dir / 'latest.pt'}; resume with: {resume_hint(cfg, run_dir)}")
 
-        results = run_episodes(current_policy(), cfg.task, cfg.eval.episodes, cfg.seed + cfg.eval.seed_offset,
-                               cfg.eval.num_envs, cfg.eval.figure_episodes)
-        final_score = summarize(results).get("success_rate", float(np.mean(results.returns)))
+        # best.pt is chosen on validation starts only; the test starts below never take part in the choice
+        _, validation = evaluate_now(tc.eval_episodes, record=0)
+        final_score = validation.get("success_rate", validation["mean_return"])
         if best_score is None or final_score >= best_score:
             best_score = final_score
             checkpoint("best.pt")
+        results = run_episodes(current_policy(), cfg.task, cfg.eval.episodes, cfg.seed + cfg.eval.seed_offset,
+                               cfg.eval.num_envs, cfg.eval.figure_episodes)
         wall = prior_wall + time.perf_counter() - started
         try:
             final_metrics, paths = write_report(run_dir / "eval", cfg.task, results,

@@ -91,6 +91,7 @@ def test_wrong_type_fails_at_composition(compose_config, override) -> None:
         (["train.total_steps=0"], "train.total_steps"),
         (["device=tpu"], "device"),
         (["eval.episodes=0"], "eval.episodes"),
+        (["eval.validation_seed_offset=1000000"], "eval.validation_seed_offset"),
     ],
 )
 def test_out_of_range_value_names_the_key(compose_config, overrides, key) -> None:
