@@ -44,7 +44,7 @@ train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_step
 eval: $(STAMP) ## evaluate: make eval TASK=position [RUN=run dir or checkpoint] [ARGS=...]
 	$(PY) -m ddpg_uav.evaluate task=$(TASK) $(if $(RUN),run=$(RUN)) $(ARGS)
 
-tensorboard: $(STAMP) ## serve outputs/ on 127.0.0.1:$(PORT)
+tensorboard: $(STAMP) ## serve outputs/ on 127.0.0.1:6006 (PORT=... to change)
 	$(VENV)/bin/tensorboard --logdir outputs --host 127.0.0.1 --port $(PORT)
 
 $(SWEEP_STAMP): $(STAMP)
