@@ -1,0 +1,41 @@
+"""The reproduction driver's own arithmetic and table (the training it drives is tested elsewhere)."""
+
+from __future__ import annotations
+
+import pytest
+
+from ddpg_uav import reproduce
+
+
+def test_across_seeds_mean_std_min() -> None:
+    per_seed = [{"success_rate": 1.0, "time_ratio_mean": 1.1, "mean_return": 0.0},
+                {"success_rate": 0.8, "time_ratio_mean": 1.3, "mean_return": -1.0},
+                {"success_rate": 0.9, "time_ratio_mean": None, "mean_return": -0.5}]
+    out = reproduce._across(per_seed)
+    assert out["success_rate_mean"] == pytest.approx(0.9)
+    assert out["success_rate_std"] == pytest.approx(0.1)  # sample std (ddof 1)
+    assert out["success_rate_min"] == pytest.approx(0.8)
+    assert out["time_ratio_mean_mean"] == pytest.approx(1.2)  # seeds without a ratio are left out
+    assert reproduce._across([{"success_rate": 0.5}])["success_rate_std"] == 0.0
+
+
+def test_summary_table_has_one_row_per_config_and_baseline() -> None:
+    rows = [{"task": "position", "config": "best", "seeds": 5, "failed": 1, "success_rate_mean": 0.95,
+             "success_rate_std": 0.05, "success_rate_min": 0.89, "time_ratio_mean_mean": 1.05,
+             "time_ratio_mean_std": 0.03, "steps_to_95_median": 63000.0, "steps_to_95_reached": 3,
+             "wall_s_to_95_median": 244.0}]
+    baselines = {"position": {"pure_pursuit": {"per_seed": [{}, {}], "success_rate_mean": 1.0,
+                                               "success_rate_std": 0.0, "success_rate_min": 1.0,
+                                               "time_ratio_mean_mean": 1.002}}}
+    table = reproduce._summary_markdown(rows, baselines, episodes=1000).splitlines()
+    body = [line for line in table if line.startswith("| position")]
+    assert len(body) == 2
+    assert "| 5, 1 failed |" in body[0] and "0.950 +- 0.050 [0.890]" in body[0] and "63000 (n=3)" in body[0]
+    assert "baseline `pure_pursuit` | 2 |" in body[1] and "1.002" in body[1]
+
+
+def test_bad_arguments_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        reproduce.main(["--seeds", "0"])
+    assert info.value.code == 2
+    assert "--seeds and --jobs must be >= 1" in capsys.readouterr().err
