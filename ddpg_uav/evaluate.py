@@ -105,10 +105,8 @@ def write_report(
     paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio)]
     paths[0].write_text(json.dumps(metrics, indent=2, default=float) + "\n")
     name = task_name(task_cfg)
-    if name == "position":
-        fig = plotting.position_figure(results.trajectories, task_params(task_cfg))
-    elif name == "attitude":
-        fig = plotting.attitude_figure(results.trajectories)
+    if name != "gym":
+        fig = plotting.episodes_figure(name, task_params(task_cfg), results.trajectories)
     else:
         fig = plotting.histogram(results.returns, f"{task_cfg.env_id}: {len(results.returns)} test episodes",
                                  "episode return")

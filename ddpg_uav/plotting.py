@@ -6,7 +6,7 @@ Top-down maps put east (z) to the right and north (x) up, so a right turn (Na > 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import matplotlib
 
@@ -98,6 +98,15 @@ def attitude_figure(trajectories: Sequence[Trajectory]) -> Figure:
     fig.suptitle("Attitude task: test episodes, a = mu(s) (eq. 25)")
     fig.tight_layout()
     return fig
+
+
+def episodes_figure(task: str, params: Any, trajectories: Sequence[Trajectory]) -> Figure:
+    """The paper-style figure of a UAV task's test episodes: Fig. 8 for ``position``, Fig. 9 for ``attitude``."""
+    if task == "position":
+        return position_figure(trajectories, params)
+    if task == "attitude":
+        return attitude_figure(trajectories)
+    raise ValueError(f"task must be 'position' or 'attitude', got {task!r}")
 
 
 def histogram(values: np.ndarray, title: str, xlabel: str) -> Figure:

@@ -447,9 +447,7 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
                     if "success_rate" in summary:
                         writer.add_scalar("eval/success_rate", summary["success_rate"], step)
                     if params is not None:
-                        fig = (plotting.position_figure(results.trajectories, params)
-                               if task_name(cfg.task) == "position"
-                               else plotting.attitude_figure(results.trajectories))
+                        fig = plotting.episodes_figure(task_name(cfg.task), params, results.trajectories)
                         writer.add_figure("eval/trajectories", fig, step)
                     if best_score is None or score > best_score:
                         best_score = score

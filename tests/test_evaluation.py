@@ -39,3 +39,10 @@ def test_summarize_counts_success_and_steps() -> None:
     assert s["time_ratio_mean"] == pytest.approx(1.1)
     lo, hi = s["success_ci95"]
     assert lo < 0.75 < hi
+
+
+def test_episodes_figure_refuses_a_task_without_a_paper_layout() -> None:
+    from ddpg_uav import plotting
+
+    with pytest.raises(ValueError, match="position' or 'attitude"):
+        plotting.episodes_figure("gym", None, [])
