@@ -21,7 +21,7 @@ import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from ddpg_uav import plotting
+from ddpg_uav import optimum, plotting
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import (
     AttitudeTaskConfig,
@@ -48,18 +48,14 @@ def task_config_from_plain(values: dict[str, Any]) -> Any:
 
 
 def time_to_goal_ratio(task_cfg: Any, results: EpisodeResults) -> Optional[np.ndarray]:
-    """Per-episode steps * dt over the physical minimum time (PAPER-NOTES item 6); None when unknown."""
+    """Per-episode steps * dt over the physical minimum time (PAPER-NOTES item 6); None for ``task=gym``."""
     params = task_params(task_cfg)
     if params is None or results.start_states is None or results.targets is None:
-        return None
-    try:
-        from ddpg_uav import optimum
-    except ImportError:
         return None
     states = results.start_states
     if task_name(task_cfg) == "attitude":
         best = optimum.attitude_min_time(
-            np.angle(np.exp(1j * (results.targets - states[:, 2]))),
+            results.targets - states[:, 2],  # eq. (9) heading error at the start; attitude_min_time wraps it
             params.speed, params.na_max, params.heading_tolerance, params.g,
         )
     else:
