@@ -82,6 +82,10 @@ class TrainConfig:
     # 1: measured on 2 shared cores, a second OpenMP thread made [64,64] updates 1.2-18x slower whenever a
     # neighbour held a core (README, "Performance"); null leaves torch's default (all cores)
     torch_threads: Optional[int] = 1
+    # Flush subnormal floats to zero in this process (torch.set_flush_denormal): tiny gradients and Adam
+    # moments otherwise hit the CPU's slow subnormal path; measured 1.25x more steps/s at [256,256] on this
+    # machine, same losses to the printed digits (README, "Performance"). Values below 1.2e-38 become 0.
+    flush_denormal: bool = True
     progress: bool = True
     # Exact resume (ddpg_uav/train.py): a run dir whose checkpoints/latest.pt the run continues in place, with
     # the saved config (only train.total_steps / max_episodes / progress / torch_threads and eval.episodes /

@@ -22,6 +22,7 @@ Reliability (issue 7):
 
 from __future__ import annotations
 
+import functools
 import json
 import signal
 import sys
@@ -224,6 +225,26 @@ def resume_hint(cfg: Config, run_dir: Path) -> str:
 # ---- the Table-1 loop ----------------------------------------------------------------------------------------
 
 
+def flush_denormal_enabled() -> bool:
+    """Whether this thread flushes subnormal floats to zero now (torch has a setter but no getter)."""
+    return torch.tensor(1e-39, dtype=torch.float32).mul(1.0).item() == 0.0
+
+
+def _restoring_torch_settings(fn: Callable[[Config, Path], TrainSummary]) -> Callable[[Config, Path], TrainSummary]:
+    """``train`` sets torch's thread count and subnormal flushing for its run (``train.torch_threads``,
+    ``train.flush_denormal``); this puts back the caller's on the way out, however the run ends."""
+    @functools.wraps(fn)
+    def wrapper(cfg: Config, run_dir: Path) -> TrainSummary:
+        threads, flush = torch.get_num_threads(), flush_denormal_enabled()
+        try:
+            return fn(cfg, run_dir)
+        finally:
+            torch.set_num_threads(threads)
+            torch.set_flush_denormal(flush)
+    return wrapper
+
+
+@_restoring_torch_settings
 def train(cfg: Config, run_dir: Path) -> TrainSummary:
     """DDPG training, Table 1 of the paper line by line (comments ``T1.n`` name the table's lines).
 
@@ -264,6 +285,7 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
                       "match an uninterrupted run", ResumeNotExactWarning, stacklevel=2)
     if tc.torch_threads is not None:
         torch.set_num_threads(tc.torch_threads)
+    torch.set_flush_denormal(tc.flush_denormal)  # a no-op (False) on CPUs without FTZ/DAZ
     device = resolve_device(cfg.device)
     env_seed, noise_seed, warmup_seed, agent_seed = np.random.SeedSequence(cfg.seed).generate_state(
         TRAIN_SEED_STREAMS
@@ -449,7 +471,9 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
                     if params is not None:
                         fig = plotting.episodes_figure(task_name(cfg.task), params, results.trajectories)
                         writer.add_figure("eval/trajectories", fig, step)
-                    if best_score is None or score > best_score:
+                    # >=: of equally scored checkpoints the later one, trained longer (validation success often
+                    # ties at 1.0 while the flights still get shorter)
+                    if best_score is None or score >= best_score:
                         best_score = score
                         checkpoint("best.pt")
 

@@ -87,6 +87,8 @@ def test_wrong_type_fails_at_composition(compose_config, override) -> None:
         (["agent.gamma=-0.1"], "agent.gamma"),
         (["agent.batch_size=0"], "agent.batch_size"),
         (["agent.batch_size=512", "agent.buffer_size=100"], "agent.batch_size"),
+        (["agent.gradients=manual", "agent.batch_norm=true"], "agent.gradients"),
+        (["agent.gradients=manual", "agent.activation=elu"], "agent.gradients"),
         (["train.num_envs=0"], "train.num_envs"),
         (["train.total_steps=0"], "train.total_steps"),
         (["device=tpu"], "device"),

@@ -24,6 +24,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.optim.adam import adam as _functional_adam
 
+from ddpg_uav.agent import manual_grad
 from ddpg_uav.agent.buffer import ReplayBatch
 from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
 
@@ -32,6 +33,7 @@ __all__ = [
     "Activation",
     "AgentConfig",
     "DDPG",
+    "GradientMode",
     "NoiseKind",
     "UpdateMetrics",
     "actor_loss",
@@ -49,6 +51,19 @@ class NoiseKind(str, Enum):
     GAUSSIAN = "gaussian"
     ou = "ou"  # lower-case aliases for OmegaConf, see networks.Activation
     gaussian = "gaussian"
+
+
+class GradientMode(str, Enum):
+    """How ``DDPG.update`` gets its gradients: the hand-derived passes of ``manual_grad.py`` (MANUAL), autograd
+    (AUTOGRAD), or AUTO = manual wherever it covers the networks (no batch norm, ReLU or tanh), else autograd.
+    Both give the same gradients (bit for bit on this CPU, tests/test_manual_grad.py); manual is faster."""
+
+    AUTO = "auto"
+    MANUAL = "manual"
+    AUTOGRAD = "autograd"
+    auto = "auto"  # lower-case aliases for OmegaConf, see networks.Activation
+    manual = "manual"
+    autograd = "autograd"
 
 
 def _default_hidden_sizes() -> List[int]:
@@ -83,6 +98,8 @@ class AgentConfig:
       noise_theta      0.15        OU theta [1/s]: correlation time 1/theta = 6.7 s of a 50 s episode.
       noise_mu         0.0         OU mean.
       noise_dt         None        OU time step [s]; None = the env's decision cycle (0.1 s in the paper).
+      gradients        auto        hand-derived gradients where they cover the networks, else autograd
+                                   (``GradientMode``; same numbers, fewer operations: issue 6).
     """
 
     hidden_sizes: List[int] = field(default_factory=_default_hidden_sizes)
@@ -103,6 +120,7 @@ class AgentConfig:
     noise_theta: float = 0.15
     noise_mu: float = 0.0
     noise_dt: Optional[float] = None
+    gradients: GradientMode = GradientMode.AUTO
 
     def __post_init__(self) -> None:
         self.validate()
@@ -125,7 +143,8 @@ class AgentConfig:
             hs = None
         if not hs or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in hs):
             raise bad("hidden_sizes", "a non-empty list of positive ints", self.hidden_sizes)
-        for key, enum in (("activation", Activation), ("action_input", ActionInput), ("noise", NoiseKind)):
+        for key, enum in (("activation", Activation), ("action_input", ActionInput), ("noise", NoiseKind),
+                          ("gradients", GradientMode)):
             try:
                 enum(getattr(self, key))
             except ValueError:
@@ -161,6 +180,15 @@ class AgentConfig:
             raise bad("noise_dt", "> 0 or null", self.noise_dt)
         if self.noise_dt is not None and self.noise_theta * self.noise_dt >= 2.0:
             raise bad("noise_theta", f"< 2 / agent.noise_dt ({2.0 / self.noise_dt})", self.noise_theta)
+        why_not = manual_grad.unsupported_reason(self.activation, self.batch_norm)
+        if GradientMode(self.gradients) is GradientMode.MANUAL and why_not is not None:
+            raise bad("gradients", f"'auto' or 'autograd' with {why_not}", self.gradients)
+
+    def uses_manual_gradients(self) -> bool:
+        """Whether ``DDPG.update`` takes the hand-derived path for this configuration."""
+        mode = GradientMode(self.gradients)
+        return mode is not GradientMode.AUTOGRAD and manual_grad.unsupported_reason(
+            self.activation, self.batch_norm) is None
 
 
 def resolve_device(spec: str | torch.device = "auto") -> torch.device:
@@ -324,6 +352,7 @@ class DDPG:
         ct_f, ct_o = _lerp_tensors(self.critic_target)
         self._soft_src, self._soft_dst = a_f + c_f, at_f + ct_f
         self._copy_src, self._copy_dst = a_o + c_o, at_o + ct_o
+        self._manual = config.uses_manual_gradients()
 
     # ------------------------------------------------------------------ acting (eq. 24 / 25)
     @torch.no_grad()
@@ -358,8 +387,10 @@ class DDPG:
         """One gradient step of critic (eq. 18) then actor (eq. 21), then the soft target update (eq. 23).
 
         Table 1's order: the actor step uses the critic just updated. No host synchronisation: the returned
-        metrics are 0-d tensors.
+        metrics are 0-d tensors. Gradients by hand (``manual_grad.py``) or by autograd: ``agent.gradients``.
         """
+        if self._manual:
+            return self._update_manual(batch)
         obs, actions, rewards, next_obs, terms = batch
         if self.config.batch_norm:
             # BN must use batch statistics here even if someone left the networks in eval mode.
@@ -391,6 +422,38 @@ class DDPG:
             if self._copy_dst:
                 torch._foreach_copy_(self._copy_dst, self._copy_src)
         return UpdateMetrics(c_loss.detach(), a_loss.detach(), q.detach().mean())
+
+    @torch.no_grad()
+    def _update_manual(self, batch: ReplayBatch) -> UpdateMetrics:
+        """``update`` with the gradients of eqs. (18) and (21) from the hand-derived passes: the same steps in
+        the same order, nothing recorded for autograd."""
+        obs, actions, rewards, next_obs, terms = batch
+        n = obs.shape[0]
+
+        # Critic, eq. (18): d/dQ of mean (Q - y)^2 is 2 (Q - y) / B.
+        y = td_target(rewards, terms, next_obs, self.actor_target, self.critic_target, self.gamma)
+        fwd = manual_grad.critic_forward(self.critic, obs, actions)
+        c_loss = critic_loss(fwd.q, y)
+        c_grads = manual_grad.critic_backward(self.critic, fwd, (fwd.q - y).mul_(2.0 / n))
+        if self.max_grad_norm is not None:
+            _clip_grad_norm_(c_grads, self.max_grad_norm)
+        self._critic_step(c_grads)
+
+        # Actor, eq. (21): d/dQ of -mean Q(s, mu(s)) is -1 / B; back through the critic to a, then the actor.
+        pi = manual_grad.actor_forward(self.actor, obs)
+        q_pi = manual_grad.critic_forward(self.critic, obs, pi.action)
+        a_loss = q_pi.q.mean().neg()
+        grad_action = manual_grad.critic_action_grad(self.critic, q_pi, q_pi.q.new_full((n,), -1.0 / n))
+        a_grads = manual_grad.actor_backward(self.actor, pi, grad_action)
+        if self.max_grad_norm is not None:
+            _clip_grad_norm_(a_grads, self.max_grad_norm)
+        self._actor_step(a_grads)
+
+        # Targets, eq. (23).
+        torch._foreach_lerp_(self._soft_dst, self._soft_src, self.tau)
+        if self._copy_dst:
+            torch._foreach_copy_(self._copy_dst, self._copy_src)
+        return UpdateMetrics(c_loss, a_loss, fwd.q.mean())
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:

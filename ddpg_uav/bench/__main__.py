@@ -205,7 +205,8 @@ def _table(results: dict[str, Any]) -> str:
             u, b = r["ways"]["update"], r["ways"]["minimal eager baseline"]
             lines.append(f"  {str(r['hidden_sizes']):<11} threads {r['threads']}: {u['updates_per_s_median']:6.0f}/s "
                          f"{u['ms_median']:.2f} [{u['ms_min']:.2f}-{u['ms_max']:.2f}] ms; minimal eager baseline "
-                         f"{b['ms_median']:.2f} ms; ratio {r['update_over_baseline_median']:.2f}")
+                         f"{b['ms_median']:.2f} ms; ratio {r['update_over_baseline_median']:.2f}; through autograd "
+                         f"{r['ways']['update (autograd)']['ms_median']:.2f} ms")
     if "equal" in results:
         q = results["equal"]
         lines.append(f"equal settings, whole process, {q['steps']} steps, {q['repeats']} interleaved runs each, "

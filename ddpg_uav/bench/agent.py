@@ -2,7 +2,8 @@
 
 Prints, for batch 256 and the UAV position task's dims (obs 3, action 1):
   * gradient updates per second of ``DDPG.update`` (critic step, actor step, soft update; eqs. 18, 21, 23)
-    for the default networks and for hidden_sizes [64, 64] and [256, 256], at 1 and at all torch threads,
+    with its hand-derived gradients (``agent.gradients=auto``) and through autograd (``=autograd``),
+    subnormals flushed as in training (``train.flush_denormal``), for the default networks and for hidden_sizes [64, 64] and [256, 256], at 1 and at all torch threads,
     alone and with the replay-buffer sample included; median of several repeats, with min-max;
   * side by side, in the same run, the "minimal eager update" of the speed issue (zero_grad / backward /
     fused ``Adam.step``, requires_grad toggling for the actor step, ``_foreach_lerp_``) on the same networks,
@@ -24,7 +25,7 @@ import numpy as np
 import torch
 
 from ddpg_uav.agent.buffer import ReplayBatch, ReplayBuffer
-from ddpg_uav.agent.ddpg import DDPG, AgentConfig, UpdateMetrics
+from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode, UpdateMetrics
 
 OBS_DIM, ACTION_DIM = 3, 1  # UAV position task: {D_T, delta_psi_T, N_y} (eq. 6) and {Na} (eq. 4)
 
@@ -101,12 +102,17 @@ def time_updates(
     repeats: int = 7,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Milliseconds per update for three ways of running one step, interleaved block by block so that the
-    machine's load drifts hit all three alike: ``DDPG.update`` on a fixed batch, buffer sample +
-    ``DDPG.update``, and the minimal eager baseline on a fixed batch. Median and min-max over ``repeats``."""
+    """Milliseconds per update for four ways of running one step, interleaved block by block so that the
+    machine's load drifts hit all alike: ``DDPG.update`` on a fixed batch (hand-derived gradients), the same
+    through autograd, buffer sample + ``DDPG.update``, and the minimal eager baseline on a fixed batch.
+    Median and min-max over ``repeats``."""
     torch.set_num_threads(threads)
+    torch.set_flush_denormal(True)  # as train.flush_denormal's default
     cfg = AgentConfig(hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000)
     agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
+    autograd_cfg = AgentConfig(hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000,
+                               gradients=GradientMode.AUTOGRAD)
+    autograd_agent = DDPG(OBS_DIM, ACTION_DIM, autograd_cfg, torch.device("cpu"), seed)
     baseline_agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
     baseline = MinimalEagerUpdate(baseline_agent)
     buf = ReplayBuffer(cfg.buffer_size, OBS_DIM, ACTION_DIM, torch.device("cpu"), seed)
@@ -117,6 +123,7 @@ def time_updates(
     fixed = buf.sample(batch_size)
     ways = {
         "update": lambda: agent.update(fixed),
+        "update (autograd)": lambda: autograd_agent.update(fixed),
         "sample+update": lambda: agent.update(buf.sample(batch_size)),
         "minimal eager baseline": lambda: baseline(fixed),
     }
@@ -139,6 +146,8 @@ def time_updates(
                              "updates_per_s_median": 1e3 / med}
     ratios = [u / b for u, b in zip(ms["update"], ms["minimal eager baseline"])]
     out["update_over_baseline_median"] = statistics.median(ratios)
+    out["update_over_autograd_median"] = statistics.median(
+        u / a for u, a in zip(ms["update"], ms["update (autograd)"]))
     return out
 
 
@@ -166,15 +175,18 @@ def _print(results: dict[str, Any]) -> None:
     print(f"Gradient updates at batch 256, obs {OBS_DIM}, action {ACTION_DIM}, torch {results['torch']} CPU "
           f"(median of {results['updates'][0]['repeats']} blocks of {results['updates'][0]['updates_per_block']}"
           " updates, min-max in brackets)")
-    head = f"{'hidden':<20} {'thr':>3} | {'update/s':>8} {'ms [min-max]':>20} | {'sample+update/s':>15} | "
-    print(head + f"{'baseline/s':>10} {'ms [min-max]':>20} | {'ms ratio':>8}")
+    head = f"{'hidden':<20} {'thr':>3} | {'update/s':>8} {'ms [min-max]':>20} | {'autograd ms':>11} | "
+    print(head + f"{'sample+update/s':>15} | {'baseline/s':>10} {'ms [min-max]':>20} | {'vs autograd':>11} | "
+                 f"{'vs baseline':>11}")
     for r in results["updates"]:
         hs = "[" + ",".join(map(str, r["hidden_sizes"])) + "]" + (f" ({r['label']})" if r["label"] else "")
-        u, su, b = (r["ways"][k] for k in ("update", "sample+update", "minimal eager baseline"))
+        u, ag, su, b = (r["ways"][k] for k in ("update", "update (autograd)", "sample+update",
+                                               "minimal eager baseline"))
         rng = lambda w: f"{w['ms_median']:.2f} [{w['ms_min']:.2f}-{w['ms_max']:.2f}]"  # noqa: E731
         print(f"{hs:<20} {r['threads']:>3} | {u['updates_per_s_median']:>8.0f} {rng(u):>20} | "
-              f"{su['updates_per_s_median']:>15.0f} | {b['updates_per_s_median']:>10.0f} {rng(b):>20} | "
-              f"{r['update_over_baseline_median']:>8.2f}")
+              f"{ag['ms_median']:>11.2f} | {su['updates_per_s_median']:>15.0f} | "
+              f"{b['updates_per_s_median']:>10.0f} {rng(b):>20} | {r['update_over_autograd_median']:>11.2f} | "
+              f"{r['update_over_baseline_median']:>11.2f}")
     b = results["buffer"]
     print(f"Replay buffer, capacity {b['capacity']:,} (obs {b['obs_dim']}, action {b['action_dim']}, float32 rows "
           f"[s|a|r|d|s']): nbytes {b['nbytes'] / 2**20:.1f} MiB; measured peak-RSS growth creating and filling "

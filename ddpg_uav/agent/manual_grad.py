@@ -1,0 +1,172 @@
+"""Hand-derived forward and backward passes of the actor and critic MLPs, for ``DDPG.update``.
+
+Why: at the sizes DDPG uses, an update is dominated by per-operation overhead, not arithmetic (issue 6:
+a [64, 64] update is ~1.9 ms through autograd, of which the matrix work is a few microseconds). Autograd
+records every op, builds a graph and walks it back, several Python and C++ calls per op. Written by hand the
+same gradients are a short chain of ``addmm`` / ``mm`` / activation-backward kernels, nothing recorded.
+
+The maths is the chain rule of the networks in ``networks.py`` and nothing else; tests/test_manual_grad.py
+checks every gradient against ``torch.autograd.grad`` and one full update against the autograd update.
+
+Notation, one MLP layer i: input ``x_i`` (B, in), pre-activation ``z_i = x_i W_i^T + b_i``, output
+``h_i = act(z_i)``. Given ``dL/dh_i``: ``dz_i = act'(.) * dL/dh_i``, ``dL/dW_i = dz_i^T x_i``,
+``dL/db_i = sum_b dz_i``, ``dL/dx_i = dz_i W_i``. The activations' derivatives are written in terms of the
+outputs (ReLU: h > 0; tanh: 1 - h^2), so only the outputs are kept.
+
+Supported: no batch norm, ReLU or tanh hidden layers, either action input of the critic (the first or the
+second layer). :func:`unsupported_reason` says why anything else is not.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Optional
+
+import torch
+from torch import Tensor
+
+from ddpg_uav.agent.networks import Activation, Actor, Critic
+
+__all__ = [
+    "ActorPass",
+    "CriticPass",
+    "MANUAL_ACTIVATIONS",
+    "actor_backward",
+    "actor_forward",
+    "critic_action_grad",
+    "critic_backward",
+    "critic_forward",
+    "unsupported_reason",
+]
+
+MANUAL_ACTIVATIONS = (Activation.RELU, Activation.TANH)
+
+_threshold_backward = torch.ops.aten.threshold_backward.default
+_tanh_backward = torch.ops.aten.tanh_backward.default
+
+
+def unsupported_reason(activation: Activation | str, batch_norm: bool) -> Optional[str]:
+    """None when the hand-derived passes cover this network configuration, else why not (one phrase)."""
+    if batch_norm:
+        return "batch_norm=true (batch statistics couple the samples; autograd handles them)"
+    if Activation(activation) not in MANUAL_ACTIVATIONS:
+        return f"activation={Activation(activation).value} (hand-derived: {[a.value for a in MANUAL_ACTIVATIONS]})"
+    return None
+
+
+def _activate_(z: Tensor, relu: bool) -> Tensor:
+    return z.relu_() if relu else z.tanh_()
+
+
+def _activation_backward(grad_out: Tensor, out: Tensor, relu: bool) -> Tensor:
+    """dL/dz from dL/dh and h = act(z): ReLU passes where h > 0, tanh scales by 1 - h^2."""
+    return _threshold_backward(grad_out, out, 0) if relu else _tanh_backward(grad_out, out)
+
+
+class ActorPass(NamedTuple):
+    """mu(s) and what its backward needs: every layer's input (``inputs[0]`` is s, ``inputs[-1]`` the last
+    hidden output)."""
+
+    action: Tensor
+    inputs: list[Tensor]
+
+
+class CriticPass(NamedTuple):
+    """Q(s, a) and what its backward needs: every layer's input (with the action concatenated where it
+    enters) and every hidden layer's output."""
+
+    q: Tensor
+    inputs: list[Tensor]
+    hidden: list[Tensor]
+
+
+def _is_relu(net: Actor | Critic) -> bool:
+    return net._act is torch.relu
+
+
+def actor_forward(actor: Actor, obs: Tensor) -> ActorPass:
+    """mu(s) = tanh(W_out h_L + b_out), h_i = act(W_i x_i + b_i): the same maths as ``Actor.forward``."""
+    relu = _is_relu(actor)
+    inputs = [obs]
+    x = obs
+    for layer in actor.hidden:
+        x = _activate_(torch.addmm(layer.bias, x, layer.weight.t()), relu)
+        inputs.append(x)
+    action = torch.addmm(actor.out.bias, x, actor.out.weight.t()).tanh_()
+    return ActorPass(action, inputs)
+
+
+def actor_backward(actor: Actor, fwd: ActorPass, grad_action: Tensor) -> list[Tensor]:
+    """dL/dtheta^mu from dL/da, in ``actor.parameters()`` order (hidden weight, bias, ..., out weight, bias)."""
+    relu = _is_relu(actor)
+    layers = list(actor.hidden)
+    dz = _tanh_backward(grad_action, fwd.action)
+    grads: list[Tensor] = [torch.empty(0)] * (2 * len(layers))
+    out_grads = [dz.t().mm(fwd.inputs[-1]), dz.sum(0)]
+    dx = dz.mm(actor.out.weight)
+    for i in range(len(layers) - 1, -1, -1):
+        dz = _activation_backward(dx, fwd.inputs[i + 1], relu)
+        grads[2 * i], grads[2 * i + 1] = dz.t().mm(fwd.inputs[i]), dz.sum(0)
+        if i > 0:
+            dx = dz.mm(layers[i].weight)
+    return grads + out_grads
+
+
+def critic_forward(critic: Critic, obs: Tensor, action: Tensor) -> CriticPass:
+    """Q(s, a) with the action concatenated at the critic's action layer: the maths of ``Critic.forward``."""
+    relu = _is_relu(critic)
+    k = critic._action_layer
+    inputs: list[Tensor] = []
+    hidden: list[Tensor] = []
+    x = obs
+    for i, layer in enumerate(critic.hidden):
+        if i == k:
+            x = torch.cat((x, action), dim=1)
+        inputs.append(x)
+        x = _activate_(torch.addmm(layer.bias, x, layer.weight.t()), relu)
+        hidden.append(x)
+    if k == len(critic.hidden):
+        x = torch.cat((x, action), dim=1)
+    inputs.append(x)
+    q = torch.addmv(critic.out.bias, x, critic.out.weight.view(-1))
+    return CriticPass(q, inputs, hidden)
+
+
+def critic_backward(critic: Critic, fwd: CriticPass, grad_q: Tensor) -> list[Tensor]:
+    """dL/dtheta^Q from dL/dQ (B,), in ``critic.parameters()`` order (hidden weight, bias, ..., out)."""
+    relu = _is_relu(critic)
+    k = critic._action_layer
+    layers = list(critic.hidden)
+    n = len(layers)
+    out_w = torch.mv(fwd.inputs[n].t(), grad_q).unsqueeze(0)
+    out_b = grad_q.sum().reshape(1)
+    dx = torch.outer(grad_q, critic.out.weight.view(-1))  # dL/d inputs[n]
+    grads: list[Tensor] = [torch.empty(0)] * (2 * n)
+    for i in range(n - 1, -1, -1):
+        if i + 1 == k:
+            dx = dx[:, : fwd.hidden[i].shape[1]]  # drop the action columns of the concatenated input
+        dz = _activation_backward(dx, fwd.hidden[i], relu)
+        grads[2 * i], grads[2 * i + 1] = dz.t().mm(fwd.inputs[i]), dz.sum(0)
+        if i > 0:
+            dx = dz.mm(layers[i].weight)
+    return grads + [out_w, out_b]
+
+
+def critic_action_grad(critic: Critic, fwd: CriticPass, grad_q: Tensor) -> Tensor:
+    """dL/da (B, action_dim) from dL/dQ: back through the critic to its action input only (no weight grads)."""
+    relu = _is_relu(critic)
+    k = critic._action_layer
+    layers = list(critic.hidden)
+    n = len(layers)
+    w_out = critic.out.weight.view(-1)
+    action_dim = critic.action_dim
+    if k == n:
+        return torch.outer(grad_q, w_out)[:, -action_dim:]
+    dx = torch.outer(grad_q, w_out)
+    for i in range(n - 1, k - 1, -1):  # inputs[i + 1] holds no action here: k <= i
+        dz = _activation_backward(dx, fwd.hidden[i], relu)
+        dx = dz.mm(layers[i].weight)
+        if i == k:
+            # The whole input gradient, then its action columns: the product autograd computes, so the same
+            # rounding (a product with the weight's action columns alone rounds differently).
+            return dx[:, -action_dim:]
+    raise AssertionError("unreachable: the action layer is one of the hidden layers")
