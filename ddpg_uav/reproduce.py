@@ -7,7 +7,9 @@ For each task (position, attitude) and configuration (``best``: ``experiment=bes
 seed's policy was tested on, and writes:
 
 - ``results/runs/<task>/<config>/``: the multirun (every job a normal run dir) and its ``aggregate/``;
-- ``results/<task>_<config>.json`` / ``.csv``: per-seed metrics and the across-seed summary;
+- ``results/<task>_<config>.json`` / ``.csv``: per-seed metrics and the across-seed summary of the final
+  policies; ``results/<task>_<config>_bestpt.json`` / ``.csv``: the same for each run's ``checkpoints/best.pt``
+  (chosen on validation starts during training, tested here on the same test starts, written to ``<run>/eval_best/``);
 - ``results/<task>_baselines.json``: the baselines' metrics on the same starts;
 - ``results/summary.md``: the README's results table; ``results/figures/``: learning curves, the time-to-goal
   histogram and the paper-style figures (Fig. 8 / Fig. 9 layouts) of the best seed.
@@ -36,12 +38,16 @@ from ddpg_uav import plotting
 from ddpg_uav.aggregate import aggregate
 from ddpg_uav.baselines import baselines_for, make_baseline
 from ddpg_uav.config import CONFIG_DIR, Config, register_configs, validate
-from ddpg_uav.evaluate import time_to_goal_ratio
+from ddpg_uav.evaluate import time_to_goal_ratio, write_report
 from ddpg_uav.evaluation import run_episodes, summarize
+from ddpg_uav.policy import load_policy
 from ddpg_uav.tasks import task_params
 
 TASKS = ("position", "attitude")
 CONFIGS = ("best", "paper")
+# Which policy of each run is tested: the final one (eval/) and the validation-chosen checkpoints/best.pt
+# (eval_best/); results file suffix and the table's label.
+SELECTIONS = {"final": ("", "final"), "bestpt": ("_bestpt", "best.pt")}
 # Transitions per run; the paper preset's budget is its own (M = 1000 episodes, at most 500k transitions).
 BUDGET = {("position", "best"): [], ("attitude", "best"): ["train.total_steps=30000"],
           ("position", "paper"): [], ("attitude", "paper"): []}
@@ -99,10 +105,28 @@ def _fmt(value: Optional[float], digits: int = 3) -> str:
     return "n/a" if value is None or (isinstance(value, float) and not np.isfinite(value)) else f"{value:.{digits}f}"
 
 
-def _job_records(sweep_dir: Path, agg: dict[str, Any]) -> list[dict[str, Any]]:
+def _best_checkpoint_metrics(task: str, run_dir: Path, seed: int, episodes: int) -> Optional[dict[str, Any]]:
+    """Test ``<run>/checkpoints/best.pt`` on the starts the final policy was tested on (``seed +
+    eval.seed_offset``); the report goes to ``<run>/eval_best/``. None when the run has no best.pt."""
+    checkpoint = run_dir / "checkpoints" / "best.pt"
+    if not checkpoint.is_file():
+        return None
+    cfg = _compose(task)
+    results = run_episodes(load_policy(checkpoint), cfg.task, episodes, seed + cfg.eval.seed_offset,
+                           num_envs=min(episodes, cfg.eval.num_envs), record=cfg.eval.figure_episodes)
+    metrics, _ = write_report(run_dir / "eval_best", cfg.task, results, {"checkpoint": str(checkpoint)})
+    return metrics
+
+
+def _job_records(sweep_dir: Path, agg: dict[str, Any], selection: str = "final", task: str = "",
+                 episodes: int = 1000) -> list[dict[str, Any]]:
+    """One row per training job: its final policy's test metrics, or (``selection="bestpt"``) its best.pt's."""
     records = []
     for job in agg["jobs"]:
         metrics = job.metrics or {}
+        if selection == "bestpt" and job.ok:
+            best = _best_checkpoint_metrics(task, sweep_dir / job.name, job.seed, episodes)
+            metrics = {**metrics, **best} if best is not None else {}
         records.append({
             "seed": job.seed, "status": "ok" if job.ok else "failed", "error": job.error or "",
             "success_rate": metrics.get("success_rate"), "success_ci95": metrics.get("success_ci95"),
@@ -115,17 +139,20 @@ def _job_records(sweep_dir: Path, agg: dict[str, Any]) -> list[dict[str, Any]]:
     return records
 
 
-def _write_config_results(out: Path, task: str, config: str, records: list[dict[str, Any]]) -> dict[str, Any]:
+def _write_config_results(out: Path, task: str, config: str, records: list[dict[str, Any]],
+                          selection: str = "final") -> dict[str, Any]:
     ok = [r for r in records if r["status"] == "ok"]
-    summary = {"task": task, "config": config, "seeds": len(records), "failed": len(records) - len(ok),
-               **_across(ok)}
+    suffix, label = SELECTIONS[selection]
+    summary = {"task": task, "config": config, "policy": label, "seeds": len(records),
+               "failed": len(records) - len(ok), **_across(ok)}
     for key in ("steps_to_95", "wall_s_to_95"):
         values = [r[key] for r in ok if r[key] is not None]
         summary[f"{key}_median"] = float(np.median(values)) if values else None
         summary[f"{key}_reached"] = len(values)
-    (out / f"{task}_{config}.json").write_text(json.dumps({"summary": summary, "seeds": records}, indent=2) + "\n")
+    name = f"{task}_{config}{suffix}"
+    (out / f"{name}.json").write_text(json.dumps({"summary": summary, "seeds": records}, indent=2) + "\n")
     columns = [k for k in records[0] if k != "success_ci95"] if records else []
-    with (out / f"{task}_{config}.csv").open("w", newline="") as handle:
+    with (out / f"{name}.csv").open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(records)
@@ -162,13 +189,14 @@ def _summary_markdown(rows: list[dict[str, Any]], baselines: dict[str, dict[str,
         "seconds until the rolling training success (last 100 episodes, with exploration noise) first reached "
         "95%: median over the seeds that reached it (n). Baselines run on the same starts.",
         "",
-        "| task | policy | seeds | success rate | time / optimum | steps to 95% | wall s to 95% |",
-        "|---|---|---|---|---|---|---|",
+        "| task | policy | tested | seeds | success rate | time / optimum | steps to 95% | wall s to 95% |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         failed = f", {row['failed']} failed" if row.get("failed") else ""
         lines.append(
-            f"| {row['task']} | DDPG, `experiment={row['config']}` | {row['seeds']}{failed} | "
+            f"| {row['task']} | DDPG, `experiment={row['config']}` | {row.get('policy', 'final')} | "
+            f"{row['seeds']}{failed} | "
             f"{_fmt(row.get('success_rate_mean'))} +- {_fmt(row.get('success_rate_std'))} "
             f"[{_fmt(row.get('success_rate_min'))}] | "
             f"{_fmt(row.get('time_ratio_mean_mean'))} +- {_fmt(row.get('time_ratio_mean_std'))} | "
@@ -176,7 +204,7 @@ def _summary_markdown(rows: list[dict[str, Any]], baselines: dict[str, dict[str,
             f"{_fmt(row.get('wall_s_to_95_median'), 0)} |")
     for task, table in baselines.items():
         for name, result in table.items():
-            lines.append(f"| {task} | baseline `{name}` | {len(result['per_seed'])} | "
+            lines.append(f"| {task} | baseline `{name}` | - | {len(result['per_seed'])} | "
                          f"{_fmt(result.get('success_rate_mean'))} +- {_fmt(result.get('success_rate_std'))} "
                          f"[{_fmt(result.get('success_rate_min'))}] | {_fmt(result.get('time_ratio_mean_mean'))} | - | - |")
     return "\n".join(lines) + "\n"
@@ -210,12 +238,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             records = _job_records(sweep_dir, agg)
             _write_config_results(out, task, config, records)
             _figures(out, task, config, sweep_dir, records)
+            _write_config_results(out, task, config, _job_records(sweep_dir, agg, "bestpt", task, episodes),
+                                  "bestpt")
     for task in args.tasks:
         table = _baselines(task, range(seeds), episodes)
         (out / f"{task}_baselines.json").write_text(json.dumps(table, indent=2) + "\n")
     # the table covers every task and configuration in `out`, also those of earlier invocations
-    rows = [json.loads((out / f"{t}_{c}.json").read_text())["summary"] for t in TASKS for c in CONFIGS
-            if (out / f"{t}_{c}.json").is_file()]
+    rows = [json.loads((out / f"{t}_{c}{suffix}.json").read_text())["summary"]
+            for t in TASKS for c in CONFIGS for suffix, _ in SELECTIONS.values()
+            if (out / f"{t}_{c}{suffix}.json").is_file()]
     baselines = {t: json.loads((out / f"{t}_baselines.json").read_text()) for t in TASKS
                  if (out / f"{t}_baselines.json").is_file()}
     table = _summary_markdown(rows, baselines, episodes)

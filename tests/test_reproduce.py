@@ -20,7 +20,8 @@ def test_across_seeds_mean_std_min() -> None:
 
 
 def test_summary_table_has_one_row_per_config_and_baseline() -> None:
-    rows = [{"task": "position", "config": "best", "seeds": 5, "failed": 1, "success_rate_mean": 0.95,
+    rows = [{"task": "position", "config": "best", "policy": "best.pt", "seeds": 5, "failed": 1,
+             "success_rate_mean": 0.95,
              "success_rate_std": 0.05, "success_rate_min": 0.89, "time_ratio_mean_mean": 1.05,
              "time_ratio_mean_std": 0.03, "steps_to_95_median": 63000.0, "steps_to_95_reached": 3,
              "wall_s_to_95_median": 244.0}]
@@ -30,8 +31,26 @@ def test_summary_table_has_one_row_per_config_and_baseline() -> None:
     table = reproduce._summary_markdown(rows, baselines, episodes=1000).splitlines()
     body = [line for line in table if line.startswith("| position")]
     assert len(body) == 2
-    assert "| 5, 1 failed |" in body[0] and "0.950 +- 0.050 [0.890]" in body[0] and "63000 (n=3)" in body[0]
-    assert "baseline `pure_pursuit` | 2 |" in body[1] and "1.002" in body[1]
+    assert "| best.pt | 5, 1 failed |" in body[0] and "0.950 +- 0.050 [0.890]" in body[0]
+    assert "63000 (n=3)" in body[0]
+    assert "baseline `pure_pursuit` | - | 2 |" in body[1] and "1.002" in body[1]
+
+
+def test_best_checkpoint_is_tested_on_the_final_policys_test_starts(tmp_path) -> None:
+    """A run's best.pt is scored on seed + eval.seed_offset, the starts of its final evaluation, into eval_best/."""
+    import shutil
+
+    from ddpg_uav.policy import SHIPPED_DIR
+
+    (tmp_path / "checkpoints").mkdir()
+    shutil.copy(SHIPPED_DIR / "attitude.pt", tmp_path / "checkpoints" / "best.pt")
+    metrics = reproduce._best_checkpoint_metrics("attitude", tmp_path, seed=3, episodes=20)
+    assert metrics is not None and metrics["episodes"] == 20 and metrics["success_rate"] == 1.0
+    assert (tmp_path / "eval_best" / "metrics.json").is_file()
+    assert (tmp_path / "eval_best" / "episodes.csv").read_text().count("\n") == 21
+    again = reproduce._best_checkpoint_metrics("attitude", tmp_path, seed=3, episodes=20)
+    assert again["mean_return"] == metrics["mean_return"]  # the same starts
+    assert reproduce._best_checkpoint_metrics("attitude", tmp_path / "missing", seed=3, episodes=20) is None
 
 
 def test_bad_arguments_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
