@@ -86,6 +86,9 @@ class TrainConfig:
     # moments otherwise hit the CPU's slow subnormal path; measured 1.25x more steps/s at [256,256] on this
     # machine, same losses to the printed digits (README, "Performance"). Values below 1.2e-38 become 0.
     flush_denormal: bool = True
+    # Store every transition and its left-right mirror image (UAVVectorEnv.mirror_signs): twice the data for
+    # the same env steps and updates; the task is symmetric, so the policy learns both turn directions alike.
+    mirror_transitions: bool = False
     progress: bool = True
     # Exact resume (ddpg_uav/train.py): a run dir whose checkpoints/latest.pt the run continues in place, with
     # the saved config (only train.total_steps / max_episodes / progress / torch_threads and eval.episodes /
@@ -196,13 +199,15 @@ def validate(cfg: DictConfig | Config) -> Config:
         )
     else:
         typed = cfg
-    from ddpg_uav.tasks import check_env_id, task_params  # the task module imports this one
+    from ddpg_uav.tasks import check_env_id, mirror_signs, task_params  # the task module imports this one
 
     try:
         task_params(typed.task)
     except ValueError as err:
         raise ConfigError(f"task.{err}") from None
     check_env_id(typed.task)
+    _require(not typed.train.mirror_transitions or mirror_signs(typed.task) is not None, "train.mirror_transitions",
+             "false for task=gym (a generic env declares no mirror symmetry)", typed.train.mirror_transitions)
     try:
         typed.agent.validate()
     except ValueError as err:

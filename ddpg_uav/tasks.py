@@ -8,12 +8,17 @@ from typing import Any, Union
 import gymnasium as gym
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+import numpy as np
+
 from ddpg_uav.config import ConfigError
+from ddpg_uav.envs.attitude import AttitudeVectorEnv
 from ddpg_uav.envs.params import AttitudeParams, PositionParams
+from ddpg_uav.envs.position import PositionVectorEnv
 
 UAVParams = Union[PositionParams, AttitudeParams]
 
 _PARAMS_OF_TASK: dict[str, type] = {"position": PositionParams, "attitude": AttitudeParams}
+_VECTOR_ENV_OF_TASK: dict[str, type] = {"position": PositionVectorEnv, "attitude": AttitudeVectorEnv}
 
 
 def task_name(task_cfg: Any) -> str:
@@ -28,6 +33,27 @@ def task_params(task_cfg: Any) -> UAVParams | None:
         return None
     values = {f.name: getattr(task_cfg, f.name) for f in dataclasses.fields(params_type)}
     return params_type(**values)
+
+
+def mirror_signs(task_cfg: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """(observation signs, action signs) of the task's left-right mirror symmetry
+    (``UAVVectorEnv.mirror_signs``) as float32 arrays; None for ``task=gym``, which declares none."""
+    env_type = _VECTOR_ENV_OF_TASK.get(task_name(task_cfg))
+    if env_type is None:
+        return None
+    obs_signs, action_signs = env_type.mirror_signs
+    return np.asarray(obs_signs, np.float32), np.asarray(action_signs, np.float32)
+
+
+def mirrored_transitions(
+    obs: np.ndarray, action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray, terminated: np.ndarray,
+    signs: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """N transitions followed by their N mirror images (S*s, A*a, r, S*s', d): one batch for the buffer."""
+    obs_signs, action_signs = signs
+    return (np.concatenate((obs, obs * obs_signs)), np.concatenate((action, action * action_signs)),
+            np.concatenate((reward, reward)), np.concatenate((next_obs, next_obs * obs_signs)),
+            np.concatenate((terminated, terminated)))
 
 
 def check_env_id(task_cfg: Any) -> None:

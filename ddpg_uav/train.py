@@ -69,7 +69,14 @@ from ddpg_uav.resume import (  # noqa: F401  (ResumeNotExactWarning: re-exported
     restore_state,
     resume_config,
 )
-from ddpg_uav.tasks import check_env_id, make_vector_env, task_name, task_params
+from ddpg_uav.tasks import (
+    check_env_id,
+    make_vector_env,
+    mirror_signs,
+    mirrored_transitions,
+    task_name,
+    task_params,
+)
 
 TRAIN_SEED_STREAMS = 4  # env, noise, warm-up actions, evaluation: independent children of `seed`
 
@@ -307,6 +314,7 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     noise = _make_noise(cfg, n_envs, action_dim, dt, np.random.default_rng(noise_seed))
     warmup_rng = np.random.default_rng(warmup_seed)
     updates_per_step = tc.updates_per_step if tc.updates_per_step is not None else n_envs
+    mirror = mirror_signs(cfg.task) if tc.mirror_transitions else None
 
     plain_cfg = to_plain(cfg)
     ckpt_dir = run_dir / "checkpoints"
@@ -411,8 +419,10 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
                 if not np.isfinite(action).all():  # NaN survives the clip; stop before it reaches D
                     raise NumericalFault(f"non-finite action at step {step}: training stopped; {_last_good_text()}")
                 next_obs, reward, terminated, truncated, info = envs.step(scale_action(action, act_low, act_high))
-                buffer.add(obs_n, action, reward, scale_obs(true_next_observations(next_obs, info)),
-                           terminated)  # T1.9
+                transitions = (obs_n, action, reward, scale_obs(true_next_observations(next_obs, info)), terminated)
+                if mirror is not None:  # train.mirror_transitions: each transition and its mirror image
+                    transitions = mirrored_transitions(*transitions, mirror)
+                buffer.add(*transitions)  # T1.9
                 obs = next_obs
                 step += n_envs
                 episode_return += reward

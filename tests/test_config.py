@@ -28,6 +28,11 @@ def test_groups_exist() -> None:
 @pytest.mark.parametrize("task,agent,experiment", list(itertools.product(TASKS, AGENTS, EXPERIMENTS)))
 def test_every_combination_composes_and_validates(compose_config, task, agent, experiment) -> None:
     overrides = [f"task={task}", f"agent={agent}"] + ([f"experiment={experiment}"] if experiment else [])
+    if task == "gym" and experiment == "best":
+        # the tuned preset mirrors transitions, which a generic env cannot: refused in one line, and fine without
+        with pytest.raises(ConfigError, match=r"^train.mirror_transitions must be false for task=gym"):
+            validate(compose_config(*overrides))
+        overrides.append("train.mirror_transitions=false")
     cfg = compose_config(*overrides)
     typed = validate(cfg)
     assert isinstance(typed, Config)
@@ -88,6 +93,7 @@ def test_wrong_type_fails_at_composition(compose_config, override) -> None:
         (["agent.batch_size=0"], "agent.batch_size"),
         (["agent.batch_size=512", "agent.buffer_size=100"], "agent.batch_size"),
         (["agent.gradients=manual", "agent.batch_norm=true"], "agent.gradients"),
+        (["task=gym", "train.mirror_transitions=true"], "train.mirror_transitions"),
         (["agent.gradients=manual", "agent.activation=elu"], "agent.gradients"),
         (["train.num_envs=0"], "train.num_envs"),
         (["train.total_steps=0"], "train.total_steps"),

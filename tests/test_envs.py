@@ -530,3 +530,52 @@ def test_vector_env_matches_the_per_aircraft_python_loop() -> None:
         np.testing.assert_array_equal(terminated, ref[2])
         if not alive.all():
             break
+
+
+@pytest.mark.parametrize("env_id", ["UAVPosition-v0", "UAVAttitude-v0"])
+def test_mirror_image_of_a_flight_is_a_flight(env_id: str) -> None:
+    """``mirror_signs``: reflect the start (z about the target's z, psi -> -psi; target heading -> -target)
+    and negate every action: each observation is the original's times the signs, each reward the same."""
+    rng = np.random.default_rng(5)
+    n = 8
+    env = gym.make_vec(env_id, num_envs=2 * n)
+    env.reset(seed=0)
+    obs_signs, action_signs = (np.asarray(s) for s in env.unwrapped.mirror_signs)
+    start = np.array([[200.0, 0.0, rng.uniform(-np.pi, np.pi), rng.uniform(21e3, 29e3), 2500.0,
+                       rng.uniform(21e3, 29e3)] for _ in range(n)])
+    mirror = start.copy()
+    mirror[:, 2] = -start[:, 2]
+    if env_id == "UAVPosition-v0":
+        target = np.full((n, 2), 25_000.0)
+        mirror[:, 5] = 2 * target[:, 1] - start[:, 5]
+        targets = np.concatenate([target, target])
+    else:
+        target = rng.uniform(-np.pi, np.pi, n)
+        targets = np.concatenate([target, -target])
+    obs, _ = env.reset(options={"state": np.concatenate([start, mirror]), "target": targets})
+    np.testing.assert_allclose(obs[n:], obs[:n] * obs_signs, atol=1e-6)
+    for _ in range(60):
+        action = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        obs, reward, terminated, truncated, _ = env.step(np.concatenate([action, action * action_signs]))
+        np.testing.assert_array_equal(terminated[n:], terminated[:n])
+        np.testing.assert_array_equal(truncated[n:], truncated[:n])
+        np.testing.assert_allclose(reward[n:], reward[:n], rtol=1e-9, atol=1e-12)
+        if (terminated | truncated).any():
+            break  # the next episodes start at random, unmirrored
+        np.testing.assert_allclose(obs[n:], obs[:n] * obs_signs, atol=1e-5)
+
+
+def test_mirrored_transitions_append_the_mirror_images() -> None:
+    from ddpg_uav.tasks import mirrored_transitions
+
+    signs = (np.array([1.0, -1.0, 1.0], np.float32), np.array([-1.0], np.float32))
+    obs = np.array([[0.5, 0.25, 0.125]], np.float32)  # binary fractions: exact in float32
+    nxt = np.array([[0.375, -0.5, 0.25]], np.float32)
+    o, a, r, n2, d = mirrored_transitions(obs, np.array([[0.75]], np.float32), np.array([0.1]), nxt,
+                                          np.array([True]), signs)
+    np.testing.assert_array_equal(o, [[0.5, 0.25, 0.125], [0.5, -0.25, 0.125]])
+    np.testing.assert_array_equal(a, [[0.75], [-0.75]])
+    np.testing.assert_array_equal(r, [0.1, 0.1])
+    np.testing.assert_array_equal(n2, [[0.375, -0.5, 0.25], [0.375, 0.5, 0.25]])
+    np.testing.assert_array_equal(d, [True, True])
+    assert o.dtype == np.float32 and a.dtype == np.float32

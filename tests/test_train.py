@@ -155,6 +155,23 @@ def test_train_function_repeatable_bit_for_bit(compose_config, tmp_path: Path) -
     assert first.final_metrics["mean_return"] == second.final_metrics["mean_return"]
 
 
+def test_mirror_transitions_store_each_transition_and_its_mirror_image(compose_config, tmp_path: Path) -> None:
+    cfg = validate(compose_config("task=position", "train.total_steps=200", "train.num_envs=2", "train.log_every=100",
+                                  "train.eval_every=1000", "train.checkpoint_every=1000", "train.progress=false",
+                                  "train.learning_starts=100", "agent.batch_size=16", "agent.hidden_sizes=[16,16]",
+                                  "eval.episodes=2", "eval.num_envs=2", "train.mirror_transitions=true"))
+    summary = train(cfg, tmp_path)
+    buffer = load_checkpoint(tmp_path / "checkpoints" / "latest.pt")["resume"]["buffer"]
+    assert summary.steps == 200 and buffer["size"] == 400  # 100 vector steps of 2 envs, each stored twice
+    rows = buffer["storage"].numpy()
+    first, mirrored = rows[0:2], rows[2:4]  # one add per vector step: 2 transitions, then their mirror images
+    obs_signs = np.array([1.0, -1.0, 1.0])
+    np.testing.assert_array_equal(mirrored[:, 0:3], first[:, 0:3] * obs_signs)  # s
+    np.testing.assert_array_equal(mirrored[:, 3], -first[:, 3])  # a
+    np.testing.assert_array_equal(mirrored[:, 4:6], first[:, 4:6])  # r, terminated
+    np.testing.assert_array_equal(mirrored[:, 6:9], first[:, 6:9] * obs_signs)  # s'
+
+
 def test_generic_gym_task_trains(compose_config, tmp_path: Path) -> None:
     cfg = validate(compose_config("task=gym", "task.env_id=MountainCarContinuous-v0", "train.total_steps=200",
                                   "train.num_envs=2", "train.log_every=100", "train.eval_every=1000",

@@ -5,6 +5,7 @@
 # - [64, 64] nets: the policy is a smooth function of 1-3 inputs; [256, 256] costs ~3x per update for nothing.
 # - Gaussian exploration sigma 0.1 (instead of OU): measured side by side at 40k transitions, 92% vs 88%.
 # - 4 envs side by side, one update per transition (Table 1's ratio), 1000 random warm-up transitions.
+# - every transition stored with its left-right mirror image (train.mirror_transitions): see README "Results".
 # - checkpoints/best.pt chosen on 1000 validation starts every 5000 transitions (a vector env evaluates them in
 #   about a second): with 100, a 100% validation score still meant 94-100% on the test starts.
 agent:
@@ -20,3 +21,4 @@ train:
   torch_threads: 1
   eval_every: 5000
   eval_episodes: 1000
+  mirror_transitions: true

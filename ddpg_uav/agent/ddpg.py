@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, List, NamedTuple, Optional
@@ -223,8 +223,8 @@ def td_target(
     rewards: torch.Tensor,
     terminations: torch.Tensor,
     next_observations: torch.Tensor,
-    actor_target: nn.Module,
-    critic_target: nn.Module,
+    actor_target: Callable[[torch.Tensor], torch.Tensor],
+    critic_target: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
     gamma: float,
 ) -> torch.Tensor:
     """TD target of the critic loss, eq. (18), in DDPG's correct form (PAPER-NOTES item 4):
@@ -423,6 +423,12 @@ class DDPG:
                 torch._foreach_copy_(self._copy_dst, self._copy_src)
         return UpdateMetrics(c_loss.detach(), a_loss.detach(), q.detach().mean())
 
+    def _target_action(self, obs: torch.Tensor) -> torch.Tensor:
+        return manual_grad.actor_forward(self.actor_target, obs).action
+
+    def _target_q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return manual_grad.critic_forward(self.critic_target, obs, action).q
+
     @torch.no_grad()
     def _update_manual(self, batch: ReplayBatch) -> UpdateMetrics:
         """``update`` with the gradients of eqs. (18) and (21) from the hand-derived passes: the same steps in
@@ -431,7 +437,7 @@ class DDPG:
         n = obs.shape[0]
 
         # Critic, eq. (18): d/dQ of mean (Q - y)^2 is 2 (Q - y) / B.
-        y = td_target(rewards, terms, next_obs, self.actor_target, self.critic_target, self.gamma)
+        y = td_target(rewards, terms, next_obs, self._target_action, self._target_q, self.gamma)
         fwd = manual_grad.critic_forward(self.critic, obs, actions)
         c_loss = critic_loss(fwd.q, y)
         c_grads = manual_grad.critic_backward(self.critic, fwd, (fwd.q - y).mul_(2.0 / n))

@@ -119,6 +119,7 @@ def throughput(
     from ddpg_uav.agent.noise import GaussianNoise
     from ddpg_uav.agent.scaling import scale_action
 
+    torch.set_flush_denormal(True)  # as train.flush_denormal's default
     envs = gym.make_vec("UAVPosition-v0", num_envs=num_envs)
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))

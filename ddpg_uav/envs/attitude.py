@@ -93,6 +93,7 @@ class AttitudeVectorEnv(UAVVectorEnv[AttitudeParams]):
     params_type = AttitudeParams
     error_key = "heading_error"
     target_shape = ()
+    mirror_signs = ((-1.0,), (-1.0,))  # heading error and N_a change sign
 
     def __init__(
         self,

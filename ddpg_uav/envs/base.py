@@ -83,6 +83,11 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     params_type: ClassVar[type[FlightParams]]
     error_key: ClassVar[str]  # info key of the task's error measure ("distance" | "heading_error")
     target_shape: ClassVar[tuple[int, ...]]  # shape of one aircraft's target: (2,) or ()
+    # Left-right mirror symmetry: the mirror image (through the vertical plane along the line of sight or
+    # the target heading) of a transition (s, a, r, s', d) is (S*s, A*a, r, S*s', d) with these sign vectors
+    # (S, A). Exact for the flight model and the rewards; only the arena edge, which the observation does not
+    # show, is not mirrored. ``train.mirror_transitions`` stores both (tests/test_envs.py checks the claim).
+    mirror_signs: ClassVar[tuple[tuple[float, ...], tuple[float, ...]]]
 
     def __init__(self, num_envs: int = 1, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
         self.num_envs = _check_num_envs(num_envs)

@@ -117,6 +117,7 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     params_type = PositionParams
     error_key = "distance"
     target_shape = (2,)
+    mirror_signs = ((1.0, -1.0, 1.0), (-1.0,))  # distance and |N_a| stay, bearing and N_a change sign
 
     def __init__(
         self,
