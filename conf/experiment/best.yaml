@@ -5,6 +5,8 @@
 # - [64, 64] nets: the policy is a smooth function of 1-3 inputs; [256, 256] costs ~3x per update for nothing.
 # - Gaussian exploration sigma 0.1 (instead of OU): measured side by side at 40k transitions, 92% vs 88%.
 # - 4 envs side by side, one update per transition (Table 1's ratio), 1000 random warm-up transitions.
+# - 200k transitions (position; attitude needs 30k): the two seeds whose best validation score at 100k was
+#   97-98% found a 99.9-100% checkpoint at 125-130k.
 # - every transition stored with its left-right mirror image (train.mirror_transitions): see README "Results".
 # - checkpoints/best.pt chosen on 1000 validation starts every 5000 transitions (a vector env evaluates them in
 #   about a second): with 100, a 100% validation score still meant 94-100% on the test starts.
@@ -17,7 +19,7 @@ agent:
 train:
   num_envs: 4
   learning_starts: 1000
-  total_steps: 100000
+  total_steps: 200000
   torch_threads: 1
   eval_every: 5000
   eval_episodes: 1000
