@@ -17,8 +17,8 @@ from ddpg_uav.envs.position import PositionVectorEnv
 
 UAVParams = Union[PositionParams, AttitudeParams]
 
-_PARAMS_OF_TASK: dict[str, type] = {"position": PositionParams, "attitude": AttitudeParams}
 _VECTOR_ENV_OF_TASK: dict[str, type] = {"position": PositionVectorEnv, "attitude": AttitudeVectorEnv}
+_PARAMS_OF_TASK: dict[str, type] = {name: env.params_type for name, env in _VECTOR_ENV_OF_TASK.items()}
 
 
 def task_name(task_cfg: Any) -> str:

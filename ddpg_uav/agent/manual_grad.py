@@ -159,9 +159,9 @@ def critic_action_grad(critic: Critic, fwd: CriticPass, grad_q: Tensor) -> Tenso
     n = len(layers)
     w_out = critic.out.weight.view(-1)
     action_dim = critic.action_dim
+    dx = torch.outer(grad_q, w_out)  # dL/d inputs[n]
     if k == n:
-        return torch.outer(grad_q, w_out)[:, -action_dim:]
-    dx = torch.outer(grad_q, w_out)
+        return dx[:, -action_dim:]
     for i in range(n - 1, k - 1, -1):  # inputs[i + 1] holds no action here: k <= i
         dz = _activation_backward(dx, fwd.hidden[i], relu)
         dx = dz.mm(layers[i].weight)
