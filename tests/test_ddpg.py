@@ -386,8 +386,11 @@ def test_adam_step_counts_stay_per_parameter_adam_state() -> None:
     assert all(float(other.critic_optimizer.state[p]["step"]) == 2.0 for p in other.critic.parameters())
 
 
-def test_act_without_batch_norm_keeps_mode_and_equals_forward() -> None:
-    agent = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0)
+@pytest.mark.parametrize("activation", ["relu", "tanh", "elu"])
+def test_act_without_batch_norm_keeps_mode_and_equals_forward(activation: str) -> None:
+    # relu / tanh: act() runs the hand-written forward; it must equal Actor.forward bit for bit. elu: the module.
+    agent = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], activation=activation), CPU, seed=0)
+    assert agent._manual_forward is (activation != "elu")
     obs = np.random.default_rng(0).standard_normal((4, 3)).astype(np.float32)
     for training in (True, False):
         agent.actor.train(training)

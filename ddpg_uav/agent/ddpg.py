@@ -353,6 +353,9 @@ class DDPG:
         self._soft_src, self._soft_dst = a_f + c_f, at_f + ct_f
         self._copy_src, self._copy_dst = a_o + c_o, at_o + ct_o
         self._manual = config.uses_manual_gradients()
+        # act() takes the hand-written forward wherever it covers the actor (whatever agent.gradients says):
+        # the same addmm / activation kernels as Actor.forward, bit for bit, without the module calls.
+        self._manual_forward = manual_grad.unsupported_reason(config.activation, config.batch_norm) is None
 
     # ------------------------------------------------------------------ acting (eq. 24 / 25)
     @torch.no_grad()
@@ -378,7 +381,7 @@ class DDPG:
         else:
             # Without BN the actor computes the same in either mode, so the eval()/train() round trip (a
             # recursive walk over the module tree, measured ~0.2 ms of a ~0.5 ms act at [64,64]) is skipped.
-            a = self.actor(x)
+            a = manual_grad.actor_forward(self.actor, x).action if self._manual_forward else self.actor(x)
         out = a.cpu().numpy()
         return out[0] if single else out
 

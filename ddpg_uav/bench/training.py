@@ -32,11 +32,12 @@ __all__ = [
     "throughput",
 ]
 
-# Push evaluations and checkpoints past the end; keep the final evaluation small (it is part of the process
-# but not of what is being compared); progress lines (train.progress=true prints plain lines when not a tty).
+# Push evaluations and checkpoints past the end; keep the two evaluations at the end small, the validation
+# pass that picks best.pt and the test report (part of the process, not of what is compared: SB3 evaluates
+# nothing); progress lines (train.progress=true prints plain lines when not a tty).
 OURS_QUIET: tuple[str, ...] = (
     "train.eval_every=1000000000", "train.checkpoint_every=1000000000", "train.progress=true",
-    "eval.episodes=10", "eval.num_envs=10", "eval.figure_episodes=1",
+    "train.eval_episodes=10", "eval.episodes=10", "eval.num_envs=10", "eval.figure_episodes=1",
 )
 
 _PROGRESS = re.compile(r"step (\d+)/\d+.*?\|\s*success ([0-9.]+)")
