@@ -43,7 +43,15 @@ class ObservationScaler:
         half_range = np.where(high > low, (high - low) / 2.0, 1.0)
         return cls(((high + low) / 2.0).astype(np.float32), (1.0 / half_range).astype(np.float32))
 
+    def __post_init__(self) -> None:
+        # offset 0 and scale 1 (every UAV env): (x - 0) * 1 is x exactly in IEEE arithmetic (-0.0 and NaN
+        # included; subnormals aside, which the envs cannot produce under train.flush_denormal), so __call__
+        # just copies; it runs twice per training step.
+        object.__setattr__(self, "_identity", not np.any(self.offset) and bool(np.all(self.scale == 1.0)))
+
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self._identity:
+            return np.array(obs, dtype=np.float32)
         return ((np.asarray(obs, dtype=np.float32) - self.offset) * self.scale).astype(np.float32, copy=False)
 
     def state(self) -> dict[str, list[float]]:

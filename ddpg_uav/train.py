@@ -46,7 +46,7 @@ from ddpg_uav import plotting
 from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, NoiseKind, UpdateMetrics, resolve_device
 from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
-from ddpg_uav.agent.scaling import scale_action
+from ddpg_uav.agent.scaling import ActionScaler
 from ddpg_uav.checkpoint import (
     CheckpointError,
     RunDirError,
@@ -307,6 +307,7 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     dt = float(params.dt) if params is not None else 1.0
     scale_obs = ObservationScaler.for_space(obs_space, already_normalized=params is not None)
     act_low, act_high = np.asarray(act_space.low, np.float32), np.asarray(act_space.high, np.float32)
+    to_env_action = ActionScaler(act_low, act_high)
     shape = task_shape(task_name(cfg.task), obs_dim, action_dim, cfg.agent.hidden_sizes)
 
     buffer = ReplayBuffer(cfg.agent.buffer_size, obs_dim, action_dim, device, seed=agent_seed)  # T1.1
@@ -418,7 +419,7 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
                     action = np.clip(agent.act(obs_n) + exploration, -1.0, 1.0).astype(np.float32)
                 if not np.isfinite(action).all():  # NaN survives the clip; stop before it reaches D
                     raise NumericalFault(f"non-finite action at step {step}: training stopped; {_last_good_text()}")
-                next_obs, reward, terminated, truncated, info = envs.step(scale_action(action, act_low, act_high))
+                next_obs, reward, terminated, truncated, info = envs.step(to_env_action(action))
                 transitions = (obs_n, action, reward, scale_obs(true_next_observations(next_obs, info)), terminated)
                 if mirror is not None:  # train.mirror_transitions: each transition and its mirror image
                     transitions = mirrored_transitions(*transitions, mirror)

@@ -207,16 +207,16 @@ def test_sigint_saves_exits_130_and_resumes_exactly(reference: Path, tmp_path: P
     """Ctrl-C between two checkpoints (vector step 377): latest.pt is written there, exit code 130."""
     run_dir = tmp_path / "run"
     handler_before = signal.getsignal(signal.SIGINT)
-    real_scale = train_module.scale_action
+    real_next = train_module.true_next_observations  # called once per vector step, after envs.step
     calls = []
 
-    def scale_and_interrupt(*args):
+    def next_and_interrupt(*args):
         calls.append(1)
         if len(calls) == 377:
             signal.raise_signal(signal.SIGINT)
-        return real_scale(*args)
+        return real_next(*args)
 
-    monkeypatch.setattr(train_module, "scale_action", scale_and_interrupt)
+    monkeypatch.setattr(train_module, "true_next_observations", next_and_interrupt)
     with pytest.raises(SystemExit) as info:
         train_or_exit(_cfg(), run_dir)
     monkeypatch.undo()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from ddpg_uav.agent.scaling import scale_action, unscale_action
+from ddpg_uav.agent.scaling import ActionScaler, scale_action, unscale_action
 
 LOW = np.array([-2.0, 0.0], dtype=np.float32)
 HIGH = np.array([1.0, 10.0], dtype=np.float32)
@@ -45,3 +45,16 @@ def test_symmetric_unit_box_is_the_identity() -> None:
 def test_bad_bounds_raise(low: np.ndarray, high: np.ndarray, msg: str) -> None:
     with pytest.raises(ValueError, match=msg):
         scale_action(np.zeros((1, low.shape[0])), low, high)
+    with pytest.raises(ValueError, match=msg):
+        ActionScaler(low, high)
+
+
+@pytest.mark.parametrize(("low", "high"), [(LOW, HIGH), (np.float32([-1.0]), np.float32([1.0]))])
+def test_action_scaler_gives_scale_actions_bits(low: np.ndarray, high: np.ndarray) -> None:
+    # the training loop's per-step map: the same float32 result as scale_action, including the (u + 1) - 1
+    # rounding of the unit box (tiny u map to 0 both ways)
+    u = np.random.default_rng(1).uniform(-1, 1, (1000, low.shape[0])).astype(np.float32)
+    u[:3] = np.array([[1e-9], [-0.0], [1.0]], dtype=np.float32)
+    out = ActionScaler(low, high)(u)
+    assert out.dtype == np.float32
+    np.testing.assert_array_equal(out.view(np.int32), scale_action(u, low, high).view(np.int32))

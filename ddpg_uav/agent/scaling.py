@@ -13,7 +13,7 @@ from typing import TypeVar
 import numpy as np
 import torch
 
-__all__ = ["check_bounds", "scale_action", "unscale_action"]
+__all__ = ["ActionScaler", "check_bounds", "scale_action", "unscale_action"]
 
 ArrayT = TypeVar("ArrayT", np.ndarray, torch.Tensor)
 
@@ -50,3 +50,17 @@ def unscale_action(action: ArrayT, low: np.ndarray, high: np.ndarray) -> ArrayT:
     check_bounds(low, high)
     lo, hi = _as_like(low, action), _as_like(high, action)
     return 2.0 * (action - lo) / (hi - lo) - 1.0
+
+
+class ActionScaler:
+    """``scale_action`` for float32 actions with the bounds checked once, for a loop that maps an action every
+    step (the training loop): the same float32 operations in the same order, so the same bits."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray) -> None:
+        check_bounds(low, high)
+        self.low = np.asarray(low, dtype=np.float32)
+        self.half_range = 0.5 * (np.asarray(high, dtype=np.float32) - self.low)
+
+    def __call__(self, action: np.ndarray) -> np.ndarray:
+        """low + (u + 1)(high - low)/2 for u of dtype float32."""
+        return self.low + (action + 1.0) * self.half_range
