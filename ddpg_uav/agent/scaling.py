@@ -42,7 +42,12 @@ def scale_action(action: ArrayT, low: np.ndarray, high: np.ndarray) -> ArrayT:
     """
     check_bounds(low, high)
     lo, hi = _as_like(low, action), _as_like(high, action)
-    return lo + (action + 1.0) * (0.5 * (hi - lo))
+    return _from_unit(action, lo, 0.5 * (hi - lo))
+
+
+def _from_unit(action: ArrayT, lo: ArrayT, half_range: ArrayT) -> ArrayT:
+    """lo + (u + 1) half_range: the one place the map is written (``scale_action``, ``ActionScaler``)."""
+    return lo + (action + 1.0) * half_range
 
 
 def unscale_action(action: ArrayT, low: np.ndarray, high: np.ndarray) -> ArrayT:
@@ -54,7 +59,7 @@ def unscale_action(action: ArrayT, low: np.ndarray, high: np.ndarray) -> ArrayT:
 
 class ActionScaler:
     """``scale_action`` for float32 actions with the bounds checked once, for a loop that maps an action every
-    step (the training loop): the same float32 operations in the same order, so the same bits."""
+    step (the training loop): the same float32 operations (``_from_unit``), so the same bits."""
 
     def __init__(self, low: np.ndarray, high: np.ndarray) -> None:
         check_bounds(low, high)
@@ -63,4 +68,4 @@ class ActionScaler:
 
     def __call__(self, action: np.ndarray) -> np.ndarray:
         """low + (u + 1)(high - low)/2 for u of dtype float32."""
-        return self.low + (action + 1.0) * self.half_range
+        return _from_unit(action, self.low, self.half_range)

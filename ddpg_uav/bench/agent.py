@@ -4,7 +4,8 @@ Prints, for batch 256 and the UAV position task's dims (obs 3, action 1):
   * gradient updates per second of ``DDPG.update`` (critic step, actor step, soft update; eqs. 18, 21, 23)
     with its hand-derived gradients (``agent.gradients=auto``) and through autograd (``=autograd``),
     subnormals flushed as in training (``train.flush_denormal``), for the default networks and for
-    hidden_sizes [64, 64] and [256, 256], at 1 and at all torch threads, alone and with the replay-buffer sample included; median of several repeats, with min-max;
+    hidden_sizes [64, 64] and [256, 256], at 1 and at all torch threads, alone and with the replay-buffer
+    sample included; median of several repeats, with min-max;
   * side by side, in the same run, the "minimal eager update" of the speed issue (zero_grad / backward /
     fused ``Adam.step``, requires_grad toggling for the actor step, ``_foreach_lerp_``) on the same networks,
     and the ratio of the two (the machine is shared and noisy: compare ratios, not absolute numbers);
