@@ -18,6 +18,7 @@ DIR ?=
 SWEEP_DIR := $(if $(DIR),$(abspath $(DIR)),$(CURDIR)/outputs/multirun/$(TASK)/$(shell date +%Y-%m-%d_%H-%M-%S))
 SWEEP_STAMP := $(VENV)/.installed-sweep
 CLUSTER_STAMP := $(VENV)/.installed-cluster
+BENCH_STAMP := $(VENV)/.installed-bench
 LAUNCH_ARGS := $(if $(filter joblib,$(LAUNCHER)),hydra/launcher=joblib hydra.launcher.n_jobs=$(JOBS),hydra/launcher=$(LAUNCHER))
 
 .DEFAULT_GOAL := help
@@ -35,14 +36,17 @@ $(STAMP): pyproject.toml constraints.txt
 
 setup: $(STAMP) ## build .venv/ (torch CPU build pinned by constraints.txt)
 
-test: $(CLUSTER_STAMP) ## run the test suite (with the sweep and cluster extras: their tests run a local Ray head)
+test: $(CLUSTER_STAMP) $(BENCH_STAMP) ## run the test suite, every extra installed (incl. the documented commands)
 	$(PY) -m pytest -q
 
 train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_steps=50000"
 	$(PY) -m ddpg_uav.train task=$(TASK) $(ARGS)
 
-eval: $(STAMP) ## evaluate: make eval TASK=position [RUN=run dir or checkpoint] [ARGS=...]
-	$(PY) -m ddpg_uav.evaluate task=$(TASK) $(if $(RUN),run=$(RUN)) $(ARGS)
+# TASK given on the command line (or in the environment) is passed on; otherwise RUN's checkpoint names the task,
+# and with neither the evaluation takes the default task's newest run (else its shipped policy).
+TASK_GIVEN := $(filter command line environment environment override,$(origin TASK))
+eval: $(STAMP) ## evaluate: make eval [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
+	$(PY) -m ddpg_uav.evaluate $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),eval.run=$(RUN)) $(ARGS)
 
 tensorboard: $(STAMP) ## serve outputs/ on 127.0.0.1:6006 (PORT=... to change)
 	$(VENV)/bin/tensorboard --logdir outputs --host 127.0.0.1 --port $(PORT)
@@ -67,7 +71,7 @@ aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate 
 reproduce: $(SWEEP_STAMP) ## both experiments, 5 seeds, best + paper presets, baselines: regenerates results/
 	$(PY) -m ddpg_uav.reproduce --out results $(ARGS)
 
-reproduce-quick: $(SWEEP_STAMP) ## the same pipeline in a few minutes (2 seeds, small budgets) into results-quick/
+reproduce-quick: $(SWEEP_STAMP) ## the same pipeline in a few minutes (2 seeds, small budgets) into results-quick/ (ARGS="--seeds 1 ...")
 	$(PY) -m ddpg_uav.reproduce --quick --out results-quick $(ARGS)
 
 bench-env: $(STAMP) ## env steps per second, native vector env vs a per-aircraft loop
@@ -76,7 +80,6 @@ bench-env: $(STAMP) ## env steps per second, native vector env vs a per-aircraft
 bench-agent: $(STAMP) ## gradient updates per second and replay-buffer memory
 	$(PY) -m ddpg_uav.bench.agent
 
-BENCH_STAMP := $(VENV)/.installed-bench
 $(BENCH_STAMP): $(STAMP)
 	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,bench]'
 	touch $(BENCH_STAMP)
@@ -84,7 +87,7 @@ $(BENCH_STAMP): $(STAMP)
 bench: $(BENCH_STAMP) ## every comparison side by side (incl. Stable-Baselines3): bench/results.json, bench/scaling.png
 	$(PY) -m ddpg_uav.bench $(ARGS)
 
-bench-quick: $(BENCH_STAMP) ## a short smoke run of make bench
+bench-quick: $(BENCH_STAMP) ## a short smoke run of make bench, into outputs/bench-quick/ (the published bench/ files stay)
 	$(PY) -m ddpg_uav.bench --quick $(ARGS)
 
 clean: ## remove .venv/ and caches (outputs/ is kept)

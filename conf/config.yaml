@@ -6,6 +6,7 @@ defaults:
   - config_schema
   - task: position
   - agent: ddpg
+  - tuned: ${task}
   - experiment: null
 
 hydra:

@@ -1,7 +1,7 @@
 """Results across seeds of a sweep: ``python -m ddpg_uav.aggregate outputs/multirun/position/<time>``.
 
 Reads every job dir of a Hydra multirun (``<dir>/<job num>/``, found by its ``.hydra/overrides.yaml``): the test
-metrics of ``eval/metrics.json`` and the rolling training success rate (``charts/success_rate`` vs step, from the
+metrics of ``eval/metrics.json`` (the run's ``checkpoints/best.pt``, the policy ``make eval RUN=<job>`` loads) and the rolling training success rate (``charts/success_rate`` vs step, from the
 TensorBoard events). Jobs are grouped by their overrides less ``seed``; each group gets the mean, standard
 deviation and 95% interval of the mean (Student t over seeds) of the test success rate and the time-to-goal
 ratio, and the steps and wall seconds until the rolling success first reached 95%. Writes into
@@ -270,7 +270,8 @@ def markdown(rows: Sequence[dict[str, Any]], jobs: Sequence[Job], sweep_dir: Pat
     pct = f"{threshold:.0%}"
     lines = [
         f"# Sweep {sweep_dir}", "",
-        f"{len(jobs)} jobs, {sum(j.ok for j in jobs)} finished. Mean ± std over seeds; 95% interval of the mean "
+        f"{len(jobs)} jobs, {sum(j.ok for j in jobs)} finished. Test success and time-to-goal ratio of each job's "
+        f"checkpoints/best.pt (eval/metrics.json). Mean ± std over seeds; 95% interval of the mean "
         f"(Student t); time to {pct}: first logged step at which the rolling training success rate reached {pct} "
         f"(seeds that reached it / finished seeds).", "",
         f"| group | seeds | failed | success rate | 95% CI | time-to-goal ratio | 95% CI | reached {pct} "

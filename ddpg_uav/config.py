@@ -21,7 +21,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from ddpg_uav.agent.ddpg import AgentConfig
-from ddpg_uav.envs.params import AttitudeParams, PositionParams
+from ddpg_uav.envs.params import AttitudeParams, PositionParams, RewardForm, TurnModel
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "conf"  # the repo's conf/ (editable install)
 
@@ -31,6 +31,9 @@ class ConfigError(ValueError):
 
 
 class TaskName(str, Enum):
+    """The task a config describes. ``str()`` is the value, so ``${task.name}`` in a run dir path (and any
+    f-string) reads ``position``, not the member name Python 3.11+ would print for a str-mixin Enum."""
+
     POSITION = "position"
     ATTITUDE = "attitude"
     GYM = "gym"
@@ -38,6 +41,11 @@ class TaskName(str, Enum):
     position = "position"
     attitude = "attitude"
     gym = "gym"
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+    __format__ = str.__format__
 
 
 @dataclass
@@ -71,6 +79,9 @@ class TrainConfig:
 
     total_steps: int = 100_000  # env transitions, all envs together
     max_episodes: Optional[int] = None  # Table 1's M; None: only total_steps bounds the run
+    # Stop once a periodic validation (train.eval_episodes starts, every train.eval_every transitions) scores a
+    # success rate >= this; None: train the whole budget. The final validation and tests run as usual.
+    stop_at_success: Optional[float] = None
     num_envs: int = 1
     learning_starts: int = 0  # random-action warm-up transitions; Table 1 has none
     updates_per_step: Optional[int] = None  # gradient updates per vector step; None: num_envs (one per transition)
@@ -123,6 +134,19 @@ class Config:
     device: str = "auto"
 
 
+_TASK_SCHEMAS = {TaskName.POSITION: PositionTaskConfig, TaskName.ATTITUDE: AttitudeTaskConfig,
+                 TaskName.GYM: GymTaskConfig}
+
+
+def task_config_from_plain(values: dict[str, Any]) -> Any:
+    """Rebuild a typed task config from the plain dict a checkpoint stores (ValueError: an unknown task)."""
+    try:
+        schema = _TASK_SCHEMAS[TaskName(str(values.get("name")))]
+    except ValueError:
+        raise ValueError(f"unknown task {values.get('name')!r}") from None
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), values))
+
+
 def register_configs() -> None:
     """Register every schema with Hydra's ConfigStore (idempotent)."""
     cs = ConfigStore.instance()
@@ -144,6 +168,9 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
     _require(train.learning_starts >= 0, "train.learning_starts", ">= 0", train.learning_starts)
     if train.max_episodes is not None:
         _require(train.max_episodes >= 1, "train.max_episodes", ">= 1 or null", train.max_episodes)
+    if train.stop_at_success is not None:
+        _require(0.0 < train.stop_at_success <= 1.0, "train.stop_at_success", "in (0, 1] or null",
+                 train.stop_at_success)
     if train.updates_per_step is not None:
         _require(train.updates_per_step >= 0, "train.updates_per_step", ">= 0 or null", train.updates_per_step)
     for key in ("log_every", "eval_every", "eval_episodes", "checkpoint_every", "success_window"):
@@ -169,6 +196,29 @@ def _check_eval(ev: EvalConfig) -> None:
              ev.validation_seed_offset)
 
 
+def _check_task_against_agent_and_train(typed: Config) -> None:
+    """The rules that tie a UAV task's own keys to the agent's and the loop's."""
+    from ddpg_uav.tasks import mirror_signs  # the task module imports this one
+
+    task, mirror = typed.task, typed.train.mirror_transitions
+    _require(not mirror or mirror_signs(task) is not None, "train.mirror_transitions",
+             "false for task=gym (a generic env declares no mirror symmetry)", mirror)
+    if not hasattr(task, "turn_model"):
+        _require(typed.train.stop_at_success is None, "train.stop_at_success",
+                 "null for task=gym (a generic env has no success rate)", typed.train.stop_at_success)
+        return
+    # Under the printed mapping (eq. 5) N_a -> -N_a flips a pitch-up into a pitch-down, not a left turn into a
+    # right one: the mirrored transitions would be flights that never happen.
+    _require(not mirror or TurnModel(task.turn_model) is TurnModel.COORDINATED, "train.mirror_transitions",
+             "false with task.turn_model=paper (N_a -> -N_a is no left-right mirror of the printed mapping)", mirror)
+    # Potential-based shaping keeps the optimal policy only when its discount is the agent's (Ng et al. 1999);
+    # the task configs set task.shaping_gamma to ${agent.gamma}, so this fires only on an explicit other value.
+    if RewardForm(task.reward) is RewardForm.SHAPED and task.shaping_gamma != typed.agent.gamma:
+        raise ConfigError(f"task.shaping_gamma must equal agent.gamma ({typed.agent.gamma}) under task.reward=shaped "
+                          f"(potential-based shaping keeps the optimal policy only with the agent's discount), "
+                          f"got {task.shaping_gamma!r}: leave it unset, it follows agent.gamma")
+
+
 def _check_device(device: str) -> None:
     ok = device in ("auto", "cpu", "mps") or device == "cuda" or device.startswith("cuda:")
     _require(ok, "device", "'auto', 'cpu', 'cuda', 'cuda:N' or 'mps'", device)
@@ -183,15 +233,25 @@ def _typed_group(node: Any, prefix: str) -> Any:
         raise ConfigError(message if message.startswith(prefix) else prefix + message) from None
 
 
+def _validated_agent(agent: AgentConfig) -> AgentConfig:
+    try:
+        agent.validate()
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    return agent
+
+
 def validate(cfg: DictConfig | Config) -> Config:
     """Run every range check; return the config as typed dataclass objects.
 
     Raises :class:`ConfigError` (one line, naming the key) on the first value out of range, before any work.
     """
     if isinstance(cfg, DictConfig):
+        # the agent first: the UAV tasks' shaping_gamma interpolates agent.gamma, whose own error names it
+        agent = _validated_agent(_typed_group(cfg.agent, "agent."))
         typed = Config(
             task=_typed_group(cfg.task, "task."),
-            agent=_typed_group(cfg.agent, "agent."),
+            agent=agent,
             train=_typed_group(cfg.train, "train."),
             eval=_typed_group(cfg.eval, "eval."),
             seed=int(cfg.seed),
@@ -199,19 +259,15 @@ def validate(cfg: DictConfig | Config) -> Config:
         )
     else:
         typed = cfg
-    from ddpg_uav.tasks import check_env_id, mirror_signs, task_params  # the task module imports this one
+        _validated_agent(typed.agent)
+    from ddpg_uav.tasks import check_env_id, task_params  # the task module imports this one
 
     try:
         task_params(typed.task)
     except ValueError as err:
         raise ConfigError(f"task.{err}") from None
     check_env_id(typed.task)
-    _require(not typed.train.mirror_transitions or mirror_signs(typed.task) is not None, "train.mirror_transitions",
-             "false for task=gym (a generic env declares no mirror symmetry)", typed.train.mirror_transitions)
-    try:
-        typed.agent.validate()
-    except ValueError as err:
-        raise ConfigError(str(err)) from None
+    _check_task_against_agent_and_train(typed)
     _check_train(typed.train, typed.agent)
     _check_eval(typed.eval)
     _check_device(typed.device)

@@ -25,10 +25,12 @@ STATE_X, STATE_Z, STATE_PSI = 3, 5, 2
 
 def paper_position_reward(traj: Trajectory, params: PositionParams) -> np.ndarray:
     """Eq. (11) along a trajectory, on the state after each decision: what Fig. 8's bottom row shows (the
-    training reward may be its shaped form; this is the paper's own term whichever form was trained)."""
+    training reward may be its shaped form; this is the paper's own term whichever form was trained).
+    ``traj.actions`` are env actions a in [-1, 1]; eq. (11) takes N_y = abs(N_a) = na_max * abs(a), as the env
+    computes it (clipped to the action box first)."""
     after = traj.states[1:]
     distance = np.hypot(after[:, STATE_X] - traj.target[0], after[:, STATE_Z] - traj.target[1])
-    overload = np.abs(traj.actions[:, 0])
+    overload = params.na_max * np.abs(np.clip(traj.actions[:, 0], -1.0, 1.0))
     return position_reward(distance, overload, params.d_max, params.na_max, params.w_distance, params.w_overload)
 
 

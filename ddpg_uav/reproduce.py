@@ -9,7 +9,8 @@ seed's policy was tested on, and writes:
 - ``results/runs/<task>/<config>/``: the multirun (every job a normal run dir) and its ``aggregate/``;
 - ``results/<task>_<config>.json`` / ``.csv``: per-seed metrics and the across-seed summary of the final
   policies; ``results/<task>_<config>_bestpt.json`` / ``.csv``: the same for each run's ``checkpoints/best.pt``
-  (chosen on validation starts during training, tested here on the same test starts, written to ``<run>/eval_best/``);
+  (chosen on validation starts during training; training tests it on the final policy's test starts into
+  ``<run>/eval/``, and the final policy into ``<run>/eval/final/``);
 - ``results/<task>_baselines.json``: the baselines' metrics on the same starts;
 - ``results/summary.md``: the README's results table; ``results/figures/``: learning curves, the time-to-goal
   histogram and the paper-style figures (Fig. 8 / Fig. 9 layouts) of the best seed.
@@ -38,16 +39,16 @@ from ddpg_uav import plotting
 from ddpg_uav.aggregate import aggregate
 from ddpg_uav.baselines import baselines_for, make_baseline
 from ddpg_uav.config import CONFIG_DIR, Config, register_configs, validate
-from ddpg_uav.evaluate import time_to_goal_ratio, write_report
+from ddpg_uav.report import time_to_goal_ratio
 from ddpg_uav.evaluation import run_episodes, summarize
-from ddpg_uav.policy import load_policy
 from ddpg_uav.tasks import task_params
 
 TASKS = ("position", "attitude")
 CONFIGS = ("best", "paper")
-# Which policy of each run is tested: the final one (eval/) and the validation-chosen checkpoints/best.pt
-# (eval_best/); results file suffix and the table's label.
+# Which policy of each run is tested: the final one and the validation-chosen checkpoints/best.pt; results file
+# suffix and the table's label.
 SELECTIONS = {"final": ("", "final"), "bestpt": ("_bestpt", "best.pt")}
+REPORT = {"final": Path("eval") / "final", "bestpt": Path("eval")}  # where training wrote each test report
 # Transitions per run; the paper preset's budget is its own (M = 1000 episodes, at most 500k transitions).
 BUDGET = {("position", "best"): [], ("attitude", "best"): ["train.total_steps=30000"],
           ("position", "paper"): [], ("attitude", "paper"): []}
@@ -105,28 +106,16 @@ def _fmt(value: Optional[float], digits: int = 3) -> str:
     return "n/a" if value is None or (isinstance(value, float) and not np.isfinite(value)) else f"{value:.{digits}f}"
 
 
-def _best_checkpoint_metrics(task: str, run_dir: Path, seed: int, episodes: int) -> Optional[dict[str, Any]]:
-    """Test ``<run>/checkpoints/best.pt`` on the starts the final policy was tested on (``seed +
-    eval.seed_offset``); the report goes to ``<run>/eval_best/``. None when the run has no best.pt."""
-    checkpoint = run_dir / "checkpoints" / "best.pt"
-    if not checkpoint.is_file():
-        return None
-    cfg = _compose(task)
-    results = run_episodes(load_policy(checkpoint), cfg.task, episodes, seed + cfg.eval.seed_offset,
-                           num_envs=min(episodes, cfg.eval.num_envs), record=cfg.eval.figure_episodes)
-    metrics, _ = write_report(run_dir / "eval_best", cfg.task, results, {"checkpoint": str(checkpoint)})
-    return metrics
-
-
-def _job_records(sweep_dir: Path, agg: dict[str, Any], selection: str = "final", task: str = "",
-                 episodes: int = 1000) -> list[dict[str, Any]]:
-    """One row per training job: its final policy's test metrics, or (``selection="bestpt"``) its best.pt's."""
+def _job_records(sweep_dir: Path, agg: dict[str, Any], selection: str = "final") -> list[dict[str, Any]]:
+    """One row per training job: the test report of its final policy (``<run>/eval/final/``), or
+    (``selection="bestpt"``) of its validation-chosen best.pt (``<run>/eval/``). Training writes both on the
+    same test starts (``seed + eval.seed_offset``)."""
     records = []
     for job in agg["jobs"]:
-        metrics = job.metrics or {}
-        if selection == "bestpt" and job.ok:
-            best = _best_checkpoint_metrics(task, sweep_dir / job.name, job.seed, episodes)
-            metrics = {**metrics, **best} if best is not None else {}
+        metrics: dict[str, Any] = {}
+        if job.ok:
+            report = sweep_dir / job.name / REPORT[selection] / "metrics.json"
+            metrics = json.loads(report.read_text()) if report.is_file() else {}
         records.append({
             "seed": job.seed, "status": "ok" if job.ok else "failed", "error": job.error or "",
             "success_rate": metrics.get("success_rate"), "success_ci95": metrics.get("success_ci95"),
@@ -169,10 +158,11 @@ def _figures(out: Path, task: str, config: str, sweep_dir: Path, records: list[d
     if not ok:
         return
     best = max(ok, key=lambda r: (r["success_rate"], -(r["time_ratio_mean"] or np.inf)))
-    shutil.copy(Path(best["run_dir"]) / "eval" / "trajectories.png", figures / f"{task}_{config}_episodes.png")
+    report = REPORT["final"]
+    shutil.copy(Path(best["run_dir"]) / report / "trajectories.png", figures / f"{task}_{config}_episodes.png")
     ratios = []
     for record in ok:
-        with (Path(record["run_dir"]) / "eval" / "episodes.csv").open() as handle:
+        with (Path(record["run_dir"]) / report / "episodes.csv").open() as handle:
             for row in csv.DictReader(handle):
                 if row.get("success") == "1" and row.get("time_ratio") not in (None, "", "inf"):
                     ratios.append(float(row["time_ratio"]))
@@ -214,16 +204,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ddpg_uav.reproduce", description=__doc__.split("\n\n")[0])
     parser.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS))
     parser.add_argument("--configs", nargs="+", choices=CONFIGS, default=list(CONFIGS))
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--seeds", type=int, default=None, help="seeds per task and configuration (5; --quick: 2)")
     parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="training jobs side by side")
     parser.add_argument("--out", type=Path, default=Path("results"))
-    parser.add_argument("--quick", action="store_true", help="2 seeds, small budgets: a few minutes")
+    parser.add_argument("--quick", action="store_true", help="small budgets (and 2 seeds unless --seeds): a few minutes")
     parser.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
                         help="a Hydra override for every training job (repeatable), e.g. train.total_steps=100000")
     args = parser.parse_args(argv)
-    if args.seeds < 1 or args.jobs < 1:
+    seeds = args.seeds if args.seeds is not None else (2 if args.quick else 5)
+    if seeds < 1 or args.jobs < 1:
         parser.error("--seeds and --jobs must be >= 1")
-    seeds = 2 if args.quick else args.seeds
     extra = (QUICK if args.quick else []) + list(args.override)
     episodes = 200 if args.quick else 1000
     out = args.out.resolve()
@@ -238,8 +228,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             records = _job_records(sweep_dir, agg)
             _write_config_results(out, task, config, records)
             _figures(out, task, config, sweep_dir, records)
-            _write_config_results(out, task, config, _job_records(sweep_dir, agg, "bestpt", task, episodes),
-                                  "bestpt")
+            _write_config_results(out, task, config, _job_records(sweep_dir, agg, "bestpt"), "bestpt")
     for task in args.tasks:
         table = _baselines(task, range(seeds), episodes)
         (out / f"{task}_baselines.json").write_text(json.dumps(table, indent=2) + "\n")

@@ -24,14 +24,13 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics
 from ddpg_uav.checkpoint import CheckpointError, check_writable, load_checkpoint
-from ddpg_uav.config import Config, ConfigError, EvalConfig, TrainConfig, validate
-from ddpg_uav.evaluate import task_config_from_plain
+from ddpg_uav.config import Config, ConfigError, EvalConfig, TrainConfig, task_config_from_plain, validate
 from ddpg_uav.policy import agent_config_from_plain
 
 # The keys a resume may change: they decide how long the run goes on and what the final evaluation does,
 # never what the continued training computes. Everything else comes from the run's saved config.
-RESUMABLE_KEYS = ("train.total_steps", "train.max_episodes", "train.progress", "train.torch_threads",
-                  "eval.episodes", "eval.num_envs", "eval.figure_episodes")
+RESUMABLE_KEYS = ("train.total_steps", "train.max_episodes", "train.stop_at_success", "train.progress",
+                  "train.torch_threads", "eval.episodes", "eval.num_envs", "eval.figure_episodes")
 
 
 class ResumeNotExactWarning(UserWarning):

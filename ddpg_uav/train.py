@@ -56,9 +56,9 @@ from ddpg_uav.checkpoint import (
     task_shape,
 )
 from ddpg_uav.config import Config, ConfigError, TrainConfig, register_configs, to_plain, validate
-from ddpg_uav.evaluate import write_report
 from ddpg_uav.evaluation import run_episodes, summarize
-from ddpg_uav.policy import ObservationScaler, Policy, policy_payload
+from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
+from ddpg_uav.report import headline, report_label, write_report
 from ddpg_uav.resume import (  # noqa: F401  (ResumeNotExactWarning: re-exported, the warning train() raises)
     LoopState,
     ResumeNotExactWarning,
@@ -104,7 +104,8 @@ class TrainSummary:
     wall_time_s: float
     rolling_success_rate: Optional[float]
     best_eval_score: Optional[float]
-    final_metrics: dict[str, Any]
+    metrics: dict[str, Any]  # eval/metrics.json: the test of checkpoints/best.pt
+    final_metrics: dict[str, Any]  # eval/final/metrics.json: the test of the policy the loop ended with
 
 
 def true_next_observations(next_obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
@@ -210,19 +211,26 @@ def _finished_summary(resumed: dict[str, Any], tc: TrainConfig, run_dir: Path) -
     progress = resumed["progress"]
     step, episodes = int(progress["step"]), int(progress["episode"])
     limit = tc.max_episodes if tc.max_episodes is not None else np.inf
-    if step < tc.total_steps and episodes < limit:
+    if step < tc.total_steps and episodes < limit and not reached_stop_score(tc, progress["best_eval_score"]):
         return None
     try:
         metrics = json.loads((run_dir / "eval" / "metrics.json").read_text())
+        final_metrics = json.loads((run_dir / "eval" / "final" / "metrics.json").read_text())
     except (OSError, ValueError):
         return None
-    if metrics.get("train_steps") != step:
+    if metrics.get("train_steps") != step or final_metrics.get("train_steps") != step:
         return None
     print(f"run {run_dir} already finished at step {step}: nothing to do (raise train.total_steps to train longer)",
           flush=True)
     success = resumed["resume"]["recent_success"]
     return TrainSummary(run_dir, step, episodes, float(metrics.get("train_wall_time_s", 0.0)),
-                        float(np.mean(success)) if success else None, progress["best_eval_score"], metrics)
+                        float(np.mean(success)) if success else None, progress["best_eval_score"], metrics,
+                        final_metrics)
+
+
+def reached_stop_score(tc: TrainConfig, best_score: Optional[float]) -> bool:
+    """Whether a validation has scored ``train.stop_at_success`` (the run then stops training)."""
+    return tc.stop_at_success is not None and best_score is not None and best_score >= tc.stop_at_success
 
 
 def resume_hint(cfg: Config, run_dir: Path) -> str:
@@ -410,7 +418,8 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     stop = _StopSignals()
     try:
         with stop:
-            while step < tc.total_steps and episodes < max_episodes and stop.signum is None:
+            while (step < tc.total_steps and episodes < max_episodes and stop.signum is None
+                   and not reached_stop_score(tc, best_score)):
                 obs_n = scale_obs(obs)
                 if step < tc.learning_starts:
                     action = warmup_rng.uniform(-1.0, 1.0, size=(n_envs, action_dim)).astype(np.float32)
@@ -503,25 +512,55 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
         if best_score is None or final_score >= best_score:
             best_score = final_score
             checkpoint("best.pt")
-        results = run_episodes(current_policy(), cfg.task, cfg.eval.episodes, cfg.seed + cfg.eval.seed_offset,
-                               cfg.eval.num_envs, cfg.eval.figure_episodes)
         wall = prior_wall + time.perf_counter() - started
+        extra = {"train_steps": step, "train_episodes": episodes, "train_wall_time_s": wall}
         try:
-            final_metrics, paths = write_report(run_dir / "eval", cfg.task, results,
-                                                {"checkpoint": str(ckpt_dir / "latest.pt"), "train_steps": step,
-                                                 "train_episodes": episodes, "train_wall_time_s": wall})
+            # Two reports on the same test starts: eval/final/ for the policy the loop ended with, then eval/
+            # for checkpoints/best.pt, the policy `make eval RUN=<run>` and load_policy(<run>) give a user.
+            # eval/metrics.json is written last: the sweep reads it as "this run finished".
+            final_metrics = test_report(current_policy(), ckpt_dir / "latest.pt", "final", cfg,
+                                        run_dir / "eval" / "final", extra)
+            best_metrics = test_report(load_policy(ckpt_dir / "best.pt"), ckpt_dir / "best.pt", "best", cfg,
+                                       run_dir / "eval", {**extra, "final_policy": headline(final_metrics)})
         except OSError as err:
             raise RunDirError(f"cannot write the evaluation report in {run_dir / 'eval'}: {err.strerror or err}; "
                               f"{_last_good_text()}") from None
-        writer.add_scalar("eval/final_mean_return", final_metrics["mean_return"], step)
-        if "success_rate" in final_metrics:
-            writer.add_scalar("eval/final_success_rate", final_metrics["success_rate"], step)
+        for prefix, report in (("eval/final_", final_metrics), ("eval/best_", best_metrics)):
+            writer.add_scalar(f"{prefix}mean_return", report["mean_return"], step)
+            if "success_rate" in report:
+                writer.add_scalar(f"{prefix}success_rate", report["success_rate"], step)
     finally:
         progress.close()
         writer.close()
         envs.close()
     rolling = float(np.mean(recent_success)) if recent_success else None
-    return TrainSummary(run_dir, step, episodes, wall, rolling, best_score, final_metrics)
+    return TrainSummary(run_dir, step, episodes, wall, rolling, best_score, best_metrics, final_metrics)
+
+
+def test_report(policy: Policy, checkpoint: Path, kind: str, cfg: Config, out_dir: Path,
+                extra: dict[str, Any]) -> dict[str, Any]:
+    """Test ``policy`` (saved as ``checkpoint``) on the run's held-out starts and write its labelled report."""
+    seed = cfg.seed + cfg.eval.seed_offset
+    results = run_episodes(policy, cfg.task, cfg.eval.episodes, seed, cfg.eval.num_envs, cfg.eval.figure_episodes)
+    metrics, _ = write_report(out_dir, cfg.task, results, {**report_label(checkpoint, kind), "seed": seed, **extra})
+    return metrics
+
+
+def _test_headline(metrics: dict[str, Any]) -> str:
+    if "success_rate" in metrics:
+        return f"success {metrics['success_rate']:.3f}"
+    return f"mean return {metrics['mean_return']:.2f}"
+
+
+def closing_lines(summary: TrainSummary) -> str:
+    """What a finished run prints: both test reports, each named, and the commands that read the run."""
+    m, f = summary.metrics, summary.final_metrics
+    return (f"done: {summary.steps} steps, {summary.episodes} episodes in {summary.wall_time_s:.0f} s\n"
+            f"test of checkpoints/best.pt (what make eval RUN=<run> loads): {_test_headline(m)} over "
+            f"{m['episodes']} episodes -> {summary.run_dir / 'eval' / 'metrics.json'}\n"
+            f"test of the final policy (latest.pt): {_test_headline(f)} -> "
+            f"{summary.run_dir / 'eval' / 'final' / 'metrics.json'}\n"
+            f"run dir: {summary.run_dir}\nevaluate: make eval RUN={summary.run_dir}\ntensorboard: make tensorboard")
 
 
 # ---- command line --------------------------------------------------------------------------------------------
@@ -562,11 +601,7 @@ def _hydra_main(cfg: DictConfig) -> Optional[float]:
         sys.exit(EXIT_CONFIG)
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     summary = train_or_exit(typed, run_dir)
-    m = summary.final_metrics
-    headline = f"success {m['success_rate']:.3f}" if "success_rate" in m else f"mean return {m['mean_return']:.2f}"
-    print(f"done: {summary.steps} steps, {summary.episodes} episodes in {summary.wall_time_s:.0f} s; "
-          f"test {headline} over {m['episodes']} episodes\nrun dir: {run_dir}\n"
-          f"evaluate: make eval RUN={run_dir}\ntensorboard: make tensorboard")
+    print(closing_lines(summary), flush=True)
     return summary.best_eval_score
 
 

@@ -14,11 +14,17 @@ from ddpg_uav.config import CONFIG_DIR, register_configs
 
 @pytest.fixture
 def compose_config() -> Callable[..., DictConfig]:
-    """compose_config("task=attitude", "agent.tau=0.1") -> the composed (untyped-checked) DictConfig."""
+    """compose_config("task=attitude", "agent.tau=0.1") -> the composed (untyped-checked) DictConfig.
+
+    From the package defaults (``tuned=none``) unless the test names a ``tuned=`` option or asks for what a user
+    composes (``package_defaults=False``: the per-task defaults of conf/tuned/ apply)."""
     register_configs()
 
-    def _compose(*overrides: str, config_name: str = "config") -> DictConfig:
+    def _compose(*overrides: str, config_name: str = "config", package_defaults: bool = True) -> DictConfig:
+        extra = []
+        if package_defaults and config_name == "config" and not any(o.startswith("tuned=") for o in overrides):
+            extra = ["tuned=none"]  # the mechanism tests start from the dataclass defaults, not conf/tuned/
         with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-            return compose(config_name=config_name, overrides=list(overrides))
+            return compose(config_name=config_name, overrides=[*extra, *overrides])
 
     return _compose

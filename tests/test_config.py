@@ -10,8 +10,8 @@ import pytest
 
 from hydra.errors import ConfigCompositionException
 
-from ddpg_uav.agent.ddpg import AgentConfig
-from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, TaskName, validate
+from ddpg_uav.agent.ddpg import AgentConfig, NoiseKind
+from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, TaskName, to_plain, validate
 from ddpg_uav.envs.params import AttitudeParams, PositionParams
 
 TASKS = [p.stem for p in (CONFIG_DIR / "task").glob("*.yaml")]
@@ -31,9 +31,9 @@ def test_every_combination_composes_and_validates(compose_config, task, agent, e
     if task == "gym" and experiment == "best":
         # the tuned preset mirrors transitions, which a generic env cannot: refused in one line, and fine without
         with pytest.raises(ConfigError, match=r"^train.mirror_transitions must be false for task=gym"):
-            validate(compose_config(*overrides))
+            validate(compose_config(*overrides, package_defaults=False))
         overrides.append("train.mirror_transitions=false")
-    cfg = compose_config(*overrides)
+    cfg = compose_config(*overrides, package_defaults=False)
     typed = validate(cfg)
     assert isinstance(typed, Config)
     assert isinstance(typed.agent, AgentConfig)
@@ -100,6 +100,12 @@ def test_wrong_type_fails_at_composition(compose_config, override) -> None:
         (["device=tpu"], "device"),
         (["eval.episodes=0"], "eval.episodes"),
         (["eval.validation_seed_offset=1000000"], "eval.validation_seed_offset"),
+        (["task.shaping_gamma=0.9"], "task.shaping_gamma"),
+        (["task=attitude", "agent.gamma=0.95", "task.shaping_gamma=0.99"], "task.shaping_gamma"),
+        (["task.turn_model=paper", "train.mirror_transitions=true"], "train.mirror_transitions"),
+        (["train.stop_at_success=0"], "train.stop_at_success"),
+        (["train.stop_at_success=1.5"], "train.stop_at_success"),
+        (["task=gym", "train.stop_at_success=0.9"], "train.stop_at_success"),
     ],
 )
 def test_out_of_range_value_names_the_key(compose_config, overrides, key) -> None:
@@ -130,3 +136,68 @@ def test_cli_refuses_unknown_task(tmp_path) -> None:
     )
     assert proc.returncode != 0
     assert "nosuchtask" in proc.stderr
+
+
+@pytest.mark.parametrize("task", ["position", "attitude"])
+def test_shaping_discount_follows_the_agents(compose_config, task) -> None:
+    """Potential-based shaping keeps the optimal policy only when its gamma is the agent's (Ng et al. 1999)."""
+    assert validate(compose_config(f"task={task}", package_defaults=False)).task.shaping_gamma == 0.99
+    typed = validate(compose_config(f"task={task}", "agent.gamma=0.9", package_defaults=False))
+    assert typed.task.shaping_gamma == 0.9
+    from ddpg_uav.tasks import make_vector_env
+
+    assert make_vector_env(typed.task, 1).params.shaping_gamma == 0.9  # the env the loop trains on
+    # the printed reward has no shaping: its (unused) discount is free
+    printed = validate(compose_config(f"task={task}", "task.reward=paper", "task.shaping_gamma=0.5"))
+    assert printed.task.shaping_gamma == 0.5
+
+
+@pytest.mark.parametrize("task", ["position", "attitude", "gym"])
+@pytest.mark.parametrize("experiment", ["paper", "best"])
+def test_presets_ignore_the_per_task_defaults(compose_config, task, experiment) -> None:
+    """An experiment preset sets every key it depends on: the same config with or without conf/tuned/."""
+    extra = ["train.mirror_transitions=false"] if (task, experiment) == ("gym", "best") else []
+    with_tuned = to_plain(validate(compose_config(f"task={task}", f"experiment={experiment}", *extra,
+                                                  package_defaults=False)))
+    without = to_plain(validate(compose_config(f"task={task}", f"experiment={experiment}", "tuned=none", *extra)))
+    assert with_tuned == without
+
+
+def test_paper_preset_is_table_1_with_lillicraps_settings(compose_config) -> None:
+    typed = validate(compose_config("task=position", "experiment=paper"))
+    assert (typed.agent.hidden_sizes, typed.agent.actor_lr, typed.agent.critic_lr) == ([256, 256], 1e-4, 1e-3)
+    assert typed.agent.noise == NoiseKind.OU and typed.agent.noise_sigma == 0.2
+    assert (typed.train.num_envs, typed.train.learning_starts, typed.train.updates_per_step) == (1, 0, None)
+    assert not typed.train.mirror_transitions and typed.train.stop_at_success is None
+
+
+def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> None:
+    def user(*overrides: str):
+        return validate(compose_config(*overrides, package_defaults=False))
+
+    best = user("task=position", "experiment=best")
+    position = user("task=position")
+    assert position.agent == best.agent and position.train.stop_at_success == 1.0
+    assert position.train.total_steps == best.train.total_steps == 200_000
+    attitude = user("task=attitude")
+    assert attitude.agent == best.agent and attitude.train.total_steps == 30_000
+    assert attitude.train.mirror_transitions and attitude.train.stop_at_success == 1.0
+    gym_task = user("task=gym")  # nothing a generic env refuses
+    assert gym_task.agent == AgentConfig() and not gym_task.train.mirror_transitions
+
+
+@pytest.mark.parametrize("task", ["position", "attitude", "gym"])
+def test_run_dirs_are_named_after_the_task(task) -> None:
+    """${task.name} in conf/config.yaml renders the task's value, not its enum member name."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.hydra_config import HydraConfig
+
+    from ddpg_uav.config import register_configs
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[f"task={task}"], return_hydra_config=True)
+        HydraConfig.instance().set_config(cfg)
+        assert str(cfg.hydra.run.dir).split("/")[:2] == ["outputs", task]
+        assert str(cfg.hydra.sweep.dir).split("/")[:3] == ["outputs", "multirun", task]
+    assert f"{TaskName.POSITION}" == str(TaskName.POSITION) == "position"

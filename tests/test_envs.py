@@ -244,6 +244,22 @@ def test_time_limit_truncates_and_never_terminates() -> None:
         np.testing.assert_array_equal(info["_final_obs"], truncated)
 
 
+@pytest.mark.parametrize("env_type,params_type", [(PositionEnv, PositionParams), (AttitudeEnv, AttitudeParams)])
+def test_single_env_refuses_to_step_an_ended_episode(env_type: type, params_type: type) -> None:
+    """As a gymnasium.Env: once an episode terminated or was truncated, step() needs a reset() first."""
+    env = env_type(params_type(max_steps=3))
+    with pytest.raises(ResetNeeded):
+        env.step(np.zeros(1, dtype=np.float32))
+    env.reset(seed=0)
+    for _ in range(3):
+        _, _, terminated, truncated, _ = env.step(np.zeros(1, dtype=np.float32))
+    assert truncated and not terminated
+    with pytest.raises(ResetNeeded, match="call reset"):
+        env.step(np.zeros(1, dtype=np.float32))
+    env.reset(seed=1)
+    env.step(np.zeros(1, dtype=np.float32))  # a new episode steps again
+
+
 def test_same_step_autoreset_gives_the_true_final_observation() -> None:
     env = PositionVectorEnv(2)
     env.reset(seed=3, options={"state": [_state(CX + 510.0, CZ, math.pi), _state(CX + 4000.0, CZ, 0.0)]})

@@ -1,13 +1,16 @@
-"""Statistics of test episodes."""
+"""Statistics of test episodes, and the reports that carry them."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from ddpg_uav.evaluate import fresh_dir
 from ddpg_uav.evaluation import EpisodeResults, summarize, wilson_interval
+from ddpg_uav.report import report_label
 
 
 def test_wilson_interval_textbook_values() -> None:
@@ -46,3 +49,18 @@ def test_episodes_figure_refuses_a_task_without_a_paper_layout() -> None:
 
     with pytest.raises(ValueError, match="position' or 'attitude"):
         plotting.episodes_figure("gym", None, [])
+
+
+def test_fresh_dir_never_reuses_an_existing_report_dir(tmp_path) -> None:
+    first = fresh_dir(tmp_path)
+    first.mkdir()
+    second = fresh_dir(tmp_path)
+    assert second != first and second.parent == tmp_path and not second.exists()
+    assert second.name.startswith(first.name[:16])  # same timestamp to the minute, or a later one
+
+
+def test_report_labels_name_the_policy() -> None:
+    label = report_label(Path("run/checkpoints/best.pt"), "best")
+    assert label["policy"] == "best" and label["checkpoint"] == "run/checkpoints/best.pt"
+    with pytest.raises(ValueError, match="kind must be one of"):
+        report_label(Path("x.pt"), "mystery")

@@ -136,7 +136,7 @@ def test_training_restores_the_callers_torch_settings(tmp_path, monkeypatch) -> 
     register_configs()
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         cfg = validate(compose(config_name="config", overrides=[
-            "task=attitude", "train.total_steps=300", "train.learning_starts=200", "train.progress=false",
+            "tuned=none", "task=attitude", "train.total_steps=300", "train.learning_starts=200", "train.progress=false",
             "agent.hidden_sizes=[8]", "agent.buffer_size=1000", "agent.batch_size=32", "eval.episodes=2",
             "eval.num_envs=2", "train.eval_episodes=2", "train.torch_threads=1", "train.flush_denormal=true"]))
     threads = torch.get_num_threads()

@@ -36,21 +36,23 @@ def test_summary_table_has_one_row_per_config_and_baseline() -> None:
     assert "baseline `pure_pursuit` | - | 2 |" in body[1] and "1.002" in body[1]
 
 
-def test_best_checkpoint_is_tested_on_the_final_policys_test_starts(tmp_path) -> None:
-    """A run's best.pt is scored on seed + eval.seed_offset, the starts of its final evaluation, into eval_best/."""
-    import shutil
+def test_job_records_read_the_report_of_each_policy(tmp_path) -> None:
+    """The final rows come from <run>/eval/final/, the best.pt rows from <run>/eval/: the two reports training
+    wrote on the same test starts, never one for the other."""
+    import json
 
-    from ddpg_uav.policy import SHIPPED_DIR
+    from ddpg_uav.aggregate import Job
 
-    (tmp_path / "checkpoints").mkdir()
-    shutil.copy(SHIPPED_DIR / "attitude.pt", tmp_path / "checkpoints" / "best.pt")
-    metrics = reproduce._best_checkpoint_metrics("attitude", tmp_path, seed=3, episodes=20)
-    assert metrics is not None and metrics["episodes"] == 20 and metrics["success_rate"] == 1.0
-    assert (tmp_path / "eval_best" / "metrics.json").is_file()
-    assert (tmp_path / "eval_best" / "episodes.csv").read_text().count("\n") == 21
-    again = reproduce._best_checkpoint_metrics("attitude", tmp_path, seed=3, episodes=20)
-    assert again["mean_return"] == metrics["mean_return"]  # the same starts
-    assert reproduce._best_checkpoint_metrics("attitude", tmp_path / "missing", seed=3, episodes=20) is None
+    job_dir = tmp_path / "0"
+    (job_dir / "eval" / "final").mkdir(parents=True)
+    (job_dir / "eval" / "metrics.json").write_text(json.dumps({"policy": "best", "success_rate": 1.0}))
+    (job_dir / "eval" / "final" / "metrics.json").write_text(json.dumps({"policy": "final", "success_rate": 0.5}))
+    agg = {"jobs": [Job("0", job_dir, [], 3, (), metrics={"policy": "best", "success_rate": 1.0}),
+                    Job("1", tmp_path / "1", [], 4, (), error="boom")]}
+    final = reproduce._job_records(tmp_path, agg, "final")
+    best = reproduce._job_records(tmp_path, agg, "bestpt")
+    assert [r["success_rate"] for r in final] == [0.5, None] and [r["success_rate"] for r in best] == [1.0, None]
+    assert final[1]["status"] == "failed" and final[1]["error"] == "boom"
 
 
 def test_bad_arguments_are_refused(capsys: pytest.CaptureFixture[str]) -> None:

@@ -45,7 +45,7 @@ from ddpg_uav.train import (  # noqa: E402
 TOTAL = 1200
 # Tiny nets, short episodes (T = 60, so autoresets happen), a warm-up that spans the first checkpoint, one
 # update per vector step, no evaluation during training (figures are the slow part), one torch thread.
-BASE = ["task=attitude", "task.max_steps=60", "train.num_envs=2", f"train.total_steps={TOTAL}",
+BASE = ["tuned=none", "task=attitude", "task.max_steps=60", "train.num_envs=2", f"train.total_steps={TOTAL}",
         "train.updates_per_step=1", "train.learning_starts=150", "train.log_every=100", "train.eval_every=100000",
         "train.checkpoint_every=100", "train.progress=false", "train.torch_threads=1", "agent.batch_size=16",
         "agent.buffer_size=5000", "agent.hidden_sizes=[16,16]", "eval.episodes=2", "eval.num_envs=2",

@@ -23,7 +23,7 @@ from ddpg_uav import aggregate, sweep
 
 # Tiny budget: 120 transitions, episodes of 20 decisions (so the rolling success rate gets logged), no
 # in-loop evaluation, one final checkpoint; two jobs in parallel on this machine's two cores.
-TINY = ["task=position", "task.max_steps=20", "train.success_window=4", "train.total_steps=120", "train.num_envs=4", "train.log_every=20",
+TINY = ["tuned=none", "task=position", "task.max_steps=20", "train.success_window=4", "train.total_steps=120", "train.num_envs=4", "train.log_every=20",
         "train.eval_every=100000", "train.eval_episodes=2", "train.checkpoint_every=100000", "train.progress=false",
         "train.torch_threads=1", "agent.batch_size=16", "agent.buffer_size=500", "agent.hidden_sizes=[16,16]",
         "eval.episodes=4", "eval.num_envs=4", "eval.figure_episodes=1"]

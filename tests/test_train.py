@@ -18,9 +18,10 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 import ddpg_uav
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import validate
+from ddpg_uav import train as train_module
 from ddpg_uav.train import train, true_next_observations
 
-SHORT = ["task.max_steps=60", "train.success_window=5", "train.total_steps=600", "train.num_envs=4", "train.log_every=200", "train.eval_every=400",
+SHORT = ["tuned=none", "task.max_steps=60", "train.success_window=5", "train.total_steps=600", "train.num_envs=4", "train.log_every=200", "train.eval_every=400",
          "train.eval_episodes=8", "train.checkpoint_every=400", "train.progress=false", "agent.batch_size=32",
          "agent.buffer_size=2000", "agent.hidden_sizes=[32,32]", "eval.episodes=16", "eval.num_envs=16"]
 
@@ -45,6 +46,19 @@ def test_run_dir_layout(trained_run: Path) -> None:
     assert {"latest.pt", "best.pt", "step_000000400.pt"} <= ckpts
     for name in ("metrics.json", "episodes.csv", "trajectories.png"):
         assert (trained_run / "eval" / name).is_file(), name
+        assert (trained_run / "eval" / "final" / name).is_file(), name
+
+
+def test_the_runs_two_reports_name_the_policy_each_tested(trained_run: Path) -> None:
+    best = json.loads((trained_run / "eval" / "metrics.json").read_text())
+    final = json.loads((trained_run / "eval" / "final" / "metrics.json").read_text())
+    assert (best["policy"], best["checkpoint"]) == ("best", str(trained_run / "checkpoints" / "best.pt"))
+    assert (final["policy"], final["checkpoint"]) == ("final", str(trained_run / "checkpoints" / "latest.pt"))
+    assert "load_policy" in best["policy_description"] and "ended with" in final["policy_description"]
+    assert best["seed"] == final["seed"] == 1_000_000 and best["episodes"] == final["episodes"] == 16
+    assert best["final_policy"]["success_rate"] == final["success_rate"]  # quoted beside, labelled
+    # the policy load_policy(run) gives is the one eval/metrics.json tested
+    assert ddpg_uav.load_policy(trained_run).meta["checkpoint"] == best["checkpoint"]
 
 
 def test_event_file_has_the_scalar_tags(trained_run: Path) -> None:
@@ -91,7 +105,7 @@ def test_evaluate_refuses_task_mismatch(trained_run: Path, tmp_path: Path) -> No
         capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )
     assert proc.returncode == 2
-    assert "position policy" in proc.stderr and "Traceback" not in proc.stderr
+    assert "holds a policy of task position" in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_load_policy_round_trip(trained_run: Path) -> None:
@@ -183,6 +197,32 @@ def test_generic_gym_task_trains(compose_config, tmp_path: Path) -> None:
     policy = ddpg_uav.load_policy(tmp_path)
     action = policy(np.zeros((3, 2), dtype=np.float32))
     assert action.shape == (3, 1) and np.all(np.abs(action) <= 1.0)
+
+
+def test_stop_at_success_ends_training_at_the_first_validation_that_scores_it(
+    compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    base = ["task=attitude", "task.max_steps=100", "train.total_steps=900", "train.num_envs=2",
+            "train.log_every=100", "train.eval_every=300", "train.eval_episodes=8", "train.checkpoint_every=1000",
+            "train.progress=false", "train.learning_starts=100", "agent.batch_size=16", "agent.hidden_sizes=[16,16]",
+            "eval.episodes=4", "eval.num_envs=4", "train.stop_at_success=0.9"]
+    # an untrained policy's validations score below 0.9: the whole budget
+    assert train(validate(compose_config(*base)), tmp_path / "full").steps == 900
+    # the second validation (step 600) scores 1.0: training stops there, the final tests follow as usual
+    real_summarize, calls = train_module.summarize, []
+
+    def second_validation_perfect(results, *args):
+        calls.append(1)
+        summary = real_summarize(results, *args)
+        return {**summary, "success_rate": 1.0} if len(calls) == 2 else summary
+
+    monkeypatch.setattr(train_module, "summarize", second_validation_perfect)
+    summary = train(validate(compose_config(*base)), tmp_path / "stop")
+    assert summary.steps == 600 and summary.metrics["train_steps"] == 600 and summary.best_eval_score == 1.0
+    monkeypatch.undo()
+    # resuming a run that stopped this way does nothing more: it is finished
+    again = train(validate(compose_config(*base, f"train.resume={tmp_path / 'stop'}")), tmp_path / "stop")
+    assert again.steps == 600
 
 
 def test_true_next_observations_replaces_only_ended_rows() -> None:

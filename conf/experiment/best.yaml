@@ -24,3 +24,4 @@ train:
   eval_every: 5000
   eval_episodes: 1000
   mirror_transitions: true
+  stop_at_success: null  # the whole budget (make train TASK=position alone stops early: conf/tuned/position.yaml)

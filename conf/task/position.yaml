@@ -2,3 +2,5 @@
 defaults:
   - position_schema
   - _self_
+# Potential-based shaping keeps the optimal policy only with the agent's own discount: follow it.
+shaping_gamma: ${agent.gamma}

@@ -87,7 +87,8 @@ class AgentConfig:
       final_layer_init 3e-3        U(-f, f) for both output layers (Lillicrap et al.).
       batch_size       256         minibatch (Lillicrap et al. use 64; 256 is cheap per sample and smoother).
       buffer_size      1_000_000   replay capacity (Lillicrap et al.).
-      gamma            0.99        discount (Lillicrap et al.; also the env's potential-shaping gamma).
+      gamma            0.99        discount (Lillicrap et al.). The composed config sets the UAV tasks'
+                                   task.shaping_gamma to this value, and refuses another one under reward=shaped.
       tau              0.005       soft update (Lillicrap et al. use 0.001; 0.005 is TD3/SB3's, faster tracking).
       actor_lr         1e-4        Adam, actor (Lillicrap et al.).
       critic_lr        1e-3        Adam, critic (Lillicrap et al.).
@@ -542,6 +543,7 @@ class _AdamStep:
             self._step_counts = counts
         self.steps = [optimizer.state[p]["step"] for p in self.params]
 
+    @torch.no_grad()  # the autograd update calls this with grad mode on; Adam's in-place updates must not record
     def __call__(self, grads: Sequence[torch.Tensor]) -> None:
         g = self.group
         beta1, beta2 = g["betas"]
@@ -561,7 +563,8 @@ class _AdamStep:
             self.params, list(grads), self.exp_avgs, self.exp_avg_sqs, [], self.steps,
             foreach=self.foreach, fused=self.fused, amsgrad=False, beta1=beta1, beta2=beta2, lr=g["lr"],
             weight_decay=g["weight_decay"], eps=g["eps"], maximize=False,
-            decoupled_weight_decay=bool(g.get("decoupled_weight_decay", False)),
+            # only where set: the keyword is newer than the oldest torch pyproject allows
+            **({"decoupled_weight_decay": True} if g.get("decoupled_weight_decay") else {}),
         )
 
 

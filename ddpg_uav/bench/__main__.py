@@ -31,8 +31,9 @@ from ddpg_uav.bench import training
 
 PARTS = ("env", "agent", "equal", "solve", "scaling", "memory")
 BEST_POSITION = ("experiment=best",)
-DEFAULT_JSON = Path("bench/results.json")
+DEFAULT_JSON = Path("bench/results.json")  # the published figures: only a full run writes them by default
 DEFAULT_PLOT = Path("bench/scaling.png")
+QUICK_DIR = Path("outputs/bench-quick")  # --quick's smoke figures, never over the published ones
 
 
 def _machine() -> dict[str, Any]:
@@ -254,9 +255,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--solve-steps", type=int, default=60_000, help="ours' budget in the solve part")
     parser.add_argument("--sb3-steps", type=int, default=60_000, help="SB3's budget in the solve part")
     parser.add_argument("--sb3-arch", type=int, nargs="+", default=[64, 64], help="SB3 net_arch in the solve part")
-    parser.add_argument("--json", type=Path, default=DEFAULT_JSON)
-    parser.add_argument("--plot", type=Path, default=DEFAULT_PLOT)
+    parser.add_argument("--json", type=Path, default=None,
+                        help=f"results file (default {DEFAULT_JSON}; with --quick {QUICK_DIR / DEFAULT_JSON.name})")
+    parser.add_argument("--plot", type=Path, default=None,
+                        help=f"scaling plot (default {DEFAULT_PLOT}; with --quick {QUICK_DIR / DEFAULT_PLOT.name})")
     args = parser.parse_args(argv)
+    if args.json is None:
+        args.json = QUICK_DIR / DEFAULT_JSON.name if args.quick else DEFAULT_JSON
+    if args.plot is None:
+        args.plot = QUICK_DIR / DEFAULT_PLOT.name if args.quick else DEFAULT_PLOT
 
     results: dict[str, Any] = {}
     if args.json.exists():

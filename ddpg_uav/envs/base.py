@@ -301,7 +301,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
         """Advance every aircraft one decision (dt) and autoreset the ones whose episode ended (SAME_STEP)."""
         if self._needs_reset:
-            raise ResetNeeded("call reset() before step()")
+            raise ResetNeeded("call reset() before step(): no episode is running (never reset, or the last one "
+                              "terminated or was truncated)")
         p = self.params
         na = self._actions_to_na(actions)
         overload = np.abs(na)
@@ -354,6 +355,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             self._phi = phi
             if self._autoreset:
                 out_obs[done] = self._reset_rows(np.flatnonzero(done))
+            else:  # the single-aircraft env: as a gymnasium.Env, it refuses to step an ended episode
+                self._needs_reset = True
         else:
             self._phi = phi
         return out_obs, reward, terminated, truncated, info

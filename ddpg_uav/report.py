@@ -1,0 +1,124 @@
+"""Test reports: ``metrics.json``, ``episodes.csv`` and the paper-style figure of a batch of test episodes.
+
+Every report names the policy it tested (``policy``, ``checkpoint``), so two numbers for one run can always be
+told apart: a training run writes ``<run>/eval/`` for ``checkpoints/best.pt`` (what ``make eval RUN=<run>`` and
+``load_policy(<run>)`` load) and ``<run>/eval/final/`` for the policy the loop ended with.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+from ddpg_uav import optimum, plotting
+from ddpg_uav.config import to_plain
+from ddpg_uav.evaluation import EpisodeResults, summarize
+from ddpg_uav.tasks import task_name, task_params
+
+# What each kind of tested policy is, in the words a report uses.
+POLICY_LABELS = {
+    "best": "checkpoints/best.pt: the checkpoint with the best validation score during training "
+            "(what make eval RUN=<run> and load_policy(<run>) load)",
+    "final": "checkpoints/latest.pt at the end of training: the policy the training loop ended with",
+    "shipped": "a policy shipped with the package (ddpg_uav/policies/)",
+    "checkpoint": "a checkpoint file",
+}
+
+
+def report_label(checkpoint: Path, kind: str) -> dict[str, str]:
+    """The ``policy`` / ``policy_description`` / ``checkpoint`` fields that say which policy a report tested."""
+    if kind not in POLICY_LABELS:
+        raise ValueError(f"kind must be one of {sorted(POLICY_LABELS)}, got {kind!r}")
+    return {"policy": kind, "policy_description": POLICY_LABELS[kind], "checkpoint": str(checkpoint)}
+
+
+def headline(metrics: dict[str, Any]) -> dict[str, Any]:
+    """The few numbers of a report that another report quotes beside its own."""
+    keys = ("policy", "checkpoint", "episodes", "success_rate", "time_ratio_mean", "mean_return")
+    return {k: metrics[k] for k in keys if k in metrics}
+
+
+def time_to_goal_ratio(task_cfg: Any, results: EpisodeResults) -> Optional[np.ndarray]:
+    """Per-episode steps * dt over the physical minimum time (PAPER-NOTES item 6); None for ``task=gym``."""
+    params = task_params(task_cfg)
+    if params is None or results.start_states is None or results.targets is None:
+        return None
+    states = results.start_states
+    if task_name(task_cfg) == "attitude":
+        best = optimum.attitude_min_time(
+            results.targets - states[:, 2],  # eq. (9) heading error at the start; attitude_min_time wraps it
+            params.speed, params.na_max, params.heading_tolerance, params.g,
+        )
+    else:
+        best = optimum.position_min_time(
+            states[:, 3], states[:, 5], states[:, 2], results.targets[:, 0], results.targets[:, 1],
+            params.speed, params.na_max, params.d_min, params.g,
+        )
+    taken = results.steps * params.dt
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # an optimum below one decision cycle cannot be beaten by the discrete policy: floor it at dt
+        return taken / np.maximum(best, params.dt)
+
+
+def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional[np.ndarray]) -> Path:
+    columns = ["episode", "return", "steps"]
+    rows: list[list[Any]] = [list(range(len(results.returns))), results.returns.tolist(), results.steps.tolist()]
+    if results.success is not None:
+        columns += ["success", "final_error"]
+        rows += [results.success.astype(int).tolist(), results.final_error.tolist()]
+        columns += ["start_v", "start_theta", "start_psi", "start_x", "start_y", "start_z"]
+        rows += [results.start_states[:, i].tolist() for i in range(6)]
+        targets = np.atleast_2d(results.targets.T).T
+        target_names = ["target_x", "target_z"] if targets.shape[1] == 2 else ["target_heading"]
+        columns += target_names
+        rows += [targets[:, i].tolist() for i in range(targets.shape[1])]
+    if time_ratio is not None:
+        columns.append("time_ratio")
+        rows.append(time_ratio.tolist())
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(columns)
+        writer.writerows(zip(*rows))
+    return path
+
+
+def write_report(
+    out_dir: Path, task_cfg: Any, results: EpisodeResults, extra: dict[str, Any]
+) -> tuple[dict[str, Any], list[Path]]:
+    """Write metrics.json, episodes.csv and the figure into ``out_dir``; return the metrics and the paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ratio = time_to_goal_ratio(task_cfg, results)
+    metrics = {**summarize(results, ratio), **extra, "task": to_plain(task_cfg)}
+    paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio)]
+    paths[0].write_text(json.dumps(metrics, indent=2, default=float) + "\n")
+    name = task_name(task_cfg)
+    if name != "gym":
+        fig = plotting.episodes_figure(name, task_params(task_cfg), results.trajectories)
+    else:
+        fig = plotting.histogram(results.returns, f"{task_cfg.env_id}: {len(results.returns)} test episodes",
+                                 "episode return")
+    paths.append(plotting.save_figure(fig, out_dir / ("returns.png" if name == "gym" else "trajectories.png")))
+    return metrics, paths
+
+
+def format_summary(metrics: dict[str, Any]) -> str:
+    rows = [("policy", f"{metrics.get('policy', '?')} ({metrics.get('checkpoint', '')})"),
+            ("episodes", f"{metrics['episodes']} (test seed {metrics['seed']})" if "seed" in metrics
+             else metrics["episodes"])]
+    if "success_rate" in metrics:
+        lo, hi = metrics["success_ci95"]
+        rows.append(("success rate", f"{metrics['success_rate']:.3f}  (95% CI {lo:.3f}-{hi:.3f})"))
+        if metrics.get("median_steps_to_success") is not None:
+            rows.append(("steps to success", f"mean {metrics['mean_steps_to_success']:.1f}, "
+                                             f"median {metrics['median_steps_to_success']:.0f}"))
+        if metrics.get("time_ratio_mean") is not None:
+            rows.append(("time / optimum", f"mean {metrics['time_ratio_mean']:.3f}, "
+                                           f"median {metrics['time_ratio_median']:.3f}"))
+        rows.append(("final error", f"median {metrics['final_error_median']:.4g}, p95 {metrics['final_error_p95']:.4g}"))
+    rows.append(("mean return", f"{metrics['mean_return']:.3f}"))
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)

@@ -1,0 +1,410 @@
+"""The front door: every command in the code blocks of README.md and docs/*.md, run the way a user types it.
+
+The commands are read out of the docs, so the docs cannot drift from what is tested. They run in a temporary
+copy of the repository (its tracked and unignored files) that reuses the suite's ``.venv/`` (no rebuild per
+command), with small budgets added through ``ARGS``. The few that cannot run as written follow fixed rules:
+
+- ``make test`` is not run from inside itself (the suite is that command);
+- ``make tensorboard`` is started, one page is fetched over HTTP, and it is stopped;
+- ``make reproduce`` and ``make bench`` run in their quick forms (``reproduce-quick``, ``bench-quick``), the
+  first on one task, configuration and seed, the second on its env part (the rest is timed, not tested);
+- a sweep runs at most two seeds;
+- a placeholder run dir (``RUN=outputs/<task>/<time>``, ``DIR=outputs/multirun/...``) is replaced by a real
+  one made earlier in the module;
+- a command that already has ``ARGS`` gets the budget keys appended (Hydra: the later value wins).
+
+Beside them, the promises the README makes about what those commands do: where a run lands, that ``make eval``
+evaluates the run just trained (not the shipped policy) with the numbers of the run's own report, and that it
+says so when it falls back to a shipped policy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shlex
+import shutil
+import signal
+import socket
+import subprocess
+import time
+import urllib.request
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+DOC_FILES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+SHELL_LANGS = {"bash", "sh", "shell", "console"}
+RUN_DIR_NAME = re.compile(r"^\d{4}-\d{2}-\d{2}_\d{2}-\d{2}-\d{2}$")
+
+# Budgets: a few hundred transitions, a few dozen test episodes.
+TRAIN_BUDGET = ["train.total_steps=300", "train.learning_starts=100", "train.log_every=100", "train.eval_every=150",
+                "train.eval_episodes=20", "train.checkpoint_every=300", "train.progress=false",
+                "eval.episodes=50", "eval.num_envs=50"]
+EVAL_BUDGET = ["eval.episodes=50", "eval.num_envs=50"]
+REPRODUCE_BUDGET = ["--tasks", "attitude", "--configs", "best", "--seeds", "1",
+                    *(f"--override={key}" for key in ("train.total_steps=300", "train.eval_every=300",
+                                                      "train.learning_starts=100", "eval.episodes=20",
+                                                      "eval.num_envs=20"))]
+BENCH_BUDGET = ["--only", "env"]
+MAX_SEEDS = 2  # a documented sweep runs at most this many seeds here
+TIMEOUT_S = 300
+
+
+# ---- reading the docs ----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DocBlock:
+    source: str  # "README.md:12"
+    lang: str
+    text: str
+
+
+def code_blocks(path: Path) -> list[DocBlock]:
+    """Every fenced code block of a markdown file, with its language and first line number."""
+    blocks, lang, start, lines = [], None, 0, []
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        stripped = line.strip()
+        if lang is None and stripped.startswith("```"):
+            lang, start, lines = stripped[3:].strip().lower(), number, []
+        elif lang is not None and stripped.startswith("```"):
+            blocks.append(DocBlock(f"{path.relative_to(REPO)}:{start}", lang, "\n".join(lines)))
+            lang = None
+        elif lang is not None:
+            lines.append(line)
+    return blocks
+
+
+def documented_commands() -> list[tuple[str, list[str]]]:
+    """(where, argv) for each command line of every shell code block; comments dropped as the shell drops them."""
+    commands = []
+    for path in DOC_FILES:
+        for block in code_blocks(path):
+            if block.lang not in SHELL_LANGS:
+                continue
+            for offset, line in enumerate(block.text.splitlines(), 1):
+                argv = shlex.split(line, comments=True)
+                if argv:
+                    commands.append((f"{block.source}+{offset}", argv))
+    return commands
+
+
+def documented_python() -> list[DocBlock]:
+    return [b for path in DOC_FILES for b in code_blocks(path) if b.lang == "python"]
+
+
+COMMANDS = documented_commands()
+
+
+# ---- the user's copy of the repository -----------------------------------------------------------------------
+
+
+def _repo_files() -> list[str]:
+    listed = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, capture_output=True,
+                            check=True).stdout.decode()
+    return [name for name in listed.split("\0") if name and (REPO / name).is_file()]
+
+
+def _user_env() -> dict[str, str]:
+    """The environment of a user's shell: none of the make variables of the `make test` running this suite."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES")}
+    env.pop("TASK", None)
+    env.pop("RUN", None)
+    env.pop("ARGS", None)
+    return env
+
+
+def make_copy(dest: Path) -> Path:
+    """A copy of the repo as a fresh clone has it, with the suite's .venv/ linked in and up to date for make."""
+    venv = REPO / ".venv"
+    if not (venv / "bin" / "python").is_file():
+        pytest.skip("the documented commands run through make with the repo's .venv/ (make test builds it)")
+    for name in _repo_files():
+        target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / name, target)
+    (dest / ".venv").symlink_to(venv)
+    # make rebuilds .venv/ when pyproject.toml or constraints.txt is newer than its stamps: keep them older,
+    # as in the repo the venv was built from (copy2 keeps mtimes; a fresh edit could still be newer).
+    stamps = [p.stat().st_mtime for p in venv.glob(".installed*")]
+    if stamps:
+        for name in ("pyproject.toml", "constraints.txt"):
+            os.utime(dest / name, (min(stamps) - 1, min(stamps) - 1))
+    return dest
+
+
+@dataclass
+class Result:
+    argv: list[str]
+    returncode: int
+    stdout: str
+    stderr: str
+
+    @property
+    def lines(self) -> list[str]:
+        """stdout without make's echo of the recipe."""
+        return [line for line in self.stdout.splitlines() if not line.startswith(".venv/bin/")]
+
+    def check(self) -> "Result":
+        assert self.returncode == 0, f"{shlex.join(self.argv)} exited {self.returncode}:\n{self.stderr[-3000:]}"
+        return self
+
+
+@dataclass
+class UserRepo:
+    root: Path
+    runs: dict[str, Path] = field(default_factory=dict)  # task -> the run dir `make train TASK=<task>` made
+    sweep_dir: Optional[Path] = None
+
+    def run(self, argv: list[str], timeout: float = TIMEOUT_S) -> Result:
+        proc = subprocess.run(argv, cwd=self.root, env=_user_env(), capture_output=True, text=True, timeout=timeout)
+        return Result(argv, proc.returncode, proc.stdout, proc.stderr)
+
+    def train(self, argv: list[str]) -> Path:
+        """Run a documented `make train`, budget appended; the run dir it printed, checked to be where promised."""
+        result = self.run(with_args(argv, TRAIN_BUDGET)).check()
+        printed = [line.split(":", 1)[1].strip() for line in result.lines if line.startswith("run dir:")]
+        assert printed, result.stdout[-2000:]
+        run_dir = Path(printed[-1])
+        task = make_vars(argv).get("TASK", "position")
+        assert run_dir.parent == self.root / "outputs" / task, f"run dir {run_dir} is not outputs/{task}/<time>/"
+        assert RUN_DIR_NAME.match(run_dir.name), run_dir.name
+        assert f"make eval RUN={run_dir}" in result.stdout  # the closing lines print a command that works
+        self.runs[task] = run_dir
+        return run_dir
+
+    def ensure_run(self, task: str) -> Path:
+        if task not in self.runs:
+            self.train(["make", "train", f"TASK={task}"])
+        return self.runs[task]
+
+
+def make_vars(argv: list[str]) -> dict[str, str]:
+    return dict(arg.split("=", 1) for arg in argv[2:] if "=" in arg and not arg.startswith("-"))
+
+
+def with_args(argv: list[str], budget: list[str]) -> list[str]:
+    """The command with ``budget`` appended to its ARGS (added if it has none)."""
+    out, found = [], False
+    for arg in argv:
+        if arg.startswith("ARGS="):
+            arg, found = f"{arg} {shlex.join(budget)}", True
+        out.append(arg)
+    return out if found else [*out, f"ARGS={shlex.join(budget)}"]
+
+
+def with_var(argv: list[str], name: str, value: str) -> list[str]:
+    return [f"{name}={value}" if arg.startswith(f"{name}=") else arg for arg in argv]
+
+
+def metrics_of(report_dir: Path) -> dict:
+    return json.loads((report_dir / "metrics.json").read_text())
+
+
+def wrote_dir(result: Result) -> Path:
+    """The report dir an evaluation printed (``wrote <dir>/metrics.json``)."""
+    paths = [Path(line.split(" ", 1)[1]) for line in result.lines if line.startswith("wrote ")]
+    assert paths, result.stdout[-2000:]
+    return paths[0].parent
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def user_repo(tmp_path_factory: pytest.TempPathFactory) -> UserRepo:
+    return UserRepo(make_copy(tmp_path_factory.mktemp("clone")))
+
+
+# ---- one test per documented command ------------------------------------------------------------------------
+
+
+def run_train(repo: UserRepo, argv: list[str]) -> None:
+    run_dir = repo.train(argv)
+    best, final = metrics_of(run_dir / "eval"), metrics_of(run_dir / "eval" / "final")
+    assert best["policy"] == "best" and best["checkpoint"] == str(run_dir / "checkpoints" / "best.pt")
+    assert final["policy"] == "final" and final["checkpoint"] == str(run_dir / "checkpoints" / "latest.pt")
+    assert best["seed"] == final["seed"] and best["episodes"] == final["episodes"] == 50
+
+
+def run_eval(repo: UserRepo, argv: list[str]) -> None:
+    variables = make_vars(argv)
+    task = variables.get("TASK")
+    if "RUN" in variables:
+        placeholder = Path(variables["RUN"])
+        if not (repo.root / placeholder).exists():  # a documented example path: evaluate a real run instead
+            task = task or (placeholder.parts[1] if len(placeholder.parts) > 2 else "position")
+            argv = with_var(argv, "RUN", str(repo.ensure_run(task)))
+        result = repo.run(with_args(argv, EVAL_BUDGET)).check()
+        assert result.lines[0].startswith("evaluating "), result.lines[:2]
+        return
+    task = task or "position"
+    run_dir = repo.ensure_run(task)
+    result = repo.run(with_args(argv, EVAL_BUDGET)).check()
+    # the newest run of that task, never the shipped policy; the report lands beside the run's own
+    assert result.lines[0] == f"evaluating the newest run of task {task}: {run_dir / 'checkpoints' / 'best.pt'}"
+    assert wrote_dir(result).parent == run_dir / "evals"
+    report, own = metrics_of(wrote_dir(result)), metrics_of(run_dir / "eval")
+    assert (report["checkpoint"], report["success_rate"]) == (own["checkpoint"], own["success_rate"])
+
+
+def run_tensorboard(repo: UserRepo, argv: list[str]) -> None:
+    repo.ensure_run("position")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([*argv, f"PORT={port}"], cwd=repo.root, env=_user_env(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        # TensorBoard loads event files in the background: ask until the training scalars are there
+        deadline, tags = time.monotonic() + 90, {}
+        while time.monotonic() < deadline and not any("charts/SPS" in t for t in tags.values()):
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/data/plugin/scalars/tags", timeout=5) as r:
+                    tags = json.loads(r.read())
+            except OSError:
+                pass
+            time.sleep(0.5)
+        assert any("charts/SPS" in t for t in tags.values()), f"make tensorboard did not serve outputs/: {tags}"
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=30)
+
+
+def run_sweep(repo: UserRepo, argv: list[str]) -> None:
+    variables = make_vars(argv)
+    task, seeds = variables.get("TASK", "position"), min(int(variables.get("SEEDS", 3)), MAX_SEEDS)
+    result = repo.run(with_args(with_var(argv, "SEEDS", str(seeds)), TRAIN_BUDGET)).check()
+    sweeps = sorted((repo.root / "outputs" / "multirun" / task).iterdir())
+    assert sweeps and RUN_DIR_NAME.match(sweeps[-1].name), sweeps
+    repo.sweep_dir = sweeps[-1]
+    swept = [arg.count(",") + 1 for arg in shlex.split(variables.get("ARGS", "")) if "," in arg]
+    jobs = [p for p in repo.sweep_dir.iterdir() if (p / "eval" / "metrics.json").is_file()]
+    assert len(jobs) == seeds * (swept[0] if swept else 1), result.stdout[-2000:]
+    assert (repo.sweep_dir / "aggregate" / "summary.md").is_file()
+
+
+def run_aggregate(repo: UserRepo, argv: list[str]) -> None:
+    if repo.sweep_dir is None:
+        run_sweep(repo, ["make", "sweep", "TASK=attitude", "SEEDS=2"])
+    assert repo.sweep_dir is not None
+    summary = repo.sweep_dir / "aggregate" / "summary.md"
+    summary.unlink()
+    repo.run(with_var(argv, "DIR", str(repo.sweep_dir))).check()
+    assert "checkpoints/best.pt" in summary.read_text()
+
+
+def run_reproduce(repo: UserRepo, argv: list[str]) -> None:
+    argv = ["make", "reproduce-quick", *argv[2:]]  # the full pipeline takes hours: its quick form, same code
+    result = repo.run(with_args(argv, REPRODUCE_BUDGET), timeout=600).check()
+    table = (repo.root / "results-quick" / "summary.md").read_text()
+    assert "| attitude | DDPG, `experiment=best` | best.pt | 1 |" in table, result.stdout[-2000:]
+    # the published results/ are the committed ones, untouched
+    assert subprocess.run(["diff", "-r", str(REPO / "results"), str(repo.root / "results")],
+                          capture_output=True).returncode == 0
+
+
+def run_bench(repo: UserRepo, argv: list[str]) -> None:
+    argv = ["make", "bench-quick", *argv[2:]]
+    published = {name: _digest(repo.root / "bench" / name) for name in ("results.json", "scaling.png")}
+    result = repo.run(with_args(argv, BENCH_BUDGET), timeout=600).check()
+    assert "wrote outputs/bench-quick/results.json" in result.stdout
+    assert "env" in json.loads((repo.root / "outputs" / "bench-quick" / "results.json").read_text())
+    assert published == {name: _digest(repo.root / "bench" / name) for name in published}  # never rewritten
+
+
+def run_help(repo: UserRepo, argv: list[str]) -> None:
+    targets = {line.split()[0] for line in repo.run(argv).check().lines if line.strip()}
+    assert {"train", "eval", "test", "tensorboard", "sweep", "reproduce", "bench"} <= targets, targets
+
+
+def run_setup(repo: UserRepo, argv: list[str]) -> None:
+    repo.run(argv).check()
+
+
+def not_from_inside_itself(repo: UserRepo, argv: list[str]) -> None:
+    """`make test` is the command running this suite; running it here would recurse."""
+    assert "test:" in (repo.root / "Makefile").read_text()
+
+
+MAKE_RULES = {"train": run_train, "eval": run_eval, "tensorboard": run_tensorboard, "sweep": run_sweep,
+              "aggregate": run_aggregate, "reproduce": run_reproduce, "reproduce-quick": run_reproduce,
+              "bench": run_bench, "bench-quick": run_bench, "help": run_help, "setup": run_setup,
+              "test": not_from_inside_itself}
+
+
+def test_the_docs_show_the_two_commands() -> None:
+    readme = [argv for where, argv in COMMANDS if where.startswith("README.md")]
+    assert ["make", "train", "TASK=position"] in readme and ["make", "test"] in readme
+
+
+@pytest.mark.parametrize("where,argv", COMMANDS, ids=[f"{w} {shlex.join(a)}" for w, a in COMMANDS])
+def test_documented_command(user_repo: UserRepo, where: str, argv: list[str]) -> None:
+    assert argv[0] == "make" and len(argv) >= 2, (
+        f"{where}: {shlex.join(argv)!r}: no rule to run this documented command in tests/{Path(__file__).name}")
+    rule = MAKE_RULES.get(argv[1])
+    assert rule is not None, f"{where}: make {argv[1]}: no rule to run this target in tests/{Path(__file__).name}"
+    rule(user_repo, argv)
+
+
+@pytest.mark.parametrize("block", documented_python(), ids=lambda b: b.source)
+def test_documented_python(user_repo: UserRepo, block: DocBlock) -> None:
+    script = user_repo.root / "snippet.py"
+    script.write_text(block.text + "\n")
+    result = user_repo.run([str(user_repo.root / ".venv" / "bin" / "python"), str(script)], timeout=120)
+    assert result.returncode == 0, f"{block.source}:\n{result.stderr[-3000:]}"
+
+
+# ---- what the README promises about them ---------------------------------------------------------------------
+
+
+def test_make_eval_after_training_evaluates_that_run_with_its_own_numbers(user_repo: UserRepo) -> None:
+    run_dir = user_repo.ensure_run("position")
+    own = metrics_of(run_dir / "eval")
+    before = {p: _digest(p) for p in sorted((run_dir / "eval").rglob("*")) if p.is_file()}
+    for argv in (["make", "eval", "TASK=position"], ["make", "eval", f"RUN={run_dir}"]):
+        result = user_repo.run(with_args(argv, EVAL_BUDGET)).check()
+        report = metrics_of(wrote_dir(result))
+        assert report["checkpoint"] == str(run_dir / "checkpoints" / "best.pt"), shlex.join(argv)
+        assert report["policy"] == "best" and not report["shipped"]
+        for key in ("episodes", "seed", "success_rate", "mean_return"):
+            assert report[key] == own[key], (shlex.join(argv), key)
+    # the run's own reports are still there, unchanged
+    assert before == {p: _digest(p) for p in sorted((run_dir / "eval").rglob("*")) if p.is_file()}
+
+
+def test_make_eval_of_a_checkpoint_file_gives_that_policys_numbers(user_repo: UserRepo) -> None:
+    run_dir = user_repo.ensure_run("position")
+    latest = run_dir / "checkpoints" / "latest.pt"
+    result = user_repo.run(with_args(["make", "eval", f"RUN={latest}"], EVAL_BUDGET)).check()
+    report, final = metrics_of(wrote_dir(result)), metrics_of(run_dir / "eval" / "final")
+    assert report["policy"] == "final" and report["checkpoint"] == str(latest)
+    assert (report["success_rate"], report["mean_return"]) == (final["success_rate"], final["mean_return"])
+
+
+def test_make_eval_run_takes_the_task_from_the_checkpoint(user_repo: UserRepo) -> None:
+    run_dir = user_repo.ensure_run("attitude")
+    result = user_repo.run(with_args(["make", "eval", f"RUN={run_dir}"], EVAL_BUDGET)).check()
+    assert metrics_of(wrote_dir(result))["task"]["name"] == "attitude"
+    refused = user_repo.run(with_args(["make", "eval", "TASK=position", f"RUN={run_dir}"], EVAL_BUDGET))
+    assert refused.returncode == 2 and "holds a policy of task attitude" in refused.stderr
+
+
+def test_make_eval_on_a_clone_without_runs_says_it_uses_the_shipped_policy(tmp_path: Path) -> None:
+    repo = UserRepo(make_copy(tmp_path))
+    for task in ("position", "attitude"):
+        result = repo.run(with_args(["make", "eval", f"TASK={task}"], EVAL_BUDGET)).check()
+        assert result.lines[0] == (f"no run of task {task} under outputs/: evaluating the shipped policy "
+                                   f"ddpg_uav/policies/{task}.pt")
+        report_dir = wrote_dir(result)
+        assert report_dir.parent == repo.root / "outputs" / "eval" / task
+        report = metrics_of(report_dir)
+        assert report["policy"] == "shipped" and report["shipped"]
+    assert not any((repo.root / "ddpg_uav" / "policies").glob("*/"))  # nothing written into the package
