@@ -37,6 +37,30 @@ class EpisodeResults:
     start_states: Optional[np.ndarray]  # (episodes, 6) aircraft states at reset
     targets: Optional[np.ndarray]  # position: (episodes, 2) [x, z]; attitude: (episodes,) heading
     trajectories: list[Trajectory]
+    # How busy the command is, per episode (UAV tasks; None for task=gym): sum over consecutive decisions of
+    # abs(N_a,t - N_a,t-1), and how many consecutive pairs have opposite signs. See command_activity().
+    command_variation: Optional[np.ndarray] = None
+    command_sign_flips: Optional[np.ndarray] = None
+    dt: float = 1.0  # seconds per decision
+
+
+def command_activity(variation: np.ndarray, sign_flips: np.ndarray, steps: np.ndarray, dt: float
+                     ) -> dict[str, np.ndarray]:
+    """Per-episode smoothness of the lateral overload command N_a over an episode of ``steps`` decisions.
+
+    - ``command_total_variation`` = sum_t abs(N_a,t - N_a,t-1) (N_a units);
+    - ``command_rate`` = mean abs(dN_a/dt) = total variation / ((steps - 1) dt) [1/s];
+    - ``command_sign_flip_fraction`` = the fraction of the steps - 1 consecutive decision pairs whose N_a have
+      opposite signs (a zero command flips nothing).
+
+    An episode of one decision has no pair: its rate and flip fraction are 0.
+    """
+    pairs = np.maximum(np.asarray(steps) - 1, 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = np.where(pairs > 0, variation / (pairs * dt), 0.0)
+        flips = np.where(pairs > 0, sign_flips / pairs, 0.0)
+    return {"command_total_variation": np.asarray(variation, dtype=np.float64), "command_rate": rate,
+            "command_sign_flip_fraction": flips}
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
@@ -84,6 +108,8 @@ def run_episodes(
                 out.update(success=np.zeros(n, dtype=bool), final_error=np.zeros(n),
                            start_states=np.array(info["state"], dtype=np.float64),
                            targets=np.array(info["target"], dtype=np.float64))
+                out.update(command_variation=np.zeros(n), command_sign_flips=np.zeros(n, dtype=np.int64))
+                previous_na = np.zeros(n)
             n_rec = min(max(record - len(trajectories), 0), n) if key is not None else 0
             rec_states = [[info["state"][i].copy()] for i in range(n_rec)]
             rec_rewards: list[list[float]] = [[] for _ in range(n_rec)]
@@ -91,6 +117,12 @@ def run_episodes(
             active = np.ones(n, dtype=bool)
             while active.any():
                 action = policy(obs)
+                if key is not None:  # N_a as the env applies it: a clipped to [-1, 1], times na_max
+                    na = params.na_max * np.clip(np.asarray(action, dtype=np.float64)[:, 0], -1.0, 1.0)
+                    paired = active & (out["steps"] > 0)
+                    out["command_variation"][paired] += np.abs(na - previous_na)[paired]
+                    out["command_sign_flips"][paired] += (na * previous_na < 0.0)[paired]
+                    previous_na = na
                 obs, reward, terminated, truncated, info = env.step(action)
                 out["returns"][active] += reward[active]
                 out["steps"][active] += 1
@@ -117,7 +149,15 @@ def run_episodes(
         return np.concatenate([c[field] for c in chunks]) if field in chunks[0] else None
 
     return EpisodeResults(cat("returns"), cat("steps"), cat("success"), cat("final_error"),
-                          cat("start_states"), cat("targets"), trajectories)
+                          cat("start_states"), cat("targets"), trajectories, cat("command_variation"),
+                          cat("command_sign_flips"), dt)
+
+
+def episode_command_activity(results: EpisodeResults) -> Optional[dict[str, np.ndarray]]:
+    """:func:`command_activity` of every episode of ``results``; None where it was not recorded (task=gym)."""
+    if results.command_variation is None or results.command_sign_flips is None:
+        return None
+    return command_activity(results.command_variation, results.command_sign_flips, results.steps, results.dt)
 
 
 def summarize(results: EpisodeResults, time_ratio: Optional[np.ndarray] = None) -> dict[str, Any]:
@@ -145,6 +185,9 @@ def summarize(results: EpisodeResults, time_ratio: Optional[np.ndarray] = None) 
             final_error_p95=float(np.percentile(err, 95)),
             final_error_max=float(np.max(err)),
         )
+    activity = episode_command_activity(results)
+    if activity is not None:  # means over all episodes, successful or not
+        summary.update({f"{name}_mean": float(np.mean(values)) for name, values in activity.items()})
     if time_ratio is not None and results.success is not None:
         ratios = time_ratio[results.success & np.isfinite(time_ratio)]
         summary.update(

@@ -16,7 +16,7 @@ import numpy as np
 
 from ddpg_uav import optimum, plotting
 from ddpg_uav.config import to_plain
-from ddpg_uav.evaluation import EpisodeResults, summarize
+from ddpg_uav.evaluation import EpisodeResults, episode_command_activity, summarize
 from ddpg_uav.tasks import task_name, task_params
 
 # What each kind of tested policy is, in the words a report uses.
@@ -79,6 +79,10 @@ def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional
     if time_ratio is not None:
         columns.append("time_ratio")
         rows.append(time_ratio.tolist())
+    activity = episode_command_activity(results)
+    if activity is not None:
+        columns += list(activity)
+        rows += [values.tolist() for values in activity.values()]
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(columns)
@@ -118,7 +122,12 @@ def format_summary(metrics: dict[str, Any]) -> str:
         if metrics.get("time_ratio_mean") is not None:
             rows.append(("time / optimum", f"mean {metrics['time_ratio_mean']:.3f}, "
                                            f"median {metrics['time_ratio_median']:.3f}"))
-        rows.append(("final error", f"median {metrics['final_error_median']:.4g}, p95 {metrics['final_error_p95']:.4g}"))
+        rows.append(("final error", f"median {metrics['final_error_median']:.4g}, "
+                                    f"p95 {metrics['final_error_p95']:.4g}"))
+    if "command_rate_mean" in metrics:
+        rows.append(("command N_a", f"mean abs(dN_a/dt) {metrics['command_rate_mean']:.3g} /s, sign flips "
+                                    f"{metrics['command_sign_flip_fraction_mean']:.1%} of decisions, total variation "
+                                    f"{metrics['command_total_variation_mean']:.3g} per episode"))
     rows.append(("mean return", f"{metrics['mean_return']:.3f}"))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)

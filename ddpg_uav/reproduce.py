@@ -49,6 +49,8 @@ CONFIGS = ("best", "paper")
 # suffix and the table's label.
 SELECTIONS = {"final": ("", "final"), "bestpt": ("_bestpt", "best.pt")}
 REPORT = {"final": Path("eval") / "final", "bestpt": Path("eval")}  # where training wrote each test report
+# How busy each policy's N_a command is (ddpg_uav.evaluation.command_activity): mean over a seed's episodes.
+COMMAND_KEYS = ("command_rate_mean", "command_sign_flip_fraction_mean")
 # Transitions per run; the paper preset's budget is its own (M = 1000 episodes, at most 500k transitions).
 BUDGET = {("position", "best"): [], ("attitude", "best"): ["train.total_steps=30000"],
           ("position", "paper"): [], ("attitude", "paper"): []}
@@ -93,7 +95,7 @@ def _baselines(task: str, seeds: Sequence[int], episodes: int) -> dict[str, Any]
 
 def _across(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
     summary: dict[str, Any] = {}
-    for key in ("success_rate", "time_ratio_mean", "mean_return"):
+    for key in ("success_rate", "time_ratio_mean", "mean_return", *COMMAND_KEYS):
         values = [m[key] for m in per_seed if m.get(key) is not None]
         if values:
             summary[f"{key}_mean"] = float(np.mean(values))
@@ -121,6 +123,7 @@ def _job_records(sweep_dir: Path, agg: dict[str, Any], selection: str = "final")
             "success_rate": metrics.get("success_rate"), "success_ci95": metrics.get("success_ci95"),
             "time_ratio_mean": metrics.get("time_ratio_mean"), "mean_steps_to_success": metrics.get("mean_steps_to_success"),
             "mean_return": metrics.get("mean_return"), "train_steps": metrics.get("train_steps"),
+            **{key: metrics.get(key) for key in COMMAND_KEYS},
             "train_episodes": metrics.get("train_episodes"), "train_wall_time_s": metrics.get("train_wall_time_s"),
             "steps_to_95": job.steps_to_threshold, "wall_s_to_95": job.wall_to_threshold,
             "run_dir": str(sweep_dir / job.name),
@@ -175,12 +178,15 @@ def _figures(out: Path, task: str, config: str, sweep_dir: Path, records: list[d
 def _summary_markdown(rows: list[dict[str, Any]], baselines: dict[str, dict[str, Any]], episodes: int) -> str:
     lines = [
         f"Test success rate on {episodes} held-out starts per seed and mean time-to-goal ratio over successful "
-        "episodes (1.00 = the physical optimum): mean +- std over seeds, worst seed in brackets. Steps and wall "
+        "episodes (1.00 = the physical optimum): mean +- std over seeds, worst seed in brackets. abs(dN_a/dt): how "
+        "busy the overload command is, the mean over all test episodes of sum abs(N_a,t - N_a,t-1) / (episode "
+        "time), n/a for runs trained before it was recorded. Steps and wall "
         "seconds until the rolling training success (last 100 episodes, with exploration noise) first reached "
         "95%: median over the seeds that reached it (n). Baselines run on the same starts.",
         "",
-        "| task | policy | tested | seeds | success rate | time / optimum | steps to 95% | wall s to 95% |",
-        "|---|---|---|---|---|---|---|---|",
+        "| task | policy | tested | seeds | success rate | time / optimum | abs(dN_a/dt) [1/s] | steps to 95% "
+        "| wall s to 95% |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         failed = f", {row['failed']} failed" if row.get("failed") else ""
@@ -190,13 +196,15 @@ def _summary_markdown(rows: list[dict[str, Any]], baselines: dict[str, dict[str,
             f"{_fmt(row.get('success_rate_mean'))} +- {_fmt(row.get('success_rate_std'))} "
             f"[{_fmt(row.get('success_rate_min'))}] | "
             f"{_fmt(row.get('time_ratio_mean_mean'))} +- {_fmt(row.get('time_ratio_mean_std'))} | "
+            f"{_fmt(row.get('command_rate_mean_mean'), 2)} | "
             f"{_fmt(row.get('steps_to_95_median'), 0)} (n={row.get('steps_to_95_reached')}) | "
             f"{_fmt(row.get('wall_s_to_95_median'), 0)} |")
     for task, table in baselines.items():
         for name, result in table.items():
             lines.append(f"| {task} | baseline `{name}` | - | {len(result['per_seed'])} | "
                          f"{_fmt(result.get('success_rate_mean'))} +- {_fmt(result.get('success_rate_std'))} "
-                         f"[{_fmt(result.get('success_rate_min'))}] | {_fmt(result.get('time_ratio_mean_mean'))} | - | - |")
+                         f"[{_fmt(result.get('success_rate_min'))}] | {_fmt(result.get('time_ratio_mean_mean'))} | "
+                         f"{_fmt(result.get('command_rate_mean_mean'), 2)} | - | - |")
     return "\n".join(lines) + "\n"
 
 
@@ -208,6 +216,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="training jobs side by side")
     parser.add_argument("--out", type=Path, default=Path("results"))
     parser.add_argument("--quick", action="store_true", help="small budgets (and 2 seeds unless --seeds): a few minutes")
+    parser.add_argument("--baselines-only", action="store_true",
+                        help="evaluate only the baselines (no training) and rebuild summary.md from the results there")
     parser.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
                         help="a Hydra override for every training job (repeatable), e.g. train.total_steps=100000")
     args = parser.parse_args(argv)
@@ -221,7 +231,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     started = time.perf_counter()
     failures = 0
     for task in args.tasks:
-        for config in args.configs:
+        for config in [] if args.baselines_only else args.configs:
             sweep_dir = out / "runs" / task / config
             failures += _sweep(task, config, seeds, args.jobs, sweep_dir, extra) != 0
             agg = aggregate(sweep_dir)

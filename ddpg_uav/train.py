@@ -78,6 +78,9 @@ from ddpg_uav.tasks import (
     task_params,
 )
 
+# How busy the validation policy's N_a command is (ddpg_uav.evaluation.command_activity), logged as eval/<key>.
+COMMAND_SCALARS = ("command_rate_mean", "command_sign_flip_fraction_mean", "command_total_variation_mean")
+
 TRAIN_SEED_STREAMS = 4  # env, noise, warm-up actions, evaluation: independent children of `seed`
 
 EXIT_CONFIG, EXIT_NUMERICAL, EXIT_IO = 2, 3, 4  # signals exit with 128 + signum (SIGINT 130, SIGTERM 143)
@@ -486,8 +489,9 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
                     results, summary = evaluate_now(tc.eval_episodes, record=4)
                     score = summary.get("success_rate", summary["mean_return"])
                     writer.add_scalar("eval/mean_return", summary["mean_return"], step)
-                    if "success_rate" in summary:
-                        writer.add_scalar("eval/success_rate", summary["success_rate"], step)
+                    for key in ("success_rate", *COMMAND_SCALARS):
+                        if key in summary:
+                            writer.add_scalar(f"eval/{key}", summary[key], step)
                     if params is not None:
                         fig = plotting.episodes_figure(task_name(cfg.task), params, results.trajectories)
                         writer.add_figure("eval/trajectories", fig, step)

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 from ddpg_uav.evaluate import fresh_dir
-from ddpg_uav.evaluation import EpisodeResults, summarize, wilson_interval
+from ddpg_uav.config import PositionTaskConfig
+from ddpg_uav.evaluation import (
+    EpisodeResults,
+    command_activity,
+    episode_command_activity,
+    run_episodes,
+    summarize,
+    wilson_interval,
+)
 from ddpg_uav.report import report_label
 
 
@@ -64,3 +72,29 @@ def test_report_labels_name_the_policy() -> None:
     assert label["policy"] == "best" and label["checkpoint"] == "run/checkpoints/best.pt"
     with pytest.raises(ValueError, match="kind must be one of"):
         report_label(Path("x.pt"), "mystery")
+
+
+def test_command_activity_by_hand() -> None:
+    # N_a = 4, -4, 4, 4, 0 at dt = 0.1: |dN_a| = 8, 8, 0, 4 -> 20 over 4 intervals of 0.1 s; two sign flips
+    out = command_activity(np.array([20.0, 0.0]), np.array([2, 0]), steps=np.array([5, 1]), dt=0.1)
+    assert out["command_total_variation"].tolist() == [20.0, 0.0]
+    assert out["command_rate"] == pytest.approx([50.0, 0.0])
+    assert out["command_sign_flip_fraction"] == pytest.approx([0.5, 0.0])  # one decision: no pair, no flip
+
+
+def test_run_episodes_records_the_command_activity_of_each_episode() -> None:
+    rng = np.random.default_rng(3)
+    policy = lambda obs: rng.uniform(-1.3, 1.3, size=(len(obs), 1)).astype(np.float32)  # noqa: E731
+    task = PositionTaskConfig(max_steps=30)
+    results = run_episodes(policy, task, episodes=3, seed=0, num_envs=3, record=3)
+    activity = episode_command_activity(results)
+    for i, traj in enumerate(results.trajectories):  # the same numbers from the recorded actions
+        na = task.na_max * np.clip(traj.actions[:, 0], -1.0, 1.0)
+        assert activity["command_total_variation"][i] == pytest.approx(np.abs(np.diff(na)).sum())
+        assert activity["command_rate"][i] == pytest.approx(np.abs(np.diff(na)).sum() / ((len(na) - 1) * 0.1))
+        assert activity["command_sign_flip_fraction"][i] == pytest.approx(np.mean(na[1:] * na[:-1] < 0))
+    summary = summarize(results)
+    assert summary["command_rate_mean"] == pytest.approx(np.mean(activity["command_rate"]))
+    # a constant command never varies
+    steady = run_episodes(lambda obs: np.full((len(obs), 1), 0.5, np.float32), task, episodes=2, seed=0, num_envs=2)
+    assert summarize(steady)["command_total_variation_mean"] == 0.0

@@ -27,13 +27,14 @@ def test_summary_table_has_one_row_per_config_and_baseline() -> None:
              "wall_s_to_95_median": 244.0}]
     baselines = {"position": {"pure_pursuit": {"per_seed": [{}, {}], "success_rate_mean": 1.0,
                                                "success_rate_std": 0.0, "success_rate_min": 1.0,
-                                               "time_ratio_mean_mean": 1.002}}}
+                                               "time_ratio_mean_mean": 1.002, "command_rate_mean_mean": 0.199}}}
     table = reproduce._summary_markdown(rows, baselines, episodes=1000).splitlines()
     body = [line for line in table if line.startswith("| position")]
     assert len(body) == 2
     assert "| best.pt | 5, 1 failed |" in body[0] and "0.950 +- 0.050 [0.890]" in body[0]
     assert "63000 (n=3)" in body[0]
-    assert "baseline `pure_pursuit` | - | 2 |" in body[1] and "1.002" in body[1]
+    assert "baseline `pure_pursuit` | - | 2 |" in body[1] and "| 1.002 | 0.20 |" in body[1]
+    assert "| 1.050 +- 0.030 | n/a |" in body[0]  # a run without the command measure says so
 
 
 def test_job_records_read_the_report_of_each_policy(tmp_path) -> None:
