@@ -1,6 +1,7 @@
 """Evaluate a trained policy: ``python -m ddpg_uav.evaluate [task=position] [eval.run=DIR|FILE] [eval.*=...]``.
 
 Runs ``eval.episodes`` test episodes with a = mu(s) (eq. 25, no noise) from seeds ``seed + eval.seed_offset``
+(``seed``: as given, else the seed the checkpoint was trained with, so a run is tested on its own test starts)
 and writes a new report (``metrics.json``, ``episodes.csv`` and the paper-style figure ``trajectories.png``:
 Fig. 8 or Fig. 9 layout; ``returns.png`` for ``task=gym``) into ``<run>/evals/<time>/`` (a run's own
 ``eval/`` reports stay as training wrote them), ``outputs/eval/<task>/<time>/`` for a shipped policy, or
@@ -33,11 +34,21 @@ def newest_run(outputs_root: Path, task: str) -> Optional[Path]:
     return runs[-1] if runs else None
 
 
-def _explicit_task_override() -> Optional[str]:
+def _explicit_override(key: str) -> Optional[str]:
+    """The value of ``key=...`` on the command line, or None when the config's default is in force."""
     for override in HydraConfig.get().overrides.task:
-        if override.startswith("task="):
+        if override.startswith(f"{key}="):
             return override.split("=", 1)[1]
     return None
+
+
+def evaluation_seed(checkpoint: dict[str, Any], seed: int, seed_given: bool) -> int:
+    """The ``seed`` whose test starts (``seed + eval.seed_offset``) an evaluation uses: the one given on the
+    command line, else the seed the checkpoint was trained with, so that ``make eval RUN=<run>`` tests on the
+    run's own test starts and reproduces its report."""
+    if seed_given:
+        return seed
+    return int(checkpoint.get("config", {}).get("seed", seed))
 
 
 def choose_checkpoint(run: Optional[str], task: str, outputs_root: Path) -> tuple[Path, str, str]:
@@ -95,7 +106,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         task_cfg = task_config_from_plain(checkpoint["policy"]["task"])
     except ValueError as err:
         raise CheckpointError(f"{checkpoint_path}: {err}") from None
-    explicit = _explicit_task_override()
+    explicit = _explicit_override("task")
     if explicit is not None and explicit != task_name(task_cfg):
         raise ConfigError(f"task={explicit} was asked for, but {checkpoint_path} holds a policy of task "
                           f"{task_name(task_cfg)}")
@@ -107,7 +118,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     else:  # a shipped policy or a loose file: never write into the package
         out_dir = fresh_dir(Path(ev.outputs_root) / "eval" / task_name(task_cfg))
     out_dir = out_dir.resolve()  # printed and recorded as a path that works from anywhere
-    seed = typed.seed + ev.seed_offset
+    seed = evaluation_seed(checkpoint, typed.seed, _explicit_override("seed") is not None) + ev.seed_offset
     started = time.perf_counter()
     results = run_episodes(policy, task_cfg, ev.episodes, seed, ev.num_envs, ev.figure_episodes)
     extra = {**report_label(checkpoint_path, kind), "seed": seed, "shipped": kind == "shipped",

@@ -423,3 +423,65 @@ def test_foreach_adam_fallback_updates_like_torch_adam(monkeypatch, gradients: s
     for mine, theirs in zip(agent.critic.parameters(), reference.parameters()):
         torch.testing.assert_close(mine, theirs, rtol=1e-6, atol=1e-7)
     assert all(float(agent.actor_optimizer.state[p]["step"]) == 1.0 for p in agent.actor.parameters())
+
+
+class _Doubler(nn.Module):
+    """mu(s) = 2 s[:, :1]: a differentiable 'actor' whose smoothness terms are known by hand."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.w = nn.Parameter(torch.tensor(2.0))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.w * obs[:, :1]
+
+
+def test_smoothness_penalty_is_the_caps_formula_by_hand() -> None:
+    from ddpg_uav.agent.ddpg import smoothness_penalty
+
+    actor = _Doubler()
+    obs = torch.tensor([[0.5, 0.0], [-0.25, 1.0]])
+    nxt = torch.tensor([[0.0, 0.0], [0.25, 1.0]])
+    # temporal: mean |2 (s - s')| = mean(1.0, 1.0) = 1.0
+    assert float(smoothness_penalty(obs, nxt, actor, 0.3, 0.0, 0.1, None).detach()) == pytest.approx(0.3)
+    # spatial: mean |2 sigma eps_0| with eps drawn from the generator given
+    eps = torch.randn(obs.shape, generator=torch.Generator().manual_seed(5))
+    expected = 0.7 * float((2 * 0.1 * eps[:, 0]).abs().mean())
+    got = smoothness_penalty(obs, nxt, actor, 0.0, 0.7, 0.1, torch.Generator().manual_seed(5)).detach()
+    assert float(got) == pytest.approx(expected, rel=1e-6)
+    # zero weights: nothing, and nothing drawn
+    gen = torch.Generator().manual_seed(5)
+    assert float(smoothness_penalty(obs, nxt, actor, 0.0, 0.0, 0.1, gen).detach()) == 0.0
+    assert torch.equal(gen.get_state(), torch.Generator().manual_seed(5).get_state())
+    # equal actions: a finite (zero) gradient, no NaN from the norm at 0
+    loss = smoothness_penalty(obs, obs, actor, 1.0, 0.0, 0.1, None)
+    (grad,) = torch.autograd.grad(loss, [actor.w])
+    assert float(grad) == 0.0
+
+
+def test_smoothing_takes_the_autograd_path_and_refuses_manual() -> None:
+    assert not AgentConfig(smooth_temporal=0.1).uses_manual_gradients()
+    assert AgentConfig().uses_manual_gradients()
+    with pytest.raises(ValueError, match="agent.gradients must be 'auto' or 'autograd' with agent.smooth_temporal"):
+        AgentConfig(smooth_spatial=0.1, gradients="manual")
+    with pytest.raises(ValueError, match="agent.smooth_sigma must be > 0"):
+        AgentConfig(smooth_sigma=0.0)
+
+
+def test_smoothing_changes_only_the_actor_step_and_resumes_exactly() -> None:
+    cfg = AgentConfig(hidden_sizes=[8, 8], smooth_temporal=0.5, smooth_spatial=0.5)
+    plain, smooth = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0), DDPG(3, 1, cfg, CPU, seed=0)
+    batch = _batch(torch.Generator().manual_seed(0))
+    plain.update(batch)
+    smooth.update(batch)
+    for a, b in zip(plain.critic.parameters(), smooth.critic.parameters()):  # the critic step is eq. (18) alone
+        torch.testing.assert_close(a, b)
+    assert any(not torch.equal(a, b) for a, b in zip(plain.actor.parameters(), smooth.actor.parameters()))
+    # a copy restored from state_dict (networks, optimizers and the perturbation generator) continues identically
+    copy_ = DDPG(3, 1, cfg, CPU, seed=1)
+    copy_.load_state_dict(copy.deepcopy(smooth.state_dict()))  # a copy: Adam's load_state_dict keeps tensors as given
+    second = _batch(torch.Generator().manual_seed(1))
+    smooth.update(second)
+    copy_.update(second)
+    for a, b in zip(smooth.actor.parameters(), copy_.actor.parameters()):
+        assert torch.equal(a, b)

@@ -392,7 +392,10 @@ def test_make_eval_of_a_checkpoint_file_gives_that_policys_numbers(user_repo: Us
 def test_make_eval_run_takes_the_task_from_the_checkpoint(user_repo: UserRepo) -> None:
     run_dir = user_repo.ensure_run("attitude")
     result = user_repo.run(with_args(["make", "eval", f"RUN={run_dir}"], EVAL_BUDGET)).check()
-    assert metrics_of(wrote_dir(result))["task"]["name"] == "attitude"
+    report, own = metrics_of(wrote_dir(result)), metrics_of(run_dir / "eval")
+    assert report["task"]["name"] == "attitude"
+    # on the run's own test starts (the seed it trained with, 3 for the README's command), so its own numbers
+    assert (report["seed"], report["success_rate"]) == (own["seed"], own["success_rate"])
     refused = user_repo.run(with_args(["make", "eval", "TASK=position", f"RUN={run_dir}"], EVAL_BUDGET))
     assert refused.returncode == 2 and "holds a policy of task attitude" in refused.stderr
 

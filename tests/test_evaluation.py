@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddpg_uav.evaluate import fresh_dir
+from ddpg_uav.evaluate import evaluation_seed, fresh_dir
 from ddpg_uav.config import PositionTaskConfig
 from ddpg_uav.evaluation import (
     EpisodeResults,
@@ -98,3 +98,10 @@ def test_run_episodes_records_the_command_activity_of_each_episode() -> None:
     # a constant command never varies
     steady = run_episodes(lambda obs: np.full((len(obs), 1), 0.5, np.float32), task, episodes=2, seed=0, num_envs=2)
     assert summarize(steady)["command_total_variation_mean"] == 0.0
+
+
+def test_evaluation_seed_is_the_runs_own_unless_given() -> None:
+    trained_with_3 = {"config": {"seed": 3}}
+    assert evaluation_seed(trained_with_3, seed=0, seed_given=False) == 3  # the run's own test starts
+    assert evaluation_seed(trained_with_3, seed=0, seed_given=True) == 0  # seed=0 on the command line
+    assert evaluation_seed({}, seed=7, seed_given=False) == 7  # a file without its training config

@@ -101,6 +101,11 @@ class AgentConfig:
       noise_dt         None        OU time step [s]; None = the env's decision cycle (0.1 s in the paper).
       gradients        auto        hand-derived gradients where they cover the networks, else autograd
                                    (``GradientMode``; same numbers, fewer operations: issue 6).
+      smooth_temporal  0.0         CAPS lambda_T (Mysore et al. 2021): the actor loss gains
+                                   lambda_T * mean ||mu(s) - mu(s')||, s' the stored next state.
+      smooth_spatial   0.0         CAPS lambda_S: + lambda_S * mean ||mu(s) - mu(s + eps)||, eps ~ N(0, sigma^2).
+      smooth_sigma     0.05        sigma of that perturbation, in normalised observation units.
+                                   Either term > 0 takes the autograd path (the hand-derived one has neither).
     """
 
     hidden_sizes: List[int] = field(default_factory=_default_hidden_sizes)
@@ -122,6 +127,9 @@ class AgentConfig:
     noise_mu: float = 0.0
     noise_dt: Optional[float] = None
     gradients: GradientMode = GradientMode.AUTO
+    smooth_temporal: float = 0.0
+    smooth_spatial: float = 0.0
+    smooth_sigma: float = 0.05
 
     def __post_init__(self) -> None:
         self.validate()
@@ -181,15 +189,28 @@ class AgentConfig:
             raise bad("noise_dt", "> 0 or null", self.noise_dt)
         if self.noise_dt is not None and self.noise_theta * self.noise_dt >= 2.0:
             raise bad("noise_theta", f"< 2 / agent.noise_dt ({2.0 / self.noise_dt})", self.noise_theta)
-        why_not = manual_grad.unsupported_reason(self.activation, self.batch_norm)
+        for key in ("smooth_temporal", "smooth_spatial"):
+            if not (finite(getattr(self, key)) and getattr(self, key) >= 0):
+                raise bad(key, ">= 0", getattr(self, key))
+        if not (finite(self.smooth_sigma) and self.smooth_sigma > 0):
+            raise bad("smooth_sigma", "> 0", self.smooth_sigma)
+        why_not = self._manual_unsupported_reason()
         if GradientMode(self.gradients) is GradientMode.MANUAL and why_not is not None:
             raise bad("gradients", f"'auto' or 'autograd' with {why_not}", self.gradients)
+
+    def smoothing(self) -> bool:
+        """Whether the actor loss carries a CAPS smoothness term."""
+        return self.smooth_temporal > 0 or self.smooth_spatial > 0
+
+    def _manual_unsupported_reason(self) -> Optional[str]:
+        if self.smoothing():
+            return "agent.smooth_temporal / smooth_spatial (the hand-derived actor gradient has no smoothness term)"
+        return manual_grad.unsupported_reason(self.activation, self.batch_norm)
 
     def uses_manual_gradients(self) -> bool:
         """Whether ``DDPG.update`` takes the hand-derived path for this configuration."""
         mode = GradientMode(self.gradients)
-        return mode is not GradientMode.AUTOGRAD and manual_grad.unsupported_reason(
-            self.activation, self.batch_norm) is None
+        return mode is not GradientMode.AUTOGRAD and self._manual_unsupported_reason() is None
 
 
 def resolve_device(spec: str | torch.device = "auto") -> torch.device:
@@ -249,6 +270,33 @@ def critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 def actor_loss(observations: torch.Tensor, actor: nn.Module, critic: nn.Module) -> torch.Tensor:
     """Eq. (21) as a loss: -mean Q(s, mu(s)); its gradient in theta^mu is -E[grad_a Q grad_theta mu]."""
     return critic(observations, actor(observations)).mean().neg()
+
+
+def smoothness_penalty(
+    observations: torch.Tensor,
+    next_observations: torch.Tensor,
+    actor: nn.Module,
+    temporal: float,
+    spatial: float,
+    sigma: float,
+    generator: Optional[torch.Generator],
+) -> torch.Tensor:
+    """CAPS (Mysore et al., 2021, "Regularizing action policies for smooth control with reinforcement learning"):
+    temporal * mean ||mu(s) - mu(s')||_2 + spatial * mean ||mu(s) - mu(s_bar)||_2, s_bar ~ N(s, sigma^2 I).
+
+    Added to eq. (21)'s loss it makes the actor pay for a command that changes from one decision to the next
+    (temporal) or between nearby states (spatial); the critic and the env's reward are untouched. A term whose
+    weight is 0 is not computed (and draws nothing from ``generator``).
+    """
+    mu = actor(observations)
+    total = mu.new_zeros(())
+    if temporal > 0:
+        total = total + temporal * torch.linalg.vector_norm(mu - actor(next_observations), dim=-1).mean()
+    if spatial > 0:
+        noise = torch.randn(observations.shape, generator=generator, device=observations.device,
+                            dtype=observations.dtype)
+        total = total + spatial * torch.linalg.vector_norm(mu - actor(observations + sigma * noise), dim=-1).mean()
+    return total
 
 
 def _lerp_tensors(module: nn.Module) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
@@ -354,6 +402,11 @@ class DDPG:
         self._soft_src, self._soft_dst = a_f + c_f, at_f + ct_f
         self._copy_src, self._copy_dst = a_o + c_o, at_o + ct_o
         self._manual = config.uses_manual_gradients()
+        self._smoothing = config.smoothing()
+        # The spatial term's perturbations: a generator of its own (saved in state_dict), so no other stream moves.
+        self._smooth_gen: Optional[torch.Generator] = None
+        if config.smooth_spatial > 0:
+            self._smooth_gen = torch.Generator(device=self.device).manual_seed(gen.initial_seed() + 1)
         # act() takes the hand-written forward wherever it covers the actor (whatever agent.gradients says):
         # the same addmm / activation kernels as Actor.forward, bit for bit, without the module calls.
         self._manual_forward = manual_grad.unsupported_reason(config.activation, config.batch_norm) is None
@@ -415,7 +468,12 @@ class DDPG:
         # leaves every critic gradient untouched and skips computing the critic's weight gradients (the
         # engine prunes those dW products); measured as fast as toggling requires_grad, and simpler.
         a_loss = actor_loss(obs, self.actor, self.critic)
-        a_grads = torch.autograd.grad(a_loss, self._actor_params)
+        if self._smoothing:  # CAPS terms; the logged actor_loss stays eq. (21)'s
+            penalty = smoothness_penalty(obs, next_obs, self.actor, self.config.smooth_temporal,
+                                         self.config.smooth_spatial, self.config.smooth_sigma, self._smooth_gen)
+            a_grads = torch.autograd.grad(a_loss + penalty, self._actor_params)
+        else:
+            a_grads = torch.autograd.grad(a_loss, self._actor_params)
         if self.max_grad_norm is not None:
             _clip_grad_norm_(a_grads, self.max_grad_norm)
         self._actor_step(a_grads)
@@ -477,6 +535,7 @@ class DDPG:
             "critic_target": self.critic_target.state_dict(),
             "actor_optimizer": self.actor_optimizer.state_dict(),
             "critic_optimizer": self.critic_optimizer.state_dict(),
+            **({"smooth_generator": self._smooth_gen.get_state()} if self._smooth_gen is not None else {}),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -493,6 +552,10 @@ class DDPG:
         self.critic_target.load_state_dict(state["critic_target"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        if self._smooth_gen is not None:
+            if "smooth_generator" not in state:
+                raise ValueError("checkpoint has no smooth_generator state, but agent.smooth_spatial > 0")
+            self._smooth_gen.set_state(state["smooth_generator"])
         # Optimizer.load_state_dict replaces the state tensors: re-cache them.
         self._actor_step = _AdamStep(self.actor_optimizer)
         self._critic_step = _AdamStep(self.critic_optimizer)
