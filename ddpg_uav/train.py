@@ -56,7 +56,7 @@ from ddpg_uav.checkpoint import (
     task_shape,
 )
 from ddpg_uav.config import Config, ConfigError, TrainConfig, register_configs, to_plain, validate
-from ddpg_uav.evaluation import run_episodes, summarize
+from ddpg_uav.evaluation import EpisodeResults, run_episodes, summarize
 from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
 from ddpg_uav.report import headline, report_label, write_report
 from ddpg_uav.resume import (  # noqa: F401  (ResumeNotExactWarning: re-exported, the warning train() raises)
@@ -513,7 +513,8 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
         # best.pt is chosen on validation starts only; the test starts below never take part in the choice
         _, validation = evaluate_now(tc.eval_episodes, record=0)
         final_score = validation.get("success_rate", validation["mean_return"])
-        if best_score is None or final_score >= best_score:
+        best_is_final = best_score is None or final_score >= best_score
+        if best_is_final:
             best_score = final_score
             checkpoint("best.pt")
         wall = prior_wall + time.perf_counter() - started
@@ -522,10 +523,13 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
             # Two reports on the same test starts: eval/final/ for the policy the loop ended with, then eval/
             # for checkpoints/best.pt, the policy `make eval RUN=<run>` and load_policy(<run>) give a user.
             # eval/metrics.json is written last: the sweep reads it as "this run finished".
-            final_metrics = test_report(current_policy(), ckpt_dir / "latest.pt", "final", cfg,
-                                        run_dir / "eval" / "final", extra)
-            best_metrics = test_report(load_policy(ckpt_dir / "best.pt"), ckpt_dir / "best.pt", "best", cfg,
-                                       run_dir / "eval", {**extra, "final_policy": headline(final_metrics)})
+            final_results = test_episodes(current_policy(), cfg)
+            final_metrics = labelled_report(final_results, ckpt_dir / "latest.pt", "final", cfg,
+                                            run_dir / "eval" / "final", extra)
+            # best.pt just written from the final weights flies the same episodes: no second test run
+            best_results = final_results if best_is_final else test_episodes(load_policy(ckpt_dir / "best.pt"), cfg)
+            best_metrics = labelled_report(best_results, ckpt_dir / "best.pt", "best", cfg, run_dir / "eval",
+                                           {**extra, "final_policy": headline(final_metrics)})
         except OSError as err:
             raise RunDirError(f"cannot write the evaluation report in {run_dir / 'eval'}: {err.strerror or err}; "
                               f"{_last_good_text()}") from None
@@ -541,12 +545,17 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     return TrainSummary(run_dir, step, episodes, wall, rolling, best_score, best_metrics, final_metrics)
 
 
-def test_report(policy: Policy, checkpoint: Path, kind: str, cfg: Config, out_dir: Path,
-                extra: dict[str, Any]) -> dict[str, Any]:
-    """Test ``policy`` (saved as ``checkpoint``) on the run's held-out starts and write its labelled report."""
-    seed = cfg.seed + cfg.eval.seed_offset
-    results = run_episodes(policy, cfg.task, cfg.eval.episodes, seed, cfg.eval.num_envs, cfg.eval.figure_episodes)
-    metrics, _ = write_report(out_dir, cfg.task, results, {**report_label(checkpoint, kind), "seed": seed, **extra})
+def test_episodes(policy: Policy, cfg: Config) -> EpisodeResults:
+    """``policy`` flown from the run's held-out test starts (``seed + eval.seed_offset``)."""
+    return run_episodes(policy, cfg.task, cfg.eval.episodes, cfg.seed + cfg.eval.seed_offset, cfg.eval.num_envs,
+                        cfg.eval.figure_episodes)
+
+
+def labelled_report(results: EpisodeResults, checkpoint: Path, kind: str, cfg: Config, out_dir: Path,
+                    extra: dict[str, Any]) -> dict[str, Any]:
+    """Write the test report of the policy saved as ``checkpoint`` into ``out_dir``, naming it."""
+    label = {**report_label(checkpoint, kind), "seed": cfg.seed + cfg.eval.seed_offset}
+    metrics, _ = write_report(out_dir, cfg.task, results, {**label, **extra})
     return metrics
 
 

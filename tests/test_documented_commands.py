@@ -129,13 +129,21 @@ def make_copy(dest: Path) -> Path:
         target = dest / name
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(REPO / name, target)
-    (dest / ".venv").symlink_to(venv)
-    # make rebuilds .venv/ when pyproject.toml or constraints.txt is newer than its stamps: keep them older,
-    # as in the repo the venv was built from (copy2 keeps mtimes; a fresh edit could still be newer).
-    stamps = [p.stat().st_mtime for p in venv.glob(".installed*")]
-    if stamps:
-        for name in ("pyproject.toml", "constraints.txt"):
-            os.utime(dest / name, (min(stamps) - 1, min(stamps) - 1))
+    # The copy's .venv/ links the suite's interpreter and packages, but holds install stamps of its own, newer
+    # than pyproject.toml / constraints.txt and each newer than the one it depends on: make in the copy never
+    # runs pip (which would point the shared venv's editable install at this temporary copy).
+    (dest / ".venv").mkdir()
+    for entry in venv.iterdir():
+        if not entry.name.startswith(".installed"):
+            (dest / ".venv" / entry.name).symlink_to(entry)
+    now = time.time()
+    for name in ("pyproject.toml", "constraints.txt"):
+        os.utime(dest / name, (now - 100, now - 100))
+    # the Makefile defines each stamp after the ones it depends on
+    stamps = dict.fromkeys(re.findall(r"\$\(VENV\)/(\.installed[\w-]*)", (REPO / "Makefile").read_text()))
+    for i, stamp in enumerate(stamps):
+        (dest / ".venv" / stamp).touch()
+        os.utime(dest / ".venv" / stamp, (now - 50 + i, now - 50 + i))
     return dest
 
 
@@ -411,3 +419,10 @@ def test_make_eval_on_a_clone_without_runs_says_it_uses_the_shipped_policy(tmp_p
         report = metrics_of(report_dir)
         assert report["policy"] == "shipped" and report["shipped"]
     assert not any((repo.root / "ddpg_uav" / "policies").glob("*/"))  # nothing written into the package
+
+
+def test_the_commands_left_the_suites_venv_installing_this_repo(user_repo: UserRepo, tmp_path: Path) -> None:
+    """No documented command reinstalled the shared .venv/ from a temporary copy."""
+    probe = subprocess.run([str(REPO / ".venv" / "bin" / "python"), "-c", "import ddpg_uav; print(ddpg_uav.__file__)"],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert probe.returncode == 0 and Path(probe.stdout.strip()).parent == REPO / "ddpg_uav", probe.stdout + probe.stderr
