@@ -23,7 +23,8 @@ from ddpg_uav.tasks import task_name, task_params
 POLICY_LABELS = {
     "best": "checkpoints/best.pt: the checkpoint with the best validation score during training "
             "(what make eval RUN=<run> and load_policy(<run>) load)",
-    "final": "checkpoints/latest.pt at the end of training: the policy the training loop ended with",
+    "final": "checkpoints/latest.pt: the run's newest weights (once training finished, the policy the loop "
+             "ended with)",
     "shipped": "a policy shipped with the package (ddpg_uav/policies/)",
     "checkpoint": "a checkpoint file",
 }
