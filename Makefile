@@ -22,7 +22,7 @@ BENCH_STAMP := $(VENV)/.installed-bench
 LAUNCH_ARGS := $(if $(filter joblib,$(LAUNCHER)),hydra/launcher=joblib hydra.launcher.n_jobs=$(JOBS),hydra/launcher=$(LAUNCHER))
 
 .DEFAULT_GOAL := help
-.PHONY: help setup test train eval tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
+.PHONY: help setup lint test test-fast train eval tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 16
@@ -36,8 +36,16 @@ $(STAMP): pyproject.toml constraints.txt
 
 setup: $(STAMP) ## build .venv/ (torch CPU build pinned by constraints.txt)
 
-test: $(CLUSTER_STAMP) $(BENCH_STAMP) ## run the test suite, every extra installed (incl. the documented commands)
+lint: $(STAMP) ## ruff (lint, format check, complexity <= 15) and mypy (typed defs) over the package and tests
+	$(VENV)/bin/ruff check ddpg_uav tests
+	$(VENV)/bin/ruff format --check ddpg_uav tests
+	$(VENV)/bin/mypy
+
+test: lint $(CLUSTER_STAMP) $(BENCH_STAMP) ## make lint, then the whole test suite, every extra installed (incl. the documented commands)
 	$(PY) -m pytest -q
+
+test-fast: $(STAMP) ## the suite without the tests marked slow (learning runs, the documented commands): a few minutes
+	$(PY) -m pytest -q -m "not slow"
 
 train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_steps=50000"
 	$(PY) -m ddpg_uav.train task=$(TASK) $(ARGS)

@@ -1,12 +1,13 @@
 """Results across seeds of a sweep: ``python -m ddpg_uav.aggregate outputs/multirun/position/<time>``.
 
 Reads every job dir of a Hydra multirun (``<dir>/<job num>/``, found by its ``.hydra/overrides.yaml``): the test
-metrics of ``eval/metrics.json`` (the run's ``checkpoints/best.pt``, the policy ``make eval RUN=<job>`` loads) and the rolling training success rate (``charts/success_rate`` vs step, from the
-TensorBoard events). Jobs are grouped by their overrides less ``seed``; each group gets the mean, standard
-deviation and 95% interval of the mean (Student t over seeds) of the test success rate and the time-to-goal
-ratio, and the steps and wall seconds until the rolling success first reached 95%. Writes into
-``<dir>/aggregate/``: ``summary.csv``, ``summary.md`` (the table and the failed jobs with their error line),
-``jobs.csv`` (one row per job) and ``learning_curves.png`` (mean and a +-1 std band over seeds per group).
+metrics of ``eval/metrics.json`` (the run's ``checkpoints/best.pt``, the policy ``make eval RUN=<job>`` loads) and the
+rolling training success rate (``charts/success_rate`` vs step, from the TensorBoard events). Jobs are grouped by
+their overrides less ``seed``; each group gets the mean, standard deviation and 95% interval of the mean (Student t
+over seeds) of the test success rate and the time-to-goal ratio, and the steps and wall seconds until the rolling
+success first reached 95%. Writes into ``<dir>/aggregate/``: ``summary.csv``, ``summary.md`` (the table and the failed
+jobs with their error line), ``jobs.csv`` (one row per job) and ``learning_curves.png`` (mean and a +-1 std band over
+seeds per group).
 
 A job without metrics (failed, cut off, still running) is listed with its error line and left out of the
 statistics; it never stops the aggregate.
@@ -20,27 +21,54 @@ import json
 import math
 import re
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Optional
 
 import numpy as np
 import yaml
 
-from ddpg_uav.sweep import FINAL_METRICS, read_status
+from ddpg_uav.errors import AggregateError
+from ddpg_uav.rundir import FINAL_METRICS, read_status
 
 CURVE_TAG = "charts/success_rate"
 SUCCESS_THRESHOLD = 0.95
 OUT_SUBDIR = "aggregate"
 # Two-sided 95% Student t quantiles t_{0.975, df} for df = 1..30; beyond, the Cornish-Fisher expansion below.
-_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
-         2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
-         2.045, 2.042)
+_T975 = (
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+)
 _Z975 = 1.959963984540054
-
-
-class AggregateError(ValueError):
-    """Nothing to aggregate (not a multirun dir); the message is one line."""
 
 
 def t_quantile_975(df: int) -> float:
@@ -124,8 +152,11 @@ def read_curve(job_dir: Path, tag: str = CURVE_TAG) -> Optional[Curve]:
         t0 = acc.FirstEventTimestamp()
     except ValueError:
         t0 = events[0].wall_time
-    return Curve(np.array([e.step for e in events], dtype=float), np.array([e.value for e in events], dtype=float),
-                 np.array([e.wall_time - t0 for e in events], dtype=float))
+    return Curve(
+        np.array([e.step for e in events], dtype=float),
+        np.array([e.value for e in events], dtype=float),
+        np.array([e.wall_time - t0 for e in events], dtype=float),
+    )
 
 
 def first_crossing(curve: Curve, threshold: float) -> tuple[Optional[float], Optional[float]]:
@@ -198,11 +229,30 @@ def group_labels(jobs: Sequence[Job]) -> dict[tuple[str, ...], str]:
 
 
 SUMMARY_COLUMNS = (
-    "group", "seeds", "failed", "success_rate_mean", "success_rate_std", "success_rate_ci95_low",
-    "success_rate_ci95_high", "time_ratio_mean", "time_ratio_std", "time_ratio_ci95_low", "time_ratio_ci95_high",
-    "reached_95", "steps_to_95_mean", "steps_to_95_std", "wall_s_to_95_mean", "wall_s_to_95_std",
-    "mean_return_mean", "mean_return_std",
+    "group",
+    "seeds",
+    "failed",
+    "success_rate_mean",
+    "success_rate_std",
+    "success_rate_ci95_low",
+    "success_rate_ci95_high",
+    "time_ratio_mean",
+    "time_ratio_std",
+    "time_ratio_ci95_low",
+    "time_ratio_ci95_high",
+    "reached_95",
+    "steps_to_95_mean",
+    "steps_to_95_std",
+    "wall_s_to_95_mean",
+    "wall_s_to_95_std",
+    "mean_return_mean",
+    "mean_return_std",
 )
+
+
+def _finished_metric(done: Sequence[Job], key: str) -> list[float]:
+    """``key`` of each finished job's test metrics, where it is recorded."""
+    return [float(j.metrics[key]) for j in done if j.metrics and j.metrics.get(key) is not None]
 
 
 def summarize_groups(jobs: Sequence[Job], threshold: float = SUCCESS_THRESHOLD) -> list[dict[str, Any]]:
@@ -213,26 +263,32 @@ def summarize_groups(jobs: Sequence[Job], threshold: float = SUCCESS_THRESHOLD) 
         members = [j for j in jobs if j.group == group]
         done = [j for j in members if j.ok]
 
-        def metric(key: str) -> list[float]:
-            return [float(j.metrics[key]) for j in done if j.metrics.get(key) is not None]  # type: ignore[union-attr]
-
-        sr = mean_std_ci(metric("success_rate"))
-        tr = mean_std_ci(metric("time_ratio_mean"))
+        sr = mean_std_ci(_finished_metric(done, "success_rate"))
+        tr = mean_std_ci(_finished_metric(done, "time_ratio_mean"))
         reached = [j for j in done if j.steps_to_threshold is not None]
-        steps = mean_std_ci([j.steps_to_threshold for j in reached])  # type: ignore[misc]
-        wall = mean_std_ci([j.wall_to_threshold for j in reached])  # type: ignore[misc]
-        ret = mean_std_ci(metric("mean_return"))
+        steps = mean_std_ci([j.steps_to_threshold for j in reached if j.steps_to_threshold is not None])
+        wall = mean_std_ci([j.wall_to_threshold for j in reached if j.wall_to_threshold is not None])
+        ret = mean_std_ci(_finished_metric(done, "mean_return"))
         row: dict[str, Any] = {
-            "group": label, "seeds": len(done), "failed": len(members) - len(done),
-            "success_rate_mean": sr[0], "success_rate_std": sr[1],
+            "group": label,
+            "seeds": len(done),
+            "failed": len(members) - len(done),
+            "success_rate_mean": sr[0],
+            "success_rate_std": sr[1],
             # a rate lives in [0, 1]: the t interval is clipped there
             "success_rate_ci95_low": max(sr[2], 0.0) if np.isfinite(sr[2]) else sr[2],
             "success_rate_ci95_high": min(sr[3], 1.0) if np.isfinite(sr[3]) else sr[3],
-            "time_ratio_mean": tr[0], "time_ratio_std": tr[1], "time_ratio_ci95_low": tr[2],
+            "time_ratio_mean": tr[0],
+            "time_ratio_std": tr[1],
+            "time_ratio_ci95_low": tr[2],
             "time_ratio_ci95_high": tr[3],
-            "reached_95": f"{len(reached)}/{len(done)}", "steps_to_95_mean": steps[0], "steps_to_95_std": steps[1],
-            "wall_s_to_95_mean": wall[0], "wall_s_to_95_std": wall[1],
-            "mean_return_mean": ret[0], "mean_return_std": ret[1],
+            "reached_95": f"{len(reached)}/{len(done)}",
+            "steps_to_95_mean": steps[0],
+            "steps_to_95_std": steps[1],
+            "wall_s_to_95_mean": wall[0],
+            "wall_s_to_95_std": wall[1],
+            "mean_return_mean": ret[0],
+            "mean_return_std": ret[1],
         }
         rows.append(row)
     return rows
@@ -257,6 +313,7 @@ def write_csv(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]
 
 def markdown(rows: Sequence[dict[str, Any]], jobs: Sequence[Job], sweep_dir: Path, threshold: float) -> str:
     """The summary table and the failed jobs, as Markdown."""
+
     def pm(row: dict[str, Any], key: str) -> str:
         mean, std = row[f"{key}_mean"], row[f"{key}_std"]
         if math.isnan(mean):
@@ -269,19 +326,23 @@ def markdown(rows: Sequence[dict[str, Any]], jobs: Sequence[Job], sweep_dir: Pat
 
     pct = f"{threshold:.0%}"
     lines = [
-        f"# Sweep {sweep_dir}", "",
+        f"# Sweep {sweep_dir}",
+        "",
         f"{len(jobs)} jobs, {sum(j.ok for j in jobs)} finished. Test success and time-to-goal ratio of each job's "
         f"checkpoints/best.pt (eval/metrics.json). Mean ± std over seeds; 95% interval of the mean "
         f"(Student t); time to {pct}: first logged step at which the rolling training success rate reached {pct} "
-        f"(seeds that reached it / finished seeds).", "",
+        f"(seeds that reached it / finished seeds).",
+        "",
         f"| group | seeds | failed | success rate | 95% CI | time-to-goal ratio | 95% CI | reached {pct} "
         f"| steps to {pct} | wall s to {pct} |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['group']} | {r['seeds']} | {r['failed']} | {pm(r, 'success_rate')} | "
-                     f"{ci(r, 'success_rate')} | {pm(r, 'time_ratio')} | {ci(r, 'time_ratio')} | {r['reached_95']} | "
-                     f"{pm(r, 'steps_to_95')} | {pm(r, 'wall_s_to_95')} |")
+        lines.append(
+            f"| {r['group']} | {r['seeds']} | {r['failed']} | {pm(r, 'success_rate')} | "
+            f"{ci(r, 'success_rate')} | {pm(r, 'time_ratio')} | {ci(r, 'time_ratio')} | {r['reached_95']} | "
+            f"{pm(r, 'steps_to_95')} | {pm(r, 'wall_s_to_95')} |"
+        )
     failed = [j for j in jobs if not j.ok]
     if failed:
         lines += ["", "## Failed jobs", ""]
@@ -330,12 +391,24 @@ def plot_curves(path: Path, jobs: Sequence[Job], tag: str = CURVE_TAG) -> Option
     return path
 
 
-JOB_COLUMNS = ("job", "status", "seed", "group", "success_rate", "time_ratio_mean", "mean_return", "steps_to_95",
-               "wall_s_to_95", "train_wall_time_s", "error")
+JOB_COLUMNS = (
+    "job",
+    "status",
+    "seed",
+    "group",
+    "success_rate",
+    "time_ratio_mean",
+    "mean_return",
+    "steps_to_95",
+    "wall_s_to_95",
+    "train_wall_time_s",
+    "error",
+)
 
 
-def aggregate(sweep_dir: Path, out_dir: Optional[Path] = None, tag: str = CURVE_TAG,
-              threshold: float = SUCCESS_THRESHOLD) -> dict[str, Any]:
+def aggregate(
+    sweep_dir: Path, out_dir: Optional[Path] = None, tag: str = CURVE_TAG, threshold: float = SUCCESS_THRESHOLD
+) -> dict[str, Any]:
     """Aggregate a multirun dir; return ``{"rows", "jobs", "paths"}``. Raises :class:`AggregateError` if
     ``sweep_dir`` holds no Hydra job."""
     if not sweep_dir.is_dir():
@@ -350,13 +423,22 @@ def aggregate(sweep_dir: Path, out_dir: Optional[Path] = None, tag: str = CURVE_
     out = out_dir or sweep_dir / OUT_SUBDIR
     out.mkdir(parents=True, exist_ok=True)
     labels = group_labels(jobs)
-    job_rows = [{
-        "job": j.name, "status": "ok" if j.ok else "failed", "seed": j.seed, "group": labels[j.group],
-        "success_rate": (j.metrics or {}).get("success_rate"), "time_ratio_mean": (j.metrics or {}).get("time_ratio_mean"),
-        "mean_return": (j.metrics or {}).get("mean_return"), "steps_to_95": j.steps_to_threshold,
-        "wall_s_to_95": j.wall_to_threshold, "train_wall_time_s": (j.metrics or {}).get("train_wall_time_s"),
-        "error": j.error or "",
-    } for j in jobs]
+    job_rows = [
+        {
+            "job": j.name,
+            "status": "ok" if j.ok else "failed",
+            "seed": j.seed,
+            "group": labels[j.group],
+            "success_rate": (j.metrics or {}).get("success_rate"),
+            "time_ratio_mean": (j.metrics or {}).get("time_ratio_mean"),
+            "mean_return": (j.metrics or {}).get("mean_return"),
+            "steps_to_95": j.steps_to_threshold,
+            "wall_s_to_95": j.wall_to_threshold,
+            "train_wall_time_s": (j.metrics or {}).get("train_wall_time_s"),
+            "error": j.error or "",
+        }
+        for j in jobs
+    ]
     paths = [write_csv(out / "summary.csv", rows, SUMMARY_COLUMNS), write_csv(out / "jobs.csv", job_rows, JOB_COLUMNS)]
     md = out / "summary.md"
     md.write_text(markdown(rows, jobs, sweep_dir, threshold))
@@ -372,8 +454,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("sweep_dir", type=Path, help="a multirun dir: outputs/multirun/<task>/<time>")
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: <sweep_dir>/aggregate)")
     parser.add_argument("--tag", default=CURVE_TAG, help=f"TensorBoard scalar of the curves (default {CURVE_TAG})")
-    parser.add_argument("--threshold", type=float, default=SUCCESS_THRESHOLD,
-                        help="success rate whose first crossing is timed (default 0.95)")
+    parser.add_argument(
+        "--threshold",
+        type=float,
+        default=SUCCESS_THRESHOLD,
+        help="success rate whose first crossing is timed (default 0.95)",
+    )
     args = parser.parse_args(argv)
     try:
         result = aggregate(args.sweep_dir, args.out, args.tag, args.threshold)

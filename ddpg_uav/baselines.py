@@ -1,4 +1,4 @@
-"""Hand-written baseline policies for both tasks (issue 5), evaluated on the same starts as the learned policies.
+"""Hand-written baseline policies for both tasks, evaluated on the same starts as the learned policies.
 
 Every policy maps a batch of observations (and the env's info dict, unused: see below) to normalised actions
 a in [-1, 1], shape (N, 1), float32, with Na = a * Na_max.  Sign convention (team contract): Na > 0 is a right
@@ -17,7 +17,8 @@ Policies are stateless, vectorised over envs, and hold no global RNG.
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar, Mapping, Optional, Protocol
+from collections.abc import Mapping
+from typing import Any, ClassVar, Optional, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -103,7 +104,7 @@ class BaselinePolicy:
     TASKS_SUPPORTED: ClassVar[tuple[str, ...]] = TASKS
 
     @classmethod
-    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> "BaselinePolicy":
+    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> BaselinePolicy:
         raise NotImplementedError
 
     def __call__(self, obs: NDArray[np.floating], info: Optional[Mapping[str, Any]] = None) -> NDArray[np.float32]:
@@ -119,7 +120,7 @@ class RandomPolicy(BaselinePolicy):
         self.rng = rng
 
     @classmethod
-    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> "RandomPolicy":
+    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> RandomPolicy:
         if rng is None:
             raise ValueError("the random baseline needs rng (a numpy.random.Generator)")
         return cls(rng)
@@ -132,7 +133,7 @@ class RandomPolicy(BaselinePolicy):
 
 
 class PurePursuit(BaselinePolicy):
-    """Turn at full rate toward the goal, then fly straight (issue 5).
+    """Turn at full rate toward the goal, then fly straight.
 
     The goal is the target bearing delta_psi_T (eq. 7) for the position task and the heading error delta_psi_c
     (eq. 9) for the attitude task: a = clip(-delta / (w dt), -1, 1), so within one step's turn w dt of alignment
@@ -148,7 +149,7 @@ class PurePursuit(BaselinePolicy):
         self.step_turn = _step_turn(params)
 
     @classmethod
-    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> "PurePursuit":
+    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> PurePursuit:
         return cls(params, task)
 
     def __call__(self, obs: NDArray[np.floating], info: Optional[Mapping[str, Any]] = None) -> NDArray[np.float32]:
@@ -186,7 +187,7 @@ class ProportionalNavigation(BaselinePolicy):
         self._scale = gain * float(params.speed) ** 2 / (float(params.g) * float(params.na_max))
 
     @classmethod
-    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> "ProportionalNavigation":
+    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> ProportionalNavigation:
         return cls(params)
 
     def __call__(self, obs: NDArray[np.floating], info: Optional[Mapping[str, Any]] = None) -> NDArray[np.float32]:
@@ -213,7 +214,7 @@ class BangBang(BaselinePolicy):
         self.step_turn = _step_turn(params)
 
     @classmethod
-    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> "BangBang":
+    def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> BangBang:
         return cls(params)
 
     def __call__(self, obs: NDArray[np.floating], info: Optional[Mapping[str, Any]] = None) -> NDArray[np.float32]:
@@ -236,9 +237,7 @@ def baselines_for(task: str) -> list[str]:
     return [name for name, cls in BASELINES.items() if task in cls.TASKS_SUPPORTED]
 
 
-def make_baseline(
-    name: str, task: str, params: Any, rng: Optional[np.random.Generator] = None
-) -> BaselinePolicy:
+def make_baseline(name: str, task: str, params: Any, rng: Optional[np.random.Generator] = None) -> BaselinePolicy:
     """Build baseline `name` for `task` from the env params (speed, na_max, dt, g; d_max for PN).
 
     Raises:

@@ -12,17 +12,17 @@ from __future__ import annotations
 import os
 import pickle
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Optional
 
 import torch
 
+from ddpg_uav.errors import CheckpointError, RunDirError  # noqa: F401  (RunDirError: re-exported)
+from ddpg_uav.rundir import check_writable  # noqa: F401  (re-exported)
+
 FORMAT_VERSION = 1
 KIND = "ddpg-uav-checkpoint"
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be used: unsafe, corrupt, of another format, or of another shape."""
 
 
 def save_checkpoint(payload: dict[str, Any], path: Path) -> Path:
@@ -72,8 +72,12 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
 
 def task_shape(task: str, obs_dim: int, action_dim: int, hidden_sizes: Sequence[int]) -> dict[str, Any]:
     """The ``"shape"`` section of a checkpoint: what a network loaded from it must match."""
-    return {"task": str(task), "obs_dim": int(obs_dim), "action_dim": int(action_dim),
-            "hidden_sizes": [int(h) for h in hidden_sizes]}
+    return {
+        "task": str(task),
+        "obs_dim": int(obs_dim),
+        "action_dim": int(action_dim),
+        "hidden_sizes": [int(h) for h in hidden_sizes],
+    }
 
 
 def checkpoint_shape(data: dict[str, Any]) -> dict[str, Any]:
@@ -91,8 +95,10 @@ def checkpoint_shape(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def _describe(shape: dict[str, Any]) -> str:
-    return (f"task {shape['task']}, obs {shape['obs_dim']}, action {shape['action_dim']}, "
-            f"hidden {list(shape['hidden_sizes'])}")
+    return (
+        f"task {shape['task']}, obs {shape['obs_dim']}, action {shape['action_dim']}, "
+        f"hidden {list(shape['hidden_sizes'])}"
+    )
 
 
 def check_compatible(
@@ -111,23 +117,3 @@ def check_compatible(
     wanted = task_shape(task if task is not None else saved["task"], obs_dim, action_dim, hidden_sizes)
     if any(saved.get(key) != value for key, value in wanted.items()):
         raise CheckpointError(f"{source} holds ({_describe(saved)}), which does not fit ({_describe(wanted)})")
-
-
-class RunDirError(OSError):
-    """The run directory or a checkpoint in it cannot be written; the message is one line."""
-
-
-def check_writable(directory: Path) -> None:
-    """Create ``directory`` if needed and prove a file can be written in it; else one-line :class:`RunDirError`.
-
-    A real write, not ``os.access``: we may run as root (access says yes to everything) and the path may
-    lie under a regular file or in /proc, which no permission bit describes.
-    """
-    directory = Path(directory)
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=directory):
-            pass
-    except OSError as err:
-        reason = err.strerror or str(err)
-        raise RunDirError(f"cannot write the run directory {directory}: {reason}") from None

@@ -15,19 +15,21 @@ import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
+import gymnasium as gym
+import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from ddpg_uav.agent.ddpg import AgentConfig
+from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.params import AttitudeParams, PositionParams, RewardForm, TurnModel
+from ddpg_uav.errors import CheckpointError, ConfigError
+
+UAVParams = Union[PositionParams, AttitudeParams]
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "conf"  # the repo's conf/ (editable install)
-
-
-class ConfigError(ValueError):
-    """A configuration value outside its allowed range; the message is one line naming the key."""
 
 
 class TaskName(str, Enum):
@@ -45,7 +47,7 @@ class TaskName(str, Enum):
     def __str__(self) -> str:
         return str(self.value)
 
-    __format__ = str.__format__
+    __format__ = str.__format__  # type: ignore[assignment]  # str's formatting, not Enum's member name
 
 
 @dataclass
@@ -134,8 +136,11 @@ class Config:
     device: str = "auto"
 
 
-_TASK_SCHEMAS = {TaskName.POSITION: PositionTaskConfig, TaskName.ATTITUDE: AttitudeTaskConfig,
-                 TaskName.GYM: GymTaskConfig}
+_TASK_SCHEMAS = {
+    TaskName.POSITION: PositionTaskConfig,
+    TaskName.ATTITUDE: AttitudeTaskConfig,
+    TaskName.GYM: GymTaskConfig,
+}
 
 
 def task_config_from_plain(values: dict[str, Any]) -> Any:
@@ -145,6 +150,65 @@ def task_config_from_plain(values: dict[str, Any]) -> Any:
     except ValueError:
         raise ValueError(f"unknown task {values.get('name')!r}") from None
     return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), values))
+
+
+def agent_config_from_plain(values: dict[str, Any]) -> AgentConfig:
+    """Rebuild a typed :class:`AgentConfig` (enums included) from the plain dict a checkpoint stores."""
+    merged = OmegaConf.merge(OmegaConf.structured(AgentConfig), values)
+    return OmegaConf.to_object(merged)  # type: ignore[return-value]
+
+
+def config_from_plain(plain: dict[str, Any]) -> Config:
+    """The typed config a checkpoint's plain ``"config"`` describes (keys added since it was written get defaults)."""
+    try:
+        return Config(
+            task=task_config_from_plain(plain["task"]),
+            agent=agent_config_from_plain(plain["agent"]),
+            train=OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), plain["train"])),  # type: ignore[arg-type]
+            eval=OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(EvalConfig), plain["eval"])),  # type: ignore[arg-type]
+            seed=int(plain["seed"]),
+            device=str(plain["device"]),
+        )
+    except (KeyError, ValueError, TypeError) as err:  # omegaconf's errors are ValueErrors
+        message = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise CheckpointError(f"the checkpoint's config cannot be read: {message}") from None
+
+
+def task_name(task_cfg: Any) -> str:
+    """``position``, ``attitude`` or ``gym``: the name of a task config (typed or plain)."""
+    name = task_cfg.name
+    return name.value if hasattr(name, "value") else str(name)
+
+
+def task_params(task_cfg: Any) -> UAVParams | None:
+    """The params object of a UAV task config (validated by its constructor); None for ``task=gym``."""
+    env_type = VECTOR_ENVS.get(task_name(task_cfg))
+    if env_type is None:
+        return None
+    params_type = env_type.params_type
+    values = {f.name: getattr(task_cfg, f.name) for f in dataclasses.fields(params_type)}
+    return params_type(**values)  # type: ignore[return-value]  # params_type is PositionParams or AttitudeParams
+
+
+def mirror_signs(task_cfg: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """(observation signs, action signs) of the task's left-right mirror symmetry
+    (``UAVVectorEnv.mirror_signs``) as float32 arrays; None for ``task=gym``, which declares none."""
+    env_type = VECTOR_ENVS.get(task_name(task_cfg))
+    if env_type is None:
+        return None
+    obs_signs, action_signs = env_type.mirror_signs
+    return np.asarray(obs_signs, np.float32), np.asarray(action_signs, np.float32)
+
+
+def check_env_id(task_cfg: Any) -> None:
+    """``task=gym``: refuse an unregistered ``task.env_id`` before any work (one-line :class:`ConfigError`)."""
+    if task_name(task_cfg) in VECTOR_ENVS:
+        return
+    try:
+        gym.spec(task_cfg.env_id)
+    except gym.error.Error as err:
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ConfigError(f"task.env_id {task_cfg.env_id!r} is not a registered Gymnasium env: {reason}") from None
 
 
 def register_configs() -> None:
@@ -169,8 +233,9 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
     if train.max_episodes is not None:
         _require(train.max_episodes >= 1, "train.max_episodes", ">= 1 or null", train.max_episodes)
     if train.stop_at_success is not None:
-        _require(0.0 < train.stop_at_success <= 1.0, "train.stop_at_success", "in (0, 1] or null",
-                 train.stop_at_success)
+        _require(
+            0.0 < train.stop_at_success <= 1.0, "train.stop_at_success", "in (0, 1] or null", train.stop_at_success
+        )
     if train.updates_per_step is not None:
         _require(train.updates_per_step >= 0, "train.updates_per_step", ">= 0 or null", train.updates_per_step)
     for key in ("log_every", "eval_every", "eval_episodes", "checkpoint_every", "success_window"):
@@ -191,32 +256,47 @@ def _check_eval(ev: EvalConfig) -> None:
         value = getattr(ev, key)
         _require(value >= 1, f"eval.{key}", ">= 1", value)
     _require(ev.seed_offset >= 0, "eval.seed_offset", ">= 0", ev.seed_offset)
-    _require(ev.validation_seed_offset >= 0 and ev.validation_seed_offset != ev.seed_offset,
-             "eval.validation_seed_offset", f">= 0 and != eval.seed_offset ({ev.seed_offset})",
-             ev.validation_seed_offset)
+    _require(
+        ev.validation_seed_offset >= 0 and ev.validation_seed_offset != ev.seed_offset,
+        "eval.validation_seed_offset",
+        f">= 0 and != eval.seed_offset ({ev.seed_offset})",
+        ev.validation_seed_offset,
+    )
 
 
 def _check_task_against_agent_and_train(typed: Config) -> None:
     """The rules that tie a UAV task's own keys to the agent's and the loop's."""
-    from ddpg_uav.tasks import mirror_signs  # the task module imports this one
-
     task, mirror = typed.task, typed.train.mirror_transitions
-    _require(not mirror or mirror_signs(task) is not None, "train.mirror_transitions",
-             "false for task=gym (a generic env declares no mirror symmetry)", mirror)
+    _require(
+        not mirror or mirror_signs(task) is not None,
+        "train.mirror_transitions",
+        "false for task=gym (a generic env declares no mirror symmetry)",
+        mirror,
+    )
     if not hasattr(task, "turn_model"):
-        _require(typed.train.stop_at_success is None, "train.stop_at_success",
-                 "null for task=gym (a generic env has no success rate)", typed.train.stop_at_success)
+        _require(
+            typed.train.stop_at_success is None,
+            "train.stop_at_success",
+            "null for task=gym (a generic env has no success rate)",
+            typed.train.stop_at_success,
+        )
         return
     # Under the printed mapping (eq. 5) N_a -> -N_a flips a pitch-up into a pitch-down, not a left turn into a
     # right one: the mirrored transitions would be flights that never happen.
-    _require(not mirror or TurnModel(task.turn_model) is TurnModel.COORDINATED, "train.mirror_transitions",
-             "false with task.turn_model=paper (N_a -> -N_a is no left-right mirror of the printed mapping)", mirror)
+    _require(
+        not mirror or TurnModel(task.turn_model) is TurnModel.COORDINATED,
+        "train.mirror_transitions",
+        "false with task.turn_model=paper (N_a -> -N_a is no left-right mirror of the printed mapping)",
+        mirror,
+    )
     # Potential-based shaping keeps the optimal policy only when its discount is the agent's (Ng et al. 1999);
     # the task configs set task.shaping_gamma to ${agent.gamma}, so this fires only on an explicit other value.
     if RewardForm(task.reward) is RewardForm.SHAPED and task.shaping_gamma != typed.agent.gamma:
-        raise ConfigError(f"task.shaping_gamma must equal agent.gamma ({typed.agent.gamma}) under task.reward=shaped "
-                          f"(potential-based shaping keeps the optimal policy only with the agent's discount), "
-                          f"got {task.shaping_gamma!r}: leave it unset, it follows agent.gamma")
+        raise ConfigError(
+            f"task.shaping_gamma must equal agent.gamma ({typed.agent.gamma}) under task.reward=shaped "
+            f"(potential-based shaping keeps the optimal policy only with the agent's discount), "
+            f"got {task.shaping_gamma!r}: leave it unset, it follows agent.gamma"
+        )
 
 
 def _check_device(device: str) -> None:
@@ -260,8 +340,6 @@ def validate(cfg: DictConfig | Config) -> Config:
     else:
         typed = cfg
         _validated_agent(typed.agent)
-    from ddpg_uav.tasks import check_env_id, task_params  # the task module imports this one
-
     try:
         task_params(typed.task)
     except ValueError as err:
@@ -288,4 +366,4 @@ def to_plain(cfg: Any) -> dict[str, Any]:
     """The config as plain data (enums as their values): what checkpoints and metrics.json store."""
     if dataclasses.is_dataclass(cfg):
         cfg = OmegaConf.structured(cfg)
-    return _plain_values(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[return-value]
+    return _plain_values(OmegaConf.to_container(cfg, resolve=True))

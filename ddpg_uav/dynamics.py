@@ -194,17 +194,17 @@ def rk4_inplace(
 
 
 def _check_step_args(dt: float, substeps: int) -> None:
-    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)) or not (
-        np.isfinite(dt) and dt > 0
+    if (
+        isinstance(dt, bool)
+        or not isinstance(dt, (int, float, np.floating, np.integer))
+        or not (np.isfinite(dt) and dt > 0)
     ):
         raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
 
 
-def rk4_step(
-    state: npt.ArrayLike, control: npt.ArrayLike, dt: float, substeps: int = 1, g: float = G
-) -> FloatArray:
+def rk4_step(state: npt.ArrayLike, control: npt.ArrayLike, dt: float, substeps: int = 1, g: float = G) -> FloatArray:
     """One decision step of eq. (3): classical RK4 with the control held over ``dt``, in ``substeps`` sub-steps.
 
     Args:

@@ -108,8 +108,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         raise CheckpointError(f"{checkpoint_path}: {err}") from None
     explicit = _explicit_override("task")
     if explicit is not None and explicit != task_name(task_cfg):
-        raise ConfigError(f"task={explicit} was asked for, but {checkpoint_path} holds a policy of task "
-                          f"{task_name(task_cfg)}")
+        raise ConfigError(
+            f"task={explicit} was asked for, but {checkpoint_path} holds a policy of task {task_name(task_cfg)}"
+        )
     policy: PolicyFn = load_policy(checkpoint_path)
     if ev.out_dir is not None:
         out_dir = Path(ev.out_dir)
@@ -121,8 +122,12 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     seed = evaluation_seed(checkpoint, typed.seed, _explicit_override("seed") is not None) + ev.seed_offset
     started = time.perf_counter()
     results = run_episodes(policy, task_cfg, ev.episodes, seed, ev.num_envs, ev.figure_episodes)
-    extra = {**report_label(checkpoint_path, kind), "seed": seed, "shipped": kind == "shipped",
-             "wall_time_s": time.perf_counter() - started}
+    extra = {
+        **report_label(checkpoint_path, kind),
+        "seed": seed,
+        "shipped": kind == "shipped",
+        "wall_time_s": time.perf_counter() - started,
+    }
     metrics, paths = write_report(out_dir, task_cfg, results, extra)
     print(format_summary(metrics))
     for path in paths:

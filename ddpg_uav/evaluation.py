@@ -3,27 +3,16 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable, Optional
+from typing import Any, Optional
 
 import numpy as np
 
-from ddpg_uav.tasks import make_vector_env, task_name, task_params
+from ddpg_uav.tasks import Task, as_task
+from ddpg_uav.trajectory import Trajectory
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
-
-
-@dataclass
-class Trajectory:
-    """One recorded test episode: aircraft states s_0..s_T (T+1 rows), env actions and rewards a_1..a_T,
-    r_1..r_T, and its target."""
-
-    states: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    target: np.ndarray
-    success: bool
-    dt: float
 
 
 @dataclass
@@ -44,8 +33,9 @@ class EpisodeResults:
     dt: float = 1.0  # seconds per decision
 
 
-def command_activity(variation: np.ndarray, sign_flips: np.ndarray, steps: np.ndarray, dt: float
-                     ) -> dict[str, np.ndarray]:
+def command_activity(
+    variation: np.ndarray, sign_flips: np.ndarray, steps: np.ndarray, dt: float
+) -> dict[str, np.ndarray]:
     """Per-episode smoothness of the lateral overload command N_a over an episode of ``steps`` decisions.
 
     - ``command_total_variation`` = sum_t abs(N_a,t - N_a,t-1) (N_a units);
@@ -59,8 +49,11 @@ def command_activity(variation: np.ndarray, sign_flips: np.ndarray, steps: np.nd
     with np.errstate(divide="ignore", invalid="ignore"):
         rate = np.where(pairs > 0, variation / (pairs * dt), 0.0)
         flips = np.where(pairs > 0, sign_flips / pairs, 0.0)
-    return {"command_total_variation": np.asarray(variation, dtype=np.float64), "command_rate": rate,
-            "command_sign_flip_fraction": flips}
+    return {
+        "command_total_variation": np.asarray(variation, dtype=np.float64),
+        "command_rate": rate,
+        "command_sign_flip_fraction": flips,
+    }
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
@@ -80,77 +73,105 @@ def error_key(task: str) -> Optional[str]:
 
 def run_episodes(
     policy: PolicyFn,
-    task_cfg: Any,
+    task: Task | Any,
     episodes: int,
     seed: int,
     num_envs: int = 1_000,
     record: int = 4,
 ) -> EpisodeResults:
-    """Run ``episodes`` test episodes, ``num_envs`` side by side, each env's first episode counted once.
+    """Run ``episodes`` test episodes of ``task`` (a :class:`Task` or its config), ``num_envs`` side by side,
+    each env's first episode counted once.
 
     Episode k of chunk c starts from ``reset(seed=seed + c)``: the same seed gives the same starts.
     The first ``record`` episodes are kept whole for the figures.
     """
-    name = task_name(task_cfg)
-    key = error_key(name)
-    params = task_params(task_cfg)
-    dt = float(params.dt) if params is not None else 1.0
+    task = as_task(task)
     chunks: list[dict[str, np.ndarray]] = []
     trajectories: list[Trajectory] = []
     done_so_far = 0
     for chunk in range(math.ceil(episodes / num_envs)):
         n = min(num_envs, episodes - done_so_far)
-        env = make_vector_env(task_cfg, n)
-        try:
-            obs, info = env.reset(seed=seed + chunk)
-            out = {"returns": np.zeros(n), "steps": np.zeros(n, dtype=np.int64)}
-            if key is not None:
-                out.update(success=np.zeros(n, dtype=bool), final_error=np.zeros(n),
-                           start_states=np.array(info["state"], dtype=np.float64),
-                           targets=np.array(info["target"], dtype=np.float64))
-                out.update(command_variation=np.zeros(n), command_sign_flips=np.zeros(n, dtype=np.int64))
-                previous_na = np.zeros(n)
-            n_rec = min(max(record - len(trajectories), 0), n) if key is not None else 0
-            rec_states = [[info["state"][i].copy()] for i in range(n_rec)]
-            rec_rewards: list[list[float]] = [[] for _ in range(n_rec)]
-            rec_actions: list[list[np.ndarray]] = [[] for _ in range(n_rec)]
-            active = np.ones(n, dtype=bool)
-            while active.any():
-                action = policy(obs)
-                if key is not None:  # N_a as the env applies it: a clipped to [-1, 1], times na_max
-                    na = params.na_max * np.clip(np.asarray(action, dtype=np.float64)[:, 0], -1.0, 1.0)
-                    paired = active & (out["steps"] > 0)
-                    out["command_variation"][paired] += np.abs(na - previous_na)[paired]
-                    out["command_sign_flips"][paired] += (na * previous_na < 0.0)[paired]
-                    previous_na = na
-                obs, reward, terminated, truncated, info = env.step(action)
-                out["returns"][active] += reward[active]
-                out["steps"][active] += 1
-                for i in range(n_rec):
-                    if active[i]:
-                        rec_states[i].append(info["state"][i].copy())
-                        rec_rewards[i].append(float(reward[i]))
-                        rec_actions[i].append(np.array(action[i], dtype=np.float64))
-                ended = (terminated | truncated) & active
-                if key is not None and ended.any():
-                    out["success"][ended] = info["success"][ended]
-                    out["final_error"][ended] = info[key][ended]
-                active &= ~ended
-            for i in range(n_rec):
-                trajectories.append(Trajectory(np.array(rec_states[i]), np.array(rec_actions[i]),
-                                               np.array(rec_rewards[i]),
-                                               out["targets"][i], bool(out["success"][i]), dt))
-        finally:
-            env.close()
+        n_rec = min(max(record - len(trajectories), 0), n) if task.is_uav else 0
+        out, recorded = _run_chunk(policy, task, n, seed + chunk, n_rec)
         chunks.append(out)
+        trajectories += recorded
         done_so_far += n
 
     def cat(field: str) -> Optional[np.ndarray]:
         return np.concatenate([c[field] for c in chunks]) if field in chunks[0] else None
 
-    return EpisodeResults(cat("returns"), cat("steps"), cat("success"), cat("final_error"),
-                          cat("start_states"), cat("targets"), trajectories, cat("command_variation"),
-                          cat("command_sign_flips"), dt)
+    return EpisodeResults(
+        np.concatenate([c["returns"] for c in chunks]),
+        np.concatenate([c["steps"] for c in chunks]),
+        cat("success"),
+        cat("final_error"),
+        cat("start_states"),
+        cat("targets"),
+        trajectories,
+        cat("command_variation"),
+        cat("command_sign_flips"),
+        task.dt,
+    )
+
+
+def _run_chunk(
+    policy: PolicyFn, task: Task, n: int, seed: int, n_rec: int
+) -> tuple[dict[str, np.ndarray], list[Trajectory]]:
+    """``n`` episodes side by side from ``reset(seed=seed)``, the first ``n_rec`` of them recorded whole."""
+    key, params = error_key(task.name), task.params
+    env = task.make_vector_env(n)
+    try:
+        obs, info = env.reset(seed=seed)
+        out = {"returns": np.zeros(n), "steps": np.zeros(n, dtype=np.int64)}
+        if params is not None:
+            out.update(
+                success=np.zeros(n, dtype=bool),
+                final_error=np.zeros(n),
+                start_states=np.array(info["state"], dtype=np.float64),
+                targets=np.array(info["target"], dtype=np.float64),
+                command_variation=np.zeros(n),
+                command_sign_flips=np.zeros(n, dtype=np.int64),
+            )
+            previous_na = np.zeros(n)
+        rec_states = [[info["state"][i].copy()] for i in range(n_rec)]
+        rec_rewards: list[list[float]] = [[] for _ in range(n_rec)]
+        rec_actions: list[list[np.ndarray]] = [[] for _ in range(n_rec)]
+        active = np.ones(n, dtype=bool)
+        while active.any():
+            action = policy(obs)
+            if params is not None:  # N_a as the env applies it: a clipped to [-1, 1], times na_max
+                na = params.na_max * np.clip(np.asarray(action, dtype=np.float64)[:, 0], -1.0, 1.0)
+                paired = active & (out["steps"] > 0)
+                out["command_variation"][paired] += np.abs(na - previous_na)[paired]
+                out["command_sign_flips"][paired] += (na * previous_na < 0.0)[paired]
+                previous_na = na
+            obs, reward, terminated, truncated, info = env.step(action)
+            out["returns"][active] += reward[active]
+            out["steps"][active] += 1
+            for i in range(n_rec):
+                if active[i]:
+                    rec_states[i].append(info["state"][i].copy())
+                    rec_rewards[i].append(float(reward[i]))
+                    rec_actions[i].append(np.array(action[i], dtype=np.float64))
+            ended = (terminated | truncated) & active
+            if key is not None and ended.any():
+                out["success"][ended] = info["success"][ended]
+                out["final_error"][ended] = info[key][ended]
+            active &= ~ended
+    finally:
+        env.close()
+    recorded = [
+        Trajectory(
+            np.array(rec_states[i]),
+            np.array(rec_actions[i]),
+            np.array(rec_rewards[i]),
+            out["targets"][i],
+            bool(out["success"][i]),
+            task.dt,
+        )
+        for i in range(n_rec)
+    ]
+    return out, recorded
 
 
 def episode_command_activity(results: EpisodeResults) -> Optional[dict[str, np.ndarray]]:

@@ -133,7 +133,9 @@ def _circle_first_entry(
     beta = np.arctan2(rel_b, rel_a)
     with np.errstate(divide="ignore", invalid="ignore"):
         k = (1.0 + rho * rho - d * d) / (2.0 * rho)
-    hits = k <= 1.0  # NaN (rho = 0, circle concentric with the disc) compares False: handled by the caller's inside test
+    hits = (
+        k <= 1.0
+    )  # NaN (rho = 0, circle concentric with the disc) compares False: handled by the caller's inside test
     half_width = np.arccos(np.clip(np.where(hits, k, 1.0), -1.0, 1.0))
     if counter_clockwise:
         angle = np.mod(beta - half_width - theta0, _TWO_PI)
@@ -184,7 +186,9 @@ def _after_left_arc(
     chord_sq = d * d - perp_sq
     ray = along - np.sqrt(np.maximum(chord_sq, 0.0))
     ray = np.where((chord_sq >= 0.0) & (ray >= 0.0), ray, np.inf)
-    right = _circle_first_entry(ca - 2.0 * sin_a, cb - (1.0 - 2.0 * cos_a), d, a + 0.5 * math.pi, counter_clockwise=False)
+    right = _circle_first_entry(
+        ca - 2.0 * sin_a, cb - (1.0 - 2.0 * cos_a), d, a + 0.5 * math.pi, counter_clockwise=False
+    )
     return np.where(inside, a, a + np.minimum(ray, right))
 
 
@@ -220,7 +224,9 @@ def _left_first_length(
     exact = np.minimum(_left_circle_entry(ca, cb, d), _left_tangent(ca, cb, d))
     col_a, col_b, col_d = ca[:, None], cb[:, None], d[:, None]
     grid = np.linspace(0.0, _TWO_PI, grid_size)
-    angles = np.concatenate([np.broadcast_to(grid, (ca.size, grid_size)), _left_then_right_through_centre(ca, cb)], axis=1)
+    angles = np.concatenate(
+        [np.broadcast_to(grid, (ca.size, grid_size)), _left_then_right_through_centre(ca, cb)], axis=1
+    )
     values = _after_left_arc(angles, col_a, col_b, col_d)
     best = np.argmin(values, axis=1)
     rows = np.arange(ca.size)
@@ -235,6 +241,15 @@ def _left_first_length(
         centre, length = local[rows, best], np.minimum(length, local_values[rows, best])
         half_width *= 2.0 / (refine_points - 1)
     return np.minimum(exact, length)
+
+
+def _check_search(grid_size: int, refine_steps: int, refine_points: int) -> None:
+    if grid_size < 3:
+        raise ValueError(f"grid_size must be >= 3, got {grid_size}")
+    if refine_steps < 0:
+        raise ValueError(f"refine_steps must be >= 0, got {refine_steps}")
+    if refine_points < 3 or refine_points % 2 == 0:
+        raise ValueError(f"refine_points must be odd and >= 3, got {refine_points}")
 
 
 def position_min_time(
@@ -257,31 +272,19 @@ def position_min_time(
     The vehicle flies at constant speed v with turn radius at least R = v^2 / (g Na_max) and a free final heading
     (PAPER-NOTES item 6).  T* = L* R / v, where L* is the shortest bounded-curvature length, in units of R, to the
     disc of radius D_min / R: the minimum over the C, CS and CC families described in this module's docstring.
-    Starts already inside the disc give 0.
+    Starts already inside the disc give 0. Returns seconds, float64, of the position arguments' broadcast shape.
 
     Args:
-        start_x, start_z: start position [m] (x north, z east); all position arguments broadcast together.
-        start_heading: psi_c at the start [rad] (0 = north, counter-clockwise positive).
-        target_x, target_z: target position [m].
-        speed: v [m/s].
-        na_max: bound on abs(Na).
-        d_min: radius of the end ring D_min [m], >= 0.
-        g: gravity [m/s^2].
+        start_x, start_z, start_heading: start position [m] (x north, z east) and psi_c [rad] (0 = north,
+            counter-clockwise positive); target_x, target_z: target position [m]. All broadcast together.
+        speed, na_max, d_min, g: v [m/s], the bound on abs(Na), the end ring's radius D_min [m] (>= 0), gravity.
         grid_size: samples of the first-arc angle over [0, 2 pi] (family "turn, then straight or turn back").
         refine_steps: local zooms around the best sample, each shrinking the window by (refine_points - 1) / 2.
         refine_points: samples per zoom (odd, so the previous best is kept).
-
-    Returns:
-        float64 array of the broadcast shape of the position arguments, seconds.
     """
     radius = turn_radius(speed, na_max, g)
     d_min = _nonnegative_scalar("d_min", d_min)
-    if grid_size < 3:
-        raise ValueError(f"grid_size must be >= 3, got {grid_size}")
-    if refine_steps < 0:
-        raise ValueError(f"refine_steps must be >= 0, got {refine_steps}")
-    if refine_points < 3 or refine_points % 2 == 0:
-        raise ValueError(f"refine_points must be odd and >= 3, got {refine_points}")
+    _check_search(grid_size, refine_steps, refine_points)
     arrays = np.broadcast_arrays(
         _finite_array("start_x", start_x),
         _finite_array("start_z", start_z),

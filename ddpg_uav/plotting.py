@@ -5,8 +5,9 @@ Top-down maps put east (z) to the right and north (x) up, so a right turn (Na > 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import matplotlib
 
@@ -18,7 +19,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from ddpg_uav.envs import wrap_angle  # noqa: E402
 from ddpg_uav.envs.params import PositionParams  # noqa: E402
 from ddpg_uav.envs.rewards import attitude_reward, position_reward  # noqa: E402
-from ddpg_uav.evaluation import Trajectory  # noqa: E402
+from ddpg_uav.trajectory import Trajectory  # noqa: E402
 
 STATE_X, STATE_Z, STATE_PSI = 3, 5, 2
 
@@ -79,8 +80,13 @@ def attitude_figure(trajectories: Sequence[Trajectory]) -> Figure:
         top.plot(z_km[0], x_km[0], "o", color="red", label="start")
         for psi, style, label in ((psi_end, "g:", "final heading"), (psi_target, "b:", "target heading")):
             # heading psi points along (dx, dz) = (cos psi, -sin psi)
-            top.plot([z_km[-1], z_km[-1] - span * np.sin(psi)], [x_km[-1], x_km[-1] + span * np.cos(psi)], style,
-                     lw=1.5, label=label)
+            top.plot(
+                [z_km[-1], z_km[-1] - span * np.sin(psi)],
+                [x_km[-1], x_km[-1] + span * np.cos(psi)],
+                style,
+                lw=1.5,
+                label=label,
+            )
         top.set_aspect("equal", adjustable="datalim")
         top.set_xlabel("z (east) [km]")
         top.set_ylabel("x (north) [km]")

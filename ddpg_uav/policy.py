@@ -7,19 +7,18 @@ env observations, shape (N, obs_dim), to env actions, shape (N, action_dim), det
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from gymnasium import spaces
-from omegaconf import OmegaConf
 
-from ddpg_uav.agent.ddpg import AgentConfig
 from ddpg_uav.agent.networks import Actor
 from ddpg_uav.agent.scaling import scale_action
 from ddpg_uav.checkpoint import CheckpointError, check_compatible, load_checkpoint
+from ddpg_uav.config import agent_config_from_plain  # noqa: F401  (re-exported)
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "policies"
 SHIPPED_TASKS = ("position", "attitude")
@@ -33,9 +32,10 @@ class ObservationScaler:
 
     offset: np.ndarray
     scale: np.ndarray
+    _identity: bool = field(init=False, repr=False, compare=False)
 
     @classmethod
-    def for_space(cls, space: spaces.Box, already_normalized: bool) -> "ObservationScaler":
+    def for_space(cls, space: spaces.Box, already_normalized: bool) -> ObservationScaler:
         low = np.asarray(space.low, dtype=np.float64).reshape(-1)
         high = np.asarray(space.high, dtype=np.float64).reshape(-1)
         if already_normalized or not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
@@ -58,14 +58,8 @@ class ObservationScaler:
         return {"offset": self.offset.tolist(), "scale": self.scale.tolist()}
 
     @classmethod
-    def from_state(cls, state: dict[str, list[float]]) -> "ObservationScaler":
+    def from_state(cls, state: dict[str, list[float]]) -> ObservationScaler:
         return cls(np.asarray(state["offset"], dtype=np.float32), np.asarray(state["scale"], dtype=np.float32))
-
-
-def agent_config_from_plain(values: dict[str, Any]) -> AgentConfig:
-    """Rebuild a typed :class:`AgentConfig` (enums included) from the plain dict a checkpoint stores."""
-    merged = OmegaConf.merge(OmegaConf.structured(AgentConfig), values)
-    return OmegaConf.to_object(merged)  # type: ignore[return-value]
 
 
 class Policy:
@@ -154,10 +148,17 @@ def load_policy(
     config = agent_config_from_plain(payload["agent_config"])
     check_compatible(data, payload["obs_dim"], payload["action_dim"], config.hidden_sizes, source=path)
     if expected_obs_dim is not None and expected_obs_dim != payload["obs_dim"]:
-        raise CheckpointError(f"{path} holds a policy for {payload['obs_dim']}-dim observations, "
-                              f"not the {expected_obs_dim} asked for")
-    actor = Actor(payload["obs_dim"], payload["action_dim"], config.hidden_sizes, config.activation,
-                  config.batch_norm, config.final_layer_init).to(device)
+        raise CheckpointError(
+            f"{path} holds a policy for {payload['obs_dim']}-dim observations, not the {expected_obs_dim} asked for"
+        )
+    actor = Actor(
+        payload["obs_dim"],
+        payload["action_dim"],
+        config.hidden_sizes,
+        config.activation,
+        config.batch_norm,
+        config.final_layer_init,
+    ).to(device)
     try:
         actor.load_state_dict(payload["actor"])
     except RuntimeError as err:
@@ -178,7 +179,7 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str) -> Path
     from ddpg_uav.checkpoint import save_checkpoint
 
     data = load_checkpoint(Path(checkpoint))
-    payload = {key: data[key] for key in ("policy", "config", "progress", "shape") if key in data}
+    payload: dict[str, Any] = {key: data[key] for key in ("policy", "config", "progress", "shape") if key in data}
     payload["provenance"] = {"trained_by": command, "source_checkpoint": str(checkpoint)}
     return save_checkpoint(payload, Path(out))
 

@@ -14,17 +14,16 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ddpg_uav import optimum, plotting
+from ddpg_uav import plotting
 from ddpg_uav.config import to_plain
 from ddpg_uav.evaluation import EpisodeResults, episode_command_activity, summarize
-from ddpg_uav.tasks import task_name, task_params
+from ddpg_uav.tasks import Task, as_task
 
 # What each kind of tested policy is, in the words a report uses.
 POLICY_LABELS = {
     "best": "checkpoints/best.pt: the checkpoint with the best validation score during training "
-            "(what make eval RUN=<run> and load_policy(<run>) load)",
-    "final": "checkpoints/latest.pt: the run's newest weights (once training finished, the policy the loop "
-             "ended with)",
+    "(what make eval RUN=<run> and load_policy(<run>) load)",
+    "final": "checkpoints/latest.pt: the run's newest weights (once training finished, the policy the loop ended with)",
     "shipped": "a policy shipped with the package (ddpg_uav/policies/)",
     "checkpoint": "a checkpoint file",
 }
@@ -43,32 +42,23 @@ def headline(metrics: dict[str, Any]) -> dict[str, Any]:
     return {k: metrics[k] for k in keys if k in metrics}
 
 
-def time_to_goal_ratio(task_cfg: Any, results: EpisodeResults) -> Optional[np.ndarray]:
+def time_to_goal_ratio(task: Task | Any, results: EpisodeResults) -> Optional[np.ndarray]:
     """Per-episode steps * dt over the physical minimum time (PAPER-NOTES item 6); None for ``task=gym``."""
-    params = task_params(task_cfg)
-    if params is None or results.start_states is None or results.targets is None:
+    task = as_task(task)
+    if task.params is None or results.start_states is None or results.targets is None:
         return None
-    states = results.start_states
-    if task_name(task_cfg) == "attitude":
-        best = optimum.attitude_min_time(
-            results.targets - states[:, 2],  # eq. (9) heading error at the start; attitude_min_time wraps it
-            params.speed, params.na_max, params.heading_tolerance, params.g,
-        )
-    else:
-        best = optimum.position_min_time(
-            states[:, 3], states[:, 5], states[:, 2], results.targets[:, 0], results.targets[:, 1],
-            params.speed, params.na_max, params.d_min, params.g,
-        )
-    taken = results.steps * params.dt
+    best = task.min_time(results.start_states, results.targets)
+    taken = results.steps * task.dt
     with np.errstate(divide="ignore", invalid="ignore"):
         # an optimum below one decision cycle cannot be beaten by the discrete policy: floor it at dt
-        return taken / np.maximum(best, params.dt)
+        return taken / np.maximum(best, task.dt)  # type: ignore[arg-type]  # best is None only for task=gym
 
 
 def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional[np.ndarray]) -> Path:
     columns = ["episode", "return", "steps"]
     rows: list[list[Any]] = [list(range(len(results.returns))), results.returns.tolist(), results.steps.tolist()]
     if results.success is not None:
+        assert results.final_error is not None and results.start_states is not None and results.targets is not None
         columns += ["success", "final_error"]
         rows += [results.success.astype(int).tolist(), results.final_error.tolist()]
         columns += ["start_v", "start_theta", "start_psi", "start_x", "start_y", "start_z"]
@@ -92,43 +82,59 @@ def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional
 
 
 def write_report(
-    out_dir: Path, task_cfg: Any, results: EpisodeResults, extra: dict[str, Any]
+    out_dir: Path, task: Task | Any, results: EpisodeResults, extra: dict[str, Any]
 ) -> tuple[dict[str, Any], list[Path]]:
     """Write metrics.json, episodes.csv and the figure into ``out_dir``; return the metrics and the paths."""
+    task = as_task(task)
     out_dir.mkdir(parents=True, exist_ok=True)
-    ratio = time_to_goal_ratio(task_cfg, results)
-    metrics = {**summarize(results, ratio), **extra, "task": to_plain(task_cfg)}
+    ratio = time_to_goal_ratio(task, results)
+    metrics = {**summarize(results, ratio), **extra, "task": to_plain(task.config)}
     paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio)]
     paths[0].write_text(json.dumps(metrics, indent=2, default=float) + "\n")
-    name = task_name(task_cfg)
-    if name != "gym":
-        fig = plotting.episodes_figure(name, task_params(task_cfg), results.trajectories)
+    if task.is_uav:
+        fig = task.figure(results.trajectories)
     else:
-        fig = plotting.histogram(results.returns, f"{task_cfg.env_id}: {len(results.returns)} test episodes",
-                                 "episode return")
-    paths.append(plotting.save_figure(fig, out_dir / ("returns.png" if name == "gym" else "trajectories.png")))
+        fig = plotting.histogram(
+            results.returns, f"{task.env_id}: {len(results.returns)} test episodes", "episode return"
+        )
+    paths.append(plotting.save_figure(fig, out_dir / ("trajectories.png" if task.is_uav else "returns.png")))
     return metrics, paths
 
 
 def format_summary(metrics: dict[str, Any]) -> str:
-    rows = [("policy", f"{metrics.get('policy', '?')} ({metrics.get('checkpoint', '')})"),
-            ("episodes", f"{metrics['episodes']} (test seed {metrics['seed']})" if "seed" in metrics
-             else metrics["episodes"])]
+    rows = [
+        ("policy", f"{metrics.get('policy', '?')} ({metrics.get('checkpoint', '')})"),
+        (
+            "episodes",
+            f"{metrics['episodes']} (test seed {metrics['seed']})" if "seed" in metrics else metrics["episodes"],
+        ),
+    ]
     if "success_rate" in metrics:
         lo, hi = metrics["success_ci95"]
         rows.append(("success rate", f"{metrics['success_rate']:.3f}  (95% CI {lo:.3f}-{hi:.3f})"))
         if metrics.get("median_steps_to_success") is not None:
-            rows.append(("steps to success", f"mean {metrics['mean_steps_to_success']:.1f}, "
-                                             f"median {metrics['median_steps_to_success']:.0f}"))
+            rows.append(
+                (
+                    "steps to success",
+                    f"mean {metrics['mean_steps_to_success']:.1f}, median {metrics['median_steps_to_success']:.0f}",
+                )
+            )
         if metrics.get("time_ratio_mean") is not None:
-            rows.append(("time / optimum", f"mean {metrics['time_ratio_mean']:.3f}, "
-                                           f"median {metrics['time_ratio_median']:.3f}"))
-        rows.append(("final error", f"median {metrics['final_error_median']:.4g}, "
-                                    f"p95 {metrics['final_error_p95']:.4g}"))
+            rows.append(
+                ("time / optimum", f"mean {metrics['time_ratio_mean']:.3f}, median {metrics['time_ratio_median']:.3f}")
+            )
+        rows.append(
+            ("final error", f"median {metrics['final_error_median']:.4g}, p95 {metrics['final_error_p95']:.4g}")
+        )
     if "command_rate_mean" in metrics:
-        rows.append(("command N_a", f"mean abs(dN_a/dt) {metrics['command_rate_mean']:.3g} /s, sign flips "
-                                    f"{metrics['command_sign_flip_fraction_mean']:.1%} of decisions, total variation "
-                                    f"{metrics['command_total_variation_mean']:.3g} per episode"))
+        rows.append(
+            (
+                "command N_a",
+                f"mean abs(dN_a/dt) {metrics['command_rate_mean']:.3g} /s, sign flips "
+                f"{metrics['command_sign_flip_fraction_mean']:.1%} of decisions, total variation "
+                f"{metrics['command_total_variation_mean']:.3g} per episode",
+            )
+        )
     rows.append(("mean return", f"{metrics['mean_return']:.3f}"))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)

@@ -29,8 +29,9 @@ import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Optional
 
 import numpy as np
 from hydra import compose, initialize_config_dir
@@ -39,8 +40,8 @@ from ddpg_uav import plotting
 from ddpg_uav.aggregate import aggregate
 from ddpg_uav.baselines import baselines_for, make_baseline
 from ddpg_uav.config import CONFIG_DIR, Config, register_configs, validate
-from ddpg_uav.report import time_to_goal_ratio
 from ddpg_uav.evaluation import run_episodes, summarize
+from ddpg_uav.report import time_to_goal_ratio
 from ddpg_uav.tasks import task_params
 
 TASKS = ("position", "attitude")
@@ -52,20 +53,42 @@ REPORT = {"final": Path("eval") / "final", "bestpt": Path("eval")}  # where trai
 # How busy each policy's N_a command is (ddpg_uav.evaluation.command_activity): mean over a seed's episodes.
 COMMAND_KEYS = ("command_rate_mean", "command_sign_flip_fraction_mean")
 # Transitions per run; the paper preset's budget is its own (M = 1000 episodes, at most 500k transitions).
-BUDGET = {("position", "best"): [], ("attitude", "best"): ["train.total_steps=30000"],
-          ("position", "paper"): [], ("attitude", "paper"): []}
-QUICK = ["train.total_steps=4000", "train.max_episodes=null", "train.eval_every=2000", "train.eval_episodes=50",
-         "eval.episodes=200", "eval.num_envs=200"]
+BUDGET = {
+    ("position", "best"): [],
+    ("attitude", "best"): ["train.total_steps=30000"],
+    ("position", "paper"): [],
+    ("attitude", "paper"): [],
+}
+QUICK = [
+    "train.total_steps=4000",
+    "train.max_episodes=null",
+    "train.eval_every=2000",
+    "train.eval_episodes=50",
+    "eval.episodes=200",
+    "eval.num_envs=200",
+]
 
 
 def _sweep(task: str, config: str, seeds: int, jobs: int, sweep_dir: Path, extra: Sequence[str]) -> int:
     """Train ``seeds`` seeds of one task and configuration as a Hydra multirun; ``extra`` (the quick budget,
     ``--override``) comes last, so it wins over the configuration's own budget."""
     threads = max(1, (os.cpu_count() or 1) // jobs)
-    cmd = [sys.executable, "-m", "ddpg_uav.sweep", "-m", f"task={task}", f"experiment={config}",
-           f"seed=range({seeds})", f"train.torch_threads={threads}", "train.progress=false",
-           "hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}", f"hydra.sweep.dir={sweep_dir}",
-           *BUDGET[(task, config)], *extra]  # later overrides win: extra replaces the budget
+    cmd = [
+        sys.executable,
+        "-m",
+        "ddpg_uav.sweep",
+        "-m",
+        f"task={task}",
+        f"experiment={config}",
+        f"seed=range({seeds})",
+        f"train.torch_threads={threads}",
+        "train.progress=false",
+        "hydra/launcher=joblib",
+        f"hydra.launcher.n_jobs={jobs}",
+        f"hydra.sweep.dir={sweep_dir}",
+        *BUDGET[(task, config)],
+        *extra,
+    ]  # later overrides win: extra replaces the budget
     print("$ " + " ".join(cmd), flush=True)
     return subprocess.run(cmd).returncode
 
@@ -86,8 +109,9 @@ def _baselines(task: str, seeds: Sequence[int], episodes: int) -> dict[str, Any]
         per_seed = []
         for seed in seeds:
             policy = make_baseline(name, task, params, np.random.default_rng(seed))
-            results = run_episodes(policy, cfg.task, episodes, seed + cfg.eval.seed_offset,
-                                   num_envs=min(episodes, 1000), record=0)
+            results = run_episodes(
+                policy, cfg.task, episodes, seed + cfg.eval.seed_offset, num_envs=min(episodes, 1000), record=0
+            )
             per_seed.append(summarize(results, time_to_goal_ratio(cfg.task, results)))
         out[name] = {"per_seed": per_seed, **_across(per_seed)}
     return out
@@ -118,25 +142,41 @@ def _job_records(sweep_dir: Path, agg: dict[str, Any], selection: str = "final")
         if job.ok:
             report = sweep_dir / job.name / REPORT[selection] / "metrics.json"
             metrics = json.loads(report.read_text()) if report.is_file() else {}
-        records.append({
-            "seed": job.seed, "status": "ok" if job.ok else "failed", "error": job.error or "",
-            "success_rate": metrics.get("success_rate"), "success_ci95": metrics.get("success_ci95"),
-            "time_ratio_mean": metrics.get("time_ratio_mean"), "mean_steps_to_success": metrics.get("mean_steps_to_success"),
-            "mean_return": metrics.get("mean_return"), "train_steps": metrics.get("train_steps"),
-            **{key: metrics.get(key) for key in COMMAND_KEYS},
-            "train_episodes": metrics.get("train_episodes"), "train_wall_time_s": metrics.get("train_wall_time_s"),
-            "steps_to_95": job.steps_to_threshold, "wall_s_to_95": job.wall_to_threshold,
-            "run_dir": str(sweep_dir / job.name),
-        })
+        records.append(
+            {
+                "seed": job.seed,
+                "status": "ok" if job.ok else "failed",
+                "error": job.error or "",
+                "success_rate": metrics.get("success_rate"),
+                "success_ci95": metrics.get("success_ci95"),
+                "time_ratio_mean": metrics.get("time_ratio_mean"),
+                "mean_steps_to_success": metrics.get("mean_steps_to_success"),
+                "mean_return": metrics.get("mean_return"),
+                "train_steps": metrics.get("train_steps"),
+                **{key: metrics.get(key) for key in COMMAND_KEYS},
+                "train_episodes": metrics.get("train_episodes"),
+                "train_wall_time_s": metrics.get("train_wall_time_s"),
+                "steps_to_95": job.steps_to_threshold,
+                "wall_s_to_95": job.wall_to_threshold,
+                "run_dir": str(sweep_dir / job.name),
+            }
+        )
     return records
 
 
-def _write_config_results(out: Path, task: str, config: str, records: list[dict[str, Any]],
-                          selection: str = "final") -> dict[str, Any]:
+def _write_config_results(
+    out: Path, task: str, config: str, records: list[dict[str, Any]], selection: str = "final"
+) -> dict[str, Any]:
     ok = [r for r in records if r["status"] == "ok"]
     suffix, label = SELECTIONS[selection]
-    summary = {"task": task, "config": config, "policy": label, "seeds": len(records),
-               "failed": len(records) - len(ok), **_across(ok)}
+    summary = {
+        "task": task,
+        "config": config,
+        "policy": label,
+        "seeds": len(records),
+        "failed": len(records) - len(ok),
+        **_across(ok),
+    }
     for key in ("steps_to_95", "wall_s_to_95"):
         values = [r[key] for r in ok if r[key] is not None]
         summary[f"{key}_median"] = float(np.median(values)) if values else None
@@ -170,8 +210,9 @@ def _figures(out: Path, task: str, config: str, sweep_dir: Path, records: list[d
                 if row.get("success") == "1" and row.get("time_ratio") not in (None, "", "inf"):
                     ratios.append(float(row["time_ratio"]))
     if ratios:
-        fig = plotting.histogram(np.asarray(ratios), f"{task}, {config}: {len(ratios)} successful test episodes",
-                                 "time to goal / optimum")
+        fig = plotting.histogram(
+            np.asarray(ratios), f"{task}, {config}: {len(ratios)} successful test episodes", "time to goal / optimum"
+        )
         plotting.save_figure(fig, figures / f"{task}_{config}_time_ratio.png")
 
 
@@ -198,28 +239,63 @@ def _summary_markdown(rows: list[dict[str, Any]], baselines: dict[str, dict[str,
             f"{_fmt(row.get('time_ratio_mean_mean'))} +- {_fmt(row.get('time_ratio_mean_std'))} | "
             f"{_fmt(row.get('command_rate_mean_mean'), 2)} | "
             f"{_fmt(row.get('steps_to_95_median'), 0)} (n={row.get('steps_to_95_reached')}) | "
-            f"{_fmt(row.get('wall_s_to_95_median'), 0)} |")
+            f"{_fmt(row.get('wall_s_to_95_median'), 0)} |"
+        )
     for task, table in baselines.items():
         for name, result in table.items():
-            lines.append(f"| {task} | baseline `{name}` | - | {len(result['per_seed'])} | "
-                         f"{_fmt(result.get('success_rate_mean'))} +- {_fmt(result.get('success_rate_std'))} "
-                         f"[{_fmt(result.get('success_rate_min'))}] | {_fmt(result.get('time_ratio_mean_mean'))} | "
-                         f"{_fmt(result.get('command_rate_mean_mean'), 2)} | - | - |")
+            lines.append(
+                f"| {task} | baseline `{name}` | - | {len(result['per_seed'])} | "
+                f"{_fmt(result.get('success_rate_mean'))} +- {_fmt(result.get('success_rate_std'))} "
+                f"[{_fmt(result.get('success_rate_min'))}] | {_fmt(result.get('time_ratio_mean_mean'))} | "
+                f"{_fmt(result.get('command_rate_mean_mean'), 2)} | - | - |"
+            )
     return "\n".join(lines) + "\n"
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ddpg_uav.reproduce", description=__doc__.split("\n\n")[0])
     parser.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS))
     parser.add_argument("--configs", nargs="+", choices=CONFIGS, default=list(CONFIGS))
     parser.add_argument("--seeds", type=int, default=None, help="seeds per task and configuration (5; --quick: 2)")
     parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="training jobs side by side")
     parser.add_argument("--out", type=Path, default=Path("results"))
-    parser.add_argument("--quick", action="store_true", help="small budgets (and 2 seeds unless --seeds): a few minutes")
-    parser.add_argument("--baselines-only", action="store_true",
-                        help="evaluate only the baselines (no training) and rebuild summary.md from the results there")
-    parser.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
-                        help="a Hydra override for every training job (repeatable), e.g. train.total_steps=100000")
+    parser.add_argument(
+        "--quick", action="store_true", help="small budgets (and 2 seeds unless --seeds): a few minutes"
+    )
+    parser.add_argument(
+        "--baselines-only",
+        action="store_true",
+        help="evaluate only the baselines (no training) and rebuild summary.md from the results there",
+    )
+    parser.add_argument(
+        "--override",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a Hydra override for every training job (repeatable), e.g. train.total_steps=100000",
+    )
+    return parser
+
+
+def _write_summary(out: Path, episodes: int) -> None:
+    """summary.md over every task and configuration in ``out``, also those of earlier invocations."""
+    rows = [
+        json.loads((out / f"{t}_{c}{suffix}.json").read_text())["summary"]
+        for t in TASKS
+        for c in CONFIGS
+        for suffix, _ in SELECTIONS.values()
+        if (out / f"{t}_{c}{suffix}.json").is_file()
+    ]
+    baselines = {
+        t: json.loads((out / f"{t}_baselines.json").read_text())
+        for t in TASKS
+        if (out / f"{t}_baselines.json").is_file()
+    }
+    (out / "summary.md").write_text(_summary_markdown(rows, baselines, episodes))
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
     seeds = args.seeds if args.seeds is not None else (2 if args.quick else 5)
     if seeds < 1 or args.jobs < 1:
@@ -242,14 +318,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     for task in args.tasks:
         table = _baselines(task, range(seeds), episodes)
         (out / f"{task}_baselines.json").write_text(json.dumps(table, indent=2) + "\n")
-    # the table covers every task and configuration in `out`, also those of earlier invocations
-    rows = [json.loads((out / f"{t}_{c}{suffix}.json").read_text())["summary"]
-            for t in TASKS for c in CONFIGS for suffix, _ in SELECTIONS.values()
-            if (out / f"{t}_{c}{suffix}.json").is_file()]
-    baselines = {t: json.loads((out / f"{t}_baselines.json").read_text()) for t in TASKS
-                 if (out / f"{t}_baselines.json").is_file()}
-    table = _summary_markdown(rows, baselines, episodes)
-    (out / "summary.md").write_text(table)
+    _write_summary(out, episodes)
     print(table)
     print(f"results in {out} ({time.perf_counter() - started:.0f} s)")
     return 1 if failures else 0

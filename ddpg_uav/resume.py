@@ -1,60 +1,38 @@
-"""Resuming a run exactly: what a checkpoint must hold besides the networks, and how a resume's config is formed.
+"""The config rules of a resume: which keys a resumed run may change, and how its config is formed.
 
-:func:`capture_state` / :func:`restore_state` turn the training loop's state (replay buffer, noise and RNG
-states, the envs' aircraft, counters, rolling metrics) into tensors and plain data and back, so that
-``train.resume=<run dir>`` continues from ``checkpoints/latest.pt`` with, on CPU, the same final weights bit for
-bit as an uninterrupted run. :func:`resume_config` forms the resumed run's config (the saved one wins; only
-:data:`RESUMABLE_KEYS` may change) and :func:`prepare_argv` points Hydra at the run dir before it starts.
+What a checkpoint holds, and how a run continues from it bit for bit, is the trainer's business
+(:meth:`ddpg_uav.trainer.Trainer.state_dict`). Here: :func:`resume_config` forms the resumed run's config (the
+saved one wins; only :data:`RESUMABLE_KEYS` may change), :func:`check_same_run` refuses a checkpoint of another
+config, and :func:`prepare_argv` points Hydra at the run dir before it starts.
 """
 
 from __future__ import annotations
 
 import copy
-import warnings
-from collections import deque
-from dataclasses import dataclass
+from collections.abc import Sequence
 from enum import Enum
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any
 
-import numpy as np
-import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from ddpg_uav.agent.buffer import ReplayBuffer
-from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics
-from ddpg_uav.checkpoint import CheckpointError, check_writable, load_checkpoint
-from ddpg_uav.config import Config, ConfigError, EvalConfig, TrainConfig, task_config_from_plain, validate
-from ddpg_uav.policy import agent_config_from_plain
+from ddpg_uav.checkpoint import load_checkpoint
+from ddpg_uav.config import Config, config_from_plain, validate
+from ddpg_uav.errors import CheckpointError, ConfigError, ResumeNotExactWarning  # noqa: F401  (re-exported)
+from ddpg_uav.rundir import check_writable
 
 # The keys a resume may change: they decide how long the run goes on and what the final evaluation does,
 # never what the continued training computes. Everything else comes from the run's saved config.
-RESUMABLE_KEYS = ("train.total_steps", "train.max_episodes", "train.stop_at_success", "train.progress",
-                  "train.torch_threads", "eval.episodes", "eval.num_envs", "eval.figure_episodes")
-
-
-class ResumeNotExactWarning(UserWarning):
-    """A resumed run will not match an uninterrupted one (no replay buffer saved, or a generic gym env)."""
-
-
-@dataclass
-class LoopState:
-    """The training loop's own variables: what a checkpoint needs, besides the agent, buffer, noise and envs."""
-
-    obs: np.ndarray
-    episode_return: np.ndarray
-    episode_length: np.ndarray
-    recent_success: deque[bool]
-    recent_returns: list[float]
-    recent_lengths: list[int]
-    exploration: np.ndarray
-    metrics: Optional[UpdateMetrics]
-    step: int
-    episodes: int
-    next_log: int
-    next_eval: int
-    next_ckpt: int
-    best_score: Optional[float]
+RESUMABLE_KEYS = (
+    "train.total_steps",
+    "train.max_episodes",
+    "train.stop_at_success",
+    "train.progress",
+    "train.torch_threads",
+    "eval.episodes",
+    "eval.num_envs",
+    "eval.figure_episodes",
+)
 
 
 def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -67,75 +45,6 @@ def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def capture_state(state: LoopState, agent: DDPG, buffer: ReplayBuffer, noise: Any,
-                    warmup_rng: np.random.Generator, envs: Any, save_buffer: bool) -> dict[str, Any]:
-    """Everything :func:`train` restores on resume, as tensors and plain data (``weights_only`` loadable)."""
-    env = envs.unwrapped
-    noise_state = getattr(noise, "state", None)  # OU has a state; Gaussian noise has none
-    return {
-        "buffer": buffer.state_dict() if save_buffer else None,
-        "noise_state": torch.from_numpy(np.array(noise_state)) if noise_state is not None else None,
-        "noise_rng": copy.deepcopy(noise.rng.bit_generator.state),
-        "warmup_rng": copy.deepcopy(warmup_rng.bit_generator.state),
-        "torch_rng": torch.get_rng_state(),
-        "env": env.get_state() if hasattr(env, "get_state") else None,
-        "obs": torch.from_numpy(np.array(state.obs)),
-        "episode_return": torch.from_numpy(state.episode_return.copy()),
-        "episode_length": torch.from_numpy(state.episode_length.copy()),
-        "recent_success": [bool(x) for x in state.recent_success],
-        "recent_returns": [float(x) for x in state.recent_returns],
-        "recent_lengths": [int(x) for x in state.recent_lengths],
-        "exploration": torch.from_numpy(np.array(state.exploration, dtype=np.float64)),
-        "metrics": None if state.metrics is None else {k: v.detach().cpu() for k, v in state.metrics._asdict().items()},
-        "next_log": state.next_log, "next_eval": state.next_eval, "next_ckpt": state.next_ckpt,
-    }
-
-
-def restore_state(data: dict[str, Any], agent: DDPG, buffer: ReplayBuffer, noise: Any, warmup_rng: np.random.Generator,
-             envs: Any, tc: TrainConfig, device: torch.device, env_seed: int) -> LoopState:
-    """Put a latest.pt back into the freshly built objects; returns the loop's variables."""
-    saved, progress = data["resume"], data["progress"]
-    agent.load_state_dict(data["agent"])
-    if saved["buffer"] is not None:
-        buffer.load_state_dict(saved["buffer"])
-    else:
-        warnings.warn("the checkpoint holds no replay buffer (train.save_buffer=false): the resumed run starts "
-                      "with an empty buffer and will not match an uninterrupted run", ResumeNotExactWarning,
-                      stacklevel=3)
-    if saved["noise_state"] is not None:
-        noise.state[...] = saved["noise_state"].numpy()
-    noise.rng.bit_generator.state = saved["noise_rng"]
-    warmup_rng.bit_generator.state = saved["warmup_rng"]
-    torch.set_rng_state(saved["torch_rng"])
-    step = int(progress["step"])
-    state = LoopState(
-        obs=saved["obs"].numpy().copy(),
-        episode_return=saved["episode_return"].numpy().copy(),
-        episode_length=saved["episode_length"].numpy().copy(),
-        recent_success=deque(saved["recent_success"], maxlen=tc.success_window),
-        recent_returns=list(saved["recent_returns"]),
-        recent_lengths=list(saved["recent_lengths"]),
-        exploration=saved["exploration"].numpy().copy(),
-        metrics=None if saved["metrics"] is None else UpdateMetrics(**{k: v.to(device)
-                                                                        for k, v in saved["metrics"].items()}),
-        step=step, episodes=int(progress["episode"]),
-        next_log=int(saved["next_log"]), next_eval=int(saved["next_eval"]), next_ckpt=int(saved["next_ckpt"]),
-        best_score=progress["best_eval_score"],
-    )
-    env = envs.unwrapped
-    if saved["env"] is not None and hasattr(env, "set_state"):
-        env.set_state(saved["env"])
-    else:  # a generic Gymnasium env: its internals are not plain data, so every env restarts its episode
-        warnings.warn("task=gym: the env's internal state cannot be saved, so every env restarts its episode "
-                      "and the resumed run will not match an uninterrupted run", ResumeNotExactWarning, stacklevel=3)
-        reseed = int(np.random.SeedSequence([env_seed, step]).generate_state(1)[0])
-        state.obs, _ = envs.reset(seed=reseed)
-        state.episode_return[:] = 0.0
-        state.episode_length[:] = 0
-        noise.reset()
-    return state
-
-
 def check_same_run(saved: dict[str, Any], plain_cfg: dict[str, Any], path: Path) -> None:
     """A resume must use the saved config, except :data:`RESUMABLE_KEYS` (one-line ConfigError otherwise)."""
     old, new = _flat(saved), _flat(plain_cfg)
@@ -143,8 +52,10 @@ def check_same_run(saved: dict[str, Any], plain_cfg: dict[str, Any], path: Path)
         if key in RESUMABLE_KEYS or key == "train.resume" or key not in old or key not in new:
             continue  # keys missing on one side: a config written before they existed
         if old[key] != new[key]:
-            raise ConfigError(f"train.resume: {key} is {old[key]!r} in the run at {path}, got {new[key]!r}; a resume "
-                              f"keeps the saved config except {', '.join(RESUMABLE_KEYS)}")
+            raise ConfigError(
+                f"train.resume: {key} is {old[key]!r} in the run at {path}, got {new[key]!r}; a resume "
+                f"keeps the saved config except {', '.join(RESUMABLE_KEYS)}"
+            )
 
 
 def load_resume_checkpoint(resume: str) -> dict[str, Any]:
@@ -154,22 +65,6 @@ def load_resume_checkpoint(resume: str) -> dict[str, Any]:
     if "resume" not in data:
         raise CheckpointError(f"{path} holds no resume state (written before train.resume existed)")
     return data
-
-
-def config_from_plain(plain: dict[str, Any]) -> Config:
-    """The typed config a checkpoint's plain ``"config"`` describes (keys added since it was written get defaults)."""
-    try:
-        return Config(
-            task=task_config_from_plain(plain["task"]),
-            agent=agent_config_from_plain(plain["agent"]),
-            train=OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), plain["train"])),
-            eval=OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(EvalConfig), plain["eval"])),
-            seed=int(plain["seed"]),
-            device=str(plain["device"]),
-        )
-    except (KeyError, ValueError, TypeError) as err:  # omegaconf's errors are ValueErrors
-        message = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise CheckpointError(f"the checkpoint's config cannot be read: {message}") from None
 
 
 def _override_key(override: str) -> tuple[str, str]:
@@ -191,15 +86,18 @@ def resume_config(composed: DictConfig, overrides: Sequence[str]) -> Config:
             continue
         if key == "task":
             if value != saved["task"]["name"]:
-                raise ConfigError(f"train.resume: {run_dir} is a run of task {saved['task']['name']}; task={value} "
-                                  f"cannot resume it")
+                raise ConfigError(
+                    f"train.resume: {run_dir} is a run of task {saved['task']['name']}; task={value} cannot resume it"
+                )
             continue
         if "." not in key and key not in ("seed", "device"):  # a group choice (experiment=paper): same as saved?
             saved_choice = _saved_choices(run_dir).get(key)
             if saved_choice is None or str(saved_choice) != value:
-                raise ConfigError(f"train.resume: {override} would replace part of the saved config of {run_dir} "
-                                  f"(it ran with {key}={saved_choice}); a resume accepts only the saved group "
-                                  f"choices and {', '.join(RESUMABLE_KEYS)}")
+                raise ConfigError(
+                    f"train.resume: {override} would replace part of the saved config of {run_dir} "
+                    f"(it ran with {key}={saved_choice}); a resume accepts only the saved group "
+                    f"choices and {', '.join(RESUMABLE_KEYS)}"
+                )
             continue
         new = _plain_value(OmegaConf.select(composed, key))
         group, _, leaf = key.rpartition(".")
@@ -210,8 +108,10 @@ def resume_config(composed: DictConfig, overrides: Sequence[str]) -> Config:
         if new == old:
             continue
         if key not in RESUMABLE_KEYS:
-            raise ConfigError(f"train.resume: {key} is {old!r} in the run at {run_dir}, got {new!r}; a resume keeps "
-                              f"the saved config except {', '.join(RESUMABLE_KEYS)}")
+            raise ConfigError(
+                f"train.resume: {key} is {old!r} in the run at {run_dir}, got {new!r}; a resume keeps "
+                f"the saved config except {', '.join(RESUMABLE_KEYS)}"
+            )
         node[leaf] = new
     effective["train"]["resume"] = str(run_dir)
     return validate(config_from_plain(effective))

@@ -25,45 +25,36 @@ import hashlib
 import json
 import os
 import socket
-import sys
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Optional
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from ddpg_uav import train as train_cli
 from ddpg_uav.config import register_configs, validate
+from ddpg_uav.errors import JobFailed, SweepError, error_line  # noqa: F401  (re-exported)
+from ddpg_uav.rundir import (  # noqa: F401  (re-exported: the sweep's public run-dir helpers)
+    FINAL_CHECKPOINT,
+    FINAL_METRICS,
+    STATUS_FILE,
+    is_finished,
+    read_status,
+    write_status,
+)
 
-STATUS_FILE = "job_status.json"
-FINAL_CHECKPOINT = Path("checkpoints") / "latest.pt"
-FINAL_METRICS = Path("eval") / "metrics.json"
 # Keys that say where or how verbosely a run works, not what it computes: a rerun may change them freely.
-NON_IDENTITY_KEYS = (("train", "progress"), ("train", "resume"), ("eval", "outputs_root"), ("eval", "run"),
-                     ("eval", "out_dir"))
-
-
-class SweepError(RuntimeError):
-    """A job that must not run as asked (its dir holds a finished run of another config)."""
-
-
-class JobFailed(RuntimeError):
-    """Training ended through ``sys.exit``; the message is the error it exited on.
-
-    The CLI turns each known failure into a line on stderr and an exit status, inside the ``except`` block that
-    caught it, so the original exception is the ``SystemExit``'s ``__context__``.
-    """
-
-    def __init__(self, exit_: SystemExit) -> None:
-        cause = exit_.__context__
-        code = exit_.code
-        self.exit_code = code if isinstance(code, int) else 1
-        # 128 + SIGINT / SIGTERM: the run was stopped by a signal and saved latest.pt (a rerun resumes it)
-        self.interrupted = self.exit_code in (130, 143) or isinstance(cause, KeyboardInterrupt)
-        reason = error_line(cause) if cause is not None else "no error recorded"
-        super().__init__(f"{reason} (training exited with status {self.exit_code})")
+NON_IDENTITY_KEYS = (
+    ("train", "progress"),
+    ("train", "resume"),
+    ("eval", "outputs_root"),
+    ("eval", "run"),
+    ("eval", "out_dir"),
+)
 
 
 def config_digest(cfg: DictConfig) -> str:
@@ -77,44 +68,6 @@ def config_digest(cfg: DictConfig) -> str:
             section.pop(key, None)
     text = json.dumps(plain, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def is_finished(run_dir: Path) -> bool:
-    """Whether ``run_dir`` holds a finished training run (its final checkpoint and its test metrics)."""
-    return (run_dir / FINAL_CHECKPOINT).is_file() and (run_dir / FINAL_METRICS).is_file()
-
-
-def read_status(run_dir: Path) -> Optional[dict[str, Any]]:
-    """The job's ``job_status.json``, or None if it has none (or an unreadable one)."""
-    try:
-        data = json.loads((run_dir / STATUS_FILE).read_text())
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
-
-
-def write_status(run_dir: Path, **fields: Any) -> None:
-    """Replace ``job_status.json`` atomically (a reader never sees half a file, even if the job is killed)."""
-    run_dir.mkdir(parents=True, exist_ok=True)
-    tmp = run_dir / f".{STATUS_FILE}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(fields, indent=2, default=str) + "\n")
-    os.replace(tmp, run_dir / STATUS_FILE)
-
-
-def error_line(err: BaseException) -> str:
-    """``Type: first line of the message`` (what the aggregate prints for a failed job)."""
-    if isinstance(err, JobFailed):
-        return str(err)
-    message = str(err).strip().splitlines()
-    return f"{type(err).__name__}: {message[0]}" if message else type(err).__name__
-
-
-def _train_task() -> Callable[[DictConfig], Optional[float]]:
-    """The CLI's own task function (``ddpg_uav.train._hydra_main`` without Hydra's wrapper), so a sweep job
-    does exactly what ``python -m ddpg_uav.train`` does with the same overrides."""
-    from ddpg_uav import train as train_module
-
-    return getattr(train_module._hydra_main, "__wrapped__")
 
 
 def _set_resume(cfg: DictConfig, run_dir: Path) -> bool:
@@ -137,15 +90,19 @@ def run_job(cfg: DictConfig, run_dir: Path, task: Optional[Callable[[DictConfig]
     previous = read_status(run_dir)
     common = {"overrides": overrides, "config_digest": digest, "host": socket.gethostname(), "pid": os.getpid()}
     known = previous.get("config_digest") if previous else None
-    if known is not None and known != digest:
+    if previous is not None and known is not None and known != digest:
         # a job number names another config when the sweep's overrides changed: never mix two runs in one dir
         state = "finished run" if is_finished(run_dir) else f"{previous.get('status', 'unknown')} job"
-        raise SweepError(f"{run_dir} holds a {state} of another config (overrides {previous.get('overrides')}); "
-                         f"rerun the same sweep, or sweep into a new hydra.sweep.dir")
+        raise SweepError(
+            f"{run_dir} holds a {state} of another config (overrides {previous.get('overrides')}); "
+            f"rerun the same sweep, or sweep into a new hydra.sweep.dir"
+        )
     if is_finished(run_dir):
         print(f"ddpg-uav-sweep: {run_dir} is finished; skipped", flush=True)
-        write_status(run_dir, **{**(previous or {}), **common, "status": "completed",
-                                 "skipped_at": time.strftime("%Y-%m-%dT%H:%M:%S")})
+        write_status(
+            run_dir,
+            **{**(previous or {}), **common, "status": "completed", "skipped_at": time.strftime("%Y-%m-%dT%H:%M:%S")},
+        )
         return None
     started = time.time()
     write_status(run_dir, **common, status="running", started=started)
@@ -153,17 +110,25 @@ def run_job(cfg: DictConfig, run_dir: Path, task: Optional[Callable[[DictConfig]
         validate(cfg)  # a bad value becomes an ordinary exception here, before the CLI would sys.exit(2)
         resumed = _set_resume(cfg, run_dir)
         try:
-            result = (task or _train_task())(cfg)
+            result = task(cfg) if task is not None else train_cli.run(cfg, run_dir, overrides)
         except SystemExit as err:  # the CLI's exit; keep it from killing a joblib worker pool
             raise JobFailed(err) from err
     except BaseException as err:
         interrupted = isinstance(err, KeyboardInterrupt) or (isinstance(err, JobFailed) and err.interrupted)
-        write_status(run_dir, **common, status="interrupted" if interrupted else "failed", started=started,
-                     ended=time.time(), error=error_line(err), error_type=type(err).__name__,
-                     traceback="".join(traceback.format_exception(type(err), err, err.__traceback__)))
+        write_status(
+            run_dir,
+            **common,
+            status="interrupted" if interrupted else "failed",
+            started=started,
+            ended=time.time(),
+            error=error_line(err),
+            error_type=type(err).__name__,
+            traceback="".join(traceback.format_exception(type(err), err, err.__traceback__)),
+        )
         raise
-    write_status(run_dir, **common, status="completed", started=started, ended=time.time(), resumed=resumed,
-                 result=result)
+    write_status(
+        run_dir, **common, status="completed", started=started, ended=time.time(), resumed=resumed, result=result
+    )
     return result
 
 
@@ -178,4 +143,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

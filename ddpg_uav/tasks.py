@@ -1,85 +1,129 @@
-"""From a task config to the env it describes: the UAV tasks' params objects and vector envs."""
+"""A task as one typed object: built once from its config, passed down to training, evaluation and reports.
+
+:class:`Task` holds what every consumer needs to know about a task (its name, params, env factory, optimum,
+figure and mirror symmetry), so that none of them re-derives it from the raw config.
+"""
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any, Union
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Optional
 
 import gymnasium as gym
-from gymnasium.vector import AutoresetMode, VectorEnv
-
 import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from matplotlib.figure import Figure
 
-from ddpg_uav.config import ConfigError
-from ddpg_uav.envs.attitude import AttitudeVectorEnv
-from ddpg_uav.envs.params import AttitudeParams, PositionParams
-from ddpg_uav.envs.position import PositionVectorEnv
-
-UAVParams = Union[PositionParams, AttitudeParams]
-
-_VECTOR_ENV_OF_TASK: dict[str, type] = {"position": PositionVectorEnv, "attitude": AttitudeVectorEnv}
-_PARAMS_OF_TASK: dict[str, type] = {name: env.params_type for name, env in _VECTOR_ENV_OF_TASK.items()}
-
-
-def task_name(task_cfg: Any) -> str:
-    name = task_cfg.name
-    return name.value if hasattr(name, "value") else str(name)
-
-
-def task_params(task_cfg: Any) -> UAVParams | None:
-    """The params object of a UAV task config (validated by its constructor); None for ``task=gym``."""
-    params_type = _PARAMS_OF_TASK.get(task_name(task_cfg))
-    if params_type is None:
-        return None
-    values = {f.name: getattr(task_cfg, f.name) for f in dataclasses.fields(params_type)}
-    return params_type(**values)
+from ddpg_uav import optimum, plotting
+from ddpg_uav.config import (  # noqa: F401  (task_name, check_env_id: re-exported, the names callers know)
+    UAVParams,
+    check_env_id,
+    mirror_signs,
+    task_name,
+    task_params,
+)
+from ddpg_uav.envs.params import AttitudeParams
+from ddpg_uav.errors import ConfigError
+from ddpg_uav.trajectory import Trajectory
 
 
-def mirror_signs(task_cfg: Any) -> tuple[np.ndarray, np.ndarray] | None:
-    """(observation signs, action signs) of the task's left-right mirror symmetry
-    (``UAVVectorEnv.mirror_signs``) as float32 arrays; None for ``task=gym``, which declares none."""
-    env_type = _VECTOR_ENV_OF_TASK.get(task_name(task_cfg))
-    if env_type is None:
-        return None
-    obs_signs, action_signs = env_type.mirror_signs
-    return np.asarray(obs_signs, np.float32), np.asarray(action_signs, np.float32)
+@dataclass(frozen=True)
+class Task:
+    """One task: ``position``, ``attitude`` (the paper's UAV tasks) or ``gym`` (any Gymnasium Box env).
+
+    ``params`` is the UAV task's params object (None for ``gym``); ``mirror`` its left-right mirror symmetry as
+    (observation signs, action signs), None where the task declares none.
+    """
+
+    name: str
+    config: Any
+    params: Optional[UAVParams]
+    mirror: Optional[tuple[np.ndarray, np.ndarray]]
+
+    @classmethod
+    def from_config(cls, task_cfg: Any) -> Task:
+        return cls(task_name(task_cfg), task_cfg, task_params(task_cfg), mirror_signs(task_cfg))
+
+    @property
+    def env_id(self) -> str:
+        return str(self.config.env_id)
+
+    @property
+    def is_uav(self) -> bool:
+        return self.params is not None
+
+    @property
+    def dt(self) -> float:
+        """Seconds per decision (1 for a generic env, which has no clock)."""
+        return float(self.params.dt) if self.params is not None else 1.0
+
+    def make_vector_env(self, num_envs: int) -> VectorEnv:
+        """The task's vector env: the native batched env for the UAV tasks, a same-step-autoreset
+        ``SyncVectorEnv`` for any other Gymnasium id, so that ``info["final_obs"]`` always holds s'."""
+        if self.params is not None:
+            return gym.make_vec(self.env_id, num_envs=num_envs, params=self.params)
+        try:
+            return gym.make_vec(
+                self.env_id,
+                num_envs=num_envs,
+                vectorization_mode="sync",
+                vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
+                **dict(self.config.env_kwargs),
+            )
+        except gym.error.Error as err:
+            raise ConfigError(f"task.env_id {self.env_id!r} cannot be made: {err}") from None
+
+    def min_time(self, start_states: np.ndarray, targets: np.ndarray) -> Optional[np.ndarray]:
+        """The physical minimum time [s] of each start (PAPER-NOTES item 6); None for ``gym``."""
+        p = self.params
+        if p is None:
+            return None
+        if isinstance(p, AttitudeParams):
+            # eq. (9) heading error at the start; attitude_min_time wraps it
+            error = targets - start_states[:, 2]
+            return optimum.attitude_min_time(error, p.speed, p.na_max, p.heading_tolerance, p.g)
+        return optimum.position_min_time(
+            start_states[:, 3],
+            start_states[:, 5],
+            start_states[:, 2],
+            targets[:, 0],
+            targets[:, 1],
+            p.speed,
+            p.na_max,
+            p.d_min,
+            p.g,
+        )
+
+    def figure(self, trajectories: Sequence[Trajectory]) -> Figure:
+        """The paper-style figure of recorded test episodes (Fig. 8 / Fig. 9); ValueError for ``gym``."""
+        return plotting.episodes_figure(self.name, self.params, trajectories)
+
+
+def as_task(task: Any) -> Task:
+    """``task`` itself if it is a :class:`Task`, else the Task its config describes."""
+    return task if isinstance(task, Task) else Task.from_config(task)
+
+
+def make_vector_env(task_cfg: Any, num_envs: int) -> VectorEnv:
+    """The vector env of a task (a :class:`Task` or its config)."""
+    return as_task(task_cfg).make_vector_env(num_envs)
 
 
 def mirrored_transitions(
-    obs: np.ndarray, action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray, terminated: np.ndarray,
+    obs: np.ndarray,
+    action: np.ndarray,
+    reward: np.ndarray,
+    next_obs: np.ndarray,
+    terminated: np.ndarray,
     signs: tuple[np.ndarray, np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """N transitions followed by their N mirror images (S*s, A*a, r, S*s', d): one batch for the buffer."""
     obs_signs, action_signs = signs
-    return (np.concatenate((obs, obs * obs_signs)), np.concatenate((action, action * action_signs)),
-            np.concatenate((reward, reward)), np.concatenate((next_obs, next_obs * obs_signs)),
-            np.concatenate((terminated, terminated)))
-
-
-def check_env_id(task_cfg: Any) -> None:
-    """``task=gym``: refuse an unregistered ``task.env_id`` before any work (one-line :class:`ConfigError`)."""
-    if task_params(task_cfg) is not None:
-        return
-    try:
-        gym.spec(task_cfg.env_id)
-    except gym.error.Error as err:
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise ConfigError(f"task.env_id {task_cfg.env_id!r} is not a registered Gymnasium env: {reason}") from None
-
-
-def make_vector_env(task_cfg: Any, num_envs: int) -> VectorEnv:
-    """The task's vector env: the native batched env for the UAV tasks, a same-step-autoreset
-    ``SyncVectorEnv`` for any other Gymnasium id, so that ``info["final_obs"]`` always holds s'."""
-    params = task_params(task_cfg)
-    if params is not None:
-        return gym.make_vec(task_cfg.env_id, num_envs=num_envs, params=params)
-    try:
-        return gym.make_vec(
-            task_cfg.env_id,
-            num_envs=num_envs,
-            vectorization_mode="sync",
-            vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
-            **dict(task_cfg.env_kwargs),
-        )
-    except gym.error.Error as err:
-        raise ConfigError(f"task.env_id {task_cfg.env_id!r} cannot be made: {err}") from None
+    return (
+        np.concatenate((obs, obs * obs_signs)),
+        np.concatenate((action, action * action_signs)),
+        np.concatenate((reward, reward)),
+        np.concatenate((next_obs, next_obs * obs_signs)),
+        np.concatenate((terminated, terminated)),
+    )

@@ -6,8 +6,9 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Optional
 
 import pytest
 from torch.utils.tensorboard import SummaryWriter
@@ -15,8 +16,13 @@ from torch.utils.tensorboard import SummaryWriter
 from ddpg_uav import aggregate, sweep
 
 
-def make_job(sweep_dir: Path, num: int, overrides: Sequence[str], metrics: Optional[dict] = None,
-             curve: Sequence[tuple[int, float]] = ()) -> Path:
+def make_job(
+    sweep_dir: Path,
+    num: int,
+    overrides: Sequence[str],
+    metrics: Optional[dict] = None,
+    curve: Sequence[tuple[int, float]] = (),
+) -> Path:
     job = sweep_dir / str(num)
     (job / ".hydra").mkdir(parents=True)
     (job / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in overrides))
@@ -36,16 +42,36 @@ def sweep_dir(tmp_path: Path) -> Path:
     """lr 1e-4: seeds 0, 1, 2 (seed 2 never reaches 95%); lr 1e-3: seed 0 done, seed 1 failed."""
     d = tmp_path / "multirun"
     rising = [(100, 0.2), (200, 0.6), (300, 0.96), (400, 0.99)]
-    make_job(d, 0, ["task=position", "seed=0", "agent.actor_lr=1e-4"],
-             {"success_rate": 0.90, "time_ratio_mean": 1.10, "mean_return": 1.0}, rising)
-    make_job(d, 1, ["task=position", "seed=0", "agent.actor_lr=1e-3"],
-             {"success_rate": 0.50, "time_ratio_mean": 1.50, "mean_return": 0.0}, [(100, 0.1), (200, 0.5)])
-    make_job(d, 2, ["task=position", "seed=1", "agent.actor_lr=1e-4"],
-             {"success_rate": 0.80, "time_ratio_mean": 1.20, "mean_return": 0.8}, [(100, 0.5), (200, 0.95)])
+    make_job(
+        d,
+        0,
+        ["task=position", "seed=0", "agent.actor_lr=1e-4"],
+        {"success_rate": 0.90, "time_ratio_mean": 1.10, "mean_return": 1.0},
+        rising,
+    )
+    make_job(
+        d,
+        1,
+        ["task=position", "seed=0", "agent.actor_lr=1e-3"],
+        {"success_rate": 0.50, "time_ratio_mean": 1.50, "mean_return": 0.0},
+        [(100, 0.1), (200, 0.5)],
+    )
+    make_job(
+        d,
+        2,
+        ["task=position", "seed=1", "agent.actor_lr=1e-4"],
+        {"success_rate": 0.80, "time_ratio_mean": 1.20, "mean_return": 0.8},
+        [(100, 0.5), (200, 0.95)],
+    )
     failed = make_job(d, 3, ["task=position", "seed=1", "agent.actor_lr=1e-3"])
     sweep.write_status(failed, status="failed", error="NumericalFault: non-finite critic_loss at step 4000")
-    make_job(d, 4, ["task=position", "seed=2", "agent.actor_lr=1e-4"],
-             {"success_rate": 0.70, "time_ratio_mean": None, "mean_return": 0.5}, [(100, 0.3), (200, 0.4)])
+    make_job(
+        d,
+        4,
+        ["task=position", "seed=2", "agent.actor_lr=1e-4"],
+        {"success_rate": 0.70, "time_ratio_mean": None, "mean_return": 0.5},
+        [(100, 0.3), (200, 0.4)],
+    )
     return d
 
 
@@ -60,7 +86,10 @@ def test_t_quantile_matches_scipy() -> None:
 def test_mean_std_ci() -> None:
     mean, std, lo, hi = aggregate.mean_std_ci([0.9, 0.8, 0.7])
     assert (mean, std) == (pytest.approx(0.8), pytest.approx(0.1))
-    assert (lo, hi) == (pytest.approx(0.8 - 4.303 * 0.1 / math.sqrt(3)), pytest.approx(0.8 + 4.303 * 0.1 / math.sqrt(3)))
+    assert (lo, hi) == (
+        pytest.approx(0.8 - 4.303 * 0.1 / math.sqrt(3)),
+        pytest.approx(0.8 + 4.303 * 0.1 / math.sqrt(3)),
+    )
     one = aggregate.mean_std_ci([0.5])
     assert one[0] == 0.5 and all(math.isnan(v) for v in one[1:])
     assert all(math.isnan(v) for v in aggregate.mean_std_ci([None, float("nan")]))
@@ -86,7 +115,8 @@ def test_failed_jobs_are_named_with_their_error_line(sweep_dir: Path) -> None:
     result = aggregate.aggregate(sweep_dir)
     failed = [j for j in result["jobs"] if not j.ok]
     assert [(j.name, j.seed, j.error) for j in failed] == [
-        ("3", 1, "NumericalFault: non-finite critic_loss at step 4000")]
+        ("3", 1, "NumericalFault: non-finite critic_loss at step 4000")
+    ]
     md = (sweep_dir / "aggregate" / "summary.md").read_text()
     assert "- job 3 (agent.actor_lr=1e-3, seed 1" in md and "non-finite critic_loss" in md
     with (sweep_dir / "aggregate" / "jobs.csv").open() as f:
@@ -97,8 +127,10 @@ def test_failed_jobs_are_named_with_their_error_line(sweep_dir: Path) -> None:
 
 def test_error_line_from_the_log_when_no_status_file(tmp_path: Path) -> None:
     job = make_job(tmp_path, 0, ["seed=0"])
-    (job / "train.log").write_text("[2026-01-01][root][INFO] - starting\nTraceback (most recent call last):\n"
-                                   '  File "x.py", line 1\nRuntimeError: CUDA out of memory\n')
+    (job / "train.log").write_text(
+        "[2026-01-01][root][INFO] - starting\nTraceback (most recent call last):\n"
+        '  File "x.py", line 1\nRuntimeError: CUDA out of memory\n'
+    )
     assert aggregate.failure_line(job) == "RuntimeError: CUDA out of memory"
     cut = make_job(tmp_path, 1, ["seed=1"])
     (cut / "checkpoints").mkdir()

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from types import SimpleNamespace
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -285,8 +286,9 @@ def _run_first_episodes(
 
 def test_bang_bang_in_the_attitude_env_matches_the_closed_form_optimum() -> None:
     start, params, steps, success = _run_first_episodes("UAVAttitude-v0", "bang_bang", 256, seed=2024)
-    best = attitude_min_time(start["target"] - start["state"][:, 2], params.speed, params.na_max,
-                             params.heading_tolerance, params.g)
+    best = attitude_min_time(
+        start["target"] - start["state"][:, 2], params.speed, params.na_max, params.heading_tolerance, params.g
+    )
     assert success.all()
     long_enough = best > params.dt  # starts already inside (or a step from) the tolerance say nothing of the ratio
     ratio = steps[long_enough] * params.dt / best[long_enough]
@@ -298,7 +300,16 @@ def test_bang_bang_in_the_attitude_env_matches_the_closed_form_optimum() -> None
 def test_position_baselines_in_the_env_never_beat_the_optimum(name: str) -> None:
     start, params, steps, success = _run_first_episodes("UAVPosition-v0", name, 256, seed=99)
     state, target = start["state"], start["target"]
-    best = position_min_time(state[:, 3], state[:, 5], state[:, 2], target[:, 0], target[:, 1],
-                             params.speed, params.na_max, params.d_min, params.g)
+    best = position_min_time(
+        state[:, 3],
+        state[:, 5],
+        state[:, 2],
+        target[:, 0],
+        target[:, 1],
+        params.speed,
+        params.na_max,
+        params.d_min,
+        params.g,
+    )
     assert success.mean() >= 0.9
     assert np.all(steps[success] * params.dt >= best[success] - 1e-6)

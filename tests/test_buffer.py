@@ -20,7 +20,7 @@ def _rows(start: int, n: int) -> tuple[np.ndarray, ...]:
     act = (i / 1000.0)[:, None]
     rew = 10.0 * i
     nxt = obs + 0.5
-    term = (i % 3 == 0)
+    term = i % 3 == 0
     return obs, act, rew, nxt, term
 
 
@@ -70,8 +70,13 @@ def test_sample_covers_the_filled_part_only_uniformly_with_consistent_rows() -> 
 def test_batch_shapes_dtypes_and_device() -> None:
     buf = ReplayBuffer(100, 3, 2, CPU, seed=0)
     rng = np.random.default_rng(0)
-    buf.add(rng.standard_normal((8, 3)), rng.uniform(-1, 1, (8, 2)), rng.standard_normal(8),
-            rng.standard_normal((8, 3)), np.zeros(8, dtype=bool))
+    buf.add(
+        rng.standard_normal((8, 3)),
+        rng.uniform(-1, 1, (8, 2)),
+        rng.standard_normal(8),
+        rng.standard_normal((8, 3)),
+        np.zeros(8, dtype=bool),
+    )
     b = buf.sample(16)
     shapes = [(16, 3), (16, 2), (16,), (16, 3), (16,)]
     for t, shape in zip(b, shapes):

@@ -97,8 +97,11 @@ def test_check_compatible_names_both_shapes() -> None:
     data = {"shape": task_shape("position", 3, 1, [64, 64])}
     check_compatible(data, 3, 1, [64, 64], "position")
     check_compatible(data, 3, 1, (64, 64))  # task=None: tensor shapes only
-    cases = [((3, 1, [32, 32], "position"), "hidden [32, 32]"), ((1, 1, [64, 64], "attitude"), "task attitude, obs 1"),
-             ((3, 2, [64, 64], "position"), "action 2")]
+    cases = [
+        ((3, 1, [32, 32], "position"), "hidden [32, 32]"),
+        ((1, 1, [64, 64], "attitude"), "task attitude, obs 1"),
+        ((3, 2, [64, 64], "position"), "action 2"),
+    ]
     for (obs_dim, action_dim, hidden, task), wanted in cases:
         with pytest.raises(CheckpointError) as info:
             check_compatible(data, obs_dim, action_dim, hidden, task, source="x.pt")
@@ -108,8 +111,14 @@ def test_check_compatible_names_both_shapes() -> None:
 
 
 def test_shape_of_a_file_without_shape_section_comes_from_its_policy() -> None:
-    data = {"policy": {"task": {"name": "attitude"}, "obs_dim": 1, "action_dim": 1,
-                       "agent_config": {"hidden_sizes": [16, 16]}}}
+    data = {
+        "policy": {
+            "task": {"name": "attitude"},
+            "obs_dim": 1,
+            "action_dim": 1,
+            "agent_config": {"hidden_sizes": [16, 16]},
+        }
+    }
     assert checkpoint_shape(data) == task_shape("attitude", 1, 1, [16, 16])
     with pytest.raises(CheckpointError, match=r"which does not fit \(task position"):
         check_compatible(data, 1, 1, [16, 16], "position")

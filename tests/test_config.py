@@ -7,7 +7,6 @@ import subprocess
 import sys
 
 import pytest
-
 from hydra.errors import ConfigCompositionException
 
 from ddpg_uav.agent.ddpg import AgentConfig, NoiseKind
@@ -57,9 +56,17 @@ def test_paper_preset_is_section_4(compose_config) -> None:
 
 def test_user_facing_keys_exist(compose_config) -> None:
     cfg = compose_config(
-        "agent.hidden_sizes=[256,256]", "agent.batch_size=128", "agent.buffer_size=5000", "agent.gamma=0.98",
-        "agent.tau=0.01", "agent.actor_lr=3e-4", "agent.critic_lr=3e-4", "train.total_steps=123",
-        "train.num_envs=4", "train.learning_starts=10", "seed=7",
+        "agent.hidden_sizes=[256,256]",
+        "agent.batch_size=128",
+        "agent.buffer_size=5000",
+        "agent.gamma=0.98",
+        "agent.tau=0.01",
+        "agent.actor_lr=3e-4",
+        "agent.critic_lr=3e-4",
+        "train.total_steps=123",
+        "train.num_envs=4",
+        "train.learning_starts=10",
+        "seed=7",
     )
     typed = validate(cfg)
     assert typed.agent.hidden_sizes == [256, 256]
@@ -120,7 +127,9 @@ def test_cli_refuses_bad_value_with_one_line_and_no_work(tmp_path) -> None:
     run_dir = tmp_path / "run"
     proc = subprocess.run(
         [sys.executable, "-m", "ddpg_uav.train", "agent.tau=2", f"hydra.run.dir={run_dir}"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 2
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
@@ -132,7 +141,9 @@ def test_cli_refuses_bad_value_with_one_line_and_no_work(tmp_path) -> None:
 def test_cli_refuses_unknown_task(tmp_path) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "ddpg_uav.train", "task=nosuchtask", f"hydra.run.dir={tmp_path}"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode != 0
     assert "nosuchtask" in proc.stderr
@@ -157,8 +168,9 @@ def test_shaping_discount_follows_the_agents(compose_config, task) -> None:
 def test_presets_ignore_the_per_task_defaults(compose_config, task, experiment) -> None:
     """An experiment preset sets every key it depends on: the same config with or without conf/tuned/."""
     extra = ["train.mirror_transitions=false"] if (task, experiment) == ("gym", "best") else []
-    with_tuned = to_plain(validate(compose_config(f"task={task}", f"experiment={experiment}", *extra,
-                                                  package_defaults=False)))
+    with_tuned = to_plain(
+        validate(compose_config(f"task={task}", f"experiment={experiment}", *extra, package_defaults=False))
+    )
     without = to_plain(validate(compose_config(f"task={task}", f"experiment={experiment}", "tuned=none", *extra)))
     assert with_tuned == without
 

@@ -195,8 +195,16 @@ def _reference_from(agent: DDPG, cfg: AgentConfig, fused: bool) -> dict:
     "cfg",
     [
         AgentConfig(hidden_sizes=[8, 8], tau=0.3, actor_lr=1e-2, critic_lr=1e-2),
-        AgentConfig(hidden_sizes=[8, 6], tau=0.1, actor_lr=1e-2, critic_lr=1e-2, weight_decay=0.01,
-                    max_grad_norm=0.05, action_input=ActionInput.SECOND, activation=Activation.TANH),
+        AgentConfig(
+            hidden_sizes=[8, 6],
+            tau=0.1,
+            actor_lr=1e-2,
+            critic_lr=1e-2,
+            weight_decay=0.01,
+            max_grad_norm=0.05,
+            action_input=ActionInput.SECOND,
+            activation=Activation.TANH,
+        ),
     ],
     ids=["plain", "clip-decay-second"],
 )
@@ -215,8 +223,12 @@ def test_update_matches_textbook_ddpg_and_actor_step_leaves_critic_alone(cfg: Ag
     for b in batches[1:]:
         agent.update(b)
         _reference_update(ref, b, cfg)
-    for mine, key in ((agent.actor, "actor"), (agent.critic, "critic"), (agent.actor_target, "actor_t"),
-                      (agent.critic_target, "critic_t")):
+    for mine, key in (
+        (agent.actor, "actor"),
+        (agent.critic, "critic"),
+        (agent.actor_target, "actor_t"),
+        (agent.critic_target, "critic_t"),
+    ):
         for p, q in zip(mine.parameters(), ref[key].parameters()):
             torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)
     # The optimizers' own state is what advanced (checkpoint format = torch.optim.Adam's).
@@ -342,9 +354,12 @@ def test_agent_config_is_an_omegaconf_structured_schema() -> None:
     omegaconf = pytest.importorskip("omegaconf")
     OmegaConf = omegaconf.OmegaConf
     schema = OmegaConf.structured(AgentConfig)
-    merged = OmegaConf.merge(schema, OmegaConf.from_dotlist(
-        ["hidden_sizes=[64,64]", "activation=tanh", "action_input=SECOND", "noise=gaussian", "max_grad_norm=1.0"]
-    ))
+    merged = OmegaConf.merge(
+        schema,
+        OmegaConf.from_dotlist(
+            ["hidden_sizes=[64,64]", "activation=tanh", "action_input=SECOND", "noise=gaussian", "max_grad_norm=1.0"]
+        ),
+    )
     merged_obj = OmegaConf.to_object(merged)
     assert isinstance(merged_obj, AgentConfig)
     assert merged_obj.hidden_sizes == [64, 64] and merged_obj.activation is Activation.TANH
@@ -413,8 +428,9 @@ def test_foreach_adam_fallback_updates_like_torch_adam(monkeypatch, gradients: s
     reference = copy.deepcopy(agent.critic)
     batch = _batch(torch.Generator().manual_seed(0))
     # the same critic step by the book: autograd gradients of eq. (18) into torch.optim.Adam (foreach)
-    y = td_target(batch.rewards, batch.terminations, batch.next_observations, agent.actor_target,
-                  agent.critic_target, cfg.gamma)
+    y = td_target(
+        batch.rewards, batch.terminations, batch.next_observations, agent.actor_target, agent.critic_target, cfg.gamma
+    )
     optimizer = torch.optim.Adam(reference.parameters(), lr=cfg.critic_lr, foreach=True)
     reference.train()
     critic_loss(reference(batch.observations, batch.actions), y).backward()

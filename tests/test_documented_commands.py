@@ -37,20 +37,44 @@ from typing import Optional
 
 import pytest
 
+pytestmark = pytest.mark.slow  # minutes: make test-fast skips this module
+
 REPO = Path(__file__).resolve().parent.parent
 DOC_FILES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 SHELL_LANGS = {"bash", "sh", "shell", "console"}
 RUN_DIR_NAME = re.compile(r"^\d{4}-\d{2}-\d{2}_\d{2}-\d{2}-\d{2}$")
 
 # Budgets: a few hundred transitions, a few dozen test episodes.
-TRAIN_BUDGET = ["train.total_steps=300", "train.learning_starts=100", "train.log_every=100", "train.eval_every=150",
-                "train.eval_episodes=20", "train.checkpoint_every=300", "train.progress=false",
-                "eval.episodes=50", "eval.num_envs=50"]
+TRAIN_BUDGET = [
+    "train.total_steps=300",
+    "train.learning_starts=100",
+    "train.log_every=100",
+    "train.eval_every=150",
+    "train.eval_episodes=20",
+    "train.checkpoint_every=300",
+    "train.progress=false",
+    "eval.episodes=50",
+    "eval.num_envs=50",
+]
 EVAL_BUDGET = ["eval.episodes=50", "eval.num_envs=50"]
-REPRODUCE_BUDGET = ["--tasks", "attitude", "--configs", "best", "--seeds", "1",
-                    *(f"--override={key}" for key in ("train.total_steps=300", "train.eval_every=300",
-                                                      "train.learning_starts=100", "eval.episodes=20",
-                                                      "eval.num_envs=20"))]
+REPRODUCE_BUDGET = [
+    "--tasks",
+    "attitude",
+    "--configs",
+    "best",
+    "--seeds",
+    "1",
+    *(
+        f"--override={key}"
+        for key in (
+            "train.total_steps=300",
+            "train.eval_every=300",
+            "train.learning_starts=100",
+            "eval.episodes=20",
+            "eval.num_envs=20",
+        )
+    ),
+]
 BENCH_BUDGET = ["--only", "env"]
 MAX_SEEDS = 2  # a documented sweep runs at most this many seeds here
 TIMEOUT_S = 300
@@ -106,8 +130,9 @@ COMMANDS = documented_commands()
 
 
 def _repo_files() -> list[str]:
-    listed = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, capture_output=True,
-                            check=True).stdout.decode()
+    listed = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, capture_output=True, check=True
+    ).stdout.decode()
     return [name for name in listed.split("\0") if name and (REPO / name).is_file()]
 
 
@@ -159,7 +184,7 @@ class Result:
         """stdout without make's echo of the recipe."""
         return [line for line in self.stdout.splitlines() if not line.startswith(".venv/bin/")]
 
-    def check(self) -> "Result":
+    def check(self) -> Result:
         assert self.returncode == 0, f"{shlex.join(self.argv)} exited {self.returncode}:\n{self.stderr[-3000:]}"
         return self
 
@@ -268,8 +293,14 @@ def run_tensorboard(repo: UserRepo, argv: list[str]) -> None:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    proc = subprocess.Popen([*argv, f"PORT={port}"], cwd=repo.root, env=_user_env(), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [*argv, f"PORT={port}"],
+        cwd=repo.root,
+        env=_user_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         # TensorBoard loads event files in the background: ask until the training scalars are there
         deadline, tags = time.monotonic() + 90, {}
@@ -315,8 +346,12 @@ def run_reproduce(repo: UserRepo, argv: list[str]) -> None:
     table = (repo.root / "results-quick" / "summary.md").read_text()
     assert "| attitude | DDPG, `experiment=best` | best.pt | 1 |" in table, result.stdout[-2000:]
     # the published results/ are the committed ones, untouched
-    assert subprocess.run(["diff", "-r", str(REPO / "results"), str(repo.root / "results")],
-                          capture_output=True).returncode == 0
+    assert (
+        subprocess.run(
+            ["diff", "-r", str(REPO / "results"), str(repo.root / "results")], capture_output=True
+        ).returncode
+        == 0
+    )
 
 
 def run_bench(repo: UserRepo, argv: list[str]) -> None:
@@ -342,10 +377,20 @@ def not_from_inside_itself(repo: UserRepo, argv: list[str]) -> None:
     assert "test:" in (repo.root / "Makefile").read_text()
 
 
-MAKE_RULES = {"train": run_train, "eval": run_eval, "tensorboard": run_tensorboard, "sweep": run_sweep,
-              "aggregate": run_aggregate, "reproduce": run_reproduce, "reproduce-quick": run_reproduce,
-              "bench": run_bench, "bench-quick": run_bench, "help": run_help, "setup": run_setup,
-              "test": not_from_inside_itself}
+MAKE_RULES = {
+    "train": run_train,
+    "eval": run_eval,
+    "tensorboard": run_tensorboard,
+    "sweep": run_sweep,
+    "aggregate": run_aggregate,
+    "reproduce": run_reproduce,
+    "reproduce-quick": run_reproduce,
+    "bench": run_bench,
+    "bench-quick": run_bench,
+    "help": run_help,
+    "setup": run_setup,
+    "test": not_from_inside_itself,
+}
 
 
 def test_the_docs_show_the_two_commands() -> None:
@@ -356,7 +401,8 @@ def test_the_docs_show_the_two_commands() -> None:
 @pytest.mark.parametrize("where,argv", COMMANDS, ids=[f"{w} {shlex.join(a)}" for w, a in COMMANDS])
 def test_documented_command(user_repo: UserRepo, where: str, argv: list[str]) -> None:
     assert argv[0] == "make" and len(argv) >= 2, (
-        f"{where}: {shlex.join(argv)!r}: no rule to run this documented command in tests/{Path(__file__).name}")
+        f"{where}: {shlex.join(argv)!r}: no rule to run this documented command in tests/{Path(__file__).name}"
+    )
     rule = MAKE_RULES.get(argv[1])
     assert rule is not None, f"{where}: make {argv[1]}: no rule to run this target in tests/{Path(__file__).name}"
     rule(user_repo, argv)
@@ -412,8 +458,9 @@ def test_make_eval_on_a_clone_without_runs_says_it_uses_the_shipped_policy(tmp_p
     repo = UserRepo(make_copy(tmp_path))
     for task in ("position", "attitude"):
         result = repo.run(with_args(["make", "eval", f"TASK={task}"], EVAL_BUDGET)).check()
-        assert result.lines[0] == (f"no run of task {task} under outputs/: evaluating the shipped policy "
-                                   f"ddpg_uav/policies/{task}.pt")
+        assert result.lines[0] == (
+            f"no run of task {task} under outputs/: evaluating the shipped policy ddpg_uav/policies/{task}.pt"
+        )
         report_dir = wrote_dir(result)
         assert report_dir.parent == repo.root / "outputs" / "eval" / task
         report = metrics_of(report_dir)
@@ -423,6 +470,11 @@ def test_make_eval_on_a_clone_without_runs_says_it_uses_the_shipped_policy(tmp_p
 
 def test_the_commands_left_the_suites_venv_installing_this_repo(user_repo: UserRepo, tmp_path: Path) -> None:
     """No documented command reinstalled the shared .venv/ from a temporary copy."""
-    probe = subprocess.run([str(REPO / ".venv" / "bin" / "python"), "-c", "import ddpg_uav; print(ddpg_uav.__file__)"],
-                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    probe = subprocess.run(
+        [str(REPO / ".venv" / "bin" / "python"), "-c", "import ddpg_uav; print(ddpg_uav.__file__)"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert probe.returncode == 0 and Path(probe.stdout.strip()).parent == REPO / "ddpg_uav", probe.stdout + probe.stderr

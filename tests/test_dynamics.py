@@ -190,8 +190,12 @@ def test_rk4_agrees_with_solve_ivp_to_well_under_a_metre_after_5_s(start: list[f
         c = np.array([control])
     end = _fly(np.array([start]), c, 0.1, 5.0)
     reference = solve_ivp(
-        lambda _t, y: derivatives(y[None, :], c)[0], (0.0, 5.0), np.array(start), method="DOP853",
-        rtol=1e-10, atol=1e-10,
+        lambda _t, y: derivatives(y[None, :], c)[0],
+        (0.0, 5.0),
+        np.array(start),
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-10,
     )
     assert reference.success
     gap = np.abs(end[0] - reference.y[:, -1])

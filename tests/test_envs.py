@@ -407,7 +407,7 @@ def test_worst_case_start_is_reachable_in_time() -> None:
     env = PositionVectorEnv(1)
     p = env.params
     obs, _ = env.reset(options={"state": _state(CX + p.start_distance_max, CZ, 0.0)})
-    for step in range(1, p.max_steps + 1):
+    for step in range(1, p.max_steps + 1):  # noqa: B007 (the step that ended it is checked below)
         obs, _, terminated, truncated, info = env.step(_toward(obs, 1, p))
         if terminated[0] or truncated[0]:
             break
@@ -557,8 +557,12 @@ def test_mirror_image_of_a_flight_is_a_flight(env_id: str) -> None:
     env = gym.make_vec(env_id, num_envs=2 * n)
     env.reset(seed=0)
     obs_signs, action_signs = (np.asarray(s) for s in env.unwrapped.mirror_signs)
-    start = np.array([[200.0, 0.0, rng.uniform(-np.pi, np.pi), rng.uniform(21e3, 29e3), 2500.0,
-                       rng.uniform(21e3, 29e3)] for _ in range(n)])
+    start = np.array(
+        [
+            [200.0, 0.0, rng.uniform(-np.pi, np.pi), rng.uniform(21e3, 29e3), 2500.0, rng.uniform(21e3, 29e3)]
+            for _ in range(n)
+        ]
+    )
     mirror = start.copy()
     mirror[:, 2] = -start[:, 2]
     if env_id == "UAVPosition-v0":
@@ -587,8 +591,9 @@ def test_mirrored_transitions_append_the_mirror_images() -> None:
     signs = (np.array([1.0, -1.0, 1.0], np.float32), np.array([-1.0], np.float32))
     obs = np.array([[0.5, 0.25, 0.125]], np.float32)  # binary fractions: exact in float32
     nxt = np.array([[0.375, -0.5, 0.25]], np.float32)
-    o, a, r, n2, d = mirrored_transitions(obs, np.array([[0.75]], np.float32), np.array([0.1]), nxt,
-                                          np.array([True]), signs)
+    o, a, r, n2, d = mirrored_transitions(
+        obs, np.array([[0.75]], np.float32), np.array([0.1]), nxt, np.array([True]), signs
+    )
     np.testing.assert_array_equal(o, [[0.5, 0.25, 0.125], [0.5, -0.25, 0.125]])
     np.testing.assert_array_equal(a, [[0.75], [-0.75]])
     np.testing.assert_array_equal(r, [0.1, 0.1])

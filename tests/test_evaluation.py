@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddpg_uav.evaluate import evaluation_seed, fresh_dir
 from ddpg_uav.config import PositionTaskConfig
+from ddpg_uav.evaluate import evaluation_seed, fresh_dir
 from ddpg_uav.evaluation import (
     EpisodeResults,
     command_activity,
@@ -39,7 +39,9 @@ def test_summarize_counts_success_and_steps() -> None:
         steps=np.array([10, 20, 500, 30]),
         success=np.array([True, True, False, True]),
         final_error=np.array([400.0, 450.0, 3000.0, -100.0]),
-        start_states=None, targets=None, trajectories=[],
+        start_states=None,
+        targets=None,
+        trajectories=[],
     )
     s = summarize(results, time_ratio=np.array([1.1, 1.2, np.inf, 1.0]))
     assert s["success_rate"] == 0.75 and s["successes"] == 3

@@ -9,15 +9,32 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from ddpg_uav.config import validate
 from ddpg_uav.train import train
 
+pytestmark = pytest.mark.slow  # minutes: make test-fast skips this module
+
 BUDGET = [
-    "task=attitude", "seed=0", "train.total_steps=4000", "train.num_envs=8", "train.updates_per_step=2",
-    "train.learning_starts=500", "agent.batch_size=64", "agent.hidden_sizes=[32,32]", "agent.actor_lr=1e-3",
-    "agent.critic_lr=1e-3", "agent.noise=gaussian", "agent.noise_sigma=0.1", "train.torch_threads=1",
-    "train.progress=false", "train.eval_every=100000", "train.checkpoint_every=100000",
-    "eval.episodes=200", "eval.num_envs=200",
+    "task=attitude",
+    "seed=0",
+    "train.total_steps=4000",
+    "train.num_envs=8",
+    "train.updates_per_step=2",
+    "train.learning_starts=500",
+    "agent.batch_size=64",
+    "agent.hidden_sizes=[32,32]",
+    "agent.actor_lr=1e-3",
+    "agent.critic_lr=1e-3",
+    "agent.noise=gaussian",
+    "agent.noise_sigma=0.1",
+    "train.torch_threads=1",
+    "train.progress=false",
+    "train.eval_every=100000",
+    "train.checkpoint_every=100000",
+    "eval.episodes=200",
+    "eval.num_envs=200",
 ]
 
 

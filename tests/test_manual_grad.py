@@ -18,8 +18,10 @@ NETS = [(act, ai, hs) for act in ("relu", "tanh") for ai in ("first", "second") 
 def _nets(activation: str, action_input: str, hidden: list[int]) -> tuple[Actor, Critic]:
     gen = torch.Generator().manual_seed(1)
     # a large last-layer init, so that tanh and the last layer's gradients are far from trivial
-    return (Actor(OBS, ACT, hidden, activation, False, 0.5, gen),
-            Critic(OBS, ACT, hidden, activation, False, 0.5, action_input, gen))
+    return (
+        Actor(OBS, ACT, hidden, activation, False, 0.5, gen),
+        Critic(OBS, ACT, hidden, activation, False, 0.5, action_input, gen),
+    )
 
 
 def _batch() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -87,8 +89,9 @@ def _trained(mode: str, **kw) -> tuple[DDPG, list]:
     return agent, metrics
 
 
-@pytest.mark.parametrize("kw", [{}, {"action_input": "second", "activation": "tanh"},
-                                {"max_grad_norm": 0.5, "weight_decay": 1e-2}])
+@pytest.mark.parametrize(
+    "kw", [{}, {"action_input": "second", "activation": "tanh"}, {"max_grad_norm": 0.5, "weight_decay": 1e-2}]
+)
 def test_manual_update_equals_autograd_update(kw) -> None:
     """Twenty full updates (eqs. 18, 21, 23 with Adam) give the same networks, moments and metrics either way,
     bit for bit: the hand-derived passes call the kernels autograd calls, in the same order."""
@@ -135,21 +138,38 @@ def test_training_restores_the_callers_torch_settings(tmp_path, monkeypatch) -> 
 
     register_configs()
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        cfg = validate(compose(config_name="config", overrides=[
-            "tuned=none", "task=attitude", "train.total_steps=300", "train.learning_starts=200", "train.progress=false",
-            "agent.hidden_sizes=[8]", "agent.buffer_size=1000", "agent.batch_size=32", "eval.episodes=2",
-            "eval.num_envs=2", "train.eval_episodes=2", "train.torch_threads=1", "train.flush_denormal=true"]))
+        cfg = validate(
+            compose(
+                config_name="config",
+                overrides=[
+                    "tuned=none",
+                    "task=attitude",
+                    "train.total_steps=300",
+                    "train.learning_starts=200",
+                    "train.progress=false",
+                    "agent.hidden_sizes=[8]",
+                    "agent.buffer_size=1000",
+                    "agent.batch_size=32",
+                    "eval.episodes=2",
+                    "eval.num_envs=2",
+                    "train.eval_episodes=2",
+                    "train.torch_threads=1",
+                    "train.flush_denormal=true",
+                ],
+            )
+        )
     threads = torch.get_num_threads()
     assert not flush_denormal_enabled()
     seen = {}
-    import ddpg_uav.train as train_module
-    original = train_module.DDPG
+    import ddpg_uav.trainer as trainer_module
+
+    original = trainer_module.make_agent
 
     def spy(*args, **kwargs):  # the agent is built inside the run: record the settings in force there
         seen.update(flush=flush_denormal_enabled(), threads=torch.get_num_threads())
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(train_module, "DDPG", spy)
+    monkeypatch.setattr(trainer_module, "make_agent", spy)
     train(cfg, tmp_path)
     assert seen == {"flush": True, "threads": 1}
     assert not flush_denormal_enabled() and torch.get_num_threads() == threads

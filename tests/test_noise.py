@@ -103,3 +103,24 @@ def test_bad_parameters_raise() -> None:
         GaussianNoise(2, 1, -1.0, rng)
     with pytest.raises(ValueError, match="rng must be a numpy.random.Generator"):
         GaussianNoise(2, 1, 0.1, 0)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("kind", ["ou", "gaussian"])
+def test_state_dict_round_trip_continues_the_same_samples(kind: str) -> None:
+    def make(seed: int):
+        rng = np.random.default_rng(seed)
+        return _ou(3, seed) if kind == "ou" else GaussianNoise(3, 1, SIGMA, rng)
+
+    noise = make(5)
+    for _ in range(7):
+        noise.sample()
+    saved = noise.state_dict()
+    expected = [noise.sample() for _ in range(5)]
+    other = make(99)  # another seed and (for OU) another process value: both come from the state dict
+    other.load_state_dict(saved)
+    np.testing.assert_array_equal(np.stack([other.sample() for _ in range(5)]), np.stack(expected))
+
+
+def test_ou_state_dict_of_another_shape_is_refused() -> None:
+    with pytest.raises(ValueError, match="noise state has shape"):
+        _ou(2).load_state_dict(_ou(3).state_dict())

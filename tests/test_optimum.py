@@ -41,9 +41,25 @@ def test_turn_radius_and_rate() -> None:
 def test_attitude_min_time_closed_form_and_wrap() -> None:
     tol = math.radians(3.0)
     rate = G * NA_MAX / SPEED
-    errors = np.array([0.5, -0.5, math.radians(2.0), 0.0, math.pi, -math.pi, 2 * math.pi + 0.5, -(2 * math.pi - 0.5), 3.5])
-    expected = np.array([0.5 - tol, 0.5 - tol, 0.0, 0.0, math.pi - tol, math.pi - tol, 0.5 - tol, 0.5 - tol,
-                         (2 * math.pi - 3.5) - tol]) / rate
+    errors = np.array(
+        [0.5, -0.5, math.radians(2.0), 0.0, math.pi, -math.pi, 2 * math.pi + 0.5, -(2 * math.pi - 0.5), 3.5]
+    )
+    expected = (
+        np.array(
+            [
+                0.5 - tol,
+                0.5 - tol,
+                0.0,
+                0.0,
+                math.pi - tol,
+                math.pi - tol,
+                0.5 - tol,
+                0.5 - tol,
+                (2 * math.pi - 3.5) - tol,
+            ]
+        )
+        / rate
+    )
     np.testing.assert_allclose(attitude_min_time(errors, SPEED, NA_MAX, tol, G), expected, rtol=1e-12, atol=1e-12)
 
 
@@ -195,9 +211,9 @@ def test_position_min_time_against_brute_force() -> None:
     d = np.where(np.arange(forward.size) % 2 == 0, 0.15, 0.4)
     keep = np.hypot(forward, left) > d
     forward, left, d = forward[keep], left[keep], d[keep]
-    optimum = np.array([
-        float(position_min_time(0.0, 0.0, 0.0, fa, -lb, 1.0, 1.0, dm, g=1.0)) for fa, lb, dm in zip(forward, left, d)
-    ])
+    optimum = np.array(
+        [float(position_min_time(0.0, 0.0, 0.0, fa, -lb, 1.0, 1.0, dm, g=1.0)) for fa, lb, dm in zip(forward, left, d)]
+    )
     entry = _brute_force_first_entry(forward, left, d, horizon=float(optimum.max()) + 0.5)
     best = entry.min(axis=1)
     # No feasible sequence beats the routine ...

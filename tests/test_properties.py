@@ -29,7 +29,8 @@ states = st.lists(
         st.floats(0.0, ARENA[1], **finite),
         st.floats(0.0, ARENA[2], **finite),
     ),
-    min_size=N, max_size=N,
+    min_size=N,
+    max_size=N,
 )
 actions = st.lists(st.lists(st.floats(-3.0, 3.0, **finite), min_size=N, max_size=N), min_size=1, max_size=60)
 models = st.sampled_from(list(TurnModel))
@@ -54,11 +55,18 @@ def _step_all(env, steps) -> None:
 
 
 @SETTINGS
-@given(start=states, target=st.tuples(st.floats(0.0, ARENA[0], **finite), st.floats(0.0, ARENA[2], **finite)),
-       steps=actions, model=models, reward=rewards, max_steps=st.integers(1, 30))
+@given(
+    start=states,
+    target=st.tuples(st.floats(0.0, ARENA[0], **finite), st.floats(0.0, ARENA[2], **finite)),
+    steps=actions,
+    model=models,
+    reward=rewards,
+    max_steps=st.integers(1, 30),
+)
 def test_position_env_properties(start, target, steps, model, reward, max_steps) -> None:
-    params = PositionParams(arena_x=ARENA[0], arena_height=ARENA[1], arena_z=ARENA[2], turn_model=model,
-                            reward=reward, max_steps=max_steps)
+    params = PositionParams(
+        arena_x=ARENA[0], arena_height=ARENA[1], arena_z=ARENA[2], turn_model=model, reward=reward, max_steps=max_steps
+    )
     env = PositionVectorEnv(N, params)
     obs, info = env.reset(seed=0, options={"state": np.array(start), "target": np.array(target)})
     assert np.isfinite(obs).all() and (info["distance"] >= 0.0).all()
@@ -66,11 +74,18 @@ def test_position_env_properties(start, target, steps, model, reward, max_steps)
 
 
 @SETTINGS
-@given(start=states, target=st.floats(-10.0, 10.0, **finite), steps=actions, model=models, reward=rewards,
-       max_steps=st.integers(1, 30))
+@given(
+    start=states,
+    target=st.floats(-10.0, 10.0, **finite),
+    steps=actions,
+    model=models,
+    reward=rewards,
+    max_steps=st.integers(1, 30),
+)
 def test_attitude_env_properties(start, target, steps, model, reward, max_steps) -> None:
-    params = AttitudeParams(arena_x=ARENA[0], arena_height=ARENA[1], arena_z=ARENA[2], turn_model=model,
-                            reward=reward, max_steps=max_steps)
+    params = AttitudeParams(
+        arena_x=ARENA[0], arena_height=ARENA[1], arena_z=ARENA[2], turn_model=model, reward=reward, max_steps=max_steps
+    )
     env = AttitudeVectorEnv(N, params)
     obs, info = env.reset(seed=0, options={"state": np.array(start), "target": np.full(N, target)})
     assert np.isfinite(obs).all() and (np.abs(info["heading_error"]) <= math.pi).all()
@@ -81,8 +96,11 @@ def test_attitude_env_properties(start, target, steps, model, reward, max_steps)
 @given(seed=st.integers(0, 2**32 - 1), steps=actions, model=models, attitude=st.booleans())
 def test_env_drawn_starts_properties(seed, steps, model, attitude) -> None:
     """The env's own start distribution and autoresets (T = 10, so several episodes per example)."""
-    env = (AttitudeVectorEnv(N, AttitudeParams(turn_model=model, max_steps=10)) if attitude
-           else PositionVectorEnv(N, PositionParams(turn_model=model, max_steps=10)))
+    env = (
+        AttitudeVectorEnv(N, AttitudeParams(turn_model=model, max_steps=10))
+        if attitude
+        else PositionVectorEnv(N, PositionParams(turn_model=model, max_steps=10))
+    )
     obs, _ = env.reset(seed=seed)
     assert np.isfinite(obs).all()
     _step_all(env, steps)

@@ -8,9 +8,11 @@ from ddpg_uav import reproduce
 
 
 def test_across_seeds_mean_std_min() -> None:
-    per_seed = [{"success_rate": 1.0, "time_ratio_mean": 1.1, "mean_return": 0.0},
-                {"success_rate": 0.8, "time_ratio_mean": 1.3, "mean_return": -1.0},
-                {"success_rate": 0.9, "time_ratio_mean": None, "mean_return": -0.5}]
+    per_seed = [
+        {"success_rate": 1.0, "time_ratio_mean": 1.1, "mean_return": 0.0},
+        {"success_rate": 0.8, "time_ratio_mean": 1.3, "mean_return": -1.0},
+        {"success_rate": 0.9, "time_ratio_mean": None, "mean_return": -0.5},
+    ]
     out = reproduce._across(per_seed)
     assert out["success_rate_mean"] == pytest.approx(0.9)
     assert out["success_rate_std"] == pytest.approx(0.1)  # sample std (ddof 1)
@@ -20,14 +22,35 @@ def test_across_seeds_mean_std_min() -> None:
 
 
 def test_summary_table_has_one_row_per_config_and_baseline() -> None:
-    rows = [{"task": "position", "config": "best", "policy": "best.pt", "seeds": 5, "failed": 1,
-             "success_rate_mean": 0.95,
-             "success_rate_std": 0.05, "success_rate_min": 0.89, "time_ratio_mean_mean": 1.05,
-             "time_ratio_mean_std": 0.03, "steps_to_95_median": 63000.0, "steps_to_95_reached": 3,
-             "wall_s_to_95_median": 244.0}]
-    baselines = {"position": {"pure_pursuit": {"per_seed": [{}, {}], "success_rate_mean": 1.0,
-                                               "success_rate_std": 0.0, "success_rate_min": 1.0,
-                                               "time_ratio_mean_mean": 1.002, "command_rate_mean_mean": 0.199}}}
+    rows = [
+        {
+            "task": "position",
+            "config": "best",
+            "policy": "best.pt",
+            "seeds": 5,
+            "failed": 1,
+            "success_rate_mean": 0.95,
+            "success_rate_std": 0.05,
+            "success_rate_min": 0.89,
+            "time_ratio_mean_mean": 1.05,
+            "time_ratio_mean_std": 0.03,
+            "steps_to_95_median": 63000.0,
+            "steps_to_95_reached": 3,
+            "wall_s_to_95_median": 244.0,
+        }
+    ]
+    baselines = {
+        "position": {
+            "pure_pursuit": {
+                "per_seed": [{}, {}],
+                "success_rate_mean": 1.0,
+                "success_rate_std": 0.0,
+                "success_rate_min": 1.0,
+                "time_ratio_mean_mean": 1.002,
+                "command_rate_mean_mean": 0.199,
+            }
+        }
+    }
     table = reproduce._summary_markdown(rows, baselines, episodes=1000).splitlines()
     body = [line for line in table if line.startswith("| position")]
     assert len(body) == 2
@@ -48,8 +71,12 @@ def test_job_records_read_the_report_of_each_policy(tmp_path) -> None:
     (job_dir / "eval" / "final").mkdir(parents=True)
     (job_dir / "eval" / "metrics.json").write_text(json.dumps({"policy": "best", "success_rate": 1.0}))
     (job_dir / "eval" / "final" / "metrics.json").write_text(json.dumps({"policy": "final", "success_rate": 0.5}))
-    agg = {"jobs": [Job("0", job_dir, [], 3, (), metrics={"policy": "best", "success_rate": 1.0}),
-                    Job("1", tmp_path / "1", [], 4, (), error="boom")]}
+    agg = {
+        "jobs": [
+            Job("0", job_dir, [], 3, (), metrics={"policy": "best", "success_rate": 1.0}),
+            Job("1", tmp_path / "1", [], 4, (), error="boom"),
+        ]
+    }
     final = reproduce._job_records(tmp_path, agg, "final")
     best = reproduce._job_records(tmp_path, agg, "bestpt")
     assert [r["success_rate"] for r in final] == [0.5, None] and [r["success_rate"] for r in best] == [1.0, None]

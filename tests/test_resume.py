@@ -1,4 +1,4 @@
-"""Issue 7: exact resume after a crash or a signal, refusals of resumes that do not fit, numerical faults,
+"""Exact resume after a crash or a signal, refusals of resumes that do not fit, numerical faults,
 a run dir that cannot be written and a disk that fills. Every resumed run is checked against one
 uninterrupted run of the same seed: the final latest.pt must be identical (networks, targets, optimizer
 states, replay buffer, noise, generators, env state, counters), bit for bit, on CPU."""
@@ -12,8 +12,9 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import matplotlib
 
@@ -33,23 +34,37 @@ from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics  # noqa: E402
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, validate  # noqa: E402
 from ddpg_uav.train import (  # noqa: E402
-    NumericalFault,
     ResumeNotExactWarning,
     RunDirError,
-    TrainingInterrupted,
     resume_config,
     train,
     train_or_exit,
 )
+from ddpg_uav.trainer import Trainer  # noqa: E402
 
 TOTAL = 1200
 # Tiny nets, short episodes (T = 60, so autoresets happen), a warm-up that spans the first checkpoint, one
 # update per vector step, no evaluation during training (figures are the slow part), one torch thread.
-BASE = ["tuned=none", "task=attitude", "task.max_steps=60", "train.num_envs=2", f"train.total_steps={TOTAL}",
-        "train.updates_per_step=1", "train.learning_starts=150", "train.log_every=100", "train.eval_every=100000",
-        "train.checkpoint_every=100", "train.progress=false", "train.torch_threads=1", "agent.batch_size=16",
-        "agent.buffer_size=5000", "agent.hidden_sizes=[16,16]", "eval.episodes=2", "eval.num_envs=2",
-        "eval.figure_episodes=1"]
+BASE = [
+    "tuned=none",
+    "task=attitude",
+    "task.max_steps=60",
+    "train.num_envs=2",
+    f"train.total_steps={TOTAL}",
+    "train.updates_per_step=1",
+    "train.learning_starts=150",
+    "train.log_every=100",
+    "train.eval_every=100000",
+    "train.checkpoint_every=100",
+    "train.progress=false",
+    "train.torch_threads=1",
+    "agent.batch_size=16",
+    "agent.buffer_size=5000",
+    "agent.hidden_sizes=[16,16]",
+    "eval.episodes=2",
+    "eval.num_envs=2",
+    "eval.figure_episodes=1",
+]
 
 
 def _compose(*overrides: str):
@@ -134,13 +149,20 @@ def _saved_steps(run_dir: Path) -> list[int]:
     return sorted(int(p.stem.split("_")[1]) for p in (run_dir / "checkpoints").glob("step_*.pt"))
 
 
-def test_sigkill_then_cli_resume_then_sigterm_then_resume_matches_uninterrupted(reference: Path,
-                                                                                 tmp_path: Path) -> None:
+@pytest.mark.slow
+def test_sigkill_then_cli_resume_then_sigterm_then_resume_matches_uninterrupted(
+    reference: Path, tmp_path: Path
+) -> None:
     """A run killed by SIGKILL right after its first checkpoint is resumed through the CLI; that run gets
     SIGTERM mid-run (saves, exits 143, says how to resume) and is resumed again: the end is identical."""
     run_dir = tmp_path / "run"
-    first = subprocess.Popen([sys.executable, "-m", "ddpg_uav.train", *BASE, f"hydra.run.dir={run_dir}"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    first = subprocess.Popen(
+        [sys.executable, "-m", "ddpg_uav.train", *BASE, f"hydra.run.dir={run_dir}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     _wait_for(lambda: (run_dir / "checkpoints" / "latest.pt").is_file(), first, "the first checkpoint")
     first.kill()  # SIGKILL: no handler runs, nothing is saved on the way out
     first.communicate()
@@ -150,9 +172,13 @@ def test_sigkill_then_cli_resume_then_sigterm_then_resume_matches_uninterrupted(
     config_before = (run_dir / ".hydra" / "config.yaml").read_text()
 
     # `make train TASK=attitude ARGS="train.resume=<run dir>"`; agent=ddpg: the group choice the run was made with
-    second = subprocess.Popen([sys.executable, "-m", "ddpg_uav.train", "task=attitude", "agent=ddpg",
-                               f"train.resume={run_dir}"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    second = subprocess.Popen(
+        [sys.executable, "-m", "ddpg_uav.train", "task=attitude", "agent=ddpg", f"train.resume={run_dir}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     _wait_for(lambda: any(s > killed_at + 100 for s in _saved_steps(run_dir)), second, "a checkpoint of the resume")
     second.send_signal(signal.SIGTERM)
     out, err = second.communicate(timeout=120)
@@ -179,20 +205,21 @@ def test_sigkill_then_cli_resume_then_sigterm_then_resume_matches_uninterrupted(
     assert curves[0] == curves[1] and len(curves[0]) == TOTAL // 100 - 1
 
 
-def test_crash_at_a_checkpoint_boundary_then_resume_in_process(reference: Path, tmp_path: Path,
-                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+def test_crash_at_a_checkpoint_boundary_then_resume_in_process(
+    reference: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     run_dir = tmp_path / "run"
-    real_save = checkpoint_module.save_checkpoint
+    real_save = Trainer.save
     writes = []
 
-    def save_then_crash(payload, path):
-        out = real_save(payload, path)
-        writes.append(Path(path).name)
+    def save_then_crash(self, name, with_resume_state=False):
+        out = real_save(self, name, with_resume_state)
+        writes.append(name)
         if writes.count("latest.pt") == 7:
             raise RuntimeError("simulated crash right after a checkpoint")
         return out
 
-    monkeypatch.setattr(train_module, "save_checkpoint", save_then_crash)
+    monkeypatch.setattr(Trainer, "save", save_then_crash)
     with pytest.raises(RuntimeError, match="simulated crash"):
         train(_cfg(), run_dir)
     monkeypatch.undo()
@@ -201,22 +228,22 @@ def test_crash_at_a_checkpoint_boundary_then_resume_in_process(reference: Path, 
     _assert_identical_runs(run_dir, reference)
 
 
-def test_sigint_saves_exits_130_and_resumes_exactly(reference: Path, tmp_path: Path,
-                                                    monkeypatch: pytest.MonkeyPatch,
-                                                    capsys: pytest.CaptureFixture[str]) -> None:
+def test_sigint_saves_exits_130_and_resumes_exactly(
+    reference: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Ctrl-C between two checkpoints (vector step 377): latest.pt is written there, exit code 130."""
     run_dir = tmp_path / "run"
     handler_before = signal.getsignal(signal.SIGINT)
-    real_next = train_module.true_next_observations  # called once per vector step, after envs.step
+    real_step = Trainer.env_step  # once per vector step
     calls = []
 
-    def next_and_interrupt(*args):
+    def step_and_interrupt(self, *args):
         calls.append(1)
         if len(calls) == 377:
             signal.raise_signal(signal.SIGINT)
-        return real_next(*args)
+        return real_step(self, *args)
 
-    monkeypatch.setattr(train_module, "true_next_observations", next_and_interrupt)
+    monkeypatch.setattr(Trainer, "env_step", step_and_interrupt)
     with pytest.raises(SystemExit) as info:
         train_or_exit(_cfg(), run_dir)
     monkeypatch.undo()
@@ -229,8 +256,9 @@ def test_sigint_saves_exits_130_and_resumes_exactly(reference: Path, tmp_path: P
     _assert_identical_runs(run_dir, reference)
 
 
-def test_finished_run_does_nothing_and_can_train_longer(reference: Path, tmp_path: Path,
-                                                        capsys: pytest.CaptureFixture[str]) -> None:
+def test_finished_run_does_nothing_and_can_train_longer(
+    reference: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     run_dir = tmp_path / "run"
     train(_cfg(f"train.total_steps={TOTAL // 2}"), run_dir)
     latest = run_dir / "checkpoints" / "latest.pt"
@@ -274,13 +302,17 @@ def test_resume_refuses_a_checkpoint_of_another_shape(reference: Path, tmp_path:
     data = load_checkpoint(reference / "checkpoints" / "latest.pt")
     data["config"]["agent"]["hidden_sizes"] = [32, 32]  # a config that disagrees with the file's tensors
     run_dir = tmp_path / "run"
-    checkpoint_module.save_checkpoint({k: v for k, v in data.items() if k not in ("kind", "format_version")},
-                                      run_dir / "checkpoints" / "latest.pt")
+    checkpoint_module.save_checkpoint(
+        {k: v for k, v in data.items() if k not in ("kind", "format_version")}, run_dir / "checkpoints" / "latest.pt"
+    )
     with pytest.raises(ConfigError, match=r"agent.hidden_sizes is \[32, 32\] in the run"):
         train(_cfg(f"train.resume={run_dir}"), run_dir)
     cfg = _cfg(f"train.resume={run_dir}", "agent.hidden_sizes=[32,32]")
-    with pytest.raises(CheckpointError, match=r"hidden \[16, 16\]\), which does not fit \(task attitude, obs 1, "
-                                             r"action 1, hidden \[32, 32\]\)"):
+    with pytest.raises(
+        CheckpointError,
+        match=r"hidden \[16, 16\]\), which does not fit \(task attitude, obs 1, "
+        r"action 1, hidden \[32, 32\]\)",
+    ):
         train(cfg, run_dir)  # the config matches the file's, the tensors do not
 
 
@@ -298,16 +330,16 @@ def test_save_buffer_false_warns_that_resume_is_not_exact(tmp_path: Path) -> Non
 # ---- numerical faults ---------------------------------------------------------------------------------------
 
 
-def _poison_after(monkeypatch: pytest.MonkeyPatch, updates: int, poison) -> None:
-    real_update = DDPG.update
-    count = []
+def _poison_from(monkeypatch: pytest.MonkeyPatch, step: int, poison) -> None:
+    """From training step ``step`` on, ``poison`` spoils what each learning step leaves behind."""
+    real_learn = Trainer.learn
 
-    def update(self, batch):
-        metrics = real_update(self, batch)
-        count.append(1)
-        return poison(self, metrics) if len(count) >= updates else metrics
+    def learn(self):
+        real_learn(self)
+        if self.state.step >= step and self.state.metrics is not None:
+            self.state.metrics = poison(self.agent, self.state.metrics)
 
-    monkeypatch.setattr(DDPG, "update", update)
+    monkeypatch.setattr(Trainer, "learn", learn)
 
 
 def _nan_q(agent: DDPG, metrics: UpdateMetrics) -> UpdateMetrics:
@@ -326,16 +358,25 @@ def _nan_actor(agent: DDPG, metrics: UpdateMetrics) -> UpdateMetrics:
         (_nan_q, [], "non-finite q_mean (nan) at step 400: training stopped", 300),  # caught at the log
         (_nan_actor, [], "non-finite action at step 360: training stopped", 300),  # caught before env.step
         # logs too rare to see it: the checkpoint refuses to write non-finite values over the good one
-        (_nan_q, ["train.log_every=100000"], "non-finite q_mean (nan) at step 400: training stopped, "
-                                             "step_000000400.pt not written", 300),
+        (
+            _nan_q,
+            ["train.log_every=100000"],
+            "non-finite q_mean (nan) at step 400: training stopped, step_000000400.pt not written",
+            300,
+        ),
     ],
 )
 def test_numerical_fault_stops_with_step_and_quantity_and_keeps_last_good_checkpoint(
-    poison, extra, message, last_good, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    poison,
+    extra,
+    message,
+    last_good,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     run_dir = tmp_path / "run"
-    _poison_after(monkeypatch, 106, poison)  # updates start at step 150 (vector step 75): 106th at step 360
+    _poison_from(monkeypatch, 360, poison)
     with pytest.raises(SystemExit) as info:
         train_or_exit(_cfg(*extra), run_dir)
     assert info.value.code == 3
@@ -351,9 +392,9 @@ def test_numerical_fault_stops_with_step_and_quantity_and_keeps_last_good_checkp
 # ---- run dir and disk ---------------------------------------------------------------------------------------
 
 
-def test_disk_full_during_checkpoint_is_one_line_and_keeps_last_good(reference: Path, tmp_path: Path,
-                                                                    monkeypatch: pytest.MonkeyPatch,
-                                                                    capsys: pytest.CaptureFixture[str]) -> None:
+def test_disk_full_during_checkpoint_is_one_line_and_keeps_last_good(
+    reference: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     run_dir = tmp_path / "run"
     real_save = torch.save
     latest_writes = []
@@ -381,8 +422,9 @@ def test_disk_full_during_checkpoint_is_one_line_and_keeps_last_good(reference: 
     _assert_identical_runs(run_dir, reference)
 
 
-def test_unwritable_run_dir_is_refused_before_any_work(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                       capsys: pytest.CaptureFixture[str]) -> None:
+def test_unwritable_run_dir_is_refused_before_any_work(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")
     # root ignores permission bits, so the unwritable places are a path under a regular file and /proc
@@ -401,8 +443,9 @@ def test_unwritable_run_dir_is_refused_before_any_work(tmp_path: Path, monkeypat
     assert info.value.code == 4
 
 
-def test_resume_of_a_dir_without_checkpoint_is_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                        capsys: pytest.CaptureFixture[str]) -> None:
+def test_resume_of_a_dir_without_checkpoint_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     monkeypatch.setattr(sys, "argv", ["ddpg_uav.train", f"train.resume={tmp_path}"])
     with pytest.raises(SystemExit) as info:
         train_module.main()
@@ -441,9 +484,20 @@ def test_gym_task_resume_is_inexact_with_a_warning(tmp_path: Path, monkeypatch: 
     """A generic Gymnasium env's internals are not plain data: its episodes restart on resume (warned)."""
     monkeypatch.setattr(plotting, "histogram", _tiny_figure)
     run_dir = tmp_path / "run"
-    gym_args = ["task=gym", "task.env_id=Pendulum-v1", "train.num_envs=2", "train.total_steps=100",
-                "train.log_every=50", "train.eval_every=100000", "train.checkpoint_every=50", "train.progress=false",
-                "agent.batch_size=16", "agent.hidden_sizes=[16,16]", "eval.episodes=1", "eval.num_envs=1"]
+    gym_args = [
+        "task=gym",
+        "task.env_id=Pendulum-v1",
+        "train.num_envs=2",
+        "train.total_steps=100",
+        "train.log_every=50",
+        "train.eval_every=100000",
+        "train.checkpoint_every=50",
+        "train.progress=false",
+        "agent.batch_size=16",
+        "agent.hidden_sizes=[16,16]",
+        "eval.episodes=1",
+        "eval.num_envs=1",
+    ]
     train(validate(_compose(*gym_args)), run_dir)
     assert load_checkpoint(run_dir / "checkpoints" / "latest.pt")["resume"]["env"] is None
     overrides = ["task=gym", f"train.resume={run_dir}", "train.total_steps=200"]

@@ -23,16 +23,36 @@ from ddpg_uav import aggregate, sweep
 
 # Tiny budget: 120 transitions, episodes of 20 decisions (so the rolling success rate gets logged), no
 # in-loop evaluation, one final checkpoint; two jobs in parallel on this machine's two cores.
-TINY = ["tuned=none", "task=position", "task.max_steps=20", "train.success_window=4", "train.total_steps=120", "train.num_envs=4", "train.log_every=20",
-        "train.eval_every=100000", "train.eval_episodes=2", "train.checkpoint_every=100000", "train.progress=false",
-        "train.torch_threads=1", "agent.batch_size=16", "agent.buffer_size=500", "agent.hidden_sizes=[16,16]",
-        "eval.episodes=4", "eval.num_envs=4", "eval.figure_episodes=1"]
+TINY = [
+    "tuned=none",
+    "task=position",
+    "task.max_steps=20",
+    "train.success_window=4",
+    "train.total_steps=120",
+    "train.num_envs=4",
+    "train.log_every=20",
+    "train.eval_every=100000",
+    "train.eval_episodes=2",
+    "train.checkpoint_every=100000",
+    "train.progress=false",
+    "train.torch_threads=1",
+    "agent.batch_size=16",
+    "agent.buffer_size=500",
+    "agent.hidden_sizes=[16,16]",
+    "eval.episodes=4",
+    "eval.num_envs=4",
+    "eval.figure_episodes=1",
+]
 
 
 def run_sweep(sweep_dir: Path, *overrides: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ddpg_uav.sweep", "-m", *TINY, *overrides,
-                           f"hydra.sweep.dir={sweep_dir}"],
-                          capture_output=True, text=True, timeout=300, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "ddpg_uav.sweep", "-m", *TINY, *overrides, f"hydra.sweep.dir={sweep_dir}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
 
 
 def assert_complete(job: Path) -> None:
@@ -48,8 +68,9 @@ def joblib_sweep(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
     """Seeds 0, 1 x agent.tau 0.5 (trains) and 5.0 (invalid: fails at validation, before any work)."""
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher", reason="the `sweep` extra is not installed")
     sweep_dir = tmp_path_factory.mktemp("sweep") / "multirun"
-    proc = run_sweep(sweep_dir, "seed=range(2)", "agent.tau=0.5,5.0", "hydra/launcher=joblib",
-                     "hydra.launcher.n_jobs=2")
+    proc = run_sweep(
+        sweep_dir, "seed=range(2)", "agent.tau=0.5,5.0", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"
+    )
     return sweep_dir, proc
 
 
@@ -97,8 +118,9 @@ def test_rerun_of_a_finished_sweep_trains_nothing(joblib_sweep) -> None:
     events = {p: sorted(p.glob("events.out.tfevents.*")) for p in finished}
     # the same sweep again: the two finished jobs are skipped, the two invalid ones fail again at validation
     # (n_jobs=1: joblib runs them in this process, sparing two worker start-ups that would only import torch)
-    proc = run_sweep(sweep_dir, "seed=range(2)", "agent.tau=0.5,5.0", "hydra/launcher=joblib",
-                     "hydra.launcher.n_jobs=1")
+    proc = run_sweep(
+        sweep_dir, "seed=range(2)", "agent.tau=0.5,5.0", "hydra/launcher=joblib", "hydra.launcher.n_jobs=1"
+    )
     assert proc.returncode != 0 and "agent.tau must be in (0, 1]" in proc.stderr
     assert proc.stdout.count("is finished; skipped") == 2
     assert "done:" not in proc.stdout  # training prints "done: N steps ..." at its end
@@ -167,8 +189,9 @@ def test_run_job_turns_the_cli_exit_into_its_error(compose_config, tmp_path: Pat
 
     with pytest.raises(sweep.JobFailed, match="non-finite critic_loss"):
         sweep.run_job(compose_config(), tmp_path, task)
-    assert sweep.read_status(tmp_path)["error"] == ("FloatingPointError: non-finite critic_loss at step 40 "
-                                                    "(training exited with status 3)")
+    assert sweep.read_status(tmp_path)["error"] == (
+        "FloatingPointError: non-finite critic_loss at step 40 (training exited with status 3)"
+    )
 
     def stopped(c):
         sys.exit(143)  # SIGTERM: latest.pt written, a rerun resumes
@@ -216,15 +239,33 @@ def test_ray_cluster_sweep(tmp_path: Path) -> None:
     ray_bin = Path(sys.executable).with_name("ray")
     port, client_port = _free_port(), _free_port()
     temp_dir = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's unix socket paths must fit 107 bytes
-    env = {**os.environ,
-           "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",  # every Ray address on loopback, never the host's IP
-           "RAY_AUTH_TOKEN": secrets.token_hex(16),  # Ray 2.x clusters require a token; driver and head share it
-           "RAY_USAGE_STATS_ENABLED": "0", "RAY_ADDRESS": f"127.0.0.1:{port}"}
+    env = {
+        **os.environ,
+        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",  # every Ray address on loopback, never the host's IP
+        "RAY_AUTH_TOKEN": secrets.token_hex(16),  # Ray 2.x clusters require a token; driver and head share it
+        "RAY_USAGE_STATS_ENABLED": "0",
+        "RAY_ADDRESS": f"127.0.0.1:{port}",
+    }
     head = subprocess.Popen(
-        [str(ray_bin), "start", "--head", "--block", f"--port={port}", f"--ray-client-server-port={client_port}",
-         "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp_dir}",
-         "--object-store-memory=100000000"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        [
+            str(ray_bin),
+            "start",
+            "--head",
+            "--block",
+            f"--port={port}",
+            f"--ray-client-server-port={client_port}",
+            "--num-cpus=2",
+            "--include-dashboard=false",
+            "--disable-usage-stats",
+            f"--temp-dir={temp_dir}",
+            "--object-store-memory=100000000",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     try:
         _wait_for_port(port, head, timeout=90)
         sweep_dir = tmp_path / "multirun"

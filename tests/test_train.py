@@ -18,12 +18,26 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 import ddpg_uav
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import validate
-from ddpg_uav import train as train_module
 from ddpg_uav.train import train, true_next_observations
+from ddpg_uav.trainer import Trainer
 
-SHORT = ["tuned=none", "task.max_steps=60", "train.success_window=5", "train.total_steps=600", "train.num_envs=4", "train.log_every=200", "train.eval_every=400",
-         "train.eval_episodes=8", "train.checkpoint_every=400", "train.progress=false", "agent.batch_size=32",
-         "agent.buffer_size=2000", "agent.hidden_sizes=[32,32]", "eval.episodes=16", "eval.num_envs=16"]
+SHORT = [
+    "tuned=none",
+    "task.max_steps=60",
+    "train.success_window=5",
+    "train.total_steps=600",
+    "train.num_envs=4",
+    "train.log_every=200",
+    "train.eval_every=400",
+    "train.eval_episodes=8",
+    "train.checkpoint_every=400",
+    "train.progress=false",
+    "agent.batch_size=32",
+    "agent.buffer_size=2000",
+    "agent.hidden_sizes=[32,32]",
+    "eval.episodes=16",
+    "eval.num_envs=16",
+]
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +46,9 @@ def trained_run(tmp_path_factory) -> Path:
     run_dir = tmp_path_factory.mktemp("run") / "position"
     proc = subprocess.run(
         [sys.executable, "-m", "ddpg_uav.train", "task=position", *SHORT, f"hydra.run.dir={run_dir}"],
-        capture_output=True, text=True, timeout=300,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "run dir:" in proc.stdout
@@ -65,9 +81,18 @@ def test_event_file_has_the_scalar_tags(trained_run: Path) -> None:
     events = EventAccumulator(str(trained_run))
     events.Reload()
     tags = set(events.Tags()["scalars"])
-    expected = {"charts/episodic_return", "charts/success_rate", "charts/episodic_length", "charts/SPS",
-                "charts/noise_scale", "losses/critic_loss", "losses/actor_loss", "losses/q_mean",
-                "eval/success_rate", "eval/final_success_rate"}
+    expected = {
+        "charts/episodic_return",
+        "charts/success_rate",
+        "charts/episodic_length",
+        "charts/SPS",
+        "charts/noise_scale",
+        "losses/critic_loss",
+        "losses/actor_loss",
+        "losses/q_mean",
+        "eval/success_rate",
+        "eval/final_success_rate",
+    }
     assert expected <= tags, expected - tags
     assert "eval/trajectories" in events.Tags()["images"]
     assert "hyperparameters/text_summary" in events.Tags()["tensors"]
@@ -88,9 +113,19 @@ def test_metrics_json_content(trained_run: Path) -> None:
 def test_evaluate_cli_writes_into_chosen_dir(trained_run: Path, tmp_path: Path) -> None:
     out = tmp_path / "eval_out"
     proc = subprocess.run(
-        [sys.executable, "-m", "ddpg_uav.evaluate", f"eval.run={trained_run}", "eval.episodes=12", "seed=123",
-         f"eval.out_dir={out}"],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+        [
+            sys.executable,
+            "-m",
+            "ddpg_uav.evaluate",
+            f"eval.run={trained_run}",
+            "eval.episodes=12",
+            "seed=123",
+            f"eval.out_dir={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "success rate" in proc.stdout and str(out / "metrics.json") in proc.stdout
@@ -102,7 +137,10 @@ def test_evaluate_cli_writes_into_chosen_dir(trained_run: Path, tmp_path: Path) 
 def test_evaluate_refuses_task_mismatch(trained_run: Path, tmp_path: Path) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "ddpg_uav.evaluate", "task=attitude", f"eval.run={trained_run}"],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
     )
     assert proc.returncode == 2
     assert "holds a policy of task position" in proc.stderr and "Traceback" not in proc.stderr
@@ -134,8 +172,11 @@ def _free_port() -> int:
 def test_tensorboard_serves_the_scalar_tags(trained_run: Path) -> None:
     port = _free_port()
     tensorboard = Path(sys.executable).with_name("tensorboard")
-    proc = subprocess.Popen([str(tensorboard), "--logdir", str(trained_run), "--host", "127.0.0.1",
-                             "--port", str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [str(tensorboard), "--logdir", str(trained_run), "--host", "127.0.0.1", "--port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 60
         body = None
@@ -156,9 +197,19 @@ def test_tensorboard_serves_the_scalar_tags(trained_run: Path) -> None:
 
 
 def test_train_function_repeatable_bit_for_bit(compose_config, tmp_path: Path) -> None:
-    overrides = ["task=attitude", "train.total_steps=300", "train.num_envs=2", "train.log_every=100",
-                 "train.eval_every=1000", "train.checkpoint_every=1000", "train.progress=false",
-                 "agent.batch_size=16", "agent.hidden_sizes=[16,16]", "eval.episodes=4", "eval.num_envs=4"]
+    overrides = [
+        "task=attitude",
+        "train.total_steps=300",
+        "train.num_envs=2",
+        "train.log_every=100",
+        "train.eval_every=1000",
+        "train.checkpoint_every=1000",
+        "train.progress=false",
+        "agent.batch_size=16",
+        "agent.hidden_sizes=[16,16]",
+        "eval.episodes=4",
+        "eval.num_envs=4",
+    ]
     first = train(validate(compose_config(*overrides)), tmp_path / "a")
     second = train(validate(compose_config(*overrides)), tmp_path / "b")
     a = load_checkpoint(tmp_path / "a" / "checkpoints" / "latest.pt")["agent"]
@@ -170,10 +221,23 @@ def test_train_function_repeatable_bit_for_bit(compose_config, tmp_path: Path) -
 
 
 def test_mirror_transitions_store_each_transition_and_its_mirror_image(compose_config, tmp_path: Path) -> None:
-    cfg = validate(compose_config("task=position", "train.total_steps=200", "train.num_envs=2", "train.log_every=100",
-                                  "train.eval_every=1000", "train.checkpoint_every=1000", "train.progress=false",
-                                  "train.learning_starts=100", "agent.batch_size=16", "agent.hidden_sizes=[16,16]",
-                                  "eval.episodes=2", "eval.num_envs=2", "train.mirror_transitions=true"))
+    cfg = validate(
+        compose_config(
+            "task=position",
+            "train.total_steps=200",
+            "train.num_envs=2",
+            "train.log_every=100",
+            "train.eval_every=1000",
+            "train.checkpoint_every=1000",
+            "train.progress=false",
+            "train.learning_starts=100",
+            "agent.batch_size=16",
+            "agent.hidden_sizes=[16,16]",
+            "eval.episodes=2",
+            "eval.num_envs=2",
+            "train.mirror_transitions=true",
+        )
+    )
     summary = train(cfg, tmp_path)
     buffer = load_checkpoint(tmp_path / "checkpoints" / "latest.pt")["resume"]["buffer"]
     assert summary.steps == 200 and buffer["size"] == 400  # 100 vector steps of 2 envs, each stored twice
@@ -187,10 +251,22 @@ def test_mirror_transitions_store_each_transition_and_its_mirror_image(compose_c
 
 
 def test_generic_gym_task_trains(compose_config, tmp_path: Path) -> None:
-    cfg = validate(compose_config("task=gym", "task.env_id=MountainCarContinuous-v0", "train.total_steps=200",
-                                  "train.num_envs=2", "train.log_every=100", "train.eval_every=1000",
-                                  "train.checkpoint_every=1000", "train.progress=false", "agent.batch_size=16",
-                                  "agent.hidden_sizes=[16,16]", "eval.episodes=2", "eval.num_envs=2"))
+    cfg = validate(
+        compose_config(
+            "task=gym",
+            "task.env_id=MountainCarContinuous-v0",
+            "train.total_steps=200",
+            "train.num_envs=2",
+            "train.log_every=100",
+            "train.eval_every=1000",
+            "train.checkpoint_every=1000",
+            "train.progress=false",
+            "agent.batch_size=16",
+            "agent.hidden_sizes=[16,16]",
+            "eval.episodes=2",
+            "eval.num_envs=2",
+        )
+    )
     summary = train(cfg, tmp_path)
     assert summary.steps == 200
     assert (tmp_path / "eval" / "returns.png").is_file()
@@ -202,21 +278,34 @@ def test_generic_gym_task_trains(compose_config, tmp_path: Path) -> None:
 def test_stop_at_success_ends_training_at_the_first_validation_that_scores_it(
     compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    base = ["task=attitude", "task.max_steps=100", "train.total_steps=900", "train.num_envs=2",
-            "train.log_every=100", "train.eval_every=300", "train.eval_episodes=8", "train.checkpoint_every=1000",
-            "train.progress=false", "train.learning_starts=100", "agent.batch_size=16", "agent.hidden_sizes=[16,16]",
-            "eval.episodes=4", "eval.num_envs=4", "train.stop_at_success=0.9"]
+    base = [
+        "task=attitude",
+        "task.max_steps=100",
+        "train.total_steps=900",
+        "train.num_envs=2",
+        "train.log_every=100",
+        "train.eval_every=300",
+        "train.eval_episodes=8",
+        "train.checkpoint_every=1000",
+        "train.progress=false",
+        "train.learning_starts=100",
+        "agent.batch_size=16",
+        "agent.hidden_sizes=[16,16]",
+        "eval.episodes=4",
+        "eval.num_envs=4",
+        "train.stop_at_success=0.9",
+    ]
     # an untrained policy's validations score below 0.9: the whole budget
     assert train(validate(compose_config(*base)), tmp_path / "full").steps == 900
     # the second validation (step 600) scores 1.0: training stops there, the final tests follow as usual
-    real_summarize, calls = train_module.summarize, []
+    real_validation, calls = Trainer.validation, []
 
-    def second_validation_perfect(results, *args):
+    def second_validation_perfect(self, *args, **kwargs):
         calls.append(1)
-        summary = real_summarize(results, *args)
-        return {**summary, "success_rate": 1.0} if len(calls) == 2 else summary
+        results, summary = real_validation(self, *args, **kwargs)
+        return results, ({**summary, "success_rate": 1.0} if len(calls) == 2 else summary)
 
-    monkeypatch.setattr(train_module, "summarize", second_validation_perfect)
+    monkeypatch.setattr(Trainer, "validation", second_validation_perfect)
     summary = train(validate(compose_config(*base)), tmp_path / "stop")
     assert summary.steps == 600 and summary.metrics["train_steps"] == 600 and summary.best_eval_score == 1.0
     monkeypatch.undo()

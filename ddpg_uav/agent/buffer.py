@@ -103,7 +103,9 @@ class ReplayBuffer:
         next_observations: np.ndarray | torch.Tensor,
         terminated: np.ndarray | torch.Tensor,
     ) -> None:
-        """Store N transitions at once (one row per env): shapes (N, obs_dim), (N, action_dim), (N,), (N, obs_dim), (N,).
+        """Store N transitions at once (one row per env).
+
+        Shapes (N, obs_dim), (N, action_dim), (N,), (N, obs_dim), (N,).
 
         ``next_observations`` is the observation each step reached (the env's ``final_obs``), not the reset
         observation; ``terminated`` excludes truncation so that time limits bootstrap.
@@ -119,7 +121,8 @@ class ReplayBuffer:
             raise ValueError(f"actions must have shape ({n}, {a}), got {tuple(actions.shape)}")
         if tuple(rewards.shape) != (n,) or tuple(terminated.shape) != (n,):
             raise ValueError(
-                f"rewards and terminated must have shape ({n},), got {tuple(rewards.shape)} and {tuple(terminated.shape)}"
+                f"rewards and terminated must have shape ({n},), "
+                f"got {tuple(rewards.shape)} and {tuple(terminated.shape)}"
             )
         if n == 0:
             return
@@ -211,7 +214,9 @@ class ReplayBuffer:
         size, pos = int(state["size"]), int(state["pos"])
         storage = state["storage"]
         if not (0 <= size <= self.capacity) or tuple(storage.shape) != (size, self.width):
-            raise ValueError(f"replay buffer storage must have shape ({size}, {self.width}), got {tuple(storage.shape)}")
+            raise ValueError(
+                f"replay buffer storage must have shape ({size}, {self.width}), got {tuple(storage.shape)}"
+            )
         if not (0 <= pos < self.capacity):
             raise ValueError(f"replay buffer pos must be in [0, {self.capacity}), got {pos}")
         self._storage[:size].copy_(storage)

@@ -16,7 +16,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, List, NamedTuple, Optional
+from typing import Any, NamedTuple, Optional
 
 import numpy as np
 import torch
@@ -66,12 +66,20 @@ class GradientMode(str, Enum):
     autograd = "autograd"
 
 
-def _default_hidden_sizes() -> List[int]:
+def _default_hidden_sizes() -> list[int]:
     return [256, 256]
 
 
 # Typing note: Optional[...] and List[...] rather than `X | None` / `list[int]`, because OmegaConf 2.3 reads
 # this dataclass as a structured-config schema and does not understand PEP 604 unions.
+def _bad(key: str, allowed: str, value: object) -> ValueError:
+    return ValueError(f"agent.{key} must be {allowed}, got {value!r}")
+
+
+def _finite(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
 @dataclass
 class AgentConfig:
     """DDPG hyperparameters; a plain dataclass that doubles as the Hydra schema of the `agent` group.
@@ -100,7 +108,7 @@ class AgentConfig:
       noise_mu         0.0         OU mean.
       noise_dt         None        OU time step [s]; None = the env's decision cycle (0.1 s in the paper).
       gradients        auto        hand-derived gradients where they cover the networks, else autograd
-                                   (``GradientMode``; same numbers, fewer operations: issue 6).
+                                   (``GradientMode``; same numbers, fewer operations: docs/performance.md).
       smooth_temporal  0.0         CAPS lambda_T (Mysore et al. 2021): the actor loss gains
                                    lambda_T * mean ||mu(s) - mu(s')||, s' the stored next state.
       smooth_spatial   0.0         CAPS lambda_S: + lambda_S * mean ||mu(s) - mu(s + eps)||, eps ~ N(0, sigma^2).
@@ -108,7 +116,7 @@ class AgentConfig:
                                    Either term > 0 takes the autograd path (the hand-derived one has neither).
     """
 
-    hidden_sizes: List[int] = field(default_factory=_default_hidden_sizes)
+    hidden_sizes: list[int] = field(default_factory=_default_hidden_sizes)
     activation: Activation = Activation.RELU
     batch_norm: bool = False
     action_input: ActionInput = ActionInput.FIRST
@@ -139,64 +147,30 @@ class AgentConfig:
 
         Hydra/OmegaConf do not run ``__post_init__`` on a composed config, so the training loop calls this.
         """
-
-        def bad(key: str, rng: str, value: object) -> ValueError:
-            return ValueError(f"agent.{key} must be {rng}, got {value!r}")
-
-        def finite(x: object) -> bool:
-            return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
         try:
             hs = None if isinstance(self.hidden_sizes, str) else list(self.hidden_sizes)
         except TypeError:
             hs = None
         if not hs or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in hs):
-            raise bad("hidden_sizes", "a non-empty list of positive ints", self.hidden_sizes)
-        for key, enum in (("activation", Activation), ("action_input", ActionInput), ("noise", NoiseKind),
-                          ("gradients", GradientMode)):
+            raise _bad("hidden_sizes", "a non-empty list of positive ints", self.hidden_sizes)
+        for key, enum in (
+            ("activation", Activation),
+            ("action_input", ActionInput),
+            ("noise", NoiseKind),
+            ("gradients", GradientMode),
+        ):
             try:
                 enum(getattr(self, key))
             except ValueError:
-                raise bad(key, f"one of {[e.value for e in enum]}", getattr(self, key)) from None
+                raise _bad(key, f"one of {[e.value for e in enum]}", getattr(self, key)) from None
         if not isinstance(self.batch_norm, bool):
-            raise bad("batch_norm", "a bool", self.batch_norm)
-        if not (finite(self.final_layer_init) and self.final_layer_init >= 0):
-            raise bad("final_layer_init", ">= 0", self.final_layer_init)
-        for key in ("batch_size", "buffer_size"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise bad(key, "an int >= 1", v)
-        if self.batch_size > self.buffer_size:
-            raise bad("batch_size", f"<= agent.buffer_size ({self.buffer_size})", self.batch_size)
-        if not (finite(self.gamma) and 0.0 <= self.gamma <= 1.0):
-            raise bad("gamma", "in [0, 1]", self.gamma)
-        if not (finite(self.tau) and 0.0 < self.tau <= 1.0):
-            raise bad("tau", "in (0, 1]", self.tau)
-        for key in ("actor_lr", "critic_lr"):
-            if not (finite(getattr(self, key)) and getattr(self, key) > 0):
-                raise bad(key, "> 0", getattr(self, key))
-        if not (finite(self.weight_decay) and self.weight_decay >= 0):
-            raise bad("weight_decay", ">= 0", self.weight_decay)
-        if self.max_grad_norm is not None and not (finite(self.max_grad_norm) and self.max_grad_norm > 0):
-            raise bad("max_grad_norm", "> 0 or null", self.max_grad_norm)
-        if not (finite(self.noise_sigma) and self.noise_sigma >= 0):
-            raise bad("noise_sigma", ">= 0", self.noise_sigma)
-        if not (finite(self.noise_theta) and self.noise_theta > 0):
-            raise bad("noise_theta", "> 0", self.noise_theta)
-        if not finite(self.noise_mu):
-            raise bad("noise_mu", "finite", self.noise_mu)
-        if self.noise_dt is not None and not (finite(self.noise_dt) and self.noise_dt > 0):
-            raise bad("noise_dt", "> 0 or null", self.noise_dt)
-        if self.noise_dt is not None and self.noise_theta * self.noise_dt >= 2.0:
-            raise bad("noise_theta", f"< 2 / agent.noise_dt ({2.0 / self.noise_dt})", self.noise_theta)
-        for key in ("smooth_temporal", "smooth_spatial"):
-            if not (finite(getattr(self, key)) and getattr(self, key) >= 0):
-                raise bad(key, ">= 0", getattr(self, key))
-        if not (finite(self.smooth_sigma) and self.smooth_sigma > 0):
-            raise bad("smooth_sigma", "> 0", self.smooth_sigma)
+            raise _bad("batch_norm", "a bool", self.batch_norm)
+        for key, ok, allowed in _value_rules(self):
+            if not ok(getattr(self, key)):
+                raise _bad(key, allowed, getattr(self, key))
         why_not = self._manual_unsupported_reason()
         if GradientMode(self.gradients) is GradientMode.MANUAL and why_not is not None:
-            raise bad("gradients", f"'auto' or 'autograd' with {why_not}", self.gradients)
+            raise _bad("gradients", f"'auto' or 'autograd' with {why_not}", self.gradients)
 
     def smoothing(self) -> bool:
         """Whether the actor loss carries a CAPS smoothness term."""
@@ -213,8 +187,41 @@ class AgentConfig:
         return mode is not GradientMode.AUTOGRAD and self._manual_unsupported_reason() is None
 
 
+def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str]]:
+    """(key, test, allowed range) of every numeric field, in the order :meth:`AgentConfig.validate` checks them;
+    a plain function, so that validate() works on a composed DictConfig too."""
+
+    def count(v: Any) -> bool:
+        return not isinstance(v, bool) and isinstance(v, int) and v >= 1
+
+    def optional_positive(v: Any) -> bool:
+        return v is None or (_finite(v) and v > 0)
+
+    dt = cfg.noise_dt if optional_positive(cfg.noise_dt) else None
+    return [
+        ("final_layer_init", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("batch_size", count, "an int >= 1"),
+        ("buffer_size", count, "an int >= 1"),
+        ("batch_size", lambda v: v <= cfg.buffer_size, f"<= agent.buffer_size ({cfg.buffer_size})"),
+        ("gamma", lambda v: _finite(v) and 0.0 <= v <= 1.0, "in [0, 1]"),
+        ("tau", lambda v: _finite(v) and 0.0 < v <= 1.0, "in (0, 1]"),
+        ("actor_lr", lambda v: _finite(v) and v > 0, "> 0"),
+        ("critic_lr", lambda v: _finite(v) and v > 0, "> 0"),
+        ("weight_decay", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("max_grad_norm", optional_positive, "> 0 or null"),
+        ("noise_sigma", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("noise_theta", lambda v: _finite(v) and v > 0, "> 0"),
+        ("noise_mu", _finite, "finite"),
+        ("noise_dt", optional_positive, "> 0 or null"),
+        ("noise_theta", lambda v: dt is None or v * dt < 2.0, f"< 2 / agent.noise_dt ({2.0 / dt if dt else None})"),
+        ("smooth_temporal", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("smooth_spatial", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("smooth_sigma", lambda v: _finite(v) and v > 0, "> 0"),
+    ]
+
+
 def resolve_device(spec: str | torch.device = "auto") -> torch.device:
-    """"auto" -> CUDA when available, else CPU; anything else is parsed by torch.device and checked to exist."""
+    """ "auto" -> CUDA when available, else CPU; anything else is parsed by torch.device and checked to exist."""
     if isinstance(spec, torch.device):
         device = spec
     elif spec == "auto":
@@ -293,15 +300,16 @@ def smoothness_penalty(
     if temporal > 0:
         total = total + temporal * torch.linalg.vector_norm(mu - actor(next_observations), dim=-1).mean()
     if spatial > 0:
-        noise = torch.randn(observations.shape, generator=generator, device=observations.device,
-                            dtype=observations.dtype)
+        noise = torch.randn(
+            observations.shape, generator=generator, device=observations.device, dtype=observations.dtype
+        )
         total = total + spatial * torch.linalg.vector_norm(mu - actor(observations + sigma * noise), dim=-1).mean()
     return total
 
 
 def _lerp_tensors(module: nn.Module) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
     """(float tensors to interpolate, other buffers to copy): parameters plus BN running stats."""
-    floats = list(module.parameters())
+    floats: list[torch.Tensor] = list(module.parameters())
     others: list[torch.Tensor] = []
     for b in module.buffers():
         (floats if b.is_floating_point() else others).append(b)
@@ -377,8 +385,14 @@ class DDPG:
             obs_dim, action_dim, hs, config.activation, config.batch_norm, config.final_layer_init, gen
         ).to(self.device)
         self.critic = Critic(
-            obs_dim, action_dim, hs, config.activation, config.batch_norm, config.final_layer_init,
-            config.action_input, gen,
+            obs_dim,
+            action_dim,
+            hs,
+            config.activation,
+            config.batch_norm,
+            config.final_layer_init,
+            config.action_input,
+            gen,
         ).to(self.device)
         # Table 1: the targets start as copies. They never train: eval mode (BN uses the running statistics
         # they receive through eq. 23) and no grad.
@@ -469,8 +483,15 @@ class DDPG:
         # engine prunes those dW products); measured as fast as toggling requires_grad, and simpler.
         a_loss = actor_loss(obs, self.actor, self.critic)
         if self._smoothing:  # CAPS terms; the logged actor_loss stays eq. (21)'s
-            penalty = smoothness_penalty(obs, next_obs, self.actor, self.config.smooth_temporal,
-                                         self.config.smooth_spatial, self.config.smooth_sigma, self._smooth_gen)
+            penalty = smoothness_penalty(
+                obs,
+                next_obs,
+                self.actor,
+                self.config.smooth_temporal,
+                self.config.smooth_spatial,
+                self.config.smooth_sigma,
+                self._smooth_gen,
+            )
             a_grads = torch.autograd.grad(a_loss + penalty, self._actor_params)
         else:
             a_grads = torch.autograd.grad(a_loss, self._actor_params)
@@ -583,9 +604,7 @@ class _AdamStep:
             state = optimizer.state[p]
             if not state:
                 # As Adam._init_group: a 0-d float32 step on the param's device for fused, on the CPU otherwise.
-                state["step"] = (
-                    torch.zeros((), dtype=torch.float32, device=p.device) if fused else torch.tensor(0.0)
-                )
+                state["step"] = torch.zeros((), dtype=torch.float32, device=p.device) if fused else torch.tensor(0.0)
                 state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
                 state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
         self.exp_avgs = [optimizer.state[p]["exp_avg"] for p in self.params]
@@ -617,17 +636,41 @@ class _AdamStep:
             assert self._step_counts is not None
             self._step_counts.add_(1)
             torch._fused_adam_(
-                self.params, list(grads), self.exp_avgs, self.exp_avg_sqs, [], self.steps,
-                amsgrad=False, lr=g["lr"], beta1=beta1, beta2=beta2, weight_decay=g["weight_decay"],
-                eps=g["eps"], maximize=False, grad_scale=None, found_inf=None,
+                self.params,
+                list(grads),
+                self.exp_avgs,
+                self.exp_avg_sqs,
+                [],
+                self.steps,
+                amsgrad=False,
+                lr=g["lr"],
+                beta1=beta1,
+                beta2=beta2,
+                weight_decay=g["weight_decay"],
+                eps=g["eps"],
+                maximize=False,
+                grad_scale=None,
+                found_inf=None,
             )
             return
         _functional_adam(
-            self.params, list(grads), self.exp_avgs, self.exp_avg_sqs, [], self.steps,
-            foreach=self.foreach, fused=self.fused, amsgrad=False, beta1=beta1, beta2=beta2, lr=g["lr"],
-            weight_decay=g["weight_decay"], eps=g["eps"], maximize=False,
+            self.params,
+            list(grads),
+            self.exp_avgs,
+            self.exp_avg_sqs,
+            [],
+            self.steps,
+            foreach=self.foreach,
+            fused=self.fused,
+            amsgrad=False,
+            beta1=beta1,
+            beta2=beta2,
+            lr=g["lr"],
+            weight_decay=g["weight_decay"],
+            eps=g["eps"],
+            maximize=False,
             # only where set: the keyword is newer than the oldest torch pyproject allows
-            **({"decoupled_weight_decay": True} if g.get("decoupled_weight_decay") else {}),
+            **({"decoupled_weight_decay": True} if g.get("decoupled_weight_decay") else {}),  # type: ignore[arg-type]
         )
 
 

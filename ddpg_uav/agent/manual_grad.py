@@ -1,9 +1,10 @@
 """Hand-derived forward and backward passes of the actor and critic MLPs, for ``DDPG.update``.
 
-Why: at the sizes DDPG uses, an update is dominated by per-operation overhead, not arithmetic (issue 6:
-a [64, 64] update is ~1.9 ms through autograd, of which the matrix work is a few microseconds). Autograd
-records every op, builds a graph and walks it back, several Python and C++ calls per op. Written by hand the
-same gradients are a short chain of ``addmm`` / ``mm`` / activation-backward kernels, nothing recorded.
+Why: at the sizes DDPG uses, an update is dominated by per-operation overhead, not arithmetic
+(docs/performance.md: a [64, 64] update is ~1.9 ms through autograd, of which the matrix work is a few
+microseconds). Autograd records every op, builds a graph and walks it back, several Python and C++ calls per
+op. Written by hand the same gradients are a short chain of ``addmm`` / ``mm`` / activation-backward
+kernels, nothing recorded.
 
 The maths is the chain rule of the networks in ``networks.py`` and nothing else; tests/test_manual_grad.py
 checks every gradient against ``torch.autograd.grad`` and one full update against the autograd update.

@@ -64,9 +64,7 @@ def _activation_fn(activation: Activation | str) -> Callable[[torch.Tensor], tor
     try:
         return _ACTIVATIONS[Activation(activation).value]
     except ValueError:
-        raise ValueError(
-            f"activation must be one of {[a.value for a in Activation]}, got {activation!r}"
-        ) from None
+        raise ValueError(f"activation must be one of {[a.value for a in Activation]}, got {activation!r}") from None
 
 
 def _check_sizes(obs_dim: int, action_dim: int, hidden_sizes: Sequence[int], final_layer_init: float) -> None:

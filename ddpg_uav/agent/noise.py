@@ -7,9 +7,12 @@ just began. A Gaussian alternative is offered. Noise comes from a seeded ``np.ra
 
 from __future__ import annotations
 
+import copy
 import math
+from typing import Any
 
 import numpy as np
+import torch
 
 __all__ = ["GaussianNoise", "OrnsteinUhlenbeckNoise"]
 
@@ -89,6 +92,18 @@ class OrnsteinUhlenbeckNoise:
         else:
             self.state[m] = self.mu
 
+    def state_dict(self) -> dict[str, Any]:
+        """The process value x of every env and the generator's state (tensors and plain data)."""
+        return {"state": torch.from_numpy(self.state.copy()), "rng": copy.deepcopy(self.rng.bit_generator.state)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue exactly where :meth:`state_dict` was taken (ValueError: another number of envs or dims)."""
+        value = np.asarray(state["state"], dtype=np.float64)
+        if value.shape != self.state.shape:
+            raise ValueError(f"noise state has shape {value.shape}, this process has {self.state.shape}")
+        self.state[...] = value
+        self.rng.bit_generator.state = state["rng"]
+
 
 class GaussianNoise:
     """Uncorrelated N(0, sigma^2) noise per env and action dimension (the alternative to eq. 24's OU)."""
@@ -106,3 +121,10 @@ class GaussianNoise:
     def reset(self, mask: np.ndarray | None = None) -> None:
         """No state to reset; validates ``mask`` so that both noises share one interface."""
         _check_mask(mask, self.num_envs)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The generator's state: all this noise carries from one sample to the next."""
+        return {"state": None, "rng": copy.deepcopy(self.rng.bit_generator.state)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.rng.bit_generator.state = state["rng"]

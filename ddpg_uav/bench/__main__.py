@@ -1,9 +1,9 @@
-"""``python -m ddpg_uav.bench`` (``make bench``): every speed comparison of the speed issue, side by side.
+"""``python -m ddpg_uav.bench`` (``make bench``): every speed comparison of docs/performance.md, side by side.
 
 Parts (``--only`` picks some; default all), each merged into ``bench/results.json`` under its own key:
   env      full env steps/s at N = 1, 64, 1024, 16384 (``ddpg_uav.bench.env``)
   agent    gradient updates/s at batch 256 for [64,64], [256,256] and the defaults, 1 and 2 torch threads,
-           beside the issue's minimal eager update (``ddpg_uav.bench.agent``)
+           beside the minimal eager update (``ddpg_uav.bench.agent``)
   equal    whole-process training wall time at equal settings, ours (``python -m ddpg_uav.train``) against
            Stable-Baselines3 DDPG (``ddpg_uav.bench.sb3``): 1 env, batch 256, learning starts 1000, one update
            per step, Gaussian noise 0.1, lr 1e-3, tau 0.005, gamma 0.99, buffer 1e6, CPU, --steps steps,
@@ -39,9 +39,13 @@ QUICK_DIR = Path("outputs/bench-quick")  # --quick's smoke figures, never over t
 def _machine() -> dict[str, Any]:
     import torch
 
-    return {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
-            "python": platform.python_version(), "torch": torch.__version__,
-            "load_average_1_5_15min": list(os.getloadavg())}
+    return {
+        "cpus": os.cpu_count(),
+        "processor": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "load_average_1_5_15min": list(os.getloadavg()),
+    }
 
 
 def _stats(values: Sequence[float]) -> dict[str, float]:
@@ -52,19 +56,24 @@ def equal_settings(steps: int, repeats: int, threads: int, sizes: Sequence[int],
     """Whole-process wall time, ours vs SB3 at equal settings, interleaved, per hidden width in ``sizes``."""
     out: dict[str, Any] = {"steps": steps, "repeats": repeats, "torch_threads": threads, "by_hidden": {}}
     for h in sizes:
-        ours_ov = [f"agent.hidden_sizes=[{h},{h}]", "agent.batch_size=256", "agent.buffer_size=1000000",
-                   "agent.actor_lr=1e-3", "agent.critic_lr=1e-3", "agent.tau=0.005", "agent.gamma=0.99",
-                   "agent.noise=gaussian", "agent.noise_sigma=0.1", "train.num_envs=1", "train.updates_per_step=1",
-                   "train.learning_starts=1000", f"train.total_steps={steps}", f"train.torch_threads={threads}",
-                   f"train.log_every={steps}"]
-        sb3_args = ["--steps", str(steps), "--hidden", str(h), str(h), "--learning-starts", "1000",
-                    "--noise-sigma", "0.1", "--batch-size", "256", "--learning-rate", "1e-3",
-                    "--threads", str(threads), "--log-every", str(steps)]
+        ours_ov = (
+            f"agent.hidden_sizes=[{h},{h}] agent.batch_size=256 agent.buffer_size=1000000 agent.actor_lr=1e-3 "
+            "agent.critic_lr=1e-3 agent.tau=0.005 agent.gamma=0.99 agent.noise=gaussian agent.noise_sigma=0.1 "
+            "train.num_envs=1 train.updates_per_step=1 train.learning_starts=1000 "
+            f"train.total_steps={steps} train.torch_threads={threads} train.log_every={steps}"
+        ).split()
+        sb3_args = (
+            f"--steps {steps} --hidden {h} {h} --learning-starts 1000 --noise-sigma 0.1 --batch-size 256 "
+            f"--learning-rate 1e-3 --threads {threads} --log-every {steps}"
+        ).split()
         runs: dict[str, list[dict[str, Any]]] = {"ours": [], "sb3": []}
         for r in range(repeats):
             for name in ("ours", "sb3"):
-                cmd = (training.ours_command([*ours_ov, f"seed={r}"], training.temp_run_dir()) if name == "ours"
-                       else training.sb3_command([*sb3_args, "--seed", str(r)]))
+                cmd = (
+                    training.ours_command([*ours_ov, f"seed={r}"], training.temp_run_dir())
+                    if name == "ours"
+                    else training.sb3_command([*sb3_args, "--seed", str(r)])
+                )
                 res = training.run_process(cmd, timeout_s)
                 if res["returncode"] != 0:
                     raise RuntimeError(f"{name} failed: " + "\n".join(t for _, t in res["lines"][-20:]))
@@ -72,7 +81,8 @@ def equal_settings(steps: int, repeats: int, threads: int, sizes: Sequence[int],
                 print(f"  equal [{h},{h}] {name} run {r}: {res['wall_s']:.1f} s", flush=True)
         ours_s, sb3_s = [x["wall_s"] for x in runs["ours"]], [x["wall_s"] for x in runs["sb3"]]
         out["by_hidden"][f"[{h},{h}]"] = {
-            "ours_wall_s": _stats(ours_s), "sb3_wall_s": _stats(sb3_s),
+            "ours_wall_s": _stats(ours_s),
+            "sb3_wall_s": _stats(sb3_s),
             "ratio_ours_over_sb3": _stats([o / s for o, s in zip(ours_s, sb3_s)]),
             "ours_ms_per_step": 1e3 * statistics.median(ours_s) / steps,
             "sb3_ms_per_step": 1e3 * statistics.median(sb3_s) / steps,
@@ -82,28 +92,56 @@ def equal_settings(steps: int, repeats: int, threads: int, sizes: Sequence[int],
     return out
 
 
-def solve(seeds: Sequence[int], best: Sequence[str], ours_steps: int, sb3_steps: int, sb3_arch: Sequence[int],
-          sb3_seeds: Sequence[int], threads: int, timeout_s: float, threshold: float = 0.95) -> dict[str, Any]:
+def solve(
+    seeds: Sequence[int],
+    best: Sequence[str],
+    ours_steps: int,
+    sb3_steps: int,
+    sb3_arch: Sequence[int],
+    sb3_seeds: Sequence[int],
+    threads: int,
+    timeout_s: float,
+    threshold: float = 0.95,
+) -> dict[str, Any]:
     """Wall time (process start to the log line) to ``threshold`` rolling training success, per seed."""
-    out: dict[str, Any] = {"threshold": threshold, "measure": "rolling training success, last 100 episodes",
-                           "ours_overrides": list(best), "ours_steps": ours_steps, "sb3_steps": sb3_steps,
-                           "sb3_net_arch": list(sb3_arch), "ours": [], "sb3": []}
+    out: dict[str, Any] = {
+        "threshold": threshold,
+        "measure": "rolling training success, last 100 episodes",
+        "ours_overrides": list(best),
+        "ours_steps": ours_steps,
+        "sb3_steps": sb3_steps,
+        "sb3_net_arch": list(sb3_arch),
+        "ours": [],
+        "sb3": [],
+    }
     plan = [("ours", s) for s in seeds] + [("sb3", s) for s in sb3_seeds]
     for name, seed in plan:
         if name == "ours":
-            cmd = training.ours_command([*best, f"train.total_steps={ours_steps}", "train.log_every=1000",
-                                         f"seed={seed}"], training.temp_run_dir())
+            cmd = training.ours_command(
+                [*best, f"train.total_steps={ours_steps}", "train.log_every=1000", f"seed={seed}"],
+                training.temp_run_dir(),
+            )
         else:
-            cmd = training.sb3_command(["--steps", str(sb3_steps), "--hidden", *map(str, sb3_arch),
-                                        "--learning-starts", "100", "--noise-sigma", "0.1", "--threads",
-                                        str(threads), "--log-every", "1000", "--seed", str(seed)])
+            hidden = " ".join(map(str, sb3_arch))
+            cmd = training.sb3_command(
+                f"--steps {sb3_steps} --hidden {hidden} --learning-starts 100 --noise-sigma 0.1 "
+                f"--threads {threads} --log-every 1000 --seed {seed}".split()
+            )
         res = training.run_process(cmd, timeout_s)
         curve = training.parse_progress(res["lines"])
-        row = {"seed": seed, "wall_s": res["wall_s"], "returncode": res["returncode"],
-               **training.first_crossing(curve, threshold), "curve": curve}
+        row = {
+            "seed": seed,
+            "wall_s": res["wall_s"],
+            "returncode": res["returncode"],
+            **training.first_crossing(curve, threshold),
+            "curve": curve,
+        }
         out[name].append(row)
-        print(f"  solve {name} seed {seed}: to {threshold:.0%} {row['seconds']} s / {row['steps']} steps, "
-              f"max {row['max_success']}, final {row['final_success']}", flush=True)
+        print(
+            f"  solve {name} seed {seed}: to {threshold:.0%} {row['seconds']} s / {row['steps']} steps, "
+            f"max {row['max_success']}, final {row['final_success']}",
+            flush=True,
+        )
     for name in ("ours", "sb3"):
         secs = [r["seconds"] for r in out[name]]
         reached = [s for s in secs if s is not None]
@@ -122,8 +160,9 @@ def scaling(quick: bool) -> dict[str, Any]:
     for n in envs:
         for ups in sorted({n, 1}):
             rows.append(training.throughput(n, ups, 256, (64, 64), t))
-            print(f"  scaling envs {n} updates/step {ups}: {rows[-1]['transitions_per_s']:.0f} transitions/s",
-                  flush=True)
+            print(
+                f"  scaling envs {n} updates/step {ups}: {rows[-1]['transitions_per_s']:.0f} transitions/s", flush=True
+            )
     batches = []
     for b in (64, 128, 256, 512, 1024) if not quick else (64, 1024):
         batches.append(training.throughput(1, 1, b, (64, 64), t))
@@ -139,8 +178,10 @@ def plot_scaling(result: dict[str, Any], path: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     rows = result["by_num_envs"]
-    for label, pick in (("one update per transition", lambda r: r["updates_per_step"] == r["num_envs"]),
-                        ("one update per vector step", lambda r: r["updates_per_step"] == 1)):
+    for label, pick in (
+        ("one update per transition", lambda r: r["updates_per_step"] == r["num_envs"]),
+        ("one update per vector step", lambda r: r["updates_per_step"] == 1),
+    ):
         sel = [r for r in rows if pick(r)]
         x = [r["num_envs"] for r in sel]
         axes[0].plot(x, [r["transitions_per_s"] for r in sel], "o-", label=f"transitions/s, {label}")
@@ -159,8 +200,12 @@ def plot_scaling(result: dict[str, Any], path: Path) -> None:
     axes[1].legend(fontsize=7)
     b = result["by_batch"]
     axes[2].plot([r["batch_size"] for r in b], [r["updates_per_s"] for r in b], "o-", label="updates/s")
-    axes[2].plot([r["batch_size"] for r in b], [r["updates_per_s"] * r["batch_size"] for r in b], "s--",
-                 label="sampled transitions/s")
+    axes[2].plot(
+        [r["batch_size"] for r in b],
+        [r["updates_per_s"] * r["batch_size"] for r in b],
+        "s--",
+        label="sampled transitions/s",
+    )
     axes[2].set_xscale("log", base=2)
     axes[2].set_yscale("log")
     axes[2].set_xlabel("agent.batch_size (1 env, 1 update per step)")
@@ -178,15 +223,24 @@ def memory(timeout_s: float) -> dict[str, Any]:
     process with a 1e4 buffer (the rest of the process), against the buffer's nbytes."""
     out: dict[str, Any] = {}
     for cap in (1_000_000, 10_000):
-        ov = [f"agent.buffer_size={cap}", "train.num_envs=1000", "train.updates_per_step=1",
-              "train.learning_starts=1000", "train.total_steps=1001000", "train.log_every=100000",
-              "train.torch_threads=1"]
+        ov = [
+            f"agent.buffer_size={cap}",
+            "train.num_envs=1000",
+            "train.updates_per_step=1",
+            "train.learning_starts=1000",
+            "train.total_steps=1001000",
+            "train.log_every=100000",
+            "train.torch_threads=1",
+        ]
         res = training.run_process(training.ours_command(ov, training.temp_run_dir()), timeout_s)
         if res["returncode"] != 0:
             raise RuntimeError("memory run failed: " + "\n".join(t for _, t in res["lines"][-20:]))
         width = 2 * 3 + 1 + 2  # [s | a | r | d | s'] float32 columns of the position task
-        out[str(cap)] = {"peak_rss_bytes": res["peak_rss_bytes"], "buffer_nbytes": cap * width * 4,
-                         "wall_s": res["wall_s"]}
+        out[str(cap)] = {
+            "peak_rss_bytes": res["peak_rss_bytes"],
+            "buffer_nbytes": cap * width * 4,
+            "wall_s": res["wall_s"],
+        }
         print(f"  memory buffer {cap}: peak RSS {res['peak_rss_bytes'] / 2**20:.0f} MiB", flush=True)
     big = out["1000000"]
     big["rss_minus_buffer_bytes"] = big["peak_rss_bytes"] - big["buffer_nbytes"]
@@ -194,56 +248,98 @@ def memory(timeout_s: float) -> dict[str, Any]:
     return out
 
 
+def _env_lines(e: dict[str, Any]) -> list[str]:
+    rates = ", ".join(f"N={n}: {e['position']['vector'][str(n)]:,.0f}" for n in e["sizes"])
+    return [f"env steps/s (position, vector env): {rates}"]
+
+
+def _agent_lines(a: dict[str, Any]) -> list[str]:
+    lines = ["gradient updates/s at batch 256 (median [min-max] ms per update):"]
+    for r in a["rows"]:
+        u, b = r["ways"]["update"], r["ways"]["minimal eager baseline"]
+        lines.append(
+            f"  {str(r['hidden_sizes']):<11} threads {r['threads']}: {u['updates_per_s_median']:6.0f}/s "
+            f"{u['ms_median']:.2f} [{u['ms_min']:.2f}-{u['ms_max']:.2f}] ms; minimal eager baseline "
+            f"{b['ms_median']:.2f} ms; ratio {r['update_over_baseline_median']:.2f}; through autograd "
+            f"{r['ways']['update (autograd)']['ms_median']:.2f} ms"
+        )
+    return lines
+
+
+def _equal_lines(q: dict[str, Any]) -> list[str]:
+    lines = [
+        f"equal settings, whole process, {q['steps']} steps, {q['repeats']} interleaved runs each, "
+        f"torch threads {q['torch_threads']}:"
+    ]
+    for h, r in q["by_hidden"].items():
+        o, s, x = r["ours_wall_s"], r["sb3_wall_s"], r["ratio_ours_over_sb3"]
+        lines.append(
+            f"  {h:<10} ours {o['median']:.1f} s [{o['min']:.1f}-{o['max']:.1f}]  SB3 {s['median']:.1f} s "
+            f"[{s['min']:.1f}-{s['max']:.1f}]  ours/SB3 {x['median']:.2f} [{x['min']:.2f}-{x['max']:.2f}]"
+        )
+    return lines
+
+
+def _solve_lines(v: dict[str, Any]) -> list[str]:
+    lines = [
+        f"time to {v['threshold']:.0%} rolling training success (position): ours median "
+        f"{v['ours_median_s']} s ({v['ours_reached']} seeds reached), SB3 median {v['sb3_median_s']} s "
+        f"({v['sb3_reached']} reached)"
+    ]
+    for name in ("ours", "sb3"):
+        for r in v[name]:
+            lines.append(
+                f"  {name} seed {r['seed']}: {r['seconds']} s, {r['steps']} steps, held "
+                f"{r['held_fraction']}, max {r['max_success']}, final {r['final_success']}"
+            )
+    return lines
+
+
+def _scaling_lines(sc: dict[str, Any]) -> list[str]:
+    lines = ["scaling ([64,64], batch 256): num_envs, updates/step -> transitions/s, updates/s, us/transition"]
+    for r in sc["by_num_envs"]:
+        lines.append(
+            f"  {r['num_envs']:>3} {r['updates_per_step']:>3} -> {r['transitions_per_s']:9.0f} "
+            f"{r['updates_per_s']:7.0f} {r['us_per_transition']:8.1f}"
+        )
+    lines.append(
+        "  batch -> updates/s: " + ", ".join(f"{r['batch_size']}: {r['updates_per_s']:.0f}" for r in sc["by_batch"])
+    )
+    return lines
+
+
+def _memory_lines(mem: dict[str, Any]) -> list[str]:
+    m = mem["1000000"]
+    return [
+        f"peak RSS, 1e6 buffer filled: {m['peak_rss_bytes'] / 2**20:.0f} MiB; buffer "
+        f"{m['buffer_nbytes'] / 2**20:.0f} MiB; excess {m['rss_minus_buffer_bytes'] / 2**20:.0f} MiB "
+        f"(target <= 600 MiB: {'met' if m['target_met'] else 'NOT met'}); same run with a 1e4 buffer "
+        f"{mem['10000']['peak_rss_bytes'] / 2**20:.0f} MiB"
+    ]
+
+
+_SECTION_LINES = {
+    "env": _env_lines,
+    "agent": _agent_lines,
+    "equal": _equal_lines,
+    "solve": _solve_lines,
+    "scaling": _scaling_lines,
+    "memory": _memory_lines,
+}
+
+
 def _table(results: dict[str, Any]) -> str:
     lines = [f"machine: {results.get('machine')}"]
-    if "env" in results:
-        e = results["env"]
-        lines.append("env steps/s (position, vector env): " + ", ".join(
-            f"N={n}: {e['position']['vector'][str(n)]:,.0f}" for n in e["sizes"]))
-    if "agent" in results:
-        lines.append("gradient updates/s at batch 256 (median [min-max] ms per update):")
-        for r in results["agent"]["rows"]:
-            u, b = r["ways"]["update"], r["ways"]["minimal eager baseline"]
-            lines.append(f"  {str(r['hidden_sizes']):<11} threads {r['threads']}: {u['updates_per_s_median']:6.0f}/s "
-                         f"{u['ms_median']:.2f} [{u['ms_min']:.2f}-{u['ms_max']:.2f}] ms; minimal eager baseline "
-                         f"{b['ms_median']:.2f} ms; ratio {r['update_over_baseline_median']:.2f}; through autograd "
-                         f"{r['ways']['update (autograd)']['ms_median']:.2f} ms")
-    if "equal" in results:
-        q = results["equal"]
-        lines.append(f"equal settings, whole process, {q['steps']} steps, {q['repeats']} interleaved runs each, "
-                     f"torch threads {q['torch_threads']}:")
-        for h, r in q["by_hidden"].items():
-            o, s, x = r["ours_wall_s"], r["sb3_wall_s"], r["ratio_ours_over_sb3"]
-            lines.append(f"  {h:<10} ours {o['median']:.1f} s [{o['min']:.1f}-{o['max']:.1f}]  SB3 {s['median']:.1f} s "
-                         f"[{s['min']:.1f}-{s['max']:.1f}]  ours/SB3 {x['median']:.2f} [{x['min']:.2f}-{x['max']:.2f}]")
-    if "solve" in results:
-        v = results["solve"]
-        lines.append(f"time to {v['threshold']:.0%} rolling training success (position): ours median "
-                     f"{v['ours_median_s']} s ({v['ours_reached']} seeds reached), SB3 median {v['sb3_median_s']} s "
-                     f"({v['sb3_reached']} reached)")
-        for name in ("ours", "sb3"):
-            for r in v[name]:
-                lines.append(f"  {name} seed {r['seed']}: {r['seconds']} s, {r['steps']} steps, held "
-                             f"{r['held_fraction']}, max {r['max_success']}, final {r['final_success']}")
-    if "scaling" in results:
-        lines.append("scaling ([64,64], batch 256): num_envs, updates/step -> transitions/s, updates/s, us/transition")
-        for r in results["scaling"]["by_num_envs"]:
-            lines.append(f"  {r['num_envs']:>3} {r['updates_per_step']:>3} -> {r['transitions_per_s']:9.0f} "
-                         f"{r['updates_per_s']:7.0f} {r['us_per_transition']:8.1f}")
-        lines.append("  batch -> updates/s: " + ", ".join(
-            f"{r['batch_size']}: {r['updates_per_s']:.0f}" for r in results["scaling"]["by_batch"]))
-    if "memory" in results:
-        m = results["memory"]["1000000"]
-        lines.append(f"peak RSS, 1e6 buffer filled: {m['peak_rss_bytes'] / 2**20:.0f} MiB; buffer "
-                     f"{m['buffer_nbytes'] / 2**20:.0f} MiB; excess {m['rss_minus_buffer_bytes'] / 2**20:.0f} MiB "
-                     f"(target <= 600 MiB: {'met' if m['target_met'] else 'NOT met'}); same run with a 1e4 buffer "
-                     f"{results['memory']['10000']['peak_rss_bytes'] / 2**20:.0f} MiB")
+    for key, section_lines in _SECTION_LINES.items():
+        if key in results:
+            lines += section_lines(results[key])
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
-    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.bench", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m ddpg_uav.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--quick", action="store_true", help="a short smoke run of every part (noisy numbers)")
     parser.add_argument("--only", nargs="+", choices=PARTS, default=list(PARTS), help="parts to run")
     parser.add_argument("--steps", type=int, default=20_000, help="equal-settings training steps")
@@ -255,11 +351,23 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--solve-steps", type=int, default=60_000, help="ours' budget in the solve part")
     parser.add_argument("--sb3-steps", type=int, default=60_000, help="SB3's budget in the solve part")
     parser.add_argument("--sb3-arch", type=int, nargs="+", default=[64, 64], help="SB3 net_arch in the solve part")
-    parser.add_argument("--json", type=Path, default=None,
-                        help=f"results file (default {DEFAULT_JSON}; with --quick {QUICK_DIR / DEFAULT_JSON.name})")
-    parser.add_argument("--plot", type=Path, default=None,
-                        help=f"scaling plot (default {DEFAULT_PLOT}; with --quick {QUICK_DIR / DEFAULT_PLOT.name})")
-    args = parser.parse_args(argv)
+    parser.add_argument(
+        "--json",
+        type=Path,
+        default=None,
+        help=f"results file (default {DEFAULT_JSON}; with --quick {QUICK_DIR / DEFAULT_JSON.name})",
+    )
+    parser.add_argument(
+        "--plot",
+        type=Path,
+        default=None,
+        help=f"scaling plot (default {DEFAULT_PLOT}; with --quick {QUICK_DIR / DEFAULT_PLOT.name})",
+    )
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    args = _parser().parse_args(argv)
     if args.json is None:
         args.json = QUICK_DIR / DEFAULT_JSON.name if args.quick else DEFAULT_JSON
     if args.plot is None:
@@ -275,14 +383,17 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
 
         results["env"] = env_bench.run_benchmark(min_time=0.02 if args.quick else 0.05, trials=3 if args.quick else 15)
     if "agent" in args.only:
-        from ddpg_uav.bench import agent as agent_bench
         from ddpg_uav.agent.ddpg import AgentConfig
+        from ddpg_uav.bench import agent as agent_bench
 
         sizes = [[64, 64], [256, 256]]
         if list(AgentConfig().hidden_sizes) not in sizes:
             sizes.append(list(AgentConfig().hidden_sizes))
-        rows = [agent_bench.time_updates(hs, 256, th, 50 if args.quick else 100, 3 if args.quick else 5)
-                for hs in sizes for th in (1, 2)]
+        rows = [
+            agent_bench.time_updates(hs, 256, th, 50 if args.quick else 100, 3 if args.quick else 5)
+            for hs in sizes
+            for th in (1, 2)
+        ]
         results["agent"] = {"default_hidden_sizes": list(AgentConfig().hidden_sizes), "rows": rows}
     if "equal" in args.only:
         steps = 2000 if args.quick else args.steps
@@ -290,9 +401,16 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if "solve" in args.only:
         n = 1 if args.quick else args.seeds
         n_sb3 = n if args.sb3_seeds is None else args.sb3_seeds
-        results["solve"] = solve(list(range(n)), args.best, 3000 if args.quick else args.solve_steps,
-                                 3000 if args.quick else args.sb3_steps, args.sb3_arch, list(range(n_sb3)),
-                                 args.threads, timeout)
+        results["solve"] = solve(
+            list(range(n)),
+            args.best,
+            3000 if args.quick else args.solve_steps,
+            3000 if args.quick else args.sb3_steps,
+            args.sb3_arch,
+            list(range(n_sb3)),
+            args.threads,
+            timeout,
+        )
     if "scaling" in args.only:
         results["scaling"] = scaling(args.quick)
         plot_scaling(results["scaling"], args.plot)

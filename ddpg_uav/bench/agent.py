@@ -6,9 +6,10 @@ Prints, for batch 256 and the UAV position task's dims (obs 3, action 1):
     subnormals flushed as in training (``train.flush_denormal``), for the default networks and for
     hidden_sizes [64, 64] and [256, 256], at 1 and at all torch threads, alone and with the replay-buffer
     sample included; median of several repeats, with min-max;
-  * side by side, in the same run, the "minimal eager update" of the speed issue (zero_grad / backward /
-    fused ``Adam.step``, requires_grad toggling for the actor step, ``_foreach_lerp_``) on the same networks,
-    and the ratio of the two (the machine is shared and noisy: compare ratios, not absolute numbers);
+  * side by side, in the same run, the "minimal eager update", the plainest correct PyTorch DDPG update
+    (zero_grad / backward / fused ``Adam.step``, requires_grad toggling for the actor step, ``_foreach_lerp_``)
+    on the same networks, and the ratio of the two (the machine is shared and noisy: compare ratios, not
+    absolute numbers);
   * the replay buffer's byte size and the measured peak-RSS growth of filling it at capacity 1e6.
 ``--json PATH`` also writes the numbers (for bench/results.json).
 """
@@ -55,12 +56,18 @@ def measure_buffer_memory(capacity: int = 1_000_000, chunk: int = 65_536) -> dic
     for _ in range(-(-capacity // chunk)):
         buf.add(obs, act, rew, obs, term)
     peak = _peak_rss_bytes() - before
-    return {"capacity": capacity, "obs_dim": OBS_DIM, "action_dim": ACTION_DIM, "nbytes": buf.nbytes,
-            "peak_rss_growth_bytes": peak, "filled": len(buf)}
+    return {
+        "capacity": capacity,
+        "obs_dim": OBS_DIM,
+        "action_dim": ACTION_DIM,
+        "nbytes": buf.nbytes,
+        "peak_rss_growth_bytes": peak,
+        "filled": len(buf),
+    }
 
 
 class MinimalEagerUpdate:
-    """The speed issue's baseline: a plain eager DDPG update on ``agent``'s networks (same maths as
+    """The reference update: a plain eager DDPG update on ``agent``'s networks (same maths as
     ``DDPG.update``), written the textbook way: zero_grad, backward, fused ``Adam.step``, critic
     ``requires_grad`` off for the actor step, one ``_foreach_lerp_`` for the targets."""
 
@@ -95,6 +102,20 @@ class MinimalEagerUpdate:
         return UpdateMetrics(c_loss.detach(), a_loss.detach(), q.detach().mean())
 
 
+def _random_buffer(capacity: int, n: int, seed: int) -> ReplayBuffer:
+    """A buffer holding ``n`` random transitions of the position task's dims (1% terminal)."""
+    buf = ReplayBuffer(capacity, OBS_DIM, ACTION_DIM, torch.device("cpu"), seed)
+    rng = np.random.default_rng(seed)
+    buf.add(
+        rng.standard_normal((n, OBS_DIM)),
+        rng.uniform(-1, 1, (n, ACTION_DIM)),
+        rng.standard_normal(n),
+        rng.standard_normal((n, OBS_DIM)),
+        rng.random(n) < 0.01,
+    )
+    return buf
+
+
 def time_updates(
     hidden_sizes: list[int],
     batch_size: int = 256,
@@ -111,16 +132,13 @@ def time_updates(
     torch.set_flush_denormal(True)  # as train.flush_denormal's default
     cfg = AgentConfig(hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000)
     agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
-    autograd_cfg = AgentConfig(hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000,
-                               gradients=GradientMode.AUTOGRAD)
+    autograd_cfg = AgentConfig(
+        hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000, gradients=GradientMode.AUTOGRAD
+    )
     autograd_agent = DDPG(OBS_DIM, ACTION_DIM, autograd_cfg, torch.device("cpu"), seed)
     baseline_agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
     baseline = MinimalEagerUpdate(baseline_agent)
-    buf = ReplayBuffer(cfg.buffer_size, OBS_DIM, ACTION_DIM, torch.device("cpu"), seed)
-    rng = np.random.default_rng(seed)
-    n = 50_000
-    buf.add(rng.standard_normal((n, OBS_DIM)), rng.uniform(-1, 1, (n, ACTION_DIM)), rng.standard_normal(n),
-            rng.standard_normal((n, OBS_DIM)), rng.random(n) < 0.01)
+    buf = _random_buffer(cfg.buffer_size, 50_000, seed)
     fixed = buf.sample(batch_size)
     ways = {
         "update": lambda: agent.update(fixed),
@@ -139,16 +157,20 @@ def time_updates(
                 m = fn()
             m.critic_loss.item()  # one sync per block, as the training loop logs every K steps
             ms[name].append(1e3 * (time.perf_counter() - t0) / updates)
-    out: dict[str, Any] = {"hidden_sizes": list(hidden_sizes), "batch_size": batch_size, "threads": threads,
-                           "repeats": repeats, "updates_per_block": updates, "ways": {}}
+    out: dict[str, Any] = {
+        "hidden_sizes": list(hidden_sizes),
+        "batch_size": batch_size,
+        "threads": threads,
+        "repeats": repeats,
+        "updates_per_block": updates,
+        "ways": {},
+    }
     for name, v in ms.items():
         med = statistics.median(v)
-        out["ways"][name] = {"ms_median": med, "ms_min": min(v), "ms_max": max(v),
-                             "updates_per_s_median": 1e3 / med}
+        out["ways"][name] = {"ms_median": med, "ms_min": min(v), "ms_max": max(v), "updates_per_s_median": 1e3 / med}
     ratios = [u / b for u, b in zip(ms["update"], ms["minimal eager baseline"])]
     out["update_over_baseline_median"] = statistics.median(ratios)
-    out["update_over_autograd_median"] = statistics.median(
-        u / a for u, a in zip(ms["update"], ms["update (autograd)"]))
+    out["update_over_autograd_median"] = statistics.median(u / a for u, a in zip(ms["update"], ms["update (autograd)"]))
     return out
 
 
@@ -168,30 +190,44 @@ def run_benchmark(repeats: int = 7, updates: int = 200, buffer_capacity: int = 1
             r["label"] = label
             rows.append(r)
     torch.set_num_threads(max_threads)
-    return {"torch": torch.__version__, "cpu_threads_available": max_threads,
-            "default_config": asdict(AgentConfig()), "updates": rows, "buffer": memory}
+    return {
+        "torch": torch.__version__,
+        "cpu_threads_available": max_threads,
+        "default_config": asdict(AgentConfig()),
+        "updates": rows,
+        "buffer": memory,
+    }
 
 
 def _print(results: dict[str, Any]) -> None:
-    print(f"Gradient updates at batch 256, obs {OBS_DIM}, action {ACTION_DIM}, torch {results['torch']} CPU "
-          f"(median of {results['updates'][0]['repeats']} blocks of {results['updates'][0]['updates_per_block']}"
-          " updates, min-max in brackets)")
+    print(
+        f"Gradient updates at batch 256, obs {OBS_DIM}, action {ACTION_DIM}, torch {results['torch']} CPU "
+        f"(median of {results['updates'][0]['repeats']} blocks of {results['updates'][0]['updates_per_block']}"
+        " updates, min-max in brackets)"
+    )
     head = f"{'hidden':<20} {'thr':>3} | {'update/s':>8} {'ms [min-max]':>20} | {'autograd ms':>11} | "
-    print(head + f"{'sample+update/s':>15} | {'baseline/s':>10} {'ms [min-max]':>20} | {'vs autograd':>11} | "
-                 f"{'vs baseline':>11}")
+    print(
+        head + f"{'sample+update/s':>15} | {'baseline/s':>10} {'ms [min-max]':>20} | {'vs autograd':>11} | "
+        f"{'vs baseline':>11}"
+    )
     for r in results["updates"]:
         hs = "[" + ",".join(map(str, r["hidden_sizes"])) + "]" + (f" ({r['label']})" if r["label"] else "")
-        u, ag, su, b = (r["ways"][k] for k in ("update", "update (autograd)", "sample+update",
-                                               "minimal eager baseline"))
+        u, ag, su, b = (
+            r["ways"][k] for k in ("update", "update (autograd)", "sample+update", "minimal eager baseline")
+        )
         rng = lambda w: f"{w['ms_median']:.2f} [{w['ms_min']:.2f}-{w['ms_max']:.2f}]"  # noqa: E731
-        print(f"{hs:<20} {r['threads']:>3} | {u['updates_per_s_median']:>8.0f} {rng(u):>20} | "
-              f"{ag['ms_median']:>11.2f} | {su['updates_per_s_median']:>15.0f} | "
-              f"{b['updates_per_s_median']:>10.0f} {rng(b):>20} | {r['update_over_autograd_median']:>11.2f} | "
-              f"{r['update_over_baseline_median']:>11.2f}")
+        print(
+            f"{hs:<20} {r['threads']:>3} | {u['updates_per_s_median']:>8.0f} {rng(u):>20} | "
+            f"{ag['ms_median']:>11.2f} | {su['updates_per_s_median']:>15.0f} | "
+            f"{b['updates_per_s_median']:>10.0f} {rng(b):>20} | {r['update_over_autograd_median']:>11.2f} | "
+            f"{r['update_over_baseline_median']:>11.2f}"
+        )
     b = results["buffer"]
-    print(f"Replay buffer, capacity {b['capacity']:,} (obs {b['obs_dim']}, action {b['action_dim']}, float32 rows "
-          f"[s|a|r|d|s']): nbytes {b['nbytes'] / 2**20:.1f} MiB; measured peak-RSS growth creating and filling "
-          f"it: {b['peak_rss_growth_bytes'] / 2**20:.1f} MiB")
+    print(
+        f"Replay buffer, capacity {b['capacity']:,} (obs {b['obs_dim']}, action {b['action_dim']}, float32 rows "
+        f"[s|a|r|d|s']): nbytes {b['nbytes'] / 2**20:.1f} MiB; measured peak-RSS growth creating and filling "
+        f"it: {b['peak_rss_growth_bytes'] / 2**20:.1f} MiB"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -98,8 +98,14 @@ def python_loop_position_step(
             u0, u1, u2 = rng.random(3)
             dist = p.start_distance_min + (p.start_distance_max - p.start_distance_min) * u0
             beta = -math.pi + 2.0 * math.pi * u1
-            s = [p.speed, 0.0, -math.pi + 2.0 * math.pi * u2, cx + dist * math.cos(beta), 0.5 * p.arena_height,
-                 cz - dist * math.sin(beta)]
+            s = [
+                p.speed,
+                0.0,
+                -math.pi + 2.0 * math.pi * u2,
+                cx + dist * math.cos(beta),
+                0.5 * p.arena_height,
+                cz - dist * math.sin(beta),
+            ]
             steps[i] = 0
             dx, west = cx - s[3], s[5] - cz
             d = math.sqrt(dx * dx + west * west)
@@ -285,9 +291,14 @@ def run_benchmark(sizes: Sequence[int] = SIZES, min_time: float = 0.05, trials: 
     register_envs()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     result: dict[str, Any] = {
-        "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(),
-                    "python": platform.python_version(), "numpy": np.__version__, "gymnasium": gym.__version__,
-                    "load_average_1min_at_start": load},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "processor": platform.processor() or platform.machine(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "gymnasium": gym.__version__,
+            "load_average_1min_at_start": load,
+        },
         "sizes": list(sizes),
         "unit": "aircraft-steps per second, best of interleaved trials",
         "actions": "uniform random in [-1, 1]",
@@ -315,10 +326,15 @@ def run_benchmark(sizes: Sequence[int] = SIZES, min_time: float = 0.05, trials: 
 
 def _format(result: dict[str, Any]) -> str:
     machine = result["machine"]
-    lines = [f"{result['unit']} ({result['actions']} actions); {machine['cpus']} CPUs, numpy {machine['numpy']}, "
-             f"gymnasium {machine['gymnasium']}, load average {machine['load_average_1min_at_start']}", ""]
-    head = (f"{'task':9s} {'N':>6s} {'vector env':>12s} {'general RK4':>12s} {'Python loop':>12s} "
-            f"{'vs loop':>8s} {'bare RK4':>12s} {'step/RK4':>9s}")
+    lines = [
+        f"{result['unit']} ({result['actions']} actions); {machine['cpus']} CPUs, numpy {machine['numpy']}, "
+        f"gymnasium {machine['gymnasium']}, load average {machine['load_average_1min_at_start']}",
+        "",
+    ]
+    head = (
+        f"{'task':9s} {'N':>6s} {'vector env':>12s} {'general RK4':>12s} {'Python loop':>12s} "
+        f"{'vs loop':>8s} {'bare RK4':>12s} {'step/RK4':>9s}"
+    )
     lines += [head, "-" * len(head)]
     for task in TASKS:
         for n in result["sizes"]:
@@ -327,11 +343,15 @@ def _format(result: dict[str, Any]) -> str:
             vg = result[task]["vector_general_rk4"][key]
             lp = result[task]["python_loop"][key]
             bare = result["integrator"]["rk4_inplace"][key]
-            lines.append(f"{task:9s} {n:6d} {v:12,.0f} {vg:12,.0f} {lp:12,.0f} {v / lp:7.1f}x {bare:12,.0f} "
-                         f"{bare / vg:8.2f}x")
-    lines += ["", "vector env: the default (coordinated, level) path; general RK4: the same env forced onto the",
-              "general eq. (3) kernel; bare RK4: rk4_inplace alone; step/RK4: time of a full general-kernel step",
-              "over the bare integrator's. Bare integrators (aircraft-steps/s):"]
+            lines.append(
+                f"{task:9s} {n:6d} {v:12,.0f} {vg:12,.0f} {lp:12,.0f} {v / lp:7.1f}x {bare:12,.0f} {bare / vg:8.2f}x"
+            )
+    lines += [
+        "",
+        "vector env: the default (coordinated, level) path; general RK4: the same env forced onto the",
+        "general eq. (3) kernel; bare RK4: rk4_inplace alone; step/RK4: time of a full general-kernel step",
+        "over the bare integrator's. Bare integrators (aircraft-steps/s):",
+    ]
     for name, by_n in result["integrator"].items():
         lines.append(f"  {name:18s} " + "  ".join(f"N={n}: {by_n[str(n)]:,.0f}" for n in result["sizes"]))
     lines += ["", "RK4 position error after 50 s of a max-rate level turn vs the exact circle (m):"]

@@ -46,9 +46,21 @@ def build_model(
     action_dim = int(np.prod(env.action_space.shape))
     noise = NormalActionNoise(np.zeros(action_dim), noise_sigma * np.ones(action_dim))
     return DDPG(
-        "MlpPolicy", env, learning_rate=learning_rate, buffer_size=buffer_size, learning_starts=learning_starts,
-        batch_size=batch_size, tau=tau, gamma=gamma, train_freq=1, gradient_steps=1, action_noise=noise,
-        policy_kwargs={"net_arch": list(hidden)}, seed=seed, device="cpu", verbose=0,
+        "MlpPolicy",
+        env,
+        learning_rate=learning_rate,
+        buffer_size=buffer_size,
+        learning_starts=learning_starts,
+        batch_size=batch_size,
+        tau=tau,
+        gamma=gamma,
+        train_freq=1,
+        gradient_steps=1,
+        action_noise=noise,
+        policy_kwargs={"net_arch": list(hidden)},
+        seed=seed,
+        device="cpu",
+        verbose=0,
     )
 
 
@@ -95,8 +107,9 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     if args.threads is not None:
         torch.set_num_threads(args.threads)
-    model = build_model(args.hidden, args.learning_starts, args.noise_sigma, args.seed, args.batch_size,
-                        args.learning_rate)
+    model = build_model(
+        args.hidden, args.learning_starts, args.noise_sigma, args.seed, args.batch_size, args.learning_rate
+    )
     model.learn(total_timesteps=args.steps, callback=_progress_callback(args.steps, args.log_every, args.window))
     print(f"done: {args.steps} steps", flush=True)
 

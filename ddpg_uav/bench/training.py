@@ -36,8 +36,13 @@ __all__ = [
 # pass that picks best.pt and the test report (part of the process, not of what is compared: SB3 evaluates
 # nothing); progress lines (train.progress=true prints plain lines when not a tty).
 OURS_QUIET: tuple[str, ...] = (
-    "train.eval_every=1000000000", "train.checkpoint_every=1000000000", "train.progress=true",
-    "train.eval_episodes=10", "eval.episodes=10", "eval.num_envs=10", "eval.figure_episodes=1",
+    "train.eval_every=1000000000",
+    "train.checkpoint_every=1000000000",
+    "train.progress=true",
+    "train.eval_episodes=10",
+    "eval.episodes=10",
+    "eval.num_envs=10",
+    "eval.figure_episodes=1",
 )
 
 _PROGRESS = re.compile(r"step (\d+)/\d+.*?\|\s*success ([0-9.]+)")
@@ -45,8 +50,15 @@ _PROGRESS = re.compile(r"step (\d+)/\d+.*?\|\s*success ([0-9.]+)")
 
 def ours_command(overrides: Sequence[str], run_dir: str) -> list[str]:
     """``python -m ddpg_uav.train task=position <quiet> <overrides> hydra.run.dir=<run_dir>``."""
-    return [sys.executable, "-m", "ddpg_uav.train", "task=position", *OURS_QUIET, *overrides,
-            f"hydra.run.dir={run_dir}"]
+    return [
+        sys.executable,
+        "-m",
+        "ddpg_uav.train",
+        "task=position",
+        *OURS_QUIET,
+        *overrides,
+        f"hydra.run.dir={run_dir}",
+    ]
 
 
 def sb3_command(args: Sequence[str]) -> list[str]:
@@ -68,13 +80,20 @@ def first_crossing(curve: Sequence[tuple[float, int, float]], threshold: float) 
     """When the rolling success first reaches ``threshold`` (seconds, steps; None if never), and how well it
     holds afterwards: the fraction of later log points at >= threshold - 0.05, and the last value."""
     hit = next((i for i, (_, _, s) in enumerate(curve) if s >= threshold), None)
-    out: dict[str, Any] = {"seconds": None, "steps": None, "held_fraction": None,
-                           "final_success": curve[-1][2] if curve else None,
-                           "max_success": max((s for _, _, s in curve), default=None)}
+    out: dict[str, Any] = {
+        "seconds": None,
+        "steps": None,
+        "held_fraction": None,
+        "final_success": curve[-1][2] if curve else None,
+        "max_success": max((s for _, _, s in curve), default=None),
+    }
     if hit is not None:
         later = [s for _, _, s in curve[hit:]]
-        out.update(seconds=curve[hit][0], steps=curve[hit][1],
-                   held_fraction=float(np.mean([s >= threshold - 0.05 for s in later])))
+        out.update(
+            seconds=curve[hit][0],
+            steps=curve[hit][1],
+            held_fraction=float(np.mean([s >= threshold - 0.05 for s in later])),
+        )
     return out
 
 
@@ -96,8 +115,13 @@ def run_process(cmd: Sequence[str], timeout_s: float, env: dict[str, str] | None
         timer.cancel()
     wall = time.perf_counter() - t0
     proc.returncode = os.waitstatus_to_exitcode(status)
-    return {"wall_s": wall, "peak_rss_bytes": int(usage.ru_maxrss) * 1024, "returncode": proc.returncode,
-            "lines": lines, "timed_out": wall >= timeout_s}
+    return {
+        "wall_s": wall,
+        "peak_rss_bytes": int(usage.ru_maxrss) * 1024,
+        "returncode": proc.returncode,
+        "lines": lines,
+        "timed_out": wall >= timeout_s,
+    }
 
 
 def throughput(
@@ -143,19 +167,21 @@ def throughput(
 
     while len(buf) < max(batch_size, 1000):
         vector_step()
-    steps, t0 = 0, time.perf_counter()
-    while True:
+    steps, t0, elapsed = 0, time.perf_counter(), 0.0
+    while elapsed < min_time_s or steps < 5:
         vector_step()
         steps += 1
         elapsed = time.perf_counter() - t0
-        if elapsed >= min_time_s and steps >= 5:
-            break
     envs.close()
     transitions = steps * num_envs
-    return {"num_envs": num_envs, "updates_per_step": updates_per_step, "batch_size": batch_size,
-            "hidden_sizes": list(hidden_sizes), "seconds": elapsed,
-            "transitions_per_s": transitions / elapsed, "updates_per_s": steps * updates_per_step / elapsed,
-            "us_per_transition": 1e6 * elapsed / transitions}
+    return {
+        **{"num_envs": num_envs, "updates_per_step": updates_per_step, "batch_size": batch_size},
+        "hidden_sizes": list(hidden_sizes),
+        "seconds": elapsed,
+        "transitions_per_s": transitions / elapsed,
+        "updates_per_s": steps * updates_per_step / elapsed,
+        "us_per_transition": 1e6 * elapsed / transitions,
+    }
 
 
 def temp_run_dir() -> str:

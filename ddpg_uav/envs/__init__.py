@@ -18,6 +18,7 @@ from ddpg_uav.envs.rewards import attitude_reward, position_reward, potential_sh
 
 __all__ = [
     "ENV_IDS",
+    "VECTOR_ENVS",
     "register_envs",
     "TurnModel",
     "RewardForm",
@@ -46,6 +47,9 @@ ENV_IDS: dict[str, tuple[str, str]] = {
     "UAVAttitude-v0": ("ddpg_uav.envs.attitude:AttitudeEnv", "ddpg_uav.envs.attitude:AttitudeVectorEnv"),
 }
 """Gymnasium id -> (entry_point, vector_entry_point)."""
+
+VECTOR_ENVS: dict[str, type[UAVVectorEnv]] = {"position": PositionVectorEnv, "attitude": AttitudeVectorEnv}
+"""Task name -> its native vector env class (which names its params type and mirror symmetry)."""
 
 
 def register_envs() -> None:

@@ -16,7 +16,7 @@ import copy
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any, ClassVar, Generic, TypeVar
+from typing import Any, ClassVar, Generic, Optional, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -81,6 +81,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
 
     metadata: dict[str, Any] = {"render_modes": [], "render_fps": 10, "autoreset_mode": AutoresetMode.SAME_STEP}
     params_type: ClassVar[type[FlightParams]]
+    single_observation_space: spaces.Box
     error_key: ClassVar[str]  # info key of the task's error measure ("distance" | "heading_error")
     target_shape: ClassVar[tuple[int, ...]]  # shape of one aircraft's target: (2,) or ()
     # Left-right mirror symmetry: the mirror image (through the vertical plane along the line of sight or
@@ -149,9 +150,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
 
     # ---- reset ---------------------------------------------------------------------------------------------
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[Obs, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Obs, dict[str, Any]]:
         """Start a new episode in every env; ``seed`` reseeds the env's generator (``self.np_random``).
 
         ``options`` (all optional, for evaluation on fixed starts): ``"state"``, (N, 6) or (6,) aircraft
@@ -232,8 +231,16 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             "level": bool(self._level),
             "needs_reset": bool(self._needs_reset),
             "np_random": copy.deepcopy(self.np_random.bit_generator.state),
-            "np_random_seed": int(self.np_random_seed),
+            "np_random_seed": int(self.np_random_seed),  # type: ignore[arg-type]  # set by every reset()
         }
+
+    def state_dict(self) -> dict[str, Any]:
+        """:meth:`get_state` under the name the agent, buffer and noise use."""
+        return self.get_state()
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """:meth:`set_state` under the name the agent, buffer and noise use."""
+        self.set_state(state)
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         """Restore a :meth:`get_state` dict; ValueError (one line) if it was taken from another number of envs."""
@@ -244,8 +251,12 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         target = np.asarray(state["target"], dtype=np.float64)
         phi = np.asarray(state["phi"], dtype=np.float64)
         steps = np.asarray(state["steps"], dtype=np.int64)
-        for name, value, shape in (("state", aircraft, self._state.shape), ("target", target, self._target.shape),
-                                   ("phi", phi, (n,)), ("steps", steps, (n,))):
+        for name, value, shape in (
+            ("state", aircraft, self._state.shape),
+            ("target", target, self._target.shape),
+            ("phi", phi, (n,)),
+            ("steps", steps, (n,)),
+        ):
             if value.shape != shape:
                 raise ValueError(f"env state {name!r} must have shape {shape}, got {value.shape}")
         generator_state = dict(state["np_random"])
@@ -301,8 +312,10 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
         """Advance every aircraft one decision (dt) and autoreset the ones whose episode ended (SAME_STEP)."""
         if self._needs_reset:
-            raise ResetNeeded("call reset() before step(): no episode is running (never reset, or the last one "
-                              "terminated or was truncated)")
+            raise ResetNeeded(
+                "call reset() before step(): no episode is running (never reset, or the last one "
+                "terminated or was truncated)"
+            )
         p = self.params
         na = self._actions_to_na(actions)
         overload = np.abs(na)
@@ -336,30 +349,47 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         }
         out_obs = obs.copy()
         if done.any():
-            t_idx = np.flatnonzero(terminated)
-            if t_idx.size:
-                truncated[t_idx] = False
-                ending = terminal_reward(success[t_idx])
-                if self._shaped:
-                    ending += potential_shaping(self._phi[t_idx], phi[t_idx], p.shaping_gamma, next_terminal=True)
-                else:
-                    ending += reward[t_idx]
-                if outside is not None:
-                    # A non-finite state (paper turn model only) counts as outside; it must not put NaN into
-                    # rewards or observations, and a step out of the arena may overshoot the obs bounds.
-                    ending = np.nan_to_num(ending)
-                    low, high = self.single_observation_space.low, self.single_observation_space.high
-                    obs[t_idx] = np.clip(np.nan_to_num(obs[t_idx]), low, high)
-                    out_obs[t_idx] = obs[t_idx]
-                reward[t_idx] = ending
-            self._phi = phi
-            if self._autoreset:
-                out_obs[done] = self._reset_rows(np.flatnonzero(done))
-            else:  # the single-aircraft env: as a gymnasium.Env, it refuses to step an ended episode
-                self._needs_reset = True
+            self._end_episodes(obs, out_obs, phi, reward, success, terminated, truncated, done, outside)
         else:
             self._phi = phi
         return out_obs, reward, terminated, truncated, info
+
+    def _end_episodes(
+        self,
+        obs: Obs,
+        out_obs: Obs,
+        phi: FloatArray,
+        reward: FloatArray,
+        success: npt.NDArray[np.bool_],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        done: npt.NDArray[np.bool_],
+        outside: Optional[npt.NDArray[np.bool_]],
+    ) -> None:
+        """In place: the terminal rewards (eq. 14) of the envs that terminated, their final obs, and the
+        same-step autoreset of every ended env (``out_obs`` gets its start obs)."""
+        p = self.params
+        t_idx = np.flatnonzero(terminated)
+        if t_idx.size:
+            truncated[t_idx] = False
+            ending = terminal_reward(success[t_idx])
+            if self._shaped:
+                ending += potential_shaping(self._phi[t_idx], phi[t_idx], p.shaping_gamma, next_terminal=True)
+            else:
+                ending += reward[t_idx]
+            if outside is not None:
+                # A non-finite state (paper turn model only) counts as outside; it must not put NaN into
+                # rewards or observations, and a step out of the arena may overshoot the obs bounds.
+                ending = np.nan_to_num(ending)
+                low, high = self.single_observation_space.low, self.single_observation_space.high
+                obs[t_idx] = np.clip(np.nan_to_num(obs[t_idx]), low, high)
+                out_obs[t_idx] = obs[t_idx]
+            reward[t_idx] = ending
+        self._phi = phi
+        if self._autoreset:
+            out_obs[done] = self._reset_rows(np.flatnonzero(done))
+        else:  # the single-aircraft env: as a gymnasium.Env, it refuses to step an ended episode
+            self._needs_reset = True
 
     def _reset_rows(self, idx: npt.NDArray[np.intp]) -> Obs:
         """Same-step autoreset of the envs ``idx``: new starts, step counters and potentials; their start obs."""
@@ -391,7 +421,7 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
         self._vec: UAVVectorEnv[P] = self.vector_type(1, params, render_mode)
         self._vec._autoreset = False
         self.params: P = self._vec.params
-        self.observation_space = copy.deepcopy(self._vec.single_observation_space)
+        self.observation_space = copy.deepcopy(self._vec.single_observation_space)  # type: ignore[arg-type]
         self.action_space = copy.deepcopy(self._vec.single_action_space)
         self.metadata = dict(self.metadata, render_fps=self._vec.metadata["render_fps"])
 

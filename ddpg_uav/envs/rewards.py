@@ -67,9 +67,7 @@ def terminal_reward(success: npt.NDArray[np.bool_]) -> FloatArray:
     return np.where(success, 1.0, -1.0)
 
 
-def potential_shaping(
-    phi: FloatArray, phi_next: FloatArray, gamma: float, next_terminal: bool = False
-) -> FloatArray:
+def potential_shaping(phi: FloatArray, phi_next: FloatArray, gamma: float, next_terminal: bool = False) -> FloatArray:
     """Potential-based shaping term F = gamma * Phi(s') - Phi(s) (Ng, Harada and Russell 1999).
 
     Args:

@@ -1,0 +1,127 @@
+"""The package's modules import one way: each from its own layer and the layers below it, never upward, and
+without cycles. A failure names the import that breaks the rule (module, line, target and both layers)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "ddpg_uav"
+
+# Bottom up. A module may import from its own layer (no cycle) and any layer listed before it.
+LAYERS: list[tuple[str, tuple[str, ...]]] = [
+    ("errors", ("ddpg_uav.errors",)),
+    (
+        "flight model and envs",
+        ("ddpg_uav.dynamics", "ddpg_uav.envs", "ddpg_uav.optimum", "ddpg_uav.trajectory", "ddpg_uav.plotting"),
+    ),
+    ("agent", ("ddpg_uav.agent",)),
+    ("config", ("ddpg_uav.config",)),
+    ("tasks", ("ddpg_uav.tasks", "ddpg_uav.baselines")),
+    ("run dir and checkpoints", ("ddpg_uav.rundir", "ddpg_uav.checkpoint", "ddpg_uav.resume", "ddpg_uav.policy")),
+    ("trainer and evaluation", ("ddpg_uav.trainer", "ddpg_uav.evaluation", "ddpg_uav.report")),
+    ("command line", ("ddpg_uav.train", "ddpg_uav.evaluate", "ddpg_uav.sweep", "ddpg_uav.bench")),
+    ("pipelines", ("ddpg_uav.aggregate", "ddpg_uav.reproduce")),
+]
+COMMAND_LINE = LAYERS[7][1]
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def layer_of(module: str) -> int:
+    for index, (_, prefixes) in enumerate(LAYERS):
+        if any(module == p or module.startswith(p + ".") for p in prefixes):
+            return index
+    raise AssertionError(f"{module} belongs to no layer: add it to LAYERS in {Path(__file__).name}")
+
+
+def imports_of(module: str) -> list[tuple[int, str, list[str]]]:
+    """(line, imported ddpg_uav module, names taken from it) of every import in the module, function-level
+    ones included (a lazy import is still a dependency)."""
+    tree = ast.parse(MODULES[module].read_text())
+    found = []
+    package = module if MODULES[module].name == "__init__.py" else module.rpartition(".")[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, a.name, []) for a in node.names if a.name.startswith("ddpg_uav.")]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*anchor, base] if base else anchor)
+            if not (base == "ddpg_uav" or base.startswith("ddpg_uav.")):
+                continue
+            names = [a.name for a in node.names]
+            submodules = [f"{base}.{n}" for n in names if f"{base}.{n}" in MODULES]
+            if submodules:  # from ddpg_uav import plotting
+                found += [(node.lineno, s, []) for s in submodules]
+            else:
+                found.append((node.lineno, base, names))
+    return found
+
+
+LIBRARY = [m for m in MODULES if m != "ddpg_uav"]  # the package root is the public facade over every layer
+
+
+def upward_imports(module: str, imports: list[tuple[int, str, list[str]]]) -> list[str]:
+    """One line per import of ``module`` that reaches a higher layer."""
+    mine = layer_of(module)
+    return [
+        f"{MODULES[module].relative_to(PACKAGE.parent)}:{line} imports {target} (layer {layer_of(target)}, "
+        f"{LAYERS[layer_of(target)][0]}) from layer {mine} ({LAYERS[mine][0]})"
+        for line, target, _ in imports
+        if target != "ddpg_uav" and layer_of(target) > mine
+    ]
+
+
+@pytest.mark.parametrize("module", LIBRARY)
+def test_imports_go_down_the_layers(module: str) -> None:
+    assert upward_imports(module, imports_of(module)) == []
+
+
+def test_pipelines_use_only_public_names_of_command_line_modules() -> None:
+    for module in LIBRARY:
+        if layer_of(module) != 8:
+            continue
+        for line, target, names in imports_of(module):
+            if layer_of(target) == 7:
+                private = [n for n in names if n.startswith("_")]
+                assert not private, f"{module}:{line} imports private {private} of the command line module {target}"
+
+
+def test_no_import_cycle() -> None:
+    graph = {
+        m: sorted({t for _, t, _ in imports_of(m) if t in MODULES and t != m and t != "ddpg_uav"}) for m in LIBRARY
+    }
+    state: dict[str, str] = {}
+
+    def visit(node: str, path: list[str]) -> None:
+        state[node] = "open"
+        for nxt in graph.get(node, []):
+            if state.get(nxt) == "open":
+                cycle = path[path.index(nxt) :] + [nxt] if nxt in path else [node, nxt]
+                raise AssertionError("import cycle: " + " -> ".join(cycle))
+            if nxt not in state:
+                visit(nxt, [*path, nxt])
+        state[node] = "done"
+
+    for module in graph:
+        if module not in state:
+            visit(module, [module])
+
+
+def test_the_walker_finds_imports_and_flags_an_upward_one() -> None:
+    """Not vacuous: it sees the trainer imported by the training CLI, a lazy import inside a function, and it
+    reports an upward edge with its line."""
+    assert "ddpg_uav.trainer" in {t for _, t, _ in imports_of("ddpg_uav.train")}
+    assert "ddpg_uav.checkpoint" in {t for _, t, _ in imports_of("ddpg_uav.policy")}  # inside export_policy()
+    (line,) = upward_imports("ddpg_uav.config", [(7, "ddpg_uav.train", ["main"])])
+    assert line.startswith("ddpg_uav/config.py:7 imports ddpg_uav.train (layer 7, command line) from layer 3")

@@ -1,0 +1,176 @@
+"""The Trainer as an object: Table 1's steps one method each, its state saved and restored whole, and a fast
+in-process smoke run over the options (each task, noise kind, batch norm, gradient path, env count, mirroring)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+
+from ddpg_uav.checkpoint import load_checkpoint, save_checkpoint
+from ddpg_uav.config import Config, validate
+from ddpg_uav.trainer import LoopState, SeedStreams, Trainer, train
+
+TINY = [
+    "train.total_steps=240",
+    "train.learning_starts=60",
+    "train.log_every=60",
+    "train.eval_every=100000",
+    "train.checkpoint_every=100000",
+    "train.progress=false",
+    "train.torch_threads=1",
+    "agent.batch_size=16",
+    "agent.buffer_size=2000",
+    "agent.hidden_sizes=[16,16]",
+    "eval.episodes=2",
+    "eval.num_envs=2",
+    "eval.figure_episodes=1",
+    "train.eval_episodes=2",
+]
+
+
+def _cfg(compose_config: Any, *extra: str) -> Config:
+    task = [] if any(e.startswith("task=") for e in extra) else ["task=attitude", "task.max_steps=50"]
+    return validate(compose_config(*task, *TINY, *extra))
+
+
+def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(tree, dict):
+        out: dict[str, Any] = {}
+        for key, value in tree.items():
+            out.update(_flat(value, f"{prefix}{key}."))
+        return out
+    if isinstance(tree, (list, tuple)) and tree and isinstance(tree[0], (dict, torch.Tensor)):
+        return {k: v for i, item in enumerate(tree) for k, v in _flat(item, f"{prefix}{i}.").items()}
+    return {prefix: tree}
+
+
+def assert_same_state(a: dict[str, Any], b: dict[str, Any], *ignored: str) -> None:
+    """Every tensor and value of two trainer state dicts equal, bit for bit (wall time and ``ignored`` aside)."""
+    fa, fb = _flat(a), _flat(b)
+    for key in ("progress.wall_time_s.", *ignored):
+        fa.pop(key), fb.pop(key)
+    assert fa.keys() == fb.keys()
+    for key in fa:
+        x, y = fa[key], fb[key]
+        if isinstance(x, torch.Tensor):
+            assert torch.equal(x, y), key
+        else:
+            assert x == y, key
+
+
+def _steps(trainer: Trainer, n: int) -> None:
+    """n vector steps of Table 1, driven by hand through the trainer's own methods."""
+    for _ in range(n):
+        obs, action = trainer.select_action()
+        trainer.store(trainer.env_step(obs, action))
+        trainer.learn()
+
+
+def test_seed_streams_are_independent_children_of_the_seed() -> None:
+    streams = SeedStreams.of(7)
+    assert streams == SeedStreams.of(7) and len(set(streams)) == 4 and streams != SeedStreams.of(8)
+
+
+def test_loop_state_starts_with_every_periodic_job_due_after_its_interval(compose_config: Any) -> None:
+    cfg = _cfg(compose_config, "train.num_envs=3")
+    state = LoopState.start(np.zeros((3, 3)), 1, cfg.train)
+    assert state.next_due == {"log": 60, "eval": 100000, "checkpoint": 100000}
+    assert state.episode_return.shape == (3,) and state.exploration.shape == (3, 1) and state.step == 0
+
+
+def test_a_trainer_state_round_trip_continues_bit_for_bit(compose_config: Any, tmp_path: Path) -> None:
+    """Save mid-run, load into a fresh trainer built from another seed's objects, go on: both end equal."""
+    cfg = _cfg(compose_config, "train.num_envs=2", "agent.noise=ou")
+    first = Trainer(cfg, tmp_path / "a")
+    _steps(first, 40)  # past the warm-up: the noise, the agent and the buffer all carry state
+    path = save_checkpoint(first.state_dict(), tmp_path / "latest.pt")
+    second = Trainer(
+        validate(compose_config("task=attitude", "task.max_steps=50", *TINY, "train.num_envs=2", "agent.noise=ou")),
+        tmp_path / "b",
+    )
+    second.load_state_dict(load_checkpoint(path), source=tmp_path)  # weights_only: what a checkpoint file holds
+    assert second.state.step == first.state.step == 80
+    _steps(first, 25)
+    _steps(second, 25)
+    assert_same_state(first.state_dict(), second.state_dict())
+    first.close()
+    second.close()
+
+
+def test_from_checkpoint_resumes_a_stopped_run_to_the_same_end(compose_config: Any, tmp_path: Path) -> None:
+    cfg = _cfg(compose_config, "train.num_envs=2", "train.checkpoint_every=120")
+    reference = train(cfg, tmp_path / "reference")
+    stopped = Trainer(
+        _cfg(compose_config, "train.num_envs=2", "train.checkpoint_every=120", "train.total_steps=120"),
+        tmp_path / "run",
+    )
+    stopped.run()
+    resumed = Trainer.from_checkpoint(
+        tmp_path / "run",
+        _cfg(compose_config, "train.num_envs=2", "train.checkpoint_every=120", f"train.resume={tmp_path / 'run'}"),
+    )
+    assert resumed.state.step == 120
+    summary = resumed.run()
+    assert summary.steps == reference.steps == 240
+    assert_same_state(
+        load_checkpoint(tmp_path / "reference" / "checkpoints" / "latest.pt"),
+        load_checkpoint(tmp_path / "run" / "checkpoints" / "latest.pt"),
+        "config.train.resume.",
+        "config.train.total_steps.",
+    )  # the keys a resume may change
+
+
+def test_a_fault_injected_through_learn_stops_at_that_step(
+    compose_config: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from ddpg_uav.errors import NumericalFault
+
+    real_learn = Trainer.learn
+
+    def learn_then_spoil(self: Trainer) -> None:
+        real_learn(self)
+        if self.state.step == 100:
+            with torch.no_grad():
+                next(self.agent.actor.parameters()).fill_(float("nan"))
+
+    monkeypatch.setattr(Trainer, "learn", learn_then_spoil)
+    with pytest.raises(NumericalFault, match="non-finite action at step 100"):
+        train(_cfg(compose_config, "train.num_envs=2"), tmp_path)
+
+
+# ---- smoke: every option, a few hundred transitions, in process ---------------------------------------------
+
+SMOKE = {
+    "position": ["task=position"],
+    "attitude": ["task=attitude", "task.max_steps=50"],
+    "gym": ["task=gym", "task.env_id=Pendulum-v1"],
+    "gaussian-noise": ["agent.noise=gaussian"],
+    "batch-norm": ["agent.batch_norm=true"],
+    "autograd": ["agent.gradients=autograd"],
+    "manual-gradients": ["agent.gradients=manual"],
+    "one-env": ["train.num_envs=1"],
+    "three-envs-two-updates": ["train.num_envs=3", "train.updates_per_step=2"],
+    "mirrored": ["train.mirror_transitions=true"],
+    "caps": ["agent.smooth_temporal=0.1", "agent.smooth_spatial=0.1"],
+    "paper-reward": ["task=position", "task.reward=paper"],
+    "max-episodes": ["task=attitude", "task.max_steps=20", "train.max_episodes=5"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(SMOKE))
+def test_smoke(name: str, compose_config: Any, tmp_path: Path) -> None:
+    cfg = _cfg(compose_config, *SMOKE[name])
+    summary = train(cfg, tmp_path)
+    if name == "max-episodes":
+        assert 5 <= summary.episodes and summary.steps < cfg.train.total_steps
+    else:
+        assert summary.steps == cfg.train.total_steps
+    assert np.isfinite(summary.metrics["mean_return"]) and summary.metrics["episodes"] == 2
+    data = load_checkpoint(tmp_path / "checkpoints" / "latest.pt")
+    assert data["progress"]["step"] == summary.steps
+    assert all(torch.isfinite(t).all() for t in data["agent"]["actor"].values())
+    assert (tmp_path / "eval" / "metrics.json").is_file() and (tmp_path / "eval" / "final" / "metrics.json").is_file()
