@@ -19,10 +19,12 @@ SWEEP_DIR := $(if $(DIR),$(abspath $(DIR)),$(CURDIR)/outputs/multirun/$(TASK)/$(
 SWEEP_STAMP := $(VENV)/.installed-sweep
 CLUSTER_STAMP := $(VENV)/.installed-cluster
 BENCH_STAMP := $(VENV)/.installed-bench
+EXPORT_STAMP := $(VENV)/.installed-export
+VIDEO_STAMP := $(VENV)/.installed-video
 LAUNCH_ARGS := $(if $(filter joblib,$(LAUNCHER)),hydra/launcher=joblib hydra.launcher.n_jobs=$(JOBS),hydra/launcher=$(LAUNCHER))
 
 .DEFAULT_GOAL := help
-.PHONY: help setup lint test test-fast train eval tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
+.PHONY: help setup lint test test-fast train eval export tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 16
@@ -41,7 +43,7 @@ lint: $(STAMP) ## ruff (lint, format check, complexity <= 15) and mypy (typed de
 	$(VENV)/bin/ruff format --check ddpg_uav tests
 	$(VENV)/bin/mypy
 
-test: lint $(CLUSTER_STAMP) $(BENCH_STAMP) ## make lint, then the whole test suite, every extra installed (incl. the documented commands)
+test: lint $(CLUSTER_STAMP) $(BENCH_STAMP) $(EXPORT_STAMP) $(VIDEO_STAMP) ## make lint, then the whole test suite, every extra installed (incl. the documented commands)
 	$(PY) -m pytest -q
 
 test-fast: $(STAMP) ## the suite without the tests marked slow (learning runs, the documented commands): a few minutes
@@ -55,6 +57,17 @@ train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_step
 TASK_GIVEN := $(filter command line environment environment override,$(origin TASK))
 eval: $(STAMP) ## evaluate: make eval [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
 	$(PY) -m ddpg_uav.evaluate $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),eval.run=$(RUN)) $(ARGS)
+
+$(EXPORT_STAMP): $(STAMP)
+	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,export]'
+	touch $(EXPORT_STAMP)
+
+$(VIDEO_STAMP): $(STAMP)
+	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,video]'
+	touch $(VIDEO_STAMP)
+
+export: $(EXPORT_STAMP) ## ONNX + torch.export + policy.json: make export [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
+	$(PY) -m ddpg_uav.export $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),export.run=$(RUN)) $(ARGS)
 
 tensorboard: $(STAMP) ## serve outputs/ on 127.0.0.1:6006 (PORT=... to change)
 	$(VENV)/bin/tensorboard --logdir outputs --host 127.0.0.1 --port $(PORT)

@@ -121,9 +121,30 @@ class EvalConfig:
     validation_seed_offset: int = 2_000_000
     num_envs: int = 1_000  # episodes run side by side in one vector env
     figure_episodes: int = 4  # trajectories in the paper-style figure (Fig. 8 / Fig. 9 show four)
+    acmi: bool = False  # make eval: also a Tacview replay of each recorded episode, <report>/acmi/episode_<k>.acmi
+    video: bool = False  # make eval: also an animation of each recorded episode, <report>/video/episode_<k>.gif
+    video_every: int = 5  # decisions per animation frame: 5 at dt = 0.1 s plays the flight 5x faster at 10 fps
     out_dir: Optional[str] = None  # default: <run>/eval, or outputs/eval/<task>/<time> for a shipped policy
     run: Optional[str] = None  # run dir or checkpoint; None: newest run of the task, else the shipped policy
     outputs_root: str = "outputs"
+
+
+@dataclass
+class ExportConfig:
+    """``python -m ddpg_uav.export`` (``make export``): which policy, and where its exported files go."""
+
+    run: Optional[str] = None  # run dir or checkpoint; None: newest run of the task, else the shipped policy
+    out_dir: Optional[str] = None  # default: <outputs_root>/export/<task>/<time>
+    outputs_root: str = "outputs"
+
+
+@dataclass
+class ExportCommandConfig:
+    """The export command's whole config: the task group (only its name is read, to find the task's newest run
+    or shipped policy; the exported task is the checkpoint's) and the ``export`` keys."""
+
+    task: Any = MISSING
+    export: ExportConfig = field(default_factory=ExportConfig)
 
 
 @dataclass
@@ -215,6 +236,7 @@ def register_configs() -> None:
     """Register every schema with Hydra's ConfigStore (idempotent)."""
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
+    cs.store(name="export_schema", node=ExportCommandConfig)
     cs.store(group="task", name="position_schema", node=PositionTaskConfig)
     cs.store(group="task", name="attitude_schema", node=AttitudeTaskConfig)
     cs.store(group="task", name="gym_schema", node=GymTaskConfig)
@@ -252,7 +274,7 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
 
 
 def _check_eval(ev: EvalConfig) -> None:
-    for key in ("episodes", "num_envs", "figure_episodes"):
+    for key in ("episodes", "num_envs", "figure_episodes", "video_every"):
         value = getattr(ev, key)
         _require(value >= 1, f"eval.{key}", ">= 1", value)
     _require(ev.seed_offset >= 0, "eval.seed_offset", ">= 0", ev.seed_offset)

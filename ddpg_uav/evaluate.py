@@ -20,12 +20,14 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
+from ddpg_uav.acmi import write_acmi_files
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import ConfigError, register_configs, task_config_from_plain, validate
 from ddpg_uav.evaluation import PolicyFn, run_episodes
 from ddpg_uav.policy import SHIPPED_DIR, SHIPPED_TASKS, load_policy, resolve_checkpoint
 from ddpg_uav.report import format_summary, report_label, write_report
-from ddpg_uav.tasks import task_name
+from ddpg_uav.tasks import Task, task_name
+from ddpg_uav.video import write_episode_videos
 
 
 def newest_run(outputs_root: Path, task: str) -> Optional[Path]:
@@ -111,6 +113,10 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         raise ConfigError(
             f"task={explicit} was asked for, but {checkpoint_path} holds a policy of task {task_name(task_cfg)}"
         )
+    task = Task.from_config(task_cfg)
+    for key, wanted in (("acmi", ev.acmi), ("video", ev.video)):
+        if wanted and task.params is None:
+            raise ConfigError(f"eval.{key}=true needs a UAV task (it draws an aircraft); task {task.name} has none")
     policy: PolicyFn = load_policy(checkpoint_path)
     if ev.out_dir is not None:
         out_dir = Path(ev.out_dir)
@@ -129,6 +135,11 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         "wall_time_s": time.perf_counter() - started,
     }
     metrics, paths = write_report(out_dir, task_cfg, results, extra)
+    if ev.acmi:
+        label = f"{metrics['policy']} policy {checkpoint_path.name}"
+        paths = [*paths, *write_acmi_files(out_dir, results.trajectories, task.name, task.params, label)]
+    if ev.video:
+        paths = [*paths, *write_episode_videos(out_dir, results.trajectories, task.name, task.params, ev.video_every)]
     print(format_summary(metrics))
     for path in paths:
         print(f"wrote {path}")

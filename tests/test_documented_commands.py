@@ -267,6 +267,15 @@ def run_train(repo: UserRepo, argv: list[str]) -> None:
     assert best["seed"] == final["seed"] and best["episodes"] == final["episodes"] == 50
 
 
+def check_replays(result: Result, args: str) -> None:
+    """What eval.acmi / eval.video promise: a Tacview file / an animation per recorded episode, in the report."""
+    out = wrote_dir(result)
+    if "eval.acmi=true" in args:
+        assert sorted(p.name for p in (out / "acmi").iterdir())[:1] == ["episode_0.acmi"], result.stdout[-2000:]
+    if "eval.video=true" in args:
+        assert sorted(p.name for p in (out / "video").iterdir())[:1] == ["episode_0.gif"], result.stdout[-2000:]
+
+
 def run_eval(repo: UserRepo, argv: list[str]) -> None:
     variables = make_vars(argv)
     task = variables.get("TASK")
@@ -277,6 +286,7 @@ def run_eval(repo: UserRepo, argv: list[str]) -> None:
             argv = with_var(argv, "RUN", str(repo.ensure_run(task)))
         result = repo.run(with_args(argv, EVAL_BUDGET)).check()
         assert result.lines[0].startswith("evaluating "), result.lines[:2]
+        check_replays(result, variables.get("ARGS", ""))
         return
     task = task or "position"
     run_dir = repo.ensure_run(task)
@@ -286,6 +296,7 @@ def run_eval(repo: UserRepo, argv: list[str]) -> None:
     assert wrote_dir(result).parent == run_dir / "evals"
     report, own = metrics_of(wrote_dir(result)), metrics_of(run_dir / "eval")
     assert (report["checkpoint"], report["success_rate"]) == (own["checkpoint"], own["success_rate"])
+    check_replays(result, variables.get("ARGS", ""))
 
 
 def run_tensorboard(repo: UserRepo, argv: list[str]) -> None:
@@ -363,9 +374,27 @@ def run_bench(repo: UserRepo, argv: list[str]) -> None:
     assert published == {name: _digest(repo.root / "bench" / name) for name in published}  # never rewritten
 
 
+def run_export(repo: UserRepo, argv: list[str]) -> None:
+    """The three files, under outputs/export/<task>/<time>/, of the policy the first line names."""
+    result = repo.run(argv, timeout=300).check()
+    written = [Path(line.split(" ", 1)[1]) for line in result.lines if line.startswith("wrote ")]
+    assert sorted(p.name for p in written) == ["policy.json", "policy.onnx", "policy.pt2"], result.stdout[-2000:]
+    out = written[0].parent
+    spec = json.loads((out / "policy.json").read_text())
+    assert out.parent == repo.root / "outputs" / "export" / spec["task"] and RUN_DIR_NAME.match(out.name)
+    variables = make_vars(argv)
+    assert spec["task"] == variables.get("TASK", spec["task"])
+    # after make train: that run's best.pt (what load_policy(<run>) and make eval take), by name and digest
+    run_dir = repo.runs.get(spec["task"]) if "RUN" not in variables else Path(variables["RUN"])
+    if run_dir is not None:
+        best = run_dir / "checkpoints" / "best.pt"
+        assert spec["source_checkpoint"] == str(best) and spec["source_sha256"] == _digest(best)
+    assert spec["source_checkpoint"] in result.lines[0] or Path(spec["source_checkpoint"]).name in result.lines[0]
+
+
 def run_help(repo: UserRepo, argv: list[str]) -> None:
     targets = {line.split()[0] for line in repo.run(argv).check().lines if line.strip()}
-    assert {"train", "eval", "test", "tensorboard", "sweep", "reproduce", "bench"} <= targets, targets
+    assert {"train", "eval", "export", "test", "tensorboard", "sweep", "reproduce", "bench"} <= targets, targets
 
 
 def run_setup(repo: UserRepo, argv: list[str]) -> None:
@@ -380,6 +409,7 @@ def not_from_inside_itself(repo: UserRepo, argv: list[str]) -> None:
 MAKE_RULES = {
     "train": run_train,
     "eval": run_eval,
+    "export": run_export,
     "tensorboard": run_tensorboard,
     "sweep": run_sweep,
     "aggregate": run_aggregate,
@@ -466,6 +496,19 @@ def test_make_eval_on_a_clone_without_runs_says_it_uses_the_shipped_policy(tmp_p
         report = metrics_of(report_dir)
         assert report["policy"] == "shipped" and report["shipped"]
     assert not any((repo.root / "ddpg_uav" / "policies").glob("*/"))  # nothing written into the package
+
+
+def test_make_export_on_a_clone_without_runs_exports_the_shipped_policy(tmp_path: Path) -> None:
+    repo = UserRepo(make_copy(tmp_path))
+    result = repo.run(["make", "export", "TASK=position"], timeout=300).check()
+    assert result.lines[0] == "no run of task position under outputs/: exporting the shipped policy " + (
+        "ddpg_uav/policies/position.pt"
+    )
+    out = wrote_dir(result)
+    assert out.parent == repo.root / "outputs" / "export" / "position"
+    assert sorted(p.name for p in out.iterdir()) == ["policy.json", "policy.onnx", "policy.pt2"]
+    spec = json.loads((out / "policy.json").read_text())
+    assert spec["source_sha256"] == _digest(repo.root / "ddpg_uav" / "policies" / "position.pt")
 
 
 def test_the_commands_left_the_suites_venv_installing_this_repo(user_repo: UserRepo, tmp_path: Path) -> None:

@@ -116,7 +116,7 @@ def test_bad_params_raise_at_construction() -> None:
     with pytest.raises(ValueError, match="no fields"):
         PositionVectorEnv(2, params={"name": "position"})
     with pytest.raises(ValueError, match="render_mode must be None"):
-        PositionEnv(render_mode="human")
+        PositionEnv(render_mode="rgb")  # rendering itself: tests/test_render.py
     assert PositionParams(turn_model="paper", reward="paper").turn_model is TurnModel.PAPER
     assert PositionVectorEnv(2, params={"speed": 120.0}).params == PositionParams(speed=120.0)
 

@@ -15,14 +15,22 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("errors", ("ddpg_uav.errors",)),
     (
         "flight model and envs",
-        ("ddpg_uav.dynamics", "ddpg_uav.envs", "ddpg_uav.optimum", "ddpg_uav.trajectory", "ddpg_uav.plotting"),
+        (
+            "ddpg_uav.dynamics",
+            "ddpg_uav.envs",
+            "ddpg_uav.optimum",
+            "ddpg_uav.trajectory",
+            "ddpg_uav.acmi",
+            "ddpg_uav.video",
+            "ddpg_uav.plotting",
+        ),
     ),
     ("agent", ("ddpg_uav.agent",)),
     ("config", ("ddpg_uav.config",)),
     ("tasks", ("ddpg_uav.tasks", "ddpg_uav.baselines")),
     ("run dir and checkpoints", ("ddpg_uav.rundir", "ddpg_uav.checkpoint", "ddpg_uav.resume", "ddpg_uav.policy")),
     ("trainer and evaluation", ("ddpg_uav.trainer", "ddpg_uav.evaluation", "ddpg_uav.report")),
-    ("command line", ("ddpg_uav.train", "ddpg_uav.evaluate", "ddpg_uav.sweep", "ddpg_uav.bench")),
+    ("command line", ("ddpg_uav.train", "ddpg_uav.evaluate", "ddpg_uav.sweep", "ddpg_uav.export", "ddpg_uav.bench")),
     ("pipelines", ("ddpg_uav.aggregate", "ddpg_uav.reproduce")),
 ]
 COMMAND_LINE = LAYERS[7][1]

@@ -85,13 +85,15 @@ class AttitudeVectorEnv(UAVVectorEnv[AttitudeParams]):
 
     ## Arguments
 
-    ``num_envs`` (int >= 1), ``params`` (:class:`~ddpg_uav.envs.params.AttitudeParams`, a mapping of its
-    fields, or None; ``env.unwrapped.params``), ``render_mode`` (must be None).
+    ``num_envs`` (int >= 1), ``params`` (:class:`~ddpg_uav.envs.params.AttitudeParams`, a mapping of its fields, or
+    None; ``env.unwrapped.params``), ``render_mode`` (None, ``"rgb_array"``: ``render()`` gives a top-down frame per
+    aircraft, ``"human"``: where a display exists).
     ``gymnasium.make_vec("UAVAttitude-v0", num_envs=N, params=...)`` returns this class.
     """
 
     params_type = AttitudeParams
     error_key = "heading_error"
+    render_task = "attitude"
     target_shape = ()
     mirror_signs = ((-1.0,), (-1.0,))  # heading error and N_a change sign
 

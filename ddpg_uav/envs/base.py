@@ -15,8 +15,10 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
+import sys
 from collections.abc import Mapping
-from typing import Any, ClassVar, Generic, Optional, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, Optional, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -29,6 +31,9 @@ from gymnasium.vector.utils import batch_space
 from ddpg_uav.dynamics import STATE_DIM, control_terms, rk4_inplace, rk4_level_inplace, rk4_workspace
 from ddpg_uav.envs.params import FlightParams, RewardForm, TurnModel
 from ddpg_uav.envs.rewards import potential_shaping, terminal_reward
+
+if TYPE_CHECKING:
+    from ddpg_uav.envs.render import TopDownRenderer
 
 __all__ = ["wrap_angle", "UAVVectorEnv", "UAVEnv"]
 
@@ -66,9 +71,21 @@ def _check_num_envs(num_envs: Any) -> int:
     return int(num_envs)
 
 
+def _has_display() -> bool:
+    """Whether a window can open: an X or Wayland display on Linux; macOS and Windows always have one."""
+    return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+# "human" only where a window can open, so that gymnasium's check_env (which builds the env in every listed
+# mode) holds on a headless machine too.
+RENDER_MODES = ["human", "rgb_array"] if _has_display() else ["rgb_array"]
+
+
 def _check_render_mode(render_mode: Any) -> None:
-    if render_mode is not None:
-        raise ValueError(f"render_mode must be None (these envs do not render), got {render_mode!r}")
+    if render_mode == "human" and render_mode not in RENDER_MODES:
+        raise ValueError("render_mode='human' needs a display (no DISPLAY or WAYLAND_DISPLAY here): use 'rgb_array'")
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
 
 
 class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
@@ -79,7 +96,12 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     aircraft are handled by index (there is no loop over aircraft anywhere).
     """
 
-    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 10, "autoreset_mode": AutoresetMode.SAME_STEP}
+    metadata: dict[str, Any] = {
+        "render_modes": RENDER_MODES,
+        "render_fps": 10,
+        "autoreset_mode": AutoresetMode.SAME_STEP,
+    }
+    render_task: ClassVar[str]  # "position" | "attitude": what a frame draws around the aircraft
     params_type: ClassVar[type[FlightParams]]
     single_observation_space: spaces.Box
     error_key: ClassVar[str]  # info key of the task's error measure ("distance" | "heading_error")
@@ -307,6 +329,10 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         inside = (x >= 0.0) & (x <= ax) & (y >= 0.0) & (y <= ah) & (z >= 0.0) & (z <= az)
         return ~inside
 
+    def render(self) -> Optional[tuple[np.ndarray, ...]]:
+        """``rgb_array`` (or ``human``): a tuple of one (H, W, 3) uint8 frame per aircraft; else None."""
+        return _vector_render(self)
+
     def step(
         self, actions: Any
     ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
@@ -405,6 +431,24 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         return obs
 
 
+def _vector_render(env: UAVVectorEnv[Any]) -> Optional[tuple[np.ndarray, ...]]:
+    """``rgb_array``: one top-down frame per aircraft, of where it is now (no track: the single env keeps it)."""
+    if env.render_mode is None:
+        return None
+    from ddpg_uav.envs.render import TopDownRenderer
+
+    renderers = env.__dict__.setdefault("_renderers", [])
+    while len(renderers) < env.num_envs:
+        renderers.append(TopDownRenderer(env.render_task, env.params))
+    s = env._state
+    return tuple(
+        renderers[i].frame(
+            s[3, i : i + 1], s[5, i : i + 1], float(s[2, i]), env._target[i], env._steps[i] * env.params.dt
+        )
+        for i in range(env.num_envs)
+    )
+
+
 class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
     """One aircraft, as a plain ``gymnasium.Env`` (no autoreset): a view on a one-aircraft vector env.
 
@@ -412,8 +456,10 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
     randomness is its own ``self.np_random``, handed to the inner env at every reset.
     """
 
-    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 10}
+    metadata: dict[str, Any] = {"render_modes": RENDER_MODES, "render_fps": 10}
     vector_type: ClassVar[type[UAVVectorEnv[Any]]]
+    _renderer: Optional[TopDownRenderer] = None
+    _window: Any = None  # the pyplot image of render_mode="human"
 
     def __init__(self, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
         _check_render_mode(render_mode)
@@ -430,6 +476,9 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
         super().reset(seed=seed)
         self._vec.np_random = self.np_random
         obs, info = self._vec.reset(options=options)
+        if self.render_mode is not None:
+            self._track = [info["state"][0].copy()]
+            self._show()
         return obs[0], self._unbatch(info)
 
     def step(self, action: Any) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
@@ -438,7 +487,54 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
         if a.shape != (1,):
             raise ValueError(f"action must have shape (1,), got {a.shape}")
         obs, reward, terminated, truncated, info = self._vec.step(a.reshape(1, 1))
+        if self.render_mode is not None:
+            self._track.append(info["state"][0].copy())
+            self._show()
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), self._unbatch(info)
+
+    def render(self) -> Optional[np.ndarray]:
+        """``rgb_array``: the top-down frame (H, W, 3) uint8 of the episode so far (track, aircraft, target);
+        ``human``: the same frame is shown in a window at every step (this returns None); no render mode: None."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self._frame()
+
+    def _frame(self) -> np.ndarray:
+        if not getattr(self, "_track", None):
+            raise ResetNeeded("call reset() before render(): there is no flight to draw yet")
+        if self._renderer is None:
+            from ddpg_uav.envs.render import TopDownRenderer  # matplotlib only for envs that render
+
+            self._renderer = TopDownRenderer(self._vec.render_task, self.params)
+        track = np.asarray(self._track)
+        target = self._vec._target[0]
+        return self._renderer.frame(
+            track[:, 3], track[:, 5], float(track[-1, 2]), target, (len(track) - 1) * self.params.dt
+        )
+
+    def _show(self) -> None:
+        if self.render_mode != "human":
+            return
+        import matplotlib.pyplot as plt
+
+        frame = self._frame()
+        if self._window is None:
+            self._window = plt.imshow(frame)
+            plt.axis("off")
+        else:
+            self._window.set_data(frame)
+        plt.pause(1.0 / self.metadata["render_fps"])
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window.figure)
+            self._window = None
+        super().close()
 
     def _unbatch(self, info: dict[str, Any]) -> dict[str, Any]:
         key = self._vec.error_key

@@ -108,14 +108,16 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
 
     ## Arguments
 
-    ``num_envs`` (int >= 1), ``params`` (:class:`~ddpg_uav.envs.params.PositionParams`, a mapping of its
-    fields, or None for the defaults; reachable as ``env.unwrapped.params``), ``render_mode`` (must be None).
+    ``num_envs`` (int >= 1), ``params`` (:class:`~ddpg_uav.envs.params.PositionParams`, a mapping of its fields, or
+    None for the defaults; reachable as ``env.unwrapped.params``), ``render_mode`` (None, ``"rgb_array"``:
+    ``render()`` gives a top-down frame per aircraft, ``"human"``: where a display exists).
     ``gymnasium.make_vec("UAVPosition-v0", num_envs=N, params=...)`` returns this class.
     Randomness comes only from ``self.np_random``; ``reset(seed=s)`` makes the episode sequence reproducible.
     """
 
     params_type = PositionParams
     error_key = "distance"
+    render_task = "position"
     target_shape = (2,)
     mirror_signs = ((1.0, -1.0, 1.0), (-1.0,))  # distance and |N_a| stay, bearing and N_a change sign
 

@@ -1,0 +1,272 @@
+"""Export a policy: ``python -m ddpg_uav.export [task=position] [export.run=DIR|FILE] [export.out_dir=DIR]``.
+
+Writes, into ``outputs/export/<task>/<time>/`` (or ``export.out_dir``):
+
+- ``policy.onnx``: the policy as an ONNX graph (``torch.onnx.export``, the dynamo exporter; needs the
+  ``export`` extra: onnx, onnxscript, onnxruntime);
+- ``policy.pt2``: the same as a ``torch.export`` program (``torch.export.load(path).module()``);
+- ``policy.json``: what goes in and out: input names, order, units and normalisation, output units and
+  bounds, the task's params, the source checkpoint and its SHA-256.
+
+Both graphs take raw relative quantities and return the command in the env's units: for the position task
+(D_T [m], delta_psi_T [rad], abs(N_a) [g]) -> N_a [g]; for the attitude task (delta_psi_c [rad]) -> N_a [g];
+for ``task=gym`` the env's own observation -> its action. The normalisation (D_T / d_max, angle / pi,
+abs(N_a) / na_max, then the observation scaler) and the action scaling (tanh output u in [-1, 1] to
+low + (u + 1)(high - low) / 2) are inside the graph; the batch size is dynamic; the weights are float32
+whatever precision trained them.
+
+Which policy: ``export.run`` (a run dir, its best.pt, else latest.pt, or a checkpoint file); without it the
+newest run of the task under ``export.outputs_root``, else the policy shipped with the package, as for
+``make eval``. The first line printed says which.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import io
+import json
+import logging
+import math
+import sys
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager, redirect_stdout
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.config import ConfigError, ExportConfig, register_configs, task_config_from_plain, task_name
+from ddpg_uav.envs.params import AttitudeParams, PositionParams
+from ddpg_uav.evaluate import choose_checkpoint, fresh_dir
+from ddpg_uav.policy import Policy, load_policy
+from ddpg_uav.tasks import Task
+
+ONNX_FILE, PROGRAM_FILE, SPEC_FILE = "policy.onnx", "policy.pt2", "policy.json"
+INPUT_NAME = "observation"
+EXTRA_MISSING = "the export needs the `export` extra (onnx, onnxscript, onnxruntime): pip install -e '.[export]'"
+
+
+@dataclass(frozen=True)
+class InputField:
+    """One input of the exported graph: ``value / divisor`` is the env's observation component."""
+
+    name: str
+    symbol: str
+    unit: str
+    divisor: float
+
+
+def input_fields(task: Task, obs_dim: int) -> list[InputField]:
+    """The inputs of ``task``'s policy in order, with their units and the divisor the env normalises them by
+    (the position observation D_T / d_max, delta_psi_T / pi, abs(N_a) / na_max; the attitude one
+    delta_psi_c / pi; a generic env's observation as it is)."""
+    p = task.params
+    if isinstance(p, PositionParams):
+        return [
+            InputField("distance_to_target", "D_T", "m", float(p.d_max)),
+            InputField("bearing_to_target", "delta_psi_T (eq. 7; > 0: target to the left)", "rad", math.pi),
+            InputField("overload_magnitude", "abs(N_a)", "g", float(p.na_max)),
+        ]
+    if isinstance(p, AttitudeParams):
+        return [
+            InputField("heading_error", "delta_psi_c = wrap(psi_T - psi_c) (eq. 9; > 0: turn left)", "rad", math.pi)
+        ]
+    return [InputField(f"obs_{i}", f"observation[{i}]", "as the env gives it", 1.0) for i in range(obs_dim)]
+
+
+class ExportedPolicy(torch.nn.Module):
+    """Raw inputs -> command in one graph: divide by each field's divisor, apply the observation scaler, run
+    the actor (eval mode), map its [-1, 1] output to the env's action bounds, and multiply by ``output_gain``
+    (the UAV envs take a in [-1, 1] and fly N_a = a na_max: gain na_max gives N_a in g), clipped to the bounds."""
+
+    inv_divisor: torch.Tensor
+    offset: torch.Tensor
+    scale: torch.Tensor
+    low: torch.Tensor
+    half_range: torch.Tensor
+    gain: torch.Tensor
+    out_low: torch.Tensor
+    out_high: torch.Tensor
+
+    def __init__(self, policy: Policy, divisors: Sequence[float], output_gain: float = 1.0) -> None:
+        super().__init__()
+        self.actor = copy.deepcopy(policy.actor).float().cpu().eval()
+        scaler = policy.observation_scaler
+        low = torch.as_tensor(policy.action_low, dtype=torch.float32)
+        high = torch.as_tensor(policy.action_high, dtype=torch.float32)
+        self.register_buffer("inv_divisor", torch.tensor([1.0 / d for d in divisors], dtype=torch.float32))
+        self.register_buffer("offset", torch.as_tensor(scaler.offset, dtype=torch.float32))
+        self.register_buffer("scale", torch.as_tensor(scaler.scale, dtype=torch.float32))
+        self.register_buffer("low", low)
+        self.register_buffer("half_range", 0.5 * (high - low))
+        self.register_buffer("gain", torch.tensor(output_gain, dtype=torch.float32))
+        self.register_buffer("out_low", low * output_gain)
+        self.register_buffer("out_high", high * output_gain)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        normalized = (observation * self.inv_divisor - self.offset) * self.scale
+        command = (self.low + (self.actor(normalized) + 1.0) * self.half_range) * self.gain
+        # float32 rounding can land one ulp outside the bounds; a flight computer gets them exactly
+        return torch.minimum(torch.maximum(command, self.out_low), self.out_high)
+
+
+def output_gain(task: Task) -> float:
+    """What the exported command is in: N_a [g] = env action * na_max for the UAV tasks, else the env action."""
+    return float(task.params.na_max) if task.params is not None else 1.0
+
+
+def normalized_inputs(raw: np.ndarray, fields: Sequence[InputField]) -> np.ndarray:
+    """The env observation the graph computes from raw inputs, with the graph's own float32 operation."""
+    inv = np.array([1.0 / f.divisor for f in fields], dtype=np.float32)
+    return np.asarray(raw, dtype=np.float32) * inv
+
+
+def raw_inputs(normalized_obs: np.ndarray, fields: Sequence[InputField]) -> np.ndarray:
+    """The exported graph's input (float32) for env observations: each component times its divisor."""
+    divisors = np.array([f.divisor for f in fields], dtype=np.float64)
+    return (np.asarray(normalized_obs, dtype=np.float64) * divisors).astype(np.float32)
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def policy_spec(task: Task, policy: Policy, fields: Sequence[InputField], checkpoint: Path) -> dict[str, Any]:
+    """The content of policy.json."""
+    uav = task.is_uav
+    output = "overload" if uav else "action"
+    return {
+        "format": "ddpg-uav exported policy, version 1",
+        "task": task.name,
+        "env_id": task.env_id,
+        "files": {"onnx": ONNX_FILE, "torch_export": PROGRAM_FILE},
+        "input": {
+            "name": INPUT_NAME,
+            "shape": ["batch", len(fields)],
+            "dtype": "float32",
+            "fields": [{"index": i, **asdict(f)} for i, f in enumerate(fields)],
+            "normalisation": "x = (observation / divisor - offset) * scale, inside the graph",
+            "offset": policy.observation_scaler.offset.tolist(),
+            "scale": policy.observation_scaler.scale.tolist(),
+        },
+        "output": {
+            "name": output,
+            "shape": ["batch", int(policy.action_low.shape[0])],
+            "dtype": "float32",
+            "unit": "g (N_a of eq. 3; > 0: right turn)" if uav else "the env's action units",
+            "low": (policy.action_low * output_gain(task)).tolist(),
+            "high": (policy.action_high * output_gain(task)).tolist(),
+            "mapping": "(low + (tanh output + 1) (high - low) / 2) * gain, clipped to [low, high], inside the graph",
+            "gain": output_gain(task),
+        },
+        "task_params": asdict(task.params) if task.params is not None else dict(task.config.env_kwargs),
+        "decision_period_s": task.dt,
+        "source_checkpoint": str(checkpoint),
+        "source_sha256": file_sha256(checkpoint),
+        "trained_step": policy.meta.get("step"),
+        "torch": torch.__version__,
+    }
+
+
+@contextmanager
+def _quiet(*loggers: str) -> Iterator[None]:
+    saved = [(logging.getLogger(n), logging.getLogger(n).level) for n in loggers]
+    for logger, _ in saved:
+        logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        for logger, level in saved:
+            logger.setLevel(level)
+
+
+def export_files(policy: Policy, task: Task, checkpoint: Path, out_dir: Path) -> list[Path]:
+    """Write policy.onnx, policy.pt2 and policy.json into ``out_dir``; return their paths."""
+    try:
+        import onnxscript  # noqa: F401  (torch.onnx's dynamo exporter needs it)
+    except ImportError:
+        raise ConfigError(EXTRA_MISSING) from None
+    fields = input_fields(task, policy.obs_dim)
+    module = ExportedPolicy(policy, [f.divisor for f in fields], output_gain(task)).eval()
+    example = torch.zeros(2, len(fields), dtype=torch.float32)
+    dynamic = ({0: torch.export.Dim("batch", min=1)},)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / ONNX_FILE, out_dir / PROGRAM_FILE, out_dir / SPEC_FILE]
+    program = torch.export.export(module, (example,), dynamic_shapes=dynamic)
+    torch.export.save(program, paths[1])
+    output = "overload" if task.is_uav else "action"
+    with warnings.catch_warnings(), redirect_stdout(io.StringIO()), _quiet("torch.onnx", "onnxscript", "onnx_ir"):
+        warnings.simplefilter("ignore")  # the exporter's progress lines and notes, none of them ours to act on
+        onnx_program = torch.onnx.export(
+            module,
+            (example,),
+            input_names=[INPUT_NAME],
+            output_names=[output],
+            dynamic_shapes=dynamic,
+            dynamo=True,
+            external_data=False,
+            verbose=False,
+        )
+    assert onnx_program is not None
+    onnx_program.save(str(paths[0]), external_data=False)
+    paths[2].write_text(json.dumps(policy_spec(task, policy, fields, checkpoint), indent=2) + "\n")
+    return paths
+
+
+def export(ex: ExportConfig, task_name: str, task_given: Optional[str]) -> list[Path]:
+    """Choose the policy as ``make eval`` does (``task_name``: whose newest run or shipped policy, unless
+    ``ex.run``), export it, print what was written; ``task_given``: the task the command line asked for."""
+    checkpoint, _, what = choose_checkpoint(ex.run, task_name, Path(ex.outputs_root))
+    print(what.replace("evaluating", "exporting", 1), flush=True)
+    data = load_checkpoint(checkpoint)
+    try:
+        task = Task.from_config(task_config_from_plain(data["policy"]["task"]))
+    except (KeyError, ValueError) as err:
+        raise CheckpointError(f"{checkpoint}: no task in its policy section ({err})") from None
+    if task_given is not None and task_given != task.name:
+        raise ConfigError(f"task={task_given} was asked for, but {checkpoint} holds a policy of task {task.name}")
+    out_dir = Path(ex.out_dir) if ex.out_dir else fresh_dir(Path(ex.outputs_root) / "export" / task.name)
+    paths = export_files(load_policy(checkpoint), task, checkpoint, out_dir.resolve())
+    for path in paths:
+        print(f"wrote {path}")
+    return paths
+
+
+def _task_given() -> Optional[str]:
+    from hydra.core.hydra_config import HydraConfig
+
+    for override in HydraConfig.get().overrides.task:
+        if override.startswith("task="):
+            return override.split("=", 1)[1]
+    return None
+
+
+@hydra.main(config_path="../conf", config_name="export", version_base="1.3")
+def _hydra_main(cfg: DictConfig) -> None:
+    try:
+        ex = OmegaConf.to_object(cfg.export)  # the task node is only named: its interpolations need an agent
+        assert isinstance(ex, ExportConfig)
+        export(ex, task_name(cfg.task), _task_given())
+    except (ConfigError, CheckpointError) as err:
+        print(f"ddpg-uav-export: error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+def main() -> None:
+    register_configs()
+    _hydra_main()
+
+
+if __name__ == "__main__":
+    main()

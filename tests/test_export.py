@@ -1,0 +1,154 @@
+"""The exported policies (ddpg_uav/export.py): onnxruntime and torch.export give load_policy's actions on the
+whole observation box, fly the same episodes to the same ends, and the command writes what it promises."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from ddpg_uav.agent.networks import Actor
+from ddpg_uav.checkpoint import load_checkpoint
+from ddpg_uav.config import ConfigError, ExportConfig, task_config_from_plain
+from ddpg_uav.evaluation import run_episodes
+from ddpg_uav.export import (
+    ExportedPolicy,
+    export,
+    export_files,
+    file_sha256,
+    input_fields,
+    normalized_inputs,
+    output_gain,
+    raw_inputs,
+)
+from ddpg_uav.policy import ObservationScaler, Policy, load_policy, resolve_checkpoint
+from ddpg_uav.tasks import Task
+
+ort = pytest.importorskip("onnxruntime", reason="the `export` extra is not installed")
+pytest.importorskip("onnxscript", reason="the `export` extra is not installed")
+
+ROOT = Path(__file__).resolve().parent.parent
+TOLERANCE = 1e-5  # N_a [g]
+
+
+def _task(name: str) -> Task:
+    data = load_checkpoint(resolve_checkpoint(name))
+    return Task.from_config(task_config_from_plain(data["policy"]["task"]))
+
+
+@pytest.fixture(scope="module", params=["position", "attitude"])
+def exported(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    name = request.param
+    out = tmp_path_factory.mktemp(f"export_{name}")
+    policy, task = load_policy(name), _task(name)
+    export_files(policy, task, resolve_checkpoint(name), out)
+    session = ort.InferenceSession(str(out / "policy.onnx"), providers=["CPUExecutionProvider"])
+    program = torch.export.load(out / "policy.pt2").module()
+    return {"name": name, "out": out, "policy": policy, "task": task, "session": session, "program": program}
+
+
+def _onnx(exported: dict, raw: np.ndarray) -> np.ndarray:
+    return exported["session"].run(None, {"observation": raw})[0]
+
+
+def _box_samples(task: Task, n: int, seed: int) -> np.ndarray:
+    """Raw inputs (metres, radians, g) spread over the whole observation box."""
+    space = gym.make(task.env_id).observation_space
+    obs = np.random.default_rng(seed).uniform(space.low, space.high, (n, space.shape[0]))
+    return raw_inputs(obs, input_fields(task, space.shape[0]))
+
+
+def test_onnx_and_torch_export_equal_load_policy_on_the_observation_box(exported: dict) -> None:
+    task = exported["task"]
+    raw = _box_samples(task, 10_000, 0)
+    fields = input_fields(task, raw.shape[1])
+    expected = exported["policy"](normalized_inputs(raw, fields)) * output_gain(task)
+    via_onnx = _onnx(exported, raw)
+    via_program = exported["program"](torch.as_tensor(raw)).detach().numpy()
+    assert via_onnx.shape == expected.shape == (10_000, 1) and via_onnx.dtype == np.float32
+    assert np.abs(via_onnx - expected).max() <= TOLERANCE
+    assert np.abs(via_program - expected).max() <= TOLERANCE
+    # the command is N_a in g, up to na_max, not the actor's [-1, 1]
+    na_max = task.params.na_max
+    assert np.abs(via_onnx).max() <= na_max and np.abs(via_onnx).max() > 0.9 * na_max
+
+
+def test_the_batch_size_is_dynamic(exported: dict) -> None:
+    for n in (1, 7, 1000):
+        raw = _box_samples(exported["task"], n, n)
+        assert _onnx(exported, raw).shape == (n, 1)
+        assert exported["program"](torch.as_tensor(raw)).shape == (n, 1)
+
+
+def test_the_exported_policy_flies_the_same_200_episodes_to_the_same_end(exported: dict) -> None:
+    task = exported["task"]
+    fields = input_fields(task, 0)
+    original = run_episodes(exported["policy"], task, 200, seed=123, num_envs=200, record=0)
+    gain = output_gain(task)
+
+    def exported_policy(obs: np.ndarray) -> np.ndarray:  # the env takes a = N_a / na_max
+        return _onnx(exported, raw_inputs(obs, fields)) / gain
+
+    flown = run_episodes(exported_policy, task, 200, seed=123, num_envs=200, record=0)
+    assert original.success is not None and flown.success is not None
+    np.testing.assert_array_equal(flown.success, original.success)
+    # float32 rounding (raw inputs back to the env's normalised ones, ORT's kernels) moves a chattering
+    # command by ~1e-6 g: an arrival may come one 0.1 s decision earlier or later, never more
+    assert np.abs(flown.steps - original.steps).max() <= 1
+    assert (flown.steps == original.steps).mean() >= 0.95
+    assert original.success.mean() > 0.9  # the shipped policies fly; an all-fail match would prove little
+
+
+def test_policy_json_says_what_goes_in_and_out(exported: dict) -> None:
+    spec = json.loads((exported["out"] / "policy.json").read_text())
+    task = exported["task"]
+    assert spec["task"] == exported["name"] and spec["env_id"] == task.env_id
+    assert [f["name"] for f in spec["input"]["fields"]] == [f.name for f in input_fields(task, 0)]
+    assert spec["input"]["fields"][0]["unit"] == ("m" if exported["name"] == "position" else "rad")
+    assert spec["output"]["name"] == "overload" and spec["output"]["unit"].startswith("g")
+    assert spec["output"]["high"] == [task.params.na_max] and spec["output"]["low"] == [-task.params.na_max]
+    assert spec["output"]["gain"] == task.params.na_max
+    assert spec["task_params"]["dt"] == task.params.dt
+    assert spec["source_sha256"] == file_sha256(resolve_checkpoint(exported["name"]))
+    session_input = exported["session"].get_inputs()[0]
+    assert session_input.name == spec["input"]["name"] and session_input.shape[1] == len(spec["input"]["fields"])
+
+
+def test_a_generic_env_policy_keeps_its_observation_scaler_and_action_bounds(tmp_path: Path) -> None:
+    """Pendulum: finite observation bounds (so a non-trivial scaler) and a torque Box of +-2."""
+    env = gym.make("Pendulum-v1")
+    torch.manual_seed(0)
+    actor = Actor(3, 1, [16, 16]).eval()
+    scaler = ObservationScaler.for_space(env.observation_space, already_normalized=False)
+    policy = Policy(actor, scaler, env.action_space.low, env.action_space.high)
+    task = Task(name="gym", config=None, params=None, mirror=None)
+    obs = np.random.default_rng(1).uniform(env.observation_space.low, env.observation_space.high, (500, 3))
+    fields = input_fields(task, 3)
+    assert [f.divisor for f in fields] == [1.0, 1.0, 1.0]
+    module = ExportedPolicy(policy, [f.divisor for f in fields])
+    got = module(torch.as_tensor(raw_inputs(obs, fields))).detach().numpy()
+    assert np.abs(got - policy(obs.astype(np.float32))).max() <= 1e-6
+    assert np.abs(got).max() <= 2.0
+
+
+def test_the_command_refuses_bad_input_in_one_line(tmp_path: Path) -> None:
+    """The command line itself (the export of the shipped policy on a fresh clone, and of a run, are
+    README-command tests: tests/test_documented_commands.py)."""
+    cmd = [sys.executable, "-m", "ddpg_uav.export", f"export.run={tmp_path / 'nowhere'}"]
+    missing = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert missing.returncode == 2 and missing.stderr.startswith("ddpg-uav-export: error: ")
+    assert "nowhere" in missing.stderr and len(missing.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "outputs").exists()
+
+
+def test_a_policy_of_another_task_than_asked_is_refused(tmp_path: Path) -> None:
+    attitude = str(resolve_checkpoint("attitude"))
+    with pytest.raises(ConfigError, match="task=position was asked for, but .* holds a policy of task attitude"):
+        export(ExportConfig(run=attitude, out_dir=str(tmp_path / "x")), "position", "position")
+    assert not (tmp_path / "x").exists()
