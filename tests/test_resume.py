@@ -489,6 +489,7 @@ def test_gym_task_resume_is_inexact_with_a_warning(tmp_path: Path, monkeypatch: 
         "task.env_id=Pendulum-v1",
         "train.num_envs=2",
         "train.total_steps=100",
+        "train.eval_episodes=2",
         "train.log_every=50",
         "train.eval_every=100000",
         "train.checkpoint_every=50",
