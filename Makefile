@@ -24,7 +24,7 @@ VIDEO_STAMP := $(VENV)/.installed-video
 LAUNCH_ARGS := $(if $(filter joblib,$(LAUNCHER)),hydra/launcher=joblib hydra.launcher.n_jobs=$(JOBS),hydra/launcher=$(LAUNCHER))
 
 .DEFAULT_GOAL := help
-.PHONY: help setup lint test test-fast train eval export tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
+.PHONY: help setup lint test test-fast train eval export robustness tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 16
@@ -91,6 +91,9 @@ aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate 
 
 reproduce: $(SWEEP_STAMP) ## both experiments, 5 seeds, best + paper presets, baselines: regenerates results/
 	$(PY) -m ddpg_uav.reproduce --out results $(ARGS)
+
+robustness: $(STAMP) ## shipped policies and baselines in a steady wind (0-20 m/s): results/robustness.md
+	$(PY) -m ddpg_uav.robustness --out results $(ARGS)
 
 reproduce-quick: $(SWEEP_STAMP) ## the same pipeline in a few minutes (2 seeds, small budgets) into results-quick/ (ARGS="--seeds 1 ...")
 	$(PY) -m ddpg_uav.reproduce --quick --out results-quick $(ARGS)

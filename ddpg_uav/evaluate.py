@@ -11,6 +11,7 @@ policy shipped with the package; the first line printed says which, and the repo
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -88,6 +89,21 @@ def _display(path: Path) -> str:
         return str(path)
 
 
+WIND_KEYS = ("wind_speed", "wind_speed_max", "wind_direction")
+
+
+def flight_conditions(task_cfg: Any, composed_task: Any) -> Any:
+    """The checkpoint's task, flown in the wind that the command line sets (``task.wind_speed=...`` and the other
+    wind keys): a policy is tested in conditions it was not trained for. Any other ``task.*`` key describes the
+    policy's task and is the checkpoint's own."""
+    given = {key: getattr(composed_task, key) for key in WIND_KEYS if _explicit_override(f"task.{key}") is not None}
+    if not given:
+        return task_cfg
+    if not hasattr(task_cfg, "wind_speed"):
+        raise ConfigError(f"task.{next(iter(given))} is a UAV task key; task {task_name(task_cfg)} has no wind")
+    return dataclasses.replace(task_cfg, **given)
+
+
 def fresh_dir(parent: Path) -> Path:
     """A new timestamped dir under ``parent`` (``<YYYY-mm-dd_HH-MM-SS>``, a suffix if that exists): an
     evaluation never writes over an earlier report."""
@@ -108,6 +124,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         task_cfg = task_config_from_plain(checkpoint["policy"]["task"])
     except ValueError as err:
         raise CheckpointError(f"{checkpoint_path}: {err}") from None
+    task_cfg = flight_conditions(task_cfg, typed.task)
     explicit = _explicit_override("task")
     if explicit is not None and explicit != task_name(task_cfg):
         raise ConfigError(

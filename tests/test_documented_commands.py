@@ -365,6 +365,16 @@ def run_reproduce(repo: UserRepo, argv: list[str]) -> None:
     )
 
 
+def run_robustness(repo: UserRepo, argv: list[str]) -> None:
+    out = repo.root / "outputs" / "robustness-test"
+    budget = ["--tasks", "attitude", "--winds", "0", "10", "--episodes", "40", "--out", str(out)]
+    published = _digest(repo.root / "results" / "robustness.md")
+    result = repo.run(with_args(argv, budget)).check()
+    assert f"wrote {out / 'robustness.md'}" in result.stdout
+    assert "| attitude | shipped |" in (out / "robustness.md").read_text()
+    assert _digest(repo.root / "results" / "robustness.md") == published  # the published table stays
+
+
 def run_bench(repo: UserRepo, argv: list[str]) -> None:
     argv = ["make", "bench-quick", *argv[2:]]
     published = {name: _digest(repo.root / "bench" / name) for name in ("results.json", "scaling.png")}
@@ -415,6 +425,7 @@ MAKE_RULES = {
     "aggregate": run_aggregate,
     "reproduce": run_reproduce,
     "reproduce-quick": run_reproduce,
+    "robustness": run_robustness,
     "bench": run_bench,
     "bench-quick": run_bench,
     "help": run_help,

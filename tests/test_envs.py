@@ -600,3 +600,70 @@ def test_mirrored_transitions_append_the_mirror_images() -> None:
     np.testing.assert_array_equal(n2, [[0.375, -0.5, 0.25], [0.375, 0.5, 0.25]])
     np.testing.assert_array_equal(d, [True, True])
     assert o.dtype == np.float32 and a.dtype == np.float32
+
+
+# ---- steady wind ---------------------------------------------------------------------------------------------
+
+
+def test_still_air_draws_nothing_more_than_before_wind_existed() -> None:
+    """wind_speed 0: the generator advances exactly as the start sampling alone makes it, and the state dict has
+    no wind entry, so every still-air stream, start and checkpoint is what it was."""
+    env = PositionVectorEnv(4)
+    env.reset(seed=11)
+    for _ in range(600):  # through autoresets
+        env.step(np.full((4, 1), 0.3))
+    fresh = PositionVectorEnv(4)
+    fresh.reset(seed=11)
+    rng, _ = gym.utils.seeding.np_random(11)
+    fresh._sample(rng, 4)  # the start draws alone
+    assert fresh.get_state()["np_random"] == rng.bit_generator.state
+    assert "wind" not in env.get_state()
+    windless = PositionVectorEnv(4, params={"wind_speed": 0.0, "wind_direction": 90.0})
+    windless.reset(seed=11)
+    for _ in range(600):
+        windless.step(np.full((4, 1), 0.3))
+    assert windless.get_state() == env.get_state()
+
+
+def test_a_steady_wind_shifts_a_straight_flight_by_wind_times_t() -> None:
+    still = PositionVectorEnv(1)
+    windy = PositionVectorEnv(1, params={"wind_speed": 10.0, "wind_direction": 270.0})  # from the west
+    start = _state(CX - 4_000.0, CZ - 3_000.0, 0.3)
+    for env in (still, windy):
+        env.reset(seed=0, options={"state": start})
+    for _ in range(100):
+        _, _, _, _, a = still.step(np.zeros((1, 1)))
+        _, _, _, _, b = windy.step(np.zeros((1, 1)))
+    shift = b["state"][0] - a["state"][0]
+    assert shift[3] == pytest.approx(0.0, abs=1e-9)  # north
+    assert shift[5] == pytest.approx(10.0 * 100 * 0.1, abs=1e-9)  # east: the air moves east at 10 m/s
+    assert shift[2] == 0.0  # the heading is the aircraft's, not its track
+
+
+def test_random_wind_per_episode_is_drawn_within_its_range_and_saved_with_the_state() -> None:
+    env = PositionVectorEnv(2000, params={"wind_speed": 5.0, "wind_speed_max": 20.0})
+    env.reset(seed=3)
+    north, east = env._wind
+    speed = np.hypot(north, east)
+    assert speed.min() >= 5.0 - 1e-9 and speed.max() <= 20.0 + 1e-9
+    assert abs(speed.mean() - 12.5) < 0.5
+    from_north = np.degrees(np.arctan2(-east, -north)) % 360.0
+    assert np.histogram(from_north, bins=4, range=(0, 360))[0].min() > 400  # every quadrant
+    copy = PositionVectorEnv(2000, params={"wind_speed": 5.0, "wind_speed_max": 20.0})
+    copy.set_state(env.get_state())
+    np.testing.assert_array_equal(copy._wind, env._wind)
+    action = np.zeros((2000, 1))
+    np.testing.assert_array_equal(copy.step(action)[0], env.step(action)[0])
+
+
+@pytest.mark.parametrize(
+    "params,message",
+    [
+        ({"wind_speed": -1.0}, "wind_speed must be a finite number >= 0"),
+        ({"wind_speed": 5.0, "wind_speed_max": 2.0}, r"wind_speed_max must be >= wind_speed \(5.0\)"),
+        ({"wind_direction": float("nan")}, "wind_direction must be a finite number or null"),
+    ],
+)
+def test_bad_wind_params_are_refused(params: dict[str, float], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        PositionParams(**params)

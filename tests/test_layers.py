@@ -31,7 +31,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("run dir and checkpoints", ("ddpg_uav.rundir", "ddpg_uav.checkpoint", "ddpg_uav.resume", "ddpg_uav.policy")),
     ("trainer and evaluation", ("ddpg_uav.trainer", "ddpg_uav.evaluation", "ddpg_uav.report")),
     ("command line", ("ddpg_uav.train", "ddpg_uav.evaluate", "ddpg_uav.sweep", "ddpg_uav.export", "ddpg_uav.bench")),
-    ("pipelines", ("ddpg_uav.aggregate", "ddpg_uav.reproduce")),
+    ("pipelines", ("ddpg_uav.aggregate", "ddpg_uav.reproduce", "ddpg_uav.robustness")),
 ]
 COMMAND_LINE = LAYERS[7][1]
 

@@ -17,7 +17,10 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 import ddpg_uav
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import validate
+from ddpg_uav.config import PositionTaskConfig, validate
+from ddpg_uav.evaluation import run_episodes
+from ddpg_uav.policy import load_policy
+from ddpg_uav.tasks import Task
 from ddpg_uav.train import train, true_next_observations
 from ddpg_uav.trainer import Trainer
 
@@ -134,6 +137,20 @@ def test_evaluate_cli_writes_into_chosen_dir(trained_run: Path, tmp_path: Path) 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["eval_out"]  # nothing written to the cwd
 
 
+def test_evaluate_flies_the_policy_in_the_wind_the_command_line_sets(tmp_path: Path) -> None:
+    out = tmp_path / "windy"
+    wind = ["task.wind_speed=15", "task.wind_direction=90"]
+    budget = ["eval.episodes=20", "eval.num_envs=20", "eval.figure_episodes=1", f"eval.out_dir={out}"]
+    cmd = [sys.executable, "-m", "ddpg_uav.evaluate", "task=position", *wind, *budget]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert (metrics["task"]["wind_speed"], metrics["task"]["wind_direction"]) == (15.0, 90.0)
+    flown = Task.from_config(PositionTaskConfig(wind_speed=15.0, wind_direction=90.0))
+    results = run_episodes(load_policy("position"), flown, 20, metrics["seed"], num_envs=20, record=0)
+    assert metrics["mean_return"] == pytest.approx(float(np.mean(results.returns)), abs=1e-12)
+
+
 def test_evaluate_refuses_task_mismatch(trained_run: Path, tmp_path: Path) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "ddpg_uav.evaluate", "task=attitude", f"eval.run={trained_run}"],
@@ -235,6 +252,7 @@ def test_mirror_transitions_store_each_transition_and_its_mirror_image(compose_c
             "agent.hidden_sizes=[16,16]",
             "eval.episodes=2",
             "eval.num_envs=2",
+            "train.eval_episodes=2",
             "train.mirror_transitions=true",
         )
     )
@@ -256,6 +274,7 @@ def test_generic_gym_task_trains(compose_config, tmp_path: Path) -> None:
             "task=gym",
             "task.env_id=MountainCarContinuous-v0",
             "train.total_steps=200",
+            "train.eval_episodes=2",
             "train.num_envs=2",
             "train.log_every=100",
             "train.eval_every=1000",

@@ -136,6 +136,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._steps = np.zeros(n, dtype=np.int64)
         self._work = rk4_workspace(n)
         self._level = self._coordinated
+        self._wind = np.zeros((2, n))  # air-mass velocity (north, east) [m/s] of each env's episode
         self._autoreset = True  # the single-aircraft view turns it off: gymnasium.Env does not autoreset
         self._needs_reset = True
 
@@ -153,6 +154,20 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], FloatArray]:
         """(observation (k, obs_dim) float32, potential Phi (k,), success (k,), error measure (k,))."""
         raise NotImplementedError
+
+    def _draw_wind(self, rng: np.random.Generator, k: int) -> FloatArray:
+        """(2, k) air-mass velocities (north, east) for k new episodes; draws only what the params leave random,
+        after the starts (so a still-air env's random stream is exactly what it was before wind existed)."""
+        p = self.params
+        speed = np.full(k, p.wind_speed)
+        if p.wind_speed_max is not None and p.wind_speed_max > p.wind_speed:
+            speed = p.wind_speed + (p.wind_speed_max - p.wind_speed) * rng.random(k)
+        if p.wind_direction is None:
+            from_north = 2.0 * math.pi * rng.random(k)
+        else:
+            from_north = np.full(k, math.radians(p.wind_direction))
+        # blowing from bearing b (clockwise from north) the air moves towards b + pi
+        return np.stack([-speed * np.cos(from_north), -speed * np.sin(from_north)])
 
     # ---- construction helpers ----------------------------------------------------------------------------------
 
@@ -185,6 +200,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         state, target = self._sample(self.np_random, n)
         if options:
             state, target = self._apply_options(options, state, target)
+        if self.params.windy:
+            self._wind[...] = self._draw_wind(self.np_random, n)
         self._state[...] = state
         self._target[...] = target
         self._steps[:] = 0
@@ -254,6 +271,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             "needs_reset": bool(self._needs_reset),
             "np_random": copy.deepcopy(self.np_random.bit_generator.state),
             "np_random_seed": int(self.np_random_seed),  # type: ignore[arg-type]  # set by every reset()
+            **({"wind": self._wind.tolist()} if self.params.windy else {}),
         }
 
     def state_dict(self) -> dict[str, Any]:
@@ -295,6 +313,11 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._needs_reset = bool(state["needs_reset"])
         self.np_random = np.random.Generator(bit_generator)
         self._np_random_seed = int(state["np_random_seed"])  # the setter above marks it -1 (unknown)
+        if "wind" in state:
+            wind = np.asarray(state["wind"], dtype=np.float64)
+            if wind.shape != self._wind.shape:
+                raise ValueError(f"env state 'wind' must have shape {self._wind.shape}, got {wind.shape}")
+            self._wind[...] = wind
 
     # ---- step ----------------------------------------------------------------------------------------------
 
@@ -350,6 +373,9 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             rk4_level_inplace(self._state, neg_g_ny_sin, p.dt, p.substeps, self._work)
         else:
             rk4_inplace(self._state, g_nx, g_ny_cos, neg_g_ny_sin, p.dt, p.substeps, p.g, self._work)
+        if p.windy:  # a steady wind moves the air mass, and the aircraft with it, by wind * dt: exact
+            self._state[3] += self._wind[0] * p.dt
+            self._state[5] += self._wind[1] * p.dt
         self._steps += 1
 
         obs, phi, success, error = self._outcome(self._state, self._target, overload)
@@ -421,6 +447,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         """Same-step autoreset of the envs ``idx``: new starts, step counters and potentials; their start obs."""
         k = idx.size
         state, target = self._sample(self.np_random, k)
+        if self.params.windy:
+            self._wind[:, idx] = self._draw_wind(self.np_random, k)
         self._state[:, idx] = state
         self._target[idx] = target
         self._steps[idx] = 0

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 from numbers import Integral, Real
-from typing import Any
+from typing import Any, Optional
 
 __all__ = ["TurnModel", "RewardForm", "FlightParams", "PositionParams", "AttitudeParams"]
 
@@ -64,6 +64,21 @@ def _unit(name: str, value: Any, *, open_low: bool = False) -> float:
     return float(value)
 
 
+def _non_negative(name: str, value: Any) -> float:
+    ok = isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value) and float(value) >= 0
+    if not ok:
+        raise _fail(name, "a finite number >= 0", value)
+    return float(value)
+
+
+def _optional_finite(name: str, value: Any) -> float | None:
+    if value is None:
+        return None
+    if not (isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)):
+        raise _fail(name, "a finite number or null", value)
+    return float(value)
+
+
 def _count(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:
         raise _fail(name, "an integer >= 1", value)
@@ -108,6 +123,15 @@ class FlightParams:
     """Reward form, see :class:`RewardForm`. Default shaped: the printed one pays for not succeeding."""
     shaping_gamma: float = 0.99
     """gamma of the potential shaping; set it to the agent's discount (0.99) so the optimum is kept exactly."""
+    wind_speed: float = 0.0
+    """Steady horizontal wind [m/s], added to the ground velocity of eq. (3): the aircraft flies through an air
+    mass that moves. 0 (the default) is still air, the paper's model, and draws nothing from the generator."""
+    wind_speed_max: Optional[float] = None
+    """With a value: each episode's wind speed is uniform in [wind_speed, wind_speed_max] (training a policy that
+    holds up in wind). None: every episode has wind_speed."""
+    wind_direction: Optional[float] = None
+    """Where the wind blows from [deg, clockwise from north, as a weather report gives it]; None: uniform per
+    episode. The observation stays the paper's: the agent does not see the wind."""
 
     def __post_init__(self) -> None:
         self.speed = _positive("speed", self.speed)
@@ -122,6 +146,17 @@ class FlightParams:
         self.turn_model = _enum("turn_model", TurnModel, self.turn_model)
         self.reward = _enum("reward", RewardForm, self.reward)
         self.shaping_gamma = _unit("shaping_gamma", self.shaping_gamma)
+        self.wind_speed = _non_negative("wind_speed", self.wind_speed)
+        if self.wind_speed_max is not None:
+            self.wind_speed_max = _non_negative("wind_speed_max", self.wind_speed_max)
+            if self.wind_speed_max < self.wind_speed:
+                raise _fail("wind_speed_max", f">= wind_speed ({self.wind_speed}) or null", self.wind_speed_max)
+        self.wind_direction = _optional_finite("wind_direction", self.wind_direction)
+
+    @property
+    def windy(self) -> bool:
+        """Whether any episode can have wind (else the envs skip every wind draw and term)."""
+        return self.wind_speed > 0 or (self.wind_speed_max is not None and self.wind_speed_max > 0)
 
     @property
     def turn_radius(self) -> float:

@@ -52,6 +52,8 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     decision cycle ``dt`` with the control held; the action is the lateral overload N_a of eq. (4), turned
     into (N_x, N_y, gamma_c) by a coordinated level turn (default, ``TurnModel.COORDINATED``) or by eq. (5)
     as printed (``TurnModel.PAPER``, which cannot turn: see ``ddpg_uav.dynamics.controls_from_action``).
+    With ``params.wind_speed`` (or ``wind_speed_max``) > 0 the air mass moves: each decision adds wind * dt
+    to the position (exact for a steady wind), drawn per episode after the start; still air draws nothing.
 
     ## Action Space
 

@@ -1,0 +1,145 @@
+"""Policies in wind: ``python -m ddpg_uav.robustness [--winds 0 5 10 20] [--policy LABEL=RUN ...]``
+(``make robustness``).
+
+For each task, each policy (the shipped one, any ``--policy label=<run dir or checkpoint>`` of that task, and
+the hand-written baselines) and each steady wind speed, ``--episodes`` held-out test starts (seed ``--seed`` +
+eval.seed_offset, as ``make eval``), the wind blowing from a direction uniform per episode: success rate and
+time over the still-air optimum (so wind that helps shows below 1, wind that hurts above). Writes
+``<out>/robustness.json`` and ``<out>/robustness.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+from ddpg_uav.baselines import baselines_for, make_baseline
+from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.config import AttitudeTaskConfig, EvalConfig, PositionTaskConfig, task_config_from_plain
+from ddpg_uav.evaluation import PolicyFn, run_episodes, summarize
+from ddpg_uav.policy import load_policy, resolve_checkpoint
+from ddpg_uav.report import time_to_goal_ratio
+from ddpg_uav.tasks import Task
+
+TASK_CONFIGS = {"position": PositionTaskConfig, "attitude": AttitudeTaskConfig}
+WINDS = (0.0, 5.0, 10.0, 20.0)
+
+
+def _policies(task: str, extra: dict[str, str], seed: int) -> dict[str, tuple[PolicyFn, Any]]:
+    """label -> (policy, the task config it was trained on); baselines fly the default task."""
+    out: dict[str, tuple[PolicyFn, Any]] = {}
+    for label, where in {"shipped": task, **extra}.items():
+        path = resolve_checkpoint(where)
+        trained = task_config_from_plain(load_checkpoint(path)["policy"]["task"])
+        if Task.from_config(trained).name == task:
+            out[label] = (load_policy(path), trained)
+    for name in baselines_for(task):
+        if name != "random":
+            base = TASK_CONFIGS[task]()
+            out[name] = (make_baseline(name, task, Task.from_config(base).params, np.random.default_rng(seed)), base)
+    return out
+
+
+def robustness(
+    tasks: Sequence[str], winds: Sequence[float], episodes: int, seed: int, extra: dict[str, str]
+) -> list[dict[str, Any]]:
+    """One row per (task, policy, wind)."""
+    test_seed = seed + EvalConfig().seed_offset
+    rows = []
+    for task in tasks:
+        for label, (policy, trained) in _policies(task, extra, seed).items():
+            for wind in winds:
+                flown = Task.from_config(dataclasses.replace(trained, wind_speed=float(wind), wind_direction=None))
+                started = time.perf_counter()
+                results = run_episodes(policy, flown, episodes, test_seed, num_envs=min(episodes, 1000), record=0)
+                m = summarize(results, time_to_goal_ratio(flown, results))
+                rows.append(
+                    {
+                        "task": task,
+                        "policy": label,
+                        "trained_wind": [trained.wind_speed, trained.wind_speed_max],
+                        "wind_speed": float(wind),
+                        "episodes": episodes,
+                        "seed": test_seed,
+                        "success_rate": m["success_rate"],
+                        "time_ratio_mean": m.get("time_ratio_mean"),
+                        "command_rate_mean": m.get("command_rate_mean"),
+                        "wall_s": time.perf_counter() - started,
+                    }
+                )
+                print(f"{task:8} {label:24} wind {wind:4.0f} m/s: success {m['success_rate']:.3f}", flush=True)
+    return rows
+
+
+def markdown(rows: Sequence[dict[str, Any]], command: str) -> str:
+    winds = sorted({r["wind_speed"] for r in rows})
+    head = " | ".join(f"{w:g} m/s" for w in winds)
+    lines = [
+        "# Policies in a steady wind",
+        "",
+        f"`{command}`. Each cell: success rate / mean time over the still-air optimum, "
+        f"{rows[0]['episodes'] if rows else 0} held-out starts (seed {rows[0]['seed'] if rows else '-'}), "
+        "the wind from a direction uniform per episode; the agent does not observe the wind.",
+        "",
+        f"| task | policy | {head} |",
+        "|---|---|" + "---|" * len(winds),
+    ]
+    for task in dict.fromkeys(r["task"] for r in rows):
+        for policy in dict.fromkeys(r["policy"] for r in rows if r["task"] == task):
+            cells = []
+            for w in winds:
+                (r,) = [x for x in rows if x["task"] == task and x["policy"] == policy and x["wind_speed"] == w]
+                ratio = r["time_ratio_mean"]
+                cells.append(
+                    f"{r['success_rate']:.1%} / {ratio:.3f}x" if ratio is not None else f"{r['success_rate']:.1%}"
+                )
+            lines.append(f"| {task} | {policy} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _label_path(text: str) -> tuple[str, str]:
+    label, sep, where = text.partition("=")
+    if not sep or not label or not where:
+        raise argparse.ArgumentTypeError(f"--policy takes LABEL=<run dir or checkpoint>, got {text!r}")
+    return label, where
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.robustness", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--tasks", nargs="+", choices=list(TASK_CONFIGS), default=list(TASK_CONFIGS))
+    parser.add_argument("--winds", nargs="+", type=float, default=list(WINDS), help="steady wind speeds [m/s]")
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0, help="test starts: seed + eval.seed_offset")
+    parser.add_argument("--policy", type=_label_path, action="append", default=[], metavar="LABEL=RUN")
+    parser.add_argument("--out", type=Path, default=Path("results"))
+    args = parser.parse_args(argv)
+    if args.episodes < 1 or any(not np.isfinite(w) or w < 0 for w in args.winds):
+        parser.error("--episodes must be >= 1 and every --winds value a finite number >= 0")
+    for label, where in args.policy:
+        try:
+            trained = task_config_from_plain(load_checkpoint(resolve_checkpoint(where))["policy"]["task"])
+        except (CheckpointError, KeyError, ValueError) as err:
+            parser.error(f"--policy {label}={where}: {err}")
+        if Task.from_config(trained).name not in args.tasks:
+            parser.error(
+                f"--policy {label}={where} is a policy of task {Task.from_config(trained).name}, not of {args.tasks}"
+            )
+    rows = robustness(args.tasks, args.winds, args.episodes, args.seed, dict(args.policy))
+    args.out.mkdir(parents=True, exist_ok=True)
+    command = "python -m ddpg_uav.robustness " + " ".join(argv if argv is not None else sys.argv[1:])
+    (args.out / "robustness.json").write_text(json.dumps({"command": command.strip(), "rows": rows}, indent=2) + "\n")
+    (args.out / "robustness.md").write_text(markdown(rows, command.strip()))
+    print(f"wrote {args.out / 'robustness.json'}\nwrote {args.out / 'robustness.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,47 @@
+"""The wind table (ddpg_uav/robustness.py): one row per task, policy and wind, the still-air row equal to the
+plain evaluation, and bad arguments refused."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ddpg_uav.config import PositionTaskConfig
+from ddpg_uav.evaluation import run_episodes, summarize
+from ddpg_uav.policy import load_policy, resolve_checkpoint
+from ddpg_uav.report import time_to_goal_ratio
+from ddpg_uav.robustness import main
+from ddpg_uav.tasks import Task
+
+
+def test_the_table_has_every_policy_at_every_wind_and_still_air_is_the_plain_evaluation(tmp_path: Path) -> None:
+    argv = ["--tasks", "position", "--winds", "0", "15", "--episodes", "40", "--out", str(tmp_path)]
+    argv += ["--policy", f"again={resolve_checkpoint('position')}"]
+    assert main(argv) == 0
+    rows = json.loads((tmp_path / "robustness.json").read_text())["rows"]
+    assert {(r["policy"], r["wind_speed"]) for r in rows} == {
+        (p, w) for p in ("shipped", "again", "pure_pursuit", "pn") for w in (0.0, 15.0)
+    }
+    task = Task.from_config(PositionTaskConfig())
+    results = run_episodes(load_policy("position"), task, 40, 1_000_000, num_envs=40, record=0)
+    plain = summarize(results, time_to_goal_ratio(task, results))
+    (still,) = [r for r in rows if r["policy"] == "shipped" and r["wind_speed"] == 0.0]
+    assert (still["success_rate"], still["time_ratio_mean"]) == (plain["success_rate"], plain["time_ratio_mean"])
+    (windy,) = [r for r in rows if r["policy"] == "shipped" and r["wind_speed"] == 15.0]
+    assert windy["time_ratio_mean"] != still["time_ratio_mean"]  # the wind did blow
+    table = (tmp_path / "robustness.md").read_text()
+    assert "| position | shipped | " in table and "0 m/s | 15 m/s" in table
+
+
+def test_bad_arguments_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for argv, message in (
+        (["--winds", "-5"], "every --winds value a finite number >= 0"),
+        (["--policy", "nolabel"], "--policy takes LABEL=<run dir or checkpoint>"),
+        (["--tasks", "position", "--policy", f"a={resolve_checkpoint('attitude')}"], "is a policy of task attitude"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            main([*argv, "--out", str(tmp_path)])
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "robustness.json").exists()
