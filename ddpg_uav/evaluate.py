@@ -37,12 +37,26 @@ def newest_run(outputs_root: Path, task: str) -> Optional[Path]:
     return runs[-1] if runs else None
 
 
-def _explicit_override(key: str) -> Optional[str]:
+def explicit_override(key: str) -> Optional[str]:
     """The value of ``key=...`` on the command line, or None when the config's default is in force."""
     for override in HydraConfig.get().overrides.task:
         if override.startswith(f"{key}="):
             return override.split("=", 1)[1]
     return None
+
+
+def checkpoint_task(path: Path, checkpoint: dict[str, Any], asked: Optional[str]) -> Any:
+    """The task config of the policy in ``checkpoint`` (read from ``path``); ConfigError if the command line
+    asked for another task (``asked``: its ``task=`` value, or None)."""
+    try:
+        task_cfg = task_config_from_plain(checkpoint["policy"]["task"])
+    except KeyError:
+        raise CheckpointError(f"{path}: no task in its policy section") from None
+    except ValueError as err:
+        raise CheckpointError(f"{path}: {err}") from None
+    if asked is not None and asked != task_name(task_cfg):
+        raise ConfigError(f"task={asked} was asked for, but {path} holds a policy of task {task_name(task_cfg)}")
+    return task_cfg
 
 
 def evaluation_seed(checkpoint: dict[str, Any], seed: int, seed_given: bool) -> int:
@@ -96,7 +110,7 @@ def flight_conditions(task_cfg: Any, composed_task: Any) -> Any:
     """The checkpoint's task, flown in the wind that the command line sets (``task.wind_speed=...`` and the other
     wind keys): a policy is tested in conditions it was not trained for. Any other ``task.*`` key describes the
     policy's task and is the checkpoint's own."""
-    given = {key: getattr(composed_task, key) for key in WIND_KEYS if _explicit_override(f"task.{key}") is not None}
+    given = {key: getattr(composed_task, key) for key in WIND_KEYS if explicit_override(f"task.{key}") is not None}
     if not given:
         return task_cfg
     if not hasattr(task_cfg, "wind_speed"):
@@ -120,16 +134,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     checkpoint_path, kind, what = choose_checkpoint(ev.run, task_name(typed.task), Path(ev.outputs_root))
     print(what, flush=True)
     checkpoint = load_checkpoint(checkpoint_path)
-    try:
-        task_cfg = task_config_from_plain(checkpoint["policy"]["task"])
-    except ValueError as err:
-        raise CheckpointError(f"{checkpoint_path}: {err}") from None
-    task_cfg = flight_conditions(task_cfg, typed.task)
-    explicit = _explicit_override("task")
-    if explicit is not None and explicit != task_name(task_cfg):
-        raise ConfigError(
-            f"task={explicit} was asked for, but {checkpoint_path} holds a policy of task {task_name(task_cfg)}"
-        )
+    task_cfg = flight_conditions(checkpoint_task(checkpoint_path, checkpoint, explicit_override("task")), typed.task)
     task = Task.from_config(task_cfg)
     for key, wanted in (("acmi", ev.acmi), ("video", ev.video)):
         if wanted and task.params is None:
@@ -142,7 +147,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     else:  # a shipped policy or a loose file: never write into the package
         out_dir = fresh_dir(Path(ev.outputs_root) / "eval" / task_name(task_cfg))
     out_dir = out_dir.resolve()  # printed and recorded as a path that works from anywhere
-    seed = evaluation_seed(checkpoint, typed.seed, _explicit_override("seed") is not None) + ev.seed_offset
+    seed = evaluation_seed(checkpoint, typed.seed, explicit_override("seed") is not None) + ev.seed_offset
     started = time.perf_counter()
     results = run_episodes(policy, task_cfg, ev.episodes, seed, ev.num_envs, ev.figure_episodes)
     extra = {

@@ -42,9 +42,9 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import ConfigError, ExportConfig, register_configs, task_config_from_plain, task_name
+from ddpg_uav.config import ConfigError, ExportConfig, register_configs, task_name
 from ddpg_uav.envs.params import AttitudeParams, PositionParams
-from ddpg_uav.evaluate import choose_checkpoint, fresh_dir
+from ddpg_uav.evaluate import checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.policy import Policy, load_policy
 from ddpg_uav.tasks import Task
 
@@ -229,13 +229,7 @@ def export(ex: ExportConfig, task_name: str, task_given: Optional[str]) -> list[
     ``ex.run``), export it, print what was written; ``task_given``: the task the command line asked for."""
     checkpoint, _, what = choose_checkpoint(ex.run, task_name, Path(ex.outputs_root))
     print(what.replace("evaluating", "exporting", 1), flush=True)
-    data = load_checkpoint(checkpoint)
-    try:
-        task = Task.from_config(task_config_from_plain(data["policy"]["task"]))
-    except (KeyError, ValueError) as err:
-        raise CheckpointError(f"{checkpoint}: no task in its policy section ({err})") from None
-    if task_given is not None and task_given != task.name:
-        raise ConfigError(f"task={task_given} was asked for, but {checkpoint} holds a policy of task {task.name}")
+    task = Task.from_config(checkpoint_task(checkpoint, load_checkpoint(checkpoint), task_given))
     out_dir = Path(ex.out_dir) if ex.out_dir else fresh_dir(Path(ex.outputs_root) / "export" / task.name)
     paths = export_files(load_policy(checkpoint), task, checkpoint, out_dir.resolve())
     for path in paths:
@@ -243,21 +237,12 @@ def export(ex: ExportConfig, task_name: str, task_given: Optional[str]) -> list[
     return paths
 
 
-def _task_given() -> Optional[str]:
-    from hydra.core.hydra_config import HydraConfig
-
-    for override in HydraConfig.get().overrides.task:
-        if override.startswith("task="):
-            return override.split("=", 1)[1]
-    return None
-
-
 @hydra.main(config_path="../conf", config_name="export", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> None:
     try:
         ex = OmegaConf.to_object(cfg.export)  # the task node is only named: its interpolations need an agent
         assert isinstance(ex, ExportConfig)
-        export(ex, task_name(cfg.task), _task_given())
+        export(ex, task_name(cfg.task), explicit_override("task"))
     except (ConfigError, CheckpointError) as err:
         print(f"ddpg-uav-export: error: {err}", file=sys.stderr)
         sys.exit(2)

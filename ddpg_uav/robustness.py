@@ -23,7 +23,8 @@ import numpy as np
 
 from ddpg_uav.baselines import baselines_for, make_baseline
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import AttitudeTaskConfig, EvalConfig, PositionTaskConfig, task_config_from_plain
+from ddpg_uav.config import AttitudeTaskConfig, EvalConfig, PositionTaskConfig
+from ddpg_uav.evaluate import checkpoint_task
 from ddpg_uav.evaluation import PolicyFn, run_episodes, summarize
 from ddpg_uav.policy import load_policy, resolve_checkpoint
 from ddpg_uav.report import time_to_goal_ratio
@@ -33,12 +34,16 @@ TASK_CONFIGS = {"position": PositionTaskConfig, "attitude": AttitudeTaskConfig}
 WINDS = (0.0, 5.0, 10.0, 20.0)
 
 
-def _policies(task: str, extra: dict[str, str], seed: int) -> dict[str, tuple[PolicyFn, Any]]:
+def trained_task(where: str) -> tuple[Path, Any]:
+    """(checkpoint file, the task config its policy was trained on) of a shipped task name, run dir or file."""
+    path = resolve_checkpoint(where)
+    return path, checkpoint_task(path, load_checkpoint(path), None)
+
+
+def _policies(task: str, extra: dict[str, tuple[Path, Any]], seed: int) -> dict[str, tuple[PolicyFn, Any]]:
     """label -> (policy, the task config it was trained on); baselines fly the default task."""
     out: dict[str, tuple[PolicyFn, Any]] = {}
-    for label, where in {"shipped": task, **extra}.items():
-        path = resolve_checkpoint(where)
-        trained = task_config_from_plain(load_checkpoint(path)["policy"]["task"])
+    for label, (path, trained) in {"shipped": trained_task(task), **extra}.items():
         if Task.from_config(trained).name == task:
             out[label] = (load_policy(path), trained)
     for name in baselines_for(task):
@@ -49,9 +54,9 @@ def _policies(task: str, extra: dict[str, str], seed: int) -> dict[str, tuple[Po
 
 
 def robustness(
-    tasks: Sequence[str], winds: Sequence[float], episodes: int, seed: int, extra: dict[str, str]
+    tasks: Sequence[str], winds: Sequence[float], episodes: int, seed: int, extra: dict[str, tuple[Path, Any]]
 ) -> list[dict[str, Any]]:
-    """One row per (task, policy, wind)."""
+    """One row per (task, policy, wind); ``extra``: label -> :func:`trained_task` of more policies."""
     test_seed = seed + EvalConfig().seed_offset
     rows = []
     for task in tasks:
@@ -123,16 +128,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1 or any(not np.isfinite(w) or w < 0 for w in args.winds):
         parser.error("--episodes must be >= 1 and every --winds value a finite number >= 0")
+    extra = {}
     for label, where in args.policy:
         try:
-            trained = task_config_from_plain(load_checkpoint(resolve_checkpoint(where))["policy"]["task"])
-        except (CheckpointError, KeyError, ValueError) as err:
+            extra[label] = trained_task(where)
+        except CheckpointError as err:
             parser.error(f"--policy {label}={where}: {err}")
-        if Task.from_config(trained).name not in args.tasks:
-            parser.error(
-                f"--policy {label}={where} is a policy of task {Task.from_config(trained).name}, not of {args.tasks}"
-            )
-    rows = robustness(args.tasks, args.winds, args.episodes, args.seed, dict(args.policy))
+        name = Task.from_config(extra[label][1]).name
+        if name not in args.tasks:
+            parser.error(f"--policy {label}={where} is a policy of task {name}, not of {args.tasks}")
+    rows = robustness(args.tasks, args.winds, args.episodes, args.seed, extra)
     args.out.mkdir(parents=True, exist_ok=True)
     command = "python -m ddpg_uav.robustness " + " ".join(argv if argv is not None else sys.argv[1:])
     (args.out / "robustness.json").write_text(json.dumps({"command": command.strip(), "rows": rows}, indent=2) + "\n")

@@ -136,7 +136,9 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._steps = np.zeros(n, dtype=np.int64)
         self._work = rk4_workspace(n)
         self._level = self._coordinated
+        self._windy = p.windy  # checked every step: cached, as the reward form and turn model are
         self._wind = np.zeros((2, n))  # air-mass velocity (north, east) [m/s] of each env's episode
+        self._renderers: list[TopDownRenderer] = []  # one per aircraft, made at the first render()
         self._autoreset = True  # the single-aircraft view turns it off: gymnasium.Env does not autoreset
         self._needs_reset = True
 
@@ -200,7 +202,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         state, target = self._sample(self.np_random, n)
         if options:
             state, target = self._apply_options(options, state, target)
-        if self.params.windy:
+        if self._windy:
             self._wind[...] = self._draw_wind(self.np_random, n)
         self._state[...] = state
         self._target[...] = target
@@ -271,7 +273,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             "needs_reset": bool(self._needs_reset),
             "np_random": copy.deepcopy(self.np_random.bit_generator.state),
             "np_random_seed": int(self.np_random_seed),  # type: ignore[arg-type]  # set by every reset()
-            **({"wind": self._wind.tolist()} if self.params.windy else {}),
+            **({"wind": self._wind.tolist()} if self._windy else {}),
         }
 
     def state_dict(self) -> dict[str, Any]:
@@ -373,7 +375,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             rk4_level_inplace(self._state, neg_g_ny_sin, p.dt, p.substeps, self._work)
         else:
             rk4_inplace(self._state, g_nx, g_ny_cos, neg_g_ny_sin, p.dt, p.substeps, p.g, self._work)
-        if p.windy:  # a steady wind moves the air mass, and the aircraft with it, by wind * dt: exact
+        if self._windy:  # a steady wind moves the air mass, and the aircraft with it, by wind * dt: exact
             self._state[3] += self._wind[0] * p.dt
             self._state[5] += self._wind[1] * p.dt
         self._steps += 1
@@ -447,7 +449,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         """Same-step autoreset of the envs ``idx``: new starts, step counters and potentials; their start obs."""
         k = idx.size
         state, target = self._sample(self.np_random, k)
-        if self.params.windy:
+        if self._windy:
             self._wind[:, idx] = self._draw_wind(self.np_random, k)
         self._state[:, idx] = state
         self._target[idx] = target
@@ -465,7 +467,7 @@ def _vector_render(env: UAVVectorEnv[Any]) -> Optional[tuple[np.ndarray, ...]]:
         return None
     from ddpg_uav.envs.render import TopDownRenderer
 
-    renderers = env.__dict__.setdefault("_renderers", [])
+    renderers = env._renderers
     while len(renderers) < env.num_envs:
         renderers.append(TopDownRenderer(env.render_task, env.params))
     s = env._state
