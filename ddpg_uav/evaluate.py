@@ -103,13 +103,13 @@ def _display(path: Path) -> str:
         return str(path)
 
 
-WIND_KEYS = ("wind_speed", "wind_speed_max", "wind_direction")
+WIND_KEYS = ("wind_speed", "wind_speed_max", "wind_direction", "turbulence")
 
 
 def flight_conditions(task_cfg: Any, composed_task: Any) -> Any:
-    """The checkpoint's task, flown in the wind that the command line sets (``task.wind_speed=...`` and the other
-    wind keys): a policy is tested in conditions it was not trained for. Any other ``task.*`` key describes the
-    policy's task and is the checkpoint's own."""
+    """The checkpoint's task, flown in the air that the command line sets (``task.wind_speed=...``, the other
+    wind keys and ``task.turbulence``): a policy is tested in conditions it was not trained for. Any other
+    ``task.*`` key describes the policy's task and is the checkpoint's own."""
     given = {key: getattr(composed_task, key) for key in WIND_KEYS if explicit_override(f"task.{key}") is not None}
     if not given:
         return task_cfg

@@ -16,6 +16,7 @@ import numpy as np
 
 from ddpg_uav import plotting
 from ddpg_uav.config import to_plain
+from ddpg_uav.envs.turbulence import Turbulence, intensity
 from ddpg_uav.evaluation import EpisodeResults, episode_command_activity, summarize
 from ddpg_uav.tasks import Task, as_task
 
@@ -101,6 +102,30 @@ def write_report(
     return metrics, paths
 
 
+def flight_air(task: Any) -> Optional[str]:
+    """What air a UAV task's aircraft flew in, in words ("still air", "wind 10 m/s from 90 deg, turbulence
+    moderate"); None for a task without a flight model. ``task`` is the plain dict of a report's ``task``."""
+    if not isinstance(task, dict) or "wind_speed" not in task:
+        return None
+    parts = []
+    top = task.get("wind_speed_max")
+    if task["wind_speed"] > 0 or (top is not None and top > 0):
+        speed = (
+            f"{task['wind_speed']:g}" if top is None or top == task["wind_speed"] else f"{task['wind_speed']:g}-{top:g}"
+        )
+        source = (
+            "a direction uniform per episode"
+            if task.get("wind_direction") is None
+            else f"{task['wind_direction']:g} deg"
+        )
+        parts.append(f"wind {speed} m/s from {source}")
+    turbulence = Turbulence(task.get("turbulence", Turbulence.NONE))
+    if turbulence is not Turbulence.NONE:
+        sigma = intensity(turbulence, 0.5 * float(task["arena_height"]))
+        parts.append(f"{turbulence.value} Dryden turbulence (sigma {sigma:.2f} m/s)")
+    return ", ".join(parts) if parts else "still air"
+
+
 def format_summary(metrics: dict[str, Any]) -> str:
     rows = [
         ("policy", f"{metrics.get('policy', '?')} ({metrics.get('checkpoint', '')})"),
@@ -109,6 +134,9 @@ def format_summary(metrics: dict[str, Any]) -> str:
             f"{metrics['episodes']} (test seed {metrics['seed']})" if "seed" in metrics else metrics["episodes"],
         ),
     ]
+    air = flight_air(metrics.get("task"))
+    if air is not None:
+        rows.append(("air", air))
     if "success_rate" in metrics:
         lo, hi = metrics["success_ci95"]
         rows.append(("success rate", f"{metrics['success_rate']:.3f}  (95% CI {lo:.3f}-{hi:.3f})"))

@@ -1,11 +1,12 @@
-"""Policies in wind: ``python -m ddpg_uav.robustness [--winds 0 5 10 20] [--policy LABEL=RUN ...]``
-(``make robustness``).
+"""Policies in wind and turbulence: ``python -m ddpg_uav.robustness [--winds 0 5 10 20]
+[--turbulence light moderate severe] [--policy LABEL=RUN ...]`` (``make robustness``).
 
 For each task, each policy (the shipped one, any ``--policy label=<run dir or checkpoint>`` of that task, and
-the hand-written baselines) and each steady wind speed, ``--episodes`` held-out test starts (seed ``--seed`` +
-eval.seed_offset, as ``make eval``), the wind blowing from a direction uniform per episode: success rate and
-time over the still-air optimum (so wind that helps shows below 1, wind that hurts above). Writes
-``<out>/robustness.json`` and ``<out>/robustness.md``.
+the hand-written baselines) and each flight condition, ``--episodes`` held-out test starts (seed ``--seed`` +
+eval.seed_offset, as ``make eval``): success rate and time over the still-air optimum (so air that helps shows
+below 1, air that hurts above). The conditions: each steady wind speed without turbulence, the wind blowing
+from a direction uniform per episode; each Dryden turbulence level in still air; and the strongest wind with
+the strongest turbulence. Writes ``<out>/robustness.json`` and ``<out>/robustness.md``.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 from ddpg_uav.baselines import baselines_for, make_baseline
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import AttitudeTaskConfig, EvalConfig, PositionTaskConfig
+from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluate import checkpoint_task
 from ddpg_uav.evaluation import PolicyFn, run_episodes, summarize
 from ddpg_uav.policy import load_policy, resolve_checkpoint
@@ -32,6 +34,24 @@ from ddpg_uav.tasks import Task
 
 TASK_CONFIGS = {"position": PositionTaskConfig, "attitude": AttitudeTaskConfig}
 WINDS = (0.0, 5.0, 10.0, 20.0)
+TURBULENCE = (Turbulence.LIGHT, Turbulence.MODERATE, Turbulence.SEVERE)
+
+
+def conditions(winds: Sequence[float], levels: Sequence[Turbulence]) -> list[tuple[float, Turbulence]]:
+    """(wind speed, turbulence) pairs: every wind in smooth air, every level in still air, then the strongest
+    of both together (when there are both)."""
+    out = [(float(w), Turbulence.NONE) for w in winds]
+    out += [(0.0, Turbulence(t)) for t in levels if (0.0, Turbulence(t)) not in out]
+    if levels and max(winds, default=0.0) > 0:
+        out.append((float(max(winds)), Turbulence(levels[-1])))
+    return out
+
+
+def condition_label(wind: float, turbulence: Turbulence) -> str:
+    """A table column's name: "10 m/s", "moderate", "20 m/s + severe"."""
+    if turbulence is Turbulence.NONE:
+        return f"{wind:g} m/s"
+    return turbulence.value if wind == 0 else f"{wind:g} m/s + {turbulence.value}"
 
 
 def trained_task(where: str) -> tuple[Path, Any]:
@@ -54,15 +74,20 @@ def _policies(task: str, extra: dict[str, tuple[Path, Any]], seed: int) -> dict[
 
 
 def robustness(
-    tasks: Sequence[str], winds: Sequence[float], episodes: int, seed: int, extra: dict[str, tuple[Path, Any]]
+    tasks: Sequence[str],
+    flown_in: Sequence[tuple[float, Turbulence]],
+    episodes: int,
+    seed: int,
+    extra: dict[str, tuple[Path, Any]],
 ) -> list[dict[str, Any]]:
-    """One row per (task, policy, wind); ``extra``: label -> :func:`trained_task` of more policies."""
+    """One row per (task, policy, condition of :func:`conditions`); ``extra``: label -> :func:`trained_task`."""
     test_seed = seed + EvalConfig().seed_offset
     rows = []
     for task in tasks:
         for label, (policy, trained) in _policies(task, extra, seed).items():
-            for wind in winds:
-                flown = Task.from_config(dataclasses.replace(trained, wind_speed=float(wind), wind_direction=None))
+            for wind, turbulence in flown_in:
+                air = {"wind_speed": wind, "wind_speed_max": None, "wind_direction": None, "turbulence": turbulence}
+                flown = Task.from_config(dataclasses.replace(trained, **air))
                 started = time.perf_counter()
                 results = run_episodes(policy, flown, episodes, test_seed, num_envs=min(episodes, 1000), record=0)
                 m = summarize(results, time_to_goal_ratio(flown, results))
@@ -72,6 +97,8 @@ def robustness(
                         "policy": label,
                         "trained_wind": [trained.wind_speed, trained.wind_speed_max],
                         "wind_speed": float(wind),
+                        "turbulence": turbulence.value,
+                        "condition": condition_label(wind, turbulence),
                         "episodes": episodes,
                         "seed": test_seed,
                         "success_rate": m["success_rate"],
@@ -80,28 +107,29 @@ def robustness(
                         "wall_s": time.perf_counter() - started,
                     }
                 )
-                print(f"{task:8} {label:24} wind {wind:4.0f} m/s: success {m['success_rate']:.3f}", flush=True)
+                where = condition_label(wind, turbulence)
+                print(f"{task:8} {label:24} {where:16}: success {m['success_rate']:.3f}", flush=True)
     return rows
 
 
 def markdown(rows: Sequence[dict[str, Any]], command: str) -> str:
-    winds = sorted({r["wind_speed"] for r in rows})
-    head = " | ".join(f"{w:g} m/s" for w in winds)
+    columns = list(dict.fromkeys(r["condition"] for r in rows))
     lines = [
-        "# Policies in a steady wind",
+        "# Policies in wind and turbulence",
         "",
         f"`{command}`. Each cell: success rate / mean time over the still-air optimum, "
-        f"{rows[0]['episodes'] if rows else 0} held-out starts (seed {rows[0]['seed'] if rows else '-'}), "
-        "the wind from a direction uniform per episode; the agent does not observe the wind.",
+        f"{rows[0]['episodes'] if rows else 0} held-out starts (seed {rows[0]['seed'] if rows else '-'}). "
+        "Wind from a direction uniform per episode; turbulence: Dryden, MIL-F-8785C at 2500 m (light / moderate / "
+        "severe: rms gusts 1.98 / 3.02 / 7.15 m/s along and across the track); the agent observes neither.",
         "",
-        f"| task | policy | {head} |",
-        "|---|---|" + "---|" * len(winds),
+        f"| task | policy | {' | '.join(columns)} |",
+        "|---|---|" + "---|" * len(columns),
     ]
     for task in dict.fromkeys(r["task"] for r in rows):
         for policy in dict.fromkeys(r["policy"] for r in rows if r["task"] == task):
             cells = []
-            for w in winds:
-                (r,) = [x for x in rows if x["task"] == task and x["policy"] == policy and x["wind_speed"] == w]
+            for column in columns:
+                (r,) = [x for x in rows if x["task"] == task and x["policy"] == policy and x["condition"] == column]
                 ratio = r["time_ratio_mean"]
                 cells.append(
                     f"{r['success_rate']:.1%} / {ratio:.3f}x" if ratio is not None else f"{r['success_rate']:.1%}"
@@ -121,6 +149,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ddpg_uav.robustness", description=__doc__.split("\n\n")[0])
     parser.add_argument("--tasks", nargs="+", choices=list(TASK_CONFIGS), default=list(TASK_CONFIGS))
     parser.add_argument("--winds", nargs="+", type=float, default=list(WINDS), help="steady wind speeds [m/s]")
+    parser.add_argument(
+        "--turbulence",
+        nargs="*",
+        choices=[t.value for t in TURBULENCE],
+        default=[t.value for t in TURBULENCE],
+        help="Dryden turbulence levels, each flown in still air (none: no turbulence columns)",
+    )
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0, help="test starts: seed + eval.seed_offset")
     parser.add_argument("--policy", type=_label_path, action="append", default=[], metavar="LABEL=RUN")
@@ -137,7 +172,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         name = Task.from_config(extra[label][1]).name
         if name not in args.tasks:
             parser.error(f"--policy {label}={where} is a policy of task {name}, not of {args.tasks}")
-    rows = robustness(args.tasks, args.winds, args.episodes, args.seed, extra)
+    flown_in = conditions(args.winds, [Turbulence(t) for t in args.turbulence])
+    rows = robustness(args.tasks, flown_in, args.episodes, args.seed, extra)
     args.out.mkdir(parents=True, exist_ok=True)
     command = "python -m ddpg_uav.robustness " + " ".join(argv if argv is not None else sys.argv[1:])
     (args.out / "robustness.json").write_text(json.dumps({"command": command.strip(), "rows": rows}, indent=2) + "\n")

@@ -1,5 +1,6 @@
-"""The wind table (ddpg_uav/robustness.py): one row per task, policy and wind, the still-air row equal to the
-plain evaluation, and bad arguments refused."""
+"""The wind and turbulence table (ddpg_uav/robustness.py): one row per task, policy and condition, the still-air
+row equal to the plain evaluation, a turbulent row equal to an evaluation in that turbulence, and bad arguments
+refused."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from ddpg_uav.config import PositionTaskConfig
+from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluation import run_episodes, summarize
 from ddpg_uav.policy import load_policy, resolve_checkpoint
 from ddpg_uav.report import time_to_goal_ratio
@@ -17,22 +19,30 @@ from ddpg_uav.tasks import Task
 
 
 def test_the_table_has_every_policy_at_every_wind_and_still_air_is_the_plain_evaluation(tmp_path: Path) -> None:
-    argv = ["--tasks", "position", "--winds", "0", "15", "--episodes", "40", "--out", str(tmp_path)]
+    argv = ["--tasks", "position", "--winds", "0", "15", "--turbulence", "moderate", "--episodes", "40"]
+    argv += ["--out", str(tmp_path)]
     argv += ["--policy", f"again={resolve_checkpoint('position')}"]
     assert main(argv) == 0
     rows = json.loads((tmp_path / "robustness.json").read_text())["rows"]
-    assert {(r["policy"], r["wind_speed"]) for r in rows} == {
-        (p, w) for p in ("shipped", "again", "pure_pursuit", "pn") for w in (0.0, 15.0)
+    columns = ("0 m/s", "15 m/s", "moderate", "15 m/s + moderate")
+    assert {(r["policy"], r["condition"]) for r in rows} == {
+        (p, c) for p in ("shipped", "again", "pure_pursuit", "pn") for c in columns
     }
     task = Task.from_config(PositionTaskConfig())
     results = run_episodes(load_policy("position"), task, 40, 1_000_000, num_envs=40, record=0)
     plain = summarize(results, time_to_goal_ratio(task, results))
-    (still,) = [r for r in rows if r["policy"] == "shipped" and r["wind_speed"] == 0.0]
+    (still,) = [r for r in rows if r["policy"] == "shipped" and r["condition"] == "0 m/s"]
     assert (still["success_rate"], still["time_ratio_mean"]) == (plain["success_rate"], plain["time_ratio_mean"])
-    (windy,) = [r for r in rows if r["policy"] == "shipped" and r["wind_speed"] == 15.0]
+    (windy,) = [r for r in rows if r["policy"] == "shipped" and r["condition"] == "15 m/s"]
     assert windy["time_ratio_mean"] != still["time_ratio_mean"]  # the wind did blow
+    rough_task = Task.from_config(PositionTaskConfig(turbulence=Turbulence.MODERATE))
+    rough = run_episodes(load_policy("position"), rough_task, 40, 1_000_000, num_envs=40, record=0)
+    (bumpy,) = [r for r in rows if r["policy"] == "shipped" and r["condition"] == "moderate"]
+    assert bumpy["time_ratio_mean"] == summarize(rough, time_to_goal_ratio(rough_task, rough))["time_ratio_mean"]
+    assert (bumpy["wind_speed"], bumpy["turbulence"]) == (0.0, "moderate")
+    assert bumpy["time_ratio_mean"] != still["time_ratio_mean"]
     table = (tmp_path / "robustness.md").read_text()
-    assert "| position | shipped | " in table and "0 m/s | 15 m/s" in table
+    assert "| position | shipped | " in table and "| 0 m/s | 15 m/s | moderate | 15 m/s + moderate |" in table
 
 
 def test_bad_arguments_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -18,6 +18,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 import ddpg_uav
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import PositionTaskConfig, validate
+from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluation import run_episodes
 from ddpg_uav.policy import load_policy
 from ddpg_uav.tasks import Task
@@ -139,14 +140,16 @@ def test_evaluate_cli_writes_into_chosen_dir(trained_run: Path, tmp_path: Path) 
 
 def test_evaluate_flies_the_policy_in_the_wind_the_command_line_sets(tmp_path: Path) -> None:
     out = tmp_path / "windy"
-    wind = ["task.wind_speed=15", "task.wind_direction=90"]
+    wind = ["task.wind_speed=15", "task.wind_direction=90", "task.turbulence=light"]
     budget = ["eval.episodes=20", "eval.num_envs=20", "eval.figure_episodes=1", f"eval.out_dir={out}"]
     cmd = [sys.executable, "-m", "ddpg_uav.evaluate", "task=position", *wind, *budget]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     metrics = json.loads((out / "metrics.json").read_text())
     assert (metrics["task"]["wind_speed"], metrics["task"]["wind_direction"]) == (15.0, 90.0)
-    flown = Task.from_config(PositionTaskConfig(wind_speed=15.0, wind_direction=90.0))
+    assert metrics["task"]["turbulence"] == "light"
+    assert "air               wind 15 m/s from 90 deg, light Dryden turbulence (sigma 1.98 m/s)" in proc.stdout
+    flown = Task.from_config(PositionTaskConfig(wind_speed=15.0, wind_direction=90.0, turbulence=Turbulence.LIGHT))
     results = run_episodes(load_policy("position"), flown, 20, metrics["seed"], num_envs=20, record=0)
     assert metrics["mean_return"] == pytest.approx(float(np.mean(results.returns)), abs=1e-12)
 

@@ -12,7 +12,7 @@ import gymnasium
 
 from ddpg_uav.envs.attitude import AttitudeEnv, AttitudeVectorEnv, attitude_success, heading_error
 from ddpg_uav.envs.base import UAVEnv, UAVVectorEnv, wrap_angle
-from ddpg_uav.envs.params import AttitudeParams, FlightParams, PositionParams, RewardForm, TurnModel
+from ddpg_uav.envs.params import AttitudeParams, FlightParams, PositionParams, RewardForm, Turbulence, TurnModel
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv, distance_and_bearing, position_success
 from ddpg_uav.envs.rewards import attitude_reward, position_reward, potential_shaping, terminal_reward
 
@@ -22,6 +22,7 @@ __all__ = [
     "register_envs",
     "TurnModel",
     "RewardForm",
+    "Turbulence",
     "FlightParams",
     "PositionParams",
     "AttitudeParams",

@@ -39,7 +39,8 @@ class AttitudeVectorEnv(UAVVectorEnv[AttitudeParams]):
     horizontal plane. Flight is eq. (3) with RK4 over each ``dt``, the action N_a of eq. (4) mapped by a
     coordinated level turn (default) or by eq. (5) as printed (``TurnModel.PAPER``, which cannot turn).
     The fastest possible turn takes |delta_psi_c0| v / (g na_max) s (bang-bang, the short way round).
-    A steady wind (``params.wind_speed``) moves the aircraft with the air mass but leaves its heading alone.
+    A steady wind (``params.wind_speed``) and Dryden turbulence (``params.turbulence``) move the aircraft with
+    the air mass but leave its heading alone: the point mass has no weathercock stability to turn it.
 
     ## Action Space
 

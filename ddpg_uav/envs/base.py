@@ -31,6 +31,7 @@ from gymnasium.vector.utils import batch_space
 from ddpg_uav.dynamics import STATE_DIM, control_terms, rk4_inplace, rk4_level_inplace, rk4_workspace
 from ddpg_uav.envs.params import FlightParams, RewardForm, TurnModel
 from ddpg_uav.envs.rewards import potential_shaping, terminal_reward
+from ddpg_uav.envs.turbulence import SCALE_LENGTH, DrydenGusts, Turbulence
 
 if TYPE_CHECKING:
     from ddpg_uav.envs.render import TopDownRenderer
@@ -138,6 +139,12 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._level = self._coordinated
         self._windy = p.windy  # checked every step: cached, as the reward form and turn model are
         self._wind = np.zeros((2, n))  # air-mass velocity (north, east) [m/s] of each env's episode
+        self._gusts = (
+            None
+            if p.turbulence is Turbulence.NONE
+            else DrydenGusts(p.turbulence_intensity, SCALE_LENGTH, p.speed, p.dt)
+        )
+        self._gust = np.zeros((3, n))  # each aircraft's Dryden state (ddpg_uav.envs.turbulence.DrydenGusts)
         self._renderers: list[TopDownRenderer] = []  # one per aircraft, made at the first render()
         self._autoreset = True  # the single-aircraft view turns it off: gymnasium.Env does not autoreset
         self._needs_reset = True
@@ -204,6 +211,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             state, target = self._apply_options(options, state, target)
         if self._windy:
             self._wind[...] = self._draw_wind(self.np_random, n)
+        if self._gusts is not None:
+            self._gust[...] = self._gusts.stationary(self.np_random, n)
         self._state[...] = state
         self._target[...] = target
         self._steps[:] = 0
@@ -274,6 +283,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             "np_random": copy.deepcopy(self.np_random.bit_generator.state),
             "np_random_seed": int(self.np_random_seed),  # type: ignore[arg-type]  # set by every reset()
             **({"wind": self._wind.tolist()} if self._windy else {}),
+            **({"gust": self._gust.tolist()} if self._gusts is not None else {}),
         }
 
     def state_dict(self) -> dict[str, Any]:
@@ -315,11 +325,12 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._needs_reset = bool(state["needs_reset"])
         self.np_random = np.random.Generator(bit_generator)
         self._np_random_seed = int(state["np_random_seed"])  # the setter above marks it -1 (unknown)
-        if "wind" in state:
-            wind = np.asarray(state["wind"], dtype=np.float64)
-            if wind.shape != self._wind.shape:
-                raise ValueError(f"env state 'wind' must have shape {self._wind.shape}, got {wind.shape}")
-            self._wind[...] = wind
+        for key, into in (("wind", self._wind), ("gust", self._gust)):
+            if key in state:
+                value = np.asarray(state[key], dtype=np.float64)
+                if value.shape != into.shape:
+                    raise ValueError(f"env state {key!r} must have shape {into.shape}, got {value.shape}")
+                into[...] = value
 
     # ---- step ----------------------------------------------------------------------------------------------
 
@@ -371,6 +382,9 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         na = self._actions_to_na(actions)
         overload = np.abs(na)
         g_nx, g_ny_cos, neg_g_ny_sin = control_terms(na, p.turn_model, p.g)
+        gusts = self._gusts
+        if gusts is not None:
+            gust_north, gust_east = self._gust_velocity(gusts)
         if self._level:
             rk4_level_inplace(self._state, neg_g_ny_sin, p.dt, p.substeps, self._work)
         else:
@@ -378,6 +392,10 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         if self._windy:  # a steady wind moves the air mass, and the aircraft with it, by wind * dt: exact
             self._state[3] += self._wind[0] * p.dt
             self._state[5] += self._wind[1] * p.dt
+        if gusts is not None:  # the gust of this sample period, held over it; then the next sample
+            self._state[3] += gust_north * p.dt
+            self._state[5] += gust_east * p.dt
+            gusts.advance(self._gust, self.np_random)
         self._steps += 1
 
         obs, phi, success, error = self._outcome(self._state, self._target, overload)
@@ -407,6 +425,13 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         else:
             self._phi = phi
         return out_obs, reward, terminated, truncated, info
+
+    def _gust_velocity(self, gusts: DrydenGusts) -> tuple[FloatArray, FloatArray]:
+        """(north, east) air-mass velocity [m/s] of each aircraft's Dryden gust: u along the track at the step's
+        start, v to its right (forward is (cos psi_c, -sin psi_c), right (sin psi_c, cos psi_c) in (north, east))."""
+        u, v = gusts.longitudinal(self._gust), gusts.lateral(self._gust)
+        sin_p, cos_p = np.sin(self._state[2]), np.cos(self._state[2])
+        return u * cos_p + v * sin_p, v * cos_p - u * sin_p
 
     def _end_episodes(
         self,
@@ -451,6 +476,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         state, target = self._sample(self.np_random, k)
         if self._windy:
             self._wind[:, idx] = self._draw_wind(self.np_random, k)
+        if self._gusts is not None:
+            self._gust[:, idx] = self._gusts.stationary(self.np_random, k)
         self._state[:, idx] = state
         self._target[idx] = target
         self._steps[idx] = 0

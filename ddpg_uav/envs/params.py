@@ -18,7 +18,9 @@ from enum import Enum
 from numbers import Integral, Real
 from typing import Any, Optional
 
-__all__ = ["TurnModel", "RewardForm", "FlightParams", "PositionParams", "AttitudeParams"]
+from ddpg_uav.envs.turbulence import Turbulence, intensity
+
+__all__ = ["TurnModel", "RewardForm", "Turbulence", "FlightParams", "PositionParams", "AttitudeParams"]
 
 
 class TurnModel(str, Enum):
@@ -132,6 +134,10 @@ class FlightParams:
     wind_direction: Optional[float] = None
     """Where the wind blows from [deg, clockwise from north, as a weather report gives it]; None: uniform per
     episode. The observation stays the paper's: the agent does not see the wind."""
+    turbulence: Turbulence = Turbulence.NONE
+    """Dryden turbulence on top of the steady wind (:mod:`ddpg_uav.envs.turbulence`: MIL-F-8785C medium/high
+    altitude, the intensity of the level at the start altitude arena_height / 2, 2500 m by default). ``none``
+    (the default) draws nothing from the generator."""
 
     def __post_init__(self) -> None:
         self.speed = _positive("speed", self.speed)
@@ -152,11 +158,29 @@ class FlightParams:
             if self.wind_speed_max < self.wind_speed:
                 raise _fail("wind_speed_max", f">= wind_speed ({self.wind_speed}) or null", self.wind_speed_max)
         self.wind_direction = _optional_finite("wind_direction", self.wind_direction)
+        self.turbulence = _enum("turbulence", Turbulence, self.turbulence)
+        if self.turbulence is not Turbulence.NONE:
+            try:
+                intensity(self.turbulence, self.flight_altitude)
+            except ValueError as err:
+                raise _fail(
+                    "arena_height / 2", "above 2000 ft (609.6 m) for task.turbulence", self.flight_altitude
+                ) from err
 
     @property
     def windy(self) -> bool:
         """Whether any episode can have wind (else the envs skip every wind draw and term)."""
         return self.wind_speed > 0 or (self.wind_speed_max is not None and self.wind_speed_max > 0)
+
+    @property
+    def flight_altitude(self) -> float:
+        """Altitude every episode starts (and, in the coordinated turn model, stays) at: arena_height / 2 [m]."""
+        return 0.5 * self.arena_height
+
+    @property
+    def turbulence_intensity(self) -> float:
+        """rms Dryden gust sigma [m/s] of :attr:`turbulence` at :attr:`flight_altitude` (0 without turbulence)."""
+        return intensity(self.turbulence, self.flight_altitude)
 
     @property
     def turn_radius(self) -> float:

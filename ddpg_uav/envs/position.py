@@ -54,6 +54,8 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     as printed (``TurnModel.PAPER``, which cannot turn: see ``ddpg_uav.dynamics.controls_from_action``).
     With ``params.wind_speed`` (or ``wind_speed_max``) > 0 the air mass moves: each decision adds wind * dt
     to the position (exact for a steady wind), drawn per episode after the start; still air draws nothing.
+    With ``params.turbulence`` (light | moderate | severe) Dryden gusts (``ddpg_uav.envs.turbulence``) along and
+    across the track add gust * dt too, sampled exactly at dt from the env's generator; ``none`` draws nothing.
 
     ## Action Space
 
