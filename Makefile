@@ -92,7 +92,7 @@ aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate 
 reproduce: $(SWEEP_STAMP) ## both experiments, 5 seeds, best + paper presets, baselines: regenerates results/
 	$(PY) -m ddpg_uav.reproduce --out results $(ARGS)
 
-robustness: $(STAMP) ## shipped policies and baselines in a steady wind (0-20 m/s): results/robustness.md
+robustness: $(STAMP) ## shipped policies and baselines in wind (0-20 m/s) and Dryden turbulence: results/robustness.md
 	$(PY) -m ddpg_uav.robustness --out results $(ARGS)
 
 reproduce-quick: $(SWEEP_STAMP) ## the same pipeline in a few minutes (2 seeds, small budgets) into results-quick/ (ARGS="--seeds 1 ...")

@@ -14,7 +14,7 @@ from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluation import run_episodes, summarize
 from ddpg_uav.policy import load_policy, resolve_checkpoint
 from ddpg_uav.report import time_to_goal_ratio
-from ddpg_uav.robustness import main
+from ddpg_uav.robustness import main, robustness
 from ddpg_uav.tasks import Task
 
 
@@ -55,3 +55,14 @@ def test_bad_arguments_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture
             main([*argv, "--out", str(tmp_path)])
         assert exit_info.value.code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "robustness.json").exists()
+
+
+def test_a_policy_trained_in_a_wind_range_is_flown_in_each_columns_air_only() -> None:
+    """The trained config's own wind range must not leak into the columns: 0 m/s is still air for every policy."""
+    trained = PositionTaskConfig(wind_speed=0.0, wind_speed_max=20.0, turbulence=Turbulence.LIGHT)
+    extra = {"windy": (resolve_checkpoint("position"), trained)}
+    flown_in = [(0.0, Turbulence.NONE), (10.0, Turbulence.NONE)]
+    rows = [r for r in robustness(["position"], flown_in, 30, 0, extra) if r["policy"] in ("shipped", "windy")]
+    by = {(r["policy"], r["condition"]): r["time_ratio_mean"] for r in rows}
+    assert by[("windy", "0 m/s")] == by[("shipped", "0 m/s")]
+    assert by[("windy", "10 m/s")] == by[("shipped", "10 m/s")]
