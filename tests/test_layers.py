@@ -23,6 +23,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "ddpg_uav.acmi",
             "ddpg_uav.video",
             "ddpg_uav.plotting",
+            "ddpg_uav.jsbsim",
         ),
     ),
     ("agent", ("ddpg_uav.agent",)),

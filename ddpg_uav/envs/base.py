@@ -381,21 +381,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         p = self.params
         na = self._actions_to_na(actions)
         overload = np.abs(na)
-        g_nx, g_ny_cos, neg_g_ny_sin = control_terms(na, p.turn_model, p.g)
-        gusts = self._gusts
-        if gusts is not None:
-            gust_north, gust_east = self._gust_velocity(gusts)
-        if self._level:
-            rk4_level_inplace(self._state, neg_g_ny_sin, p.dt, p.substeps, self._work)
-        else:
-            rk4_inplace(self._state, g_nx, g_ny_cos, neg_g_ny_sin, p.dt, p.substeps, p.g, self._work)
-        if self._windy:  # a steady wind moves the air mass, and the aircraft with it, by wind * dt: exact
-            self._state[3] += self._wind[0] * p.dt
-            self._state[5] += self._wind[1] * p.dt
-        if gusts is not None:  # the gust of this sample period, held over it; then the next sample
-            self._state[3] += gust_north * p.dt
-            self._state[5] += gust_east * p.dt
-            gusts.advance(self._gust, self.np_random)
+        self._fly(na)
         self._steps += 1
 
         obs, phi, success, error = self._outcome(self._state, self._target, overload)
@@ -425,6 +411,26 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         else:
             self._phi = phi
         return out_obs, reward, terminated, truncated, info
+
+    def _fly(self, na: FloatArray) -> None:
+        """In place: every aircraft's state one decision dt on under the commands N_a (the flight model: the RK4
+        of eq. (3), then the air mass's motion). Another flight model (a 6-DoF simulator) overrides this."""
+        p = self.params
+        g_nx, g_ny_cos, neg_g_ny_sin = control_terms(na, p.turn_model, p.g)
+        gusts = self._gusts
+        if gusts is not None:
+            gust_north, gust_east = self._gust_velocity(gusts)
+        if self._level:
+            rk4_level_inplace(self._state, neg_g_ny_sin, p.dt, p.substeps, self._work)
+        else:
+            rk4_inplace(self._state, g_nx, g_ny_cos, neg_g_ny_sin, p.dt, p.substeps, p.g, self._work)
+        if self._windy:  # a steady wind moves the air mass, and the aircraft with it, by wind * dt: exact
+            self._state[3] += self._wind[0] * p.dt
+            self._state[5] += self._wind[1] * p.dt
+        if gusts is not None:  # the gust of this sample period, held over it; then the next sample
+            self._state[3] += gust_north * p.dt
+            self._state[5] += gust_east * p.dt
+            gusts.advance(self._gust, self.np_random)
 
     def _gust_velocity(self, gusts: DrydenGusts) -> tuple[FloatArray, FloatArray]:
         """(north, east) air-mass velocity [m/s] of each aircraft's Dryden gust: u along the track at the step's
