@@ -21,10 +21,11 @@ CLUSTER_STAMP := $(VENV)/.installed-cluster
 BENCH_STAMP := $(VENV)/.installed-bench
 EXPORT_STAMP := $(VENV)/.installed-export
 VIDEO_STAMP := $(VENV)/.installed-video
+JSBSIM_STAMP := $(VENV)/.installed-jsbsim
 LAUNCH_ARGS := $(if $(filter joblib,$(LAUNCHER)),hydra/launcher=joblib hydra.launcher.n_jobs=$(JOBS),hydra/launcher=$(LAUNCHER))
 
 .DEFAULT_GOAL := help
-.PHONY: help setup lint test test-fast train eval export robustness tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
+.PHONY: help setup lint test test-fast train eval jsbsim export robustness tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 16
@@ -43,7 +44,7 @@ lint: $(STAMP) ## ruff (lint, format check, complexity <= 15) and mypy (typed de
 	$(VENV)/bin/ruff format --check ddpg_uav tests
 	$(VENV)/bin/mypy
 
-test: lint $(CLUSTER_STAMP) $(BENCH_STAMP) $(EXPORT_STAMP) $(VIDEO_STAMP) ## make lint, then the whole test suite, every extra installed (incl. the documented commands)
+test: lint $(CLUSTER_STAMP) $(BENCH_STAMP) $(EXPORT_STAMP) $(VIDEO_STAMP) $(JSBSIM_STAMP) ## make lint, then the whole test suite, every extra installed (incl. the documented commands)
 	$(PY) -m pytest -q
 
 test-fast: $(STAMP) ## the suite without the tests marked slow (learning runs, the documented commands): a few minutes
@@ -57,6 +58,13 @@ train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_step
 TASK_GIVEN := $(filter command line environment environment override,$(origin TASK))
 eval: $(STAMP) ## evaluate: make eval [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
 	$(PY) -m ddpg_uav.evaluate $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),eval.run=$(RUN)) $(ARGS)
+
+$(JSBSIM_STAMP): $(STAMP)
+	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,jsbsim]'
+	touch $(JSBSIM_STAMP)
+
+jsbsim: $(JSBSIM_STAMP) ## a policy on JSBSim's F-16 and the point mass, same starts: make jsbsim [TASK=position] [RUN=...] [ARGS=...]
+	$(PY) -m ddpg_uav.evaluate eval.flight_model=jsbsim $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),eval.run=$(RUN)) $(ARGS)
 
 $(EXPORT_STAMP): $(STAMP)
 	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,export]'

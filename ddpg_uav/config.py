@@ -110,6 +110,17 @@ class TrainConfig:
     save_buffer: bool = True  # False: smaller checkpoints, but a resumed run then is not exact (warned once)
 
 
+class FlightModel(str, Enum):
+    """What flies an evaluation's aircraft (``eval.flight_model``)."""
+
+    POINT_MASS = "point_mass"
+    """The paper's 3-DoF model, eqs. (3)-(5): what every policy here was trained on."""
+    JSBSIM = "jsbsim"
+    """JSBSim's 6-DoF aircraft (``eval.aircraft``) through our autopilot (ddpg_uav/jsbsim; the ``jsbsim`` extra)."""
+    point_mass = "point_mass"  # lower-case aliases: OmegaConf parses enum overrides by member name
+    jsbsim = "jsbsim"
+
+
 @dataclass
 class EvalConfig:
     """``ddpg_uav.evaluate``: test episodes with a = mu(s) (eq. 25)."""
@@ -124,9 +135,13 @@ class EvalConfig:
     acmi: bool = False  # make eval: also a Tacview replay of each recorded episode, <report>/acmi/episode_<k>.acmi
     video: bool = False  # make eval: also an animation of each recorded episode, <report>/video/episode_<k>.gif
     video_every: int = 5  # decisions per animation frame: 5 at dt = 0.1 s plays the flight 5x faster at 10 fps
-    out_dir: Optional[str] = None  # default: <run>/eval, or outputs/eval/<task>/<time> for a shipped policy
+    out_dir: Optional[str] = None  # default: <run>/evals/<time>, outputs/eval/<task>/<time> for a shipped policy,
+    # outputs/jsbsim/<task>/<time> on JSBSim
     run: Optional[str] = None  # run dir or checkpoint; None: newest run of the task, else the shipped policy
     outputs_root: str = "outputs"
+    flight_model: FlightModel = FlightModel.POINT_MASS  # jsbsim: make jsbsim (the point mass flies the same starts too)
+    aircraft: str = "f16"  # the JSBSim model (the autopilot's gains are tuned on the F-16)
+    jsbsim_envs: int = 50  # JSBSim aircraft side by side (one JSBSim instance each, ~5 MB apiece)
 
 
 @dataclass
@@ -274,7 +289,7 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
 
 
 def _check_eval(ev: EvalConfig) -> None:
-    for key in ("episodes", "num_envs", "figure_episodes", "video_every"):
+    for key in ("episodes", "num_envs", "figure_episodes", "video_every", "jsbsim_envs"):
         value = getattr(ev, key)
         _require(value >= 1, f"eval.{key}", ">= 1", value)
     _require(ev.seed_offset >= 0, "eval.seed_offset", ">= 0", ev.seed_offset)

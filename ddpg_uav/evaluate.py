@@ -7,6 +7,11 @@ Fig. 8 or Fig. 9 layout; ``returns.png`` for ``task=gym``) into ``<run>/evals/<t
 ``eval/`` reports stay as training wrote them), ``outputs/eval/<task>/<time>/`` for a shipped policy, or
 ``eval.out_dir``. Without ``eval.run`` it takes the newest run of the task under ``eval.outputs_root``, else the
 policy shipped with the package; the first line printed says which, and the report names it.
+
+``eval.flight_model=jsbsim`` (``make jsbsim``) flies the same test starts on JSBSim's 6-DoF aircraft through
+the autopilot of ``ddpg_uav.jsbsim`` and on the point mass: the report is the JSBSim flights', with the point
+mass's headline beside it (``point_mass`` in metrics.json), altitude and speed deviations (``flight_quality``)
+and ``flight_models.png`` (both tracks of the first episodes overlaid), in ``outputs/jsbsim/<task>/<time>/``.
 """
 
 from __future__ import annotations
@@ -18,15 +23,17 @@ from pathlib import Path
 from typing import Any, Optional
 
 import hydra
+import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
+from ddpg_uav import plotting
 from ddpg_uav.acmi import write_acmi_files
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import ConfigError, register_configs, task_config_from_plain, validate
-from ddpg_uav.evaluation import PolicyFn, run_episodes
+from ddpg_uav.config import ConfigError, EvalConfig, FlightModel, register_configs, task_config_from_plain, validate
+from ddpg_uav.evaluation import EpisodeResults, PolicyFn, run_episodes, summarize
 from ddpg_uav.policy import SHIPPED_DIR, SHIPPED_TASKS, load_policy, resolve_checkpoint
-from ddpg_uav.report import format_summary, report_label, write_report
+from ddpg_uav.report import format_summary, report_label, time_to_goal_ratio, write_report
 from ddpg_uav.tasks import Task, task_name
 from ddpg_uav.video import write_episode_videos
 
@@ -128,6 +135,61 @@ def fresh_dir(parent: Path) -> Path:
     return candidate
 
 
+def fly_on_jsbsim(
+    policy: PolicyFn, task: Task, ev: EvalConfig, seed: int, point_mass: EpisodeResults
+) -> tuple[EpisodeResults, dict[str, Any]]:
+    """The point-mass test starts of ``point_mass`` flown on JSBSim (``ev.jsbsim_envs`` aircraft at a time, with
+    progress on stdout); the results and the report keys they add: ``aircraft``, ``point_mass`` (its headline
+    on the same starts) and ``flight_quality`` (altitude and speed deviations over the episodes)."""
+    from ddpg_uav.jsbsim.aircraft import INSTALL_HINT  # the jsbsim wheel itself only when an aircraft is built
+    from ddpg_uav.jsbsim.envs import JSBSIM_ENVS
+
+    env_type = JSBSIM_ENVS[task.name]
+    assert point_mass.start_states is not None and point_mass.targets is not None  # a UAV task records them
+    started = time.perf_counter()
+
+    def progress(done: int) -> None:
+        rate = done / max(time.perf_counter() - started, 1e-9)
+        print(f"jsbsim: {done}/{ev.episodes} episodes flown ({rate:.1f} per second)", flush=True)
+
+    def make_env(n: int) -> Any:
+        try:
+            return env_type(n, task.params, aircraft=ev.aircraft)
+        except ImportError:
+            raise ConfigError(f"eval.flight_model=jsbsim: {INSTALL_HINT}") from None
+        except ValueError as err:
+            raise ConfigError(f"eval.aircraft={ev.aircraft}: {err}") from None
+
+    results = run_episodes(
+        policy,
+        task,
+        ev.episodes,
+        seed,
+        ev.jsbsim_envs,
+        ev.figure_episodes,
+        starts=(point_mass.start_states, point_mass.targets),
+        make_env=make_env,
+        on_chunk=progress,
+    )
+    reference = summarize(point_mass, time_to_goal_ratio(task, point_mass))
+    quality = results.flight_quality or {}
+    return results, {
+        "aircraft": ev.aircraft,
+        "point_mass": {
+            key: reference.get(key)
+            for key in ("success_rate", "success_ci95", "mean_steps_to_success", "time_ratio_mean", "command_rate_mean")
+        },
+        "flight_quality": {
+            "altitude_error_mean_m": float(quality["altitude_error_mean"].mean()),
+            "altitude_error_max_m": float(quality["altitude_error_max"].max()),
+            "altitude_error_max_p95_m": float(np.percentile(quality["altitude_error_max"], 95)),
+            "speed_error_mean_mps": float(quality["speed_error_mean"].mean()),
+            "speed_error_max_mps": float(quality["speed_error_max"].max()),
+            "speed_error_max_p95_mps": float(np.percentile(quality["speed_error_max"], 95)),
+        },
+    }
+
+
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     typed = validate(cfg)
     ev = typed.eval
@@ -136,12 +198,24 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     checkpoint = load_checkpoint(checkpoint_path)
     task_cfg = flight_conditions(checkpoint_task(checkpoint_path, checkpoint, explicit_override("task")), typed.task)
     task = Task.from_config(task_cfg)
-    for key, wanted in (("acmi", ev.acmi), ("video", ev.video)):
+    on_jsbsim = ev.flight_model is FlightModel.JSBSIM
+    for key, wanted in (("acmi", ev.acmi), ("video", ev.video), ("flight_model=jsbsim", on_jsbsim)):
         if wanted and task.params is None:
-            raise ConfigError(f"eval.{key}=true needs a UAV task (it draws an aircraft); task {task.name} has none")
+            shown = key if "=" in key else f"{key}=true"
+            raise ConfigError(f"eval.{shown} needs a UAV task (it flies an aircraft); task {task.name} has none")
+    if on_jsbsim:  # JSBSim's atmosphere is still: so is the point-mass reference, whatever the policy trained in
+        if any(explicit_override(f"task.{key}") is not None for key in WIND_KEYS):
+            raise ConfigError(
+                "eval.flight_model=jsbsim flies in still air: drop the task.wind_* / task.turbulence keys"
+            )
+        still = {"wind_speed": 0.0, "wind_speed_max": None, "wind_direction": None, "turbulence": "none"}
+        task_cfg = dataclasses.replace(task_cfg, **still)
+        task = Task.from_config(task_cfg)
     policy: PolicyFn = load_policy(checkpoint_path)
     if ev.out_dir is not None:
         out_dir = Path(ev.out_dir)
+    elif on_jsbsim:
+        out_dir = fresh_dir(Path(ev.outputs_root) / "jsbsim" / task_name(task_cfg))
     elif checkpoint_path.parent.name == "checkpoints":  # beside the run's own reports, never over them
         out_dir = fresh_dir(checkpoint_path.parent.parent / "evals")
     else:  # a shipped policy or a loose file: never write into the package
@@ -150,13 +224,24 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     seed = evaluation_seed(checkpoint, typed.seed, explicit_override("seed") is not None) + ev.seed_offset
     started = time.perf_counter()
     results = run_episodes(policy, task_cfg, ev.episodes, seed, ev.num_envs, ev.figure_episodes)
+    flown: dict[str, Any] = {}
+    if on_jsbsim:
+        point_mass = results
+        results, flown = fly_on_jsbsim(policy, task, ev, seed, point_mass)
     extra = {
         **report_label(checkpoint_path, kind),
         "seed": seed,
         "shipped": kind == "shipped",
+        "flight_model": ev.flight_model.value,
+        **flown,
         "wall_time_s": time.perf_counter() - started,
     }
     metrics, paths = write_report(out_dir, task_cfg, results, extra)
+    if on_jsbsim:
+        fig = plotting.flight_model_figure(
+            task.name, task.params, results.trajectories, point_mass.trajectories, f"JSBSim {ev.aircraft}"
+        )
+        paths.append(plotting.save_figure(fig, out_dir / "flight_models.png"))
     if ev.acmi:
         label = f"{metrics['policy']} policy {checkpoint_path.name}"
         paths = [*paths, *write_acmi_files(out_dir, results.trajectories, task.name, task.params, label)]

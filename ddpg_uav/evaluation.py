@@ -8,11 +8,13 @@ from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
+from gymnasium.vector import VectorEnv
 
 from ddpg_uav.tasks import Task, as_task
 from ddpg_uav.trajectory import Trajectory
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
+EnvFactory = Callable[[int], VectorEnv]
 
 
 @dataclass
@@ -31,6 +33,9 @@ class EpisodeResults:
     command_variation: Optional[np.ndarray] = None
     command_sign_flips: Optional[np.ndarray] = None
     dt: float = 1.0  # seconds per decision
+    # Per-episode figures a flight model other than the point mass reports (the JSBSim env's ``deviations``:
+    # altitude and speed errors); None for the point mass.
+    flight_quality: Optional[dict[str, np.ndarray]] = None
 
 
 def command_activity(
@@ -78,28 +83,47 @@ def run_episodes(
     seed: int,
     num_envs: int = 1_000,
     record: int = 4,
+    starts: Optional[tuple[np.ndarray, np.ndarray]] = None,
+    make_env: Optional[EnvFactory] = None,
+    on_chunk: Optional[Callable[[int], None]] = None,
 ) -> EpisodeResults:
     """Run ``episodes`` test episodes of ``task`` (a :class:`Task` or its config), ``num_envs`` side by side,
     each env's first episode counted once.
 
     Episode k of chunk c starts from ``reset(seed=seed + c)``: the same seed gives the same starts.
-    The first ``record`` episodes are kept whole for the figures.
+    The first ``record`` episodes are kept whole for the figures. ``starts``: (start states (episodes, 6),
+    targets) to fly instead (a UAV task's ``reset(options=...)``), e.g. another run's ``start_states`` and
+    ``targets``, so that two flight models meet the same starts whatever ``num_envs`` each uses. ``make_env``:
+    num_envs -> the vector env to fly (default: the task's own); an env with a ``deviations`` dict of
+    per-aircraft arrays reports them as ``flight_quality``. ``on_chunk(episodes done so far)`` after each chunk.
     """
     task = as_task(task)
+    if starts is not None and (len(starts[0]) != episodes or len(starts[1]) != episodes):
+        raise ValueError(
+            f"starts must hold {episodes} start states and targets, got {len(starts[0])} and {len(starts[1])}"
+        )
     chunks: list[dict[str, np.ndarray]] = []
     trajectories: list[Trajectory] = []
     done_so_far = 0
     for chunk in range(math.ceil(episodes / num_envs)):
         n = min(num_envs, episodes - done_so_far)
         n_rec = min(max(record - len(trajectories), 0), n) if task.is_uav else 0
-        out, recorded = _run_chunk(policy, task, n, seed + chunk, n_rec)
+        given = (
+            None
+            if starts is None
+            else (starts[0][done_so_far : done_so_far + n], starts[1][done_so_far : done_so_far + n])
+        )
+        out, recorded = _run_chunk(policy, task, n, seed + chunk, n_rec, given, make_env)
         chunks.append(out)
         trajectories += recorded
         done_so_far += n
+        if on_chunk is not None:
+            on_chunk(done_so_far)
 
     def cat(field: str) -> Optional[np.ndarray]:
         return np.concatenate([c[field] for c in chunks]) if field in chunks[0] else None
 
+    quality_keys = sorted(k.removeprefix("quality/") for k in chunks[0] if k.startswith("quality/"))
     return EpisodeResults(
         np.concatenate([c["returns"] for c in chunks]),
         np.concatenate([c["steps"] for c in chunks]),
@@ -111,17 +135,26 @@ def run_episodes(
         cat("command_variation"),
         cat("command_sign_flips"),
         task.dt,
+        {k: np.concatenate([c["quality/" + k] for c in chunks]) for k in quality_keys} if quality_keys else None,
     )
 
 
 def _run_chunk(
-    policy: PolicyFn, task: Task, n: int, seed: int, n_rec: int
+    policy: PolicyFn,
+    task: Task,
+    n: int,
+    seed: int,
+    n_rec: int,
+    starts: Optional[tuple[np.ndarray, np.ndarray]] = None,
+    make_env: Optional[EnvFactory] = None,
 ) -> tuple[dict[str, np.ndarray], list[Trajectory]]:
-    """``n`` episodes side by side from ``reset(seed=seed)``, the first ``n_rec`` of them recorded whole."""
+    """``n`` episodes side by side from ``reset(seed=seed)`` (with ``starts`` as its options), the first
+    ``n_rec`` of them recorded whole."""
     key, params = error_key(task.name), task.params
-    env = task.make_vector_env(n)
+    env = task.make_vector_env(n) if make_env is None else make_env(n)
     try:
-        obs, info = env.reset(seed=seed)
+        options = None if starts is None else {"state": starts[0], "target": starts[1]}
+        obs, info = env.reset(seed=seed, options=options)
         out = {"returns": np.zeros(n), "steps": np.zeros(n, dtype=np.int64)}
         if params is not None:
             out.update(
@@ -158,6 +191,9 @@ def _run_chunk(
                 out["success"][ended] = info["success"][ended]
                 out["final_error"][ended] = info[key][ended]
             active &= ~ended
+        quality = getattr(env, "deviations", None)
+        if isinstance(quality, dict):
+            out.update({f"quality/{k}": np.asarray(v, dtype=np.float64) for k, v in quality.items()})
     finally:
         env.close()
     recorded = [

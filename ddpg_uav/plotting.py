@@ -117,6 +117,47 @@ def episodes_figure(task: str, params: Any, trajectories: Sequence[Trajectory]) 
     raise ValueError(f"task must be 'position' or 'attitude', got {task!r}")
 
 
+def flight_model_figure(
+    task: str, params: Any, flown: Sequence[Trajectory], point_mass: Sequence[Trajectory], label: str
+) -> Figure:
+    """Top-down tracks of the same starts flown on two flight models: ``flown`` (solid, named ``label``) over the
+    point mass (dashed); below, the N_a command each received, and the altitude of the ``flown`` aircraft."""
+    cols = max(len(flown), 1)
+    fig, axes = plt.subplots(2, cols, figsize=(3.6 * cols, 6.4), squeeze=False)
+    for col, (ours, ref) in enumerate(zip(flown, point_mass)):
+        top, bottom = axes[0, col], axes[1, col]
+        for traj, style, name in ((ref, "k--", "point mass"), (ours, "r-", label)):
+            top.plot(traj.states[:, STATE_Z] / 1e3, traj.states[:, STATE_X] / 1e3, style, lw=1.3, label=name)
+        top.plot(ours.states[0, STATE_Z] / 1e3, ours.states[0, STATE_X] / 1e3, "o", color="red", label="start")
+        if task == "position":
+            tz, tx = ours.target[1] / 1e3, ours.target[0] / 1e3
+            top.add_patch(plt.Circle((tz, tx), params.d_min / 1e3, fill=False, ls=":", color="k", label="ring"))
+            top.plot(tz, tx, "k+")
+        top.set_aspect("equal", adjustable="datalim")
+        top.set_xlabel("z (east) [km]")
+        top.set_ylabel("x (north) [km]")
+        verdict = {True: "success", False: "failure"}
+        top.set_title(
+            f"{label} {verdict[ours.success]} {len(ours.rewards)} steps\n"
+            f"point mass {verdict[ref.success]} {len(ref.rewards)} steps",
+            fontsize=8,
+        )
+        for traj, style in ((ref, "k--"), (ours, "r-")):
+            bottom.plot(
+                np.arange(1, len(traj.actions) + 1) * traj.dt, params.na_max * traj.actions[:, 0], style, lw=0.8
+            )
+        bottom.set_xlabel("time [s]")
+        bottom.set_ylabel("N_a command [g]")
+        twin = bottom.twinx()
+        altitude = ours.states[:, 4] - ours.states[0, 4]
+        twin.plot(np.arange(len(altitude)) * ours.dt, altitude, "b-", lw=0.8, alpha=0.7)
+        twin.set_ylabel(f"{label} altitude change [m]", color="b")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{task} task: the same policy and starts on {label} (solid) and the point mass (dashed)")
+    fig.tight_layout()
+    return fig
+
+
 def histogram(values: np.ndarray, title: str, xlabel: str) -> Figure:
     fig, ax = plt.subplots(figsize=(5, 3.5))
     ax.hist(values, bins=30, color="tab:blue")

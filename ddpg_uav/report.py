@@ -129,6 +129,7 @@ def flight_air(task: Any) -> Optional[str]:
 def format_summary(metrics: dict[str, Any]) -> str:
     rows = [
         ("policy", f"{metrics.get('policy', '?')} ({metrics.get('checkpoint', '')})"),
+        *([("flight model", f"JSBSim {metrics.get('aircraft')}")] if metrics.get("flight_model") == "jsbsim" else []),
         (
             "episodes",
             f"{metrics['episodes']} (test seed {metrics['seed']})" if "seed" in metrics else metrics["episodes"],
@@ -164,5 +165,26 @@ def format_summary(metrics: dict[str, Any]) -> str:
             )
         )
     rows.append(("mean return", f"{metrics['mean_return']:.3f}"))
+    reference = metrics.get("point_mass")
+    if reference is not None:  # a flight on another flight model: the point mass's figures on the same starts
+        ratio = reference.get("time_ratio_mean")
+        rows.append(
+            (
+                "point mass",
+                f"same starts: success rate {reference['success_rate']:.3f}"
+                + (f", time / optimum mean {ratio:.3f}" if ratio is not None else ""),
+            )
+        )
+    quality = metrics.get("flight_quality")
+    if quality is not None:
+        rows.append(
+            (
+                "flight quality",
+                f"altitude error mean {quality['altitude_error_mean_m']:.1f} m, "
+                f"max {quality['altitude_error_max_m']:.1f} m; "
+                f"speed error mean {quality['speed_error_mean_mps']:.1f} m/s, "
+                f"max {quality['speed_error_max_mps']:.1f} m/s",
+            )
+        )
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)

@@ -57,6 +57,7 @@ TRAIN_BUDGET = [
     "eval.num_envs=50",
 ]
 EVAL_BUDGET = ["eval.episodes=50", "eval.num_envs=50"]
+JSBSIM_BUDGET = ["eval.episodes=3", "eval.num_envs=3", "eval.jsbsim_envs=3", "eval.figure_episodes=2"]
 REPRODUCE_BUDGET = [
     "--tasks",
     "attitude",
@@ -375,6 +376,20 @@ def run_robustness(repo: UserRepo, argv: list[str]) -> None:
     assert _digest(repo.root / "results" / "robustness.md") == published  # the published table stays
 
 
+def run_jsbsim(repo: UserRepo, argv: list[str]) -> None:
+    variables = make_vars(argv)
+    task = variables.get("TASK", "position")
+    if "RUN" in variables and not (repo.root / variables["RUN"]).exists():  # a placeholder: a real run instead
+        argv = with_var(argv, "RUN", str(repo.ensure_run(task)))
+    result = repo.run(with_args(argv, JSBSIM_BUDGET)).check()
+    report_dir = wrote_dir(result)
+    assert report_dir.parent == repo.root / "outputs" / "jsbsim" / task
+    report = metrics_of(report_dir)
+    assert (report["flight_model"], report["aircraft"], report["episodes"]) == ("jsbsim", "f16", 3)
+    assert set(report["point_mass"]) >= {"success_rate", "time_ratio_mean"} and "flight_quality" in report
+    assert (report_dir / "flight_models.png").is_file() and "flight model      JSBSim f16" in result.stdout
+
+
 def run_bench(repo: UserRepo, argv: list[str]) -> None:
     argv = ["make", "bench-quick", *argv[2:]]
     published = {name: _digest(repo.root / "bench" / name) for name in ("results.json", "scaling.png")}
@@ -426,6 +441,7 @@ MAKE_RULES = {
     "reproduce": run_reproduce,
     "reproduce-quick": run_reproduce,
     "robustness": run_robustness,
+    "jsbsim": run_jsbsim,
     "bench": run_bench,
     "bench-quick": run_bench,
     "help": run_help,

@@ -1,0 +1,110 @@
+"""The point-mass tasks on JSBSim (ddpg_uav/jsbsim/envs.py) and ``make jsbsim``'s evaluation: same rules and
+starts as the point mass, only each aircraft's first episode flown, still air only, the report's extra keys."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("jsbsim")
+
+from ddpg_uav.config import PositionTaskConfig  # noqa: E402
+from ddpg_uav.envs import PositionVectorEnv  # noqa: E402
+from ddpg_uav.evaluation import run_episodes, summarize  # noqa: E402
+from ddpg_uav.jsbsim.envs import JSBSimAttitudeEnv, JSBSimPositionEnv  # noqa: E402
+from ddpg_uav.policy import load_policy  # noqa: E402
+from ddpg_uav.report import time_to_goal_ratio  # noqa: E402
+from ddpg_uav.tasks import Task  # noqa: E402
+
+START = [200.0, 0.0, 0.3, 21_000.0, 2500.0, 23_000.0]  # 4.5 km south-west of the target, heading a little left
+
+
+def test_the_jsbsim_env_starts_where_the_point_mass_does_and_flies_alike_straight_ahead() -> None:
+    on_jsbsim, point_mass = JSBSimPositionEnv(1), PositionVectorEnv(1)
+    a, info_a = on_jsbsim.reset(seed=0, options={"state": START})
+    b, info_b = point_mass.reset(seed=0, options={"state": START})
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(info_a["state"][0][[3, 5]], [21_000.0, 23_000.0], atol=1e-6)
+    assert info_a["state"][0][2] == pytest.approx(0.3, abs=1e-4)  # the trimmed track: within 0.006 deg
+    for _ in range(30):  # 3 s straight
+        a, *_ = on_jsbsim.step(np.zeros((1, 1)))
+        b, *_ = point_mass.step(np.zeros((1, 1)))
+    np.testing.assert_allclose(a, b, atol=2e-3)  # distance to within 20 m, bearing within 0.4 deg
+    on_jsbsim.close()
+
+
+def test_a_right_command_turns_right_at_the_point_mass_rate() -> None:
+    env = JSBSimPositionEnv(1)
+    env.reset(seed=0, options={"state": START})
+    for _ in range(100):  # 10 s of N_a = +4
+        env.step(np.ones((1, 1)))
+    turned = env._state[2, 0] - START[2]
+    assert -np.radians(11.24) * 10 < turned < -np.radians(11.24) * 10 * 0.8  # right: psi_c falls; the roll-in lags
+    assert env.deviations["altitude_error_max"][0] < 20.0
+
+
+def test_only_each_aircrafts_first_episode_is_flown() -> None:
+    env = JSBSimPositionEnv(1)
+    close = [200.0, 0.0, 0.0, 24_300.0, 2500.0, 25_000.0]  # 700 m south, pointing at the target: in the ring in ~1 s
+    env.reset(seed=0, options={"state": close})
+    steps = 0
+    while True:
+        steps += 1
+        _, _, terminated, truncated, info = env.step(np.zeros((1, 1)))
+        if terminated[0] or truncated[0]:
+            break
+    assert terminated[0] and info["success"][0] and steps < 15
+    parked = env._state.copy()
+    for _ in range(5):
+        env.step(np.ones((1, 1)))
+    np.testing.assert_array_equal(env._state, parked)  # the next episode's start, not flown
+    assert env._decisions[0] == steps
+
+
+def test_wind_turbulence_and_state_capture_are_refused() -> None:
+    with pytest.raises(ValueError, match="the JSBSim flights are in still air"):
+        JSBSimAttitudeEnv(1, params={"turbulence": "light"})
+    env = JSBSimAttitudeEnv(1)
+    with pytest.raises(NotImplementedError, match="cannot be saved"):
+        env.get_state()
+
+
+def test_run_episodes_flies_the_given_starts_whatever_the_seed_and_chunking() -> None:
+    task = Task.from_config(PositionTaskConfig())
+    policy = load_policy("position")
+    whole = run_episodes(policy, task, 12, 7, num_envs=12, record=0)
+    assert whole.start_states is not None and whole.targets is not None
+    given = (whole.start_states, whole.targets)
+    again = run_episodes(policy, task, 12, 99, num_envs=12, record=0, starts=given)  # another seed: same starts
+    np.testing.assert_array_equal(again.returns, whole.returns)
+    chunked = run_episodes(policy, task, 12, 99, num_envs=5, record=0, starts=given)
+    # the same starts in chunks of 5 (the policy's batch of 5 may round differently from 12: compare the starts)
+    np.testing.assert_array_equal(chunked.start_states, whole.start_states)
+    np.testing.assert_array_equal(chunked.targets, whole.targets)
+    with pytest.raises(ValueError, match="starts must hold 12 start states"):
+        run_episodes(policy, task, 12, 7, starts=(whole.start_states[:3], whole.targets[:3]))
+
+
+def test_evaluate_on_jsbsim_reports_both_flight_models_on_the_same_starts(tmp_path: Path) -> None:
+    out = tmp_path / "jsb"
+    budget = ["eval.episodes=3", "eval.num_envs=3", "eval.jsbsim_envs=2", "eval.figure_episodes=2"]
+    cmd = [sys.executable, "-m", "ddpg_uav.evaluate", "task=position", "eval.flight_model=jsbsim", *budget]
+    proc = subprocess.run([*cmd, f"eval.out_dir={out}"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "jsbsim: 2/3 episodes flown" in proc.stdout and "jsbsim: 3/3 episodes flown" in proc.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert (metrics["flight_model"], metrics["aircraft"]) == ("jsbsim", "f16")
+    task = Task.from_config(PositionTaskConfig())
+    plain = run_episodes(load_policy("position"), task, 3, metrics["seed"], num_envs=3, record=0)
+    reference = summarize(plain, time_to_goal_ratio(task, plain))
+    assert metrics["point_mass"]["success_rate"] == reference["success_rate"]
+    assert metrics["point_mass"]["time_ratio_mean"] == reference["time_ratio_mean"]
+    assert 0 <= metrics["flight_quality"]["altitude_error_mean_m"] <= metrics["flight_quality"]["altitude_error_max_m"]
+    assert (out / "flight_models.png").stat().st_size > 10_000
+    refused = subprocess.run([*cmd, "task.wind_speed=5"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert refused.returncode == 2 and "flies in still air" in refused.stderr and "Traceback" not in refused.stderr
