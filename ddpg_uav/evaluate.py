@@ -135,6 +135,21 @@ def fresh_dir(parent: Path) -> Path:
     return candidate
 
 
+def check_aircraft(task: Task, aircraft: str) -> None:
+    """ConfigError (one line) unless JSBSim is installed and ``aircraft`` trims level at the task's speed and
+    altitude."""
+    from ddpg_uav.jsbsim.aircraft import INSTALL_HINT, JSBSimAircraft
+
+    assert task.params is not None  # checked by the caller: a UAV task
+    p = task.params
+    try:
+        JSBSimAircraft(aircraft).reset([p.speed, 0.0, 0.0, 0.5 * p.arena_x, p.flight_altitude, 0.5 * p.arena_z])
+    except ImportError:
+        raise ConfigError(f"eval.flight_model=jsbsim: {INSTALL_HINT}") from None
+    except (ValueError, RuntimeError) as err:
+        raise ConfigError(f"eval.aircraft={aircraft}: {err}") from None
+
+
 def fly_on_jsbsim(
     policy: PolicyFn, task: Task, ev: EvalConfig, seed: int, point_mass: EpisodeResults
 ) -> tuple[EpisodeResults, dict[str, Any]]:
@@ -160,17 +175,20 @@ def fly_on_jsbsim(
         except ValueError as err:
             raise ConfigError(f"eval.aircraft={ev.aircraft}: {err}") from None
 
-    results = run_episodes(
-        policy,
-        task,
-        ev.episodes,
-        seed,
-        ev.jsbsim_envs,
-        ev.figure_episodes,
-        starts=(point_mass.start_states, point_mass.targets),
-        make_env=make_env,
-        on_chunk=progress,
-    )
+    try:
+        results = run_episodes(
+            policy,
+            task,
+            ev.episodes,
+            seed,
+            ev.jsbsim_envs,
+            ev.figure_episodes,
+            starts=(point_mass.start_states, point_mass.targets),
+            make_env=make_env,
+            on_chunk=progress,
+        )
+    except RuntimeError as err:  # a trim that fails, or JSBSim stopping a run
+        raise ConfigError(f"eval.aircraft={ev.aircraft}: {err}") from None
     reference = summarize(point_mass, time_to_goal_ratio(task, point_mass))
     quality = results.flight_quality or {}
     return results, {
@@ -223,6 +241,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     out_dir = out_dir.resolve()  # printed and recorded as a path that works from anywhere
     seed = evaluation_seed(checkpoint, typed.seed, explicit_override("seed") is not None) + ev.seed_offset
     started = time.perf_counter()
+    if on_jsbsim:
+        check_aircraft(task, ev.aircraft)  # a model that cannot fly the task fails now, not after the point mass
     results = run_episodes(policy, task_cfg, ev.episodes, seed, ev.num_envs, ev.figure_episodes)
     flown: dict[str, Any] = {}
     if on_jsbsim:

@@ -43,7 +43,8 @@ def conditions(winds: Sequence[float], levels: Sequence[Turbulence]) -> list[tup
     out = [(float(w), Turbulence.NONE) for w in winds]
     out += [(0.0, Turbulence(t)) for t in levels if (0.0, Turbulence(t)) not in out]
     if levels and max(winds, default=0.0) > 0:
-        out.append((float(max(winds)), Turbulence(levels[-1])))
+        strongest = max((Turbulence(t) for t in levels), key=TURBULENCE.index)
+        out.append((float(max(winds)), strongest))
     return out
 
 
@@ -87,7 +88,8 @@ def robustness(
         for label, (policy, trained) in _policies(task, extra, seed).items():
             for wind, turbulence in flown_in:
                 air = {"wind_speed": wind, "wind_speed_max": None, "wind_direction": None, "turbulence": turbulence}
-                flown = Task.from_config(dataclasses.replace(trained, **air))
+                air_cfg = dataclasses.replace(trained, **air)
+                flown = Task.from_config(air_cfg)
                 started = time.perf_counter()
                 results = run_episodes(policy, flown, episodes, test_seed, num_envs=min(episodes, 1000), record=0)
                 m = summarize(results, time_to_goal_ratio(flown, results))
@@ -98,6 +100,8 @@ def robustness(
                         "trained_wind": [trained.wind_speed, trained.wind_speed_max],
                         "wind_speed": float(wind),
                         "turbulence": turbulence.value,
+                        "turbulence_sigma": air_cfg.turbulence_intensity,
+                        "altitude": air_cfg.flight_altitude,
                         "condition": condition_label(wind, turbulence),
                         "episodes": episodes,
                         "seed": test_seed,
@@ -114,13 +118,15 @@ def robustness(
 
 def markdown(rows: Sequence[dict[str, Any]], command: str) -> str:
     columns = list(dict.fromkeys(r["condition"] for r in rows))
+    levels = {(r["turbulence"], r["turbulence_sigma"], r["altitude"]): None for r in rows if r["turbulence"] != "none"}
+    gusts = "; ".join(f"{level} {sigma:.2f} m/s rms at {altitude:g} m" for level, sigma, altitude in levels)
     lines = [
         "# Policies in wind and turbulence",
         "",
         f"`{command}`. Each cell: success rate / mean time over the still-air optimum, "
         f"{rows[0]['episodes'] if rows else 0} held-out starts (seed {rows[0]['seed'] if rows else '-'}). "
-        "Wind from a direction uniform per episode; turbulence: Dryden, MIL-F-8785C at 2500 m (light / moderate / "
-        "severe: rms gusts 1.98 / 3.02 / 7.15 m/s along and across the track); the agent observes neither.",
+        "Wind from a direction uniform per episode; turbulence: Dryden, MIL-F-8785C medium/high altitude, along and "
+        f"across the track ({gusts or 'none flown'}); the agent observes neither.",
         "",
         f"| task | policy | {' | '.join(columns)} |",
         "|---|---|" + "---|" * len(columns),

@@ -13,8 +13,9 @@ import pytest
 
 pytest.importorskip("jsbsim")
 
-from ddpg_uav.config import PositionTaskConfig  # noqa: E402
+from ddpg_uav.config import ConfigError, PositionTaskConfig  # noqa: E402
 from ddpg_uav.envs import PositionVectorEnv  # noqa: E402
+from ddpg_uav.evaluate import check_aircraft  # noqa: E402
 from ddpg_uav.evaluation import run_episodes, summarize  # noqa: E402
 from ddpg_uav.jsbsim.envs import JSBSimAttitudeEnv, JSBSimPositionEnv  # noqa: E402
 from ddpg_uav.policy import load_policy  # noqa: E402
@@ -28,7 +29,7 @@ def test_the_jsbsim_env_starts_where_the_point_mass_does_and_flies_alike_straigh
     on_jsbsim, point_mass = JSBSimPositionEnv(1), PositionVectorEnv(1)
     a, info_a = on_jsbsim.reset(seed=0, options={"state": START})
     b, info_b = point_mass.reset(seed=0, options={"state": START})
-    np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(a, b, atol=1e-4)  # the trimmed track is a hair off the requested one
     np.testing.assert_allclose(info_a["state"][0][[3, 5]], [21_000.0, 23_000.0], atol=1e-6)
     assert info_a["state"][0][2] == pytest.approx(0.3, abs=1e-4)  # the trimmed track: within 0.006 deg
     for _ in range(30):  # 3 s straight
@@ -108,3 +109,12 @@ def test_evaluate_on_jsbsim_reports_both_flight_models_on_the_same_starts(tmp_pa
     assert (out / "flight_models.png").stat().st_size > 10_000
     refused = subprocess.run([*cmd, "task.wind_speed=5"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert refused.returncode == 2 and "flies in still air" in refused.stderr and "Traceback" not in refused.stderr
+
+
+def test_an_aircraft_that_cannot_fly_the_task_is_refused_in_one_line() -> None:
+    task = Task.from_config(PositionTaskConfig())
+    with pytest.raises(ConfigError, match=r"^eval.aircraft=c172x: JSBSim could not trim c172x level at v=200.0 m/s"):
+        check_aircraft(task, "c172x")  # a Cessna 172 at 200 m/s
+    with pytest.raises(ConfigError, match=r"^eval.aircraft=nonesuch: JSBSim could not load the aircraft model"):
+        check_aircraft(task, "nonesuch")
+    check_aircraft(task, "f16")

@@ -88,6 +88,11 @@ class JSBSimFlight(UAVVectorEnv[Any]):
         for i, aircraft in enumerate(self._aircraft):
             self._state[:, i] = aircraft.reset(self._state[:, i])
         self._start_altitude[:] = self._state[4]
+        # the trimmed aircraft's own state (its track a hair off the requested one) is where the episode starts
+        obs, self._phi, info["success"], info[self.error_key] = self._outcome(
+            self._state, self._target, np.zeros(self.num_envs)
+        )
+        info["final_obs"] = obs.copy()
         info["state"] = self._state.T.copy()
         return obs, info
 
