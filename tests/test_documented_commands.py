@@ -387,7 +387,8 @@ def run_jsbsim(repo: UserRepo, argv: list[str]) -> None:
     report = metrics_of(report_dir)
     assert (report["flight_model"], report["aircraft"], report["episodes"]) == ("jsbsim", "f16", 3)
     assert set(report["point_mass"]) >= {"success_rate", "time_ratio_mean"} and "flight_quality" in report
-    assert (report_dir / "flight_models.png").is_file() and "flight model      JSBSim f16" in result.stdout
+    assert (report_dir / "flight_models.png").is_file()
+    assert any(line.startswith("flight model ") and line.endswith(" JSBSim f16") for line in result.lines)
 
 
 def run_bench(repo: UserRepo, argv: list[str]) -> None:
