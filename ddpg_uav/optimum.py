@@ -34,9 +34,12 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ddpg_uav.dubins import shortest_dubins
+
 __all__ = [
     "G",
     "attitude_min_time",
+    "endpoint_min_time",
     "max_turn_rate",
     "position_min_time",
     "turn_radius",
@@ -311,3 +314,210 @@ def position_min_time(
         right = _left_first_length(pa, -pb, pd, grid_size, refine_steps, refine_points)
         length[part] = np.where(np.hypot(pa, pb) <= pd, 0.0, np.minimum(left, right))
     return (length * radius / speed).reshape(shape)
+
+
+def _endpoint_poses(
+    tx: NDArray[np.float64],
+    tz: NDArray[np.float64],
+    psi_t: NDArray[np.float64],
+    radius_frac: NDArray[np.float64],
+    bearing: NDArray[np.float64],
+    heading_frac: NDArray[np.float64],
+    d_min: float,
+    tolerance: float,
+) -> NDArray[np.float64]:
+    """(..., 3) entry poses (x, z, psi_c): the point at radius_frac * d_min and ``bearing`` [rad] from the target,
+    heading psi_T + heading_frac * tolerance."""
+    r = np.clip(radius_frac, 0.0, 1.0) * d_min
+    return np.stack(
+        [tx + r * np.cos(bearing), tz + r * np.sin(bearing), psi_t + np.clip(heading_frac, -1.0, 1.0) * tolerance], -1
+    )
+
+
+def _entry_lengths(
+    starts: NDArray[np.float64],
+    targets: NDArray[np.float64],
+    candidates: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    d_min: float,
+    tolerance: float,
+    radius: float,
+) -> NDArray[np.float64]:
+    """(m, k) Dubins lengths [m] from each of m starts to its k candidate entry poses ((m, k) arrays each)."""
+    r, b, h = candidates
+    k = r.shape[1]
+    poses = _endpoint_poses(targets[:, 0:1], targets[:, 1:2], targets[:, 2:3], r, b, h, d_min, tolerance)
+    found = shortest_dubins(np.repeat(starts, k, axis=0), poses.reshape(-1, 3), radius).length
+    return found.reshape(len(starts), k)
+
+
+# Local zooms start from this many of the coarse grid's best entry poses: the search over entry poses is not
+# convex (two ways round the disc, two ends of the heading window), and near starts have close local minima.
+_ENDPOINT_SEEDS = 6
+
+
+def _single_segment_lengths(
+    starts: NDArray[np.float64],
+    targets: NDArray[np.float64],
+    d_min: float,
+    tolerance: float,
+    radius: float,
+    samples: int = 257,
+) -> NDArray[np.float64]:
+    """Length [m] of the shortest one-segment path into the endpoint set (straight ahead, or one minimum-radius
+    arc left or right), inf where none enters it. These entry poses sit on the start's own arcs, where the
+    Dubins distance to nearby poses jumps by a full circle: a grid of entry poses misses them, so they are
+    taken exactly (the straight) or on a fine sampling of the arc angles that bring the heading into the
+    window (``samples`` over its 2 tolerance width)."""
+    x, z, psi = starts.T
+    tx, tz, psi_t = targets.T
+    best = np.full(len(starts), np.inf)
+    # straight ahead: heading already in the window, the first point of the ray inside the disc
+    ok = np.abs(np.mod(psi - psi_t + math.pi, _TWO_PI) - math.pi) <= tolerance
+    fx, fz = np.cos(psi), -np.sin(psi)
+    along = (tx - x) * fx + (tz - z) * fz
+    miss_sq = (tx - x) ** 2 + (tz - z) ** 2 - along**2
+    with np.errstate(invalid="ignore"):
+        entry = along - np.sqrt(d_min * d_min - miss_sq)
+    hit = ok & (miss_sq <= d_min * d_min) & (along + np.sqrt(np.maximum(d_min * d_min - miss_sq, 0.0)) >= 0)
+    best = np.where(hit, np.maximum(entry, 0.0), best)
+    # one arc: only a start within 2R + d_min of the target can reach the disc on its circle
+    near = np.hypot(tx - x, tz - z) <= 2.0 * radius + d_min
+    if not near.any():
+        return best
+    idx = np.flatnonzero(near)
+    fraction = np.linspace(0.0, 1.0, samples)
+    for side in (1.0, -1.0):  # left: psi_c grows
+        # arc angles that put the heading in [psi_T - tol, psi_T + tol]: from the window's near edge on
+        lo = np.mod(side * (psi_t[idx] - psi[idx]) - tolerance, _TWO_PI)
+        phi = lo[:, None] + 2.0 * tolerance * fraction[None, :]
+        heading = psi[idx, None] + side * phi
+        # the circle's centre is to the left (side +1) or right; x north, z east, forward (cos, -sin)
+        cx = x[idx, None] - side * radius * np.sin(psi[idx, None])
+        cz = z[idx, None] - side * radius * np.cos(psi[idx, None])
+        px = cx + side * radius * np.sin(heading)
+        pz = cz + side * radius * np.cos(heading)
+        inside = np.hypot(px - tx[idx, None], pz - tz[idx, None]) <= d_min
+        first = np.argmax(inside, axis=1)
+        reach = inside.any(axis=1)
+        length = np.where(reach, phi[np.arange(len(idx)), first] * radius, np.inf)
+        best[idx] = np.minimum(best[idx], length)
+    return best
+
+
+def _endpoint_search(
+    starts: NDArray[np.float64],
+    targets: NDArray[np.float64],
+    coarse: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    steps: tuple[float, float, float],
+    refine_steps: int,
+    d_min: float,
+    tolerance: float,
+    radius: float,
+) -> NDArray[np.float64]:
+    """Shortest Dubins length [m] from each start to the endpoint set: the coarse grid, then local 3 x 3 x 3 zooms
+    (each halving the step) from each start's best few grid poses."""
+    m = len(starts)
+    tiled = (np.tile(coarse[0], (m, 1)), np.tile(coarse[1], (m, 1)), np.tile(coarse[2], (m, 1)))
+    found = _entry_lengths(starts, targets, tiled, d_min, tolerance, radius)
+    seeds = min(_ENDPOINT_SEEDS, found.shape[1])
+    pick = np.argsort(found, axis=1)[:, :seeds]
+    # one row per (start, seed)
+    rows_start, rows_target = np.repeat(starts, seeds, axis=0), np.repeat(targets, seeds, axis=0)
+    r0, b0, h0 = (c[pick].ravel() for c in coarse)
+    value = np.take_along_axis(found, pick, axis=1).ravel()
+    zoom = np.array([-1.0, 0.0, 1.0])
+    dr, db, dh = (g.ravel() for g in np.meshgrid(zoom, zoom, zoom, indexing="ij"))
+    step_r, step_b, step_h = steps
+    rows = np.arange(len(value))
+    for _ in range(refine_steps):
+        r = np.clip(r0[:, None] + step_r * dr, 0.0, 1.0)
+        b = b0[:, None] + step_b * db
+        h = np.clip(h0[:, None] + step_h * dh, -1.0, 1.0)
+        trial = _entry_lengths(rows_start, rows_target, (r, b, h), d_min, tolerance, radius)
+        arg = np.argmin(trial, axis=1)
+        better = trial[rows, arg] < value
+        value = np.where(better, trial[rows, arg], value)
+        r0, b0, h0 = (np.where(better, c[rows, arg], c0) for c, c0 in ((r, r0), (b, b0), (h, h0)))
+        step_r, step_b, step_h = 0.5 * step_r, 0.5 * step_b, 0.5 * step_h
+    grid = value.reshape(m, seeds).min(axis=1)
+    return np.minimum(grid, _single_segment_lengths(starts, targets, d_min, tolerance, radius))
+
+
+def endpoint_min_time(
+    start_x: ArrayLike,
+    start_z: ArrayLike,
+    start_heading: ArrayLike,
+    target_x: ArrayLike,
+    target_z: ArrayLike,
+    target_heading: ArrayLike,
+    speed: float,
+    na_max: float,
+    d_min: float,
+    tolerance: float,
+    g: float = G,
+    *,
+    bearings: int = 48,
+    radii: int = 5,
+    headings: int = 5,
+    refine_steps: int = 8,
+) -> NDArray[np.float64]:
+    """Minimum time from a start pose to any pose that ends the endpoint task: a point of the D_min disc around
+    the target (interior points count) with heading within ``tolerance`` of the target heading psi_T.
+
+    Constant speed v and turn radius R = v^2 / (g Na_max) (the coordinated level turn): between two poses the
+    shortest path is the Dubins path (:func:`ddpg_uav.dubins.shortest_dubins`), so the optimum is
+    min over entry poses P of dubins(start, P) / v. The entry pose is searched on a polar grid of the disc
+    (``radii`` rings including the centre and the rim, ``bearings`` points each) times ``headings`` headings over
+    [psi_T - tolerance, psi_T + tolerance], then refined around each start's best few grid poses by
+    ``refine_steps`` local 3 x 3 x 3 zooms, each halving the step; and, exactly, the one-segment entries
+    (straight ahead, or a single arc that brings the heading into the window inside the disc), which a grid of
+    entry poses cannot find near the start. Every candidate is a feasible path, so the result approaches the
+    true optimum from above; tests/test_optimum.py checks it against a fine brute-force grid. A start that
+    already ends the task gives 0. Returns seconds, float64, of the arguments' broadcast shape.
+
+    Args:
+        start_x, start_z, start_heading: start position [m] (x north, z east) and psi_c [rad].
+        target_x, target_z, target_heading: the target point [m] and psi_T [rad]. All broadcast together.
+        speed, na_max, d_min, tolerance, g: v [m/s], the bound on abs(Na), D_min [m] (>= 0), the heading
+            tolerance [rad] (>= 0), gravity.
+    """
+    radius = turn_radius(speed, na_max, g)
+    d_min = _nonnegative_scalar("d_min", d_min)
+    tolerance = _nonnegative_scalar("tolerance", tolerance)
+    for name, value, low in (("bearings", bearings, 4), ("radii", radii, 2), ("headings", headings, 1)):
+        if int(value) != value or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value}")
+    if int(refine_steps) != refine_steps or refine_steps < 0:
+        raise ValueError(f"refine_steps must be an integer >= 0, got {refine_steps}")
+    arrays = np.broadcast_arrays(
+        *(
+            _finite_array(name, value)
+            for name, value in (
+                ("start_x", start_x),
+                ("start_z", start_z),
+                ("start_heading", start_heading),
+                ("target_x", target_x),
+                ("target_z", target_z),
+                ("target_heading", target_heading),
+            )
+        )
+    )
+    shape = arrays[0].shape
+    sx, sz, sh, tx, tz, th = (a.reshape(-1) for a in arrays)
+    starts, targets = np.stack([sx, sz, sh], -1), np.stack([tx, tz, th], -1)
+    # the coarse grid: (radius fraction, bearing, heading fraction) triples, the centre once
+    rings = np.linspace(0.0, 1.0, radii)[1:]
+    grid_r = np.concatenate([[0.0], np.repeat(rings, bearings)])
+    grid_b = np.concatenate([[0.0], np.tile(np.linspace(0.0, _TWO_PI, bearings, endpoint=False), radii - 1)])
+    grid_h = np.linspace(-1.0, 1.0, headings) if headings > 1 else np.zeros(1)
+    coarse = (np.repeat(grid_r, grid_h.size), np.repeat(grid_b, grid_h.size), np.tile(grid_h, grid_r.size))
+    steps = (1.0 / (radii - 1), _TWO_PI / bearings, 2.0 / (headings - 1) if headings > 1 else 0.0)
+    best = np.empty(sx.size)
+    chunk = max(1, _CHUNK_ELEMENTS // (8 * coarse[0].size))
+    for first in range(0, sx.size, chunk):
+        part = slice(first, first + chunk)
+        best[part] = _endpoint_search(
+            starts[part], targets[part], coarse, steps, refine_steps, d_min, tolerance, radius
+        )
+    done = (np.hypot(sx - tx, sz - tz) <= d_min) & (np.abs(np.mod(sh - th + math.pi, _TWO_PI) - math.pi) <= tolerance)
+    return (np.where(done, 0.0, best) / speed).reshape(shape)

@@ -18,6 +18,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
         (
             "ddpg_uav.dynamics",
             "ddpg_uav.envs",
+            "ddpg_uav.dubins",
             "ddpg_uav.optimum",
             "ddpg_uav.trajectory",
             "ddpg_uav.acmi",

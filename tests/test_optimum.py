@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from ddpg_uav.optimum import attitude_min_time, max_turn_rate, position_min_time, turn_radius
+from ddpg_uav.dubins import shortest_dubins
+from ddpg_uav.optimum import attitude_min_time, endpoint_min_time, max_turn_rate, position_min_time, turn_radius
 
 # Realistic numbers (v = 200 m/s, Na_max = 4): R = 1019.37 m, w = 0.1962 rad/s.
 SPEED, NA_MAX, G = 200.0, 4.0, 9.81
@@ -223,3 +224,69 @@ def test_position_min_time_against_brute_force() -> None:
     # (2 degree t1 grid, 0.01 s step: the gap is 0.01-0.03 in units of R / v; it shrinks to 0.005 with a
     # 0.005 s step and a 1.25 degree grid.)
     np.testing.assert_array_less(best - optimum, 0.05)
+
+
+# ---- the endpoint task: a point of the D_min disc on a heading within the tolerance --------------------------
+
+CX = CZ = 25_000.0
+TOL = math.radians(10.0)
+
+
+def _endpoint_starts(n: int, seed: int, near: int) -> tuple[np.ndarray, ...]:
+    """n starts 2-6 km from the target, the last ``near`` of them within 800 m (inside or by the disc)."""
+    rng = np.random.default_rng(seed)
+    distance = np.concatenate([rng.uniform(2_000.0, 6_000.0, n - near), rng.uniform(0.0, 800.0, near)])
+    bearing, heading, target_heading = (rng.uniform(-math.pi, math.pi, n) for _ in range(3))
+    return CX + distance * np.cos(bearing), CZ + distance * np.sin(bearing), heading, target_heading
+
+
+def _brute_entry_search(sx: float, sz: float, heading: float, target_heading: float, fine: bool) -> float:
+    """Shortest Dubins time to the best pose of a grid over the disc and the heading window: fine, 31 radii x 720
+    bearings x 41 headings (915,000 entry poses); else 21 x 360 x 21."""
+    rings, bearings, headings = (31, 720, 41) if fine else (21, 360, 21)
+    radius_frac = np.sqrt(np.linspace(0.0, 1.0, rings))  # equal-area rings
+    fr, fb, fh = (
+        g.ravel()
+        for g in np.meshgrid(
+            radius_frac,
+            np.linspace(0, 2 * math.pi, bearings, endpoint=False),
+            np.linspace(-1, 1, headings),
+            indexing="ij",
+        )
+    )
+    poses = np.stack([CX + 500.0 * fr * np.cos(fb), CZ + 500.0 * fr * np.sin(fb), target_heading + TOL * fh], 1)
+    return float(shortest_dubins(np.array([sx, sz, heading]), poses, RADIUS).length.min()) / SPEED
+
+
+def test_endpoint_optimum_against_a_brute_force_search_over_entry_poses() -> None:
+    """6 far starts on the fine grid, 6 near ones on the coarse grid: ours is never above the brute-force grid
+    (by more than 1e-5 of it), and for the far starts within 0.05% (the fine grid's own resolution). Near the disc
+    the grid misses the one-arc entries that ours takes exactly, so there ours may be below it."""
+    sx, sz, heading, target_heading = _endpoint_starts(12, 1, near=6)
+    ours = endpoint_min_time(sx, sz, heading, CX, CZ, target_heading, SPEED, NA_MAX, 500.0, TOL, G)
+    brute = np.array(
+        [_brute_entry_search(*args, fine=k < 6) for k, args in enumerate(zip(sx, sz, heading, target_heading))]
+    )
+    off = np.abs(np.mod(heading - target_heading + math.pi, 2 * math.pi) - math.pi)
+    brute[(np.hypot(sx - CX, sz - CZ) <= 500.0) & (off <= TOL)] = 0.0
+    assert (ours <= brute * (1 + 1e-5) + 1e-9).all(), np.max(ours - brute)
+    assert np.max(np.abs(ours[:6] - brute[:6]) / brute[:6]) < 5e-4
+    assert (ours[6:] < brute[6:] - 0.01).any()  # a near start whose best entry is one arc, off the grid
+
+
+def test_endpoint_optimum_closed_forms_and_bounds() -> None:
+    # on the target heading, straight at the disc 3 km away: 2.5 km of straight flight
+    ahead = endpoint_min_time(CX - 3_000.0, CZ, 0.0, CX, CZ, 0.0, SPEED, NA_MAX, 500.0, TOL, G)
+    assert float(ahead) == pytest.approx(2_500.0 / SPEED, abs=1e-9)
+    # at the centre, 30 deg off the target heading: a pure 20 deg arc (it stays inside the 500 m disc)
+    turn = endpoint_min_time(CX, CZ, 0.0, CX, CZ, math.radians(30.0), SPEED, NA_MAX, 500.0, TOL, G)
+    assert float(turn) == pytest.approx(math.radians(20.0) / max_turn_rate(SPEED, NA_MAX, G), rel=1e-3)
+    # already done
+    assert float(endpoint_min_time(CX + 100.0, CZ, 0.05, CX, CZ, 0.0, SPEED, NA_MAX, 500.0, TOL, G)) == 0.0
+    # never faster than the heading-free position optimum, nor than the heading change alone
+    sx, sz, heading, target_heading = _endpoint_starts(300, 2, near=30)
+    ours = endpoint_min_time(sx, sz, heading, CX, CZ, target_heading, SPEED, NA_MAX, 500.0, TOL, G)
+    assert (ours >= position_min_time(sx, sz, heading, CX, CZ, SPEED, NA_MAX, 500.0, G) - 1e-9).all()
+    assert (ours >= attitude_min_time(target_heading - heading, SPEED, NA_MAX, TOL, G) - 1e-9).all()
+    with pytest.raises(ValueError, match="tolerance must be a finite number >= 0"):
+        endpoint_min_time(0.0, 0.0, 0.0, CX, CZ, 0.0, SPEED, NA_MAX, 500.0, -1.0, G)

@@ -1,0 +1,139 @@
+"""The Dubins solver (ddpg_uav/dubins.py): closed forms, every word lands on its goal, and the shortest word
+against an independent brute-force search over arc-straight-arc and arc-arc-arc paths."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ddpg_uav.dubins import WORDS, dubins_path_end, dubins_words, shortest_dubins
+
+R = 1000.0
+TWO_PI = 2.0 * math.pi
+
+
+def _random_pairs(n: int, seed: int, spread: float = 5_000.0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+
+    def poses() -> np.ndarray:
+        return np.stack(
+            [rng.uniform(-spread, spread, n), rng.uniform(-spread, spread, n), rng.uniform(-3.2, 3.2, n)], 1
+        )
+
+    return poses(), poses()
+
+
+@pytest.mark.parametrize(
+    "goal,length",
+    [
+        ([5_000.0, 0.0, 0.0], 5_000.0),  # straight ahead (north)
+        ([R, -R, math.pi / 2], math.pi / 2 * R),  # a quarter turn left: psi_c grows, the aircraft goes west
+        ([R, R, -math.pi / 2], math.pi / 2 * R),  # a quarter turn right
+        ([0.0, -2 * R, math.pi], math.pi * R),  # a U-turn to the left at the minimum radius
+        ([0.0, 0.0, 0.0], 0.0),  # already there
+        ([-3_000.0, -2 * R, math.pi], math.pi * R + 3_000.0),  # a U-turn left, then 3 km straight back south
+    ],
+)
+def test_closed_forms(goal: list[float], length: float) -> None:
+    assert shortest_dubins([0.0, 0.0, 0.0], goal, R).length[0] == pytest.approx(length, abs=1e-6)
+
+
+def test_every_existing_word_lands_exactly_on_its_goal() -> None:
+    start, goal = _random_pairs(3000, 1)
+    words = dubins_words(start, goal, R)
+    for k, word in enumerate(WORDS):
+        ok = np.isfinite(words[k, :, 0])
+        assert ok.mean() > 0.2, word
+        end = dubins_path_end(start[ok], word, words[k, ok], R)
+        np.testing.assert_allclose(end[:, :2], goal[ok, :2], atol=1e-7)
+        heading_error = np.abs(np.mod(end[:, 2] - goal[ok, 2] + math.pi, TWO_PI) - math.pi)
+        assert heading_error.max() < 1e-9, word
+    assert np.isfinite(words[:2]).all()  # LSL and RSR always exist
+
+
+def _brute_force(start: np.ndarray, goal: np.ndarray, grid: int = 20_000) -> np.ndarray:
+    """Shortest C S C or C C C path by sweeping the first arc's angle t and root-finding the tangency condition
+    that closes the path (independent of the closed forms). Standard frame (X, Y) = (x, -z)."""
+    best = np.full(len(start), np.inf)
+    t = np.linspace(0.0, TWO_PI, grid, endpoint=False)
+    for i, (s, g) in enumerate(zip(start, goal)):
+        x0, y0, th0 = s[0], -s[1], s[2]
+        xg, yg, thg = g[0], -g[1], g[2]
+        for first in (1.0, -1.0):  # +1 left, -1 right
+            theta = th0 + first * t
+            px = x0 + first * R * (np.sin(theta) - np.sin(th0))
+            py = y0 - first * R * (np.cos(theta) - np.cos(th0))
+            ux, uy = np.cos(theta), np.sin(theta)
+            for last in (1.0, -1.0):
+                cx, cy = xg - last * R * np.sin(thg), yg + last * R * np.cos(thg)  # the goal's last circle
+                # C S C: the straight from P along u is tangent to the last circle, on its `last` side
+                f = ux * (cy - py) - uy * (cx - px) - last * R
+                for j in np.flatnonzero(np.sign(f) != np.sign(np.roll(f, -1))):
+                    a, b = t[j], t[j] + TWO_PI / grid
+                    for _ in range(60):
+                        m = 0.5 * (a + b)
+                        thm = th0 + first * m
+                        qx = x0 + first * R * (np.sin(thm) - np.sin(th0))
+                        qy = y0 - first * R * (np.cos(thm) - np.cos(th0))
+                        fm = np.cos(thm) * (cy - qy) - np.sin(thm) * (cx - qx) - last * R
+                        fa = f[j]
+                        a, b = (m, b) if np.sign(fm) == np.sign(fa) else (a, m)
+                    thm = th0 + first * a
+                    qx = x0 + first * R * (np.sin(thm) - np.sin(th0))
+                    qy = y0 - first * R * (np.cos(thm) - np.cos(th0))
+                    straight = np.cos(thm) * (cx - qx) + np.sin(thm) * (cy - qy)
+                    if straight < -1e-6:
+                        continue
+                    q = np.mod(last * (thg - thm), TWO_PI)
+                    best[i] = min(best[i], R * (a + q) + max(straight, 0.0))
+            # C C C: the middle circle (the other way round) touches the goal's circle of the first's direction
+            mx, my = px + first * R * np.sin(theta), py - first * R * np.cos(theta)
+            cx, cy = xg - first * R * np.sin(thg), yg + first * R * np.cos(thg)
+            f = np.hypot(mx - cx, my - cy) - 2.0 * R
+            for j in np.flatnonzero((np.sign(f) != np.sign(np.roll(f, -1))) & (np.abs(f) < R)):
+                a, b = t[j], t[j] + TWO_PI / grid
+                for _ in range(60):
+                    m = 0.5 * (a + b)
+                    thm = th0 + first * m
+                    qx = x0 + first * R * (np.sin(thm) - np.sin(th0))
+                    qy = y0 - first * R * (np.cos(thm) - np.cos(th0))
+                    fm = np.hypot(qx + first * R * np.sin(thm) - cx, qy - first * R * np.cos(thm) - cy) - 2 * R
+                    a, b = (m, b) if np.sign(fm) == np.sign(f[j]) else (a, m)
+                thm = th0 + first * a
+                qx = x0 + first * R * (np.sin(thm) - np.sin(th0))
+                qy = y0 - first * R * (np.cos(thm) - np.cos(th0))
+                ccx, ccy = qx + first * R * np.sin(thm), qy - first * R * np.cos(thm)  # the middle circle
+                touch_x, touch_y = 0.5 * (ccx + cx), 0.5 * (ccy + cy)
+                # heading on the middle circle (turning -first) at the touching point
+                radial = math.atan2(touch_y - ccy, touch_x - ccx)
+                th_touch = radial - first * math.pi / 2
+                middle = np.mod(-first * (th_touch - thm), TWO_PI)
+                q = np.mod(first * (thg - th_touch), TWO_PI)
+                best[i] = min(best[i], R * (a + middle + q))
+    return best
+
+
+def test_the_shortest_word_matches_a_brute_force_search() -> None:
+    """40 random pairs (near and far) plus pairs closer than 2R, where the C C C words win."""
+    start, goal = _random_pairs(30, 7)
+    near_start, near_goal = _random_pairs(10, 8, spread=900.0)
+    start, goal = np.concatenate([start, near_start]), np.concatenate([goal, near_goal])
+    ours = shortest_dubins(start, goal, R).length
+    brute = _brute_force(start, goal)
+    relative = np.abs(ours - brute) / np.maximum(brute, 1.0)
+    assert relative.max() < 1e-6, relative.max()
+    words = shortest_dubins(start, goal, R).word
+    assert {WORDS[w] for w in words} >= {"LSL", "RSR", "LSR", "RSL"}
+
+
+def test_bad_input_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"start must have shape \(3,\) or \(N, 3\)"):
+        shortest_dubins([0.0, 0.0], [1.0, 0.0, 0.0], R)
+    with pytest.raises(ValueError, match="goal must be finite"):
+        shortest_dubins([0.0, 0.0, 0.0], [math.nan, 0.0, 0.0], R)
+    with pytest.raises(ValueError, match="radius must be a finite number > 0"):
+        shortest_dubins([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0)
+    with pytest.raises(ValueError, match="word must be three letters"):
+        dubins_path_end([0.0, 0.0, 0.0], "LSX", [[1.0, 1.0, 1.0]], R)
