@@ -36,10 +36,12 @@ __all__ = [
     "make_baseline",
 ]
 
-TASKS: tuple[str, ...] = ("position", "attitude")
-_OBS_DIM: dict[str, int] = {"position": 3, "attitude": 1}
-# Column of the signed error delta / pi in each task's observation.
-_ERROR_COLUMN: dict[str, int] = {"position": 1, "attitude": 0}
+TASKS: tuple[str, ...] = ("position", "attitude", "endpoint")
+_OBS_DIM: dict[str, int] = {"position": 3, "attitude": 1, "endpoint": 4}
+# Column of the signed error delta / pi each baseline steers by: the bearing for the position task and for the
+# endpoint task (pure pursuit there reaches the point and ignores the entry heading), the heading error for the
+# attitude task.
+_ERROR_COLUMN: dict[str, int] = {"position": 1, "attitude": 0, "endpoint": 1}
 
 
 class KinematicParams(Protocol):
@@ -58,6 +60,8 @@ class _PositionKinematicParams(KinematicParams, Protocol):
 def _task_of(params: Any, task: Optional[str]) -> str:
     """The task a params object describes: the explicit `task`, else PositionParams (has d_max) or AttitudeParams."""
     if task is None:
+        if hasattr(params, "heading_range"):  # EndpointParams: a PositionParams with a heading tolerance
+            return "endpoint"
         if hasattr(params, "d_max"):
             return "position"
         if hasattr(params, "heading_tolerance"):

@@ -24,10 +24,10 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from ddpg_uav.agent.ddpg import AgentConfig
 from ddpg_uav.envs import VECTOR_ENVS
-from ddpg_uav.envs.params import AttitudeParams, PositionParams, RewardForm, TurnModel
+from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams, RewardForm, TurnModel
 from ddpg_uav.errors import CheckpointError, ConfigError
 
-UAVParams = Union[PositionParams, AttitudeParams]
+UAVParams = Union[PositionParams, AttitudeParams, EndpointParams]
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "conf"  # the repo's conf/ (editable install)
 
@@ -38,10 +38,12 @@ class TaskName(str, Enum):
 
     POSITION = "position"
     ATTITUDE = "attitude"
+    ENDPOINT = "endpoint"
     GYM = "gym"
     # Lower-case aliases: OmegaConf parses enum values by member name (a checkpoint stores "position").
     position = "position"
     attitude = "attitude"
+    endpoint = "endpoint"
     gym = "gym"
 
     def __str__(self) -> str:
@@ -64,6 +66,15 @@ class AttitudeTaskConfig(AttitudeParams):
 
     name: TaskName = TaskName.ATTITUDE
     env_id: str = "UAVAttitude-v0"
+
+
+@dataclass
+class EndpointTaskConfig(EndpointParams):
+    """``task=endpoint``: the point and entry heading together (the paper's title); every field of
+    :class:`EndpointParams`."""
+
+    name: TaskName = TaskName.ENDPOINT
+    env_id: str = "UAVEndpoint-v0"
 
 
 @dataclass
@@ -175,6 +186,7 @@ class Config:
 _TASK_SCHEMAS = {
     TaskName.POSITION: PositionTaskConfig,
     TaskName.ATTITUDE: AttitudeTaskConfig,
+    TaskName.ENDPOINT: EndpointTaskConfig,
     TaskName.GYM: GymTaskConfig,
 }
 
@@ -211,7 +223,7 @@ def config_from_plain(plain: dict[str, Any]) -> Config:
 
 
 def task_name(task_cfg: Any) -> str:
-    """``position``, ``attitude`` or ``gym``: the name of a task config (typed or plain)."""
+    """``position``, ``attitude``, ``endpoint`` or ``gym``: the name of a task config (typed or plain)."""
     name = task_cfg.name
     return name.value if hasattr(name, "value") else str(name)
 
@@ -254,6 +266,7 @@ def register_configs() -> None:
     cs.store(name="export_schema", node=ExportCommandConfig)
     cs.store(group="task", name="position_schema", node=PositionTaskConfig)
     cs.store(group="task", name="attitude_schema", node=AttitudeTaskConfig)
+    cs.store(group="task", name="endpoint_schema", node=EndpointTaskConfig)
     cs.store(group="task", name="gym_schema", node=GymTaskConfig)
     cs.store(group="agent", name="ddpg_schema", node=AgentConfig)
 

@@ -73,7 +73,7 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
 
 
 def error_key(task: str) -> Optional[str]:
-    return {"position": "distance", "attitude": "heading_error"}.get(task)
+    return {"position": "distance", "attitude": "heading_error", "endpoint": "distance"}.get(task)
 
 
 def run_episodes(

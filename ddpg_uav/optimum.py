@@ -39,6 +39,7 @@ from ddpg_uav.dubins import shortest_dubins
 __all__ = [
     "G",
     "attitude_min_time",
+    "endpoint_entry",
     "endpoint_min_time",
     "max_turn_rate",
     "position_min_time",
@@ -362,12 +363,12 @@ def _single_segment_lengths(
     tolerance: float,
     radius: float,
     samples: int = 257,
-) -> NDArray[np.float64]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Length [m] of the shortest one-segment path into the endpoint set (straight ahead, or one minimum-radius
-    arc left or right), inf where none enters it. These entry poses sit on the start's own arcs, where the
-    Dubins distance to nearby poses jumps by a full circle: a grid of entry poses misses them, so they are
-    taken exactly (the straight) or on a fine sampling of the arc angles that bring the heading into the
-    window (``samples`` over its 2 tolerance width)."""
+    arc left or right), inf where none enters it, and its entry pose (m, 3). These entry poses sit on the start's
+    own arcs, where the Dubins distance to nearby poses jumps by a full circle: a grid of entry poses misses
+    them, so they are taken exactly (the straight) or on a fine sampling of the arc angles that bring the
+    heading into the window (``samples`` over its 2 tolerance width)."""
     x, z, psi = starts.T
     tx, tz, psi_t = targets.T
     best = np.full(len(starts), np.inf)
@@ -380,10 +381,12 @@ def _single_segment_lengths(
         entry = along - np.sqrt(d_min * d_min - miss_sq)
     hit = ok & (miss_sq <= d_min * d_min) & (along + np.sqrt(np.maximum(d_min * d_min - miss_sq, 0.0)) >= 0)
     best = np.where(hit, np.maximum(entry, 0.0), best)
+    run = np.where(hit, np.maximum(entry, 0.0), 0.0)
+    pose = np.stack([x + run * fx, z + run * fz, psi], -1)
     # one arc: only a start within 2R + d_min of the target can reach the disc on its circle
     near = np.hypot(tx - x, tz - z) <= 2.0 * radius + d_min
     if not near.any():
-        return best
+        return best, pose
     idx = np.flatnonzero(near)
     fraction = np.linspace(0.0, 1.0, samples)
     for side in (1.0, -1.0):  # left: psi_c grows
@@ -399,9 +402,13 @@ def _single_segment_lengths(
         inside = np.hypot(px - tx[idx, None], pz - tz[idx, None]) <= d_min
         first = np.argmax(inside, axis=1)
         reach = inside.any(axis=1)
-        length = np.where(reach, phi[np.arange(len(idx)), first] * radius, np.inf)
-        best[idx] = np.minimum(best[idx], length)
-    return best
+        rows = np.arange(len(idx))
+        length = np.where(reach, phi[rows, first] * radius, np.inf)
+        better = length < best[idx]
+        best[idx] = np.where(better, length, best[idx])
+        arc_pose = np.stack([px[rows, first], pz[rows, first], heading[rows, first]], -1)
+        pose[idx] = np.where(better[:, None], arc_pose, pose[idx])
+    return best, pose
 
 
 def _endpoint_search(
@@ -413,9 +420,10 @@ def _endpoint_search(
     d_min: float,
     tolerance: float,
     radius: float,
-) -> NDArray[np.float64]:
-    """Shortest Dubins length [m] from each start to the endpoint set: the coarse grid, then local 3 x 3 x 3 zooms
-    (each halving the step) from each start's best few grid poses."""
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Shortest Dubins length [m] from each start to the endpoint set, and the entry pose (m, 3) it ends at: the
+    coarse grid, then local 3 x 3 x 3 zooms (each halving the step) from each start's best few grid poses, and
+    the one-segment entries."""
     m = len(starts)
     tiled = (np.tile(coarse[0], (m, 1)), np.tile(coarse[1], (m, 1)), np.tile(coarse[2], (m, 1)))
     found = _entry_lengths(starts, targets, tiled, d_min, tolerance, radius)
@@ -439,11 +447,38 @@ def _endpoint_search(
         value = np.where(better, trial[rows, arg], value)
         r0, b0, h0 = (np.where(better, c[rows, arg], c0) for c, c0 in ((r, r0), (b, b0), (h, h0)))
         step_r, step_b, step_h = 0.5 * step_r, 0.5 * step_b, 0.5 * step_h
-    grid = value.reshape(m, seeds).min(axis=1)
-    return np.minimum(grid, _single_segment_lengths(starts, targets, d_min, tolerance, radius))
+    per_seed = value.reshape(m, seeds)
+    pick_seed = np.argmin(per_seed, axis=1)
+    chosen = np.arange(m) * seeds + pick_seed
+    grid = per_seed[np.arange(m), pick_seed]
+    grid_pose = _endpoint_poses(
+        targets[:, 0], targets[:, 1], targets[:, 2], r0[chosen], b0[chosen], h0[chosen], d_min, tolerance
+    )
+    single, single_pose = _single_segment_lengths(starts, targets, d_min, tolerance, radius)
+    take = single < grid
+    return np.where(take, single, grid), np.where(take[:, None], single_pose, grid_pose)
 
 
 def endpoint_min_time(
+    start_x: ArrayLike,
+    start_z: ArrayLike,
+    start_heading: ArrayLike,
+    target_x: ArrayLike,
+    target_z: ArrayLike,
+    target_heading: ArrayLike,
+    speed: float,
+    na_max: float,
+    d_min: float,
+    tolerance: float,
+    g: float = G,
+) -> NDArray[np.float64]:
+    """Minimum time [s] from a start pose to any pose that ends the endpoint task: the first return value of
+    :func:`endpoint_entry` (same arguments, the method described there)."""
+    start = (start_x, start_z, start_heading)
+    return endpoint_entry(*start, target_x, target_z, target_heading, speed, na_max, d_min, tolerance, g)[0]
+
+
+def endpoint_entry(
     start_x: ArrayLike,
     start_z: ArrayLike,
     start_heading: ArrayLike,
@@ -460,9 +495,10 @@ def endpoint_min_time(
     radii: int = 5,
     headings: int = 5,
     refine_steps: int = 8,
-) -> NDArray[np.float64]:
-    """Minimum time from a start pose to any pose that ends the endpoint task: a point of the D_min disc around
-    the target (interior points count) with heading within ``tolerance`` of the target heading psi_T.
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Minimum time from a start pose to any pose that ends the endpoint task (a point of the D_min disc around
+    the target, interior points count, with heading within ``tolerance`` of the target heading psi_T), and the
+    entry pose (x, z, psi_c) that time reaches: the optimal path is the Dubins path from the start to it.
 
     Constant speed v and turn radius R = v^2 / (g Na_max) (the coordinated level turn): between two poses the
     shortest path is the Dubins path (:func:`ddpg_uav.dubins.shortest_dubins`), so the optimum is
@@ -473,7 +509,8 @@ def endpoint_min_time(
     (straight ahead, or a single arc that brings the heading into the window inside the disc), which a grid of
     entry poses cannot find near the start. Every candidate is a feasible path, so the result approaches the
     true optimum from above; tests/test_optimum.py checks it against a fine brute-force grid. A start that
-    already ends the task gives 0. Returns seconds, float64, of the arguments' broadcast shape.
+    already ends the task gives 0 (and its own pose). Returns seconds, float64, of the arguments' broadcast
+    shape, and the entry poses, of that shape + (3,).
 
     Args:
         start_x, start_z, start_heading: start position [m] (x north, z east) and psi_c [rad].
@@ -512,12 +549,72 @@ def endpoint_min_time(
     grid_h = np.linspace(-1.0, 1.0, headings) if headings > 1 else np.zeros(1)
     coarse = (np.repeat(grid_r, grid_h.size), np.repeat(grid_b, grid_h.size), np.tile(grid_h, grid_r.size))
     steps = (1.0 / (radii - 1), _TWO_PI / bearings, 2.0 / (headings - 1) if headings > 1 else 0.0)
-    best = np.empty(sx.size)
+    best, entry = np.empty(sx.size), np.empty((sx.size, 3))
     chunk = max(1, _CHUNK_ELEMENTS // (8 * coarse[0].size))
     for first in range(0, sx.size, chunk):
         part = slice(first, first + chunk)
-        best[part] = _endpoint_search(
+        best[part], entry[part] = _endpoint_search(
             starts[part], targets[part], coarse, steps, refine_steps, d_min, tolerance, radius
         )
     done = (np.hypot(sx - tx, sz - tz) <= d_min) & (np.abs(np.mod(sh - th + math.pi, _TWO_PI) - math.pi) <= tolerance)
-    return (np.where(done, 0.0, best) / speed).reshape(shape)
+    entry = np.where(done[:, None], starts, entry)
+    return (np.where(done, 0.0, best) / speed).reshape(shape), entry.reshape(*shape, 3)
+
+
+def endpoint_start_statistics(starts: int, seed: int, chunk: int = 10_000, progress: bool = True) -> dict[str, float]:
+    """The optimal time [s] over ``starts`` starts drawn as ``UAVEndpoint-v0`` draws them (its default params,
+    ``reset(seed=seed)`` in chunks): mean, 99th percentile, max, and the episode's time limit."""
+    from ddpg_uav.envs.endpoint import EndpointVectorEnv  # the env's own start distribution
+
+    times = []
+    for first in range(0, starts, chunk):
+        n = min(chunk, starts - first)
+        env = EndpointVectorEnv(n)
+        _, info = env.reset(seed=seed + first)
+        s, t, p = info["state"], info["target"], env.params
+        times.append(
+            endpoint_min_time(
+                s[:, 3],
+                s[:, 5],
+                s[:, 2],
+                t[:, 0],
+                t[:, 1],
+                t[:, 2],
+                p.speed,
+                p.na_max,
+                p.d_min,
+                p.heading_tolerance,
+                p.g,
+            )
+        )
+        if progress:
+            print(f"{first + n}/{starts} starts", flush=True)
+    flat = np.concatenate(times)
+    limit = p.max_steps * p.dt
+    return {
+        "starts": float(starts),
+        "mean_s": float(flat.mean()),
+        "p99_s": float(np.percentile(flat, 99)),
+        "max_s": float(flat.max()),
+        "time_limit_s": limit,
+        "max_over_limit": float(flat.max() / limit),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ddpg_uav.optimum [--starts N] [--seed S]``: the endpoint task's optimal times over its starts."""
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.optimum", description=main.__doc__)
+    parser.add_argument("--starts", type=int, default=100_000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if args.starts < 1:
+        parser.error("--starts must be >= 1")
+    print(json.dumps(endpoint_start_statistics(args.starts, args.seed), indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

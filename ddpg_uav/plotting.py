@@ -108,10 +108,33 @@ def attitude_figure(trajectories: Sequence[Trajectory]) -> Figure:
     return fig
 
 
+def endpoint_figure(trajectories: Sequence[Trajectory], params: PositionParams) -> Figure:
+    """Fig. 8 layout for the endpoint task: the position figure, with the target heading psi_T drawn through the
+    ring (blue) and each episode's final heading error in its title."""
+    fig = position_figure(trajectories, params)
+    for traj, top in zip(trajectories, fig.axes[: len(trajectories)]):  # the top row comes first
+        tx, tz, psi_t = (float(v) for v in traj.target[:3])
+        reach = 2.0 * params.d_min / 1e3
+        dz, dx = -reach * np.sin(psi_t), reach * np.cos(psi_t)  # psi_c along (dx, dz) = (cos, -sin)
+        top.annotate(
+            "",
+            xy=(tz / 1e3 + dz, tx / 1e3 + dx),
+            xytext=(tz / 1e3 - dz, tx / 1e3 - dx),
+            arrowprops={"arrowstyle": "->", "color": "tab:blue", "lw": 1.5},
+        )
+        error = float(np.degrees(wrap_angle(psi_t - traj.states[-1, STATE_PSI])))
+        top.set_title(f"{top.get_title()}, heading error {error:+.1f} deg", fontsize=8)
+    fig.suptitle("Endpoint task: test episodes, a = mu(s) (eq. 25); blue arrow: target heading")
+    return fig
+
+
 def episodes_figure(task: str, params: Any, trajectories: Sequence[Trajectory]) -> Figure:
-    """The paper-style figure of a UAV task's test episodes: Fig. 8 for ``position``, Fig. 9 for ``attitude``."""
+    """The paper-style figure of a UAV task's test episodes: Fig. 8 for ``position`` (and ``endpoint``, with
+    the target heading), Fig. 9 for ``attitude``."""
     if task == "position":
         return position_figure(trajectories, params)
+    if task == "endpoint":
+        return endpoint_figure(trajectories, params)
     if task == "attitude":
         return attitude_figure(trajectories)
     raise ValueError(f"task must be 'position' or 'attitude', got {task!r}")

@@ -23,14 +23,15 @@ from ddpg_uav.config import (  # noqa: F401  (task_name, check_env_id: re-export
     task_name,
     task_params,
 )
-from ddpg_uav.envs.params import AttitudeParams
+from ddpg_uav.envs.params import AttitudeParams, EndpointParams
 from ddpg_uav.errors import ConfigError
 from ddpg_uav.trajectory import Trajectory
 
 
 @dataclass(frozen=True)
 class Task:
-    """One task: ``position``, ``attitude`` (the paper's UAV tasks) or ``gym`` (any Gymnasium Box env).
+    """One task: ``position``, ``attitude`` (the paper's UAV tasks), ``endpoint`` (both at once) or ``gym`` (any
+    Gymnasium Box env).
 
     ``params`` is the UAV task's params object (None for ``gym``); ``mirror`` its left-right mirror symmetry as
     (observation signs, action signs), None where the task declares none.
@@ -83,6 +84,20 @@ class Task:
             # eq. (9) heading error at the start; attitude_min_time wraps it
             error = targets - start_states[:, 2]
             return optimum.attitude_min_time(error, p.speed, p.na_max, p.heading_tolerance, p.g)
+        if isinstance(p, EndpointParams):
+            return optimum.endpoint_min_time(
+                start_states[:, 3],
+                start_states[:, 5],
+                start_states[:, 2],
+                targets[:, 0],
+                targets[:, 1],
+                targets[:, 2],
+                p.speed,
+                p.na_max,
+                p.d_min,
+                p.heading_tolerance,
+                p.g,
+            )
         return optimum.position_min_time(
             start_states[:, 3],
             start_states[:, 5],

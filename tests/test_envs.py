@@ -18,6 +18,9 @@ from ddpg_uav.envs import (
     AttitudeEnv,
     AttitudeParams,
     AttitudeVectorEnv,
+    EndpointEnv,
+    EndpointParams,
+    EndpointVectorEnv,
     PositionEnv,
     PositionParams,
     PositionVectorEnv,
@@ -58,7 +61,7 @@ def _discounted(rewards: list[float], gamma: float = 0.99) -> float:
 # ---- registration, spaces, checker ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("env_id", ["UAVPosition-v0", "UAVAttitude-v0"])
+@pytest.mark.parametrize("env_id", ["UAVPosition-v0", "UAVAttitude-v0", "UAVEndpoint-v0"])
 def test_gymnasium_env_checker_passes_without_warnings(env_id: str) -> None:
     env = gym.make(env_id)
     with warnings.catch_warnings(record=True) as caught:
@@ -70,12 +73,16 @@ def test_gymnasium_env_checker_passes_without_warnings(env_id: str) -> None:
 
 @pytest.mark.parametrize(
     ("env_id", "vector_type", "single_type", "obs_dim"),
-    [("UAVPosition-v0", PositionVectorEnv, PositionEnv, 3), ("UAVAttitude-v0", AttitudeVectorEnv, AttitudeEnv, 1)],
+    [
+        ("UAVPosition-v0", PositionVectorEnv, PositionEnv, 3),
+        ("UAVAttitude-v0", AttitudeVectorEnv, AttitudeEnv, 1),
+        ("UAVEndpoint-v0", EndpointVectorEnv, EndpointEnv, 4),
+    ],
 )
 def test_make_vec_returns_the_native_vector_env(
     env_id: str, vector_type: type, single_type: type, obs_dim: int
 ) -> None:
-    params = PositionParams(speed=150.0) if obs_dim == 3 else AttitudeParams(speed=150.0)
+    params = vector_type.params_type(speed=150.0)
     env = gym.make_vec(env_id, num_envs=7, params=params)
     assert type(env) is vector_type and env.num_envs == 7
     assert env.unwrapped.params is params
@@ -244,7 +251,10 @@ def test_time_limit_truncates_and_never_terminates() -> None:
         np.testing.assert_array_equal(info["_final_obs"], truncated)
 
 
-@pytest.mark.parametrize("env_type,params_type", [(PositionEnv, PositionParams), (AttitudeEnv, AttitudeParams)])
+@pytest.mark.parametrize(
+    "env_type,params_type",
+    [(PositionEnv, PositionParams), (AttitudeEnv, AttitudeParams), (EndpointEnv, EndpointParams)],
+)
 def test_single_env_refuses_to_step_an_ended_episode(env_type: type, params_type: type) -> None:
     """As a gymnasium.Env: once an episode terminated or was truncated, step() needs a reset() first."""
     env = env_type(params_type(max_steps=3))
@@ -357,7 +367,7 @@ def _rollout(env: Any, seed: int, steps: int, actions_seed: int = 0) -> list[np.
     return out
 
 
-@pytest.mark.parametrize("vector_type", [PositionVectorEnv, AttitudeVectorEnv])
+@pytest.mark.parametrize("vector_type", [PositionVectorEnv, AttitudeVectorEnv, EndpointVectorEnv])
 def test_same_seed_same_episodes(vector_type: type) -> None:
     # 8 envs, max_steps 20: the 60 steps cross three autoresets, whose starts come from the env's generator
     params = vector_type.params_type(max_steps=20)
@@ -370,7 +380,8 @@ def test_same_seed_same_episodes(vector_type: type) -> None:
 
 
 @pytest.mark.parametrize(
-    ("vector_type", "single_type"), [(PositionVectorEnv, PositionEnv), (AttitudeVectorEnv, AttitudeEnv)]
+    ("vector_type", "single_type"),
+    [(PositionVectorEnv, PositionEnv), (AttitudeVectorEnv, AttitudeEnv), (EndpointVectorEnv, EndpointEnv)],
 )
 def test_vector_env_agrees_with_single_envs(vector_type: type, single_type: type) -> None:
     params = vector_type.params_type(max_steps=30)
@@ -506,7 +517,7 @@ def test_paper_turn_model_never_turns_in_the_env() -> None:
 
 
 @pytest.mark.parametrize("turn_model", [TurnModel.COORDINATED, TurnModel.PAPER])
-@pytest.mark.parametrize("vector_type", [PositionVectorEnv, AttitudeVectorEnv])
+@pytest.mark.parametrize("vector_type", [PositionVectorEnv, AttitudeVectorEnv, EndpointVectorEnv])
 def test_random_rollouts_stay_in_the_observation_space(vector_type: type, turn_model: TurnModel) -> None:
     params = vector_type.params_type(turn_model=turn_model, max_steps=150)
     env = vector_type(64, params)
@@ -548,7 +559,7 @@ def test_vector_env_matches_the_per_aircraft_python_loop() -> None:
             break
 
 
-@pytest.mark.parametrize("env_id", ["UAVPosition-v0", "UAVAttitude-v0"])
+@pytest.mark.parametrize("env_id", ["UAVPosition-v0", "UAVAttitude-v0", "UAVEndpoint-v0"])
 def test_mirror_image_of_a_flight_is_a_flight(env_id: str) -> None:
     """``mirror_signs``: reflect the start (z about the target's z, psi -> -psi; target heading -> -target)
     and negate every action: each observation is the original's times the signs, each reward the same."""
@@ -569,6 +580,10 @@ def test_mirror_image_of_a_flight_is_a_flight(env_id: str) -> None:
         target = np.full((n, 2), 25_000.0)
         mirror[:, 5] = 2 * target[:, 1] - start[:, 5]
         targets = np.concatenate([target, target])
+    elif env_id == "UAVEndpoint-v0":  # the target heading is mirrored with the aircraft
+        target = np.stack([np.full(n, 25_000.0), np.full(n, 25_000.0), rng.uniform(-np.pi, np.pi, n)], 1)
+        mirror[:, 5] = 2 * target[:, 1] - start[:, 5]
+        targets = np.concatenate([target, target * np.array([1.0, 1.0, -1.0])])
     else:
         target = rng.uniform(-np.pi, np.pi, n)
         targets = np.concatenate([target, -target])

@@ -290,3 +290,19 @@ def test_endpoint_optimum_closed_forms_and_bounds() -> None:
     assert (ours >= attitude_min_time(target_heading - heading, SPEED, NA_MAX, TOL, G) - 1e-9).all()
     with pytest.raises(ValueError, match="tolerance must be a finite number >= 0"):
         endpoint_min_time(0.0, 0.0, 0.0, CX, CZ, 0.0, SPEED, NA_MAX, 500.0, -1.0, G)
+
+
+def test_endpoint_start_statistics_are_of_the_envs_own_starts(capsys: pytest.CaptureFixture[str]) -> None:
+    from ddpg_uav.envs import EndpointVectorEnv
+    from ddpg_uav.optimum import endpoint_start_statistics, main
+
+    stats = endpoint_start_statistics(60, 4, chunk=30, progress=False)
+    times = []
+    for first in (0, 30):
+        env = EndpointVectorEnv(30)
+        _, info = env.reset(seed=4 + first)
+        s, t, p = info["state"], info["target"], env.params
+        args = (p.speed, p.na_max, p.d_min, p.heading_tolerance, p.g)
+        times.append(endpoint_min_time(s[:, 3], s[:, 5], s[:, 2], t[:, 0], t[:, 1], t[:, 2], *args))
+    assert stats["max_s"] == float(np.concatenate(times).max()) and stats["time_limit_s"] == 80.0
+    assert main(["--starts", "20"]) == 0 and '"max_over_limit"' in capsys.readouterr().out

@@ -1,4 +1,5 @@
-"""The paper's two tasks as Gymnasium envs: ``UAVPosition-v0`` and ``UAVAttitude-v0``.
+"""The paper's two tasks and the endpoint task of its title as Gymnasium envs: ``UAVPosition-v0``,
+``UAVAttitude-v0`` and ``UAVEndpoint-v0``.
 
 Each task is one native NumPy vector env (``PositionVectorEnv``, ``AttitudeVectorEnv``: all N aircraft in
 one object, no per-aircraft Python loop, same-step autoreset) and a one-aircraft ``gymnasium.Env`` view
@@ -12,7 +13,16 @@ import gymnasium
 
 from ddpg_uav.envs.attitude import AttitudeEnv, AttitudeVectorEnv, attitude_success, heading_error
 from ddpg_uav.envs.base import UAVEnv, UAVVectorEnv, wrap_angle
-from ddpg_uav.envs.params import AttitudeParams, FlightParams, PositionParams, RewardForm, Turbulence, TurnModel
+from ddpg_uav.envs.endpoint import EndpointEnv, EndpointVectorEnv, endpoint_potential, endpoint_success
+from ddpg_uav.envs.params import (
+    AttitudeParams,
+    EndpointParams,
+    FlightParams,
+    PositionParams,
+    RewardForm,
+    Turbulence,
+    TurnModel,
+)
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv, distance_and_bearing, position_success
 from ddpg_uav.envs.rewards import attitude_reward, position_reward, potential_shaping, terminal_reward
 
@@ -26,12 +36,17 @@ __all__ = [
     "FlightParams",
     "PositionParams",
     "AttitudeParams",
+    "EndpointParams",
     "UAVVectorEnv",
     "UAVEnv",
     "PositionVectorEnv",
     "PositionEnv",
     "AttitudeVectorEnv",
     "AttitudeEnv",
+    "EndpointVectorEnv",
+    "EndpointEnv",
+    "endpoint_success",
+    "endpoint_potential",
     "wrap_angle",
     "distance_and_bearing",
     "position_success",
@@ -46,10 +61,15 @@ __all__ = [
 ENV_IDS: dict[str, tuple[str, str]] = {
     "UAVPosition-v0": ("ddpg_uav.envs.position:PositionEnv", "ddpg_uav.envs.position:PositionVectorEnv"),
     "UAVAttitude-v0": ("ddpg_uav.envs.attitude:AttitudeEnv", "ddpg_uav.envs.attitude:AttitudeVectorEnv"),
+    "UAVEndpoint-v0": ("ddpg_uav.envs.endpoint:EndpointEnv", "ddpg_uav.envs.endpoint:EndpointVectorEnv"),
 }
 """Gymnasium id -> (entry_point, vector_entry_point)."""
 
-VECTOR_ENVS: dict[str, type[UAVVectorEnv]] = {"position": PositionVectorEnv, "attitude": AttitudeVectorEnv}
+VECTOR_ENVS: dict[str, type[UAVVectorEnv]] = {
+    "position": PositionVectorEnv,
+    "attitude": AttitudeVectorEnv,
+    "endpoint": EndpointVectorEnv,
+}
 """Task name -> its native vector env class (which names its params type and mirror symmetry)."""
 
 

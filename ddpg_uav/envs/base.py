@@ -106,6 +106,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     params_type: ClassVar[type[FlightParams]]
     single_observation_space: spaces.Box
     error_key: ClassVar[str]  # info key of the task's error measure ("distance" | "heading_error")
+    extra_info_keys: ClassVar[tuple[str, ...]] = ()  # more per-aircraft info arrays, from _extra_info()
     target_shape: ClassVar[tuple[int, ...]]  # shape of one aircraft's target: (2,) or ()
     # Left-right mirror symmetry: the mirror image (through the vertical plane along the line of sight or
     # the target heading) of a transition (s, a, r, s', d) is (S*s, A*a, r, S*s', d) with these sign vectors
@@ -228,6 +229,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             "state": self._state.T.copy(),  # always a copy (for N = 1 the transpose is contiguous)
             "target": self._target_info(),
         }
+        if self.extra_info_keys:
+            info.update(self._extra_info())
         return obs, info
 
     def _apply_options(
@@ -258,6 +261,10 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
 
     def _parse_target(self, value: Any) -> FloatArray:
         raise NotImplementedError
+
+    def _extra_info(self) -> dict[str, FloatArray]:
+        """The :attr:`extra_info_keys` arrays of the aircraft as they are now (before any autoreset)."""
+        return {}
 
     def _target_info(self) -> np.ndarray:
         return self._target.copy()
@@ -405,6 +412,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             "state": self._state.T.copy(),  # always a copy (for N = 1 the transpose is contiguous)
             "target": self._target_info(),
         }
+        if self.extra_info_keys:
+            info.update(self._extra_info())
         out_obs = obs.copy()
         if done.any():
             self._end_episodes(obs, out_obs, phi, reward, success, terminated, truncated, done, outside)
@@ -605,6 +614,7 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
         return {
             "success": bool(info["success"][0]),
             key: float(info[key][0]),
+            **{extra: float(info[extra][0]) for extra in self._vec.extra_info_keys},
             "state": info["state"][0],
             "target": target if np.ndim(target) else float(target),
         }

@@ -20,7 +20,15 @@ from typing import Any, Optional
 
 from ddpg_uav.envs.turbulence import Turbulence, intensity
 
-__all__ = ["TurnModel", "RewardForm", "Turbulence", "FlightParams", "PositionParams", "AttitudeParams"]
+__all__ = [
+    "TurnModel",
+    "RewardForm",
+    "Turbulence",
+    "FlightParams",
+    "PositionParams",
+    "AttitudeParams",
+    "EndpointParams",
+]
 
 
 class TurnModel(str, Enum):
@@ -261,3 +269,38 @@ class AttitudeParams(FlightParams):
         if isinstance(tol, bool) or not isinstance(tol, Real) or not (0.0 < tol < math.pi):
             raise _fail("heading_tolerance", "in (0, pi) rad", tol)
         self.heading_tolerance = float(tol)
+
+
+@dataclass
+class EndpointParams(PositionParams):
+    """Endpoint task (the paper's title: sections 2.3 and Fig. 2 define X_TGT and psi_T together): fly into the
+    ring D_T <= d_min around a fixed point *on* a heading within ``heading_tolerance`` of psi_T.
+
+    Target at the arena centre, psi_T uniform in [-pi, pi); starts as the position task's (distance uniform in
+    [start_distance_min, start_distance_max], bearing and heading uniform). Entering the ring off heading does
+    not end the episode: the aircraft may turn inside it.
+    """
+
+    max_steps: int = 800
+    """Decisions per episode: 80 s, not the paper's 50, so that every start can be flown with margin: over 100k
+    sampled starts the longest optimal time (:func:`ddpg_uav.optimum.endpoint_min_time`) is under 0.8 of it
+    (docs/endpoint.md)."""
+    d_max: float = 16_000.0
+    """Observation scale and D_T^max of eq. (11) [m]: one episode's flight distance (800 x 0.1 s x 200 m/s)."""
+    heading_tolerance: float = math.radians(10.0)
+    """Entry heading tolerance [rad]: 10 deg, an approach corridor a guidance loop can hold; the attitude task's
+    3 deg inside a 500 m ring would ask for a heading to within 26 m of lateral drift per km. In (0, pi)."""
+    w_heading: float = 0.5
+    """Weight of eq. (13) in the shaping potential, in [0, 1] (see EndpointVectorEnv: it fades in near the ring)."""
+    heading_range: float = 3_000.0
+    """Distance [m] inside which the heading term of the potential counts, linearly from 0 at heading_range to
+    full at the target: far away the aircraft should point at the target, not along psi_T (about 3 turn radii)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        tol = self.heading_tolerance
+        if isinstance(tol, bool) or not isinstance(tol, Real) or not (0.0 < tol < math.pi):
+            raise _fail("heading_tolerance", "in (0, pi) rad", tol)
+        self.heading_tolerance = float(tol)
+        self.w_heading = _unit("w_heading", self.w_heading)
+        self.heading_range = _positive("heading_range", self.heading_range)

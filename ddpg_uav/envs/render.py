@@ -27,11 +27,11 @@ AIRCRAFT = Path([(0.0, 1.0), (-0.5, -0.6), (0.0, -0.3), (0.5, -0.6), (0.0, 1.0)]
 
 
 class TopDownRenderer:
-    """Frames (H, W, 3) uint8 of one aircraft; ``task`` is ``"position"`` or ``"attitude"``."""
+    """Frames (H, W, 3) uint8 of one aircraft; ``task`` is ``"position"``, ``"attitude"`` or ``"endpoint"``."""
 
     def __init__(self, task: str, params: Any, pixels: int = FRAME_PIXELS) -> None:
-        if task not in ("position", "attitude"):
-            raise ValueError(f"task must be 'position' or 'attitude', got {task!r}")
+        if task not in ("position", "attitude", "endpoint"):
+            raise ValueError(f"task must be 'position', 'attitude' or 'endpoint', got {task!r}")
         self.task, self.params = task, params
         self.fig = Figure(figsize=(pixels / 100, pixels / 100), dpi=100)
         self.canvas = FigureCanvasAgg(self.fig)
@@ -54,12 +54,18 @@ class TopDownRenderer:
         for artist in self._target_artists:
             artist.remove()
         p, km = self.params, 1e-3
-        if self.task == "position":
+        if self.task in ("position", "endpoint"):
             tx, tz = float(target[0]), float(target[1])
             self._target_artists = [
                 self.ax.add_patch(Circle((tz * km, tx * km), p.d_min * km, fill=False, color="tab:red", lw=1)),
                 self.ax.plot([tz * km], [tx * km], "x", color="tab:red", ms=8)[0],
             ]
+            if self.task == "endpoint":  # the entry heading psi_T, drawn through the ring
+                psi_t, reach = float(target[2]), 2.0 * p.d_min * km
+                start_xy = (tz * km + reach * math.sin(psi_t), tx * km - reach * math.cos(psi_t))
+                tip = (tz * km - reach * math.sin(psi_t), tx * km + reach * math.cos(psi_t))
+                arrowprops = {"arrowstyle": "->", "color": "tab:red", "lw": 1.5}
+                self._target_artists.append(self.ax.annotate("", xy=tip, xytext=start_xy, arrowprops=arrowprops))
             half = max(POSITION_MARGIN * math.hypot(start[0] - tx, start[1] - tz), 2.0 * p.d_min)
             self.ax.set_xlim((tz - half) * km, (tz + half) * km)
             self.ax.set_ylim((tx - half) * km, (tx + half) * km)

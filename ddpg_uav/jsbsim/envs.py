@@ -24,10 +24,17 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
-from ddpg_uav.envs import AttitudeVectorEnv, PositionVectorEnv, Turbulence, UAVVectorEnv
+from ddpg_uav.envs import AttitudeVectorEnv, EndpointVectorEnv, PositionVectorEnv, Turbulence, UAVVectorEnv
 from ddpg_uav.jsbsim.aircraft import JSBSimAircraft
 
-__all__ = ["JSBSimFlight", "JSBSimPositionEnv", "JSBSimAttitudeEnv", "JSBSIM_ENVS", "DEVIATION_KEYS"]
+__all__ = [
+    "JSBSimFlight",
+    "JSBSimPositionEnv",
+    "JSBSimAttitudeEnv",
+    "JSBSimEndpointEnv",
+    "JSBSIM_ENVS",
+    "DEVIATION_KEYS",
+]
 
 FloatArray = npt.NDArray[np.float64]
 DEVIATION_KEYS = ("altitude_error_mean", "altitude_error_max", "speed_error_mean", "speed_error_max")
@@ -128,5 +135,13 @@ class JSBSimAttitudeEnv(JSBSimFlight, AttitudeVectorEnv):
     """The attitude task (``UAVAttitude-v0``) flown on JSBSim."""
 
 
-JSBSIM_ENVS: dict[str, type[JSBSimFlight]] = {"position": JSBSimPositionEnv, "attitude": JSBSimAttitudeEnv}
+class JSBSimEndpointEnv(JSBSimFlight, EndpointVectorEnv):
+    """The endpoint task (``UAVEndpoint-v0``) flown on JSBSim."""
+
+
+JSBSIM_ENVS: dict[str, type[JSBSimFlight]] = {
+    "position": JSBSimPositionEnv,
+    "attitude": JSBSimAttitudeEnv,
+    "endpoint": JSBSimEndpointEnv,
+}
 """Task name -> its vector env on JSBSim."""
