@@ -21,7 +21,7 @@ from typing import Final, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["WORDS", "DubinsPath", "dubins_words", "shortest_dubins", "dubins_path_end"]
+__all__ = ["WORDS", "DubinsPath", "dubins_words", "shortest_dubins", "dubins_path_end", "dubins_path_points"]
 
 FloatArray = npt.NDArray[np.float64]
 _TWO_PI: Final[float] = 2.0 * math.pi
@@ -150,3 +150,15 @@ def dubins_path_end(start: npt.ArrayLike, word: str, segments: npt.ArrayLike, ra
         big_y = big_y - side * r * (np.cos(end) - np.cos(theta))
         theta = end
     return np.stack([big_x, -big_y, np.mod(theta + math.pi, _TWO_PI) - math.pi], axis=1)
+
+
+def dubins_path_points(
+    start: npt.ArrayLike, word: str, segments: npt.ArrayLike, radius: float, samples: int = 200
+) -> FloatArray:
+    """(samples, 3) poses evenly spaced along one Dubins path (``start`` (3,), ``segments`` (3,) in units of
+    R), from the start to the end: for drawing the path."""
+    seg = np.asarray(segments, dtype=np.float64).reshape(3)
+    along = np.linspace(0.0, float(seg.sum()), int(samples))
+    before = np.concatenate([[0.0], np.cumsum(seg)[:-1]])
+    partial = np.clip(along[:, None] - before[None, :], 0.0, seg[None, :])  # each segment flown so far
+    return dubins_path_end(np.broadcast_to(_poses("start", start), (len(along), 3)), word, partial, radius)

@@ -16,9 +16,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from ddpg_uav.dubins import WORDS, dubins_path_points, shortest_dubins  # noqa: E402
 from ddpg_uav.envs import wrap_angle  # noqa: E402
 from ddpg_uav.envs.params import PositionParams  # noqa: E402
 from ddpg_uav.envs.rewards import attitude_reward, position_reward  # noqa: E402
+from ddpg_uav.optimum import endpoint_entry  # noqa: E402
 from ddpg_uav.trajectory import Trajectory  # noqa: E402
 
 STATE_X, STATE_Z, STATE_PSI = 3, 5, 2
@@ -108,12 +110,32 @@ def attitude_figure(trajectories: Sequence[Trajectory]) -> Figure:
     return fig
 
 
-def endpoint_figure(trajectories: Sequence[Trajectory], params: PositionParams) -> Figure:
+def endpoint_figure(trajectories: Sequence[Trajectory], params: Any) -> Figure:
     """Fig. 8 layout for the endpoint task: the position figure, with the target heading psi_T drawn through the
-    ring (blue) and each episode's final heading error in its title."""
+    ring (blue), the optimal (Dubins) path from each start dashed (:func:`ddpg_uav.optimum.endpoint_entry`),
+    and each episode's final heading error in its title."""
     fig = position_figure(trajectories, params)
+    radius = params.speed**2 / (params.g * params.na_max)
     for traj, top in zip(trajectories, fig.axes[: len(trajectories)]):  # the top row comes first
         tx, tz, psi_t = (float(v) for v in traj.target[:3])
+        s0 = traj.states[0]
+        _, entry = endpoint_entry(
+            s0[STATE_X],
+            s0[STATE_Z],
+            s0[STATE_PSI],
+            tx,
+            tz,
+            psi_t,
+            params.speed,
+            params.na_max,
+            params.d_min,
+            params.heading_tolerance,
+            params.g,
+        )
+        start = np.array([s0[STATE_X], s0[STATE_Z], s0[STATE_PSI]])
+        best = shortest_dubins(start, entry.reshape(1, 3), radius)
+        path = dubins_path_points(start, WORDS[int(best.word[0])], best.segments[0], radius)
+        top.plot(path[:, 1] / 1e3, path[:, 0] / 1e3, "k--", lw=1.0, label="optimal path")
         reach = 2.0 * params.d_min / 1e3
         dz, dx = -reach * np.sin(psi_t), reach * np.cos(psi_t)  # psi_c along (dx, dz) = (cos, -sin)
         top.annotate(
@@ -121,10 +143,12 @@ def endpoint_figure(trajectories: Sequence[Trajectory], params: PositionParams) 
             xy=(tz / 1e3 + dz, tx / 1e3 + dx),
             xytext=(tz / 1e3 - dz, tx / 1e3 - dx),
             arrowprops={"arrowstyle": "->", "color": "tab:blue", "lw": 1.5},
+            annotation_clip=False,  # drawn even where its tip leaves the view
         )
         error = float(np.degrees(wrap_angle(psi_t - traj.states[-1, STATE_PSI])))
         top.set_title(f"{top.get_title()}, heading error {error:+.1f} deg", fontsize=8)
-    fig.suptitle("Endpoint task: test episodes, a = mu(s) (eq. 25); blue arrow: target heading")
+    fig.axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle("Endpoint task: test episodes, a = mu(s) (eq. 25); blue arrow: target heading; dashed: optimal path")
     return fig
 
 

@@ -137,3 +137,17 @@ def test_bad_input_is_refused() -> None:
         shortest_dubins([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0)
     with pytest.raises(ValueError, match="word must be three letters"):
         dubins_path_end([0.0, 0.0, 0.0], "LSX", [[1.0, 1.0, 1.0]], R)
+
+
+def test_path_points_run_from_the_start_to_the_end_at_even_spacing() -> None:
+    from ddpg_uav.dubins import dubins_path_points
+
+    start, goal = _random_pairs(5, 3)
+    best = shortest_dubins(start, goal, R)
+    for i in range(5):
+        points = dubins_path_points(start[i], WORDS[best.word[i]], best.segments[i], R, samples=400)
+        np.testing.assert_allclose(points[0, :2], start[i, :2], atol=1e-9)
+        np.testing.assert_allclose(points[-1, :2], goal[i, :2], atol=1e-6)
+        steps = np.hypot(*np.diff(points[:, :2], axis=0).T)
+        spacing = best.length[i] / 399
+        assert np.all(steps <= spacing + 1e-6) and steps.sum() == pytest.approx(best.length[i], rel=1e-4)

@@ -65,7 +65,8 @@ class TopDownRenderer:
                 start_xy = (tz * km + reach * math.sin(psi_t), tx * km - reach * math.cos(psi_t))
                 tip = (tz * km - reach * math.sin(psi_t), tx * km + reach * math.cos(psi_t))
                 arrowprops = {"arrowstyle": "->", "color": "tab:red", "lw": 1.5}
-                self._target_artists.append(self.ax.annotate("", xy=tip, xytext=start_xy, arrowprops=arrowprops))
+                arrow = self.ax.annotate("", xy=tip, xytext=start_xy, arrowprops=arrowprops, annotation_clip=False)
+                self._target_artists.append(arrow)
             half = max(POSITION_MARGIN * math.hypot(start[0] - tx, start[1] - tz), 2.0 * p.d_min)
             self.ax.set_xlim((tz - half) * km, (tz + half) * km)
             self.ax.set_ylim((tx - half) * km, (tx + half) * km)
