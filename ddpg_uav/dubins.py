@@ -21,7 +21,15 @@ from typing import Final, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["WORDS", "DubinsPath", "dubins_words", "shortest_dubins", "dubins_path_end", "dubins_path_points"]
+__all__ = [
+    "WORDS",
+    "DubinsPath",
+    "dubins_words",
+    "shortest_dubins",
+    "dubins_path_end",
+    "dubins_path_points",
+    "dubins_actions",
+]
 
 FloatArray = npt.NDArray[np.float64]
 _TWO_PI: Final[float] = 2.0 * math.pi
@@ -162,3 +170,20 @@ def dubins_path_points(
     before = np.concatenate([[0.0], np.cumsum(seg)[:-1]])
     partial = np.clip(along[:, None] - before[None, :], 0.0, seg[None, :])  # each segment flown so far
     return dubins_path_end(np.broadcast_to(_poses("start", start), (len(along), 3)), word, partial, radius)
+
+
+def dubins_actions(
+    segments: npt.ArrayLike, word: str, radius: float, speed: float, dt: float, decisions: int
+) -> FloatArray:
+    """(decisions,) env actions a = N_a / na_max that fly one Dubins path at decision cycle ``dt`` [s]: each
+    decision's a is the time-weighted mean of the turns it spans (L: -1, a left turn; R: +1; S: 0), so every
+    heading change is exact and a corner is cut by at most one decision's fraction. After the path: 0."""
+    if len(word) != 3 or set(word) - {"L", "R", "S"}:
+        raise ValueError(f"word must be three letters of L, R, S, got {word!r}")
+    durations = np.asarray(segments, dtype=np.float64).reshape(3) * _radius(radius) / float(speed)
+    turns = np.array([{"L": -1.0, "R": 1.0, "S": 0.0}[c] for c in word])
+    edges = np.concatenate([[0.0], np.cumsum(durations)])
+    lo = np.arange(int(decisions))[:, None] * dt
+    overlap = np.clip(np.minimum(edges[None, 1:], lo + dt) - np.maximum(edges[None, :-1], lo), 0.0, None)
+    out: FloatArray = overlap @ turns / dt
+    return out

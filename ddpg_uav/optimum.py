@@ -41,6 +41,8 @@ __all__ = [
     "attitude_min_time",
     "endpoint_entry",
     "endpoint_min_time",
+    "endpoint_start_statistics",
+    "dubins_follower",
     "max_turn_rate",
     "position_min_time",
     "turn_radius",
@@ -601,18 +603,68 @@ def endpoint_start_statistics(starts: int, seed: int, chunk: int = 10_000, progr
     }
 
 
+def dubins_follower(
+    episodes: int, seed: int, inside: float = 20.0, heading_inside: float = math.radians(1.0)
+) -> dict[str, float]:
+    """The check of the endpoint metric: from ``reset(seed=seed)``'s ``episodes`` starts of ``UAVEndpoint-v0``,
+    fly the optimum's own path (the Dubins path to :func:`endpoint_entry`'s entry pose for a set ``inside`` m
+    inside the ring and ``heading_inside`` rad inside the heading window: the continuous optimum can graze the
+    rim on the window's edge, an instant 0.1 s decisions step over) with the env's actions and dt; success rate
+    and flown time over the (nominal) optimum, which must not fall below 1."""
+    from ddpg_uav.dubins import WORDS, dubins_actions, shortest_dubins
+    from ddpg_uav.envs.endpoint import EndpointVectorEnv
+
+    env = EndpointVectorEnv(episodes)
+    p = env.params
+    _, info = env.reset(seed=seed)
+    s, t = info["state"], info["target"]
+    where = (s[:, 3], s[:, 5], s[:, 2], t[:, 0], t[:, 1], t[:, 2], p.speed, p.na_max)
+    best = endpoint_entry(*where, p.d_min, p.heading_tolerance, p.g)[0]
+    _, entry = endpoint_entry(*where, max(p.d_min - inside, 0.0), max(p.heading_tolerance - heading_inside, 0.0), p.g)
+    radius = turn_radius(p.speed, p.na_max, p.g)
+    path = shortest_dubins(s[:, [3, 5, 2]], entry, radius)
+    plan = np.stack(
+        [
+            dubins_actions(path.segments[i], WORDS[path.word[i]], radius, p.speed, p.dt, p.max_steps)
+            for i in range(episodes)
+        ]
+    )
+    steps, success = np.zeros(episodes, dtype=np.int64), np.zeros(episodes, dtype=bool)
+    for k in range(p.max_steps):
+        _, _, terminated, truncated, info = env.step(plan[:, k : k + 1])
+        ended = (terminated | truncated) & (steps == 0)
+        success[ended], steps[ended] = info["success"][ended], k + 1
+        if (steps > 0).all():
+            break
+    with np.errstate(divide="ignore"):
+        ratio = (steps * p.dt / best)[success & (best > 0)]
+    return {
+        "episodes": float(episodes),
+        "success_rate": float(success.mean()),
+        "time_ratio_mean": float(ratio.mean()),
+        "time_ratio_median": float(np.median(ratio)),
+        "time_ratio_min": float(ratio.min()),
+        "time_ratio_max": float(ratio.max()),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``python -m ddpg_uav.optimum [--starts N] [--seed S]``: the endpoint task's optimal times over its starts."""
+    """``python -m ddpg_uav.optimum [--starts N] [--seed S] [--follower]``: the endpoint task's optimal times over
+    its starts, or (``--follower``) the optimum's own path flown from ``--starts`` starts (the check of the metric)."""
     import argparse
     import json
 
     parser = argparse.ArgumentParser(prog="python -m ddpg_uav.optimum", description=main.__doc__)
     parser.add_argument("--starts", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--follower", action="store_true", help="fly the optimal Dubins paths in the env")
     args = parser.parse_args(argv)
     if args.starts < 1:
         parser.error("--starts must be >= 1")
-    print(json.dumps(endpoint_start_statistics(args.starts, args.seed), indent=2))
+    if args.follower:
+        print(json.dumps(dubins_follower(args.starts, args.seed), indent=2))
+    else:
+        print(json.dumps(endpoint_start_statistics(args.starts, args.seed), indent=2))
     return 0
 
 

@@ -131,29 +131,13 @@ def test_the_task_object_measures_against_the_endpoint_optimum() -> None:
     assert "Endpoint task" in fig.texts[0].get_text() and "heading error" in fig.axes[0].get_title()
 
 
-def _dubins_commands(segments: np.ndarray, word: str, p: EndpointParams, decisions: int) -> np.ndarray:
-    """Per-decision actions that fly a Dubins path (t, p, q in units of R) at the env's dt: each decision's a is
-    the time-weighted mean of the segment turns it spans (L: a = -1, R: a = +1, S: 0), so every heading change is
-    exact and a corner is cut by at most a decision's fraction."""
-    radius, speed = p.speed**2 / (p.g * p.na_max), p.speed
-    durations = segments * radius / speed  # arc angle * R / v, straight length (in R) * R / v
-    turns = np.array([{"L": -1.0, "R": 1.0, "S": 0.0}[c] for c in word])
-    edges = np.concatenate([[0.0], np.cumsum(durations)])
-    actions = np.zeros(decisions)
-    for k in range(decisions):
-        lo, hi = k * p.dt, (k + 1) * p.dt
-        overlap = np.clip(np.minimum(edges[1:], hi) - np.maximum(edges[:-1], lo), 0.0, None)
-        actions[k] = float(overlap @ turns) / p.dt
-    return actions
-
-
 def test_flying_the_optimal_dubins_path_succeeds_at_the_optimum() -> None:
     """The check of the metric: the optimum's own path, flown in the env with the same actions and dt, ends the
     episode never before the optimal time and within a decision of it. The path aims 20 m inside the ring and
     1 deg inside the heading window: the continuous optimum often grazes the rim on the window's edge, an
     instant the 0.1 s decisions can step over."""
-    from ddpg_uav.dubins import WORDS, shortest_dubins
-    from ddpg_uav.optimum import endpoint_entry
+    from ddpg_uav.dubins import WORDS, dubins_actions, shortest_dubins
+    from ddpg_uav.optimum import dubins_follower, endpoint_entry
 
     p = EndpointParams()
     n = 40
@@ -165,7 +149,10 @@ def test_flying_the_optimal_dubins_path_succeeds_at_the_optimum() -> None:
     aimed, entry = endpoint_entry(*where, p.d_min - 20.0, p.heading_tolerance - math.radians(1.0), p.g)
     path = shortest_dubins(s[:, [3, 5, 2]], entry, p.speed**2 / (p.g * p.na_max))
     np.testing.assert_allclose(path.length / p.speed, aimed, rtol=1e-9)
-    plan = np.stack([_dubins_commands(path.segments[i], WORDS[path.word[i]], p, p.max_steps) for i in range(n)])
+    radius = p.speed**2 / (p.g * p.na_max)
+    plan = np.stack(
+        [dubins_actions(path.segments[i], WORDS[path.word[i]], radius, p.speed, p.dt, p.max_steps) for i in range(n)]
+    )
     ended = np.zeros(n, dtype=int)
     for k in range(p.max_steps):
         _, _, terminated, truncated, info = env.step(plan[:, k : k + 1])
@@ -178,3 +165,5 @@ def test_flying_the_optimal_dubins_path_succeeds_at_the_optimum() -> None:
     assert (ended > 0).all() and (flown >= best - 1e-9).all()  # never faster than the optimum
     assert (flown <= aimed + p.dt + 1e-6).all()  # the aimed path's time, up to the decision grid
     assert float(np.mean(flown / best)) < 1.01
+    check = dubins_follower(n, 17)  # the command line's figure (python -m ddpg_uav.optimum --follower)
+    assert check["success_rate"] == 1.0 and check["time_ratio_mean"] == pytest.approx(float(np.mean(flown / best)))
