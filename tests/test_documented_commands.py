@@ -56,7 +56,7 @@ TRAIN_BUDGET = [
     "eval.episodes=50",
     "eval.num_envs=50",
 ]
-EVAL_BUDGET = ["eval.episodes=50", "eval.num_envs=50"]
+EVAL_BUDGET = ["eval.episodes=50", "eval.num_envs=50", "eval.figure_episodes=1"]  # one replay / video is checked
 JSBSIM_BUDGET = ["eval.episodes=3", "eval.num_envs=3", "eval.jsbsim_envs=3", "eval.figure_episodes=2"]
 REPRODUCE_BUDGET = [
     "--tasks",

@@ -4,8 +4,6 @@ starts as the point mass, only each aircraft's first episode flown, still air on
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +11,13 @@ import pytest
 
 pytest.importorskip("jsbsim")
 
-from ddpg_uav.config import ConfigError, PositionTaskConfig  # noqa: E402
+from hydra import compose, initialize_config_dir  # noqa: E402
+from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from omegaconf import open_dict  # noqa: E402
+
+from ddpg_uav.config import CONFIG_DIR, ConfigError, PositionTaskConfig, register_configs  # noqa: E402
 from ddpg_uav.envs import PositionVectorEnv  # noqa: E402
-from ddpg_uav.evaluate import check_aircraft  # noqa: E402
+from ddpg_uav.evaluate import check_aircraft, evaluate  # noqa: E402
 from ddpg_uav.evaluation import run_episodes, summarize  # noqa: E402
 from ddpg_uav.jsbsim.envs import JSBSimAttitudeEnv, JSBSimPositionEnv  # noqa: E402
 from ddpg_uav.policy import load_policy  # noqa: E402
@@ -91,14 +93,27 @@ def test_run_episodes_flies_the_given_starts_whatever_the_seed_and_chunking() ->
         run_episodes(policy, task, 12, 7, starts=(whole.start_states[:3], whole.targets[:3]))
 
 
-def test_evaluate_on_jsbsim_reports_both_flight_models_on_the_same_starts(tmp_path: Path) -> None:
+def _evaluate(*overrides: str) -> dict:
+    """``python -m ddpg_uav.evaluate <overrides>`` in this process (the Hydra config and overrides it would see)."""
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(config_name="evaluate", overrides=list(overrides), return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    with open_dict(cfg):
+        del cfg["hydra"]
+    return evaluate(cfg)
+
+
+def test_evaluate_on_jsbsim_reports_both_flight_models_on_the_same_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "jsb"
     budget = ["eval.episodes=3", "eval.num_envs=3", "eval.jsbsim_envs=2", "eval.figure_episodes=2"]
-    cmd = [sys.executable, "-m", "ddpg_uav.evaluate", "task=position", "eval.flight_model=jsbsim", *budget]
-    proc = subprocess.run([*cmd, f"eval.out_dir={out}"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "jsbsim: 2/3 episodes flown" in proc.stdout and "jsbsim: 3/3 episodes flown" in proc.stdout
-    metrics = json.loads((out / "metrics.json").read_text())
+    asked = ["task=position", "eval.flight_model=jsbsim", *budget]
+    metrics = _evaluate(*asked, f"eval.out_dir={out}")
+    printed = capsys.readouterr().out
+    assert "jsbsim: 2/3 episodes flown" in printed and "jsbsim: 3/3 episodes flown" in printed
+    assert metrics == json.loads((out / "metrics.json").read_text())
     assert (metrics["flight_model"], metrics["aircraft"]) == ("jsbsim", "f16")
     task = Task.from_config(PositionTaskConfig())
     plain = run_episodes(load_policy("position"), task, 3, metrics["seed"], num_envs=3, record=0)
@@ -107,8 +122,9 @@ def test_evaluate_on_jsbsim_reports_both_flight_models_on_the_same_starts(tmp_pa
     assert metrics["point_mass"]["time_ratio_mean"] == reference["time_ratio_mean"]
     assert 0 <= metrics["flight_quality"]["altitude_error_mean_m"] <= metrics["flight_quality"]["altitude_error_max_m"]
     assert (out / "flight_models.png").stat().st_size > 10_000
-    refused = subprocess.run([*cmd, "task.wind_speed=5"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    assert refused.returncode == 2 and "flies in still air" in refused.stderr and "Traceback" not in refused.stderr
+    with pytest.raises(ConfigError, match="flies in still air"):
+        _evaluate(*asked, "task.wind_speed=5", f"eval.out_dir={tmp_path / 'refused'}")
+    assert not (tmp_path / "refused").exists()
 
 
 def test_an_aircraft_that_cannot_fly_the_task_is_refused_in_one_line() -> None:

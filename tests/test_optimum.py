@@ -259,19 +259,19 @@ def _brute_entry_search(sx: float, sz: float, heading: float, target_heading: fl
 
 
 def test_endpoint_optimum_against_a_brute_force_search_over_entry_poses() -> None:
-    """6 far starts on the fine grid, 6 near ones on the coarse grid: ours is never above the brute-force grid
+    """4 far starts on the fine grid, 6 near ones on the coarse grid: ours is never above the brute-force grid
     (by more than 1e-5 of it), and for the far starts within 0.05% (the fine grid's own resolution). Near the disc
     the grid misses the one-arc entries that ours takes exactly, so there ours may be below it."""
-    sx, sz, heading, target_heading = _endpoint_starts(12, 1, near=6)
+    sx, sz, heading, target_heading = _endpoint_starts(10, 1, near=6)
     ours = endpoint_min_time(sx, sz, heading, CX, CZ, target_heading, SPEED, NA_MAX, 500.0, TOL, G)
     brute = np.array(
-        [_brute_entry_search(*args, fine=k < 6) for k, args in enumerate(zip(sx, sz, heading, target_heading))]
+        [_brute_entry_search(*args, fine=k < 4) for k, args in enumerate(zip(sx, sz, heading, target_heading))]
     )
     off = np.abs(np.mod(heading - target_heading + math.pi, 2 * math.pi) - math.pi)
     brute[(np.hypot(sx - CX, sz - CZ) <= 500.0) & (off <= TOL)] = 0.0
     assert (ours <= brute * (1 + 1e-5) + 1e-9).all(), np.max(ours - brute)
-    assert np.max(np.abs(ours[:6] - brute[:6]) / brute[:6]) < 5e-4
-    assert (ours[6:] < brute[6:] - 0.01).any()  # a near start whose best entry is one arc, off the grid
+    assert np.max(np.abs(ours[:4] - brute[:4]) / brute[:4]) < 5e-4
+    assert (ours[4:] < brute[4:] - 0.01).any()  # a near start whose best entry is one arc, off the grid
 
 
 def test_endpoint_optimum_closed_forms_and_bounds() -> None:

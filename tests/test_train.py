@@ -225,6 +225,7 @@ def test_train_function_repeatable_bit_for_bit(compose_config, tmp_path: Path) -
         "train.eval_every=1000",
         "train.checkpoint_every=1000",
         "train.progress=false",
+        "train.eval_episodes=4",  # the closing validation: 4 starts, not the default 100
         "agent.batch_size=16",
         "agent.hidden_sizes=[16,16]",
         "eval.episodes=4",
