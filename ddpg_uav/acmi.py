@@ -108,9 +108,9 @@ def acmi_text(
 
 def _target_line(trajectory: Trajectory, task: str, s: np.ndarray, origin: GeoOrigin, altitude: float) -> str:
     target = np.asarray(trajectory.target, dtype=np.float64).reshape(-1)
-    if task == "position":
+    if task in ("position", "endpoint"):
         lat, lon = local_to_geo(target[0:1], target[1:2], origin)
-        name = "Target"
+        name = "Target" if task == "position" else f"Target entry heading {math.degrees(-target[2]) % 360.0:.0f} deg"
     else:  # attitude: a marker ahead of the start on the target heading psi_T
         psi_t = float(target[0])
         north = s[0, 3] + HEADING_MARKER_DISTANCE * math.cos(psi_t)
@@ -124,15 +124,15 @@ def _target_line(trajectory: Trajectory, task: str, s: np.ndarray, origin: GeoOr
 def write_acmi_files(
     out_dir: Path, trajectories: list[Trajectory], task: str, params: Any, label: str, origin: GeoOrigin = ORIGIN
 ) -> list[Path]:
-    """``<out_dir>/acmi/episode_<k>.acmi`` for each recorded episode; the position task's target carries the
-    success ring ``d_min`` as its Radius."""
+    """``<out_dir>/acmi/episode_<k>.acmi`` for each recorded episode; the position and endpoint tasks' target
+    carries the success ring ``d_min`` as its Radius (the endpoint task's name gives its entry heading)."""
     acmi_dir = out_dir / "acmi"
     acmi_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for k, trajectory in enumerate(trajectories):
         outcome = "success" if trajectory.success else "no success"
         title = f"{label}: {task} episode {k} ({outcome})"
-        ring = float(params.d_min) if task == "position" else None
+        ring = float(params.d_min) if task in ("position", "endpoint") else None
         text = acmi_text(trajectory, task, float(params.na_max), title, ring, origin)
         path = acmi_dir / f"episode_{k}.acmi"
         path.write_text(text)

@@ -43,7 +43,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import ConfigError, ExportConfig, register_configs, task_name
-from ddpg_uav.envs.params import AttitudeParams, PositionParams
+from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
 from ddpg_uav.evaluate import checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.policy import Policy, load_policy
 from ddpg_uav.tasks import Task
@@ -66,8 +66,16 @@ class InputField:
 def input_fields(task: Task, obs_dim: int) -> list[InputField]:
     """The inputs of ``task``'s policy in order, with their units and the divisor the env normalises them by
     (the position observation D_T / d_max, delta_psi_T / pi, abs(N_a) / na_max; the attitude one
-    delta_psi_c / pi; a generic env's observation as it is)."""
+    delta_psi_c / pi; the endpoint one D_T / d_max, delta_psi_T / pi, delta_psi_c / pi, abs(N_a) / na_max; a
+    generic env's observation as it is)."""
     p = task.params
+    if isinstance(p, EndpointParams):  # before PositionParams, which it extends
+        return [
+            InputField("distance_to_target", "D_T", "m", float(p.d_max)),
+            InputField("bearing_to_target", "delta_psi_T (eq. 7; > 0: target to the left)", "rad", math.pi),
+            InputField("heading_error", "delta_psi_c = wrap(psi_T - psi_c) (eq. 9; > 0: turn left)", "rad", math.pi),
+            InputField("overload_magnitude", "abs(N_a)", "g", float(p.na_max)),
+        ]
     if isinstance(p, PositionParams):
         return [
             InputField("distance_to_target", "D_T", "m", float(p.d_max)),

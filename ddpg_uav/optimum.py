@@ -394,7 +394,10 @@ def _single_segment_lengths(
     for side in (1.0, -1.0):  # left: psi_c grows
         # arc angles that put the heading in [psi_T - tol, psi_T + tol]: from the window's near edge on
         lo = np.mod(side * (psi_t[idx] - psi[idx]) - tolerance, _TWO_PI)
-        phi = lo[:, None] + 2.0 * tolerance * fraction[None, :]
+        # a heading already in the window wraps it past 2 pi: its short arcs [0, lo + 2 tol - 2 pi] come first
+        wrapped = lo + 2.0 * tolerance - _TWO_PI
+        short = np.where(wrapped[:, None] > 0, wrapped[:, None] * fraction[None, :], lo[:, None])  # else: repeats lo
+        phi = np.concatenate([short, lo[:, None] + 2.0 * tolerance * fraction[None, :]], 1)
         heading = psi[idx, None] + side * phi
         # the circle's centre is to the left (side +1) or right; x north, z east, forward (cos, -sin)
         cx = x[idx, None] - side * radius * np.sin(psi[idx, None])

@@ -176,7 +176,7 @@ def flight_model_figure(
         for traj, style, name in ((ref, "k--", "point mass"), (ours, "r-", label)):
             top.plot(traj.states[:, STATE_Z] / 1e3, traj.states[:, STATE_X] / 1e3, style, lw=1.3, label=name)
         top.plot(ours.states[0, STATE_Z] / 1e3, ours.states[0, STATE_X] / 1e3, "o", color="red", label="start")
-        if task == "position":
+        if task in ("position", "endpoint"):
             tz, tx = ours.target[1] / 1e3, ours.target[0] / 1e3
             top.add_patch(plt.Circle((tz, tx), params.d_min / 1e3, fill=False, ls=":", color="k", label="ring"))
             top.plot(tz, tx, "k+")

@@ -134,3 +134,21 @@ def test_a_replay_of_a_generic_env_is_refused_in_one_line(tmp_path: Path, compos
     result = _evaluate("eval.acmi=true", f"eval.run={tmp_path / 'run'}", cwd=tmp_path)
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert "eval.acmi=true needs a UAV task" in result.stderr
+
+
+def test_an_endpoint_replay_marks_the_target_point_its_ring_and_entry_heading(tmp_path: Path) -> None:
+    from ddpg_uav.acmi import write_acmi_files
+    from ddpg_uav.baselines import make_baseline
+    from ddpg_uav.config import EndpointTaskConfig
+
+    task = Task.from_config(EndpointTaskConfig())
+    pursuit = make_baseline("pure_pursuit", "endpoint", task.params)
+    trajectory = run_episodes(pursuit, task, 1, seed=4, num_envs=1, record=1).trajectories[0]
+    (path,) = write_acmi_files(tmp_path, [trajectory], "endpoint", task.params, "test")
+    acmi = parse_acmi(path.read_text())
+    start = acmi["frames"][0][1]
+    north, east = geo_to_local(np.array([start["2"][1]]), np.array([start["2"][0]]))
+    np.testing.assert_allclose([north[0], east[0]], trajectory.target[:2], atol=1e-3)  # the point, not a heading
+    assert acmi["props"]["2"]["Radius"] == "500"
+    heading = math.degrees(-float(trajectory.target[2])) % 360.0
+    assert acmi["props"]["2"]["Name"] == f"Target entry heading {heading:.0f} deg"

@@ -152,3 +152,21 @@ def test_a_policy_of_another_task_than_asked_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="task=position was asked for, but .* holds a policy of task attitude"):
         export(ExportConfig(run=attitude, out_dir=str(tmp_path / "x")), "position", "position")
     assert not (tmp_path / "x").exists()
+
+
+def test_endpoint_inputs_are_its_four_observation_components() -> None:
+    from ddpg_uav.config import EndpointTaskConfig
+    from ddpg_uav.envs import EndpointVectorEnv
+
+    task = Task.from_config(EndpointTaskConfig())
+    fields = input_fields(task, 4)
+    assert [f.name for f in fields] == [
+        "distance_to_target",
+        "bearing_to_target",
+        "heading_error",
+        "overload_magnitude",
+    ]
+    env = EndpointVectorEnv(5)
+    obs, info = env.reset(seed=0)
+    raw = np.stack([info["distance"], obs[:, 1] * np.pi, info["heading_error"], np.zeros(5)], 1)
+    np.testing.assert_allclose(normalized_inputs(raw, fields), obs, atol=1e-6)

@@ -306,3 +306,17 @@ def test_endpoint_start_statistics_are_of_the_envs_own_starts(capsys: pytest.Cap
         times.append(endpoint_min_time(s[:, 3], s[:, 5], s[:, 2], t[:, 0], t[:, 1], t[:, 2], *args))
     assert stats["max_s"] == float(np.concatenate(times).max()) and stats["time_limit_s"] == 80.0
     assert main(["--starts", "20"]) == 0 and '"max_over_limit"' in capsys.readouterr().out
+
+
+def test_a_start_already_on_heading_is_offered_its_short_arcs() -> None:
+    """200 m short of the target, 510 m to its side, on the target heading: the straight ahead misses the ring
+    by 10 m, a left arc of under 10 deg (inside the window) enters it. Arcs from a heading already in the window
+    start at 0, not after a full circle."""
+    from ddpg_uav.optimum import _single_segment_lengths
+
+    start = [CX - 200.0, CZ + 510.0, 0.0]
+    length, pose = _single_segment_lengths(np.array([start]), np.array([[CX, CZ, 0.0]]), 500.0, TOL, RADIUS)
+    assert 0.5 * TOL * RADIUS < length[0] <= TOL * RADIUS  # under 178 m of arc
+    assert math.hypot(pose[0, 0] - CX, pose[0, 1] - CZ) <= 500.0 and abs(pose[0, 2]) <= TOL
+    best = endpoint_min_time(*start, CX, CZ, 0.0, SPEED, NA_MAX, 500.0, TOL, G)
+    assert float(best) <= length[0] / SPEED + 1e-9

@@ -289,7 +289,7 @@ class EndpointParams(PositionParams):
     """Observation scale and D_T^max of eq. (11) [m]: one episode's flight distance (800 x 0.1 s x 200 m/s)."""
     heading_tolerance: float = math.radians(10.0)
     """Entry heading tolerance [rad]: 10 deg, an approach corridor a guidance loop can hold; the attitude task's
-    3 deg inside a 500 m ring would ask for a heading to within 26 m of lateral drift per km. In (0, pi)."""
+    3 deg inside a 500 m ring would ask for a heading to within 52 m of lateral drift per km. In (0, pi)."""
     w_heading: float = 0.5
     """Weight of eq. (13) in the shaping potential, in [0, 1] (see EndpointVectorEnv: it fades in near the ring)."""
     heading_range: float = 3_000.0
