@@ -37,6 +37,12 @@ $(STAMP): pyproject.toml constraints.txt
 	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
+# an optional extra on top of the base venv: .venv/.installed-<extra> installs '.[dev,<extra>]' (the cluster
+# extra, which needs sweep's too, has its own rule below)
+$(VENV)/.installed-%: $(STAMP)
+	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,$*]'
+	touch $@
+
 setup: $(STAMP) ## build .venv/ (torch CPU build pinned by constraints.txt)
 
 lint: $(STAMP) ## ruff (lint, format check, complexity <= 15) and mypy (typed defs) over the package and tests
@@ -59,30 +65,14 @@ TASK_GIVEN := $(filter command line environment environment override,$(origin TA
 eval: $(STAMP) ## evaluate: make eval [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
 	$(PY) -m ddpg_uav.evaluate $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),eval.run=$(RUN)) $(ARGS)
 
-$(JSBSIM_STAMP): $(STAMP)
-	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,jsbsim]'
-	touch $(JSBSIM_STAMP)
-
 jsbsim: $(JSBSIM_STAMP) ## a policy on JSBSim's F-16 and the point mass, same starts: make jsbsim [TASK=position] [RUN=...] [ARGS=...]
 	$(PY) -m ddpg_uav.evaluate eval.flight_model=jsbsim $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),eval.run=$(RUN)) $(ARGS)
-
-$(EXPORT_STAMP): $(STAMP)
-	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,export]'
-	touch $(EXPORT_STAMP)
-
-$(VIDEO_STAMP): $(STAMP)
-	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,video]'
-	touch $(VIDEO_STAMP)
 
 export: $(EXPORT_STAMP) ## ONNX + torch.export + policy.json: make export [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
 	$(PY) -m ddpg_uav.export $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),export.run=$(RUN)) $(ARGS)
 
 tensorboard: $(STAMP) ## serve outputs/ on 127.0.0.1:6006 (PORT=... to change)
 	$(VENV)/bin/tensorboard --logdir outputs --host 127.0.0.1 --port $(PORT)
-
-$(SWEEP_STAMP): $(STAMP)
-	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,sweep]'
-	touch $(SWEEP_STAMP)
 
 $(CLUSTER_STAMP): $(SWEEP_STAMP)
 	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,sweep,cluster]'
@@ -111,10 +101,6 @@ bench-env: $(STAMP) ## env steps per second, native vector env vs a per-aircraft
 
 bench-agent: $(STAMP) ## gradient updates per second and replay-buffer memory
 	$(PY) -m ddpg_uav.bench.agent
-
-$(BENCH_STAMP): $(STAMP)
-	flock .venv.lock $(PY) -m pip install --quiet -c constraints.txt -e '.[dev,bench]'
-	touch $(BENCH_STAMP)
 
 bench: $(BENCH_STAMP) ## every comparison side by side (incl. Stable-Baselines3): bench/results.json, bench/scaling.png
 	$(PY) -m ddpg_uav.bench $(ARGS)
