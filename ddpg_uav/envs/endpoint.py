@@ -11,7 +11,7 @@ import numpy.typing as npt
 
 from ddpg_uav.envs.base import FloatArray, Obs, UAVEnv, UAVVectorEnv, wrap_angle
 from ddpg_uav.envs.params import EndpointParams, RewardForm
-from ddpg_uav.envs.position import distance_and_bearing
+from ddpg_uav.envs.position import distance_and_bearing, ring_starts
 from ddpg_uav.envs.rewards import attitude_reward, position_reward
 
 __all__ = ["endpoint_success", "endpoint_potential", "EndpointVectorEnv", "EndpointEnv"]
@@ -122,22 +122,12 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
 
     def _sample(self, rng: np.random.Generator, k: int) -> tuple[FloatArray, FloatArray]:
         p = self.params
-        u = rng.random((4, k))
-        distance = p.start_distance_min + (p.start_distance_max - p.start_distance_min) * u[0]
-        bearing = -math.pi + 2.0 * math.pi * u[1]
-        cx, cz = 0.5 * p.arena_x, 0.5 * p.arena_z
-        state = np.empty((6, k))
-        state[0] = p.speed
-        state[1] = 0.0
-        state[2] = -math.pi + 2.0 * math.pi * u[2]
-        state[3] = cx + distance * np.cos(bearing)
-        state[4] = 0.5 * p.arena_height
-        state[5] = cz - distance * np.sin(bearing)
+        u = rng.random((4, k))  # the position task's three start rows, then psi_T
         target = np.empty((k, 3))
-        target[:, 0] = cx
-        target[:, 1] = cz
+        target[:, 0] = 0.5 * p.arena_x
+        target[:, 1] = 0.5 * p.arena_z
         target[:, 2] = -math.pi + 2.0 * math.pi * u[3]
-        return state, target
+        return ring_starts(p, u[:3]), target
 
     def _outcome(
         self, state: FloatArray, target: FloatArray, overload: FloatArray

@@ -89,6 +89,12 @@ def _optional_finite(name: str, value: Any) -> float | None:
     return float(value)
 
 
+def _open_half_turn(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real) or not (0.0 < float(value) < math.pi):
+        raise _fail(name, "in (0, pi) rad", value)
+    return float(value)
+
+
 def _count(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:
         raise _fail(name, "an integer >= 1", value)
@@ -265,10 +271,7 @@ class AttitudeParams(FlightParams):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        tol = self.heading_tolerance
-        if isinstance(tol, bool) or not isinstance(tol, Real) or not (0.0 < tol < math.pi):
-            raise _fail("heading_tolerance", "in (0, pi) rad", tol)
-        self.heading_tolerance = float(tol)
+        self.heading_tolerance = _open_half_turn("heading_tolerance", self.heading_tolerance)
 
 
 @dataclass
@@ -298,9 +301,6 @@ class EndpointParams(PositionParams):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        tol = self.heading_tolerance
-        if isinstance(tol, bool) or not isinstance(tol, Real) or not (0.0 < tol < math.pi):
-            raise _fail("heading_tolerance", "in (0, pi) rad", tol)
-        self.heading_tolerance = float(tol)
+        self.heading_tolerance = _open_half_turn("heading_tolerance", self.heading_tolerance)
         self.w_heading = _unit("w_heading", self.w_heading)
         self.heading_range = _positive("heading_range", self.heading_range)

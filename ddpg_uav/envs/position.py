@@ -13,7 +13,7 @@ from ddpg_uav.envs.base import FloatArray, Obs, UAVEnv, UAVVectorEnv, wrap_angle
 from ddpg_uav.envs.params import PositionParams
 from ddpg_uav.envs.rewards import position_reward
 
-__all__ = ["distance_and_bearing", "position_success", "PositionVectorEnv", "PositionEnv"]
+__all__ = ["distance_and_bearing", "position_success", "ring_starts", "PositionVectorEnv", "PositionEnv"]
 
 
 def distance_and_bearing(
@@ -40,6 +40,23 @@ def distance_and_bearing(
 def position_success(distance: FloatArray, d_min: float) -> npt.NDArray[np.bool_]:
     """Eq. (10): the episode succeeds when D_T <= D_min (the aircraft is inside the endpoint ring)."""
     return np.less_equal(distance, d_min)
+
+
+def ring_starts(p: PositionParams, u: FloatArray) -> FloatArray:
+    """(6, k) start states from three rows of uniform draws u (3, k): level at v = speed at mid-height,
+    start_distance uniform in [start_distance_min, start_distance_max] from the arena centre at a uniform
+    bearing (u[1]), heading uniform (u[2]). The position and endpoint tasks start alike."""
+    distance = p.start_distance_min + (p.start_distance_max - p.start_distance_min) * u[0]
+    bearing = -math.pi + 2.0 * math.pi * u[1]  # of the aircraft seen from the target, counter-clockwise
+    cx, cz = 0.5 * p.arena_x, 0.5 * p.arena_z
+    state = np.empty((6, u.shape[1]))
+    state[0] = p.speed
+    state[1] = 0.0
+    state[2] = -math.pi + 2.0 * math.pi * u[2]
+    state[3] = cx + distance * np.cos(bearing)
+    state[4] = 0.5 * p.arena_height
+    state[5] = cz - distance * np.sin(bearing)  # counter-clockwise from north is towards -z (west)
+    return state
 
 
 class PositionVectorEnv(UAVVectorEnv[PositionParams]):
@@ -142,20 +159,10 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
 
     def _sample(self, rng: np.random.Generator, k: int) -> tuple[FloatArray, FloatArray]:
         p = self.params
-        u = rng.random((3, k))
-        distance = p.start_distance_min + (p.start_distance_max - p.start_distance_min) * u[0]
-        bearing = -math.pi + 2.0 * math.pi * u[1]  # of the aircraft seen from the target, counter-clockwise
-        cx, cz = 0.5 * p.arena_x, 0.5 * p.arena_z
-        state = np.empty((6, k))
-        state[0] = p.speed
-        state[1] = 0.0
-        state[2] = -math.pi + 2.0 * math.pi * u[2]
-        state[3] = cx + distance * np.cos(bearing)
-        state[4] = 0.5 * p.arena_height
-        state[5] = cz - distance * np.sin(bearing)  # counter-clockwise from north is towards -z (west)
+        state = ring_starts(p, rng.random((3, k)))
         target = np.empty((k, 2))
-        target[:, 0] = cx
-        target[:, 1] = cz
+        target[:, 0] = 0.5 * p.arena_x
+        target[:, 1] = 0.5 * p.arena_z
         return state, target
 
     def _outcome(
