@@ -3,7 +3,10 @@ against an independent brute-force search over arc-straight-arc and arc-arc-arc 
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -53,62 +56,73 @@ def test_every_existing_word_lands_exactly_on_its_goal() -> None:
     assert np.isfinite(words[:2]).all()  # LSL and RSR always exist
 
 
+def _bisect(gap: Callable[[float], float], a: float, b: float) -> float:
+    """A root of ``gap`` in [a, b] (a sign change there), to 60 halvings."""
+    sign_a = np.sign(gap(a))
+    for _ in range(60):
+        m = 0.5 * (a + b)
+        a, b = (m, b) if np.sign(gap(m)) == sign_a else (a, m)
+    return a
+
+
+def _arc_end(m: Any, pose: tuple[float, float, float], first: float) -> tuple[Any, Any, Any]:
+    """Where an arc of angle m (first = +1 left, -1 right) from pose (X, Y, theta) ends: X, Y, heading."""
+    x0, y0, th0 = pose
+    th = th0 + first * m
+    return x0 + first * R * (np.sin(th) - np.sin(th0)), y0 - first * R * (np.cos(th) - np.cos(th0)), th
+
+
+def _csc_gap(m: Any, pose: tuple[float, float, float], first: float, centre: tuple[float, float], last: float) -> Any:
+    """C S C closes when the straight from the first arc's end is tangent to the last circle, on its `last` side."""
+    qx, qy, th = _arc_end(m, pose, first)
+    return np.cos(th) * (centre[1] - qy) - np.sin(th) * (centre[0] - qx) - last * R
+
+
+def _middle_centre(m: Any, pose: tuple[float, float, float], first: float) -> tuple[Any, Any]:
+    """Centre of the circle turning the other way, tangent at the first arc's end."""
+    qx, qy, th = _arc_end(m, pose, first)
+    return qx + first * R * np.sin(th), qy - first * R * np.cos(th)
+
+
+def _ccc_gap(m: Any, pose: tuple[float, float, float], first: float, centre: tuple[float, float]) -> Any:
+    """C C C closes when the middle circle touches the last circle (centres 2R apart)."""
+    mx, my = _middle_centre(m, pose, first)
+    return np.hypot(mx - centre[0], my - centre[1]) - 2.0 * R
+
+
 def _brute_force(start: np.ndarray, goal: np.ndarray, grid: int = 20_000) -> np.ndarray:
     """Shortest C S C or C C C path by sweeping the first arc's angle t and root-finding the tangency condition
     that closes the path (independent of the closed forms). Standard frame (X, Y) = (x, -z)."""
     best = np.full(len(start), np.inf)
     t = np.linspace(0.0, TWO_PI, grid, endpoint=False)
+    step = TWO_PI / grid
     for i, (s, g) in enumerate(zip(start, goal)):
-        x0, y0, th0 = s[0], -s[1], s[2]
+        pose = (s[0], -s[1], s[2])
         xg, yg, thg = g[0], -g[1], g[2]
         for first in (1.0, -1.0):  # +1 left, -1 right
-            theta = th0 + first * t
-            px = x0 + first * R * (np.sin(theta) - np.sin(th0))
-            py = y0 - first * R * (np.cos(theta) - np.cos(th0))
-            ux, uy = np.cos(theta), np.sin(theta)
             for last in (1.0, -1.0):
-                cx, cy = xg - last * R * np.sin(thg), yg + last * R * np.cos(thg)  # the goal's last circle
-                # C S C: the straight from P along u is tangent to the last circle, on its `last` side
-                f = ux * (cy - py) - uy * (cx - px) - last * R
+                centre = (xg - last * R * np.sin(thg), yg + last * R * np.cos(thg))  # the goal's last circle
+                gap = functools.partial(_csc_gap, pose=pose, first=first, centre=centre, last=last)
+                f = gap(t)
                 for j in np.flatnonzero(np.sign(f) != np.sign(np.roll(f, -1))):
-                    a, b = t[j], t[j] + TWO_PI / grid
-                    for _ in range(60):
-                        m = 0.5 * (a + b)
-                        thm = th0 + first * m
-                        qx = x0 + first * R * (np.sin(thm) - np.sin(th0))
-                        qy = y0 - first * R * (np.cos(thm) - np.cos(th0))
-                        fm = np.cos(thm) * (cy - qy) - np.sin(thm) * (cx - qx) - last * R
-                        fa = f[j]
-                        a, b = (m, b) if np.sign(fm) == np.sign(fa) else (a, m)
-                    thm = th0 + first * a
-                    qx = x0 + first * R * (np.sin(thm) - np.sin(th0))
-                    qy = y0 - first * R * (np.cos(thm) - np.cos(th0))
-                    straight = np.cos(thm) * (cx - qx) + np.sin(thm) * (cy - qy)
+                    a = _bisect(gap, t[j], t[j] + step)
+                    qx, qy, thm = _arc_end(a, pose, first)
+                    straight = np.cos(thm) * (centre[0] - qx) + np.sin(thm) * (centre[1] - qy)
                     if straight < -1e-6:
                         continue
                     q = np.mod(last * (thg - thm), TWO_PI)
                     best[i] = min(best[i], R * (a + q) + max(straight, 0.0))
             # C C C: the middle circle (the other way round) touches the goal's circle of the first's direction
-            mx, my = px + first * R * np.sin(theta), py - first * R * np.cos(theta)
-            cx, cy = xg - first * R * np.sin(thg), yg + first * R * np.cos(thg)
-            f = np.hypot(mx - cx, my - cy) - 2.0 * R
+            centre = (xg - first * R * np.sin(thg), yg + first * R * np.cos(thg))
+            gap = functools.partial(_ccc_gap, pose=pose, first=first, centre=centre)
+            f = gap(t)
             for j in np.flatnonzero((np.sign(f) != np.sign(np.roll(f, -1))) & (np.abs(f) < R)):
-                a, b = t[j], t[j] + TWO_PI / grid
-                for _ in range(60):
-                    m = 0.5 * (a + b)
-                    thm = th0 + first * m
-                    qx = x0 + first * R * (np.sin(thm) - np.sin(th0))
-                    qy = y0 - first * R * (np.cos(thm) - np.cos(th0))
-                    fm = np.hypot(qx + first * R * np.sin(thm) - cx, qy - first * R * np.cos(thm) - cy) - 2 * R
-                    a, b = (m, b) if np.sign(fm) == np.sign(f[j]) else (a, m)
-                thm = th0 + first * a
-                qx = x0 + first * R * (np.sin(thm) - np.sin(th0))
-                qy = y0 - first * R * (np.cos(thm) - np.cos(th0))
-                ccx, ccy = qx + first * R * np.sin(thm), qy - first * R * np.cos(thm)  # the middle circle
-                touch_x, touch_y = 0.5 * (ccx + cx), 0.5 * (ccy + cy)
+                a = _bisect(gap, t[j], t[j] + step)
+                thm = _arc_end(a, pose, first)[2]
+                ccx, ccy = _middle_centre(a, pose, first)
+                touch_x, touch_y = 0.5 * (ccx + centre[0]), 0.5 * (ccy + centre[1])
                 # heading on the middle circle (turning -first) at the touching point
-                radial = math.atan2(touch_y - ccy, touch_x - ccx)
-                th_touch = radial - first * math.pi / 2
+                th_touch = math.atan2(touch_y - ccy, touch_x - ccx) - first * math.pi / 2
                 middle = np.mod(-first * (th_touch - thm), TWO_PI)
                 q = np.mod(first * (thg - th_touch), TWO_PI)
                 best[i] = min(best[i], R * (a + middle + q))
