@@ -103,9 +103,9 @@ class TrainConfig:
     eval_episodes: int = 100
     checkpoint_every: int = 50_000
     success_window: int = 100  # episodes in the rolling success rate (logged once that many have ended)
-    # 1: measured on 2 shared cores, a second OpenMP thread made [64,64] updates 1.2-18x slower whenever a
-    # neighbour held a core (README, "Performance"); null leaves torch's default (all cores)
-    torch_threads: Optional[int] = 1
+    # 0 = auto (ddpg_uav/agent/threads.py: from the update's work and the CPUs this process may use, one CPU
+    # left free so that a busy neighbour never stalls the run); N forces N; null leaves torch's own default
+    torch_threads: Optional[int] = 0
     # Flush subnormal floats to zero in this process (torch.set_flush_denormal): tiny gradients and Adam
     # moments otherwise hit the CPU's slow subnormal path; measured 1.25x more steps/s at [256,256] on this
     # machine, same losses to the printed digits (README, "Performance"). Values below 1.2e-38 become 0.
@@ -292,7 +292,7 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
         value = getattr(train, key)
         _require(value >= 1, f"train.{key}", ">= 1", value)
     if train.torch_threads is not None:
-        _require(train.torch_threads >= 1, "train.torch_threads", ">= 1 or null", train.torch_threads)
+        _require(train.torch_threads >= 0, "train.torch_threads", ">= 0 (0 = auto) or null", train.torch_threads)
     _require(
         agent.batch_size <= agent.buffer_size,
         "agent.batch_size",

@@ -49,6 +49,7 @@ from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, NoiseKind, UpdateMetrics, resolve_device
 from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from ddpg_uav.agent.scaling import ActionScaler
+from ddpg_uav.agent.threads import choose_threads, update_flops
 from ddpg_uav.checkpoint import check_compatible, save_checkpoint, task_shape
 from ddpg_uav.config import Config, TrainConfig, check_env_id, config_from_plain, to_plain
 from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, RunDirError, TrainingInterrupted
@@ -356,8 +357,6 @@ class Trainer:
         self.started = time.perf_counter() if started is None else started
         self.cfg, self.run_dir, self.tc = cfg, Path(run_dir), cfg.train
         self.task = Task.from_config(cfg.task)
-        if self.tc.torch_threads is not None:
-            torch.set_num_threads(self.tc.torch_threads)
         torch.set_flush_denormal(self.tc.flush_denormal)  # a no-op (False) on CPUs without FTZ/DAZ
         self.device = resolve_device(cfg.device)
         self.seeds = SeedStreams.of(cfg.seed)
@@ -368,6 +367,13 @@ class Trainer:
             _box(self.envs.single_action_space, "action"),
         )
         self.obs_dim, self.action_dim = int(np.prod(obs_space.shape)), int(np.prod(act_space.shape))
+        self.threads = choose_threads(
+            self.tc.torch_threads,
+            update_flops(self.obs_dim, self.action_dim, cfg.agent.hidden_sizes, cfg.agent.batch_size),
+        )
+        if self.threads is not None:
+            torch.set_num_threads(self.threads.threads)
+            print(f"torch threads: {self.threads.threads} ({self.threads.reason})", flush=True)
         self.action_space = act_space
         self.scale_obs = ObservationScaler.for_space(obs_space, already_normalized=self.task.is_uav)
         self.action_low = np.asarray(act_space.low, np.float32)

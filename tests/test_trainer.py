@@ -174,3 +174,28 @@ def test_smoke(name: str, compose_config: Any, tmp_path: Path) -> None:
     assert data["progress"]["step"] == summary.steps
     assert all(torch.isfinite(t).all() for t in data["agent"]["actor"].values())
     assert (tmp_path / "eval" / "metrics.json").is_file() and (tmp_path / "eval" / "final" / "metrics.json").is_file()
+
+
+def test_auto_threads_are_chosen_and_said(
+    compose_config: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """train.torch_threads=0 (the default) sets the automatic count for the run and prints why; N forces N."""
+    from ddpg_uav.agent.threads import auto_threads, update_flops
+
+    assert compose_config().train.torch_threads == 0
+    monkeypatch.setattr("os.sched_getaffinity", lambda pid: set(range(8)))
+    monkeypatch.setattr("ddpg_uav.agent.threads.CGROUP_ROOT", tmp_path)  # no quota
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    before = torch.get_num_threads()
+    try:
+        cfg = _cfg(compose_config, "train.torch_threads=0", "agent.hidden_sizes=[256,256]", "agent.batch_size=256")
+        trainer = Trainer(cfg, tmp_path / "auto")
+        expected = auto_threads(update_flops(trainer.obs_dim, trainer.action_dim, [256, 256], 256), 8, "8 CPUs")
+        assert expected.threads == 7 and torch.get_num_threads() == 7  # 8 CPUs less one
+        assert "torch threads: 7 (auto: " in capsys.readouterr().out
+        trainer.close()
+        Trainer(_cfg(compose_config, "train.torch_threads=2"), tmp_path / "forced").close()
+        assert torch.get_num_threads() == 2
+        assert "torch threads: 2 (train.torch_threads)" in capsys.readouterr().out
+    finally:
+        torch.set_num_threads(before)

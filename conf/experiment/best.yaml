@@ -20,7 +20,6 @@ train:
   num_envs: 4
   learning_starts: 1000
   total_steps: 200000
-  torch_threads: 1
   eval_every: 5000
   eval_episodes: 1000
   mirror_transitions: true

@@ -31,6 +31,5 @@ train:
   learning_starts: 0
   mirror_transitions: false
   stop_at_success: null
-  torch_threads: 1
   eval_every: 10000
   eval_episodes: 100
