@@ -36,6 +36,10 @@ class ResumeNotExactWarning(UserWarning):
     """A resumed run will not match an uninterrupted one (no replay buffer saved, or a generic gym env)."""
 
 
+class SlowPrecisionWarning(UserWarning):
+    """``agent.precision=bfloat16`` on a device without native bfloat16 matrix units: it runs, slower than float32."""
+
+
 class SweepError(RuntimeError):
     """A job that must not run as asked (its dir holds a finished run of another config)."""
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
@@ -10,6 +12,7 @@ from ddpg_uav.agent import manual_grad
 from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode
 from ddpg_uav.agent.networks import Actor, Critic
+from ddpg_uav.errors import SlowPrecisionWarning
 
 OBS, ACT, B = 3, 2, 32
 NETS = [(act, ai, hs) for act in ("relu", "tanh") for ai in ("first", "second") for hs in ([8], [16, 16], [8, 8, 8])]
@@ -173,3 +176,76 @@ def test_training_restores_the_callers_torch_settings(tmp_path, monkeypatch) -> 
     train(cfg, tmp_path)
     assert seen == {"flush": True, "threads": 1}
     assert not flush_denormal_enabled() and torch.get_num_threads() == threads
+
+
+def _relative_error(got: torch.Tensor, expected: torch.Tensor) -> float:
+    return float(
+        torch.linalg.vector_norm(got.detach() - expected.detach()) / torch.linalg.vector_norm(expected.detach())
+    )
+
+
+@pytest.mark.parametrize("activation,action_input,hidden", NETS)
+def test_bfloat16_passes_match_autograd_under_autocast(activation, action_input, hidden) -> None:
+    """Under bfloat16 autocast (agent.precision=bfloat16) the hand-derived passes give what autograd gives under
+    the same autocast, bit for bit (the same lowered products in the same order), with the parameter gradients
+    in float32. Against the float32 gradients: bfloat16's 8 mantissa bits give relative errors of ~1e-2 (median
+    < 0.02), and up to 0.18 where a ReLU input rounds across 0 in these tiny nets (max < 0.25)."""
+    actor, critic = _nets(activation, action_input, hidden)
+    obs, action, grad_q = _batch()
+    upstream = torch.randn(B, ACT, generator=torch.Generator().manual_seed(3))
+    exact_c = torch.autograd.grad(critic(obs, action), list(critic.parameters()), grad_q)
+    exact_a = torch.autograd.grad(actor(obs), list(actor.parameters()), upstream)
+    a = action.clone().requires_grad_(True)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        lowered_c = torch.autograd.grad(critic(obs, action), list(critic.parameters()), grad_q)
+        lowered_a = torch.autograd.grad(actor(obs), list(actor.parameters()), upstream)
+        (lowered_da,) = torch.autograd.grad(critic(obs, a), a, grad_q)
+        with torch.no_grad():
+            fwd = manual_grad.critic_forward(critic, obs, action)
+            got_c = manual_grad.critic_backward(critic, fwd, grad_q)
+            got_da = manual_grad.critic_action_grad(critic, fwd, grad_q)
+            pi = manual_grad.actor_forward(actor, obs)
+            got_a = manual_grad.actor_backward(actor, pi, upstream)
+    assert fwd.q.dtype == torch.float32 and pi.action.dtype == torch.bfloat16
+    assert torch.equal(got_da, lowered_da)
+    errors = []
+    for got, lowered, exact in ((got_c, lowered_c, exact_c), (got_a, lowered_a, exact_a)):
+        for i, (g, low, e) in enumerate(zip(got, lowered, exact)):
+            assert g.dtype == torch.float32 and g.shape == e.shape
+            assert torch.equal(g, low.to(g.dtype)), i
+            errors.append(_relative_error(g, e))
+    assert max(errors) < 0.25 and float(np.median(errors)) < 0.02
+
+
+@pytest.mark.parametrize("mode", ["manual", "autograd"])
+def test_bfloat16_updates_keep_every_state_tensor_in_float32(mode: str) -> None:
+    """agent.precision=bfloat16: twenty updates leave weights, targets and Adam moments float32, the metrics
+    float32, and the networks close to the float32 run's (the same data, seed and order)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SlowPrecisionWarning)  # this CPU's speed is not what is tested
+        low, low_metrics = _trained(mode, precision="bfloat16")
+    exact, _ = _trained(mode)
+    assert low.precision.value == "bfloat16" and low._manual == (mode == "manual")
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        for p, q in zip(getattr(low, name).parameters(), getattr(exact, name).parameters()):
+            assert p.dtype == torch.float32
+            assert _relative_error(p, q) < 0.05, name
+    for opt in ("actor_optimizer", "critic_optimizer"):
+        for state in getattr(low, opt).state.values():
+            assert all(t.dtype == torch.float32 for t in state.values())
+    assert all(x.dtype == torch.float32 and torch.isfinite(x) for m in low_metrics for x in m)
+
+
+def test_bfloat16_warns_where_it_would_be_slow(monkeypatch: pytest.MonkeyPatch) -> None:
+    from ddpg_uav.agent import ddpg
+
+    monkeypatch.setattr(ddpg, "native_bfloat16_missing", lambda device: "no bfloat16 units on this test CPU")
+    with pytest.warns(SlowPrecisionWarning, match="agent.precision=bfloat16 will be slower than float32 here: no"):
+        DDPG(OBS, ACT, AgentConfig(hidden_sizes=[8], precision="bfloat16"), "cpu", seed=0)
+    monkeypatch.setattr(ddpg, "native_bfloat16_missing", lambda device: None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        DDPG(OBS, ACT, AgentConfig(hidden_sizes=[8], precision="bfloat16"), "cpu", seed=0)
+        DDPG(OBS, ACT, AgentConfig(hidden_sizes=[8]), "cpu", seed=0)  # float32 never asks
+    with pytest.raises(ValueError, match=r"agent.precision must be one of \['float32', 'bfloat16'\], got 'fp16'"):
+        AgentConfig(precision="fp16")  # type: ignore[arg-type]

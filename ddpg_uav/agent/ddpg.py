@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
@@ -27,6 +28,7 @@ from torch.optim.adam import adam as _functional_adam
 from ddpg_uav.agent import manual_grad
 from ddpg_uav.agent.buffer import ReplayBatch
 from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
+from ddpg_uav.errors import SlowPrecisionWarning
 
 __all__ = [
     "ActionInput",
@@ -35,6 +37,7 @@ __all__ = [
     "DDPG",
     "GradientMode",
     "NoiseKind",
+    "Precision",
     "UpdateMetrics",
     "actor_loss",
     "critic_loss",
@@ -64,6 +67,21 @@ class GradientMode(str, Enum):
     auto = "auto"  # lower-case aliases for OmegaConf, see networks.Activation
     manual = "manual"
     autograd = "autograd"
+
+
+class Precision(str, Enum):
+    """The arithmetic of ``DDPG.update``'s matrix products (``agent.precision``).
+
+    FLOAT32 (default): everything in float32, the published results. BFLOAT16: the networks' forward and
+    backward products under ``torch.autocast(dtype=bfloat16)``, with float32 master weights, Adam state, target
+    networks, TD target and losses; acting, evaluation and export stay float32. Pays on CPUs with native
+    bfloat16 matrix units (AVX512-BF16 / AMX) and on CUDA; elsewhere it is slower (docs/performance.md).
+    """
+
+    FLOAT32 = "float32"
+    BFLOAT16 = "bfloat16"
+    float32 = "float32"  # lower-case aliases for OmegaConf, see networks.Activation
+    bfloat16 = "bfloat16"
 
 
 def _default_hidden_sizes() -> list[int]:
@@ -114,6 +132,8 @@ class AgentConfig:
       smooth_spatial   0.0         CAPS lambda_S: + lambda_S * mean ||mu(s) - mu(s + eps)||, eps ~ N(0, sigma^2).
       smooth_sigma     0.05        sigma of that perturbation, in normalised observation units.
                                    Either term > 0 takes the autograd path (the hand-derived one has neither).
+      precision        float32     the update's matrix products (``Precision``): float32, or bfloat16 under
+                                   autocast with float32 weights, optimizer state, targets and losses.
     """
 
     hidden_sizes: list[int] = field(default_factory=_default_hidden_sizes)
@@ -138,6 +158,7 @@ class AgentConfig:
     smooth_temporal: float = 0.0
     smooth_spatial: float = 0.0
     smooth_sigma: float = 0.05
+    precision: Precision = Precision.FLOAT32
 
     def __post_init__(self) -> None:
         self.validate()
@@ -158,6 +179,7 @@ class AgentConfig:
             ("action_input", ActionInput),
             ("noise", NoiseKind),
             ("gradients", GradientMode),
+            ("precision", Precision),
         ):
             try:
                 enum(getattr(self, key))
@@ -264,7 +286,7 @@ def td_target(
     replaces by the target actor mu', and the bootstrap is at the next state s'). Only `terminated` rows stop
     the bootstrap; truncated (time-limit) rows are stored with terminated = 0, so they bootstrap.
     """
-    next_q = critic_target(next_observations, actor_target(next_observations))
+    next_q = critic_target(next_observations, actor_target(next_observations)).float()  # a no-op in float32
     # r + gamma * (1 - d) * Q' as two fused ops (rsub, addcmul) instead of four.
     return torch.addcmul(rewards, 1.0 - terminations, next_q, value=gamma)
 
@@ -276,7 +298,7 @@ def critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 def actor_loss(observations: torch.Tensor, actor: nn.Module, critic: nn.Module) -> torch.Tensor:
     """Eq. (21) as a loss: -mean Q(s, mu(s)); its gradient in theta^mu is -E[grad_a Q grad_theta mu]."""
-    return critic(observations, actor(observations)).mean().neg()
+    return critic(observations, actor(observations)).float().mean().neg()  # float(): a no-op in float32
 
 
 def smoothness_penalty(
@@ -424,6 +446,15 @@ class DDPG:
         # act() takes the hand-written forward wherever it covers the actor (whatever agent.gradients says):
         # the same addmm / activation kernels as Actor.forward, bit for bit, without the module calls.
         self._manual_forward = manual_grad.unsupported_reason(config.activation, config.batch_norm) is None
+        self.precision = Precision(config.precision)
+        self._autocast_dtype: Optional[torch.dtype] = None
+        if self.precision is Precision.BFLOAT16:
+            self._autocast_dtype = torch.bfloat16
+            slow = native_bfloat16_missing(self.device)
+            if slow is not None:
+                warnings.warn(
+                    f"agent.precision=bfloat16 will be slower than float32 here: {slow}", SlowPrecisionWarning, 2
+                )
 
     # ------------------------------------------------------------------ acting (eq. 24 / 25)
     @torch.no_grad()
@@ -459,9 +490,18 @@ class DDPG:
 
         Table 1's order: the actor step uses the critic just updated. No host synchronisation: the returned
         metrics are 0-d tensors. Gradients by hand (``manual_grad.py``) or by autograd: ``agent.gradients``.
+        With ``agent.precision=bfloat16`` the whole step runs under autocast, which lowers only the matrix
+        products; the losses, the TD target and every parameter and optimizer tensor stay float32.
         """
+        if self._autocast_dtype is not None:
+            with torch.autocast(self.device.type, dtype=self._autocast_dtype):
+                return self._update_manual(batch) if self._manual else self._update_autograd(batch)
         if self._manual:
             return self._update_manual(batch)
+        return self._update_autograd(batch)
+
+    def _update_autograd(self, batch: ReplayBatch) -> UpdateMetrics:
+        """``update`` with autograd's gradients (batch norm, any activation, the CAPS terms)."""
         obs, actions, rewards, next_obs, terms = batch
         if self.config.batch_norm:
             # BN must use batch statistics here even if someone left the networks in eval mode.
@@ -471,7 +511,7 @@ class DDPG:
         # Critic, eq. (18). Gradients come from autograd.grad and go straight into the optimizer's Adam
         # kernel (_AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
         y = td_target(rewards, terms, next_obs, self.actor_target, self.critic_target, self.gamma)
-        q = self.critic(obs, actions)
+        q = self.critic(obs, actions).float()  # a no-op in float32
         c_loss = critic_loss(q, y)
         c_grads = torch.autograd.grad(c_loss, self._critic_params)
         if self.max_grad_norm is not None:
@@ -678,6 +718,20 @@ def _clip_grad_norm_(grads: Sequence[torch.Tensor], max_norm: float) -> None:
     """Scale ``grads`` in place to a total 2-norm of at most ``max_norm`` (clip_grad_norm_'s maths, no sync)."""
     total = torch.nn.utils.get_total_norm(grads, 2.0, foreach=True)
     torch._foreach_mul_(list(grads), torch.clamp(max_norm / (total + 1e-6), max=1.0))
+
+
+def native_bfloat16_missing(device: torch.device) -> Optional[str]:
+    """Why bfloat16 products would be emulated on ``device`` (slower than float32), or None where they are native:
+    CUDA devices that support bfloat16, CPUs that oneDNN runs bfloat16 on natively (AVX512-BF16 or AMX)."""
+    if device.type == "cuda":
+        return None if torch.cuda.is_bf16_supported() else f"{torch.cuda.get_device_name(device)} has no bfloat16"
+    if device.type != "cpu":
+        return None
+    try:
+        native = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        native = False
+    return None if native else "this CPU has no native bfloat16 matrix instructions (AVX512-BF16 or AMX)"
 
 
 def _fused_adam_supported(device: torch.device) -> bool:

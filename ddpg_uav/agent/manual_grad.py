@@ -16,6 +16,13 @@ outputs (ReLU: h > 0; tanh: 1 - h^2), so only the outputs are kept.
 
 Supported: no batch norm, ReLU or tanh hidden layers, either action input of the critic (the first or the
 second layer). :func:`unsupported_reason` says why anything else is not.
+
+Under ``torch.autocast(dtype=bfloat16)`` (``agent.precision=bfloat16``) the ``addmm`` / ``mm`` products run in
+bfloat16 and the layer outputs are bfloat16, as autograd would see them; the products autocast leaves alone
+(the critic's 1-wide output layer: ``addmv``, ``mv``, ``outer``) run in float32, a gradient meets a bfloat16
+activation in bfloat16 (autocast's own backward does the same), and the returned parameter gradients are
+cast to the parameters' dtype. In float32 every one of these casts is a no-op, so the float32 update is the
+one tested against autograd bit for bit.
 """
 
 from __future__ import annotations
@@ -80,6 +87,16 @@ class CriticPass(NamedTuple):
     hidden: list[Tensor]
 
 
+def _like(x: Tensor, ref: Tensor) -> Tensor:
+    """``x`` in ``ref``'s dtype (``x`` itself when they already agree)."""
+    return x if x.dtype == ref.dtype else x.to(ref.dtype)
+
+
+def _in_dtype(grads: list[Tensor], dtype: torch.dtype) -> list[Tensor]:
+    """The gradients in the parameters' dtype (the list itself when they all are already)."""
+    return grads if all(g.dtype == dtype for g in grads) else [g.to(dtype) for g in grads]
+
+
 def _is_relu(net: Actor | Critic) -> bool:
     return net._act is torch.relu
 
@@ -100,7 +117,7 @@ def actor_backward(actor: Actor, fwd: ActorPass, grad_action: Tensor) -> list[Te
     """dL/dtheta^mu from dL/da, in ``actor.parameters()`` order (hidden weight, bias, ..., out weight, bias)."""
     relu = _is_relu(actor)
     layers = list(actor.hidden)
-    dz = _tanh_backward(grad_action, fwd.action)
+    dz = _tanh_backward(_like(grad_action, fwd.action), fwd.action)
     grads: list[Tensor] = [torch.empty(0)] * (2 * len(layers))
     out_grads = [dz.t().mm(fwd.inputs[-1]), dz.sum(0)]
     dx = dz.mm(actor.out.weight)
@@ -109,7 +126,7 @@ def actor_backward(actor: Actor, fwd: ActorPass, grad_action: Tensor) -> list[Te
         grads[2 * i], grads[2 * i + 1] = dz.t().mm(fwd.inputs[i]), dz.sum(0)
         if i > 0:
             dx = dz.mm(layers[i].weight)
-    return grads + out_grads
+    return _in_dtype(grads + out_grads, actor.out.weight.dtype)
 
 
 def critic_forward(critic: Critic, obs: Tensor, action: Tensor) -> CriticPass:
@@ -128,7 +145,7 @@ def critic_forward(critic: Critic, obs: Tensor, action: Tensor) -> CriticPass:
     if k == len(critic.hidden):
         x = torch.cat((x, action), dim=1)
     inputs.append(x)
-    q = torch.addmv(critic.out.bias, x, critic.out.weight.view(-1))
+    q = torch.addmv(critic.out.bias, _like(x, critic.out.weight), critic.out.weight.view(-1))
     return CriticPass(q, inputs, hidden)
 
 
@@ -138,18 +155,18 @@ def critic_backward(critic: Critic, fwd: CriticPass, grad_q: Tensor) -> list[Ten
     k = critic._action_layer
     layers = list(critic.hidden)
     n = len(layers)
-    out_w = torch.mv(fwd.inputs[n].t(), grad_q).unsqueeze(0)
+    out_w = torch.mv(_like(fwd.inputs[n], grad_q).t(), grad_q).unsqueeze(0)
     out_b = grad_q.sum().reshape(1)
     dx = torch.outer(grad_q, critic.out.weight.view(-1))  # dL/d inputs[n]
     grads: list[Tensor] = [torch.empty(0)] * (2 * n)
     for i in range(n - 1, -1, -1):
         if i + 1 == k:
             dx = dx[:, : fwd.hidden[i].shape[1]]  # drop the action columns of the concatenated input
-        dz = _activation_backward(dx, fwd.hidden[i], relu)
+        dz = _activation_backward(_like(dx, fwd.hidden[i]), fwd.hidden[i], relu)
         grads[2 * i], grads[2 * i + 1] = dz.t().mm(fwd.inputs[i]), dz.sum(0)
         if i > 0:
             dx = dz.mm(layers[i].weight)
-    return grads + [out_w, out_b]
+    return _in_dtype(grads + [out_w, out_b], critic.out.weight.dtype)
 
 
 def critic_action_grad(critic: Critic, fwd: CriticPass, grad_q: Tensor) -> Tensor:
@@ -164,7 +181,7 @@ def critic_action_grad(critic: Critic, fwd: CriticPass, grad_q: Tensor) -> Tenso
     if k == n:
         return dx[:, -action_dim:]
     for i in range(n - 1, k - 1, -1):  # inputs[i + 1] holds no action here: k <= i
-        dz = _activation_backward(dx, fwd.hidden[i], relu)
+        dz = _activation_backward(_like(dx, fwd.hidden[i]), fwd.hidden[i], relu)
         dx = dz.mm(layers[i].weight)
         if i == k:
             # The whole input gradient, then its action columns: the product autograd computes, so the same

@@ -198,4 +198,7 @@ class Critic(nn.Module):
             x = torch.cat((x, action), dim=1)
         # addmv gives (B,) directly, and its backward is an outer product instead of a K=1 GEMM: measured
         # 13-16 us faster per forward+backward than linear + squeeze at widths 64 and 256 on this CPU.
-        return torch.addmv(self.out.bias, x, self.out.weight.view(-1))
+        # Under bfloat16 autocast x is bfloat16 and addmv (not an autocast op) wants one dtype: float32 here.
+        return torch.addmv(
+            self.out.bias, x if x.dtype == self.out.weight.dtype else x.float(), self.out.weight.view(-1)
+        )
