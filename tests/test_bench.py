@@ -31,3 +31,37 @@ def test_run_process_returns_lines_code_and_peak_rss() -> None:
     res = run_process([sys.executable, "-c", "print('a'); print('b')"], timeout_s=60)
     assert res["returncode"] == 0 and [t for _, t in res["lines"]] == ["a", "b"]
     assert res["peak_rss_bytes"] > 0 and res["wall_s"] > 0
+
+
+def test_equal_settings_arguments_fix_threads_only_when_asked() -> None:
+    """Each program at its defaults: ours train.torch_threads=0 (automatic), SB3 without --threads (torch's
+    default); a thread count forces it on both sides. Everything else is the same on both sides."""
+    from ddpg_uav.bench.__main__ import _equal_arguments
+
+    ours, sb3 = _equal_arguments(64, 500, None)
+    assert "train.torch_threads=0" in ours and "--threads" not in sb3
+    ours1, sb31 = _equal_arguments(64, 500, 1)
+    assert "train.torch_threads=1" in ours1 and sb31[-2:] == ["--threads", "1"]
+    assert [o for o in ours if "torch_threads" not in o] == [o for o in ours1 if "torch_threads" not in o]
+    assert "agent.hidden_sizes=[64,64]" in ours and sb3[sb3.index("--hidden") + 1 : sb3.index("--hidden") + 3] == [
+        "64",
+        "64",
+    ]
+
+
+def test_busy_neighbour_runs_only_inside_its_block() -> None:
+    from ddpg_uav.bench.__main__ import _BusyNeighbour
+
+    busy = _BusyNeighbour()
+    with busy:
+        assert busy.proc.poll() is None
+    assert busy.proc.poll() is not None
+
+
+def test_update_timing_has_a_bfloat16_row_beside_float32() -> None:
+    from ddpg_uav.bench.agent import time_updates
+
+    row = time_updates([8], batch_size=8, threads=1, updates=2, repeats=1)
+    assert {"update", "update (bfloat16)", "update (autograd)", "minimal eager baseline"} <= set(row["ways"])
+    assert row["bfloat16_over_float32_median"] > 0 and isinstance(row["native_bfloat16"], bool)
+    assert "update (bfloat16)" not in time_updates([8], 8, 1, 2, 1, bfloat16=False)["ways"]

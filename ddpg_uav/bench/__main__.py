@@ -3,11 +3,15 @@
 Parts (``--only`` picks some; default all), each merged into ``bench/results.json`` under its own key:
   env      full env steps/s at N = 1, 64, 1024, 16384 (``ddpg_uav.bench.env``)
   agent    gradient updates/s at batch 256 for [64,64], [256,256] and the defaults, 1 and 2 torch threads,
-           beside the minimal eager update (``ddpg_uav.bench.agent``)
+           beside the minimal eager update and the update at ``agent.precision=bfloat16`` (``ddpg_uav.bench.agent``)
   equal    whole-process training wall time at equal settings, ours (``python -m ddpg_uav.train``) against
            Stable-Baselines3 DDPG (``ddpg_uav.bench.sb3``): 1 env, batch 256, learning starts 1000, one update
            per step, Gaussian noise 0.1, lr 1e-3, tau 0.005, gamma 0.99, buffer 1e6, CPU, --steps steps,
-           [64,64] and [256,256]; the runs are interleaved (ours, SB3, ours, SB3, ...), median and min-max
+           [64,64] and [256,256]; the runs are interleaved (ours, SB3, ours, SB3, ...), median and min-max;
+           twice: both at --threads torch threads (key ``equal``), and each program at its own default thread
+           count (key ``equal_defaults``: ours automatic, SB3 torch's default)
+  contention  the equal-settings runs at each program's default threads, alone and beside one busy process
+           (ours automatic, SB3 torch's default, ours forced to every CPU): the slowdown busy / alone
   solve    wall time to 95% rolling training success (last 100 episodes) on the position task: ours at
            --best (Hydra overrides) against SB3 DDPG (its defaults, net_arch --sb3-arch, Gaussian noise 0.1)
   scaling  training-loop throughput (transitions/s, updates/s, us/transition) against train.num_envs and the
@@ -23,13 +27,15 @@ import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 from ddpg_uav.bench import training
 
-PARTS = ("env", "agent", "equal", "solve", "scaling", "memory")
+PARTS = ("env", "agent", "equal", "contention", "solve", "scaling", "memory")
 BEST_POSITION = ("experiment=best",)
 DEFAULT_JSON = Path("bench/results.json")  # the published figures: only a full run writes them by default
 DEFAULT_PLOT = Path("bench/scaling.png")
@@ -52,20 +58,89 @@ def _stats(values: Sequence[float]) -> dict[str, float]:
     return {"median": statistics.median(values), "min": min(values), "max": max(values)}
 
 
-def equal_settings(steps: int, repeats: int, threads: int, sizes: Sequence[int], timeout_s: float) -> dict[str, Any]:
-    """Whole-process wall time, ours vs SB3 at equal settings, interleaved, per hidden width in ``sizes``."""
-    out: dict[str, Any] = {"steps": steps, "repeats": repeats, "torch_threads": threads, "by_hidden": {}}
+def _equal_arguments(h: int, steps: int, threads: Optional[int]) -> tuple[list[str], list[str]]:
+    """(our Hydra overrides, SB3 script arguments) of the equal-settings run at [h, h]; ``threads`` None leaves
+    each program at its default thread count (ours ``train.torch_threads=0``, automatic)."""
+    ours = (
+        f"agent.hidden_sizes=[{h},{h}] agent.batch_size=256 agent.buffer_size=1000000 agent.actor_lr=1e-3 "
+        "agent.critic_lr=1e-3 agent.tau=0.005 agent.gamma=0.99 agent.noise=gaussian agent.noise_sigma=0.1 "
+        "train.num_envs=1 train.updates_per_step=1 train.learning_starts=1000 "
+        f"train.total_steps={steps} train.torch_threads={0 if threads is None else threads} train.log_every={steps}"
+    ).split()
+    sb3 = (
+        f"--steps {steps} --hidden {h} {h} --learning-starts 1000 --noise-sigma 0.1 --batch-size 256 "
+        f"--learning-rate 1e-3 --log-every {steps}" + ("" if threads is None else f" --threads {threads}")
+    ).split()
+    return ours, sb3
+
+
+class _BusyNeighbour:
+    """One other process spinning on a core for as long as the ``with`` block lasts."""
+
+    def __enter__(self) -> None:
+        self.proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+
+    def __exit__(self, *exc: object) -> None:
+        self.proc.kill()
+        self.proc.wait()
+
+
+def contention(steps: int, repeats: int, sizes: Sequence[int], timeout_s: float) -> dict[str, Any]:
+    """What one competing busy process does to each program at its default threads: per repeat, ours (automatic
+    threads), SB3 (torch's default) and ours forced to every CPU, each alone and then beside a busy process, the
+    equal-settings runs of :func:`equal_settings`; the slowdown is busy / alone of the same repeat."""
+    cpus = os.cpu_count() or 1
+    out: dict[str, Any] = {"steps": steps, "repeats": repeats, "cpus": cpus, "by_hidden": {}}
     for h in sizes:
-        ours_ov = (
-            f"agent.hidden_sizes=[{h},{h}] agent.batch_size=256 agent.buffer_size=1000000 agent.actor_lr=1e-3 "
-            "agent.critic_lr=1e-3 agent.tau=0.005 agent.gamma=0.99 agent.noise=gaussian agent.noise_sigma=0.1 "
-            "train.num_envs=1 train.updates_per_step=1 train.learning_starts=1000 "
-            f"train.total_steps={steps} train.torch_threads={threads} train.log_every={steps}"
-        ).split()
-        sb3_args = (
-            f"--steps {steps} --hidden {h} {h} --learning-starts 1000 --noise-sigma 0.1 --batch-size 256 "
-            f"--learning-rate 1e-3 --threads {threads} --log-every {steps}"
-        ).split()
+        programs = {
+            "ours (auto threads)": _equal_arguments(h, steps, None)[0],
+            "sb3 (torch default threads)": _equal_arguments(h, steps, None)[1],
+            f"ours ({cpus} threads)": _equal_arguments(h, steps, cpus)[0],
+        }
+        walls: dict[str, dict[str, list[float]]] = {n: {"alone": [], "busy": []} for n in programs}
+        for r in range(repeats):
+            for name, args in programs.items():
+                for mode in ("alone", "busy"):
+                    cmd = (
+                        training.sb3_command([*args, "--seed", str(r)])
+                        if name.startswith("sb3")
+                        else training.ours_command([*args, f"seed={r}"], training.temp_run_dir())
+                    )
+                    if mode == "busy":
+                        with _BusyNeighbour():
+                            res = training.run_process(cmd, timeout_s)
+                    else:
+                        res = training.run_process(cmd, timeout_s)
+                    if res["returncode"] != 0:
+                        raise RuntimeError(f"{name} failed: " + "\n".join(t for _, t in res["lines"][-20:]))
+                    walls[name][mode].append(res["wall_s"])
+                    print(f"  contention [{h},{h}] {name} {mode} run {r}: {res['wall_s']:.1f} s", flush=True)
+        out["by_hidden"][f"[{h},{h}]"] = {
+            name: {
+                "alone_wall_s": _stats(w["alone"]),
+                "busy_wall_s": _stats(w["busy"]),
+                "slowdown": _stats([b / a for a, b in zip(w["alone"], w["busy"])]),
+            }
+            for name, w in walls.items()
+        }
+    return out
+
+
+def equal_settings(
+    steps: int, repeats: int, threads: Optional[int], sizes: Sequence[int], timeout_s: float
+) -> dict[str, Any]:
+    """Whole-process wall time, ours vs SB3 at equal settings, interleaved, per hidden width in ``sizes``.
+
+    ``threads``: N forces N torch threads on both sides; None leaves each program at its own default (ours
+    ``train.torch_threads=0``, the automatic choice; SB3 torch's default, every CPU)."""
+    out: dict[str, Any] = {
+        "steps": steps,
+        "repeats": repeats,
+        "torch_threads": "each program's default" if threads is None else threads,
+        "by_hidden": {},
+    }
+    for h in sizes:
+        ours_ov, sb3_args = _equal_arguments(h, steps, threads)
         runs: dict[str, list[dict[str, Any]]] = {"ours": [], "sb3": []}
         for r in range(repeats):
             for name in ("ours", "sb3"):
@@ -262,6 +337,12 @@ def _agent_lines(a: dict[str, Any]) -> list[str]:
             f"{u['ms_median']:.2f} [{u['ms_min']:.2f}-{u['ms_max']:.2f}] ms; minimal eager baseline "
             f"{b['ms_median']:.2f} ms; ratio {r['update_over_baseline_median']:.2f}; through autograd "
             f"{r['ways']['update (autograd)']['ms_median']:.2f} ms"
+            + (
+                f"; bfloat16 {r['ways']['update (bfloat16)']['ms_median']:.2f} ms "
+                f"({r['bfloat16_over_float32_median']:.2f}x, {'native' if r['native_bfloat16'] else 'emulated'})"
+                if "update (bfloat16)" in r["ways"]
+                else ""
+            )
         )
     return lines
 
@@ -269,7 +350,7 @@ def _agent_lines(a: dict[str, Any]) -> list[str]:
 def _equal_lines(q: dict[str, Any]) -> list[str]:
     lines = [
         f"equal settings, whole process, {q['steps']} steps, {q['repeats']} interleaved runs each, "
-        f"torch threads {q['torch_threads']}:"
+        f"torch threads: {q['torch_threads']}:"
     ]
     for h, r in q["by_hidden"].items():
         o, s, x = r["ours_wall_s"], r["sb3_wall_s"], r["ratio_ours_over_sb3"]
@@ -277,6 +358,21 @@ def _equal_lines(q: dict[str, Any]) -> list[str]:
             f"  {h:<10} ours {o['median']:.1f} s [{o['min']:.1f}-{o['max']:.1f}]  SB3 {s['median']:.1f} s "
             f"[{s['min']:.1f}-{s['max']:.1f}]  ours/SB3 {x['median']:.2f} [{x['min']:.2f}-{x['max']:.2f}]"
         )
+    return lines
+
+
+def _contention_lines(c: dict[str, Any]) -> list[str]:
+    lines = [
+        f"one busy neighbour, {c['steps']} steps, {c['repeats']} runs each, {c['cpus']} CPUs: wall s alone -> "
+        "beside it, slowdown median [min-max]"
+    ]
+    for h, rows in c["by_hidden"].items():
+        for name, r in rows.items():
+            a, b, x = r["alone_wall_s"], r["busy_wall_s"], r["slowdown"]
+            lines.append(
+                f"  {h:<10} {name:<28} {a['median']:.1f} -> {b['median']:.1f} s  {x['median']:.2f}x "
+                f"[{x['min']:.2f}-{x['max']:.2f}]"
+            )
     return lines
 
 
@@ -322,6 +418,8 @@ _SECTION_LINES = {
     "env": _env_lines,
     "agent": _agent_lines,
     "equal": _equal_lines,
+    "equal_defaults": _equal_lines,
+    "contention": _contention_lines,
     "solve": _solve_lines,
     "scaling": _scaling_lines,
     "memory": _memory_lines,
@@ -345,6 +443,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--steps", type=int, default=20_000, help="equal-settings training steps")
     parser.add_argument("--repeats", type=int, default=3, help="equal-settings runs per program and size")
     parser.add_argument("--threads", type=int, default=1, help="torch threads of both programs' training")
+    parser.add_argument(
+        "--sizes", type=int, nargs="+", default=[64, 256], help="hidden widths of the equal and contention parts"
+    )
     parser.add_argument("--seeds", type=int, default=3, help="seeds of ours in the solve part")
     parser.add_argument("--sb3-seeds", type=int, default=None, help="seeds of SB3 in the solve part (default --seeds)")
     parser.add_argument("--best", nargs="*", default=list(BEST_POSITION), help="Hydra overrides of ours (solve)")
@@ -389,15 +490,34 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         sizes = [[64, 64], [256, 256]]
         if list(AgentConfig().hidden_sizes) not in sizes:
             sizes.append(list(AgentConfig().hidden_sizes))
+        # --quick times bfloat16 at [64,64] only: on a CPU without native bfloat16 a [256,256] update takes ~0.1 s
         rows = [
-            agent_bench.time_updates(hs, 256, th, 50 if args.quick else 100, 3 if args.quick else 5)
+            agent_bench.time_updates(
+                hs,
+                256,
+                th,
+                50 if args.quick else 100,
+                3 if args.quick else 5,
+                bfloat16=not args.quick or hs == [64, 64],
+            )
             for hs in sizes
             for th in (1, 2)
         ]
         results["agent"] = {"default_hidden_sizes": list(AgentConfig().hidden_sizes), "rows": rows}
     if "equal" in args.only:
         steps = 2000 if args.quick else args.steps
-        results["equal"] = equal_settings(steps, 1 if args.quick else args.repeats, args.threads, (64, 256), timeout)
+        repeats = 1 if args.quick else args.repeats
+        results["equal"] = equal_settings(steps, repeats, args.threads, args.sizes, timeout)
+        results["equal_defaults"] = equal_settings(
+            steps, repeats, None, args.sizes[:1] if args.quick else args.sizes, timeout
+        )
+    if "contention" in args.only:
+        results["contention"] = contention(
+            2000 if args.quick else args.steps,
+            1 if args.quick else args.repeats,
+            args.sizes[:1] if args.quick else args.sizes,
+            timeout,
+        )
     if "solve" in args.only:
         n = 1 if args.quick else args.seeds
         n_sb3 = n if args.sb3_seeds is None else args.sb3_seeds

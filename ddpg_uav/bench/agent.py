@@ -6,6 +6,7 @@ Prints, for batch 256 and the UAV position task's dims (obs 3, action 1):
     subnormals flushed as in training (``train.flush_denormal``), for the default networks and for
     hidden_sizes [64, 64] and [256, 256], at 1 and at all torch threads, alone and with the replay-buffer
     sample included; median of several repeats, with min-max;
+  * the update at ``agent.precision=bfloat16`` beside float32 (native or emulated bfloat16: the CPU decides);
   * side by side, in the same run, the "minimal eager update", the plainest correct PyTorch DDPG update
     (zero_grad / backward / fused ``Adam.step``, requires_grad toggling for the actor step, ``_foreach_lerp_``)
     on the same networks, and the ratio of the two (the machine is shared and noisy: compare ratios, not
@@ -17,9 +18,11 @@ Prints, for batch 256 and the UAV position task's dims (obs 3, action 1):
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import time
+import warnings
 from dataclasses import asdict
 from typing import Any
 
@@ -27,7 +30,8 @@ import numpy as np
 import torch
 
 from ddpg_uav.agent.buffer import ReplayBatch, ReplayBuffer
-from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode, UpdateMetrics
+from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode, Precision, UpdateMetrics, native_bfloat16_missing
+from ddpg_uav.errors import SlowPrecisionWarning
 
 OBS_DIM, ACTION_DIM = 3, 1  # UAV position task: {D_T, delta_psi_T, N_y} (eq. 6) and {Na} (eq. 4)
 
@@ -123,11 +127,12 @@ def time_updates(
     updates: int = 200,
     repeats: int = 7,
     seed: int = 0,
+    bfloat16: bool = True,
 ) -> dict[str, Any]:
-    """Milliseconds per update for four ways of running one step, interleaved block by block so that the
+    """Milliseconds per update for the ways of running one step, interleaved block by block so that the
     machine's load drifts hit all alike: ``DDPG.update`` on a fixed batch (hand-derived gradients), the same
-    through autograd, buffer sample + ``DDPG.update``, and the minimal eager baseline on a fixed batch.
-    Median and min-max over ``repeats``."""
+    through autograd, buffer sample + ``DDPG.update``, the minimal eager baseline on a fixed batch, and with
+    ``bfloat16`` the update at ``agent.precision=bfloat16``. Median and min-max over ``repeats``."""
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)  # as train.flush_denormal's default
     cfg = AgentConfig(hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000)
@@ -146,6 +151,12 @@ def time_updates(
         "sample+update": lambda: agent.update(buf.sample(batch_size)),
         "minimal eager baseline": lambda: baseline(fixed),
     }
+    if bfloat16:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SlowPrecisionWarning)  # measuring how slow is the point here
+            bf16_cfg = dataclasses.replace(cfg, precision=Precision.BFLOAT16)
+            bf16_agent = DDPG(OBS_DIM, ACTION_DIM, bf16_cfg, torch.device("cpu"), seed)
+        ways["update (bfloat16)"] = lambda: bf16_agent.update(fixed)
     for fn in ways.values():
         for _ in range(30):  # warm-up: allocator, oneDNN primitive caches
             fn()
@@ -171,6 +182,11 @@ def time_updates(
     ratios = [u / b for u, b in zip(ms["update"], ms["minimal eager baseline"])]
     out["update_over_baseline_median"] = statistics.median(ratios)
     out["update_over_autograd_median"] = statistics.median(u / a for u, a in zip(ms["update"], ms["update (autograd)"]))
+    if bfloat16:
+        out["bfloat16_over_float32_median"] = statistics.median(
+            b / u for b, u in zip(ms["update (bfloat16)"], ms["update"])
+        )
+        out["native_bfloat16"] = native_bfloat16_missing(torch.device("cpu")) is None
     return out
 
 
@@ -208,7 +224,7 @@ def _print(results: dict[str, Any]) -> None:
     head = f"{'hidden':<20} {'thr':>3} | {'update/s':>8} {'ms [min-max]':>20} | {'autograd ms':>11} | "
     print(
         head + f"{'sample+update/s':>15} | {'baseline/s':>10} {'ms [min-max]':>20} | {'vs autograd':>11} | "
-        f"{'vs baseline':>11}"
+        f"{'vs baseline':>11} | {'bfloat16 ms':>11} {'bf16/fp32':>9}"
     )
     for r in results["updates"]:
         hs = "[" + ",".join(map(str, r["hidden_sizes"])) + "]" + (f" ({r['label']})" if r["label"] else "")
@@ -220,8 +236,11 @@ def _print(results: dict[str, Any]) -> None:
             f"{hs:<20} {r['threads']:>3} | {u['updates_per_s_median']:>8.0f} {rng(u):>20} | "
             f"{ag['ms_median']:>11.2f} | {su['updates_per_s_median']:>15.0f} | "
             f"{b['updates_per_s_median']:>10.0f} {rng(b):>20} | {r['update_over_autograd_median']:>11.2f} | "
-            f"{r['update_over_baseline_median']:>11.2f}"
+            f"{r['update_over_baseline_median']:>11.2f} | "
+            f"{r['ways']['update (bfloat16)']['ms_median']:>11.2f} {r['bfloat16_over_float32_median']:>9.2f}"
         )
+    if results["updates"] and not results["updates"][0]["native_bfloat16"]:
+        print("bfloat16: this CPU has no native bfloat16 matrix instructions (AVX512-BF16 or AMX): emulated")
     b = results["buffer"]
     print(
         f"Replay buffer, capacity {b['capacity']:,} (obs {b['obs_dim']}, action {b['action_dim']}, float32 rows "
