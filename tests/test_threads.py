@@ -27,11 +27,11 @@ def test_update_flops_counts_ten_forward_passes_of_products() -> None:
     ("flops", "cpus", "threads"),
     [
         (update_flops(3, 1, [64, 64], 256), 16, 1),  # 22 MFLOP: too little work to split
-        (update_flops(3, 1, [112, 112], 256), 16, 1),  # 67 MFLOP: not two threads' worth
-        (update_flops(3, 1, [128, 128], 256), 16, 2),  # 87 MFLOP: floor(87 / 40)
+        (update_flops(3, 1, [96, 96], 256), 16, 2),  # 49 MFLOP: floor(49 / 20)
+        (update_flops(3, 1, [128, 128], 256), 16, 4),  # 87 MFLOP
         (update_flops(3, 1, [256, 256], 256), 2, 1),  # two CPUs: one stays free
         (update_flops(3, 1, [256, 256], 256), 4, 3),  # capped at the CPUs less one
-        (update_flops(3, 1, [256, 256], 256), 16, 8),  # 342 MFLOP: floor(342 / 40)
+        (update_flops(3, 1, [256, 256], 256), 64, 17),  # 342 MFLOP: floor(342 / 20)
         (1e12, 1, 1),
     ],
 )

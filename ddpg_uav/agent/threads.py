@@ -4,15 +4,16 @@ Two facts measured on the 2-core development machines (docs/performance.md, "Thr
 
 - A second thread pays only when an update has enough matrix work to split: with less than about
   ``MIN_FLOPS_PER_THREAD`` per thread the OpenMP fork/join costs what it saves. At batch 256, 2 threads
-  against 1 on the idle machine: [64, 64] (22 MFLOP an update) 0.97-1.16x the time, [80, 80] and [96, 96]
-  (35 and 49 MFLOP) 0.99x, [112, 112] (67 MFLOP) 0.84x, [128, 128] (87 MFLOP) 0.86x, [256, 256] 0.71x.
+  against 1 on the idle machine (``python -m ddpg_uav.bench --only agent --sizes 64 96 112 128 256``):
+  [64, 64] (22 MFLOP an update) 1.03x the time, [96, 96] (49 MFLOP) 0.88x, [112, 112] (67 MFLOP) 0.70x,
+  [128, 128] (87 MFLOP) 0.73x, [256, 256] (342 MFLOP) 0.67x.
 - A thread that shares its core with another busy process stalls every parallel region it is part of: with one
   other process busy, 2 threads on 2 cores made updates 2.5-3.9x slower than 1 thread.
 
 So the rule: one thread for every full ``MIN_FLOPS_PER_THREAD`` of an update's work (each thread gets at least
 that much; beyond 2 threads this is the same rule extrapolated, not measured here), and never more than the
-usable CPUs less one, which stays free for the env stepping, the OS and whatever else runs (so a single competing process
-never stalls the run). On 2 CPUs that is always 1 thread; on an 8-CPU laptop up to 7.
+usable CPUs less one, which stays free for the env stepping, the OS and whatever else runs (so a single
+competing process never stalls the run). On 2 CPUs that is always 1 thread; on an 8-CPU laptop up to 7.
 
 The usable CPUs are what this process may really run on: its CPU affinity, a cgroup CPU quota (containers,
 ``docker --cpus``), and ``OMP_NUM_THREADS`` when set (an explicit cap a user or a launcher gave).
@@ -28,7 +29,7 @@ from typing import NamedTuple, Optional
 
 __all__ = ["MIN_FLOPS_PER_THREAD", "ThreadChoice", "auto_threads", "choose_threads", "update_flops", "usable_cpus"]
 
-MIN_FLOPS_PER_THREAD = 40e6
+MIN_FLOPS_PER_THREAD = 20e6
 """Update work [FLOP] below which one more thread does not pay (docs/performance.md, "Threads")."""
 
 CGROUP_ROOT = Path("/sys/fs/cgroup")

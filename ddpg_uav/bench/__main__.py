@@ -2,7 +2,7 @@
 
 Parts (``--only`` picks some; default all), each merged into ``bench/results.json`` under its own key:
   env      full env steps/s at N = 1, 64, 1024, 16384 (``ddpg_uav.bench.env``)
-  agent    gradient updates/s at batch 256 for [64,64], [256,256] and the defaults, 1 and 2 torch threads,
+  agent    gradient updates/s at batch 256 for [h,h] of --sizes (default 64 256) and the defaults, 1 and 2 threads,
            beside the minimal eager update and the update at ``agent.precision=bfloat16`` (``ddpg_uav.bench.agent``)
   equal    whole-process training wall time at equal settings, ours (``python -m ddpg_uav.train``) against
            Stable-Baselines3 DDPG (``ddpg_uav.bench.sb3``): 1 env, batch 256, learning starts 1000, one update
@@ -42,12 +42,25 @@ DEFAULT_PLOT = Path("bench/scaling.png")
 QUICK_DIR = Path("outputs/bench-quick")  # --quick's smoke figures, never over the published ones
 
 
+def _cpu_model() -> str:
+    """The CPU's model name (Linux ``/proc/cpuinfo``), else what ``platform`` says."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def _machine() -> dict[str, Any]:
     import torch
 
     return {
         "cpus": os.cpu_count(),
         "processor": platform.processor() or platform.machine(),
+        "cpu_model": _cpu_model(),
+        "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "python": platform.python_version(),
         "torch": torch.__version__,
         "load_average_1_5_15min": list(os.getloadavg()),
@@ -444,7 +457,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--repeats", type=int, default=3, help="equal-settings runs per program and size")
     parser.add_argument("--threads", type=int, default=1, help="torch threads of both programs' training")
     parser.add_argument(
-        "--sizes", type=int, nargs="+", default=[64, 256], help="hidden widths of the equal and contention parts"
+        "--sizes",
+        type=int,
+        nargs="+",
+        default=[64, 256],
+        help="hidden widths [h, h] of the agent, equal and contention parts",
     )
     parser.add_argument("--seeds", type=int, default=3, help="seeds of ours in the solve part")
     parser.add_argument("--sb3-seeds", type=int, default=None, help="seeds of SB3 in the solve part (default --seeds)")
@@ -487,7 +504,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         from ddpg_uav.agent.ddpg import AgentConfig
         from ddpg_uav.bench import agent as agent_bench
 
-        sizes = [[64, 64], [256, 256]]
+        sizes = [[h, h] for h in args.sizes]
         if list(AgentConfig().hidden_sizes) not in sizes:
             sizes.append(list(AgentConfig().hidden_sizes))
         # --quick times bfloat16 at [64,64] only: on a CPU without native bfloat16 a [256,256] update takes ~0.1 s
