@@ -59,9 +59,14 @@ def test_busy_neighbour_runs_only_inside_its_block() -> None:
 
 
 def test_update_timing_has_a_bfloat16_row_beside_float32() -> None:
-    from ddpg_uav.bench.agent import time_updates
+    import torch
 
-    row = time_updates([8], batch_size=8, threads=1, updates=2, repeats=1)
+    from ddpg_uav.bench.agent import time_updates
+    from ddpg_uav.trainer import flush_denormal_enabled
+
+    threads, flushing = torch.get_num_threads(), flush_denormal_enabled()
+    row = time_updates([8], batch_size=8, threads=threads + 1, updates=2, repeats=1)
+    assert (torch.get_num_threads(), flush_denormal_enabled()) == (threads, flushing)  # the caller's, back
     assert {"update", "update (bfloat16)", "update (autograd)", "minimal eager baseline"} <= set(row["ways"])
     assert row["bfloat16_over_float32_median"] > 0 and isinstance(row["native_bfloat16"], bool)
     assert "update (bfloat16)" not in time_updates([8], 8, 1, 2, 1, bfloat16=False)["ways"]

@@ -280,7 +280,9 @@ def test_act_eq25_is_eval_mode_no_grad_and_restores_mode() -> None:
     with torch.no_grad():
         expected = agent.actor(torch.from_numpy(obs)).numpy()
     np.testing.assert_array_equal(a, expected)  # eval mode: running statistics, batch-independent
-    np.testing.assert_array_equal(agent.act(obs[0]), expected[0])  # single observation
+    # a single observation: the same action up to rounding (a 1-row product may take another BLAS kernel than a
+    # 5-row one: at 1 thread on an AVX2 CPU the last bit differs)
+    np.testing.assert_allclose(agent.act(obs[0]), expected[0], rtol=1e-6, atol=1e-9)
     with pytest.raises(ValueError, match="obs must have shape"):
         agent.act(np.zeros((2, 4)))
 

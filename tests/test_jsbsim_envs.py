@@ -20,7 +20,7 @@ from ddpg_uav.envs import PositionVectorEnv  # noqa: E402
 from ddpg_uav.evaluate import check_aircraft, evaluate  # noqa: E402
 from ddpg_uav.evaluation import run_episodes, summarize  # noqa: E402
 from ddpg_uav.jsbsim.envs import JSBSimAttitudeEnv, JSBSimPositionEnv  # noqa: E402
-from ddpg_uav.policy import load_policy  # noqa: E402
+from ddpg_uav.policy import SHIPPED_DIR, load_policy  # noqa: E402
 from ddpg_uav.report import time_to_goal_ratio  # noqa: E402
 from ddpg_uav.tasks import Task  # noqa: E402
 
@@ -109,7 +109,8 @@ def test_evaluate_on_jsbsim_reports_both_flight_models_on_the_same_starts(
 ) -> None:
     out = tmp_path / "jsb"
     budget = ["eval.episodes=3", "eval.num_envs=3", "eval.jsbsim_envs=2", "eval.figure_episodes=2"]
-    asked = ["task=position", "eval.flight_model=jsbsim", *budget]
+    # the shipped policy by name, so that runs under the working tree's outputs/ are not what is evaluated
+    asked = ["task=position", "eval.flight_model=jsbsim", f"eval.run={SHIPPED_DIR / 'position.pt'}", *budget]
     metrics = _evaluate(*asked, f"eval.out_dir={out}")
     printed = capsys.readouterr().out
     assert "jsbsim: 2/3 episodes flown" in printed and "jsbsim: 3/3 episodes flown" in printed

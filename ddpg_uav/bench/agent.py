@@ -32,6 +32,7 @@ import torch
 from ddpg_uav.agent.buffer import ReplayBatch, ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode, Precision, UpdateMetrics, native_bfloat16_missing
 from ddpg_uav.errors import SlowPrecisionWarning
+from ddpg_uav.trainer import flush_denormal_enabled
 
 OBS_DIM, ACTION_DIM = 3, 1  # UAV position task: {D_T, delta_psi_T, N_y} (eq. 6) and {Na} (eq. 4)
 
@@ -132,9 +133,21 @@ def time_updates(
     """Milliseconds per update for the ways of running one step, interleaved block by block so that the
     machine's load drifts hit all alike: ``DDPG.update`` on a fixed batch (hand-derived gradients), the same
     through autograd, buffer sample + ``DDPG.update``, the minimal eager baseline on a fixed batch, and with
-    ``bfloat16`` the update at ``agent.precision=bfloat16``. Median and min-max over ``repeats``."""
+    ``bfloat16`` the update at ``agent.precision=bfloat16``. Median and min-max over ``repeats``. The caller's
+    torch thread count and subnormal flushing are put back afterwards."""
+    before, flushing = torch.get_num_threads(), flush_denormal_enabled()
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)  # as train.flush_denormal's default
+    try:
+        return _time_updates(hidden_sizes, batch_size, threads, updates, repeats, seed, bfloat16)
+    finally:
+        torch.set_num_threads(before)
+        torch.set_flush_denormal(flushing)
+
+
+def _time_updates(
+    hidden_sizes: list[int], batch_size: int, threads: int, updates: int, repeats: int, seed: int, bfloat16: bool
+) -> dict[str, Any]:
     cfg = AgentConfig(hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000)
     agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
     autograd_cfg = AgentConfig(
