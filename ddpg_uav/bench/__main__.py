@@ -105,9 +105,10 @@ def contention(steps: int, repeats: int, sizes: Sequence[int], timeout_s: float)
     cpus = os.cpu_count() or 1
     out: dict[str, Any] = {"steps": steps, "repeats": repeats, "cpus": cpus, "by_hidden": {}}
     for h in sizes:
+        ours_default, sb3_default = _equal_arguments(h, steps, None)
         programs = {
-            "ours (auto threads)": _equal_arguments(h, steps, None)[0],
-            "sb3 (torch default threads)": _equal_arguments(h, steps, None)[1],
+            "ours (auto threads)": ours_default,
+            "sb3 (torch default threads)": sb3_default,
             f"ours ({cpus} threads)": _equal_arguments(h, steps, cpus)[0],
         }
         walls: dict[str, dict[str, list[float]]] = {n: {"alone": [], "busy": []} for n in programs}
