@@ -25,6 +25,7 @@ Reliability:
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import signal
@@ -33,7 +34,7 @@ import threading
 import time
 import warnings
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple, Optional, Union
@@ -855,18 +856,25 @@ def finished_summary(resumed: dict[str, Any], tc: TrainConfig, run_dir: Path) ->
     )
 
 
+@contextlib.contextmanager
+def torch_settings_restored() -> Iterator[None]:
+    """Puts back torch's thread count and subnormal flushing as they were on entry, however the block ends."""
+    threads, flush = torch.get_num_threads(), flush_denormal_enabled()
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+        torch.set_flush_denormal(flush)
+
+
 def _restoring_torch_settings(fn: Callable[[Config, Path], TrainSummary]) -> Callable[[Config, Path], TrainSummary]:
     """``train`` sets torch's thread count and subnormal flushing for its run (``train.torch_threads``,
     ``train.flush_denormal``); this puts back the caller's on the way out, however the run ends."""
 
     @functools.wraps(fn)
     def wrapper(cfg: Config, run_dir: Path) -> TrainSummary:
-        threads, flush = torch.get_num_threads(), flush_denormal_enabled()
-        try:
+        with torch_settings_restored():
             return fn(cfg, run_dir)
-        finally:
-            torch.set_num_threads(threads)
-            torch.set_flush_denormal(flush)
 
     return wrapper
 

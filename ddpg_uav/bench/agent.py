@@ -32,7 +32,7 @@ import torch
 from ddpg_uav.agent.buffer import ReplayBatch, ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode, Precision, UpdateMetrics, native_bfloat16_missing
 from ddpg_uav.errors import SlowPrecisionWarning
-from ddpg_uav.trainer import flush_denormal_enabled
+from ddpg_uav.trainer import torch_settings_restored
 
 OBS_DIM, ACTION_DIM = 3, 1  # UAV position task: {D_T, delta_psi_T, N_y} (eq. 6) and {Na} (eq. 4)
 
@@ -135,14 +135,10 @@ def time_updates(
     through autograd, buffer sample + ``DDPG.update``, the minimal eager baseline on a fixed batch, and with
     ``bfloat16`` the update at ``agent.precision=bfloat16``. Median and min-max over ``repeats``. The caller's
     torch thread count and subnormal flushing are put back afterwards."""
-    before, flushing = torch.get_num_threads(), flush_denormal_enabled()
-    torch.set_num_threads(threads)
-    torch.set_flush_denormal(True)  # as train.flush_denormal's default
-    try:
+    with torch_settings_restored():
+        torch.set_num_threads(threads)
+        torch.set_flush_denormal(True)  # as train.flush_denormal's default
         return _time_updates(hidden_sizes, batch_size, threads, updates, repeats, seed, bfloat16)
-    finally:
-        torch.set_num_threads(before)
-        torch.set_flush_denormal(flushing)
 
 
 def _time_updates(
