@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import subprocess
 import sys
@@ -149,10 +150,11 @@ def test_cli_refuses_unknown_task(tmp_path) -> None:
     assert "nosuchtask" in proc.stderr
 
 
-@pytest.mark.parametrize("task", ["position", "attitude"])
-def test_shaping_discount_follows_the_agents(compose_config, task) -> None:
+@pytest.mark.parametrize(("task", "default_gamma"), [("position", 0.999), ("attitude", 0.99)])
+def test_shaping_discount_follows_the_agents(compose_config, task, default_gamma) -> None:
     """Potential-based shaping keeps the optimal policy only when its gamma is the agent's (Ng et al. 1999)."""
-    assert validate(compose_config(f"task={task}", package_defaults=False)).task.shaping_gamma == 0.99
+    default = validate(compose_config(f"task={task}", package_defaults=False))
+    assert default.task.shaping_gamma == default.agent.gamma == default_gamma
     typed = validate(compose_config(f"task={task}", "agent.gamma=0.9", package_defaults=False))
     assert typed.task.shaping_gamma == 0.9
     from ddpg_uav.tasks import make_vector_env
@@ -189,7 +191,10 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
 
     best = user("task=position", "experiment=best")
     position = user("task=position")
-    assert position.agent == best.agent and position.train.stop_at_success == 1.0
+    # the position task's one change to the preset: a longer discount (the shaping discount follows it)
+    assert dataclasses.replace(position.agent, gamma=best.agent.gamma) == best.agent
+    assert (position.agent.gamma, position.task.shaping_gamma, best.agent.gamma) == (0.999, 0.999, 0.99)
+    assert position.train.stop_at_success == 1.0
     assert position.train.total_steps == best.train.total_steps == 200_000
     attitude = user("task=attitude")
     assert attitude.agent == best.agent and attitude.train.total_steps == 30_000

@@ -16,6 +16,7 @@ agent:
   critic_lr: 1.0e-3
   noise: gaussian
   noise_sigma: 0.1
+  gamma: 0.99  # as make reproduce ran it (make train TASK=position takes 0.999: conf/tuned/position.yaml)
 train:
   num_envs: 4
   learning_starts: 1000
