@@ -396,6 +396,8 @@ class Trainer:
         self.state = LoopState.start(obs, self.action_dim, self.tc)
         self.intervals = {"log": self.tc.log_every, "eval": self.tc.eval_every, "checkpoint": self.tc.checkpoint_every}
         self.stop = _StopSignals()
+        # (step, summary) of the newest periodic validation: finish() reuses it when no update came after it
+        self._last_validation: Optional[tuple[int, dict[str, Any]]] = None
 
     @classmethod
     def from_checkpoint(
@@ -556,6 +558,7 @@ class Trainer:
         """Fly the current policy from the validation starts; keep it as best.pt if it scores at least the best."""
         s = self.state
         results, summary = self.validation(self.tc.eval_episodes, record=4)
+        self._last_validation = (s.step, summary)
         self.writer.add_scalar("eval/mean_return", summary["mean_return"], s.step)
         for key in ("success_rate", *COMMAND_SCALARS):
             if key in summary:
@@ -716,8 +719,13 @@ class Trainer:
         starts: eval/final/ for the policy the loop ended with, eval/ for best.pt (what ``make eval RUN=<run>``
         and ``load_policy(<run>)`` give a user). eval/metrics.json is written last: it means "finished"."""
         s = self.state
-        # best.pt is chosen on validation starts only; the test starts below never take part in the choice
-        _, validation = self.validation(self.tc.eval_episodes, record=0)
+        # best.pt is chosen on validation starts only; the test starts below never take part in the choice.
+        # A loop that ended on a validation step (a stop score, a budget that is a multiple of eval_every)
+        # flew these starts with these same weights a moment ago: the same episodes, not flown twice.
+        if self._last_validation is not None and self._last_validation[0] == s.step:
+            validation = self._last_validation[1]
+        else:
+            _, validation = self.validation(self.tc.eval_episodes, record=0)
         final_score = score_of(validation)
         best_is_final = s.best_score is None or final_score >= s.best_score
         if best_is_final:

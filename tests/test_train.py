@@ -331,6 +331,8 @@ def test_stop_at_success_ends_training_at_the_first_validation_that_scores_it(
     monkeypatch.setattr(Trainer, "validation", second_validation_perfect)
     summary = train(validate(compose_config(*base)), tmp_path / "stop")
     assert summary.steps == 600 and summary.metrics["train_steps"] == 600 and summary.best_eval_score == 1.0
+    # the final validation is the step-600 one: the same weights on the same starts are not flown again
+    assert len(calls) == 2
     monkeypatch.undo()
     # resuming a run that stopped this way does nothing more: it is finished
     again = train(validate(compose_config(*base, f"train.resume={tmp_path / 'stop'}")), tmp_path / "stop")
