@@ -165,7 +165,7 @@ def test_shaping_discount_follows_the_agents(compose_config, task, default_gamma
     assert printed.task.shaping_gamma == 0.5
 
 
-@pytest.mark.parametrize("task", ["position", "attitude", "gym"])
+@pytest.mark.parametrize("task", ["position", "attitude", "endpoint", "gym"])
 @pytest.mark.parametrize("experiment", ["paper", "best"])
 def test_presets_ignore_the_per_task_defaults(compose_config, task, experiment) -> None:
     """An experiment preset sets every key it depends on: the same config with or without conf/tuned/."""
@@ -196,6 +196,10 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
     assert (position.agent.gamma, position.task.shaping_gamma, best.agent.gamma) == (0.999, 0.999, 0.99)
     assert position.train.stop_at_success == 1.0
     assert position.train.total_steps == best.train.total_steps == 200_000
+    endpoint = user("task=endpoint")  # the same change, to the longer flights' discount
+    assert dataclasses.replace(endpoint.agent, gamma=best.agent.gamma) == best.agent
+    assert (endpoint.agent.gamma, endpoint.task.shaping_gamma) == (0.998, 0.998)
+    assert endpoint.train.stop_at_success == 1.0
     attitude = user("task=attitude")
     assert attitude.agent == best.agent and attitude.train.total_steps == 30_000
     assert attitude.train.mirror_transitions and attitude.train.stop_at_success == 1.0
