@@ -161,7 +161,7 @@ def episodes_figure(task: str, params: Any, trajectories: Sequence[Trajectory]) 
         return endpoint_figure(trajectories, params)
     if task == "attitude":
         return attitude_figure(trajectories)
-    raise ValueError(f"task must be 'position' or 'attitude', got {task!r}")
+    raise ValueError(f"task must be 'position', 'attitude' or 'endpoint', got {task!r}")
 
 
 def flight_model_figure(

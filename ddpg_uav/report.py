@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 from pathlib import Path
 from typing import Any, Optional
 
@@ -82,23 +83,40 @@ def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional
     return path
 
 
+def figure_name(task: Task | Any) -> str:
+    """The report figure's file name: the paper-style trajectories of a UAV task, else a return histogram."""
+    return "trajectories.png" if as_task(task).is_uav else "returns.png"
+
+
 def write_report(
-    out_dir: Path, task: Task | Any, results: EpisodeResults, extra: dict[str, Any]
+    out_dir: Path,
+    task: Task | Any,
+    results: EpisodeResults,
+    extra: dict[str, Any],
+    figure_of_same_results: Optional[Path] = None,
 ) -> tuple[dict[str, Any], list[Path]]:
-    """Write metrics.json, episodes.csv and the figure into ``out_dir``; return the metrics and the paths."""
+    """Write metrics.json, episodes.csv and the figure into ``out_dir``; return the metrics and the paths.
+
+    ``figure_of_same_results``: the figure another report drew of these same ``results``, copied instead of
+    drawn again (the picture is the same; drawing it costs ~1 s)."""
     task = as_task(task)
     out_dir.mkdir(parents=True, exist_ok=True)
     ratio = time_to_goal_ratio(task, results)
     metrics = {**summarize(results, ratio), **extra, "task": to_plain(task.config)}
     paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio)]
     paths[0].write_text(json.dumps(metrics, indent=2, default=float) + "\n")
+    figure_path = out_dir / figure_name(task)
+    if figure_of_same_results is not None:
+        shutil.copyfile(figure_of_same_results, figure_path)
+        paths.append(figure_path)
+        return metrics, paths
     if task.is_uav:
         fig = task.figure(results.trajectories)
     else:
         fig = plotting.histogram(
             results.returns, f"{task.env_id}: {len(results.returns)} test episodes", "episode return"
         )
-    paths.append(plotting.save_figure(fig, out_dir / ("trajectories.png" if task.is_uav else "returns.png")))
+    paths.append(plotting.save_figure(fig, figure_path))
     return metrics, paths
 
 

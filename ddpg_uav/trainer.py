@@ -55,8 +55,9 @@ from ddpg_uav.checkpoint import check_compatible, save_checkpoint, task_shape
 from ddpg_uav.config import Config, TrainConfig, check_env_id, config_from_plain, to_plain
 from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, RunDirError, TrainingInterrupted
 from ddpg_uav.evaluation import EpisodeResults, run_episodes, summarize
+from ddpg_uav.figure_worker import FigureRenderer, background_possible
 from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
-from ddpg_uav.report import headline, report_label, write_report
+from ddpg_uav.report import figure_name, headline, report_label, write_report
 from ddpg_uav.resume import check_same_run, load_resume_checkpoint
 from ddpg_uav.rundir import FINAL_METRICS, FINAL_POLICY_METRICS, check_writable
 from ddpg_uav.tasks import Task, mirrored_transitions
@@ -351,6 +352,7 @@ class Trainer:
     """
 
     writer: SummaryWriter  # open while run() runs
+    figures: FigureRenderer  # the validation figures, drawn beside the loop where a second CPU is free
     progress: _Progress
     _last_log: tuple[float, int]  # (time, step) of the previous log
 
@@ -564,7 +566,9 @@ class Trainer:
             if key in summary:
                 self.writer.add_scalar(f"eval/{key}", summary[key], s.step)
         if self.task.is_uav:
-            self.writer.add_figure("eval/trajectories", self.task.figure(results.trajectories), s.step)
+            self.figures.draw(
+                self.writer, "eval/trajectories", s.step, self.task.name, self.task.params, results.trajectories
+            )
         # >=: of equally scored checkpoints the later one, trained longer (validation success often ties at 1.0
         # while the flights still get shorter)
         score = score_of(summary)
@@ -700,6 +704,7 @@ class Trainer:
 
     def _open_outputs(self) -> None:
         self.writer = make_writer(self.run_dir, self.state.step + 1 if self.resumed else None)
+        self.figures = FigureRenderer(background=self.task.is_uav and background_possible())
         if not self.resumed:
             self.writer.add_text("hyperparameters", _hparams_text(self.plain_cfg))
         self._last_log = (time.perf_counter(), self.state.step)
@@ -711,7 +716,11 @@ class Trainer:
         if hasattr(self, "progress"):
             self.progress.close()
         if hasattr(self, "writer"):
-            self.writer.close()
+            try:
+                if hasattr(self, "figures"):
+                    self.figures.close(self.writer)
+            finally:
+                self.writer.close()
         self.envs.close()
 
     def finish(self) -> TrainSummary:
@@ -735,15 +744,11 @@ class Trainer:
         extra = {"train_steps": s.step, "train_episodes": s.episodes, "train_wall_time_s": wall}
         try:
             final_results = test_episodes(self.policy(), self.cfg, self.task)
+            final_dir = self.run_dir / FINAL_POLICY_METRICS.parent
             final_metrics = labelled_report(
-                final_results,
-                self.ckpt_dir / "latest.pt",
-                "final",
-                self.cfg,
-                self.run_dir / FINAL_POLICY_METRICS.parent,
-                extra,
-                self.task,
+                final_results, self.ckpt_dir / "latest.pt", "final", self.cfg, final_dir, extra, self.task
             )
+            final_figure = final_dir / figure_name(self.task)
             # best.pt just written from the final weights flies the same episodes: no second test run
             best_results = (
                 final_results
@@ -758,6 +763,7 @@ class Trainer:
                 self.run_dir / FINAL_METRICS.parent,
                 {**extra, "final_policy": headline(final_metrics)},
                 self.task,
+                figure_of_same_results=final_figure if best_is_final else None,
             )
         except OSError as err:
             raise RunDirError(
@@ -803,10 +809,14 @@ def labelled_report(
     out_dir: Path,
     extra: dict[str, Any],
     task: Optional[Task] = None,
+    figure_of_same_results: Optional[Path] = None,
 ) -> dict[str, Any]:
-    """Write the test report of the policy saved as ``checkpoint`` into ``out_dir``, naming it."""
+    """Write the test report of the policy saved as ``checkpoint`` into ``out_dir``, naming it (``write_report``
+    says what ``figure_of_same_results`` is)."""
     label = {**report_label(checkpoint, kind), "seed": cfg.seed + cfg.eval.seed_offset}
-    metrics, _ = write_report(out_dir, task if task is not None else cfg.task, results, {**label, **extra})
+    metrics, _ = write_report(
+        out_dir, task if task is not None else cfg.task, results, {**label, **extra}, figure_of_same_results
+    )
     return metrics
 
 

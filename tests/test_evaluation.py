@@ -57,7 +57,7 @@ def test_summarize_counts_success_and_steps() -> None:
 def test_episodes_figure_refuses_a_task_without_a_paper_layout() -> None:
     from ddpg_uav import plotting
 
-    with pytest.raises(ValueError, match="position' or 'attitude"):
+    with pytest.raises(ValueError, match="'position', 'attitude' or 'endpoint', got 'gym'"):
         plotting.episodes_figure("gym", None, [])
 
 

@@ -99,6 +99,8 @@ def test_event_file_has_the_scalar_tags(trained_run: Path) -> None:
     }
     assert expected <= tags, expected - tags
     assert "eval/trajectories" in events.Tags()["images"]
+    # the validation at step 400 drew its figure (beside the loop, on this 2-CPU machine): one image, step 400
+    assert [image.step for image in events.Images("eval/trajectories")] == [400]
     assert "hyperparameters/text_summary" in events.Tags()["tensors"]
     assert all(np.isfinite(e.value) for e in events.Scalars("losses/critic_loss"))
 
@@ -333,6 +335,10 @@ def test_stop_at_success_ends_training_at_the_first_validation_that_scores_it(
     assert summary.steps == 600 and summary.metrics["train_steps"] == 600 and summary.best_eval_score == 1.0
     # the final validation is the step-600 one: the same weights on the same starts are not flown again
     assert len(calls) == 2
+    # best.pt is the final policy: its report's figure is the final report's picture, copied, not drawn again
+    stop_eval = tmp_path / "stop" / "eval"
+    assert (stop_eval / "episodes.csv").read_bytes() == (stop_eval / "final" / "episodes.csv").read_bytes()
+    assert (stop_eval / "trajectories.png").read_bytes() == (stop_eval / "final" / "trajectories.png").read_bytes()
     monkeypatch.undo()
     # resuming a run that stopped this way does nothing more: it is finished
     again = train(validate(compose_config(*base, f"train.resume={tmp_path / 'stop'}")), tmp_path / "stop")
