@@ -240,11 +240,12 @@ def task_params(task_cfg: Any) -> UAVParams | None:
 
 def mirror_signs(task_cfg: Any) -> tuple[np.ndarray, np.ndarray] | None:
     """(observation signs, action signs) of the task's left-right mirror symmetry
-    (``UAVVectorEnv.mirror_signs``) as float32 arrays; None for ``task=gym``, which declares none."""
+    (``UAVVectorEnv.mirror_signs_for`` its params) as float32 arrays; None for ``task=gym``, which declares none."""
     env_type = VECTOR_ENVS.get(task_name(task_cfg))
-    if env_type is None:
+    params = task_params(task_cfg)
+    if env_type is None or params is None:
         return None
-    obs_signs, action_signs = env_type.mirror_signs
+    obs_signs, action_signs = env_type.mirror_signs_for(params)
     return np.asarray(obs_signs, np.float32), np.asarray(action_signs, np.float32)
 
 

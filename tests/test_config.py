@@ -7,6 +7,7 @@ import itertools
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from hydra.errors import ConfigCompositionException
 
@@ -114,6 +115,9 @@ def test_wrong_type_fails_at_composition(compose_config, override) -> None:
         (["train.stop_at_success=0"], "train.stop_at_success"),
         (["train.stop_at_success=1.5"], "train.stop_at_success"),
         (["task=gym", "train.stop_at_success=0.9"], "train.stop_at_success"),
+        (["task.action_rate_cost=0.001"], "task.action_rate_cost"),
+        (["task=endpoint", "task.action_rate_cost=0.001"], "task.action_rate_cost"),
+        (["task.signed_action_obs=true", "task.action_rate_cost=-1"], "task.action_rate_cost"),
     ],
 )
 def test_out_of_range_value_names_the_key(compose_config, overrides, key) -> None:
@@ -122,6 +126,22 @@ def test_out_of_range_value_names_the_key(compose_config, overrides, key) -> Non
     message = str(info.value)
     assert message.startswith(key + " "), message
     assert "\n" not in message
+
+
+@pytest.mark.parametrize("task,index", [("position", 2), ("endpoint", 3)])
+def test_a_signed_last_command_is_mirrored_with_the_action(compose_config, task: str, index: int) -> None:
+    from ddpg_uav.tasks import Task
+
+    plain = Task.from_config(validate(compose_config(f"task={task}")).task)
+    signed_cfg = validate(compose_config(f"task={task}", "task.signed_action_obs=true", "task.action_rate_cost=0.001"))
+    signed = Task.from_config(signed_cfg.task)
+    assert signed.params is not None and signed.params.action_rate_cost == 0.001  # type: ignore[union-attr]
+    assert plain.mirror is not None and signed.mirror is not None
+    flipped = plain.mirror[0].copy()
+    flipped[index] = -1.0
+    assert plain.mirror[0][index] == 1.0
+    np.testing.assert_array_equal(signed.mirror[0], flipped)
+    np.testing.assert_array_equal(signed.mirror[1], plain.mirror[1])
 
 
 def test_cli_refuses_bad_value_with_one_line_and_no_work(tmp_path) -> None:

@@ -559,15 +559,27 @@ def test_vector_env_matches_the_per_aircraft_python_loop() -> None:
             break
 
 
-@pytest.mark.parametrize("env_id", ["UAVPosition-v0", "UAVAttitude-v0", "UAVEndpoint-v0"])
-def test_mirror_image_of_a_flight_is_a_flight(env_id: str) -> None:
-    """``mirror_signs``: reflect the start (z about the target's z, psi -> -psi; target heading -> -target)
-    and negate every action: each observation is the original's times the signs, each reward the same."""
+@pytest.mark.parametrize(
+    "env_id,params",
+    [
+        ("UAVPosition-v0", {}),
+        ("UAVAttitude-v0", {}),
+        ("UAVEndpoint-v0", {}),
+        ("UAVPosition-v0", {"signed_action_obs": True, "action_rate_cost": 0.01}),
+        ("UAVEndpoint-v0", {"signed_action_obs": True, "action_rate_cost": 0.01}),
+    ],
+)
+def test_mirror_image_of_a_flight_is_a_flight(env_id: str, params: dict[str, Any]) -> None:
+    """``mirror_signs_for``: reflect the start (z about the target's z, psi -> -psi; target heading -> -target)
+    and negate every action: each observation is the original's times the signs, each reward the same (a
+    signed last command changes sign with the action; the cost of changing it is the same)."""
     rng = np.random.default_rng(5)
     n = 8
-    env = gym.make_vec(env_id, num_envs=2 * n)
+    env = gym.make_vec(env_id, num_envs=2 * n, params=params or None)
     env.reset(seed=0)
-    obs_signs, action_signs = (np.asarray(s) for s in env.unwrapped.mirror_signs)
+    obs_signs, action_signs = (np.asarray(s) for s in type(env.unwrapped).mirror_signs_for(env.unwrapped.params))
+    if params:
+        assert obs_signs[-1] == -1.0  # the signed command is the last entry
     start = np.array(
         [
             [200.0, 0.0, rng.uniform(-np.pi, np.pi), rng.uniform(21e3, 29e3), 2500.0, rng.uniform(21e3, 29e3)]
@@ -682,3 +694,75 @@ def test_random_wind_per_episode_is_drawn_within_its_range_and_saved_with_the_st
 def test_bad_wind_params_are_refused(params: dict[str, float], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         PositionParams(**params)
+
+
+# ---- the last command in the observation, and the cost of changing it -----------------------------------------
+
+
+@pytest.mark.parametrize("vector_type,index", [(PositionVectorEnv, 2), (EndpointVectorEnv, 3)])
+def test_signed_action_obs_shows_the_command_just_applied(vector_type: type, index: int) -> None:
+    plain, signed = vector_type(4), vector_type(4, params={"signed_action_obs": True})
+    assert plain.single_observation_space.low[index] == 0.0 and signed.single_observation_space.low[index] == -1.0
+    np.testing.assert_array_equal(
+        np.delete(plain.single_observation_space.low, index), np.delete(signed.single_observation_space.low, index)
+    )
+    obs_plain, _ = plain.reset(seed=1)
+    obs_signed, _ = signed.reset(seed=1)
+    np.testing.assert_array_equal(obs_plain, obs_signed)  # a start shows 0 either way
+    action = np.array([[0.5], [-0.25], [1.5], [-1.0]], np.float32)  # 1.5 is clipped to 1
+    obs_plain = plain.step(action)[0]
+    obs_signed, _, _, _, info = signed.step(action)
+    np.testing.assert_array_equal(obs_signed[:, index], [0.5, -0.25, 1.0, -1.0])
+    np.testing.assert_array_equal(obs_plain[:, index], [0.5, 0.25, 1.0, 1.0])
+    np.testing.assert_array_equal(np.delete(obs_plain, index, 1), np.delete(obs_signed, index, 1))
+    np.testing.assert_array_equal(info["final_obs"], obs_signed)
+    assert signed.single_observation_space.contains(obs_signed[0])
+
+
+@pytest.mark.parametrize("form", [RewardForm.SHAPED, RewardForm.PAPER])
+def test_action_rate_cost_pays_c_times_each_command_change(form: RewardForm) -> None:
+    """r = the task's reward - c abs(a_t - a_{t-1}), with a_{-1} = 0 at every start, autoresets included."""
+    c, n, steps = 0.01, 3, 25
+    base = {"signed_action_obs": True, "reward": form, "max_steps": 10}  # episodes end (truncate) at 10 and 20
+    free, costly = PositionVectorEnv(n, params=base), PositionVectorEnv(n, params={**base, "action_rate_cost": c})
+    free.reset(seed=4)
+    costly.reset(seed=4)
+    actions = np.random.default_rng(0).uniform(-1.3, 1.3, (steps, n, 1)).astype(np.float32)
+    previous, ended = np.zeros(n), 0
+    for t in range(steps):
+        _, r_free, term, trunc, _ = free.step(actions[t])
+        _, r_costly, term_c, trunc_c, _ = costly.step(actions[t])
+        applied = np.clip(actions[t, :, 0], -1.0, 1.0).astype(np.float64)
+        np.testing.assert_allclose(r_free - r_costly, c * np.abs(applied - previous), rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(term, term_c)
+        np.testing.assert_array_equal(trunc, trunc_c)
+        previous = np.where(term | trunc, 0.0, applied)
+        ended += int((term | trunc).sum())
+    assert ended >= 2 * n  # every env crossed two autoresets
+
+
+def test_action_rate_cost_is_saved_with_the_env_state() -> None:
+    params = {"signed_action_obs": True, "action_rate_cost": 0.01}
+    env, copy = PositionVectorEnv(3, params=params), PositionVectorEnv(3, params=params)
+    env.reset(seed=2)
+    env.step(np.array([[1.0], [-0.5], [0.25]]))
+    assert env.get_state()["last_na"] == [4.0, -2.0, 1.0]  # N_a = a * na_max [g]
+    copy.set_state(env.get_state())
+    action = np.array([[-1.0], [0.5], [0.0]])
+    np.testing.assert_array_equal(copy.step(action)[1], env.step(action)[1])
+    assert "last_na" not in PositionVectorEnv(3).get_state()  # without the cost, the state is what it was
+
+
+@pytest.mark.parametrize(
+    "params,message",
+    [
+        ({"action_rate_cost": 0.01}, "action_rate_cost must be 0 unless signed_action_obs is true"),
+        ({"signed_action_obs": True, "action_rate_cost": -0.1}, "action_rate_cost must be a finite number >= 0"),
+        ({"signed_action_obs": 1}, "signed_action_obs must be true or false, got 1"),
+    ],
+)
+def test_bad_action_rate_params_are_refused(params: dict[str, Any], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        PositionParams(**params)
+    with pytest.raises(ValueError, match=message):
+        EndpointParams(**params)

@@ -113,6 +113,18 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     # (S, A). Exact for the flight model and the rewards; only the arena edge, which the observation does not
     # show, is not mirrored. ``train.mirror_transitions`` stores both (tests/test_envs.py checks the claim).
     mirror_signs: ClassVar[tuple[tuple[float, ...], tuple[float, ...]]]
+    # The observation entry that shows the last command (abs(N_a) / na_max, or signed with the task's
+    # ``signed_action_obs``); None where the observation has none.
+    action_obs_index: ClassVar[Optional[int]] = None
+
+    @classmethod
+    def mirror_signs_for(cls, params: FlightParams) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """:attr:`mirror_signs` of an env built with ``params``: a signed last command mirrors with the action."""
+        obs_signs, action_signs = cls.mirror_signs
+        index = cls.action_obs_index
+        if index is not None and getattr(params, "signed_action_obs", False):
+            obs_signs = tuple(-sign if i == index else sign for i, sign in enumerate(obs_signs))
+        return obs_signs, action_signs
 
     def __init__(self, num_envs: int = 1, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
         self.num_envs = _check_num_envs(num_envs)
@@ -122,6 +134,12 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         p = self.params
         n = self.num_envs
         low, high = self._observation_bounds()
+        signed = self.action_obs_index is not None and getattr(p, "signed_action_obs", False)
+        self._signed_action_index = self.action_obs_index if signed else None
+        if self._signed_action_index is not None:
+            low[self._signed_action_index] = -1.0
+        self._rate_cost = float(getattr(p, "action_rate_cost", 0.0))
+        self._last_na = np.zeros(n)  # the command of each aircraft's previous decision (0 at a start)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, n)
@@ -217,6 +235,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._state[...] = state
         self._target[...] = target
         self._steps[:] = 0
+        self._last_na[:] = 0.0
         obs, phi, success, error = self._outcome(self._state, self._target, np.zeros(n))
         self._phi = phi
         self._level = self._coordinated and not self._state[1].any()
@@ -291,6 +310,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             "np_random_seed": int(self.np_random_seed),  # type: ignore[arg-type]  # set by every reset()
             **({"wind": self._wind.tolist()} if self._windy else {}),
             **({"gust": self._gust.tolist()} if self._gusts is not None else {}),
+            **({"last_na": self._last_na.tolist()} if self._rate_cost else {}),
         }
 
     def state_dict(self) -> dict[str, Any]:
@@ -332,7 +352,9 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._needs_reset = bool(state["needs_reset"])
         self.np_random = np.random.Generator(bit_generator)
         self._np_random_seed = int(state["np_random_seed"])  # the setter above marks it -1 (unknown)
-        for key, into in (("wind", self._wind), ("gust", self._gust)):
+        if self._rate_cost:
+            self._last_na = np.zeros(n)  # a state from before the cost existed: every aircraft as at a start
+        for key, into in (("wind", self._wind), ("gust", self._gust), ("last_na", self._last_na)):
             if key in state:
                 value = np.asarray(state[key], dtype=np.float64)
                 if value.shape != into.shape:
@@ -392,6 +414,13 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._steps += 1
 
         obs, phi, success, error = self._outcome(self._state, self._target, overload)
+        if self._signed_action_index is not None:
+            np.multiply(na, 1.0 / p.na_max, out=obs[:, self._signed_action_index])
+        rate_cost = None
+        if self._rate_cost:
+            rate_cost = np.abs(na - self._last_na)
+            rate_cost *= self._rate_cost / p.na_max
+            self._last_na[...] = na
         outside = self._outside()
         if outside is None:
             terminated = success.copy()
@@ -419,6 +448,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             self._end_episodes(obs, out_obs, phi, reward, success, terminated, truncated, done, outside)
         else:
             self._phi = phi
+        if rate_cost is not None:  # after the endings: the last decision's change is paid too
+            reward -= rate_cost
         return out_obs, reward, terminated, truncated, info
 
     def _fly(self, na: FloatArray) -> None:
@@ -496,6 +527,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._state[:, idx] = state
         self._target[idx] = target
         self._steps[idx] = 0
+        self._last_na[idx] = 0.0
         obs, phi, _, _ = self._outcome(state, target, np.zeros(k))
         self._phi[idx] = phi
         if not self._level and self._coordinated:

@@ -63,6 +63,8 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
     | 2   | delta_psi_c / pi = wrap(psi_T - psi_c) / pi, eq. (9)  | -1  | 1                             |
     | 3   | abs(N_a) / na_max, the action just applied            | 0   | 1                             |
 
+    With ``params.signed_action_obs`` entry 3 is the signed N_a / na_max of the action just applied, in [-1, 1].
+
     ## Rewards
 
     ``reward=shaped`` (default): gamma Phi(s') - Phi(s) with Phi = eq. (11) + w_heading * max(0, 1 - D_T /
@@ -70,6 +72,8 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
     termination: potential-based shaping, so the optimal policy is the sparse +-1 problem's. It uses no
     optimum routine. ``reward=paper``: eq. (11) + eq. (13) every step (the printed per-step terms summed), plus
     eq. (14) on termination.
+    With ``params.action_rate_cost`` = c > 0 every step also pays -c abs(a_t - a_{t-1}) (a_{-1} = 0 at a start),
+    as the position task's.
 
     ## Starting State
 
@@ -104,6 +108,7 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
     # mirrored through the vertical plane along the line of sight: distance and |N_a| stay, both angles and N_a
     # change sign (the target heading is mirrored with the aircraft)
     mirror_signs = ((1.0, -1.0, -1.0, 1.0), (-1.0,))
+    action_obs_index = 3
 
     def __init__(
         self,

@@ -237,6 +237,15 @@ class PositionParams(FlightParams):
     """Farthest start [m]. Not 8 km: pointing straight away at 8 km, the turn-around (~3.5 km of arc) plus the
     run back needs ~55 s > the 50 s episode; at 6 km the worst case takes 45 s, leaving 10% slack
     (PAPER-NOTES item 5)."""
+    signed_action_obs: bool = False
+    """The observation's last entry: False (the paper's eq. 6), abs(N_a) / na_max in [0, 1]; True, the signed
+    N_a / na_max in [-1, 1] of the command just applied (> 0: right turn). ``action_rate_cost`` needs it: the
+    state must show the command that the next change is measured from."""
+    action_rate_cost: float = 0.0
+    """c >= 0: every decision also pays -c abs(N_a(t) - N_a(t-1)) / na_max (N_a = 0 before the first decision),
+    outside the potential, so it changes the optimum: a command that chatters pays up to 2c a decision, the
+    minimum-time flight (one saturated turn, then straight) about 2c in all. 0 (the default): the paper's reward.
+    Needs ``signed_action_obs``."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -255,6 +264,15 @@ class PositionParams(FlightParams):
         half = 0.5 * min(self.arena_x, self.arena_z)
         if self.start_distance_max >= half:
             raise _fail("start_distance_max", f"< half the arena's smaller side ({half})", self.start_distance_max)
+        if not isinstance(self.signed_action_obs, bool):
+            raise _fail("signed_action_obs", "true or false", self.signed_action_obs)
+        self.action_rate_cost = _non_negative("action_rate_cost", self.action_rate_cost)
+        if self.action_rate_cost > 0 and not self.signed_action_obs:
+            raise _fail(
+                "action_rate_cost",
+                "0 unless signed_action_obs is true (the cost depends on the last command, which abs(N_a) hides)",
+                self.action_rate_cost,
+            )
 
 
 @dataclass

@@ -90,8 +90,9 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     | 1   | delta_psi_T / pi, signed bearing, + = left     | -1   | 1                                 |
     | 2   | N_y / na_max = abs(N_a) / na_max, last action  | 0    | 1                                 |
 
-    N_y is the magnitude of the action just applied (0 at a start). A step that leaves the arena is
-    clipped into the bounds (it ends the episode).
+    N_y is the magnitude of the action just applied (0 at a start). With ``params.signed_action_obs`` entry 2
+    is the signed N_a / na_max in [-1, 1] instead (Min -1): the state then shows the command the next one
+    departs from. A step that leaves the arena is clipped into the bounds (it ends the episode).
 
     ## Rewards
 
@@ -102,6 +103,10 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
       with Phi(s') = 0 when s' is terminal (potential-based shaping, Ng et al. 1999: keeps the optimal policy
       of the sparse +-1 problem, so reaching the ring is always worth more than loitering near it).
     - ``RewardForm.PAPER``: r = Phi(s') every step + eq. (14) on the ending step, as printed.
+
+    With ``params.action_rate_cost`` = c > 0 (needs ``signed_action_obs``) every step also pays
+    -c abs(a_t - a_{t-1}), a = N_a / na_max and a_{-1} = 0 at a start: a cost on command changes, outside the
+    potential, so unlike eq. (11)'s abs(N_a) term it is not cancelled by the shaping (it changes the optimum).
 
     ## Starting State
 
@@ -141,6 +146,7 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     render_task = "position"
     target_shape = (2,)
     mirror_signs = ((1.0, -1.0, 1.0), (-1.0,))  # distance and |N_a| stay, bearing and N_a change sign
+    action_obs_index = 2
 
     def __init__(
         self,
