@@ -70,3 +70,11 @@ def test_update_timing_has_a_bfloat16_row_beside_float32() -> None:
     assert {"update", "update (bfloat16)", "update (autograd)", "minimal eager baseline"} <= set(row["ways"])
     assert row["bfloat16_over_float32_median"] > 0 and isinstance(row["native_bfloat16"], bool)
     assert "update (bfloat16)" not in time_updates([8], 8, 1, 2, 1, bfloat16=False)["ways"]
+
+
+def test_figure_bench_times_both_ways() -> None:
+    from ddpg_uav.bench.figure import figure_costs
+
+    costs = figure_costs(pairs=1, gap=0.0)
+    assert set(costs) == {"inline", "worker"}
+    assert all(len(v) == 1 and v[0] > 0 for v in costs.values())
