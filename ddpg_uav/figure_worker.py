@@ -104,33 +104,38 @@ class FigureRenderer:
     the worker raises its exception there, as it would have inline."""
 
     def __init__(self, background: bool) -> None:
+        self._background = background
         self._pending: Optional[tuple[str, int]] = None
-        self._worker: Optional[subprocess.Popen[bytes]] = None
-        if background:
+        self._worker: Optional[subprocess.Popen[bytes]] = None  # started at the first figure
+
+    @property
+    def background(self) -> bool:
+        return self._background
+
+    def _started_worker(self) -> subprocess.Popen[bytes]:
+        if self._worker is None:
             # its own session: the Ctrl-C meant for the trainer (which saves, then stops) does not reach it;
-            # it ends when its input closes, the trainer's end whatever the cause
+            # it ends when its input closes, at the trainer's end whatever the cause
             self._worker = subprocess.Popen(
                 [sys.executable, "-m", "ddpg_uav.figure_worker"],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
                 start_new_session=True,
             )
-
-    @property
-    def background(self) -> bool:
-        return self._worker is not None
+        return self._worker
 
     def draw(
         self, writer: ImageWriter, tag: str, step: int, task_name: str, params: Any, trajectories: Sequence[Trajectory]
     ) -> None:
         """The figure of ``trajectories`` as image ``tag`` at ``step``: written now (inline) or once drawn."""
-        if self._worker is None:
+        if not self._background:
             writer.add_image(tag, figure_pixels(task_name, params, trajectories), step, dataformats="HWC")
             return
         self.drain(writer, wait=True)
-        assert self._worker.stdin is not None
+        worker = self._started_worker()
+        assert worker.stdin is not None
         try:
-            _send(self._worker.stdin, (task_name, params, list(trajectories)))
+            _send(worker.stdin, (task_name, params, list(trajectories)))
         except BrokenPipeError:
             raise RuntimeError(self._exited()) from None
         self._pending = (tag, step)
@@ -167,6 +172,7 @@ class FigureRenderer:
         finally:
             self._pending = None
             self._worker = None
+            self._background = False  # closed: any later figure is drawn in the caller
             if worker is not None:
                 assert worker.stdin is not None and worker.stdout is not None
                 try:

@@ -85,3 +85,10 @@ def test_a_figure_that_fails_in_the_worker_raises_in_the_caller(flights: tuple[A
             worker.drain(_Recorder(), wait=True)
     finally:
         worker.close()
+
+
+def test_no_worker_process_until_the_first_figure() -> None:
+    renderer = FigureRenderer(background=True)
+    assert renderer.background and renderer._worker is None  # a run without validations starts no process
+    renderer.close(_Recorder())
+    assert not renderer.background
