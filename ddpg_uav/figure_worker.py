@@ -112,6 +112,11 @@ class FigureRenderer:
     def background(self) -> bool:
         return self._background
 
+    def start(self) -> None:
+        """Start the worker now rather than at the first figure (no-op inline or when it runs)."""
+        if self._background:
+            self._started_worker()
+
     def _started_worker(self) -> subprocess.Popen[bytes]:
         if self._worker is None:
             # its own session: the Ctrl-C meant for the trainer (which saves, then stops) does not reach it;

@@ -75,6 +75,6 @@ def test_update_timing_has_a_bfloat16_row_beside_float32() -> None:
 def test_figure_bench_times_both_ways() -> None:
     from ddpg_uav.bench.figure import figure_costs
 
-    costs = figure_costs(pairs=1, gap=0.0)
+    costs = figure_costs(pairs=1, gap=0.0, warmup=0.0)
     assert set(costs) == {"inline", "worker"}
     assert all(len(v) == 1 and v[0] > 0 for v in costs.values())

@@ -31,7 +31,10 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("config", ("ddpg_uav.config",)),
     ("tasks", ("ddpg_uav.tasks", "ddpg_uav.baselines")),
     ("run dir and checkpoints", ("ddpg_uav.rundir", "ddpg_uav.checkpoint", "ddpg_uav.resume", "ddpg_uav.policy")),
-    ("trainer and evaluation", ("ddpg_uav.trainer", "ddpg_uav.evaluation", "ddpg_uav.report")),
+    (
+        "trainer and evaluation",
+        ("ddpg_uav.trainer", "ddpg_uav.evaluation", "ddpg_uav.report", "ddpg_uav.figure_worker"),
+    ),
     ("command line", ("ddpg_uav.train", "ddpg_uav.evaluate", "ddpg_uav.sweep", "ddpg_uav.export", "ddpg_uav.bench")),
     ("pipelines", ("ddpg_uav.aggregate", "ddpg_uav.reproduce", "ddpg_uav.robustness")),
 ]

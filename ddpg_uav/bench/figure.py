@@ -21,8 +21,9 @@ from ddpg_uav.policy import load_policy
 from ddpg_uav.tasks import Task
 
 
-def figure_costs(pairs: int, gap: float) -> dict[str, list[float]]:
-    """Seconds the caller spends per figure, ``{"inline": [...], "worker": [...]}``, ``pairs`` interleaved each."""
+def figure_costs(pairs: int, gap: float, warmup: float = 3.0) -> dict[str, list[float]]:
+    """Seconds the caller spends per figure, ``{"inline": [...], "worker": [...]}``, ``pairs`` interleaved each;
+    ``warmup`` seconds first, in which the worker starts (a run overlaps that with its warm-up)."""
     from torch.utils.tensorboard import SummaryWriter
 
     task = Task.from_config(PositionTaskConfig())
@@ -32,7 +33,8 @@ def figure_costs(pairs: int, gap: float) -> dict[str, list[float]]:
         writer = SummaryWriter(logdir)
         renderers = {"inline": FigureRenderer(background=False), "worker": FigureRenderer(background=True)}
         try:
-            time.sleep(max(gap, 3.0))  # the worker's start-up, which a run overlaps with its warm-up
+            renderers["worker"].start()
+            time.sleep(warmup)
             for k in range(pairs):
                 for name, renderer in renderers.items():
                     start = time.perf_counter()
