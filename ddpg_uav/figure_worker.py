@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import os
 import pickle
-import select
 import struct
 import subprocess
 import sys
@@ -90,7 +89,7 @@ def serve(requests: IO[bytes], replies: IO[bytes]) -> None:
 
 
 def background_possible() -> bool:
-    """Whether the figures can be drawn beside the loop: a POSIX system (pipes that ``select`` can watch) and
+    """Whether the figures can be drawn beside the loop: a POSIX system (the worker runs in its own session) and
     two usable CPUs or more (:func:`ddpg_uav.agent.threads.usable_cpus`)."""
     from ddpg_uav.agent.threads import usable_cpus
 
@@ -100,8 +99,8 @@ def background_possible() -> bool:
 class FigureRenderer:
     """Draws each validation's figure into a TensorBoard writer: in a worker process (``background``) or in
     the caller. One figure is drawn at a time: :meth:`draw` first writes the previous one (waiting for it if
-    it is not ready), :meth:`drain` writes it if it is ready (or waits, with ``wait``). A figure that failed in
-    the worker raises its exception there, as it would have inline."""
+    it is not ready; it has had a whole validation interval), :meth:`drain` writes the one in flight. A figure
+    that failed in the worker raises its exception there, as it would have inline."""
 
     def __init__(self, background: bool) -> None:
         self._background = background
@@ -136,7 +135,7 @@ class FigureRenderer:
         if not self._background:
             writer.add_image(tag, figure_pixels(task_name, params, trajectories), step, dataformats="HWC")
             return
-        self.drain(writer, wait=True)
+        self.drain(writer)
         worker = self._started_worker()
         assert worker.stdin is not None
         try:
@@ -145,14 +144,12 @@ class FigureRenderer:
             raise RuntimeError(self._exited()) from None
         self._pending = (tag, step)
 
-    def drain(self, writer: ImageWriter, wait: bool = False) -> None:
-        """Write the figure being drawn if it is ready (with ``wait``: once it is)."""
+    def drain(self, writer: ImageWriter) -> None:
+        """Write the figure being drawn, once it is (nothing to do inline or with none in flight)."""
         if self._pending is None or self._worker is None:
             return
         stdout = self._worker.stdout
         assert stdout is not None
-        if not wait and not select.select([stdout], [], [], 0.0)[0]:
-            return
         tag, step = self._pending
         self._pending = None
         try:
@@ -173,7 +170,7 @@ class FigureRenderer:
         worker = self._worker
         try:
             if writer is not None:
-                self.drain(writer, wait=True)
+                self.drain(writer)
         finally:
             self._pending = None
             self._worker = None

@@ -53,7 +53,7 @@ def test_worker_writes_the_same_images_in_order(flights: tuple[Any, list[Any]]) 
             here.draw(inline, "eval/trajectories", step, "position", params, flown)
             worker.draw(background, "eval/trajectories", step, "position", params, flown)
         assert len(inline.images) == 2  # inline: written at once
-        worker.drain(background, wait=True)
+        worker.drain(background)
     finally:
         worker.close()
         here.close()
@@ -82,7 +82,7 @@ def test_a_figure_that_fails_in_the_worker_raises_in_the_caller(flights: tuple[A
     try:
         worker.draw(_Recorder(), "eval/trajectories", 1, "gym", params, trajectories)
         with pytest.raises(ValueError):
-            worker.drain(_Recorder(), wait=True)
+            worker.drain(_Recorder())
     finally:
         worker.close()
 

@@ -42,7 +42,7 @@ def figure_costs(pairs: int, gap: float, warmup: float = 3.0) -> dict[str, list[
                     spent = time.perf_counter() - start
                     time.sleep(gap)
                     start = time.perf_counter()
-                    renderer.drain(writer, wait=True)
+                    renderer.drain(writer)
                     costs[name].append(spent + time.perf_counter() - start)
         finally:
             for renderer in renderers.values():

@@ -118,11 +118,17 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     action_obs_index: ClassVar[Optional[int]] = None
 
     @classmethod
+    def signed_action_index(cls, params: FlightParams) -> Optional[int]:
+        """The observation entry that shows the signed last command under ``params``; None where it shows abs(N_a)
+        or the observation has no such entry."""
+        return cls.action_obs_index if getattr(params, "signed_action_obs", False) else None
+
+    @classmethod
     def mirror_signs_for(cls, params: FlightParams) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """:attr:`mirror_signs` of an env built with ``params``: a signed last command mirrors with the action."""
         obs_signs, action_signs = cls.mirror_signs
-        index = cls.action_obs_index
-        if index is not None and getattr(params, "signed_action_obs", False):
+        index = cls.signed_action_index(params)
+        if index is not None:
             obs_signs = tuple(-sign if i == index else sign for i, sign in enumerate(obs_signs))
         return obs_signs, action_signs
 
@@ -134,8 +140,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         p = self.params
         n = self.num_envs
         low, high = self._observation_bounds()
-        signed = self.action_obs_index is not None and getattr(p, "signed_action_obs", False)
-        self._signed_action_index = self.action_obs_index if signed else None
+        self._signed_action_index = self.signed_action_index(p)
         if self._signed_action_index is not None:
             low[self._signed_action_index] = -1.0
         self._rate_cost = float(getattr(p, "action_rate_cost", 0.0))
@@ -352,8 +357,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._needs_reset = bool(state["needs_reset"])
         self.np_random = np.random.Generator(bit_generator)
         self._np_random_seed = int(state["np_random_seed"])  # the setter above marks it -1 (unknown)
-        if self._rate_cost:
-            self._last_na = np.zeros(n)  # a state from before the cost existed: every aircraft as at a start
+        self._last_na[:] = 0.0  # a state without it (saved before the cost existed): every aircraft as at a start
         for key, into in (("wind", self._wind), ("gust", self._gust), ("last_na", self._last_na)):
             if key in state:
                 value = np.asarray(state[key], dtype=np.float64)
