@@ -23,6 +23,8 @@ from typing import Any, ClassVar, Optional, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from ddpg_uav.envs import AttitudeVectorEnv, EndpointVectorEnv, PositionVectorEnv, UAVVectorEnv
+
 __all__ = [
     "BASELINES",
     "TASKS",
@@ -42,6 +44,12 @@ _OBS_DIM: dict[str, int] = {"position": 3, "attitude": 1, "endpoint": 4}
 # endpoint task (pure pursuit there reaches the point and ignores the entry heading), the heading error for the
 # attitude task.
 _ERROR_COLUMN: dict[str, int] = {"position": 1, "attitude": 0, "endpoint": 1}
+# Whose observation each task flies: ``step_turn_obs`` appends its ``angle_obs_indices`` again.
+_VECTOR_ENVS: dict[str, type[UAVVectorEnv[Any]]] = {
+    "position": PositionVectorEnv,
+    "attitude": AttitudeVectorEnv,
+    "endpoint": EndpointVectorEnv,
+}
 
 
 class KinematicParams(Protocol):
@@ -82,10 +90,16 @@ def _step_turn(params: KinematicParams) -> float:
     return float(params.g) * float(params.na_max) * float(params.dt) / float(params.speed)
 
 
-def _check_obs(obs: Any, task: str) -> NDArray[np.float64]:
+def _obs_width(params: Any, task: str) -> int:
+    """The observation width of `task` under `params`: eq. (6)'s, plus its angles in turn steps (``step_turn_obs``)."""
+    extra = len(_VECTOR_ENVS[task].angle_obs_indices) if getattr(params, "step_turn_obs", False) else 0
+    return _OBS_DIM[task] + extra
+
+
+def _check_obs(obs: Any, task: str, width: int) -> NDArray[np.float64]:
     array = np.asarray(obs, dtype=np.float64)
-    if array.ndim != 2 or array.shape[1] != _OBS_DIM[task]:
-        raise ValueError(f"obs must have shape (N, {_OBS_DIM[task]}) for the {task} task, got {array.shape}")
+    if array.ndim != 2 or array.shape[1] != width:
+        raise ValueError(f"obs must have shape (N, {width}) for the {task} task, got {array.shape}")
     return array
 
 
@@ -151,13 +165,14 @@ class PurePursuit(BaselinePolicy):
     def __init__(self, params: KinematicParams, task: Optional[str] = None) -> None:
         self.task = _task_of(params, task)
         self.step_turn = _step_turn(params)
+        self.width = _obs_width(params, self.task)
 
     @classmethod
     def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> PurePursuit:
         return cls(params, task)
 
     def __call__(self, obs: NDArray[np.floating], info: Optional[Mapping[str, Any]] = None) -> NDArray[np.float32]:
-        delta = _check_obs(obs, self.task)[:, _ERROR_COLUMN[self.task]] * math.pi
+        delta = _check_obs(obs, self.task, self.width)[:, _ERROR_COLUMN[self.task]] * math.pi
         return _null_error_in_one_step(delta, self.step_turn)
 
 
@@ -187,6 +202,7 @@ class ProportionalNavigation(BaselinePolicy):
             raise ValueError(f"params.d_max must be a finite number > 0, got {d_max}")
         self.gain = gain
         self.d_max = d_max
+        self.width = _obs_width(params, "position")
         # a = Na / Na_max = -N v^2 sin(delta) / (g D Na_max): the factor in front of sin(delta) / D.
         self._scale = gain * float(params.speed) ** 2 / (float(params.g) * float(params.na_max))
 
@@ -195,7 +211,7 @@ class ProportionalNavigation(BaselinePolicy):
         return cls(params)
 
     def __call__(self, obs: NDArray[np.floating], info: Optional[Mapping[str, Any]] = None) -> NDArray[np.float32]:
-        array = _check_obs(obs, "position")
+        array = _check_obs(obs, "position", self.width)
         distance = np.maximum(array[:, 0] * self.d_max, 1e-9 * self.d_max)  # D = 0 only at the target: saturate
         delta = array[:, 1] * math.pi
         pn = np.clip(-self._scale * np.sin(delta) / distance, -1.0, 1.0)
@@ -216,13 +232,14 @@ class BangBang(BaselinePolicy):
 
     def __init__(self, params: KinematicParams) -> None:
         self.step_turn = _step_turn(params)
+        self.width = _obs_width(params, "attitude")
 
     @classmethod
     def build(cls, task: str, params: Any, rng: Optional[np.random.Generator]) -> BangBang:
         return cls(params)
 
     def __call__(self, obs: NDArray[np.floating], info: Optional[Mapping[str, Any]] = None) -> NDArray[np.float32]:
-        delta = _check_obs(obs, "attitude")[:, 0] * math.pi
+        delta = _check_obs(obs, "attitude", self.width)[:, 0] * math.pi
         return _null_error_in_one_step(delta, self.step_turn)
 
 

@@ -313,3 +313,32 @@ def test_position_baselines_in_the_env_never_beat_the_optimum(name: str) -> None
     )
     assert success.mean() >= 0.9
     assert np.all(steps[success] * params.dt >= best[success] - 1e-6)
+
+
+@pytest.mark.parametrize(
+    "env_id,task,names",
+    [
+        ("UAVPosition-v0", "position", ("pure_pursuit", "pn")),
+        ("UAVAttitude-v0", "attitude", ("pure_pursuit", "bang_bang")),
+        ("UAVEndpoint-v0", "endpoint", ("pure_pursuit",)),
+    ],
+)
+def test_baselines_read_an_observation_with_its_angles_in_turn_steps(env_id: str, task: str, names: tuple) -> None:
+    """``step_turn_obs`` appends entries after eq. (6)'s: a baseline flies such an env as it flies the plain one,
+    and refuses the plain width there (and the wider one in a plain env)."""
+    gym = pytest.importorskip("gymnasium")
+    plain, fine = (gym.make_vec(env_id, num_envs=32, params=p) for p in (None, {"step_turn_obs": True}))
+    for name in names:
+        plain_policy = make_baseline(name, task, plain.unwrapped.params)
+        fine_policy = make_baseline(name, task, fine.unwrapped.params)
+        obs_plain, _ = plain.reset(seed=7)
+        obs_fine, _ = fine.reset(seed=7)
+        for _ in range(20):
+            action = plain_policy(obs_plain)
+            np.testing.assert_array_equal(fine_policy(obs_fine), action)
+            obs_plain = plain.step(action)[0]
+            obs_fine = fine.step(action)[0]
+        with pytest.raises(ValueError, match="obs must have shape"):
+            fine_policy(obs_plain)
+        with pytest.raises(ValueError, match="obs must have shape"):
+            plain_policy(obs_fine)

@@ -240,3 +240,18 @@ def test_run_dirs_are_named_after_the_task(task) -> None:
         assert str(cfg.hydra.run.dir).split("/")[:2] == ["outputs", task]
         assert str(cfg.hydra.sweep.dir).split("/")[:3] == ["outputs", "multirun", task]
     assert f"{TaskName.POSITION}" == str(TaskName.POSITION) == "position"
+
+
+@pytest.mark.parametrize("task,width", [("position", 4), ("attitude", 2), ("endpoint", 6)])
+def test_step_turn_obs_from_the_command_line_widens_the_observation_and_its_mirror(
+    compose_config, task: str, width: int
+) -> None:
+    from ddpg_uav.tasks import Task
+
+    built = Task.from_config(validate(compose_config(f"task={task}", "task.step_turn_obs=true")).task)
+    env = built.make_vector_env(2)
+    assert env.single_observation_space.shape == (width,)
+    assert built.mirror is not None and built.mirror[0].shape == (width,)
+    assert built.mirror[0][-1] == -1.0  # an angle in turn steps changes sign in the mirror image
+    with pytest.raises(ConfigCompositionException, match="task.step_turn_obs=maybe"):  # the schema's bool
+        compose_config(f"task={task}", "task.step_turn_obs=maybe")

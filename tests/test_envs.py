@@ -62,8 +62,9 @@ def _discounted(rewards: list[float], gamma: float = 0.99) -> float:
 
 
 @pytest.mark.parametrize("env_id", ["UAVPosition-v0", "UAVAttitude-v0", "UAVEndpoint-v0"])
-def test_gymnasium_env_checker_passes_without_warnings(env_id: str) -> None:
-    env = gym.make(env_id)
+@pytest.mark.parametrize("params", [None, {"step_turn_obs": True}])
+def test_gymnasium_env_checker_passes_without_warnings(env_id: str, params: Any) -> None:
+    env = gym.make(env_id, params=params)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
@@ -567,6 +568,9 @@ def test_vector_env_matches_the_per_aircraft_python_loop() -> None:
         ("UAVEndpoint-v0", {}),
         ("UAVPosition-v0", {"signed_action_obs": True, "action_rate_cost": 0.01}),
         ("UAVEndpoint-v0", {"signed_action_obs": True, "action_rate_cost": 0.01}),
+        ("UAVPosition-v0", {"step_turn_obs": True, "signed_action_obs": True, "action_rate_cost": 0.01}),
+        ("UAVAttitude-v0", {"step_turn_obs": True}),
+        ("UAVEndpoint-v0", {"step_turn_obs": True}),
     ],
 )
 def test_mirror_image_of_a_flight_is_a_flight(env_id: str, params: dict[str, Any]) -> None:
@@ -719,6 +723,49 @@ def test_signed_action_obs_shows_the_command_just_applied(vector_type: type, ind
     assert signed.single_observation_space.contains(obs_signed[0])
 
 
+@pytest.mark.parametrize(
+    "vector_type,angles,extra",
+    [
+        (PositionVectorEnv, (1,), {}),
+        # the default 3 deg tolerance ends an attitude episode before its error is within one turn step (1.1 deg)
+        (AttitudeVectorEnv, (0,), {"heading_tolerance": 0.005}),
+        (EndpointVectorEnv, (1, 2), {}),
+    ],
+)
+def test_step_turn_obs_appends_each_angle_in_units_of_one_decisions_turn(
+    vector_type: type, angles: tuple[int, ...], extra: dict[str, Any]
+) -> None:
+    """clip(angle / (g na_max dt / v), -1, 1) after eq. (6)'s entries, which stay as they were, at a start, after
+    steps and across autoresets (final_obs included); the bounds gain [-1, 1] per angle."""
+    plain = vector_type(256, params={"max_steps": 5, **extra})
+    fine = vector_type(256, params={"step_turn_obs": True, "max_steps": 5, **extra})
+    width = plain.single_observation_space.shape[0]
+    assert fine.single_observation_space.shape == (width + len(angles),)
+    np.testing.assert_array_equal(fine.single_observation_space.low[width:], -1.0)
+    np.testing.assert_array_equal(fine.single_observation_space.high[width:], 1.0)
+    step_turn = 9.81 * 4.0 * 0.1 / 200.0  # w dt of the default aircraft [rad]
+    assert fine.params.step_turn == pytest.approx(step_turn, rel=1e-15)
+
+    def expected(paper_obs: np.ndarray) -> np.ndarray:
+        return np.clip(paper_obs[:, list(angles)] * (np.pi / step_turn), -1.0, 1.0)
+
+    obs_plain, _ = plain.reset(seed=3)
+    obs_fine, _ = fine.reset(seed=3)
+    actions = np.random.default_rng(1).uniform(-1, 1, (8, 256, 1)).astype(np.float32)
+    inside = 0
+    for t in range(-1, 8):  # the start, then 8 steps (every episode ends and autoresets at the 5th)
+        if t >= 0:
+            obs_plain, _, _, _, info_plain = plain.step(actions[t])
+            obs_fine, _, _, _, info = fine.step(actions[t])
+            np.testing.assert_array_equal(info["final_obs"][:, :width], info_plain["final_obs"])
+            np.testing.assert_allclose(info["final_obs"][:, width:], expected(info_plain["final_obs"]), atol=1e-6)
+            inside += int((np.abs(info["final_obs"][:, width:]) < 1.0).sum())  # attitude: success ends it
+        np.testing.assert_array_equal(obs_fine[:, :width], obs_plain)
+        np.testing.assert_allclose(obs_fine[:, width:], expected(obs_plain), rtol=1e-6, atol=1e-6)
+        assert all(fine.single_observation_space.contains(o) for o in obs_fine)
+    assert inside > 0  # some angle within one decision's turn: the entry is not only the clip's +-1
+
+
 @pytest.mark.parametrize("form", [RewardForm.SHAPED, RewardForm.PAPER])
 def test_action_rate_cost_pays_c_times_each_command_change(form: RewardForm) -> None:
     """r = the task's reward - c abs(a_t - a_{t-1}), with a_{-1} = 0 at every start, autoresets included."""
@@ -766,3 +813,9 @@ def test_bad_action_rate_params_are_refused(params: dict[str, Any], message: str
         PositionParams(**params)
     with pytest.raises(ValueError, match=message):
         EndpointParams(**params)
+
+
+def test_a_step_turn_obs_that_is_not_a_bool_is_refused() -> None:
+    for params_type in (PositionParams, AttitudeParams, EndpointParams):
+        with pytest.raises(ValueError, match="step_turn_obs must be true or false, got 'yes'"):
+            params_type(step_turn_obs="yes")

@@ -55,6 +55,10 @@ class AttitudeVectorEnv(UAVVectorEnv[AttitudeParams]):
     |-----|---------------------------------------------------|-----|-----|
     | 0   | delta_psi_c / pi, wrapped heading error, + = left  | -1  | 1   |
 
+    With ``params.step_turn_obs`` entry 1 follows, clip(delta_psi_c / (w dt), -1, 1): the heading error in
+    units of one decision's full-rate turn w dt = g na_max dt / v. (With the default 3 deg tolerance it is
+    +-1 until the episode ends: one decision turns 1.1 deg.)
+
     ## Rewards
 
     Phi(s) = eq. (13) = (pi - |delta_psi_c|) / pi on the state reached; eq. (14) = +1 on success, -1 on
@@ -98,6 +102,7 @@ class AttitudeVectorEnv(UAVVectorEnv[AttitudeParams]):
     render_task = "attitude"
     target_shape = ()
     mirror_signs = ((-1.0,), (-1.0,))  # heading error and N_a change sign
+    angle_obs_indices = (0,)
 
     def __init__(
         self,
@@ -130,11 +135,11 @@ class AttitudeVectorEnv(UAVVectorEnv[AttitudeParams]):
     ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], FloatArray]:
         p = self.params
         error = heading_error(target, state[2])
-        obs = np.empty((error.shape[0], 1), dtype=np.float32)
+        obs = np.empty((error.shape[0], self._obs_width), dtype=np.float32)
         np.multiply(error, 1.0 / math.pi, out=obs[:, 0])
         # eq. (13) is the potential (SHAPED) or the per-step reward (PAPER), on the state reached
         phi = attitude_reward(error)
-        return obs, phi, attitude_success(error, p.heading_tolerance), error
+        return self._append_step_turn(obs), phi, attitude_success(error, p.heading_tolerance), error
 
     def _parse_target(self, value: Any) -> FloatArray:
         n = self.num_envs

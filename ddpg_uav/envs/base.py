@@ -116,6 +116,9 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     # The observation entry that shows the last command (abs(N_a) / na_max, or signed with the task's
     # ``signed_action_obs``); None where the observation has none.
     action_obs_index: ClassVar[Optional[int]] = None
+    # The observation entries that are angles / pi (the bearing, the heading error): with ``step_turn_obs`` the
+    # observation ends with each again, in units of one decision's full-rate turn.
+    angle_obs_indices: ClassVar[tuple[int, ...]]
 
     @classmethod
     def signed_action_index(cls, params: FlightParams) -> Optional[int]:
@@ -130,6 +133,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         index = cls.signed_action_index(params)
         if index is not None:
             obs_signs = tuple(-sign if i == index else sign for i, sign in enumerate(obs_signs))
+        if getattr(params, "step_turn_obs", False):  # an angle in turn steps mirrors as the angle does
+            obs_signs = (*obs_signs, *(obs_signs[i] for i in cls.angle_obs_indices))
         return obs_signs, action_signs
 
     def __init__(self, num_envs: int = 1, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
@@ -143,6 +148,12 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         self._signed_action_index = self.signed_action_index(p)
         if self._signed_action_index is not None:
             low[self._signed_action_index] = -1.0
+        # angle / pi -> clip(angle / (w dt), -1, 1); 0 (and no entries) without step_turn_obs
+        self._step_turn_scale = math.pi / p.step_turn if p.step_turn_obs else 0.0
+        if p.step_turn_obs:
+            ones = np.ones(len(self.angle_obs_indices), dtype=np.float32)
+            low, high = np.concatenate([low, -ones]), np.concatenate([high, ones])
+        self._obs_width = low.shape[0]
         self._rate_cost = float(getattr(p, "action_rate_cost", 0.0))
         self._last_na = np.zeros(n)  # the command of each aircraft's previous decision (0 at a start)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -187,6 +198,15 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
     ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], FloatArray]:
         """(observation (k, obs_dim) float32, potential Phi (k,), success (k,), error measure (k,))."""
         raise NotImplementedError
+
+    def _append_step_turn(self, obs: Obs) -> Obs:
+        """Fill ``obs``'s last entries (with ``step_turn_obs``) from its angle entries: clip(angle / (w dt), -1, 1)."""
+        if self._step_turn_scale:
+            width = len(self.angle_obs_indices)
+            tail = obs[:, -width:]
+            np.multiply(obs[:, self.angle_obs_indices], self._step_turn_scale, out=tail)
+            np.clip(tail, -1.0, 1.0, out=tail)
+        return obs
 
     def _draw_wind(self, rng: np.random.Generator, k: int) -> FloatArray:
         """(2, k) air-mass velocities (north, east) for k new episodes; draws only what the params leave random,

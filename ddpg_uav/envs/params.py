@@ -152,6 +152,12 @@ class FlightParams:
     """Dryden turbulence on top of the steady wind (:mod:`ddpg_uav.envs.turbulence`: MIL-F-8785C medium/high
     altitude, the intensity of the level at the start altitude arena_height / 2, 2500 m by default). ``none``
     (the default) draws nothing from the generator."""
+    step_turn_obs: bool = False
+    """False (the paper's eq. 6): the observation as printed. True: it also ends with each of its angles (the
+    bearing delta_psi_T, the heading error delta_psi_c; the endpoint task has both) in units of one decision's
+    full-rate turn w dt = g na_max dt / v, clipped to [-1, 1]. Eq. (6)'s angle / pi puts the whole last decision
+    of a turn (w dt = 1.1 deg by default) into 0.6% of its range, so a network must grow a gain of ~160 to fly it
+    without overshooting; this entry shows it at a gain of 1."""
 
     def __post_init__(self) -> None:
         self.speed = _positive("speed", self.speed)
@@ -173,6 +179,8 @@ class FlightParams:
                 raise _fail("wind_speed_max", f">= wind_speed ({self.wind_speed}) or null", self.wind_speed_max)
         self.wind_direction = _optional_finite("wind_direction", self.wind_direction)
         self.turbulence = _enum("turbulence", Turbulence, self.turbulence)
+        if not isinstance(self.step_turn_obs, bool):
+            raise _fail("step_turn_obs", "true or false", self.step_turn_obs)
         if self.turbulence is not Turbulence.NONE:
             try:
                 intensity(self.turbulence, self.flight_altitude)
@@ -205,6 +213,11 @@ class FlightParams:
     def max_turn_rate(self) -> float:
         """Fastest level-turn rate g na_max / v [rad/s]."""
         return self.g * self.na_max / self.speed
+
+    @property
+    def step_turn(self) -> float:
+        """Heading change of one decision at the fastest rate, w dt = g na_max dt / v [rad]."""
+        return self.g * self.na_max * self.dt / self.speed
 
     @property
     def episode_distance(self) -> float:

@@ -93,6 +93,9 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     N_y is the magnitude of the action just applied (0 at a start). With ``params.signed_action_obs`` entry 2
     is the signed N_a / na_max in [-1, 1] instead (Min -1): the state then shows the command the next one
     departs from. A step that leaves the arena is clipped into the bounds (it ends the episode).
+    With ``params.step_turn_obs`` a fourth entry follows, clip(delta_psi_T / (w dt), -1, 1) in [-1, 1]: the
+    bearing in units of one decision's full-rate turn w dt = g na_max dt / v (1.1 deg by default), where
+    entry 1 resolves that last decision of a turn in 0.6% of its range.
 
     ## Rewards
 
@@ -147,6 +150,7 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     target_shape = (2,)
     mirror_signs = ((1.0, -1.0, 1.0), (-1.0,))  # distance and |N_a| stay, bearing and N_a change sign
     action_obs_index = 2
+    angle_obs_indices = (1,)
 
     def __init__(
         self,
@@ -176,13 +180,13 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], FloatArray]:
         p = self.params
         distance, bearing = distance_and_bearing(state[3], state[5], target[:, 0], target[:, 1], state[2])
-        obs = np.empty((distance.shape[0], 3), dtype=np.float32)
+        obs = np.empty((distance.shape[0], self._obs_width), dtype=np.float32)
         np.multiply(distance, 1.0 / p.d_max, out=obs[:, 0])
         np.multiply(bearing, 1.0 / math.pi, out=obs[:, 1])
         np.multiply(overload, 1.0 / p.na_max, out=obs[:, 2])
         # eq. (11) is the potential (SHAPED) or the per-step reward (PAPER), on the state reached
         phi = position_reward(distance, overload, p.d_max, p.na_max, p.w_distance, p.w_overload, out=bearing)
-        return obs, phi, position_success(distance, p.d_min), distance
+        return self._append_step_turn(obs), phi, position_success(distance, p.d_min), distance
 
     def _parse_target(self, value: Any) -> FloatArray:
         n = self.num_envs
