@@ -788,6 +788,25 @@ def test_action_rate_cost_pays_c_times_each_command_change(form: RewardForm) -> 
     assert ended >= 2 * n  # every env crossed two autoresets
 
 
+@pytest.mark.parametrize("vector_type", [PositionVectorEnv, EndpointVectorEnv])
+def test_overload_cost_pays_c_times_each_commands_magnitude(vector_type: type) -> None:
+    """r = the task's reward - c abs(a_t) every decision, ending ones included, alone and beside the rate cost."""
+    c, rate, n, steps = 0.002, 0.01, 3, 25
+    base = {"max_steps": 10, "signed_action_obs": True}  # every episode ends (truncates) at 10 and 20
+    free = vector_type(n, params=base)
+    costly = vector_type(n, params={**base, "overload_cost": c})
+    both = vector_type(n, params={**base, "overload_cost": c, "action_rate_cost": rate})
+    rated = vector_type(n, params={**base, "action_rate_cost": rate})
+    for env in (free, costly, both, rated):
+        env.reset(seed=4)
+    actions = np.random.default_rng(0).uniform(-1.3, 1.3, (steps, n, 1)).astype(np.float32)
+    for t in range(steps):
+        r_free, r_costly, r_both, r_rated = (env.step(actions[t])[1] for env in (free, costly, both, rated))
+        applied = np.clip(actions[t, :, 0], -1.0, 1.0).astype(np.float64)
+        np.testing.assert_allclose(r_free - r_costly, c * np.abs(applied), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(r_rated - r_both, c * np.abs(applied), rtol=1e-12, atol=1e-15)
+
+
 def test_action_rate_cost_is_saved_with_the_env_state() -> None:
     params = {"signed_action_obs": True, "action_rate_cost": 0.01}
     env, copy = PositionVectorEnv(3, params=params), PositionVectorEnv(3, params=params)
@@ -806,6 +825,8 @@ def test_action_rate_cost_is_saved_with_the_env_state() -> None:
         ({"action_rate_cost": 0.01}, "action_rate_cost must be 0 unless signed_action_obs is true"),
         ({"signed_action_obs": True, "action_rate_cost": -0.1}, "action_rate_cost must be a finite number >= 0"),
         ({"signed_action_obs": 1}, "signed_action_obs must be true or false, got 1"),
+        ({"overload_cost": -0.001}, "overload_cost must be a finite number >= 0"),
+        ({"overload_cost": float("nan")}, "overload_cost must be a finite number >= 0"),
     ],
 )
 def test_bad_action_rate_params_are_refused(params: dict[str, Any], message: str) -> None:

@@ -155,6 +155,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             low, high = np.concatenate([low, -ones]), np.concatenate([high, ones])
         self._obs_width = low.shape[0]
         self._rate_cost = float(getattr(p, "action_rate_cost", 0.0))
+        self._overload_cost = float(getattr(p, "overload_cost", 0.0))
         self._last_na = np.zeros(n)  # the command of each aircraft's previous decision (0 at a start)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -440,11 +441,14 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         obs, phi, success, error = self._outcome(self._state, self._target, overload)
         if self._signed_action_index is not None:
             np.multiply(na, 1.0 / p.na_max, out=obs[:, self._signed_action_index])
-        rate_cost = None
+        command_cost = None  # the costs outside the potential: of changing the command, of holding one
         if self._rate_cost:
-            rate_cost = np.abs(na - self._last_na)
-            rate_cost *= self._rate_cost / p.na_max
+            command_cost = np.abs(na - self._last_na)
+            command_cost *= self._rate_cost / p.na_max
             self._last_na[...] = na
+        if self._overload_cost:
+            effort = overload * (self._overload_cost / p.na_max)
+            command_cost = effort if command_cost is None else command_cost + effort
         outside = self._outside()
         if outside is None:
             terminated = success.copy()
@@ -472,8 +476,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             self._end_episodes(obs, out_obs, phi, reward, success, terminated, truncated, done, outside)
         else:
             self._phi = phi
-        if rate_cost is not None:  # after the endings: the last decision's change is paid too
-            reward -= rate_cost
+        if command_cost is not None:  # after the endings: the last decision's costs are paid too
+            reward -= command_cost
         return out_obs, reward, terminated, truncated, info
 
     def _fly(self, na: FloatArray) -> None:

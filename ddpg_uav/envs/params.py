@@ -259,6 +259,11 @@ class PositionParams(FlightParams):
     outside the potential, so it changes the optimum: a command that chatters pays up to 2c a decision, the
     minimum-time flight (one saturated turn, then straight) about 2c in all. 0 (the default): the paper's reward.
     Needs ``signed_action_obs``."""
+    overload_cost: float = 0.0
+    """c >= 0: every decision also pays -c abs(N_a) / na_max, outside the potential: eq. (11)'s overload term as a
+    cost that the shaping does not cancel. A turn pays c per decision whatever its rate, so in effect c times the
+    heading change over w dt (a slower turn takes longer and pays the same); a command that chatters while the
+    aircraft flies straight pays up to c every decision for nothing. 0 (the default): the paper's reward."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -280,6 +285,7 @@ class PositionParams(FlightParams):
         if not isinstance(self.signed_action_obs, bool):
             raise _fail("signed_action_obs", "true or false", self.signed_action_obs)
         self.action_rate_cost = _non_negative("action_rate_cost", self.action_rate_cost)
+        self.overload_cost = _non_negative("overload_cost", self.overload_cost)
         if self.action_rate_cost > 0 and not self.signed_action_obs:
             raise _fail(
                 "action_rate_cost",

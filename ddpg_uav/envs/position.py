@@ -110,6 +110,9 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     With ``params.action_rate_cost`` = c > 0 (needs ``signed_action_obs``) every step also pays
     -c abs(a_t - a_{t-1}), a = N_a / na_max and a_{-1} = 0 at a start: a cost on command changes, outside the
     potential, so unlike eq. (11)'s abs(N_a) term it is not cancelled by the shaping (it changes the optimum).
+    With ``params.overload_cost`` = c > 0 every step also pays -c abs(a_t): eq. (11)'s overload term as a cost
+    outside the potential (a turn pays c a decision whatever its rate; a command held while flying straight pays
+    for nothing).
 
     ## Starting State
 
