@@ -91,9 +91,12 @@ def _step_turn(params: KinematicParams) -> float:
 
 
 def _obs_width(params: Any, task: str) -> int:
-    """The observation width of `task` under `params`: eq. (6)'s, plus its angles in turn steps (``step_turn_obs``)."""
-    extra = len(_VECTOR_ENVS[task].angle_obs_indices) if getattr(params, "step_turn_obs", False) else 0
-    return _OBS_DIM[task] + extra
+    """The observation width of `task` under `params`: eq. (6)'s, plus its angles in turn steps (``step_turn_obs``),
+    less the last command's entry (``last_command_obs=false``; it comes after the columns the baselines read)."""
+    env = _VECTOR_ENVS[task]
+    extra = len(env.angle_obs_indices) if getattr(params, "step_turn_obs", False) else 0
+    dropped = 0 if env.dropped_obs_index(params) is None else 1
+    return _OBS_DIM[task] + extra - dropped
 
 
 def _check_obs(obs: Any, task: str, width: int) -> NDArray[np.float64]:

@@ -324,10 +324,13 @@ def test_position_baselines_in_the_env_never_beat_the_optimum(name: str) -> None
     ],
 )
 def test_baselines_read_an_observation_with_its_angles_in_turn_steps(env_id: str, task: str, names: tuple) -> None:
-    """``step_turn_obs`` appends entries after eq. (6)'s: a baseline flies such an env as it flies the plain one,
-    and refuses the plain width there (and the wider one in a plain env)."""
+    """``step_turn_obs`` appends entries after eq. (6)'s, ``last_command_obs=false`` leaves one out: a baseline
+    flies such an env as it flies the plain one, and refuses the plain width there (and the other in a plain env)."""
     gym = pytest.importorskip("gymnasium")
-    plain, fine = (gym.make_vec(env_id, num_envs=32, params=p) for p in (None, {"step_turn_obs": True}))
+    fine_params: dict[str, Any] = {"step_turn_obs": True}
+    if task != "attitude":  # and without the last command's entry, which comes after the columns they read
+        fine_params.update(last_command_obs=False, w_overload=0.0)
+    plain, fine = (gym.make_vec(env_id, num_envs=32, params=p) for p in (None, fine_params))
     for name in names:
         plain_policy = make_baseline(name, task, plain.unwrapped.params)
         fine_policy = make_baseline(name, task, fine.unwrapped.params)
@@ -338,7 +341,8 @@ def test_baselines_read_an_observation_with_its_angles_in_turn_steps(env_id: str
             np.testing.assert_array_equal(fine_policy(obs_fine), action)
             obs_plain = plain.step(action)[0]
             obs_fine = fine.step(action)[0]
-        with pytest.raises(ValueError, match="obs must have shape"):
-            fine_policy(obs_plain)
-        with pytest.raises(ValueError, match="obs must have shape"):
-            plain_policy(obs_fine)
+        if obs_plain.shape != obs_fine.shape:  # position: one entry more, one less
+            with pytest.raises(ValueError, match="obs must have shape"):
+                fine_policy(obs_plain)
+            with pytest.raises(ValueError, match="obs must have shape"):
+                plain_policy(obs_fine)

@@ -571,6 +571,8 @@ def test_vector_env_matches_the_per_aircraft_python_loop() -> None:
         ("UAVPosition-v0", {"step_turn_obs": True, "signed_action_obs": True, "action_rate_cost": 0.01}),
         ("UAVAttitude-v0", {"step_turn_obs": True}),
         ("UAVEndpoint-v0", {"step_turn_obs": True}),
+        ("UAVPosition-v0", {"step_turn_obs": True, "last_command_obs": False, "w_overload": 0.0}),
+        ("UAVEndpoint-v0", {"last_command_obs": False, "w_overload": 0.0, "overload_cost": 0.001}),
     ],
 )
 def test_mirror_image_of_a_flight_is_a_flight(env_id: str, params: dict[str, Any]) -> None:
@@ -834,6 +836,50 @@ def test_bad_action_rate_params_are_refused(params: dict[str, Any], message: str
         PositionParams(**params)
     with pytest.raises(ValueError, match=message):
         EndpointParams(**params)
+
+
+@pytest.mark.parametrize("vector_type,index", [(PositionVectorEnv, 2), (EndpointVectorEnv, 3)])
+@pytest.mark.parametrize("step_turn_obs", [False, True])
+def test_last_command_obs_false_leaves_the_commands_entry_out(
+    vector_type: type, index: int, step_turn_obs: bool
+) -> None:
+    """The same observation as with the entry, less that column (the step-turn entries after it move up one)."""
+    params = {"w_overload": 0.0, "step_turn_obs": step_turn_obs, "max_steps": 5}
+    kept, dropped = vector_type(16, params=params), vector_type(16, params={**params, "last_command_obs": False})
+    np.testing.assert_array_equal(
+        dropped.single_observation_space.low, np.delete(kept.single_observation_space.low, index)
+    )
+    np.testing.assert_array_equal(
+        dropped.single_observation_space.high, np.delete(kept.single_observation_space.high, index)
+    )
+    for obs_kept, obs_dropped in zip(kept.reset(seed=2)[:1], dropped.reset(seed=2)[:1]):
+        np.testing.assert_array_equal(obs_dropped, np.delete(obs_kept, index, 1))
+    actions = np.random.default_rng(3).uniform(-1, 1, (7, 16, 1)).astype(np.float32)
+    for action in actions:  # across an autoreset at the 5th step
+        obs_kept, r_kept, _, _, info_kept = kept.step(action)
+        obs_dropped, r_dropped, _, _, info_dropped = dropped.step(action)
+        np.testing.assert_array_equal(obs_dropped, np.delete(obs_kept, index, 1))
+        np.testing.assert_array_equal(info_dropped["final_obs"], np.delete(info_kept["final_obs"], index, 1))
+        np.testing.assert_array_equal(r_dropped, r_kept)  # w_overload = 0: the reward never read that entry
+        assert all(dropped.single_observation_space.contains(o) for o in obs_dropped)
+
+
+@pytest.mark.parametrize(
+    "params,message",
+    [
+        ({"last_command_obs": False}, "w_overload must be 0 when last_command_obs is false under reward=shaped"),
+        (
+            {"last_command_obs": False, "w_overload": 0.0, "signed_action_obs": True},
+            "signed_action_obs must be false when last_command_obs is false",
+        ),
+        ({"last_command_obs": "no"}, "last_command_obs must be true or false, got 'no'"),
+    ],
+)
+def test_bad_last_command_params_are_refused(params: dict[str, Any], message: str) -> None:
+    for params_type in (PositionParams, EndpointParams):
+        with pytest.raises(ValueError, match=message):
+            params_type(**params)
+    PositionParams(last_command_obs=False, reward=RewardForm.PAPER)  # eq. (11) per step reads the new command
 
 
 def test_a_step_turn_obs_that_is_not_a_bool_is_refused() -> None:

@@ -135,11 +135,11 @@ class AttitudeVectorEnv(UAVVectorEnv[AttitudeParams]):
     ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], FloatArray]:
         p = self.params
         error = heading_error(target, state[2])
-        obs = np.empty((error.shape[0], self._obs_width), dtype=np.float32)
+        obs = np.empty((error.shape[0], self._layout_width), dtype=np.float32)
         np.multiply(error, 1.0 / math.pi, out=obs[:, 0])
         # eq. (13) is the potential (SHAPED) or the per-step reward (PAPER), on the state reached
         phi = attitude_reward(error)
-        return self._append_step_turn(obs), phi, attitude_success(error, p.heading_tolerance), error
+        return self._finish_observation(obs), phi, attitude_success(error, p.heading_tolerance), error
 
     def _parse_target(self, value: Any) -> FloatArray:
         n = self.num_envs

@@ -127,6 +127,12 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         return cls.action_obs_index if getattr(params, "signed_action_obs", False) else None
 
     @classmethod
+    def dropped_obs_index(cls, params: FlightParams) -> Optional[int]:
+        """The entry of the observation's layout that ``params`` leave out (``last_command_obs=false``: the last
+        command's); None where every entry is kept."""
+        return cls.action_obs_index if not getattr(params, "last_command_obs", True) else None
+
+    @classmethod
     def mirror_signs_for(cls, params: FlightParams) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """:attr:`mirror_signs` of an env built with ``params``: a signed last command mirrors with the action."""
         obs_signs, action_signs = cls.mirror_signs
@@ -135,6 +141,9 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             obs_signs = tuple(-sign if i == index else sign for i, sign in enumerate(obs_signs))
         if getattr(params, "step_turn_obs", False):  # an angle in turn steps mirrors as the angle does
             obs_signs = (*obs_signs, *(obs_signs[i] for i in cls.angle_obs_indices))
+        dropped = cls.dropped_obs_index(params)
+        if dropped is not None:
+            obs_signs = tuple(sign for i, sign in enumerate(obs_signs) if i != dropped)
         return obs_signs, action_signs
 
     def __init__(self, num_envs: int = 1, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
@@ -153,7 +162,10 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         if p.step_turn_obs:
             ones = np.ones(len(self.angle_obs_indices), dtype=np.float32)
             low, high = np.concatenate([low, -ones]), np.concatenate([high, ones])
-        self._obs_width = low.shape[0]
+        self._layout_width = low.shape[0]  # what _outcome fills, the last command's entry included
+        self._dropped_index = self.dropped_obs_index(p)
+        if self._dropped_index is not None:
+            low, high = np.delete(low, self._dropped_index), np.delete(high, self._dropped_index)
         self._rate_cost = float(getattr(p, "action_rate_cost", 0.0))
         self._overload_cost = float(getattr(p, "overload_cost", 0.0))
         self._last_na = np.zeros(n)  # the command of each aircraft's previous decision (0 at a start)
@@ -200,13 +212,16 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         """(observation (k, obs_dim) float32, potential Phi (k,), success (k,), error measure (k,))."""
         raise NotImplementedError
 
-    def _append_step_turn(self, obs: Obs) -> Obs:
-        """Fill ``obs``'s last entries (with ``step_turn_obs``) from its angle entries: clip(angle / (w dt), -1, 1)."""
+    def _finish_observation(self, obs: Obs) -> Obs:
+        """``obs`` as the params shape it: its last entries (``step_turn_obs``) filled from its angle entries,
+        clip(angle / (w dt), -1, 1); the last command's entry removed (``last_command_obs=false``)."""
         if self._step_turn_scale:
             width = len(self.angle_obs_indices)
             tail = obs[:, -width:]
             np.multiply(obs[:, self.angle_obs_indices], self._step_turn_scale, out=tail)
             np.clip(tail, -1.0, 1.0, out=tail)
+        if self._dropped_index is not None:
+            return np.delete(obs, self._dropped_index, axis=1)
         return obs
 
     def _draw_wind(self, rng: np.random.Generator, k: int) -> FloatArray:

@@ -66,6 +66,8 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
     With ``params.signed_action_obs`` entry 3 is the signed N_a / na_max of the action just applied, in [-1, 1].
     With ``params.step_turn_obs`` entries 4 and 5 follow, entries 1 and 2 in units of one decision's full-rate
     turn w dt = g na_max dt / v, clipped: clip(delta_psi_T / (w dt), -1, 1), clip(delta_psi_c / (w dt), -1, 1).
+    With ``params.last_command_obs`` false entry 3 is left out (the entries after it move up one; needs
+    ``w_overload=0`` under shaping).
 
     ## Rewards
 
@@ -143,7 +145,7 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
         p = self.params
         distance, bearing = distance_and_bearing(state[3], state[5], target[:, 0], target[:, 1], state[2])
         heading_error = wrap_angle(target[:, 2] - state[2])
-        obs = np.empty((distance.shape[0], self._obs_width), dtype=np.float32)
+        obs = np.empty((distance.shape[0], self._layout_width), dtype=np.float32)
         np.multiply(distance, 1.0 / p.d_max, out=obs[:, 0])
         np.multiply(bearing, 1.0 / math.pi, out=obs[:, 1])
         np.multiply(heading_error, 1.0 / math.pi, out=obs[:, 2])
@@ -154,7 +156,7 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
             phi = position_reward(distance, overload, p.d_max, p.na_max, p.w_distance, p.w_overload)
             phi += attitude_reward(heading_error)
         success = endpoint_success(distance, heading_error, p.d_min, p.heading_tolerance)
-        return self._append_step_turn(obs), phi, success, distance
+        return self._finish_observation(obs), phi, success, distance
 
     def _extra_info(self) -> dict[str, FloatArray]:
         return {"heading_error": wrap_angle(self._target[:, 2] - self._state[2])}

@@ -259,6 +259,11 @@ class PositionParams(FlightParams):
     outside the potential, so it changes the optimum: a command that chatters pays up to 2c a decision, the
     minimum-time flight (one saturated turn, then straight) about 2c in all. 0 (the default): the paper's reward.
     Needs ``signed_action_obs``."""
+    last_command_obs: bool = True
+    """True (the paper's eq. 6): the observation shows the command just applied (abs(N_a) / na_max, or signed with
+    ``signed_action_obs``). False: that entry is left out, so the policy sees only where the target is and cannot
+    key a command on the one before. Needs ``w_overload=0`` under ``reward=shaped`` (the potential's overload term
+    would depend on a command the state no longer shows) and no ``signed_action_obs`` / ``action_rate_cost``."""
     overload_cost: float = 0.0
     """c >= 0: every decision also pays -c abs(N_a) / na_max, outside the potential: eq. (11)'s overload term as a
     cost that the shaping does not cancel. A turn pays c per decision whatever its rate, so in effect c times the
@@ -286,6 +291,18 @@ class PositionParams(FlightParams):
             raise _fail("signed_action_obs", "true or false", self.signed_action_obs)
         self.action_rate_cost = _non_negative("action_rate_cost", self.action_rate_cost)
         self.overload_cost = _non_negative("overload_cost", self.overload_cost)
+        if not isinstance(self.last_command_obs, bool):
+            raise _fail("last_command_obs", "true or false", self.last_command_obs)
+        if not self.last_command_obs:
+            if self.signed_action_obs:
+                raise _fail("signed_action_obs", "false when last_command_obs is false (no entry to sign)", True)
+            if self.reward is RewardForm.SHAPED and self.w_overload != 0:
+                raise _fail(
+                    "w_overload",
+                    "0 when last_command_obs is false under reward=shaped (the potential would depend on a command "
+                    "the state does not show)",
+                    self.w_overload,
+                )
         if self.action_rate_cost > 0 and not self.signed_action_obs:
             raise _fail(
                 "action_rate_cost",

@@ -96,6 +96,8 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     With ``params.step_turn_obs`` a fourth entry follows, clip(delta_psi_T / (w dt), -1, 1) in [-1, 1]: the
     bearing in units of one decision's full-rate turn w dt = g na_max dt / v (1.1 deg by default), where
     entry 1 resolves that last decision of a turn in 0.6% of its range.
+    With ``params.last_command_obs`` false entry 2 is left out (the entries after it move up one): the state is
+    then where the target is, and nothing of the command before (needs ``w_overload=0`` under shaping).
 
     ## Rewards
 
@@ -183,13 +185,13 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     ) -> tuple[Obs, FloatArray, npt.NDArray[np.bool_], FloatArray]:
         p = self.params
         distance, bearing = distance_and_bearing(state[3], state[5], target[:, 0], target[:, 1], state[2])
-        obs = np.empty((distance.shape[0], self._obs_width), dtype=np.float32)
+        obs = np.empty((distance.shape[0], self._layout_width), dtype=np.float32)
         np.multiply(distance, 1.0 / p.d_max, out=obs[:, 0])
         np.multiply(bearing, 1.0 / math.pi, out=obs[:, 1])
         np.multiply(overload, 1.0 / p.na_max, out=obs[:, 2])
         # eq. (11) is the potential (SHAPED) or the per-step reward (PAPER), on the state reached
         phi = position_reward(distance, overload, p.d_max, p.na_max, p.w_distance, p.w_overload, out=bearing)
-        return self._append_step_turn(obs), phi, position_success(distance, p.d_min), distance
+        return self._finish_observation(obs), phi, position_success(distance, p.d_min), distance
 
     def _parse_target(self, value: Any) -> FloatArray:
         n = self.num_envs
