@@ -66,21 +66,34 @@ class InputField:
 def input_fields(task: Task, obs_dim: int) -> list[InputField]:
     """The inputs of ``task``'s policy in order, with their units and the divisor the env normalises them by
     (the position observation D_T / d_max, delta_psi_T / pi, abs(N_a) / na_max; the attitude one
-    delta_psi_c / pi; the endpoint one D_T / d_max, delta_psi_T / pi, delta_psi_c / pi, abs(N_a) / na_max; a
-    generic env's observation as it is)."""
+    delta_psi_c / pi; the endpoint one D_T / d_max, delta_psi_T / pi, delta_psi_c / pi, abs(N_a) / na_max; with
+    ``signed_action_obs`` the signed N_a / na_max last; a generic env's observation as it is). A policy trained on
+    another layout (``step_turn_obs``, ``last_command_obs=false``) is refused with a ConfigError."""
     p = task.params
-    if isinstance(p, EndpointParams):  # before PositionParams, which it extends
-        return [
-            InputField("distance_to_target", "D_T", "m", float(p.d_max)),
-            InputField("bearing_to_target", "delta_psi_T (eq. 7; > 0: target to the left)", "rad", math.pi),
-            InputField("heading_error", "delta_psi_c = wrap(psi_T - psi_c) (eq. 9; > 0: turn left)", "rad", math.pi),
-            InputField("overload_magnitude", "abs(N_a)", "g", float(p.na_max)),
-        ]
+    if p is not None and (getattr(p, "step_turn_obs", False) or not getattr(p, "last_command_obs", True)):
+        raise ConfigError(
+            "export: this policy was trained on another observation than eq. (6)'s (task.step_turn_obs=true or "
+            "task.last_command_obs=false); the export maps eq. (6)'s raw inputs only"
+        )
     if isinstance(p, PositionParams):
+        last_command = (
+            InputField("overload", "N_a, the command just applied (> 0: right turn)", "g", float(p.na_max))
+            if p.signed_action_obs
+            else InputField("overload_magnitude", "abs(N_a)", "g", float(p.na_max))
+        )
+        if isinstance(p, EndpointParams):
+            return [
+                InputField("distance_to_target", "D_T", "m", float(p.d_max)),
+                InputField("bearing_to_target", "delta_psi_T (eq. 7; > 0: target to the left)", "rad", math.pi),
+                InputField(
+                    "heading_error", "delta_psi_c = wrap(psi_T - psi_c) (eq. 9; > 0: turn left)", "rad", math.pi
+                ),
+                last_command,
+            ]
         return [
             InputField("distance_to_target", "D_T", "m", float(p.d_max)),
             InputField("bearing_to_target", "delta_psi_T (eq. 7; > 0: target to the left)", "rad", math.pi),
-            InputField("overload_magnitude", "abs(N_a)", "g", float(p.na_max)),
+            last_command,
         ]
     if isinstance(p, AttitudeParams):
         return [

@@ -170,3 +170,17 @@ def test_endpoint_inputs_are_its_four_observation_components() -> None:
     obs, info = env.reset(seed=0)
     raw = np.stack([info["distance"], obs[:, 1] * np.pi, info["heading_error"], np.zeros(5)], 1)
     np.testing.assert_allclose(normalized_inputs(raw, fields), obs, atol=1e-6)
+
+
+def test_a_policy_on_another_observation_than_eq_6s_is_refused_and_a_signed_command_is_named() -> None:
+    from ddpg_uav.config import EndpointTaskConfig, PositionTaskConfig
+
+    for config in (
+        PositionTaskConfig(step_turn_obs=True),
+        EndpointTaskConfig(last_command_obs=False, w_overload=0.0),
+    ):
+        with pytest.raises(ConfigError, match=r"^export: this policy was trained on another observation"):
+            input_fields(Task.from_config(config), 4)
+    signed = input_fields(Task.from_config(PositionTaskConfig(signed_action_obs=True)), 3)
+    assert signed[-1].name == "overload" and signed[-1].divisor == 4.0
+    assert input_fields(Task.from_config(PositionTaskConfig()), 3)[-1].name == "overload_magnitude"
