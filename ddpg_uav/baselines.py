@@ -23,7 +23,7 @@ from typing import Any, ClassVar, Optional, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ddpg_uav.envs import AttitudeVectorEnv, EndpointVectorEnv, PositionVectorEnv, UAVVectorEnv
+from ddpg_uav.envs import VECTOR_ENVS
 
 __all__ = [
     "BASELINES",
@@ -44,12 +44,6 @@ _OBS_DIM: dict[str, int] = {"position": 3, "attitude": 1, "endpoint": 4}
 # endpoint task (pure pursuit there reaches the point and ignores the entry heading), the heading error for the
 # attitude task.
 _ERROR_COLUMN: dict[str, int] = {"position": 1, "attitude": 0, "endpoint": 1}
-# Whose observation each task flies: ``step_turn_obs`` appends its ``angle_obs_indices`` again.
-_VECTOR_ENVS: dict[str, type[UAVVectorEnv[Any]]] = {
-    "position": PositionVectorEnv,
-    "attitude": AttitudeVectorEnv,
-    "endpoint": EndpointVectorEnv,
-}
 
 
 class KinematicParams(Protocol):
@@ -93,7 +87,7 @@ def _step_turn(params: KinematicParams) -> float:
 def _obs_width(params: Any, task: str) -> int:
     """The observation width of `task` under `params`: eq. (6)'s, plus its angles in turn steps (``step_turn_obs``),
     less the last command's entry (``last_command_obs=false``; it comes after the columns the baselines read)."""
-    env = _VECTOR_ENVS[task]
+    env = VECTOR_ENVS[task]  # its layout: the angles step_turn_obs repeats, the entry last_command_obs drops
     extra = len(env.angle_obs_indices) if getattr(params, "step_turn_obs", False) else 0
     dropped = 0 if env.dropped_obs_index(params) is None else 1
     return _OBS_DIM[task] + extra - dropped
