@@ -852,8 +852,9 @@ def test_last_command_obs_false_leaves_the_commands_entry_out(
     np.testing.assert_array_equal(
         dropped.single_observation_space.high, np.delete(kept.single_observation_space.high, index)
     )
-    for obs_kept, obs_dropped in zip(kept.reset(seed=2)[:1], dropped.reset(seed=2)[:1]):
-        np.testing.assert_array_equal(obs_dropped, np.delete(obs_kept, index, 1))
+    obs_kept, _ = kept.reset(seed=2)
+    obs_dropped, _ = dropped.reset(seed=2)
+    np.testing.assert_array_equal(obs_dropped, np.delete(obs_kept, index, 1))
     actions = np.random.default_rng(3).uniform(-1, 1, (7, 16, 1)).astype(np.float32)
     for action in actions:  # across an autoreset at the 5th step
         obs_kept, r_kept, _, _, info_kept = kept.step(action)
