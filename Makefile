@@ -13,6 +13,8 @@ SEEDS ?= 3
 NPROC := $(shell nproc 2>/dev/null || echo 1)
 JOBS ?= $(NPROC)
 THREADS ?= $(shell echo $$(( $(NPROC) / $(JOBS) > 0 ? $(NPROC) / $(JOBS) : 1 )))
+# make test: one pytest-xdist worker per core (at most 8), a test file's tests on one worker (tests/conftest.py)
+TEST_JOBS ?= $(shell echo $$(( $(NPROC) < 8 ? $(NPROC) : 8 )))
 LAUNCHER ?= joblib
 DIR ?=
 SWEEP_DIR := $(if $(DIR),$(abspath $(DIR)),$(CURDIR)/outputs/multirun/$(TASK)/$(shell date +%Y-%m-%d_%H-%M-%S))
@@ -51,10 +53,10 @@ lint: $(STAMP) ## ruff (lint, format check, complexity <= 15) and mypy (typed de
 	$(VENV)/bin/mypy
 
 test: lint $(CLUSTER_STAMP) $(BENCH_STAMP) $(EXPORT_STAMP) $(VIDEO_STAMP) $(JSBSIM_STAMP) ## make lint, then the whole test suite, every extra installed (incl. the documented commands)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup
 
 test-fast: $(STAMP) ## the suite without the tests marked slow (learning runs, the documented commands): a few minutes
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup -m "not slow"
 
 train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_steps=50000"
 	$(PY) -m ddpg_uav.train task=$(TASK) $(ARGS)

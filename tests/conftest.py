@@ -28,3 +28,12 @@ def compose_config() -> Callable[..., DictConfig]:
             return compose(config_name=config_name, overrides=[*extra, *overrides])
 
     return _compose
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Under `make test` (pytest-xdist, ``--dist loadgroup``) a file's tests run on one worker, so each
+    module-scoped fixture (a trained run, a sweep) is built once; a test that names its own group keeps it."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.path.stem))

@@ -8,7 +8,7 @@ command), with small budgets added through ``ARGS``. The few that cannot run as 
 - ``make tensorboard`` is started, one page is fetched over HTTP, and it is stopped;
 - ``make reproduce`` and ``make bench`` run in their quick forms (``reproduce-quick``, ``bench-quick``), the
   first on one task, configuration and seed, the second on its env part (the rest is timed, not tested);
-- a sweep runs at most two seeds;
+- a sweep runs at most two jobs (two seeds, or one seed of each swept value when ``ARGS`` sweeps a key);
 - a placeholder run dir (``RUN=outputs/<task>/<time>``, ``DIR=outputs/multirun/...``) is replaced by a real
   one made earlier in the module;
 - a command that already has ``ARGS`` gets the budget keys appended (Hydra: the later value wins).
@@ -38,6 +38,12 @@ from typing import Optional
 import pytest
 
 pytestmark = pytest.mark.slow  # minutes: make test-fast skips this module
+
+# `make test` runs the suite on every core (pytest-xdist, --dist loadgroup: a file's tests stay on one worker,
+# see conftest.py). This module is a third of the suite, so the commands that need no run of the module's own
+# copy (`make train` ... `make eval` share one) go to a second worker, in a copy of their own.
+STANDALONE = pytest.mark.xdist_group("documented_commands_standalone")
+STANDALONE_TARGETS = {"sweep", "aggregate", "reproduce", "reproduce-quick", "bench", "bench-quick", "robustness"}
 
 REPO = Path(__file__).resolve().parent.parent
 DOC_FILES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
@@ -77,7 +83,7 @@ REPRODUCE_BUDGET = [
     ),
 ]
 BENCH_BUDGET = ["--only", "env"]
-MAX_SEEDS = 2  # a documented sweep runs at most this many seeds here
+MAX_JOBS = 2  # a documented sweep runs at most this many jobs here
 TIMEOUT_S = 300
 
 
@@ -331,14 +337,16 @@ def run_tensorboard(repo: UserRepo, argv: list[str]) -> None:
 
 def run_sweep(repo: UserRepo, argv: list[str]) -> None:
     variables = make_vars(argv)
-    task, seeds = variables.get("TASK", "position"), min(int(variables.get("SEEDS", 3)), MAX_SEEDS)
+    swept = [arg.count(",") + 1 for arg in shlex.split(variables.get("ARGS", "")) if "," in arg]
+    values = swept[0] if swept else 1
+    task = variables.get("TASK", "position")
+    seeds = max(1, min(int(variables.get("SEEDS", 3)), MAX_JOBS // values))
     result = repo.run(with_args(with_var(argv, "SEEDS", str(seeds)), TRAIN_BUDGET)).check()
     sweeps = sorted((repo.root / "outputs" / "multirun" / task).iterdir())
     assert sweeps and RUN_DIR_NAME.match(sweeps[-1].name), sweeps
     repo.sweep_dir = sweeps[-1]
-    swept = [arg.count(",") + 1 for arg in shlex.split(variables.get("ARGS", "")) if "," in arg]
     jobs = [p for p in repo.sweep_dir.iterdir() if (p / "eval" / "metrics.json").is_file()]
-    assert len(jobs) == seeds * (swept[0] if swept else 1), result.stdout[-2000:]
+    assert len(jobs) == seeds * values, result.stdout[-2000:]
     assert (repo.sweep_dir / "aggregate" / "summary.md").is_file()
 
 
@@ -456,7 +464,14 @@ def test_the_docs_show_the_two_commands() -> None:
     assert ["make", "train", "TASK=position"] in readme and ["make", "test"] in readme
 
 
-@pytest.mark.parametrize("where,argv", COMMANDS, ids=[f"{w} {shlex.join(a)}" for w, a in COMMANDS])
+@pytest.mark.parametrize(
+    "where,argv",
+    [
+        pytest.param(where, argv, marks=[STANDALONE] if argv[1:2] and argv[1] in STANDALONE_TARGETS else [])
+        for where, argv in COMMANDS
+    ],
+    ids=[f"{w} {shlex.join(a)}" for w, a in COMMANDS],
+)
 def test_documented_command(user_repo: UserRepo, where: str, argv: list[str]) -> None:
     assert argv[0] == "make" and len(argv) >= 2, (
         f"{where}: {shlex.join(argv)!r}: no rule to run this documented command in tests/{Path(__file__).name}"
@@ -512,6 +527,7 @@ def test_make_eval_run_takes_the_task_from_the_checkpoint(user_repo: UserRepo) -
     assert refused.returncode == 2 and "holds a policy of task attitude" in refused.stderr
 
 
+@STANDALONE
 def test_make_eval_on_a_clone_without_runs_says_it_uses_the_shipped_policy(tmp_path: Path) -> None:
     repo = UserRepo(make_copy(tmp_path))
     for task in ("position", "attitude"):
@@ -526,6 +542,7 @@ def test_make_eval_on_a_clone_without_runs_says_it_uses_the_shipped_policy(tmp_p
     assert not any((repo.root / "ddpg_uav" / "policies").glob("*/"))  # nothing written into the package
 
 
+@STANDALONE
 def test_make_export_on_a_clone_without_runs_exports_the_shipped_policy(tmp_path: Path) -> None:
     repo = UserRepo(make_copy(tmp_path))
     result = repo.run(["make", "export", "TASK=position"], timeout=300).check()
