@@ -53,10 +53,10 @@ lint: $(STAMP) ## ruff (lint, format check, complexity <= 15) and mypy (typed de
 	$(VENV)/bin/mypy
 
 test: lint $(CLUSTER_STAMP) $(BENCH_STAMP) $(EXPORT_STAMP) $(VIDEO_STAMP) $(JSBSIM_STAMP) ## make lint, then the whole test suite, every extra installed (incl. the documented commands)
-	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup --no-loadscope-reorder
 
 test-fast: $(STAMP) ## the suite without the tests marked slow (learning runs, the documented commands): a few minutes
-	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup -m "not slow"
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup --no-loadscope-reorder -m "not slow"
 
 train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_steps=50000"
 	$(PY) -m ddpg_uav.train task=$(TASK) $(ARGS)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import pytest
 from hydra import compose, initialize_config_dir
@@ -10,6 +10,16 @@ from omegaconf import DictConfig
 
 import ddpg_uav  # noqa: F401  (registers the envs)
 from ddpg_uav.config import CONFIG_DIR, register_configs
+from ddpg_uav.trainer import torch_settings_restored
+
+
+@pytest.fixture(autouse=True)
+def _torch_settings_of_the_process() -> Iterator[None]:
+    """Each test gets torch's thread count and subnormal flushing as the process had them: a Trainer built
+    in-process sets both (as `train` does for its run), and under pytest-xdist the next test on that worker
+    could be from any file (hypothesis refuses to run with subnormals flushed)."""
+    with torch_settings_restored():
+        yield
 
 
 @pytest.fixture
@@ -30,10 +40,21 @@ def compose_config() -> Callable[..., DictConfig]:
     return _compose
 
 
+def _group(item: pytest.Item) -> str:
+    mark = item.get_closest_marker("xdist_group")
+    return str(mark.args[0]) if mark is not None else item.path.stem
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Under `make test` (pytest-xdist, ``--dist loadgroup``) a file's tests run on one worker, so each
-    module-scoped fixture (a trained run, a sweep) is built once; a test that names its own group keeps it."""
+    module-scoped fixture (a trained run, a sweep) is built once; a test that names its own group keeps it.
+
+    The groups holding `slow` tests (minutes of whole commands) come first, so that they start at once on
+    separate workers and the short files fill in around them (`make test` passes ``--no-loadscope-reorder``:
+    xdist would otherwise hand out the groups with the most tests first)."""
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.path.stem))
+    slow = {_group(item) for item in items if item.get_closest_marker("slow") is not None}
+    items.sort(key=lambda item: _group(item) not in slow)  # stable: each group keeps its order
