@@ -1,0 +1,134 @@
+"""Flight time against command activity, one point per measured position run: the picture of docs/results.md's
+"Why the default flies long and chatters".
+
+``python -m ddpg_uav.bench.tradeoff --out docs/tradeoff.png FILE.json ...`` reads the recorded runs of each file
+(a ``runs`` list, or ``make_train_alone``: each run's ``command`` with its best.pt's test ``time_ratio_mean`` and
+command rate), groups them by their command without ``seed=N`` and ``train.total_steps=N`` (the budget only caps
+a run that validation stops first), and draws each run at (mean abs(dN_a/dt), time / optimum). Pure pursuit is
+flown here on the test starts of seeds 0-4 (1000 each, the default position task; its mean is drawn), with the
+issue's target region: no slower than 1.01x the optimum, no busier than pure pursuit. Runs that did not learn
+(no time ratio recorded) are counted in the legend, not drawn.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ddpg_uav.baselines import make_baseline
+from ddpg_uav.config import EvalConfig, PositionTaskConfig
+from ddpg_uav.evaluation import run_episodes, summarize
+from ddpg_uav.report import time_to_goal_ratio
+from ddpg_uav.tasks import Task
+
+TEST_SEED = EvalConfig().seed_offset  # a run of seed=N tests on the held-out starts of seed TEST_SEED + N
+TARGET_TIME_RATIO = 1.01
+_DROPPED = re.compile(r"^(seed|train\.total_steps)=")
+
+
+@dataclass(frozen=True)
+class RecordedRun:
+    config: str  # the command's overrides, seed and budget left out ("default" for none)
+    time_ratio: float | None  # None: the run did not learn
+    command_rate: float | None
+
+
+def config_of(command: str) -> str:
+    """``make train TASK=position ARGS="seed=3 task.w_overload=0"`` -> ``task.w_overload=0``."""
+    args = re.search(r'ARGS="([^"]*)"', command)
+    kept = [a for a in (args.group(1).split() if args else []) if not _DROPPED.match(a)]
+    return " ".join(kept) or "default"
+
+
+def recorded_runs(path: Path) -> list[RecordedRun]:
+    """The runs a bench JSON records, whichever of this project's two layouts it has."""
+    data = json.loads(path.read_text())
+    rows = data.get("runs") or data.get("make_train_alone")
+    if not rows:
+        raise ValueError(f"{path}: no 'runs' or 'make_train_alone' list of recorded runs")
+    runs = []
+    for row in rows:
+        rate = row.get("command_rate_mean_per_s", row.get("command_rate_mean"))
+        runs.append(RecordedRun(config_of(row["command"]), row.get("time_ratio_mean"), rate))
+    return runs
+
+
+def pure_pursuit_point(seeds: Sequence[int] = range(5), episodes: int = 1000) -> tuple[float, float]:
+    """(command rate [1/s], time / optimum) of pure pursuit, the mean over the test starts of runs ``seed=N``
+    for N in ``seeds`` (a run of seed N tests on the starts of seed ``TEST_SEED + N``)."""
+    task_cfg = PositionTaskConfig()
+    task = Task.from_config(task_cfg)
+    policy = make_baseline("pure_pursuit", task.name, task.params)
+    points = []
+    for seed in seeds:
+        results = run_episodes(policy, task_cfg, episodes, TEST_SEED + seed)
+        summary = summarize(results, time_to_goal_ratio(task_cfg, results))
+        points.append((float(summary["command_rate_mean"]), float(summary["time_ratio_mean"])))
+    rate, ratio = np.mean(points, axis=0)
+    return float(rate), float(ratio)
+
+
+def draw(runs: Sequence[RecordedRun], pursuit: tuple[float, float], out: Path) -> None:
+    from matplotlib import pyplot as plt
+
+    configs = list(dict.fromkeys(r.config for r in runs))
+    fig, ax = plt.subplots(figsize=(14, 6.5))
+    ax.fill_between([1e-2, pursuit[0]], 0.99, TARGET_TIME_RATIO, color="tab:green", alpha=0.12, label="target")
+    markers = "osD^v<>PXh*"
+    colors = plt.get_cmap("tab20")
+    for i, config in enumerate(configs):
+        mine = [r for r in runs if r.config == config]
+        flown = [r for r in mine if r.time_ratio is not None and r.command_rate is not None]
+        failed = len(mine) - len(flown)
+        short = config.replace("task.", "").replace("agent.", "")
+        label = f"{short} ({len(flown)} run{'s' * (len(flown) != 1)}{f', {failed} not learned' if failed else ''})"
+        xs = [r.command_rate for r in flown]
+        ys = [r.time_ratio for r in flown]
+        ax.scatter(xs, ys, s=36, marker=markers[i % len(markers)], color=colors(i % 20), label=label)
+    ax.scatter([pursuit[0]], [pursuit[1]], s=160, marker="*", color="black", label="pure pursuit", zorder=5)
+    ax.set_xscale("log")
+    ax.set_xlim(0.05, 100)
+    ax.set_ylim(0.995, 1.11)
+    ax.set_xlabel("mean abs(dN_a/dt) over the test flights [1/s]  (log)")
+    ax.set_ylabel("flight time / optimum (mean)")
+    ax.set_title("Position task: each run's best.pt on its seed's 1000 test starts")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    fig.subplots_adjust(left=0.06, right=0.53, bottom=0.09, top=0.94)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.bench.tradeoff", description=__doc__.split("\n")[0])
+    parser.add_argument("files", nargs="+", type=Path, help="bench JSON files of recorded position runs")
+    parser.add_argument("--out", type=Path, default=Path("tradeoff.png"))
+    args = parser.parse_args(argv)
+    missing = [str(f) for f in args.files if not f.is_file()]
+    if missing:
+        parser.error(f"no such file: {', '.join(missing)}")
+    runs: list[RecordedRun] = []
+    for path in args.files:
+        try:
+            runs += recorded_runs(path)
+        except json.JSONDecodeError as err:
+            parser.error(f"{path}: not JSON ({err})")
+        except KeyError as err:
+            parser.error(f"{path}: a recorded run has no {err}")
+        except ValueError as err:
+            parser.error(str(err))
+    pursuit = pure_pursuit_point()
+    draw(runs, pursuit, args.out)
+    rates = np.array([r.command_rate for r in runs if r.command_rate is not None])
+    print(f"pure pursuit: {pursuit[0]:.3f} per second, {pursuit[1]:.4f}x; {len(runs)} runs, {rates.size} flown")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
