@@ -38,6 +38,10 @@ class RecordedRun:
     time_ratio: float | None  # None: the run did not learn
     command_rate: float | None
 
+    @property
+    def flown(self) -> bool:
+        return self.time_ratio is not None and self.command_rate is not None
+
 
 def config_of(command: str) -> str:
     """``make train TASK=position ARGS="seed=3 task.w_overload=0"`` -> ``task.w_overload=0``."""
@@ -67,7 +71,7 @@ def pure_pursuit_point(seeds: Sequence[int] = range(5), episodes: int = 1000) ->
     policy = make_baseline("pure_pursuit", task.name, task.params)
     points = []
     for seed in seeds:
-        results = run_episodes(policy, task_cfg, episodes, TEST_SEED + seed)
+        results = run_episodes(policy, task_cfg, episodes, TEST_SEED + seed, num_envs=min(episodes, 1000), record=0)
         summary = summarize(results, time_to_goal_ratio(task_cfg, results))
         points.append((float(summary["command_rate_mean"]), float(summary["time_ratio_mean"])))
     rate, ratio = np.mean(points, axis=0)
@@ -84,7 +88,7 @@ def draw(runs: Sequence[RecordedRun], pursuit: tuple[float, float], out: Path) -
     colors = plt.get_cmap("tab20")
     for i, config in enumerate(configs):
         mine = [r for r in runs if r.config == config]
-        flown = [r for r in mine if r.time_ratio is not None and r.command_rate is not None]
+        flown = [r for r in mine if r.flown]
         failed = len(mine) - len(flown)
         short = config.replace("task.", "").replace("agent.", "")
         label = f"{short} ({len(flown)} run{'s' * (len(flown) != 1)}{f', {failed} not learned' if failed else ''})"
@@ -125,8 +129,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             parser.error(str(err))
     pursuit = pure_pursuit_point()
     draw(runs, pursuit, args.out)
-    rates = np.array([r.command_rate for r in runs if r.command_rate is not None])
-    print(f"pure pursuit: {pursuit[0]:.3f} per second, {pursuit[1]:.4f}x; {len(runs)} runs, {rates.size} flown")
+    flown = sum(r.flown for r in runs)
+    print(f"pure pursuit: {pursuit[0]:.3f} per second, {pursuit[1]:.4f}x; {len(runs)} runs, {flown} flown")
     print(f"wrote {args.out}")
 
 
