@@ -56,6 +56,14 @@ def time_to_goal_ratio(task: Task | Any, results: EpisodeResults) -> Optional[np
         return taken / np.maximum(best, task.dt)  # type: ignore[arg-type]  # best is None only for task=gym
 
 
+# A target's columns by its width: the attitude task's psi_T, the position task's point, the endpoint task's both.
+_TARGET_COLUMNS = {
+    1: ["target_heading"],
+    2: ["target_x", "target_z"],
+    3: ["target_x", "target_z", "target_heading"],
+}
+
+
 def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional[np.ndarray]) -> Path:
     columns = ["episode", "return", "steps"]
     rows: list[list[Any]] = [list(range(len(results.returns))), results.returns.tolist(), results.steps.tolist()]
@@ -66,8 +74,7 @@ def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional
         columns += ["start_v", "start_theta", "start_psi", "start_x", "start_y", "start_z"]
         rows += [results.start_states[:, i].tolist() for i in range(6)]
         targets = np.atleast_2d(results.targets.T).T
-        target_names = ["target_x", "target_z"] if targets.shape[1] == 2 else ["target_heading"]
-        columns += target_names
+        columns += _TARGET_COLUMNS[targets.shape[1]]
         rows += [targets[:, i].tolist() for i in range(targets.shape[1])]
     if time_ratio is not None:
         columns.append("time_ratio")

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import csv
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ddpg_uav.config import PositionTaskConfig
+from ddpg_uav.config import AttitudeTaskConfig, EndpointTaskConfig, PositionTaskConfig
 from ddpg_uav.evaluate import evaluation_seed, fresh_dir
 from ddpg_uav.evaluation import (
     EpisodeResults,
@@ -18,7 +19,7 @@ from ddpg_uav.evaluation import (
     summarize,
     wilson_interval,
 )
-from ddpg_uav.report import report_label
+from ddpg_uav.report import report_label, write_episodes_csv
 
 
 def test_wilson_interval_textbook_values() -> None:
@@ -107,3 +108,23 @@ def test_evaluation_seed_is_the_runs_own_unless_given() -> None:
     assert evaluation_seed(trained_with_3, seed=0, seed_given=False) == 3  # the run's own test starts
     assert evaluation_seed(trained_with_3, seed=0, seed_given=True) == 0  # seed=0 on the command line
     assert evaluation_seed({}, seed=7, seed_given=False) == 7  # a file without its training config
+
+
+@pytest.mark.parametrize(
+    ("task", "target_columns"),
+    [
+        (PositionTaskConfig(max_steps=20), ["target_x", "target_z"]),
+        (AttitudeTaskConfig(max_steps=20), ["target_heading"]),
+        (EndpointTaskConfig(max_steps=20), ["target_x", "target_z", "target_heading"]),
+    ],
+)
+def test_episodes_csv_names_every_column_it_writes(task: object, target_columns: list[str], tmp_path: Path) -> None:
+    results = run_episodes(lambda obs: np.zeros((len(obs), 1), np.float32), task, episodes=3, seed=0, num_envs=3)
+    path = write_episodes_csv(tmp_path / "episodes.csv", results, np.ones(3))
+    header, *rows = list(csv.reader(path.open()))
+    assert all(len(row) == len(header) for row in rows) and len(rows) == 3
+    named = [dict(zip(header, row)) for row in rows]
+    targets = np.atleast_2d(results.targets.T).T
+    for k, name in enumerate(target_columns):
+        assert [float(r[name]) for r in named] == targets[:, k].tolist()
+    assert [float(r["time_ratio"]) for r in named] == [1.0, 1.0, 1.0]
