@@ -43,6 +43,7 @@ __all__ = [
     "endpoint_min_time",
     "endpoint_start_statistics",
     "dubins_follower",
+    "potential_correlations",
     "max_turn_rate",
     "position_min_time",
     "turn_radius",
@@ -606,6 +607,52 @@ def endpoint_start_statistics(starts: int, seed: int, chunk: int = 10_000, progr
     }
 
 
+def _ranks(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    ranks = np.empty(values.shape[0])
+    ranks[np.argsort(values, kind="stable")] = np.arange(values.shape[0])
+    return ranks
+
+
+def potential_correlations(poses: int, seed: int) -> dict[str, dict[str, float]]:
+    """How near each of ``UAVEndpoint-v0``'s shaping potentials is to the ideal one, minus the time to go (Ng et al.
+    1999: shaping helps most when Phi approaches the optimal value): Pearson and Spearman correlation of Phi with
+    -:func:`endpoint_min_time` over ``poses`` poses, drawn as the env draws its starts (``reset(seed=seed)``)
+    and then pulled towards the target by a factor uniform in [0.05, 1] (``default_rng(seed)``), so that the
+    poses near the ring, where the heading counts, are weighed too; poses already in the success set are left
+    out. Phi is evaluated with N_a = 0 (its overload term is the same for every pose)."""
+    from ddpg_uav.envs.base import wrap_angle
+    from ddpg_uav.envs.endpoint import EndpointVectorEnv, approach_path_potential, endpoint_potential
+    from ddpg_uav.envs.params import EndpointPotential
+    from ddpg_uav.envs.position import distance_and_bearing
+
+    env = EndpointVectorEnv(poses)
+    p = env.params
+    _, info = env.reset(seed=seed)
+    s, t = info["state"], info["target"]
+    pull = np.random.default_rng(seed).uniform(0.05, 1.0, poses)
+    x = t[:, 0] + (s[:, 3] - t[:, 0]) * pull
+    z = t[:, 1] + (s[:, 5] - t[:, 1]) * pull
+    best = endpoint_min_time(
+        x, z, s[:, 2], t[:, 0], t[:, 1], t[:, 2], p.speed, p.na_max, p.d_min, p.heading_tolerance, p.g
+    )
+    keep = best > 0
+    distance, bearing = distance_and_bearing(x, z, t[:, 0], t[:, 1], s[:, 2])
+    heading_error = wrap_angle(t[:, 2] - s[:, 2])
+    overload = np.zeros(poses)
+    potentials = {
+        EndpointPotential.HEADING_FADE.value: endpoint_potential(distance, overload, heading_error, p),
+        EndpointPotential.APPROACH_PATH.value: approach_path_potential(distance, bearing, overload, heading_error, p),
+    }
+    to_go = -best[keep]
+    out = {}
+    for name, phi in potentials.items():
+        pearson = float(np.corrcoef(phi[keep], to_go)[0, 1])
+        spearman = float(np.corrcoef(_ranks(phi[keep]), _ranks(to_go))[0, 1])
+        out[name] = {"pearson": pearson, "spearman": spearman}
+    out["poses"] = {"counted": float(keep.sum()), "in_success_set": float((~keep).sum())}
+    return out
+
+
 def dubins_follower(
     episodes: int, seed: int, inside: float = 20.0, heading_inside: float = math.radians(1.0)
 ) -> dict[str, float]:
@@ -652,20 +699,26 @@ def dubins_follower(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m ddpg_uav.optimum [--starts N] [--seed S] [--follower]``: the endpoint task's optimal times over
-    its starts, or (``--follower``) the optimum's own path flown from ``--starts`` starts (the check of the metric)."""
+    """``python -m ddpg_uav.optimum [--starts N] [--seed S] [--follower | --potentials]``: the endpoint task's
+    optimal times over its starts, or (``--follower``) the optimum's own path flown from ``--starts`` starts (the
+    check of the metric), or (``--potentials``) each shaping potential's correlation with minus the time to go
+    on ``--starts`` poses."""
     import argparse
     import json
 
     parser = argparse.ArgumentParser(prog="python -m ddpg_uav.optimum", description=main.__doc__)
     parser.add_argument("--starts", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--follower", action="store_true", help="fly the optimal Dubins paths in the env")
+    what = parser.add_mutually_exclusive_group()
+    what.add_argument("--follower", action="store_true", help="fly the optimal Dubins paths in the env")
+    what.add_argument("--potentials", action="store_true", help="each shaping potential against the optimum")
     args = parser.parse_args(argv)
     if args.starts < 1:
         parser.error("--starts must be >= 1")
     if args.follower:
         print(json.dumps(dubins_follower(args.starts, args.seed), indent=2))
+    elif args.potentials:
+        print(json.dumps(potential_correlations(args.starts, args.seed), indent=2))
     else:
         print(json.dumps(endpoint_start_statistics(args.starts, args.seed), indent=2))
     return 0

@@ -13,16 +13,20 @@ from ddpg_uav.config import EndpointTaskConfig
 from ddpg_uav.envs import (
     EndpointEnv,
     EndpointParams,
+    EndpointPotential,
     EndpointVectorEnv,
     RewardForm,
+    approach_path_length,
+    approach_path_potential,
     attitude_reward,
     endpoint_potential,
     endpoint_success,
     position_reward,
     wrap_angle,
 )
+from ddpg_uav.envs.position import distance_and_bearing
 from ddpg_uav.evaluation import run_episodes
-from ddpg_uav.optimum import endpoint_min_time
+from ddpg_uav.optimum import endpoint_min_time, main, potential_correlations
 from ddpg_uav.tasks import Task
 
 CX = CZ = 25_000.0
@@ -91,6 +95,55 @@ def test_rewards_are_the_documented_forms(form: RewardForm) -> None:
     near = endpoint_potential(np.array([0.0]), np.zeros(1), np.array([0.0]), p)
     near_off = endpoint_potential(np.array([0.0]), np.zeros(1), np.array([-math.pi]), p)
     assert near[0] - near_off[0] == pytest.approx(p.w_heading)
+
+
+def test_approach_path_length_is_the_turn_straight_turn_estimate() -> None:
+    r = 1_000.0
+    # on the approach axis, pointing at the target: the distance alone
+    assert approach_path_length(np.array([2_000.0]), np.zeros(1), np.zeros(1), r)[0] == 2_000.0
+    # target 0.5 rad to the left, the target heading 0.2 rad to the left of the nose: turn 0.5 onto the line of
+    # sight, fly it, turn 0.3 back to the right onto psi_T
+    length = approach_path_length(np.array([2_000.0]), np.array([0.5]), np.array([0.2]), r)
+    assert length[0] == pytest.approx(2_000.0 + r * (0.5 + 0.3))
+    # the angle from the line of sight to psi_T wraps: 3.0 - (-3.0) = 6.0 rad is 2 pi - 6.0 the other way
+    length = approach_path_length(np.array([2_000.0]), np.array([-3.0]), np.array([3.0]), r)
+    assert length[0] == pytest.approx(2_000.0 + r * (3.0 + 2.0 * math.pi - 6.0))
+
+
+def test_approach_path_potential_is_paid_as_shaping_and_tracks_the_optimum() -> None:
+    p = EndpointParams(potential="approach_path")
+    assert p.potential is EndpointPotential.APPROACH_PATH
+    env = EndpointVectorEnv(1, p)
+    target = np.array([CX]), np.array([CZ])
+
+    def phi(overload: float, info: dict) -> np.ndarray:
+        s = env._state  # the env's own float64 state, not the float32 observation
+        _, bearing = distance_and_bearing(s[3], s[5], *target, s[2])
+        return approach_path_potential(info["distance"], bearing, np.full(1, overload), info["heading_error"], p)
+
+    _, info = env.reset(options={"state": _south_of_target(2_500.0, 0.4), "target": [CX, CZ, -0.3]})
+    phi0 = phi(0.0, info)
+    _, reward, *_, info = env.step(np.full((1, 1), 0.5))
+    phi1 = phi(2.0, info)
+    np.testing.assert_allclose(reward, p.shaping_gamma * phi1 - phi0, rtol=1e-12)
+    s = env._state
+    _, bearing = distance_and_bearing(s[3], s[5], *target, s[2])
+    length = approach_path_length(info["distance"], bearing, info["heading_error"], p.turn_radius)
+    assert phi1[0] == pytest.approx(0.5 * (p.d_max - length[0]) / p.d_max + 0.5 * (p.na_max - 2.0) / p.na_max)
+    with pytest.raises(ValueError, match="potential must be one of"):
+        EndpointParams(potential="optimum")
+    # nearer the ideal potential (minus the time to go) than the default's
+    corr = potential_correlations(400, seed=3)
+    assert corr["approach_path"]["pearson"] > corr["heading_fade"]["pearson"] + 0.1
+    assert corr["poses"]["counted"] + corr["poses"]["in_success_set"] == 400
+
+
+def test_optimum_command_prints_the_potentials_correlations(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--potentials", "--starts", "50", "--seed", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert '"approach_path"' in printed and '"heading_fade"' in printed and '"spearman"' in printed
+    with pytest.raises(SystemExit):
+        main(["--potentials", "--follower"])
 
 
 def test_starts_and_target_headings_are_the_stated_distribution() -> None:

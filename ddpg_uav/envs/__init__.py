@@ -13,10 +13,18 @@ import gymnasium
 
 from ddpg_uav.envs.attitude import AttitudeEnv, AttitudeVectorEnv, attitude_success, heading_error
 from ddpg_uav.envs.base import UAVEnv, UAVVectorEnv, wrap_angle
-from ddpg_uav.envs.endpoint import EndpointEnv, EndpointVectorEnv, endpoint_potential, endpoint_success
+from ddpg_uav.envs.endpoint import (
+    EndpointEnv,
+    EndpointVectorEnv,
+    approach_path_length,
+    approach_path_potential,
+    endpoint_potential,
+    endpoint_success,
+)
 from ddpg_uav.envs.params import (
     AttitudeParams,
     EndpointParams,
+    EndpointPotential,
     FlightParams,
     PositionParams,
     RewardForm,
@@ -37,6 +45,7 @@ __all__ = [
     "PositionParams",
     "AttitudeParams",
     "EndpointParams",
+    "EndpointPotential",
     "UAVVectorEnv",
     "UAVEnv",
     "PositionVectorEnv",
@@ -47,6 +56,8 @@ __all__ = [
     "EndpointEnv",
     "endpoint_success",
     "endpoint_potential",
+    "approach_path_length",
+    "approach_path_potential",
     "wrap_angle",
     "distance_and_bearing",
     "position_success",

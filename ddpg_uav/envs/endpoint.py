@@ -10,11 +10,18 @@ import numpy as np
 import numpy.typing as npt
 
 from ddpg_uav.envs.base import FloatArray, Obs, UAVEnv, UAVVectorEnv, wrap_angle
-from ddpg_uav.envs.params import EndpointParams, RewardForm
+from ddpg_uav.envs.params import EndpointParams, EndpointPotential, RewardForm
 from ddpg_uav.envs.position import distance_and_bearing, ring_starts
 from ddpg_uav.envs.rewards import attitude_reward, position_reward
 
-__all__ = ["endpoint_success", "endpoint_potential", "EndpointVectorEnv", "EndpointEnv"]
+__all__ = [
+    "endpoint_success",
+    "endpoint_potential",
+    "approach_path_length",
+    "approach_path_potential",
+    "EndpointVectorEnv",
+    "EndpointEnv",
+]
 
 
 def endpoint_success(
@@ -34,6 +41,32 @@ def endpoint_potential(
     closeness = np.maximum(1.0 - distance / p.heading_range, 0.0)
     phi += p.w_heading * closeness * attitude_reward(heading_error)
     return phi
+
+
+def approach_path_length(
+    distance: FloatArray, bearing: FloatArray, heading_error: FloatArray, turn_radius: float
+) -> FloatArray:
+    """An estimate of the path to go [m]: turn onto the line of sight, fly it, turn onto psi_T at the target,
+    each turn at full rate: D_T + R (abs(delta_psi_T) + abs(wrap(delta_psi_c - delta_psi_T))).
+
+    delta_psi_T is eq. (7)'s bearing and delta_psi_c - delta_psi_T = psi_T - psi_los the angle from the line of
+    sight to the target heading (eq. 9's error once the aircraft points at the target). It ignores that the
+    turns move the aircraft, so it is not the optimum (``ddpg_uav.optimum.endpoint_min_time``), and it uses no
+    optimum routine."""
+    length = np.abs(wrap_angle(heading_error - bearing))
+    length += np.abs(bearing)
+    length *= turn_radius
+    length += distance
+    return length
+
+
+def approach_path_potential(
+    distance: FloatArray, bearing: FloatArray, overload: FloatArray, heading_error: FloatArray, p: EndpointParams
+) -> FloatArray:
+    """The ``potential=approach_path`` shaping potential: eq. (11) with D_T replaced by
+    :func:`approach_path_length` (so a metre less to go is worth what it is in eq. 11)."""
+    length = approach_path_length(distance, bearing, heading_error, p.turn_radius)
+    return position_reward(length, overload, p.d_max, p.na_max, p.w_distance, p.w_overload)
 
 
 class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
@@ -74,8 +107,10 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
     ``reward=shaped`` (default): gamma Phi(s') - Phi(s) with Phi = eq. (11) + w_heading * max(0, 1 - D_T /
     heading_range) * eq. (13) (:func:`endpoint_potential`; Phi = 0 at a terminal state), plus eq. (14) on
     termination: potential-based shaping, so the optimal policy is the sparse +-1 problem's. It uses no
-    optimum routine. ``reward=paper``: eq. (11) + eq. (13) every step (the printed per-step terms summed), plus
-    eq. (14) on termination.
+    optimum routine. With ``params.potential=approach_path``, Phi = eq. (11) with D_T replaced by an estimate
+    of the path to go, D_T + R (abs(delta_psi_T) + abs(wrap(delta_psi_c - delta_psi_T))), R = v^2 / (g na_max)
+    (:func:`approach_path_potential`). ``reward=paper``: eq. (11) + eq. (13) every step (the printed per-step
+    terms summed), plus eq. (14) on termination.
     With ``params.action_rate_cost`` = c > 0 every step also pays -c abs(a_t - a_{t-1}) (a_{-1} = 0 at a start),
     and with ``params.overload_cost`` = c > 0 -c abs(a_t), as the position task's.
 
@@ -150,7 +185,9 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
         np.multiply(bearing, 1.0 / math.pi, out=obs[:, 1])
         np.multiply(heading_error, 1.0 / math.pi, out=obs[:, 2])
         np.multiply(overload, 1.0 / p.na_max, out=obs[:, 3])
-        if p.reward is RewardForm.SHAPED:
+        if p.reward is RewardForm.SHAPED and p.potential is EndpointPotential.APPROACH_PATH:
+            phi = approach_path_potential(distance, bearing, overload, heading_error, p)
+        elif p.reward is RewardForm.SHAPED:
             phi = endpoint_potential(distance, overload, heading_error, p)
         else:  # the printed per-step terms summed: eq. (11) + eq. (13)
             phi = position_reward(distance, overload, p.d_max, p.na_max, p.w_distance, p.w_overload)

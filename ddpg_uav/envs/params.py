@@ -28,6 +28,7 @@ __all__ = [
     "PositionParams",
     "AttitudeParams",
     "EndpointParams",
+    "EndpointPotential",
 ]
 
 
@@ -41,6 +42,20 @@ class TurnModel(str, Enum):
     # Lower-case aliases: OmegaConf parses enum overrides by member name (task.turn_model=paper).
     coordinated = "coordinated"
     paper = "paper"
+
+
+class EndpointPotential(str, Enum):
+    """The endpoint task's shaping potential Phi under ``reward=shaped`` (``ddpg_uav.envs.endpoint``)."""
+
+    HEADING_FADE = "heading_fade"
+    """Default. Phi = eq. (11) + w_heading * max(0, 1 - D_T / heading_range) * eq. (13): the distance and
+    overload terms everywhere, the heading error's term fading in near the ring."""
+    APPROACH_PATH = "approach_path"
+    """Phi = eq. (11) with D_T replaced by the length of a path that turns onto the line of sight at full rate,
+    flies it, and turns onto psi_T at the target: D_T + R (abs(delta_psi_T) + abs(wrap(delta_psi_c -
+    delta_psi_T))), R = v^2 / (g na_max); the second angle is eq. (13)'s, measured from the line of sight."""
+    heading_fade = "heading_fade"  # lower-case aliases for OmegaConf, see TurnModel
+    approach_path = "approach_path"
 
 
 class RewardForm(str, Enum):
@@ -352,9 +367,13 @@ class EndpointParams(PositionParams):
     heading_range: float = 3_000.0
     """Distance [m] inside which the heading term of the potential counts, linearly from 0 at heading_range to
     full at the target: far away the aircraft should point at the target, not along psi_T (about 3 turn radii)."""
+    potential: EndpointPotential = EndpointPotential.HEADING_FADE
+    """The shaping potential under ``reward=shaped`` (:class:`EndpointPotential`); ``approach_path`` ignores
+    ``w_heading`` and ``heading_range``. Either way the optimal policy is the sparse +-1 problem's."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.heading_tolerance = _open_half_turn("heading_tolerance", self.heading_tolerance)
         self.w_heading = _unit("w_heading", self.w_heading)
         self.heading_range = _positive("heading_range", self.heading_range)
+        self.potential = _enum("potential", EndpointPotential, self.potential)
