@@ -191,13 +191,22 @@ _TASK_SCHEMAS = {
 }
 
 
+# Task keys added with a default other than what the code did before them: a checkpoint written without the key
+# trained with this value, so it keeps it (a resumed or re-evaluated run must not change its reward silently).
+_TASK_KEYS_BEFORE_THEY_EXISTED: dict[TaskName, dict[str, Any]] = {
+    TaskName.ENDPOINT: {"potential": "heading_fade"},
+}
+
+
 def task_config_from_plain(values: dict[str, Any]) -> Any:
-    """Rebuild a typed task config from the plain dict a checkpoint stores (ValueError: an unknown task)."""
+    """Rebuild a typed task config from the plain dict a checkpoint stores (ValueError: an unknown task). A key
+    the checkpoint lacks takes its default, except where the default is not what the checkpoint's code did."""
     try:
-        schema = _TASK_SCHEMAS[TaskName(str(values.get("name")))]
+        name = TaskName(str(values.get("name")))
     except ValueError:
         raise ValueError(f"unknown task {values.get('name')!r}") from None
-    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), values))
+    values = {**_TASK_KEYS_BEFORE_THEY_EXISTED.get(name, {}), **values}
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(_TASK_SCHEMAS[name]), values))
 
 
 def agent_config_from_plain(values: dict[str, Any]) -> AgentConfig:

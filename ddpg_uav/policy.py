@@ -21,7 +21,7 @@ from ddpg_uav.checkpoint import CheckpointError, check_compatible, load_checkpoi
 from ddpg_uav.config import agent_config_from_plain  # noqa: F401  (re-exported)
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "policies"
-SHIPPED_TASKS = ("position", "attitude")
+SHIPPED_TASKS = ("position", "attitude", "endpoint")
 
 
 @dataclass(frozen=True)
@@ -137,8 +137,8 @@ def resolve_checkpoint(task_or_path: str | Path) -> Path:
 def load_policy(
     task_or_path: str | Path, device: str | torch.device = "cpu", expected_obs_dim: int | None = None
 ) -> Policy:
-    """Load a deterministic policy: a shipped task name (``"position"``, ``"attitude"``), a checkpoint
-    file, or a run directory. Loading never runs code from the file (``weights_only=True``); a file whose
+    """Load a deterministic policy: a shipped task name (``"position"``, ``"attitude"``, ``"endpoint"``), a
+    checkpoint file, or a run directory. Loading never runs code from the file (``weights_only=True``); a file whose
     actor does not fit the shape it declares, or (with ``expected_obs_dim``) another task's, is refused."""
     path = resolve_checkpoint(task_or_path)
     data = load_checkpoint(path, map_location=device)

@@ -12,8 +12,8 @@ import pytest
 from hydra.errors import ConfigCompositionException
 
 from ddpg_uav.agent.ddpg import AgentConfig, NoiseKind
-from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, TaskName, to_plain, validate
-from ddpg_uav.envs.params import AttitudeParams, PositionParams
+from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, TaskName, task_config_from_plain, to_plain, validate
+from ddpg_uav.envs.params import AttitudeParams, EndpointPotential, PositionParams
 
 TASKS = [p.stem for p in (CONFIG_DIR / "task").glob("*.yaml")]
 AGENTS = [p.stem for p in (CONFIG_DIR / "agent").glob("*.yaml")]
@@ -227,6 +227,16 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
     assert attitude.train.mirror_transitions and attitude.train.stop_at_success == 1.0
     gym_task = user("task=gym")  # nothing a generic env refuses
     assert gym_task.agent == AgentConfig() and not gym_task.train.mirror_transitions
+
+
+def test_a_checkpoint_without_a_later_key_keeps_what_it_trained_with(compose_config) -> None:
+    plain = to_plain(validate(compose_config("task=endpoint")))["task"]
+    assert task_config_from_plain(plain).potential is EndpointPotential.APPROACH_PATH  # today's default
+    older = {k: v for k, v in plain.items() if k != "potential"}  # written before the key existed
+    assert task_config_from_plain(older).potential is EndpointPotential.HEADING_FADE
+    assert task_config_from_plain({**older, "potential": "approach_path"}).potential is EndpointPotential.APPROACH_PATH
+    position = to_plain(validate(compose_config("task=position")))["task"]
+    assert not hasattr(task_config_from_plain(position), "potential")
 
 
 @pytest.mark.parametrize("task", ["position", "attitude", "gym"])

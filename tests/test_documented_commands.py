@@ -530,7 +530,7 @@ def test_make_eval_run_takes_the_task_from_the_checkpoint(user_repo: UserRepo) -
 @STANDALONE
 def test_make_eval_on_a_clone_without_runs_says_it_uses_the_shipped_policy(tmp_path: Path) -> None:
     repo = UserRepo(make_copy(tmp_path))
-    for task in ("position", "attitude"):
+    for task in ("position", "attitude", "endpoint"):
         result = repo.run(with_args(["make", "eval", f"TASK={task}"], EVAL_BUDGET)).check()
         assert result.lines[0] == (
             f"no run of task {task} under outputs/: evaluating the shipped policy ddpg_uav/policies/{task}.pt"

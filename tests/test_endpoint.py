@@ -73,7 +73,8 @@ def test_observation_is_the_papers_relative_quantities() -> None:
 
 @pytest.mark.parametrize("form", [RewardForm.SHAPED, RewardForm.PAPER])
 def test_rewards_are_the_documented_forms(form: RewardForm) -> None:
-    p = EndpointParams(reward=form)
+    assert EndpointParams().potential is EndpointPotential.APPROACH_PATH  # its own test below
+    p = EndpointParams(reward=form, potential="heading_fade")
     env = EndpointVectorEnv(1, p)
     _, info = env.reset(options={"state": _south_of_target(2_500.0, 0.4), "target": [CX, CZ, -0.3]})
     distance0, heading0 = info["distance"], info["heading_error"]
@@ -111,8 +112,7 @@ def test_approach_path_length_is_the_turn_straight_turn_estimate() -> None:
 
 
 def test_approach_path_potential_is_paid_as_shaping_and_tracks_the_optimum() -> None:
-    p = EndpointParams(potential="approach_path")
-    assert p.potential is EndpointPotential.APPROACH_PATH
+    p = EndpointParams()  # potential=approach_path
     env = EndpointVectorEnv(1, p)
     target = np.array([CX]), np.array([CZ])
 

@@ -34,7 +34,9 @@ ort = pytest.importorskip("onnxruntime", reason="the `export` extra is not insta
 pytest.importorskip("onnxscript", reason="the `export` extra is not installed")
 
 ROOT = Path(__file__).resolve().parent.parent
-TOLERANCE = 1e-5  # N_a [g]
+# N_a [g]: float32 rounding of the raw inputs (up to 70 km in metres for the endpoint task) through the steepest
+# shipped actor (the endpoint one) moves the command by up to ~4e-5 g; a wrong mapping moves it by ~1 g
+TOLERANCE = 1e-4
 
 
 def _task(name: str) -> Task:
@@ -42,7 +44,7 @@ def _task(name: str) -> Task:
     return Task.from_config(task_config_from_plain(data["policy"]["task"]))
 
 
-@pytest.fixture(scope="module", params=["position", "attitude"])
+@pytest.fixture(scope="module", params=["position", "attitude", "endpoint"])
 def exported(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> dict:
     name = request.param
     out = tmp_path_factory.mktemp(f"export_{name}")
@@ -99,9 +101,14 @@ def test_the_exported_policy_flies_the_same_200_episodes_to_the_same_end(exporte
     assert original.success is not None and flown.success is not None
     np.testing.assert_array_equal(flown.success, original.success)
     # float32 rounding (raw inputs back to the env's normalised ones, ORT's kernels) moves a chattering
-    # command by ~1e-6 g: an arrival may come one 0.1 s decision earlier or later, never more
-    assert np.abs(flown.steps - original.steps).max() <= 1
-    assert (flown.steps == original.steps).mean() >= 0.95
+    # command by ~1e-6 g: an arrival may come one 0.1 s decision earlier or later, never more. The endpoint
+    # policy chatters (its N_a moves 17 g a second) for up to 800 decisions, some around the ring: there a
+    # flight can fork at such a decision and end the same way seconds later (on these starts 87% within one
+    # decision, 76% to the decision)
+    near = np.abs(flown.steps - original.steps) <= 1
+    endpoint = exported["name"] == "endpoint"
+    assert near.mean() >= 0.8 if endpoint else near.all()
+    assert (flown.steps == original.steps).mean() >= (0.7 if endpoint else 0.95)
     assert original.success.mean() > 0.9  # the shipped policies fly; an all-fail match would prove little
 
 
@@ -110,7 +117,7 @@ def test_policy_json_says_what_goes_in_and_out(exported: dict) -> None:
     task = exported["task"]
     assert spec["task"] == exported["name"] and spec["env_id"] == task.env_id
     assert [f["name"] for f in spec["input"]["fields"]] == [f.name for f in input_fields(task, 0)]
-    assert spec["input"]["fields"][0]["unit"] == ("m" if exported["name"] == "position" else "rad")
+    assert spec["input"]["fields"][0]["unit"] == ("rad" if exported["name"] == "attitude" else "m")
     assert spec["output"]["name"] == "overload" and spec["output"]["unit"].startswith("g")
     assert spec["output"]["high"] == [task.params.na_max] and spec["output"]["low"] == [-task.params.na_max]
     assert spec["output"]["gain"] == task.params.na_max

@@ -34,9 +34,10 @@ def endpoint_success(
 def endpoint_potential(
     distance: FloatArray, overload: FloatArray, heading_error: FloatArray, p: EndpointParams
 ) -> FloatArray:
-    """The shaping potential Phi = eq. (11) + w_heading * closeness * eq. (13), closeness = max(0, 1 - D_T /
-    heading_range): the distance and overload terms everywhere, the heading term fading in over the last
-    ``heading_range`` metres (far away, pointing at the target matters, not the final heading)."""
+    """The ``potential=heading_fade`` shaping potential Phi = eq. (11) + w_heading * closeness * eq. (13),
+    closeness = max(0, 1 - D_T / heading_range): the distance and overload terms everywhere, the heading term
+    fading in over the last ``heading_range`` metres (far away, pointing at the target matters, not the final
+    heading)."""
     phi = position_reward(distance, overload, p.d_max, p.na_max, p.w_distance, p.w_overload)
     closeness = np.maximum(1.0 - distance / p.heading_range, 0.0)
     phi += p.w_heading * closeness * attitude_reward(heading_error)
@@ -104,13 +105,13 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
 
     ## Rewards
 
-    ``reward=shaped`` (default): gamma Phi(s') - Phi(s) with Phi = eq. (11) + w_heading * max(0, 1 - D_T /
-    heading_range) * eq. (13) (:func:`endpoint_potential`; Phi = 0 at a terminal state), plus eq. (14) on
-    termination: potential-based shaping, so the optimal policy is the sparse +-1 problem's. It uses no
-    optimum routine. With ``params.potential=approach_path``, Phi = eq. (11) with D_T replaced by an estimate
+    ``reward=shaped`` (default): gamma Phi(s') - Phi(s) (Phi = 0 at a terminal state), plus eq. (14) on
+    termination: potential-based shaping, so the optimal policy is the sparse +-1 problem's; no optimum routine
+    is used. ``params.potential``: ``approach_path`` (default), Phi = eq. (11) with D_T replaced by an estimate
     of the path to go, D_T + R (abs(delta_psi_T) + abs(wrap(delta_psi_c - delta_psi_T))), R = v^2 / (g na_max)
-    (:func:`approach_path_potential`). ``reward=paper``: eq. (11) + eq. (13) every step (the printed per-step
-    terms summed), plus eq. (14) on termination.
+    (:func:`approach_path_potential`); ``heading_fade``, Phi = eq. (11) + w_heading * max(0, 1 - D_T /
+    heading_range) * eq. (13) (:func:`endpoint_potential`). ``reward=paper``: eq. (11) + eq. (13) every step (the
+    printed per-step terms summed), plus eq. (14) on termination.
     With ``params.action_rate_cost`` = c > 0 every step also pays -c abs(a_t - a_{t-1}) (a_{-1} = 0 at a start),
     and with ``params.overload_cost`` = c > 0 -c abs(a_t), as the position task's.
 

@@ -47,15 +47,16 @@ class TurnModel(str, Enum):
 class EndpointPotential(str, Enum):
     """The endpoint task's shaping potential Phi under ``reward=shaped`` (``ddpg_uav.envs.endpoint``)."""
 
-    HEADING_FADE = "heading_fade"
-    """Default. Phi = eq. (11) + w_heading * max(0, 1 - D_T / heading_range) * eq. (13): the distance and
-    overload terms everywhere, the heading error's term fading in near the ring."""
     APPROACH_PATH = "approach_path"
-    """Phi = eq. (11) with D_T replaced by the length of a path that turns onto the line of sight at full rate,
-    flies it, and turns onto psi_T at the target: D_T + R (abs(delta_psi_T) + abs(wrap(delta_psi_c -
-    delta_psi_T))), R = v^2 / (g na_max); the second angle is eq. (13)'s, measured from the line of sight."""
-    heading_fade = "heading_fade"  # lower-case aliases for OmegaConf, see TurnModel
-    approach_path = "approach_path"
+    """Default. Phi = eq. (11) with D_T replaced by the length of a path that turns onto the line of sight at
+    full rate, flies it, and turns onto psi_T at the target: D_T + R (abs(delta_psi_T) + abs(wrap(delta_psi_c -
+    delta_psi_T))), R = v^2 / (g na_max); the second angle is eq. (13)'s, measured from the line of sight.
+    Measured on 5 seeds (docs/endpoint.md): best.pt 84.6-99.7% of the test starts, three seeds >= 98.4%."""
+    HEADING_FADE = "heading_fade"
+    """Phi = eq. (11) + w_heading * max(0, 1 - D_T / heading_range) * eq. (13): the distance and overload terms
+    everywhere, the heading error's term fading in near the ring (the default until 2026-12-17: 87.7-96.7%)."""
+    approach_path = "approach_path"  # lower-case aliases for OmegaConf, see TurnModel
+    heading_fade = "heading_fade"
 
 
 class RewardForm(str, Enum):
@@ -363,13 +364,16 @@ class EndpointParams(PositionParams):
     """Entry heading tolerance [rad]: 10 deg, an approach corridor a guidance loop can hold; the attitude task's
     3 deg inside a 500 m ring would ask for a heading to within 52 m of lateral drift per km. In (0, pi)."""
     w_heading: float = 0.5
-    """Weight of eq. (13) in the shaping potential, in [0, 1] (see EndpointVectorEnv: it fades in near the ring)."""
+    """Weight of eq. (13) in the ``heading_fade`` potential, in [0, 1] (see EndpointVectorEnv: it fades in near
+    the ring)."""
     heading_range: float = 3_000.0
-    """Distance [m] inside which the heading term of the potential counts, linearly from 0 at heading_range to
-    full at the target: far away the aircraft should point at the target, not along psi_T (about 3 turn radii)."""
-    potential: EndpointPotential = EndpointPotential.HEADING_FADE
+    """Distance [m] inside which the heading term of the ``heading_fade`` potential counts, linearly from 0 at
+    heading_range to full at the target: far away the aircraft should point at the target, not along psi_T
+    (about 3 turn radii)."""
+    potential: EndpointPotential = EndpointPotential.APPROACH_PATH
     """The shaping potential under ``reward=shaped`` (:class:`EndpointPotential`); ``approach_path`` ignores
-    ``w_heading`` and ``heading_range``. Either way the optimal policy is the sparse +-1 problem's."""
+    ``w_heading`` and ``heading_range``, which are ``heading_fade``'s. Either way the optimal policy is the
+    sparse +-1 problem's."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
