@@ -613,13 +613,16 @@ def _ranks(values: NDArray[np.float64]) -> NDArray[np.float64]:
     return ranks
 
 
-def potential_correlations(poses: int, seed: int) -> dict[str, dict[str, float]]:
+def potential_correlations(
+    poses: int, seed: int, chunk: int = 2_000, progress: bool = True
+) -> dict[str, dict[str, float]]:
     """How near each of ``UAVEndpoint-v0``'s shaping potentials is to the ideal one, minus the time to go (Ng et al.
     1999: shaping helps most when Phi approaches the optimal value): Pearson and Spearman correlation of Phi with
     -:func:`endpoint_min_time` over ``poses`` poses, drawn as the env draws its starts (``reset(seed=seed)``)
     and then pulled towards the target by a factor uniform in [0.05, 1] (``default_rng(seed)``), so that the
     poses near the ring, where the heading counts, are weighed too; poses already in the success set are left
-    out. Phi is evaluated with N_a = 0 (its overload term is the same for every pose)."""
+    out. Phi is evaluated with N_a = 0 (its overload term is the same for every pose). Progress every ``chunk``
+    poses."""
     from ddpg_uav.envs.base import wrap_angle
     from ddpg_uav.envs.endpoint import EndpointVectorEnv, approach_path_potential, endpoint_potential
     from ddpg_uav.envs.params import EndpointPotential
@@ -632,9 +635,24 @@ def potential_correlations(poses: int, seed: int) -> dict[str, dict[str, float]]
     pull = np.random.default_rng(seed).uniform(0.05, 1.0, poses)
     x = t[:, 0] + (s[:, 3] - t[:, 0]) * pull
     z = t[:, 1] + (s[:, 5] - t[:, 1]) * pull
-    best = endpoint_min_time(
-        x, z, s[:, 2], t[:, 0], t[:, 1], t[:, 2], p.speed, p.na_max, p.d_min, p.heading_tolerance, p.g
-    )
+    best = np.empty(poses)
+    for first in range(0, poses, chunk):
+        part = slice(first, first + chunk)
+        best[part] = endpoint_min_time(
+            x[part],
+            z[part],
+            s[part, 2],
+            t[part, 0],
+            t[part, 1],
+            t[part, 2],
+            p.speed,
+            p.na_max,
+            p.d_min,
+            p.heading_tolerance,
+            p.g,
+        )
+        if progress:
+            print(f"{min(first + chunk, poses)}/{poses} poses", flush=True)
     keep = best > 0
     distance, bearing = distance_and_bearing(x, z, t[:, 0], t[:, 1], s[:, 2])
     heading_error = wrap_angle(t[:, 2] - s[:, 2])

@@ -133,7 +133,7 @@ def test_approach_path_potential_is_paid_as_shaping_and_tracks_the_optimum() -> 
     with pytest.raises(ValueError, match="potential must be one of"):
         EndpointParams(potential="optimum")
     # nearer the ideal potential (minus the time to go) than the default's
-    corr = potential_correlations(400, seed=3)
+    corr = potential_correlations(400, seed=3, progress=False)
     assert corr["approach_path"]["pearson"] > corr["heading_fade"]["pearson"] + 0.1
     assert corr["poses"]["counted"] + corr["poses"]["in_success_set"] == 400
 
@@ -142,6 +142,7 @@ def test_optimum_command_prints_the_potentials_correlations(capsys: pytest.Captu
     assert main(["--potentials", "--starts", "50", "--seed", "2"]) == 0
     printed = capsys.readouterr().out
     assert '"approach_path"' in printed and '"heading_fade"' in printed and '"spearman"' in printed
+    assert printed.startswith("50/50 poses\n")  # progress first, then the JSON
     with pytest.raises(SystemExit):
         main(["--potentials", "--follower"])
 
