@@ -30,11 +30,15 @@ A start already inside the disc gives 0.  Time = length * R / v.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ddpg_uav.dubins import shortest_dubins
+
+if TYPE_CHECKING:
+    from ddpg_uav.envs.params import EndpointParams
 
 __all__ = [
     "G",
@@ -567,6 +571,20 @@ def endpoint_entry(
     return (np.where(done, 0.0, best) / speed).reshape(shape), entry.reshape(*shape, 3)
 
 
+def _endpoint_min_time_of(
+    p: EndpointParams,
+    x: NDArray[np.float64],
+    z: NDArray[np.float64],
+    heading: NDArray[np.float64],
+    target: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """:func:`endpoint_min_time` of poses (x, z, heading) to targets (N, 3) [x, z, psi_T] under the aircraft
+    and success set of ``p``."""
+    return endpoint_min_time(
+        x, z, heading, target[:, 0], target[:, 1], target[:, 2], p.speed, p.na_max, p.d_min, p.heading_tolerance, p.g
+    )
+
+
 def endpoint_start_statistics(starts: int, seed: int, chunk: int = 10_000, progress: bool = True) -> dict[str, float]:
     """The optimal time [s] over ``starts`` starts drawn as ``UAVEndpoint-v0`` draws them (its default params,
     ``reset(seed=seed)`` in chunks): mean, 99th percentile, max, and the episode's time limit."""
@@ -578,21 +596,7 @@ def endpoint_start_statistics(starts: int, seed: int, chunk: int = 10_000, progr
         env = EndpointVectorEnv(n)
         _, info = env.reset(seed=seed + first)
         s, t, p = info["state"], info["target"], env.params
-        times.append(
-            endpoint_min_time(
-                s[:, 3],
-                s[:, 5],
-                s[:, 2],
-                t[:, 0],
-                t[:, 1],
-                t[:, 2],
-                p.speed,
-                p.na_max,
-                p.d_min,
-                p.heading_tolerance,
-                p.g,
-            )
-        )
+        times.append(_endpoint_min_time_of(p, s[:, 3], s[:, 5], s[:, 2], t))
         if progress:
             print(f"{first + n}/{starts} starts", flush=True)
     flat = np.concatenate(times)
@@ -638,19 +642,7 @@ def potential_correlations(
     best = np.empty(poses)
     for first in range(0, poses, chunk):
         part = slice(first, first + chunk)
-        best[part] = endpoint_min_time(
-            x[part],
-            z[part],
-            s[part, 2],
-            t[part, 0],
-            t[part, 1],
-            t[part, 2],
-            p.speed,
-            p.na_max,
-            p.d_min,
-            p.heading_tolerance,
-            p.g,
-        )
+        best[part] = _endpoint_min_time_of(p, x[part], z[part], s[part, 2], t[part])
         if progress:
             print(f"{min(first + chunk, poses)}/{poses} poses", flush=True)
     keep = best > 0
