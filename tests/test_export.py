@@ -34,9 +34,9 @@ ort = pytest.importorskip("onnxruntime", reason="the `export` extra is not insta
 pytest.importorskip("onnxscript", reason="the `export` extra is not installed")
 
 ROOT = Path(__file__).resolve().parent.parent
-# N_a [g]: float32 rounding of the raw inputs (up to 70 km in metres for the endpoint task) through the steepest
-# shipped actor (the endpoint one) moves the command by up to ~4e-5 g; a wrong mapping moves it by ~1 g
-TOLERANCE = 1e-4
+# N_a [g], by shipped policy: float32 rounding of the raw inputs (up to 70 km in metres for the endpoint task)
+# through the endpoint actor, the steepest, moves its command by up to ~4e-5 g; a wrong mapping moves it by ~1 g
+TOLERANCE = {"position": 1e-5, "attitude": 1e-5, "endpoint": 1e-4}
 
 
 def _task(name: str) -> Task:
@@ -74,8 +74,9 @@ def test_onnx_and_torch_export_equal_load_policy_on_the_observation_box(exported
     via_onnx = _onnx(exported, raw)
     via_program = exported["program"](torch.as_tensor(raw)).detach().numpy()
     assert via_onnx.shape == expected.shape == (10_000, 1) and via_onnx.dtype == np.float32
-    assert np.abs(via_onnx - expected).max() <= TOLERANCE
-    assert np.abs(via_program - expected).max() <= TOLERANCE
+    tolerance = TOLERANCE[exported["name"]]
+    assert np.abs(via_onnx - expected).max() <= tolerance
+    assert np.abs(via_program - expected).max() <= tolerance
     # the command is N_a in g, up to na_max, not the actor's [-1, 1]
     na_max = task.params.na_max
     assert np.abs(via_onnx).max() <= na_max and np.abs(via_onnx).max() > 0.9 * na_max
