@@ -186,13 +186,13 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
         np.multiply(bearing, 1.0 / math.pi, out=obs[:, 1])
         np.multiply(heading_error, 1.0 / math.pi, out=obs[:, 2])
         np.multiply(overload, 1.0 / p.na_max, out=obs[:, 3])
-        if p.reward is RewardForm.SHAPED and p.potential is EndpointPotential.APPROACH_PATH:
-            phi = approach_path_potential(distance, bearing, overload, heading_error, p)
-        elif p.reward is RewardForm.SHAPED:
-            phi = endpoint_potential(distance, overload, heading_error, p)
-        else:  # the printed per-step terms summed: eq. (11) + eq. (13)
+        if p.reward is RewardForm.PAPER:  # the printed per-step terms summed: eq. (11) + eq. (13)
             phi = position_reward(distance, overload, p.d_max, p.na_max, p.w_distance, p.w_overload)
             phi += attitude_reward(heading_error)
+        elif p.potential is EndpointPotential.APPROACH_PATH:
+            phi = approach_path_potential(distance, bearing, overload, heading_error, p)
+        else:
+            phi = endpoint_potential(distance, overload, heading_error, p)
         success = endpoint_success(distance, heading_error, p.d_min, p.heading_tolerance)
         return self._finish_observation(obs), phi, success, distance
 
