@@ -89,7 +89,7 @@ aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate 
 	@test -n "$(DIR)" || { echo "make aggregate: DIR=<multirun dir> is required" >&2; exit 2; }
 	$(PY) -m ddpg_uav.aggregate $(DIR)
 
-reproduce: $(SWEEP_STAMP) ## both experiments, 5 seeds, best + paper presets, baselines: regenerates results/
+reproduce: $(SWEEP_STAMP) ## the three tasks, 5 seeds, best + paper presets, baselines: regenerates results/ (ARGS="--tasks endpoint ...")
 	$(PY) -m ddpg_uav.reproduce --out results $(ARGS)
 
 robustness: $(STAMP) ## shipped policies and baselines in wind (0-20 m/s) and Dryden turbulence: results/robustness.md

@@ -42,6 +42,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "G",
+    "DubinsFollower",
     "attitude_min_time",
     "endpoint_entry",
     "endpoint_min_time",
@@ -663,35 +664,70 @@ def potential_correlations(
     return out
 
 
+class DubinsFollower:
+    """The optimum's own path as a policy: for each of a vector env's episodes, the Dubins path from its start to
+    :func:`endpoint_entry`'s entry pose for a set ``inside`` m inside the ring and ``heading_inside`` rad inside
+    the heading window (the continuous optimum can graze the rim on the window's edge, an instant 0.1 s
+    decisions step over), flown open loop with the env's actions and dt (:func:`ddpg_uav.dubins.dubins_actions`).
+
+    Call k returns every episode's k-th action, so one follower flies one batch of episodes from their first
+    step: built from the ``states`` (N, 6) and ``targets`` (N, 3) that batch's reset gave. ``optimal_time``: each
+    start's :func:`endpoint_min_time`, the nominal optimum the flown time is measured against.
+    """
+
+    def __init__(
+        self,
+        states: ArrayLike,
+        targets: ArrayLike,
+        params: EndpointParams,
+        inside: float = 20.0,
+        heading_inside: float = math.radians(1.0),
+    ) -> None:
+        from ddpg_uav.dubins import WORDS, dubins_actions
+
+        s, t, p = np.asarray(states, dtype=np.float64), np.asarray(targets, dtype=np.float64), params
+        where = (s[:, 3], s[:, 5], s[:, 2], t[:, 0], t[:, 1], t[:, 2], p.speed, p.na_max)
+        self.optimal_time: NDArray[np.float64] = endpoint_entry(*where, p.d_min, p.heading_tolerance, p.g)[0]
+        _, entry = endpoint_entry(
+            *where, max(p.d_min - inside, 0.0), max(p.heading_tolerance - heading_inside, 0.0), p.g
+        )
+        radius = turn_radius(p.speed, p.na_max, p.g)
+        path = shortest_dubins(s[:, [3, 5, 2]], entry, radius)
+        self.plan: NDArray[np.float64] = np.stack(
+            [
+                dubins_actions(path.segments[i], WORDS[path.word[i]], radius, p.speed, p.dt, p.max_steps)
+                for i in range(len(s))
+            ]
+        ).reshape(len(s), p.max_steps)
+        self._step = 0
+
+    def __call__(self, obs: ArrayLike) -> NDArray[np.float32]:
+        episodes, decisions = self.plan.shape
+        if len(np.asarray(obs)) != episodes:
+            raise ValueError(f"this follower flies {episodes} episodes side by side, got {len(np.asarray(obs))}")
+        if self._step >= decisions:
+            raise ValueError(f"this follower's plan holds {decisions} decisions, all flown")
+        action = self.plan[:, self._step : self._step + 1].astype(np.float32)
+        self._step += 1
+        return action
+
+
 def dubins_follower(
     episodes: int, seed: int, inside: float = 20.0, heading_inside: float = math.radians(1.0)
 ) -> dict[str, float]:
-    """The check of the endpoint metric: from ``reset(seed=seed)``'s ``episodes`` starts of ``UAVEndpoint-v0``,
-    fly the optimum's own path (the Dubins path to :func:`endpoint_entry`'s entry pose for a set ``inside`` m
-    inside the ring and ``heading_inside`` rad inside the heading window: the continuous optimum can graze the
-    rim on the window's edge, an instant 0.1 s decisions step over) with the env's actions and dt; success rate
-    and flown time over the (nominal) optimum, which must not fall below 1."""
-    from ddpg_uav.dubins import WORDS, dubins_actions, shortest_dubins
+    """The check of the endpoint metric: :class:`DubinsFollower` flown from ``reset(seed=seed)``'s ``episodes``
+    starts of ``UAVEndpoint-v0``; success rate and flown time over the (nominal) optimum, which must not fall
+    below 1."""
     from ddpg_uav.envs.endpoint import EndpointVectorEnv
 
     env = EndpointVectorEnv(episodes)
     p = env.params
-    _, info = env.reset(seed=seed)
-    s, t = info["state"], info["target"]
-    where = (s[:, 3], s[:, 5], s[:, 2], t[:, 0], t[:, 1], t[:, 2], p.speed, p.na_max)
-    best = endpoint_entry(*where, p.d_min, p.heading_tolerance, p.g)[0]
-    _, entry = endpoint_entry(*where, max(p.d_min - inside, 0.0), max(p.heading_tolerance - heading_inside, 0.0), p.g)
-    radius = turn_radius(p.speed, p.na_max, p.g)
-    path = shortest_dubins(s[:, [3, 5, 2]], entry, radius)
-    plan = np.stack(
-        [
-            dubins_actions(path.segments[i], WORDS[path.word[i]], radius, p.speed, p.dt, p.max_steps)
-            for i in range(episodes)
-        ]
-    )
+    obs, info = env.reset(seed=seed)
+    follower = DubinsFollower(info["state"], info["target"], p, inside, heading_inside)
+    best = follower.optimal_time
     steps, success = np.zeros(episodes, dtype=np.int64), np.zeros(episodes, dtype=bool)
     for k in range(p.max_steps):
-        _, _, terminated, truncated, info = env.step(plan[:, k : k + 1])
+        obs, _, terminated, truncated, info = env.step(follower(obs))
         ended = (terminated | truncated) & (steps == 0)
         success[ended], steps[ended] = info["success"][ended], k + 1
         if (steps > 0).all():

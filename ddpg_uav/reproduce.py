@@ -1,6 +1,7 @@
-"""Reproduce the paper's two experiments and regenerate ``results/``: ``python -m ddpg_uav.reproduce``.
+"""Reproduce the paper's two experiments, and the endpoint task, and regenerate ``results/``:
+``python -m ddpg_uav.reproduce``.
 
-For each task (position, attitude) and configuration (``best``: ``experiment=best``; ``paper``:
+For each task (position, attitude, endpoint) and configuration (``best``: ``experiment=best``; ``paper``:
 ``experiment=paper``, section 4 as printed) it trains ``--seeds`` seeds as one Hydra multirun
 (:mod:`ddpg_uav.sweep`, joblib launcher, jobs side by side), aggregates them across seeds
 (:mod:`ddpg_uav.aggregate`), evaluates the baselines (:mod:`ddpg_uav.baselines`) on the very starts each
@@ -11,7 +12,8 @@ seed's policy was tested on, and writes:
   policies; ``results/<task>_<config>_bestpt.json`` / ``.csv``: the same for each run's ``checkpoints/best.pt``
   (chosen on validation starts during training; training tests it on the final policy's test starts into
   ``<run>/eval/``, and the final policy into ``<run>/eval/final/``);
-- ``results/<task>_baselines.json``: the baselines' metrics on the same starts;
+- ``results/<task>_baselines.json``: the baselines' metrics on the same starts (for the endpoint task also
+  the optimum's own Dubins path flown with the env's actions and dt, the check of its time metric);
 - ``results/summary.md``: the README's results table; ``results/figures/``: learning curves, the time-to-goal
   histogram and the paper-style figures (Fig. 8 / Fig. 9 layouts) of the best seed.
 
@@ -41,10 +43,11 @@ from ddpg_uav.aggregate import aggregate
 from ddpg_uav.baselines import baselines_for, make_baseline
 from ddpg_uav.config import CONFIG_DIR, Config, register_configs, validate
 from ddpg_uav.evaluation import run_episodes, summarize
+from ddpg_uav.optimum import DubinsFollower
 from ddpg_uav.report import time_to_goal_ratio
-from ddpg_uav.tasks import task_params
+from ddpg_uav.tasks import make_vector_env, task_params
 
-TASKS = ("position", "attitude")
+TASKS = ("position", "attitude", "endpoint")
 CONFIGS = ("best", "paper")
 # Which policy of each run is tested: the final one and the validation-chosen checkpoints/best.pt; results file
 # suffix and the table's label.
@@ -56,8 +59,12 @@ COMMAND_KEYS = ("command_rate_mean", "command_sign_flip_fraction_mean")
 BUDGET = {
     ("position", "best"): [],
     ("attitude", "best"): ["train.total_steps=30000"],
+    # experiment=best replaces conf/tuned/, so the endpoint task's own two choices (conf/tuned/endpoint.yaml) are
+    # named again here: the runs docs/endpoint.md reports.
+    ("endpoint", "best"): ["agent.gamma=0.998", "train.stop_at_success=1.0"],
     ("position", "paper"): [],
     ("attitude", "paper"): [],
+    ("endpoint", "paper"): [],
 }
 QUICK = [
     "train.total_steps=4000",
@@ -114,7 +121,28 @@ def _baselines(task: str, seeds: Sequence[int], episodes: int) -> dict[str, Any]
             )
             per_seed.append(summarize(results, time_to_goal_ratio(cfg.task, results)))
         out[name] = {"per_seed": per_seed, **_across(per_seed)}
+    if task == "endpoint":
+        out["dubins_follower"] = _dubins_follower(cfg, params, seeds, episodes)
     return out
+
+
+def _dubins_follower(cfg: Config, params: Any, seeds: Sequence[int], episodes: int) -> dict[str, Any]:
+    """The endpoint optimum's own path (:class:`ddpg_uav.optimum.DubinsFollower`) on each seed's test starts:
+    one batch of ``episodes`` side by side, the starts those of the other baselines' ``reset(seed=...)``."""
+    per_seed = []
+    for seed in seeds:
+        env = make_vector_env(cfg.task, episodes)
+        try:
+            _, info = env.reset(seed=seed + cfg.eval.seed_offset)
+            starts = (np.array(info["state"]), np.array(info["target"]))
+        finally:
+            env.close()
+        follower = DubinsFollower(*starts, params)
+        results = run_episodes(
+            follower, cfg.task, episodes, seed + cfg.eval.seed_offset, num_envs=episodes, record=0, starts=starts
+        )
+        per_seed.append(summarize(results, time_to_goal_ratio(cfg.task, results)))
+    return {"per_seed": per_seed, **_across(per_seed)}
 
 
 def _across(per_seed: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -319,7 +347,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         table = _baselines(task, range(seeds), episodes)
         (out / f"{task}_baselines.json").write_text(json.dumps(table, indent=2) + "\n")
     _write_summary(out, episodes)
-    print(table)
+    print((out / "summary.md").read_text(), end="")
     print(f"results in {out} ({time.perf_counter() - started:.0f} s)")
     return 1 if failures else 0
 

@@ -88,3 +88,73 @@ def test_bad_arguments_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
         reproduce.main(["--seeds", "0"])
     assert info.value.code == 2
     assert "--seeds and --jobs must be >= 1" in capsys.readouterr().err
+
+
+def test_the_endpoint_best_budget_is_what_make_train_task_endpoint_runs(compose_config) -> None:
+    """experiment=best replaces conf/tuned/, so the endpoint rows name the task's own choices again: the agent
+    and training keys then match `make train TASK=endpoint` (conf/tuned/endpoint.yaml) exactly."""
+    from omegaconf import OmegaConf
+
+    user = compose_config("task=endpoint", package_defaults=False)
+    rows = compose_config(
+        "task=endpoint", "experiment=best", *reproduce.BUDGET[("endpoint", "best")], package_defaults=False
+    )
+    for group in ("agent", "train", "task"):
+        assert OmegaConf.to_container(rows[group], resolve=True) == OmegaConf.to_container(user[group], resolve=True)
+    assert set(reproduce.BUDGET) == {(t, c) for t in reproduce.TASKS for c in reproduce.CONFIGS}
+
+
+def test_endpoint_baselines_include_the_optimums_own_path_on_the_same_starts() -> None:
+    """The endpoint table's Dubins follower flies the very starts `python -m ddpg_uav.optimum --follower` does
+    (seed + eval.seed_offset): all of them, within a decision of the optimum; pure pursuit, which ignores the
+    heading, succeeds far less often."""
+    from ddpg_uav.optimum import dubins_follower
+
+    table = reproduce._baselines("endpoint", [0], episodes=40)
+    assert set(table) == {"random", "pure_pursuit", "dubins_follower"}
+    follower = table["dubins_follower"]["per_seed"][0]
+    check = dubins_follower(40, 1_000_000)
+    assert follower["success_rate"] == check["success_rate"] == 1.0
+    assert follower["time_ratio_mean"] == pytest.approx(check["time_ratio_mean"], rel=1e-12)
+    assert 1.0 <= follower["time_ratio_mean"] < 1.02
+    assert table["pure_pursuit"]["per_seed"][0]["success_rate"] < 0.6
+    assert follower["command_rate_mean"] >= 0.0
+
+
+def test_a_follower_flies_one_batch_and_refuses_another(tmp_path) -> None:
+    import numpy as np
+
+    from ddpg_uav.envs import EndpointParams, EndpointVectorEnv
+    from ddpg_uav.optimum import DubinsFollower
+
+    p = EndpointParams()
+    env = EndpointVectorEnv(3, p)
+    obs, info = env.reset(seed=5)
+    follower = DubinsFollower(info["state"], info["target"], p)
+    assert follower(obs).shape == (3, 1) and follower.plan.shape == (3, p.max_steps)
+    with pytest.raises(ValueError, match="flies 3 episodes side by side, got 2"):
+        follower(obs[:2])
+    for _ in range(p.max_steps - 1):
+        follower(obs)
+    with pytest.raises(ValueError, match=f"holds {p.max_steps} decisions, all flown"):
+        follower(obs)
+    assert np.isfinite(follower.optimal_time).all()
+
+
+def test_endpoint_baselines_land_in_the_summary(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`--baselines-only --tasks endpoint` writes the task's baselines file and table rows and prints the table."""
+    import json
+
+    out = tmp_path / "results"
+    assert (
+        reproduce.main(["--tasks", "endpoint", "--baselines-only", "--quick", "--seeds", "1", "--out", str(out)]) == 0
+    )
+    table = (out / "summary.md").read_text()
+    assert "| endpoint | baseline `dubins_follower` | - | 1 | 1.000 +- 0.000 [1.000] |" in table
+    assert "| endpoint | baseline `pure_pursuit` |" in table
+    assert set(json.loads((out / "endpoint_baselines.json").read_text())) == {
+        "random",
+        "pure_pursuit",
+        "dubins_follower",
+    }
+    assert table in capsys.readouterr().out
