@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from ddpg_uav.bench import tradeoff
-from ddpg_uav.bench.tradeoff import RecordedRun, config_of, recorded_runs
+from ddpg_uav.bench.tradeoff import RecordedRun, config_of, recorded_runs, seed_of
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -24,6 +24,13 @@ def test_config_of_drops_the_seed_and_the_budget_only() -> None:
     assert config_of('make train TASK=position ARGS="seed=0 train.total_steps_x=1 agent.seed_like=2"') == (
         "train.total_steps_x=1 agent.seed_like=2"
     )
+
+
+def test_seed_of_reads_the_seed_override_only() -> None:
+    assert seed_of('make train TASK=endpoint ARGS="seed=3 a=1"') == 3
+    assert seed_of('make train TASK=endpoint ARGS="a=1 seed=12"') == 12
+    assert seed_of('make train TASK=endpoint ARGS="agent.seed_like=2 xseed=4"') is None
+    assert seed_of("make train TASK=position") is None
 
 
 def test_recorded_runs_reads_both_layouts_and_keeps_runs_that_did_not_learn(tmp_path: Path) -> None:
@@ -52,7 +59,10 @@ def test_recorded_runs_reads_both_layouts_and_keeps_runs_that_did_not_learn(tmp_
             }
         )
     )
-    assert recorded_runs(runs_file) == [RecordedRun("a=1", 1.01, 0.3), RecordedRun("a=1", None, None)]
+    assert recorded_runs(runs_file) == [
+        RecordedRun("a=1", 1.01, 0.3, (), 0),
+        RecordedRun("a=1", None, None, ((5000, 0.02),), 2),
+    ]
     assert recorded_runs(alone) == [RecordedRun("default", 1.03, 5.2)]
     empty = tmp_path / "empty.json"
     empty.write_text(json.dumps({"machine": "x"}))

@@ -37,6 +37,8 @@ class RecordedRun:
     config: str  # the command's overrides, seed and budget left out ("default" for none)
     time_ratio: float | None  # None: the run did not learn
     command_rate: float | None
+    validation: tuple[tuple[int, float], ...] = ()  # (transitions, validation success) per pass, if recorded
+    seed: int | None = None  # the command's seed=N, if it names one
 
     @property
     def flown(self) -> bool:
@@ -50,6 +52,12 @@ def config_of(command: str) -> str:
     return " ".join(kept) or "default"
 
 
+def seed_of(command: str) -> int | None:
+    """``make train TASK=position ARGS="seed=3 task.w_overload=0"`` -> 3; None when the command names no seed."""
+    found = re.search(r'ARGS="(?:[^"]*\s)?seed=(\d+)', command)
+    return int(found.group(1)) if found else None
+
+
 def recorded_runs(path: Path) -> list[RecordedRun]:
     """The runs a bench JSON records, whichever of this project's two layouts it has."""
     data = json.loads(path.read_text())
@@ -59,7 +67,28 @@ def recorded_runs(path: Path) -> list[RecordedRun]:
     runs = []
     for row in rows:
         rate = row.get("command_rate_mean_per_s", row.get("command_rate_mean"))
-        runs.append(RecordedRun(config_of(row["command"]), row.get("time_ratio_mean"), rate))
+        curve = tuple((int(step), float(value)) for step, value in row.get("validation_success", ()))
+        command = row["command"]
+        runs.append(RecordedRun(config_of(command), row.get("time_ratio_mean"), rate, curve, seed_of(command)))
+    return runs
+
+
+def read_runs(parser: argparse.ArgumentParser, files: Sequence[Path]) -> list[RecordedRun]:
+    """Every file's recorded runs, or the parser's one-line error naming the file that is missing, not JSON or
+    without runs."""
+    missing = [str(f) for f in files if not f.is_file()]
+    if missing:
+        parser.error(f"no such file: {', '.join(missing)}")
+    runs: list[RecordedRun] = []
+    for path in files:
+        try:
+            runs += recorded_runs(path)
+        except json.JSONDecodeError as err:
+            parser.error(f"{path}: not JSON ({err})")
+        except KeyError as err:
+            parser.error(f"{path}: a recorded run has no {err}")
+        except ValueError as err:
+            parser.error(str(err))
     return runs
 
 
@@ -114,19 +143,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("files", nargs="+", type=Path, help="bench JSON files of recorded position runs")
     parser.add_argument("--out", type=Path, default=Path("tradeoff.png"))
     args = parser.parse_args(argv)
-    missing = [str(f) for f in args.files if not f.is_file()]
-    if missing:
-        parser.error(f"no such file: {', '.join(missing)}")
-    runs: list[RecordedRun] = []
-    for path in args.files:
-        try:
-            runs += recorded_runs(path)
-        except json.JSONDecodeError as err:
-            parser.error(f"{path}: not JSON ({err})")
-        except KeyError as err:
-            parser.error(f"{path}: a recorded run has no {err}")
-        except ValueError as err:
-            parser.error(str(err))
+    runs = read_runs(parser, args.files)
     pursuit = pure_pursuit_point()
     draw(runs, pursuit, args.out)
     flown = sum(r.flown for r in runs)
