@@ -58,7 +58,7 @@ def test_busy_neighbour_runs_only_inside_its_block() -> None:
     assert busy.proc.poll() is not None
 
 
-def test_update_timing_has_a_bfloat16_row_beside_float32() -> None:
+def test_update_timing_has_bfloat16_and_caps_rows_beside_float32() -> None:
     import torch
 
     from ddpg_uav.bench.agent import time_updates
@@ -69,6 +69,8 @@ def test_update_timing_has_a_bfloat16_row_beside_float32() -> None:
     assert (torch.get_num_threads(), flush_denormal_enabled()) == (threads, flushing)  # the caller's, back
     assert {"update", "update (bfloat16)", "update (autograd)", "minimal eager baseline"} <= set(row["ways"])
     assert row["bfloat16_over_float32_median"] > 0 and isinstance(row["native_bfloat16"], bool)
+    assert {"update (CAPS, manual)", "update (CAPS, autograd)"} <= set(row["ways"])
+    assert row["caps_manual_over_autograd_median"] > 0
     assert "update (bfloat16)" not in time_updates([8], 8, 1, 2, 1, bfloat16=False)["ways"]
 
 

@@ -477,11 +477,12 @@ def test_smoothness_penalty_is_the_caps_formula_by_hand() -> None:
     assert float(grad) == 0.0
 
 
-def test_smoothing_takes_the_autograd_path_and_refuses_manual() -> None:
-    assert not AgentConfig(smooth_temporal=0.1).uses_manual_gradients()
+def test_smoothing_takes_autograd_under_auto_and_the_hand_derived_path_only_when_asked() -> None:
+    assert not AgentConfig(smooth_temporal=0.1).uses_manual_gradients()  # the published CAPS runs' path
     assert AgentConfig().uses_manual_gradients()
-    with pytest.raises(ValueError, match="agent.gradients must be 'auto' or 'autograd' with agent.smooth_temporal"):
-        AgentConfig(smooth_spatial=0.1, gradients="manual")
+    assert AgentConfig(smooth_spatial=0.1, gradients="manual").uses_manual_gradients()
+    with pytest.raises(ValueError, match="agent.gradients must be 'auto' or 'autograd' with batch_norm=true"):
+        AgentConfig(smooth_spatial=0.1, gradients="manual", batch_norm=True)
     with pytest.raises(ValueError, match="agent.smooth_sigma must be > 0"):
         AgentConfig(smooth_sigma=0.0)
 

@@ -92,6 +92,54 @@ def _trained(mode: str, **kw) -> tuple[DDPG, list]:
     return agent, metrics
 
 
+@pytest.mark.parametrize("activation,action_input,hidden", NETS)
+@pytest.mark.parametrize("temporal,spatial", [(0.3, 0.0), (0.0, 0.7), (0.3, 0.7)])
+def test_caps_gradients_match_autograd(activation, action_input, hidden, temporal, spatial) -> None:
+    """eq. (21)'s actor gradient plus the CAPS terms (ddpg.smoothness_penalty), by hand and by autograd, from the
+    same perturbation draws; one state pair whose actions coincide exercises the norm's subgradient at 0."""
+    from ddpg_uav.agent.ddpg import actor_loss, smoothness_penalty
+
+    actor, critic = _nets(activation, action_input, hidden)
+    obs, _, _ = _batch()
+    nxt = obs + 0.3 * torch.randn(obs.shape, generator=torch.Generator().manual_seed(4))
+    nxt[0] = obs[0]
+    params = list(actor.parameters())
+    penalty = smoothness_penalty(obs, nxt, actor, temporal, spatial, 0.1, torch.Generator().manual_seed(9))
+    expected = torch.autograd.grad(actor_loss(obs, actor, critic) + penalty, params)
+    gen = torch.Generator().manual_seed(9)
+    with torch.no_grad():
+        pi = manual_grad.actor_forward(actor, obs)
+        q_pi = manual_grad.critic_forward(critic, obs, pi.action)
+        grad_action = manual_grad.critic_action_grad(critic, q_pi, q_pi.q.new_full((B,), -1.0 / B))
+        grad_mu, others = manual_grad.smoothness_action_grads(actor, pi, nxt, temporal, spatial, 0.1, gen)
+        got = manual_grad.actor_backward(actor, pi, grad_action + grad_mu)
+        for fwd, grad in others:
+            got = [g + h for g, h in zip(got, manual_grad.actor_backward(actor, fwd, grad))]
+    assert len(others) == (temporal > 0) + (spatial > 0)
+    for g, e in zip(got, expected):
+        torch.testing.assert_close(g, e, rtol=1e-5, atol=1e-7)
+    if spatial == 0:  # mu(s_0) = mu(s'_0): the norm's subgradient there is 0
+        assert torch.equal(grad_mu[0], torch.zeros(ACT))
+
+
+def test_manual_caps_updates_follow_the_autograd_ones_to_rounding() -> None:
+    """Twenty updates with both CAPS terms under gradients=manual against gradients=autograd: the critic steps
+    are the same, the actor steps agree to float32 rounding (autograd sums the parameter gradients of its
+    separate actor passes in its own order), and the perturbation generator has drawn the same numbers."""
+    kw = {"smooth_temporal": 0.5, "smooth_spatial": 0.3}
+    manual, m_metrics = _trained("manual", **kw)
+    auto, a_metrics = _trained("autograd", **kw)
+    assert manual._manual and not auto._manual
+    assert not _trained("auto", **kw)[0]._manual
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        for p, q in zip(getattr(manual, name).parameters(), getattr(auto, name).parameters()):
+            torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
+    for m, a in zip(m_metrics, a_metrics):
+        for x, y in zip(m, a):
+            torch.testing.assert_close(x, y, rtol=1e-4, atol=1e-6)
+    assert torch.equal(manual._smooth_gen.get_state(), auto._smooth_gen.get_state())
+
+
 @pytest.mark.parametrize(
     "kw", [{}, {"action_input": "second", "activation": "tanh"}, {"max_grad_norm": 0.5, "weight_decay": 1e-2}]
 )

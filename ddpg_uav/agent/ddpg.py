@@ -58,8 +58,9 @@ class NoiseKind(str, Enum):
 
 class GradientMode(str, Enum):
     """How ``DDPG.update`` gets its gradients: the hand-derived passes of ``manual_grad.py`` (MANUAL), autograd
-    (AUTOGRAD), or AUTO = manual wherever it covers the networks (no batch norm, ReLU or tanh), else autograd.
-    Both give the same gradients (bit for bit on this CPU, tests/test_manual_grad.py); manual is faster."""
+    (AUTOGRAD), or AUTO = manual wherever it covers the networks (no batch norm, ReLU or tanh) and the actor loss
+    has no CAPS term, else autograd. Both give the same gradients (bit for bit on this CPU without the CAPS terms,
+    to float32 rounding with them: tests/test_manual_grad.py); manual is faster."""
 
     AUTO = "auto"
     MANUAL = "manual"
@@ -131,7 +132,9 @@ class AgentConfig:
                                    lambda_T * mean ||mu(s) - mu(s')||, s' the stored next state.
       smooth_spatial   0.0         CAPS lambda_S: + lambda_S * mean ||mu(s) - mu(s + eps)||, eps ~ N(0, sigma^2).
       smooth_sigma     0.05        sigma of that perturbation, in normalised observation units.
-                                   Either term > 0 takes the autograd path (the hand-derived one has neither).
+                                   Either term > 0 takes the autograd path under ``gradients=auto`` (the
+                                   published CAPS runs' gradients, bit for bit); ``gradients=manual`` takes
+                                   them by hand, the same to float32 rounding.
       precision        float32     the update's matrix products (``Precision``): float32, or bfloat16 under
                                    autocast with float32 weights, optimizer state, targets and losses.
     """
@@ -199,14 +202,16 @@ class AgentConfig:
         return self.smooth_temporal > 0 or self.smooth_spatial > 0
 
     def _manual_unsupported_reason(self) -> Optional[str]:
-        if self.smoothing():
-            return "agent.smooth_temporal / smooth_spatial (the hand-derived actor gradient has no smoothness term)"
         return manual_grad.unsupported_reason(self.activation, self.batch_norm)
 
     def uses_manual_gradients(self) -> bool:
-        """Whether ``DDPG.update`` takes the hand-derived path for this configuration."""
+        """Whether ``DDPG.update`` takes the hand-derived path for this configuration. ``auto`` leaves the CAPS
+        terms to autograd, whose gradients the published CAPS runs were trained on, bit for bit; ``manual``
+        takes them by hand (the same to float32 rounding, fewer operations)."""
         mode = GradientMode(self.gradients)
-        return mode is not GradientMode.AUTOGRAD and self._manual_unsupported_reason() is None
+        if mode is GradientMode.AUTOGRAD or self._manual_unsupported_reason() is not None:
+            return False
+        return mode is GradientMode.MANUAL or not self.smoothing()
 
 
 def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str]]:
@@ -573,7 +578,21 @@ class DDPG:
         q_pi = manual_grad.critic_forward(self.critic, obs, pi.action)
         a_loss = q_pi.q.mean().neg()
         grad_action = manual_grad.critic_action_grad(self.critic, q_pi, q_pi.q.new_full((n,), -1.0 / n))
+        if self._smoothing:  # CAPS: its action gradients join eq. (21)'s at mu(s); the logged loss stays (21)
+            grad_mu, others = manual_grad.smoothness_action_grads(
+                self.actor,
+                pi,
+                next_obs,
+                self.config.smooth_temporal,
+                self.config.smooth_spatial,
+                self.config.smooth_sigma,
+                self._smooth_gen,
+            )
+            grad_action = grad_action + grad_mu
         a_grads = manual_grad.actor_backward(self.actor, pi, grad_action)
+        if self._smoothing:
+            for fwd_other, grad_other in others:
+                torch._foreach_add_(a_grads, manual_grad.actor_backward(self.actor, fwd_other, grad_other))
         if self.max_grad_norm is not None:
             _clip_grad_norm_(a_grads, self.max_grad_norm)
         self._actor_step(a_grads)

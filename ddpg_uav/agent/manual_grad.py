@@ -15,7 +15,10 @@ Notation, one MLP layer i: input ``x_i`` (B, in), pre-activation ``z_i = x_i W_i
 outputs (ReLU: h > 0; tanh: 1 - h^2), so only the outputs are kept.
 
 Supported: no batch norm, ReLU or tanh hidden layers, either action input of the critic (the first or the
-second layer). :func:`unsupported_reason` says why anything else is not.
+second layer). :func:`unsupported_reason` says why anything else is not. The CAPS smoothness terms
+(:func:`smoothness_action_grads`) are covered too, but not bit for bit: autograd sums the parameter gradients of
+its separate actor passes in its own order, where the hand-derived path adds the terms' action gradients to the
+Q term's before one backward pass through mu(s); the two agree to float32 rounding (tests/test_manual_grad.py).
 
 Under ``torch.autocast(dtype=bfloat16)`` (``agent.precision=bfloat16``) the ``addmm`` / ``mm`` products run in
 bfloat16 and the layer outputs are bfloat16, as autograd would see them; the products autocast leaves alone
@@ -43,6 +46,7 @@ __all__ = [
     "critic_action_grad",
     "critic_backward",
     "critic_forward",
+    "smoothness_action_grads",
     "unsupported_reason",
 ]
 
@@ -188,3 +192,41 @@ def critic_action_grad(critic: Critic, fwd: CriticPass, grad_q: Tensor) -> Tenso
             # rounding (a product with the weight's action columns alone rounds differently).
             return dx[:, -action_dim:]
     raise AssertionError("unreachable: the action layer is one of the hidden layers")
+
+
+def _norm_grad(difference: Tensor, weight: float) -> Tensor:
+    """d/d(difference) of weight * mean_b ||difference_b||_2: weight / B * difference / ||difference||, 0 where
+    the difference is 0 (autograd's subgradient there)."""
+    norm = torch.linalg.vector_norm(difference, dim=-1, keepdim=True)
+    return (difference / norm).masked_fill_(norm == 0, 0.0).mul_(weight / difference.shape[0])
+
+
+def smoothness_action_grads(
+    actor: Actor,
+    pi: ActorPass,
+    next_obs: Tensor,
+    temporal: float,
+    spatial: float,
+    sigma: float,
+    generator: Optional[torch.Generator],
+) -> tuple[Tensor, list[tuple[ActorPass, Tensor]]]:
+    """The CAPS terms of ``ddpg.smoothness_penalty`` (temporal * mean ||mu(s) - mu(s')|| + spatial * mean
+    ||mu(s) - mu(s + sigma eps)||) by hand, given ``pi``, the actor's pass on s: (dL/d mu(s), the passes on s'
+    and s + sigma eps with dL/d of their actions). The perturbation eps is drawn from ``generator`` exactly as
+    the autograd path draws it; a term whose weight is 0 is not computed and draws nothing."""
+    obs = pi.inputs[0]
+    mu = pi.action.float()
+    grad_mu = torch.zeros_like(mu)
+    others: list[tuple[ActorPass, Tensor]] = []
+    if temporal > 0:
+        nxt = actor_forward(actor, next_obs)
+        g = _norm_grad(mu - nxt.action.float(), temporal)
+        grad_mu += g
+        others.append((nxt, g.neg()))
+    if spatial > 0:
+        noise = torch.randn(obs.shape, generator=generator, device=obs.device, dtype=obs.dtype)
+        near = actor_forward(actor, obs + sigma * noise)
+        g = _norm_grad(mu - near.action.float(), spatial)
+        grad_mu += g
+        others.append((near, g.neg()))
+    return grad_mu, others

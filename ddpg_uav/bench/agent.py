@@ -7,6 +7,8 @@ Prints, for batch 256 and the UAV position task's dims (obs 3, action 1):
     hidden_sizes [64, 64] and [256, 256], at 1 and at all torch threads, alone and with the replay-buffer
     sample included; median of several repeats, with min-max;
   * the update at ``agent.precision=bfloat16`` beside float32 (native or emulated bfloat16: the CPU decides);
+  * the update with CAPS's temporal term (``agent.smooth_temporal=0.05``) by hand (``agent.gradients=manual``)
+    and through autograd (what ``auto`` takes with it), and the ratio of the two;
   * side by side, in the same run, the "minimal eager update", the plainest correct PyTorch DDPG update
     (zero_grad / backward / fused ``Adam.step``, requires_grad toggling for the actor step, ``_foreach_lerp_``)
     on the same networks, and the ratio of the two (the machine is shared and noisy: compare ratios, not
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import statistics
 import time
@@ -35,6 +38,7 @@ from ddpg_uav.errors import SlowPrecisionWarning
 from ddpg_uav.trainer import torch_settings_restored
 
 OBS_DIM, ACTION_DIM = 3, 1  # UAV position task: {D_T, delta_psi_T, N_y} (eq. 6) and {Na} (eq. 4)
+CAPS_TEMPORAL = 0.05  # the weight of docs/results.md's calmest position runs
 
 
 def _peak_rss_bytes() -> int:
@@ -133,7 +137,8 @@ def time_updates(
     """Milliseconds per update for the ways of running one step, interleaved block by block so that the
     machine's load drifts hit all alike: ``DDPG.update`` on a fixed batch (hand-derived gradients), the same
     through autograd, buffer sample + ``DDPG.update``, the minimal eager baseline on a fixed batch, and with
-    ``bfloat16`` the update at ``agent.precision=bfloat16``. Median and min-max over ``repeats``. The caller's
+    ``bfloat16`` the update at ``agent.precision=bfloat16``, and the update with CAPS's temporal term by hand and
+    through autograd. Median and min-max over ``repeats``. The caller's
     torch thread count and subnormal flushing are put back afterwards."""
     with torch_settings_restored():
         torch.set_num_threads(threads)
@@ -160,6 +165,10 @@ def _time_updates(
         "sample+update": lambda: agent.update(buf.sample(batch_size)),
         "minimal eager baseline": lambda: baseline(fixed),
     }
+    for mode in (GradientMode.MANUAL, GradientMode.AUTOGRAD):
+        caps_cfg = dataclasses.replace(cfg, smooth_temporal=CAPS_TEMPORAL, gradients=mode)
+        caps_agent = DDPG(OBS_DIM, ACTION_DIM, caps_cfg, torch.device("cpu"), seed)
+        ways[f"update (CAPS, {mode.value})"] = functools.partial(caps_agent.update, fixed)
     if bfloat16:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SlowPrecisionWarning)  # measuring how slow is the point here
@@ -191,6 +200,9 @@ def _time_updates(
     ratios = [u / b for u, b in zip(ms["update"], ms["minimal eager baseline"])]
     out["update_over_baseline_median"] = statistics.median(ratios)
     out["update_over_autograd_median"] = statistics.median(u / a for u, a in zip(ms["update"], ms["update (autograd)"]))
+    out["caps_manual_over_autograd_median"] = statistics.median(
+        m / a for m, a in zip(ms["update (CAPS, manual)"], ms["update (CAPS, autograd)"])
+    )
     if bfloat16:
         out["bfloat16_over_float32_median"] = statistics.median(
             b / u for b, u in zip(ms["update (bfloat16)"], ms["update"])
@@ -233,7 +245,7 @@ def _print(results: dict[str, Any]) -> None:
     head = f"{'hidden':<20} {'thr':>3} | {'update/s':>8} {'ms [min-max]':>20} | {'autograd ms':>11} | "
     print(
         head + f"{'sample+update/s':>15} | {'baseline/s':>10} {'ms [min-max]':>20} | {'vs autograd':>11} | "
-        f"{'vs baseline':>11} | {'bfloat16 ms':>11} {'bf16/fp32':>9}"
+        f"{'vs baseline':>11} | {'bfloat16 ms':>11} {'bf16/fp32':>9} | {'CAPS ms':>7} {'by hand/autograd':>16}"
     )
     for r in results["updates"]:
         hs = "[" + ",".join(map(str, r["hidden_sizes"])) + "]" + (f" ({r['label']})" if r["label"] else "")
@@ -246,7 +258,8 @@ def _print(results: dict[str, Any]) -> None:
             f"{ag['ms_median']:>11.2f} | {su['updates_per_s_median']:>15.0f} | "
             f"{b['updates_per_s_median']:>10.0f} {rng(b):>20} | {r['update_over_autograd_median']:>11.2f} | "
             f"{r['update_over_baseline_median']:>11.2f} | "
-            f"{r['ways']['update (bfloat16)']['ms_median']:>11.2f} {r['bfloat16_over_float32_median']:>9.2f}"
+            f"{r['ways']['update (bfloat16)']['ms_median']:>11.2f} {r['bfloat16_over_float32_median']:>9.2f} | "
+            f"{r['ways']['update (CAPS, manual)']['ms_median']:>7.2f} {r['caps_manual_over_autograd_median']:>16.2f}"
         )
     if results["updates"] and not results["updates"][0]["native_bfloat16"]:
         print("bfloat16: this CPU has no native bfloat16 matrix instructions (AVX512-BF16 or AMX): emulated")
