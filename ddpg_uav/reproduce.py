@@ -126,17 +126,27 @@ def _baselines(task: str, seeds: Sequence[int], episodes: int) -> dict[str, Any]
     return out
 
 
-def _dubins_follower(cfg: Config, params: Any, seeds: Sequence[int], episodes: int) -> dict[str, Any]:
-    """The endpoint optimum's own path (:class:`ddpg_uav.optimum.DubinsFollower`) on each seed's test starts:
-    one batch of ``episodes`` side by side, the starts those of the other baselines' ``reset(seed=...)``."""
-    per_seed = []
-    for seed in seeds:
-        env = make_vector_env(cfg.task, episodes)
+def _test_starts(cfg: Config, episodes: int, seed: int, chunk: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (start states, targets) ``run_episodes(..., episodes, seed, num_envs=chunk)`` flies: chunk c of
+    ``chunk`` envs from ``reset(seed=seed + c)``."""
+    states, targets = [], []
+    for c in range(-(-episodes // chunk)):
+        env = make_vector_env(cfg.task, min(chunk, episodes - c * chunk))
         try:
-            _, info = env.reset(seed=seed + cfg.eval.seed_offset)
-            starts = (np.array(info["state"]), np.array(info["target"]))
+            _, info = env.reset(seed=seed + c)
+            states.append(np.array(info["state"]))
+            targets.append(np.array(info["target"]))
         finally:
             env.close()
+    return np.concatenate(states), np.concatenate(targets)
+
+
+def _dubins_follower(cfg: Config, params: Any, seeds: Sequence[int], episodes: int) -> dict[str, Any]:
+    """The endpoint optimum's own path (:class:`ddpg_uav.optimum.DubinsFollower`) on each seed's test starts,
+    those the other baselines fly (chunks of 1000), all planned and flown as one batch."""
+    per_seed = []
+    for seed in seeds:
+        starts = _test_starts(cfg, episodes, seed + cfg.eval.seed_offset, min(episodes, 1000))
         follower = DubinsFollower(*starts, params)
         results = run_episodes(
             follower, cfg.task, episodes, seed + cfg.eval.seed_offset, num_envs=episodes, record=0, starts=starts

@@ -121,6 +121,19 @@ def test_endpoint_baselines_include_the_optimums_own_path_on_the_same_starts() -
     assert follower["command_rate_mean"] >= 0.0
 
 
+def test_test_starts_are_those_run_episodes_flies_in_chunks() -> None:
+    """The follower's starts beyond one chunk: chunk c from reset(seed + c), as run_episodes draws them."""
+    import numpy as np
+
+    from ddpg_uav.baselines import make_baseline
+    from ddpg_uav.evaluation import run_episodes
+
+    cfg = reproduce._compose("endpoint")
+    states, targets = reproduce._test_starts(cfg, 7, 40, 3)
+    flown = run_episodes(make_baseline("random", "endpoint", None, np.random.default_rng(0)), cfg.task, 7, 40, 3, 0)
+    assert np.array_equal(states, flown.start_states) and np.array_equal(targets, flown.targets)
+
+
 def test_a_follower_flies_one_batch_and_refuses_another(tmp_path) -> None:
     import numpy as np
 
