@@ -2,8 +2,9 @@
 
 Runs ``eval.episodes`` test episodes with a = mu(s) (eq. 25, no noise) from seeds ``seed + eval.seed_offset``
 (``seed``: as given, else the seed the checkpoint was trained with, so a run is tested on its own test starts)
-and writes a new report (``metrics.json``, ``episodes.csv`` and the paper-style figure ``trajectories.png``:
-Fig. 8 or Fig. 9 layout; ``returns.png`` for ``task=gym``) into ``<run>/evals/<time>/`` (a run's own
+and writes a new report (``metrics.json``, ``episodes.csv``, the paper-style figure ``trajectories.png``:
+Fig. 8 or Fig. 9 layout, ``returns.png`` for ``task=gym``; and ``time_ratio.png``, the successful flights' time
+over the optimum) into ``<run>/evals/<time>/`` (a run's own
 ``eval/`` reports stay as training wrote them), ``outputs/eval/<task>/<time>/`` for a shipped policy, or
 ``eval.out_dir``. Without ``eval.run`` it takes the newest run of the task under ``eval.outputs_root``, else the
 policy shipped with the package; the first line printed says which, and the report names it.

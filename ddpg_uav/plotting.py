@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 import matplotlib
 
@@ -205,9 +205,12 @@ def flight_model_figure(
     return fig
 
 
-def histogram(values: np.ndarray, title: str, xlabel: str) -> Figure:
+def histogram(values: np.ndarray, title: str, xlabel: str, reference: Optional[float] = None) -> Figure:
+    """30-bin histogram of ``values``; ``reference``: a value marked with a dashed line (the optimum's 1.0)."""
     fig, ax = plt.subplots(figsize=(5, 3.5))
     ax.hist(values, bins=30, color="tab:blue")
+    if reference is not None:
+        ax.axvline(reference, color="k", ls="--", lw=1.0)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("episodes")
     ax.set_title(title)

@@ -90,6 +90,24 @@ def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional
     return path
 
 
+TIME_RATIO_FIGURE = "time_ratio.png"
+"""A UAV report's histogram of flight time over the optimum, one count per successful test episode."""
+
+
+def time_ratio_figure(task: Task, results: EpisodeResults, ratio: Optional[np.ndarray]) -> Optional[Any]:
+    """The histogram of the successful episodes' time over the optimum, or None when none succeeded."""
+    if ratio is None or results.success is None:
+        return None
+    won = ratio[results.success & np.isfinite(ratio)]
+    if won.size == 0:
+        return None
+    title = (
+        f"{task.env_id}: {won.size} of {len(ratio)} test episodes successful\n"
+        f"time / optimum: mean {np.mean(won):.3f}x, median {np.median(won):.3f}x"
+    )
+    return plotting.histogram(won, title, "flight time / optimum (dashed: the optimum)", reference=1.0)
+
+
 def figure_name(task: Task | Any) -> str:
     """The report figure's file name: the paper-style trajectories of a UAV task, else a return histogram."""
     return "trajectories.png" if as_task(task).is_uav else "returns.png"
@@ -102,10 +120,11 @@ def write_report(
     extra: dict[str, Any],
     figure_of_same_results: Optional[Path] = None,
 ) -> tuple[dict[str, Any], list[Path]]:
-    """Write metrics.json, episodes.csv and the figure into ``out_dir``; return the metrics and the paths.
+    """Write metrics.json, episodes.csv, the figure and (a UAV task with a success) the time-ratio histogram
+    ``time_ratio.png`` into ``out_dir``; return the metrics and the paths.
 
-    ``figure_of_same_results``: the figure another report drew of these same ``results``, copied instead of
-    drawn again (the picture is the same; drawing it costs ~1 s)."""
+    ``figure_of_same_results``: the figure another report drew of these same ``results``, copied with its
+    histogram instead of drawn again (the pictures are the same; drawing them costs ~1 s)."""
     task = as_task(task)
     out_dir.mkdir(parents=True, exist_ok=True)
     ratio = time_to_goal_ratio(task, results)
@@ -113,9 +132,14 @@ def write_report(
     paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio)]
     paths[0].write_text(json.dumps(metrics, indent=2, default=float) + "\n")
     figure_path = out_dir / figure_name(task)
+    ratio_path = out_dir / TIME_RATIO_FIGURE
     if figure_of_same_results is not None:
         shutil.copyfile(figure_of_same_results, figure_path)
         paths.append(figure_path)
+        same_ratios = figure_of_same_results.parent / TIME_RATIO_FIGURE
+        if same_ratios.is_file():
+            shutil.copyfile(same_ratios, ratio_path)
+            paths.append(ratio_path)
         return metrics, paths
     if task.is_uav:
         fig = task.figure(results.trajectories)
@@ -124,6 +148,9 @@ def write_report(
             results.returns, f"{task.env_id}: {len(results.returns)} test episodes", "episode return"
         )
     paths.append(plotting.save_figure(fig, figure_path))
+    ratios = time_ratio_figure(task, results, ratio)
+    if ratios is not None:
+        paths.append(plotting.save_figure(ratios, ratio_path))
     return metrics, paths
 
 

@@ -128,3 +128,27 @@ def test_episodes_csv_names_every_column_it_writes(task: object, target_columns:
     for k, name in enumerate(target_columns):
         assert [float(r[name]) for r in named] == targets[:, k].tolist()
     assert [float(r["time_ratio"]) for r in named] == [1.0, 1.0, 1.0]
+
+
+def test_a_report_draws_the_time_ratio_histogram_of_its_successes(tmp_path: Path) -> None:
+    """time_ratio.png beside the figure when an episode succeeded (copied with the figure when another report
+    drew the same results), none when no episode did."""
+    from ddpg_uav.baselines import make_baseline
+    from ddpg_uav.report import TIME_RATIO_FIGURE, write_report
+    from ddpg_uav.tasks import Task
+
+    task = Task.from_config(AttitudeTaskConfig())
+    policy = make_baseline("bang_bang", "attitude", task.params)
+    results = run_episodes(policy, task, episodes=6, seed=0, num_envs=6, record=2)
+    assert results.success.all()
+    _, paths = write_report(tmp_path / "a", task, results, {})
+    histogram = tmp_path / "a" / TIME_RATIO_FIGURE
+    assert histogram in paths and histogram.stat().st_size > 5_000
+    _, copied = write_report(tmp_path / "b", task, results, {}, tmp_path / "a" / "trajectories.png")
+    assert (tmp_path / "b" / TIME_RATIO_FIGURE).read_bytes() == histogram.read_bytes()
+    assert tmp_path / "b" / TIME_RATIO_FIGURE in copied
+    short = Task.from_config(PositionTaskConfig(max_steps=5))
+    none_won = run_episodes(lambda obs: np.zeros((len(obs), 1), np.float32), short, 3, 0, 3, record=1)
+    assert not none_won.success.any()
+    _, paths = write_report(tmp_path / "c", short, none_won, {})
+    assert not (tmp_path / "c" / TIME_RATIO_FIGURE).exists() and len(paths) == 3
