@@ -43,7 +43,7 @@ def test_the_published_endpoint_curves_draw(tmp_path: Path, capsys: pytest.Captu
     curves.main([str(published), "--out", str(out), "--title", "Endpoint task"])
     assert out.stat().st_size > 20_000
     printed = capsys.readouterr().out
-    assert "14 runs (14 with a curve) in 5 configurations" in printed and f"wrote {out}" in printed
+    assert "21 runs (21 with a curve) in 6 configurations" in printed and f"wrote {out}" in printed
 
 
 def test_files_without_curves_are_refused_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
