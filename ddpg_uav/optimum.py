@@ -29,6 +29,7 @@ A start already inside the disc gives 0.  Time = length * R / v.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -671,8 +672,8 @@ class DubinsFollower:
     decisions step over), flown open loop with the env's actions and dt (:func:`ddpg_uav.dubins.dubins_actions`).
 
     Call k returns every episode's k-th action, so one follower flies one batch of episodes from their first
-    step: built from the ``states`` (N, 6) and ``targets`` (N, 3) that batch's reset gave. ``optimal_time``: each
-    start's :func:`endpoint_min_time`, the nominal optimum the flown time is measured against.
+    step: built from the ``states`` (N, 6) and ``targets`` (N, 3) that batch's reset gave. :attr:`optimal_time`:
+    each start's :func:`endpoint_min_time`, the nominal optimum the flown time is measured against.
     """
 
     def __init__(
@@ -687,7 +688,7 @@ class DubinsFollower:
 
         s, t, p = np.asarray(states, dtype=np.float64), np.asarray(targets, dtype=np.float64), params
         where = (s[:, 3], s[:, 5], s[:, 2], t[:, 0], t[:, 1], t[:, 2], p.speed, p.na_max)
-        self.optimal_time: NDArray[np.float64] = endpoint_entry(*where, p.d_min, p.heading_tolerance, p.g)[0]
+        self._nominal = (*where, p.d_min, p.heading_tolerance, p.g)
         _, entry = endpoint_entry(
             *where, max(p.d_min - inside, 0.0), max(p.heading_tolerance - heading_inside, 0.0), p.g
         )
@@ -700,6 +701,12 @@ class DubinsFollower:
             ]
         ).reshape(len(s), p.max_steps)
         self._step = 0
+
+    @functools.cached_property
+    def optimal_time(self) -> NDArray[np.float64]:
+        """Each start's :func:`endpoint_min_time` [s] (computed when first asked: a caller that measures the
+        flights itself, as a report does, need not pay for it)."""
+        return endpoint_entry(*self._nominal)[0]
 
     def __call__(self, obs: ArrayLike) -> NDArray[np.float32]:
         episodes, decisions = self.plan.shape
