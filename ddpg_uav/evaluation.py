@@ -76,6 +76,12 @@ def error_key(task: str) -> Optional[str]:
     return {"position": "distance", "attitude": "heading_error", "endpoint": "distance"}.get(task)
 
 
+def episode_chunks(episodes: int, num_envs: int, seed: int) -> list[tuple[int, int]]:
+    """(envs, reset seed) of each chunk :func:`run_episodes` flies: ``num_envs`` side by side (fewer in the
+    last), chunk c from ``reset(seed=seed + c)``."""
+    return [(min(num_envs, episodes - first), seed + c) for c, first in enumerate(range(0, episodes, num_envs))]
+
+
 def run_episodes(
     policy: PolicyFn,
     task: Task | Any,
@@ -105,15 +111,14 @@ def run_episodes(
     chunks: list[dict[str, np.ndarray]] = []
     trajectories: list[Trajectory] = []
     done_so_far = 0
-    for chunk in range(math.ceil(episodes / num_envs)):
-        n = min(num_envs, episodes - done_so_far)
+    for n, chunk_seed in episode_chunks(episodes, num_envs, seed):
         n_rec = min(max(record - len(trajectories), 0), n) if task.is_uav else 0
         given = (
             None
             if starts is None
             else (starts[0][done_so_far : done_so_far + n], starts[1][done_so_far : done_so_far + n])
         )
-        out, recorded = _run_chunk(policy, task, n, seed + chunk, n_rec, given, make_env)
+        out, recorded = _run_chunk(policy, task, n, chunk_seed, n_rec, given, make_env)
         chunks.append(out)
         trajectories += recorded
         done_so_far += n

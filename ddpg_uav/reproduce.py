@@ -42,7 +42,7 @@ from ddpg_uav import plotting
 from ddpg_uav.aggregate import aggregate
 from ddpg_uav.baselines import baselines_for, make_baseline
 from ddpg_uav.config import CONFIG_DIR, Config, register_configs, validate
-from ddpg_uav.evaluation import run_episodes, summarize
+from ddpg_uav.evaluation import episode_chunks, run_episodes, summarize
 from ddpg_uav.optimum import DubinsFollower
 from ddpg_uav.report import time_to_goal_ratio
 from ddpg_uav.tasks import make_vector_env, task_params
@@ -130,10 +130,10 @@ def _test_starts(cfg: Config, episodes: int, seed: int, chunk: int) -> tuple[np.
     """The (start states, targets) ``run_episodes(..., episodes, seed, num_envs=chunk)`` flies: chunk c of
     ``chunk`` envs from ``reset(seed=seed + c)``."""
     states, targets = [], []
-    for c in range(-(-episodes // chunk)):
-        env = make_vector_env(cfg.task, min(chunk, episodes - c * chunk))
+    for n, chunk_seed in episode_chunks(episodes, chunk, seed):
+        env = make_vector_env(cfg.task, n)
         try:
-            _, info = env.reset(seed=seed + c)
+            _, info = env.reset(seed=chunk_seed)
             states.append(np.array(info["state"]))
             targets.append(np.array(info["target"]))
         finally:
