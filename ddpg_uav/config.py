@@ -113,10 +113,6 @@ class TrainConfig:
     # Store every transition and its left-right mirror image (UAVVectorEnv.mirror_signs): twice the data for
     # the same env steps and updates; the task is symmetric, so the policy learns both turn directions alike.
     mirror_transitions: bool = False
-    # Run each vector step's updates on a second thread while this one acts and steps the envs for the next
-    # transition (ddpg_uav/overlap.py): the free CPU does the env work, but the acting actor is then one vector
-    # step of updates (updates_per_step) behind Table 1's. Deterministic either way; off: Table 1 as printed.
-    overlap_updates: bool = False
     progress: bool = True
     # Exact resume (ddpg_uav/train.py): a run dir whose checkpoints/latest.pt the run continues in place, with
     # the saved config (only train.total_steps / max_episodes / progress / torch_threads and eval.episodes /

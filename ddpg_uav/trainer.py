@@ -56,7 +56,6 @@ from ddpg_uav.config import Config, TrainConfig, check_env_id, config_from_plain
 from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, RunDirError, TrainingInterrupted
 from ddpg_uav.evaluation import EpisodeResults, run_episodes, summarize
 from ddpg_uav.figure_worker import FigureRenderer, background_possible
-from ddpg_uav.overlap import BackgroundUpdates, copy_weights, stale_copy
 from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
 from ddpg_uav.report import figure_name, headline, report_label, write_report
 from ddpg_uav.resume import check_same_run, load_resume_checkpoint
@@ -386,9 +385,6 @@ class Trainer:
         self.buffer = make_buffer(cfg.agent, self.obs_dim, self.action_dim, self.device, self.seeds.agent)  # T1.1
         self.agent = make_agent(cfg.agent, self.obs_dim, self.action_dim, self.device, self.seeds.agent)  # T1.2
         self.noise = make_noise(cfg.agent, self.tc.num_envs, self.action_dim, self.task.dt, self.seeds.noise)
-        # train.overlap_updates: the updates run beside the env work, and a copy of the actor from before them acts
-        self.background = BackgroundUpdates(self.tc.flush_denormal) if self.tc.overlap_updates else None
-        self.acting_actor = stale_copy(self.agent.actor) if self.tc.overlap_updates else None
         self.warmup_rng = np.random.default_rng(self.seeds.warmup)
         self.updates_per_step = self.tc.updates_per_step if self.tc.updates_per_step is not None else self.tc.num_envs
         self.mirror = self.task.mirror if self.tc.mirror_transitions else None
@@ -471,7 +467,7 @@ class Trainer:
             action = self.warmup_rng.uniform(-1.0, 1.0, size=(self.tc.num_envs, self.action_dim)).astype(np.float32)
         else:
             s.exploration = self.noise.sample()
-            action = np.clip(self.agent.act(obs, self.acting_actor) + s.exploration, -1.0, 1.0).astype(np.float32)
+            action = np.clip(self.agent.act(obs) + s.exploration, -1.0, 1.0).astype(np.float32)
         if not np.isfinite(action).all():  # NaN survives the clip; stop before it reaches D
             raise NumericalFault(f"non-finite action at step {s.step}: training stopped; {self._last_good_text()}")
         return obs, action
@@ -499,39 +495,21 @@ class Trainer:
 
     def store(self, transition: Transition) -> None:
         """Save the transitions into D (with their mirror images under ``train.mirror_transitions``)."""
-        self.settle()  # the buffer is written only while no update samples it
         if self.mirror is not None:
             self.buffer.add(*mirrored_transitions(*transition, self.mirror))
         else:
             self.buffer.add(*transition)
 
     def learn(self) -> None:
-        """Once the warm-up is over: ``updates_per_step`` sampled minibatches, one update each (eqs. 18-23);
-        under ``train.overlap_updates`` started on the update thread (:meth:`settle` waits for them)."""
-        if self.state.step < self.tc.learning_starts:
-            return
-        if self.background is not None:
-            self.background.submit(self._update)
-        else:
-            self._update()
-
-    def settle(self) -> None:
-        """Under ``train.overlap_updates``: wait for the running updates, then let the acting copy catch up with
-        the actor. Called before anything reads or writes what the updates use; a no-op without the option."""
-        if self.background is not None and self.acting_actor is not None:
-            self.background.wait()
-            copy_weights(self.acting_actor, self.agent.actor)
-
-    def _update(self) -> None:  # reads nothing the main thread changes while it runs (the step count included)
-        for batch in self.buffer.sample_many(self.updates_per_step, self.cfg.agent.batch_size):
-            self.state.metrics = self.agent.update(batch)
+        """Once the warm-up is over: ``updates_per_step`` sampled minibatches, one update each (eqs. 18-23)."""
+        if self.state.step >= self.tc.learning_starts:
+            for batch in self.buffer.sample_many(self.updates_per_step, self.cfg.agent.batch_size):
+                self.state.metrics = self.agent.update(batch)
 
     # ---- periodic work ---------------------------------------------------------------------------------------
 
     def periodic(self) -> None:
         """Log, validate and checkpoint, each when its next trigger step (kept in the loop state) is reached."""
-        if any(self.state.step >= due for due in self.state.next_due.values()):
-            self.settle()
         if self._due("log"):
             self.log()
         if self._due("eval"):
@@ -612,7 +590,6 @@ class Trainer:
     def state_dict(self, with_resume_state: bool = True) -> dict[str, Any]:
         """A checkpoint: the policy (what :func:`~ddpg_uav.policy.load_policy` reads), the agent, the config, the
         network shape and progress; ``with_resume_state`` adds everything else an exact resume needs."""
-        self.settle()
         s = self.state
         payload: dict[str, Any] = {
             "policy": policy_payload(
@@ -655,8 +632,6 @@ class Trainer:
         )
         saved, progress = _upgraded(data["resume"]), data["progress"]
         self.agent.load_state_dict(data["agent"])
-        if self.acting_actor is not None:  # saved settled: the acting copy equalled the actor
-            copy_weights(self.acting_actor, self.agent.actor)
         if saved["buffer"] is not None:
             self.buffer.load_state_dict(saved["buffer"])
         else:
@@ -738,8 +713,6 @@ class Trainer:
         )
 
     def close(self) -> None:
-        if self.background is not None:
-            self.background.close()
         if hasattr(self, "progress"):
             self.progress.close()
         if hasattr(self, "writer"):
@@ -754,7 +727,6 @@ class Trainer:
         """The final validation (best.pt if it scores at least the best), then two reports on the same test
         starts: eval/final/ for the policy the loop ended with, eval/ for best.pt (what ``make eval RUN=<run>``
         and ``load_policy(<run>)`` give a user). eval/metrics.json is written last: it means "finished"."""
-        self.settle()
         s = self.state
         # best.pt is chosen on validation starts only; the test starts below never take part in the choice.
         # A loop that ended on a validation step (a stop score, a budget that is a multiple of eval_every)

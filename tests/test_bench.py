@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import sys
 
-import pytest
-
 from ddpg_uav.bench.training import first_crossing, parse_progress, run_process
 
 
@@ -82,29 +80,3 @@ def test_figure_bench_times_both_ways() -> None:
     costs = figure_costs(pairs=1, gap=0.0, warmup=0.0)
     assert set(costs) == {"inline", "worker"}
     assert all(len(v) == 1 and v[0] > 0 for v in costs.values())
-
-
-def test_overlap_part_compares_the_flag_on_and_off_in_the_same_repeat(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The two programs differ by train.overlap_updates=true alone; on / off is taken repeat by repeat."""
-    import contextlib
-
-    from ddpg_uav.bench import __main__ as bench
-    from ddpg_uav.bench import training
-
-    commands: list[list[str]] = []
-
-    def fake_run(cmd: list[str], timeout_s: float) -> dict[str, object]:
-        commands.append(cmd)
-        on = "train.overlap_updates=true" in cmd
-        return {"returncode": 0, "wall_s": (8.0 if on else 10.0) * (1 + len(commands) / 100), "lines": []}
-
-    monkeypatch.setattr(training, "run_process", fake_run)
-    monkeypatch.setattr(bench, "_BusyNeighbour", contextlib.nullcontext)
-    out = bench.overlap(500, 2, [64], 60.0)
-    rows = out["by_hidden"]["[64,64]"]
-    assert set(rows) == {"ours", bench.OVERLAP_PROGRAM, "overlap_over_plain"}
-    off, on = commands[0], commands[2]  # repeat 0: off alone, off busy, on alone, on busy
-    assert [a for a in on if a != "train.overlap_updates=true"][:-1] == off[:-1]  # [-1]: the run dirs differ
-    expected = [0.8 * (1 + (k + 2) / 100) / (1 + k / 100) for k in (1, 5)]
-    assert rows["overlap_over_plain"]["alone"]["median"] == pytest.approx(sum(expected) / 2)
-    assert "overlap on / off" in bench._contention_lines(out)[-1]

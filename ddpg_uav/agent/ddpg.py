@@ -463,14 +463,12 @@ class DDPG:
 
     # ------------------------------------------------------------------ acting (eq. 24 / 25)
     @torch.no_grad()
-    def act(self, obs: np.ndarray, actor: Optional[Actor] = None) -> np.ndarray:
+    def act(self, obs: np.ndarray) -> np.ndarray:
         """mu(s) for a batch (N, obs_dim) -> (N, action_dim) float32 in [-1, 1] (eq. 25; add noise for eq. 24).
 
         Eval mode (BN running statistics) and no grad; the actor's previous mode is restored afterwards.
-        A single observation of shape (obs_dim,) gives an action of shape (action_dim,). ``actor``: another
-        network of the same shape to act with (``train.overlap_updates``' stale copy); default the agent's.
+        A single observation of shape (obs_dim,) gives an action of shape (action_dim,).
         """
-        actor = self.actor if actor is None else actor
         x = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
         single = x.ndim == 1
         if single:
@@ -478,16 +476,16 @@ class DDPG:
         if x.ndim != 2 or x.shape[1] != self.obs_dim:
             raise ValueError(f"obs must have shape (N, {self.obs_dim}), got {tuple(np.shape(obs))}")
         if self.config.batch_norm:
-            was_training = actor.training
-            actor.eval()
+            was_training = self.actor.training
+            self.actor.eval()
             try:
-                a = actor(x)
+                a = self.actor(x)
             finally:
-                actor.train(was_training)
+                self.actor.train(was_training)
         else:
             # Without BN the actor computes the same in either mode, so the eval()/train() round trip (a
             # recursive walk over the module tree, measured ~0.2 ms of a ~0.5 ms act at [64,64]) is skipped.
-            a = manual_grad.actor_forward(actor, x).action if self._manual_forward else actor(x)
+            a = manual_grad.actor_forward(self.actor, x).action if self._manual_forward else self.actor(x)
         out = a.cpu().numpy()
         return out[0] if single else out
 

@@ -12,8 +12,6 @@ Parts (``--only`` picks some; default all), each merged into ``bench/results.jso
            count (key ``equal_defaults``: ours automatic, SB3 torch's default)
   contention  the equal-settings runs at each program's default threads, alone and beside one busy process
            (ours automatic, SB3 torch's default, ours forced to every CPU): the slowdown busy / alone
-  overlap  ours at its defaults in the equal-settings runs with ``train.overlap_updates`` off and on, alone and
-           beside one busy process: on / off of the same repeat
   solve    wall time to 95% rolling training success (last 100 episodes) on the position task: ours at
            --best (Hydra overrides) against SB3 DDPG (its defaults, net_arch --sb3-arch, Gaussian noise 0.1)
   scaling  training-loop throughput (transitions/s, updates/s, us/transition) against train.num_envs and the
@@ -31,13 +29,13 @@ import platform
 import statistics
 import subprocess
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Optional
 
 from ddpg_uav.bench import training
 
-PARTS = ("env", "agent", "equal", "contention", "overlap", "solve", "scaling", "memory")
+PARTS = ("env", "agent", "equal", "contention", "solve", "scaling", "memory")
 BEST_POSITION = ("experiment=best",)
 DEFAULT_JSON = Path("bench/results.json")  # the published figures: only a full run writes them by default
 DEFAULT_PLOT = Path("bench/scaling.png")
@@ -105,53 +103,14 @@ def contention(steps: int, repeats: int, sizes: Sequence[int], timeout_s: float)
     threads), SB3 (torch's default) and ours forced to every CPU, each alone and then beside a busy process, the
     equal-settings runs of :func:`equal_settings`; the slowdown is busy / alone of the same repeat."""
     cpus = os.cpu_count() or 1
-
-    def programs(h: int) -> dict[str, list[str]]:
+    out: dict[str, Any] = {"steps": steps, "repeats": repeats, "cpus": cpus, "by_hidden": {}}
+    for h in sizes:
         ours_default, sb3_default = _equal_arguments(h, steps, None)
-        return {
+        programs = {
             "ours (auto threads)": ours_default,
             "sb3 (torch default threads)": sb3_default,
             f"ours ({cpus} threads)": _equal_arguments(h, steps, cpus)[0],
         }
-
-    return _alone_and_beside_a_busy_process(programs, steps, repeats, sizes, timeout_s)
-
-
-def overlap(steps: int, repeats: int, sizes: Sequence[int], timeout_s: float) -> dict[str, Any]:
-    """``train.overlap_updates`` off and on: ours at its defaults in the equal-settings runs, alone and beside a
-    busy process, interleaved; ``overlap_over_plain`` is on / off of the same repeat and mode."""
-
-    def programs(h: int) -> dict[str, list[str]]:
-        ours_default = _equal_arguments(h, steps, None)[0]
-        return {"ours": ours_default, OVERLAP_PROGRAM: [*ours_default, "train.overlap_updates=true"]}
-
-    out = _alone_and_beside_a_busy_process(programs, steps, repeats, sizes, timeout_s)
-    for rows in out["by_hidden"].values():
-        rows["overlap_over_plain"] = {
-            mode: _stats(
-                [b / a for a, b in zip(rows["ours"][f"{mode}_runs_s"], rows[OVERLAP_PROGRAM][f"{mode}_runs_s"])]
-            )
-            for mode in ("alone", "busy")
-        }
-    return out
-
-
-OVERLAP_PROGRAM = "ours, train.overlap_updates=true"
-
-
-def _alone_and_beside_a_busy_process(
-    programs_of: Callable[[int], dict[str, list[str]]],
-    steps: int,
-    repeats: int,
-    sizes: Sequence[int],
-    timeout_s: float,
-) -> dict[str, Any]:
-    """Each program of ``programs_of(h)`` (name -> its equal-settings arguments) per repeat, alone and then beside
-    a busy process, interleaved; wall times and the slowdown busy / alone of the same repeat."""
-    cpus = os.cpu_count() or 1
-    out: dict[str, Any] = {"steps": steps, "repeats": repeats, "cpus": cpus, "by_hidden": {}}
-    for h in sizes:
-        programs = programs_of(h)
         walls: dict[str, dict[str, list[float]]] = {n: {"alone": [], "busy": []} for n in programs}
         for r in range(repeats):
             for name, args in programs.items():
@@ -169,14 +128,12 @@ def _alone_and_beside_a_busy_process(
                     if res["returncode"] != 0:
                         raise RuntimeError(f"{name} failed: " + "\n".join(t for _, t in res["lines"][-20:]))
                     walls[name][mode].append(res["wall_s"])
-                    print(f"  [{h},{h}] {name} {mode} run {r}: {res['wall_s']:.1f} s", flush=True)
+                    print(f"  contention [{h},{h}] {name} {mode} run {r}: {res['wall_s']:.1f} s", flush=True)
         out["by_hidden"][f"[{h},{h}]"] = {
             name: {
                 "alone_wall_s": _stats(w["alone"]),
                 "busy_wall_s": _stats(w["busy"]),
                 "slowdown": _stats([b / a for a, b in zip(w["alone"], w["busy"])]),
-                "alone_runs_s": w["alone"],
-                "busy_runs_s": w["busy"],
             }
             for name, w in walls.items()
         }
@@ -425,13 +382,6 @@ def _contention_lines(c: dict[str, Any]) -> list[str]:
     ]
     for h, rows in c["by_hidden"].items():
         for name, r in rows.items():
-            if name == "overlap_over_plain":
-                lines.append(
-                    f"  {h:<10} overlap on / off: alone {r['alone']['median']:.2f} [{r['alone']['min']:.2f}-"
-                    f"{r['alone']['max']:.2f}], beside it {r['busy']['median']:.2f} [{r['busy']['min']:.2f}-"
-                    f"{r['busy']['max']:.2f}]"
-                )
-                continue
             a, b, x = r["alone_wall_s"], r["busy_wall_s"], r["slowdown"]
             lines.append(
                 f"  {h:<10} {name:<28} {a['median']:.1f} -> {b['median']:.1f} s  {x['median']:.2f}x "
@@ -484,7 +434,6 @@ _SECTION_LINES = {
     "equal": _equal_lines,
     "equal_defaults": _equal_lines,
     "contention": _contention_lines,
-    "overlap": _contention_lines,
     "solve": _solve_lines,
     "scaling": _scaling_lines,
     "memory": _memory_lines,
@@ -582,13 +531,6 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         )
     if "contention" in args.only:
         results["contention"] = contention(
-            2000 if args.quick else args.steps,
-            1 if args.quick else args.repeats,
-            args.sizes[:1] if args.quick else args.sizes,
-            timeout,
-        )
-    if "overlap" in args.only:
-        results["overlap"] = overlap(
             2000 if args.quick else args.steps,
             1 if args.quick else args.repeats,
             args.sizes[:1] if args.quick else args.sizes,
