@@ -46,6 +46,16 @@ def test_the_published_endpoint_curves_draw(tmp_path: Path, capsys: pytest.Captu
     assert "21 runs (21 with a curve) in 6 configurations" in printed and f"wrote {out}" in printed
 
 
+def test_a_curve_that_starts_a_longer_one_of_its_seed_is_drawn_once() -> None:
+    """A shorter budget of the same run (or the run a longer one resumed) is the longer curve's start."""
+    short = RecordedRun("c", 1.2, 9.0, ((5000, 0.1), (10000, 0.5)), 0)
+    longer = RecordedRun("c", 1.1, 8.0, ((5000, 0.1), (10000, 0.5), (15000, 0.9)), 0)
+    other_seed = RecordedRun("c", 1.2, 9.0, ((5000, 0.1), (10000, 0.5)), 1)
+    forked = RecordedRun("c", 1.3, 9.0, ((5000, 0.1), (10000, 0.6), (15000, 0.7)), 0)
+    bare = RecordedRun("c", None, None, (), 0)
+    assert curves.longest_curves([short, longer, other_seed, forked, bare]) == [longer, other_seed, forked]
+
+
 def test_files_without_curves_are_refused_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bare = _bench(tmp_path / "bare.json", [{"command": 'make train TASK=endpoint ARGS="seed=0"'}])
     with pytest.raises(SystemExit) as info:

@@ -6,7 +6,9 @@ the recorded runs of each file (:func:`ddpg_uav.bench.tradeoff.recorded_runs`; e
 ``validation_success``, the (transitions, success) of every validation pass training made, 1000 validation
 starts each) and groups them by their command without ``seed=N`` and ``train.total_steps=N``. Each panel draws
 its runs' curves and the dotted 99% line; a run's last point is where it stopped (the budget, or a validation
-pass at 100%). Runs recorded without a curve are counted in the panel's title, not drawn.
+pass at 100%). Runs recorded without a curve are counted in the panel's title, not drawn, and so are runs whose
+curve is the start of another's of the same seed (a shorter budget of the same run, or the run a longer one
+resumed): the longer curve holds it.
 """
 
 from __future__ import annotations
@@ -21,6 +23,20 @@ from ddpg_uav.bench.tradeoff import RecordedRun, read_runs
 TARGET_SUCCESS = 0.99
 
 
+def longest_curves(runs: Sequence[RecordedRun]) -> list[RecordedRun]:
+    """The runs with a curve, less those whose curve is a proper prefix of another's of the same seed."""
+    with_curve = [r for r in runs if r.validation]
+
+    def covered(run: RecordedRun) -> bool:
+        n = len(run.validation)
+        return any(
+            o.seed == run.seed and len(o.validation) > n and tuple(o.validation[:n]) == tuple(run.validation)
+            for o in with_curve
+        )
+
+    return [r for r in with_curve if not covered(r)]
+
+
 def draw(runs: Sequence[RecordedRun], title: str, out: Path) -> None:
     from matplotlib import pyplot as plt
 
@@ -33,7 +49,7 @@ def draw(runs: Sequence[RecordedRun], title: str, out: Path) -> None:
         ax.set_visible(False)
     for ax, config in zip(axes.flat, configs):
         mine = [r for r in runs if r.config == config]
-        drawn = sorted((r for r in mine if r.validation), key=lambda r: (r.seed is None, r.seed or 0))
+        drawn = sorted(longest_curves(mine), key=lambda r: (r.seed is None, r.seed or 0))
         for run in drawn:
             steps, success = zip(*run.validation)
             color = None if run.seed is None else colors(run.seed % 10)
@@ -42,8 +58,10 @@ def draw(runs: Sequence[RecordedRun], title: str, out: Path) -> None:
             ax.lines[-1].set_label(label)
         ax.legend(fontsize=6, loc="lower right")
         ax.axhline(100 * TARGET_SUCCESS, color="k", ls=":", lw=0.8)
-        undrawn = len(mine) - len(drawn)
-        count = f"{len(drawn)} run{'s' * (len(drawn) != 1)}" + (f", {undrawn} without a curve" if undrawn else "")
+        without = sum(not r.validation for r in mine)
+        inside = len(mine) - without - len(drawn)
+        count = f"{len(drawn)} run{'s' * (len(drawn) != 1)}" + (f", {without} without a curve" if without else "")
+        count += f", {inside} as their starts" if inside else ""
         ax.set_title(f"{config.replace('task.', '').replace('agent.', '')} ({count})", fontsize=8)
         ax.set_ylim(0, 101)
         ax.grid(True, alpha=0.3)
