@@ -61,7 +61,13 @@ BUDGET = {
     ("attitude", "best"): ["train.total_steps=30000"],
     # experiment=best replaces conf/tuned/, so the endpoint task's own two choices (conf/tuned/endpoint.yaml) are
     # named again here: the runs docs/endpoint.md reports.
-    ("endpoint", "best"): ["agent.gamma=0.998", "train.stop_at_success=1.0"],
+    ("endpoint", "best"): [
+        "agent.gamma=0.998",
+        "agent.hidden_sizes=[128,128]",
+        "agent.actor_lr=3e-4",
+        "train.total_steps=400000",
+        "train.stop_at_success=1.0",
+    ],
     ("position", "paper"): [],
     ("attitude", "paper"): [],
     ("endpoint", "paper"): [],

@@ -215,13 +215,18 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
 
     best = user("task=position", "experiment=best")
     assert best.agent.gamma == 0.99
-    # the position and endpoint tasks' one change to the preset: a longer discount (the shaping discount follows)
-    for task, gamma in (("position", 0.999), ("endpoint", 0.998)):
-        tuned = user(f"task={task}")
-        assert dataclasses.replace(tuned.agent, gamma=best.agent.gamma) == best.agent
-        assert (tuned.agent.gamma, tuned.task.shaping_gamma) == (gamma, gamma)
-        assert tuned.train.stop_at_success == 1.0
-        assert tuned.train.total_steps == best.train.total_steps == 200_000
+    # the position task's one change to the preset: a longer discount (the shaping discount follows)
+    position = user("task=position")
+    assert dataclasses.replace(position.agent, gamma=best.agent.gamma) == best.agent
+    assert (position.agent.gamma, position.task.shaping_gamma) == (0.999, 0.999)
+    assert position.train.stop_at_success == 1.0
+    assert position.train.total_steps == best.train.total_steps == 200_000
+    # the endpoint task's: that discount's like, wider nets, a lower actor learning rate and a longer budget
+    endpoint = user("task=endpoint")
+    assert dataclasses.replace(endpoint.agent, gamma=0.99, hidden_sizes=[64, 64], actor_lr=1e-3) == best.agent
+    assert (endpoint.agent.gamma, endpoint.task.shaping_gamma) == (0.998, 0.998)
+    assert (endpoint.agent.hidden_sizes, endpoint.agent.actor_lr) == ([128, 128], 3e-4)
+    assert (endpoint.train.stop_at_success, endpoint.train.total_steps) == (1.0, 400_000)
     attitude = user("task=attitude")
     assert attitude.agent == best.agent and attitude.train.total_steps == 30_000
     assert attitude.train.mirror_transitions and attitude.train.stop_at_success == 1.0

@@ -43,7 +43,7 @@ def test_the_published_endpoint_curves_draw(tmp_path: Path, capsys: pytest.Captu
     curves.main([str(published), "--out", str(out), "--title", "Endpoint task"])
     assert out.stat().st_size > 20_000
     printed = capsys.readouterr().out
-    assert "21 runs (21 with a curve) in 6 configurations" in printed and f"wrote {out}" in printed
+    assert "29 runs (29 with a curve) in 6 configurations" in printed and f"wrote {out}" in printed
 
 
 def test_a_curve_that_starts_a_longer_one_of_its_seed_is_drawn_once() -> None:

@@ -1,13 +1,23 @@
 # @package _global_
 # `make train TASK=endpoint` with nothing else: experiment=best (the position task's tuned settings, every choice
 # explained in conf/experiment/best.yaml), stopped once a validation pass scores 100% (1000 validation starts), and
-# agent.gamma 0.998 (the shaping discount follows): an 80 s flight is 800 decisions, and the success bonus of a
-# long flight fades as gamma^T. Measured (docs/endpoint.md, with the heading_fade potential then the default):
-# best.pt 96.0 / 92.3 / 87.7% of the test starts on seeds 0 / 1 / 2, against 79.4% (seed 0) at 0.99, 84.2% at
-# 0.995 and 62.5% at 0.999. The shaping potential is the env's default, task.potential=approach_path.
+# four changes for this task (docs/endpoint.md, "Results", every run in bench/amd-epyc-avx2/endpoint_potential.json):
+# - agent.gamma 0.998 (the shaping discount follows): an 80 s flight is 800 decisions, and the success bonus of a
+#   long flight fades as gamma^T. With the heading_fade potential then the default: best.pt 96.0 / 92.3 / 87.7% of
+#   the test starts on seeds 0 / 1 / 2, against 79.4% (seed 0) at 0.99, 84.2% at 0.995 and 62.5% at 0.999.
+# - agent.hidden_sizes [128, 128] and agent.actor_lr 3e-4, train.total_steps 400000: on the five seeds, best.pt
+#   99.7 / 100 / 99.8 / 100 / 100% at 1.19x the optimum on average, every seed better on both counts than the
+#   [64, 64], actor lr 1e-3, 200k settings before (90.4 / 99.2 / 98.4 / 99.7 / 84.6% at 1.37x); each update costs
+#   about twice as much. Width alone lost a seed entirely, the lower actor rate alone helped two seeds of five.
+#   400k is the budget at which every seed's validation reached 100% (and stopped the run: 120k-335k); at 300k
+#   two seeds had not (and their best.pt held 98.6 / 99.8%), at 200k four.
+# The shaping potential is the env's default, task.potential=approach_path.
 defaults:
   - /experiment/best
 agent:
   gamma: 0.998
+  hidden_sizes: [128, 128]
+  actor_lr: 3.0e-4
 train:
   stop_at_success: 1.0
+  total_steps: 400000
