@@ -59,7 +59,7 @@ COMMAND_KEYS = ("command_rate_mean", "command_sign_flip_fraction_mean")
 BUDGET = {
     ("position", "best"): [],
     ("attitude", "best"): ["train.total_steps=30000"],
-    # experiment=best replaces conf/tuned/, so the endpoint task's own two choices (conf/tuned/endpoint.yaml) are
+    # experiment=best replaces conf/tuned/, so the endpoint task's own choices (conf/tuned/endpoint.yaml) are
     # named again here: the runs docs/endpoint.md reports.
     ("endpoint", "best"): [
         "agent.gamma=0.998",
