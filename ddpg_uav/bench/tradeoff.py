@@ -134,7 +134,7 @@ def draw(runs: Sequence[RecordedRun], pursuit: tuple[float, float], out: Path) -
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     fig.subplots_adjust(left=0.06, right=0.53, bottom=0.09, top=0.94)
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=110, bbox_inches="tight")  # the legend grows with the configurations: never cut it
     plt.close(fig)
 
 
