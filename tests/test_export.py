@@ -103,13 +103,13 @@ def test_the_exported_policy_flies_the_same_200_episodes_to_the_same_end(exporte
     np.testing.assert_array_equal(flown.success, original.success)
     # float32 rounding (raw inputs back to the env's normalised ones, ORT's kernels) moves a chattering
     # command by ~1e-6 g: an arrival may come one 0.1 s decision earlier or later, never more. The endpoint
-    # policy chatters (its N_a moves 16 g a second) for up to 800 decisions, some around the ring: there a
-    # flight can fork at such a decision and end the same way seconds later (on these starts 82% within one
-    # decision, 62% to the decision; every flight's success the same)
+    # policy chatters (its N_a moves 9 g a second) for up to 800 decisions, some around the ring: there a
+    # flight can fork at such a decision and end the same way seconds later (on these starts 85% within one
+    # decision, 72% to the decision; every flight's success the same)
     near = np.abs(flown.steps - original.steps) <= 1
     endpoint = exported["name"] == "endpoint"
-    assert near.mean() >= 0.75 if endpoint else near.all()
-    assert (flown.steps == original.steps).mean() >= (0.55 if endpoint else 0.95)
+    assert near.mean() >= 0.8 if endpoint else near.all()
+    assert (flown.steps == original.steps).mean() >= (0.7 if endpoint else 0.95)
     assert original.success.mean() > 0.9  # the shipped policies fly; an all-fail match would prove little
 
 
