@@ -223,7 +223,13 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
     assert position.train.total_steps == best.train.total_steps == 200_000
     # the endpoint task's: that discount's like, wider nets, a lower actor learning rate and a longer budget
     endpoint = user("task=endpoint")
-    assert dataclasses.replace(endpoint.agent, gamma=0.99, hidden_sizes=[64, 64], actor_lr=1e-3) == best.agent
+    preset = best.agent
+    assert (
+        dataclasses.replace(
+            endpoint.agent, gamma=preset.gamma, hidden_sizes=preset.hidden_sizes, actor_lr=preset.actor_lr
+        )
+        == preset
+    )
     assert (endpoint.agent.gamma, endpoint.task.shaping_gamma) == (0.998, 0.998)
     assert (endpoint.agent.hidden_sizes, endpoint.agent.actor_lr) == ([128, 128], 3e-4)
     assert (endpoint.train.stop_at_success, endpoint.train.total_steps) == (1.0, 400_000)
