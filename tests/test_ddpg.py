@@ -22,6 +22,7 @@ from ddpg_uav.agent.ddpg import (
     actor_loss,
     critic_loss,
     resolve_device,
+    smoothed_target_action,
     soft_update_,
     td_target,
 )
@@ -504,3 +505,60 @@ def test_smoothing_changes_only_the_actor_step_and_resumes_exactly() -> None:
     copy_.update(second)
     for a, b in zip(smooth.actor.parameters(), copy_.actor.parameters()):
         assert torch.equal(a, b)
+
+
+def test_smoothed_target_action_is_td3_eq14_by_hand() -> None:
+    action = torch.tensor([[0.0], [0.9], [-0.95], [0.2]])
+    gen = torch.Generator().manual_seed(3)
+    eps = torch.randn(action.shape, generator=torch.Generator().manual_seed(3))
+    expected = [min(1.0, max(-1.0, float(a) + min(0.5, max(-0.5, 0.4 * float(e))))) for a, e in zip(action, eps)]
+    got = smoothed_target_action(action, 0.4, 0.5, gen)
+    torch.testing.assert_close(got.flatten(), torch.tensor(expected))
+    assert float(got.abs().max()) <= 1.0
+    assert torch.equal(action, torch.tensor([[0.0], [0.9], [-0.95], [0.2]]))  # the target actor's output untouched
+    # a large sigma: every perturbation is clipped at c
+    wide = smoothed_target_action(torch.zeros(1000, 1), 1e6, 0.3, torch.Generator().manual_seed(0))
+    assert torch.equal(wide.abs(), torch.full((1000, 1), 0.3)) and 0 < int((wide > 0).sum()) < 1000
+
+
+@pytest.mark.parametrize("gradients", ["autograd", "manual"])
+def test_target_noise_changes_only_the_td_target_and_resumes_exactly(gradients: str) -> None:
+    plain_cfg = AgentConfig(hidden_sizes=[8, 8], gradients=gradients)
+    cfg = AgentConfig(hidden_sizes=[8, 8], gradients=gradients, target_noise=0.2)
+    plain, noisy = DDPG(3, 1, plain_cfg, CPU, seed=0), DDPG(3, 1, cfg, CPU, seed=0)
+    for a, b in zip(plain.actor.parameters(), noisy.actor.parameters()):  # the same networks to start with
+        assert torch.equal(a, b)
+    batch = _batch(torch.Generator().manual_seed(0))
+    # the critic's first step by hand: eq. (18) towards Q'(s', clip(mu'(s') + clip(eps), -1, 1)), eps from the
+    # agent's own generator (seeded from the network seed + 2)
+    gen = torch.Generator().manual_seed(torch.Generator().manual_seed(0).initial_seed() + 2)
+    with torch.no_grad():
+        a_next = smoothed_target_action(noisy.actor_target(batch.next_observations), 0.2, 0.5, gen)
+        y = td_target(
+            batch.rewards, batch.terminations, batch.next_observations, lambda s: a_next, noisy.critic_target, 0.99
+        )
+    q = noisy.critic(batch.observations, batch.actions)
+    expected_loss = critic_loss(q, y)
+    plain_metrics, noisy_metrics = plain.update(batch), noisy.update(batch)
+    torch.testing.assert_close(noisy_metrics.critic_loss, expected_loss.detach())
+    assert not torch.equal(plain_metrics.critic_loss, noisy_metrics.critic_loss)
+    assert any(not torch.equal(a, b) for a, b in zip(plain.critic.parameters(), noisy.critic.parameters()))
+    # a copy restored from state_dict (networks, optimizers and the noise generator) continues identically
+    copy_ = DDPG(3, 1, cfg, CPU, seed=1)
+    copy_.load_state_dict(copy.deepcopy(noisy.state_dict()))
+    second = _batch(torch.Generator().manual_seed(1))
+    noisy.update(second)
+    copy_.update(second)
+    for a, b in zip(noisy.critic.parameters(), copy_.critic.parameters()):
+        assert torch.equal(a, b)
+    with pytest.raises(ValueError, match="no target_noise_generator state"):
+        DDPG(3, 1, cfg, CPU, seed=0).load_state_dict(plain.state_dict())
+
+
+def test_target_noise_off_draws_nothing_and_validates() -> None:
+    assert AgentConfig().target_noise == 0.0 and AgentConfig().target_noise_clip == 0.5
+    assert "target_noise_generator" not in DDPG(3, 1, AgentConfig(hidden_sizes=[8]), CPU, seed=0).state_dict()
+    with pytest.raises(ValueError, match="agent.target_noise must be >= 0, got -0.1"):
+        AgentConfig(target_noise=-0.1)
+    with pytest.raises(ValueError, match="agent.target_noise_clip must be > 0, got 0"):
+        AgentConfig(target_noise_clip=0)

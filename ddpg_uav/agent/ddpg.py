@@ -137,6 +137,10 @@ class AgentConfig:
                                    them by hand, the same to float32 rounding.
       precision        float32     the update's matrix products (``Precision``): float32, or bfloat16 under
                                    autocast with float32 weights, optimizer state, targets and losses.
+      target_noise     0.0         TD3's target policy smoothing (Fujimoto et al. 2018): eq. (18)'s mu'(s')
+                                   gains clip(N(0, target_noise^2), +-target_noise_clip), the sum clipped to
+                                   [-1, 1]; 0 = off (DDPG). Fujimoto et al. use 0.2.
+      target_noise_clip 0.5        the clip c of that noise (Fujimoto et al.: 0.5).
     """
 
     hidden_sizes: list[int] = field(default_factory=_default_hidden_sizes)
@@ -162,6 +166,8 @@ class AgentConfig:
     smooth_spatial: float = 0.0
     smooth_sigma: float = 0.05
     precision: Precision = Precision.FLOAT32
+    target_noise: float = 0.0
+    target_noise_clip: float = 0.5
 
     def __post_init__(self) -> None:
         self.validate()
@@ -244,6 +250,8 @@ def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str
         ("smooth_temporal", lambda v: _finite(v) and v >= 0, ">= 0"),
         ("smooth_spatial", lambda v: _finite(v) and v >= 0, ">= 0"),
         ("smooth_sigma", lambda v: _finite(v) and v > 0, "> 0"),
+        ("target_noise", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("target_noise_clip", lambda v: _finite(v) and v > 0, "> 0"),
     ]
 
 
@@ -294,6 +302,20 @@ def td_target(
     next_q = critic_target(next_observations, actor_target(next_observations)).float()  # a no-op in float32
     # r + gamma * (1 - d) * Q' as two fused ops (rsub, addcmul) instead of four.
     return torch.addcmul(rewards, 1.0 - terminations, next_q, value=gamma)
+
+
+def smoothed_target_action(
+    action: torch.Tensor, sigma: float, noise_clip: float, generator: torch.Generator
+) -> torch.Tensor:
+    """TD3's target policy smoothing (Fujimoto et al. 2018, eq. 14), for eq. (18)'s mu'(s'):
+
+        a' = clip(mu'(s') + clip(eps, -c, c), -1, 1),   eps ~ N(0, sigma^2)
+
+    the actor's tanh range being [-1, 1]. It fits Q' to a neighbourhood of the target action rather than one
+    point, so a critic cannot reward a needle in the action (Fujimoto et al., section 5.3).
+    """
+    eps = torch.randn(action.shape, generator=generator, device=action.device, dtype=action.dtype)
+    return action.add(eps.mul_(sigma).clamp_(-noise_clip, noise_clip)).clamp_(-1.0, 1.0)
 
 
 def critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -448,6 +470,9 @@ class DDPG:
         self._smooth_gen: Optional[torch.Generator] = None
         if config.smooth_spatial > 0:
             self._smooth_gen = torch.Generator(device=self.device).manual_seed(gen.initial_seed() + 1)
+        self._target_noise_gen: Optional[torch.Generator] = None
+        if config.target_noise > 0:
+            self._target_noise_gen = torch.Generator(device=self.device).manual_seed(gen.initial_seed() + 2)
         # act() takes the hand-written forward wherever it covers the actor (whatever agent.gradients says):
         # the same addmm / activation kernels as Actor.forward, bit for bit, without the module calls.
         self._manual_forward = manual_grad.unsupported_reason(config.activation, config.batch_norm) is None
@@ -515,7 +540,7 @@ class DDPG:
 
         # Critic, eq. (18). Gradients come from autograd.grad and go straight into the optimizer's Adam
         # kernel (_AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
-        y = td_target(rewards, terms, next_obs, self.actor_target, self.critic_target, self.gamma)
+        y = td_target(rewards, terms, next_obs, self._autograd_target_action, self.critic_target, self.gamma)
         q = self.critic(obs, actions).float()  # a no-op in float32
         c_loss = critic_loss(q, y)
         c_grads = torch.autograd.grad(c_loss, self._critic_params)
@@ -551,8 +576,18 @@ class DDPG:
                 torch._foreach_copy_(self._copy_dst, self._copy_src)
         return UpdateMetrics(c_loss.detach(), a_loss.detach(), q.detach().mean())
 
+    def _smoothed(self, action: torch.Tensor) -> torch.Tensor:
+        if self._target_noise_gen is None:
+            return action
+        return smoothed_target_action(
+            action, self.config.target_noise, self.config.target_noise_clip, self._target_noise_gen
+        )
+
+    def _autograd_target_action(self, obs: torch.Tensor) -> torch.Tensor:
+        return self._smoothed(self.actor_target(obs))
+
     def _target_action(self, obs: torch.Tensor) -> torch.Tensor:
-        return manual_grad.actor_forward(self.actor_target, obs).action
+        return self._smoothed(manual_grad.actor_forward(self.actor_target, obs).action)
 
     def _target_q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         return manual_grad.critic_forward(self.critic_target, obs, action).q
@@ -616,6 +651,11 @@ class DDPG:
             "actor_optimizer": self.actor_optimizer.state_dict(),
             "critic_optimizer": self.critic_optimizer.state_dict(),
             **({"smooth_generator": self._smooth_gen.get_state()} if self._smooth_gen is not None else {}),
+            **(
+                {"target_noise_generator": self._target_noise_gen.get_state()}
+                if self._target_noise_gen is not None
+                else {}
+            ),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -636,6 +676,10 @@ class DDPG:
             if "smooth_generator" not in state:
                 raise ValueError("checkpoint has no smooth_generator state, but agent.smooth_spatial > 0")
             self._smooth_gen.set_state(state["smooth_generator"])
+        if self._target_noise_gen is not None:
+            if "target_noise_generator" not in state:
+                raise ValueError("checkpoint has no target_noise_generator state, but agent.target_noise > 0")
+            self._target_noise_gen.set_state(state["target_noise_generator"])
         # Optimizer.load_state_dict replaces the state tensors: re-cache them.
         self._actor_step = _AdamStep(self.actor_optimizer)
         self._critic_step = _AdamStep(self.critic_optimizer)
