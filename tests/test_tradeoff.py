@@ -71,7 +71,7 @@ def test_recorded_runs_reads_both_layouts_and_keeps_runs_that_did_not_learn(tmp_
 
 
 def test_every_published_bench_file_of_the_figure_is_readable() -> None:
-    for name in ("time_to_policy", "action_rate_cost", "step_turn_obs", "caps_temporal"):
+    for name in ("time_to_policy", "action_rate_cost", "step_turn_obs", "caps_temporal", "target_noise"):
         runs = recorded_runs(REPO / "bench" / "amd-epyc-avx2" / f"{name}.json")
         assert runs and all(r.config for r in runs)
         assert all(r.time_ratio is None or 0.99 < r.time_ratio < 1.5 for r in runs), name
