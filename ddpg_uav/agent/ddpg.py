@@ -650,13 +650,16 @@ class DDPG:
             "critic_target": self.critic_target.state_dict(),
             "actor_optimizer": self.actor_optimizer.state_dict(),
             "critic_optimizer": self.critic_optimizer.state_dict(),
-            **({"smooth_generator": self._smooth_gen.get_state()} if self._smooth_gen is not None else {}),
-            **(
-                {"target_noise_generator": self._target_noise_gen.get_state()}
-                if self._target_noise_gen is not None
-                else {}
-            ),
+            **{key: generator.get_state() for key, generator, _ in self._option_generators()},
         }
+
+    def _option_generators(self) -> list[tuple[str, torch.Generator, str]]:
+        """The generators that only an option draws from, as (state_dict key, generator, the option), those in use."""
+        named = [
+            ("smooth_generator", self._smooth_gen, "agent.smooth_spatial > 0"),
+            ("target_noise_generator", self._target_noise_gen, "agent.target_noise > 0"),
+        ]
+        return [(key, generator, option) for key, generator, option in named if generator is not None]
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore a ``state_dict()`` into networks built with the same dims and config (copies in place)."""
@@ -672,14 +675,10 @@ class DDPG:
         self.critic_target.load_state_dict(state["critic_target"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
-        if self._smooth_gen is not None:
-            if "smooth_generator" not in state:
-                raise ValueError("checkpoint has no smooth_generator state, but agent.smooth_spatial > 0")
-            self._smooth_gen.set_state(state["smooth_generator"])
-        if self._target_noise_gen is not None:
-            if "target_noise_generator" not in state:
-                raise ValueError("checkpoint has no target_noise_generator state, but agent.target_noise > 0")
-            self._target_noise_gen.set_state(state["target_noise_generator"])
+        for key, generator, option in self._option_generators():
+            if key not in state:
+                raise ValueError(f"checkpoint has no {key} state, but {option}")
+            generator.set_state(state[key])
         # Optimizer.load_state_dict replaces the state tensors: re-cache them.
         self._actor_step = _AdamStep(self.actor_optimizer)
         self._critic_step = _AdamStep(self.critic_optimizer)
