@@ -13,7 +13,9 @@ Both graphs take raw relative quantities and return the command in the env's uni
 for ``task=gym`` the env's own observation -> its action. The normalisation (D_T / d_max, angle / pi,
 abs(N_a) / na_max, then the observation scaler) and the action scaling (tanh output u in [-1, 1] to
 low + (u + 1)(high - low) / 2) are inside the graph; the batch size is dynamic; the weights are float32
-whatever precision trained them.
+whatever precision trained them. A policy trained with ``task.step_turn_obs`` takes the same raw inputs: the
+graph computes the entries that option appends, clip(angle / (w dt), -1, 1), from them as the env does; with
+``task.last_command_obs=false`` the last command's input is left out, as the env leaves it out.
 
 Which policy: ``export.run`` (a run dir, its best.pt, else latest.pt, or a checkpoint file); without it the
 newest run of the task under ``export.outputs_root``, else the policy shipped with the package, as for
@@ -43,6 +45,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import ConfigError, ExportConfig, register_configs, task_name
+from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
 from ddpg_uav.evaluate import checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.policy import Policy, load_policy
@@ -64,17 +67,21 @@ class InputField:
 
 
 def input_fields(task: Task, obs_dim: int) -> list[InputField]:
-    """The inputs of ``task``'s policy in order, with their units and the divisor the env normalises them by
+    """The raw inputs of ``task``'s policy in order, with their units and the divisor the env normalises them by
     (the position observation D_T / d_max, delta_psi_T / pi, abs(N_a) / na_max; the attitude one
     delta_psi_c / pi; the endpoint one D_T / d_max, delta_psi_T / pi, delta_psi_c / pi, abs(N_a) / na_max; with
-    ``signed_action_obs`` the signed N_a / na_max last; a generic env's observation as it is). A policy trained on
-    another layout (``step_turn_obs``, ``last_command_obs=false``) is refused with a ConfigError."""
+    ``signed_action_obs`` the signed N_a / na_max last; with ``last_command_obs=false`` no last command; a
+    generic env's observation as it is). The entries ``step_turn_obs`` appends are no inputs: the graph derives
+    them (:func:`turn_step_inputs`)."""
+    fields = _eq_6_fields(task, obs_dim)
     p = task.params
-    if p is not None and (getattr(p, "step_turn_obs", False) or not getattr(p, "last_command_obs", True)):
-        raise ConfigError(
-            "export: this policy was trained on another observation than eq. (6)'s (task.step_turn_obs=true or "
-            "task.last_command_obs=false); the export maps eq. (6)'s raw inputs only"
-        )
+    if p is not None and not getattr(p, "last_command_obs", True):
+        return fields[:-1]  # the last command is eq. (6)'s last entry in every UAV task that can drop it
+    return fields
+
+
+def _eq_6_fields(task: Task, obs_dim: int) -> list[InputField]:
+    p = task.params
     if isinstance(p, PositionParams):
         last_command = (
             InputField("overload", "N_a, the command just applied (> 0: right turn)", "g", float(p.na_max))
@@ -102,10 +109,28 @@ def input_fields(task: Task, obs_dim: int) -> list[InputField]:
     return [InputField(f"obs_{i}", f"observation[{i}]", "as the env gives it", 1.0) for i in range(obs_dim)]
 
 
+@dataclass(frozen=True)
+class TurnStepInputs:
+    """The observation entries ``task.step_turn_obs`` appends, derived from the normalised inputs as the env
+    derives them: clip(x[i] * scale, -1, 1) for each i in ``indices`` (an angle / pi), scale = pi / (w dt)."""
+
+    indices: tuple[int, ...]
+    scale: float
+
+
+def turn_step_inputs(task: Task) -> Optional[TurnStepInputs]:
+    """What ``task``'s observation appends under ``step_turn_obs``; None where it appends nothing."""
+    p = task.params
+    if p is None or not getattr(p, "step_turn_obs", False):
+        return None
+    return TurnStepInputs(tuple(VECTOR_ENVS[task.name].angle_obs_indices), math.pi / p.step_turn)
+
+
 class ExportedPolicy(torch.nn.Module):
     """Raw inputs -> command in one graph: divide by each field's divisor, apply the observation scaler, run
     the actor (eval mode), map its [-1, 1] output to the env's action bounds, and multiply by ``output_gain``
-    (the UAV envs take a in [-1, 1] and fly N_a = a na_max: gain na_max gives N_a in g), clipped to the bounds."""
+    (the UAV envs take a in [-1, 1] and fly N_a = a na_max: gain na_max gives N_a in g), clipped to the bounds.
+    With ``turn_steps`` the normalised inputs gain the entries ``step_turn_obs`` appends before the scaler."""
 
     inv_divisor: torch.Tensor
     offset: torch.Tensor
@@ -115,8 +140,16 @@ class ExportedPolicy(torch.nn.Module):
     gain: torch.Tensor
     out_low: torch.Tensor
     out_high: torch.Tensor
+    turn_index: torch.Tensor
+    turn_scale: torch.Tensor
 
-    def __init__(self, policy: Policy, divisors: Sequence[float], output_gain: float = 1.0) -> None:
+    def __init__(
+        self,
+        policy: Policy,
+        divisors: Sequence[float],
+        output_gain: float = 1.0,
+        turn_steps: Optional[TurnStepInputs] = None,
+    ) -> None:
         super().__init__()
         self.actor = copy.deepcopy(policy.actor).float().cpu().eval()
         scaler = policy.observation_scaler
@@ -130,9 +163,17 @@ class ExportedPolicy(torch.nn.Module):
         self.register_buffer("gain", torch.tensor(output_gain, dtype=torch.float32))
         self.register_buffer("out_low", low * output_gain)
         self.register_buffer("out_high", high * output_gain)
+        self.turn_steps = turn_steps
+        if turn_steps is not None:
+            self.register_buffer("turn_index", torch.tensor(turn_steps.indices, dtype=torch.long))
+            self.register_buffer("turn_scale", torch.tensor(turn_steps.scale, dtype=torch.float32))
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        normalized = (observation * self.inv_divisor - self.offset) * self.scale
+        obs = observation * self.inv_divisor
+        if self.turn_steps is not None:  # the env's float32 products, so the actor sees its very observation
+            steps = torch.clamp(torch.index_select(obs, 1, self.turn_index) * self.turn_scale, -1.0, 1.0)
+            obs = torch.cat([obs, steps], dim=1)
+        normalized = (obs - self.offset) * self.scale
         command = (self.low + (self.actor(normalized) + 1.0) * self.half_range) * self.gain
         # float32 rounding can land one ulp outside the bounds; a flight computer gets them exactly
         return torch.minimum(torch.maximum(command, self.out_low), self.out_high)
@@ -143,16 +184,24 @@ def output_gain(task: Task) -> float:
     return float(task.params.na_max) if task.params is not None else 1.0
 
 
-def normalized_inputs(raw: np.ndarray, fields: Sequence[InputField]) -> np.ndarray:
-    """The env observation the graph computes from raw inputs, with the graph's own float32 operation."""
+def normalized_inputs(
+    raw: np.ndarray, fields: Sequence[InputField], turn_steps: Optional[TurnStepInputs] = None
+) -> np.ndarray:
+    """The env observation the graph computes from raw inputs, with the graph's own float32 operations."""
     inv = np.array([1.0 / f.divisor for f in fields], dtype=np.float32)
-    return np.asarray(raw, dtype=np.float32) * inv
+    obs = np.asarray(raw, dtype=np.float32) * inv
+    if turn_steps is None:
+        return obs
+    steps = np.clip(obs[:, list(turn_steps.indices)] * np.float32(turn_steps.scale), -1.0, 1.0)
+    return np.concatenate([obs, steps], axis=1)
 
 
 def raw_inputs(normalized_obs: np.ndarray, fields: Sequence[InputField]) -> np.ndarray:
-    """The exported graph's input (float32) for env observations: each component times its divisor."""
+    """The exported graph's input (float32) for env observations: each input's component times its divisor
+    (the entries ``step_turn_obs`` appends, after the inputs' columns, are the graph's to derive)."""
     divisors = np.array([f.divisor for f in fields], dtype=np.float64)
-    return (np.asarray(normalized_obs, dtype=np.float64) * divisors).astype(np.float32)
+    columns = np.asarray(normalized_obs, dtype=np.float64)[:, : len(fields)]
+    return (columns * divisors).astype(np.float32)
 
 
 def file_sha256(path: Path) -> str:
@@ -167,6 +216,20 @@ def policy_spec(task: Task, policy: Policy, fields: Sequence[InputField], checkp
     """The content of policy.json."""
     uav = task.is_uav
     output = "overload" if uav else "action"
+    turn_steps = turn_step_inputs(task)
+    derived = (
+        []
+        if turn_steps is None
+        else [
+            {
+                "from_index": i,
+                "formula": "clip((observation[i] / divisor[i]) * scale, -1, 1): the angle in units of one "
+                "decision's full-rate turn w dt (task.step_turn_obs), appended after the inputs",
+                "scale": turn_steps.scale,
+            }
+            for i in turn_steps.indices
+        ]
+    )
     return {
         "format": "ddpg-uav exported policy, version 1",
         "task": task.name,
@@ -177,7 +240,8 @@ def policy_spec(task: Task, policy: Policy, fields: Sequence[InputField], checkp
             "shape": ["batch", len(fields)],
             "dtype": "float32",
             "fields": [{"index": i, **asdict(f)} for i, f in enumerate(fields)],
-            "normalisation": "x = (observation / divisor - offset) * scale, inside the graph",
+            "derived": derived,
+            "normalisation": "x = (concat(observation / divisor, derived) - offset) * scale, inside the graph",
             "offset": policy.observation_scaler.offset.tolist(),
             "scale": policy.observation_scaler.scale.tolist(),
         },
@@ -219,7 +283,14 @@ def export_files(policy: Policy, task: Task, checkpoint: Path, out_dir: Path) ->
     except ImportError:
         raise ConfigError(EXTRA_MISSING) from None
     fields = input_fields(task, policy.obs_dim)
-    module = ExportedPolicy(policy, [f.divisor for f in fields], output_gain(task)).eval()
+    turn_steps = turn_step_inputs(task)
+    width = len(fields) + (len(turn_steps.indices) if turn_steps is not None else 0)
+    if width != policy.obs_dim:
+        raise ConfigError(
+            f"export: the policy takes {policy.obs_dim} observation entries, but task {task.name}'s params "
+            f"give {width}: the checkpoint's task does not match its networks"
+        )
+    module = ExportedPolicy(policy, [f.divisor for f in fields], output_gain(task), turn_steps).eval()
     example = torch.zeros(2, len(fields), dtype=torch.float32)
     dynamic = ({0: torch.export.Dim("batch", min=1)},)
     out_dir.mkdir(parents=True, exist_ok=True)

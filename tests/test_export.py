@@ -15,7 +15,13 @@ import torch
 
 from ddpg_uav.agent.networks import Actor
 from ddpg_uav.checkpoint import load_checkpoint
-from ddpg_uav.config import ConfigError, ExportConfig, task_config_from_plain
+from ddpg_uav.config import (
+    ConfigError,
+    EndpointTaskConfig,
+    ExportConfig,
+    PositionTaskConfig,
+    task_config_from_plain,
+)
 from ddpg_uav.evaluation import run_episodes
 from ddpg_uav.export import (
     ExportedPolicy,
@@ -26,6 +32,7 @@ from ddpg_uav.export import (
     normalized_inputs,
     output_gain,
     raw_inputs,
+    turn_step_inputs,
 )
 from ddpg_uav.policy import ObservationScaler, Policy, load_policy, resolve_checkpoint
 from ddpg_uav.tasks import Task
@@ -62,7 +69,7 @@ def _onnx(exported: dict, raw: np.ndarray) -> np.ndarray:
 
 def _box_samples(task: Task, n: int, seed: int) -> np.ndarray:
     """Raw inputs (metres, radians, g) spread over the whole observation box."""
-    space = gym.make(task.env_id).observation_space
+    space = gym.make(task.env_id, params=task.params).observation_space
     obs = np.random.default_rng(seed).uniform(space.low, space.high, (n, space.shape[0]))
     return raw_inputs(obs, input_fields(task, space.shape[0]))
 
@@ -164,7 +171,6 @@ def test_a_policy_of_another_task_than_asked_is_refused(tmp_path: Path) -> None:
 
 
 def test_endpoint_inputs_are_its_four_observation_components() -> None:
-    from ddpg_uav.config import EndpointTaskConfig
     from ddpg_uav.envs import EndpointVectorEnv
 
     task = Task.from_config(EndpointTaskConfig())
@@ -181,15 +187,68 @@ def test_endpoint_inputs_are_its_four_observation_components() -> None:
     np.testing.assert_allclose(normalized_inputs(raw, fields), obs, atol=1e-6)
 
 
-def test_a_policy_on_another_observation_than_eq_6s_is_refused_and_a_signed_command_is_named() -> None:
-    from ddpg_uav.config import EndpointTaskConfig, PositionTaskConfig
-
-    for config in (
-        PositionTaskConfig(step_turn_obs=True),
-        EndpointTaskConfig(last_command_obs=False, w_overload=0.0),
-    ):
-        with pytest.raises(ConfigError, match=r"^export: this policy was trained on another observation"):
-            input_fields(Task.from_config(config), 4)
+def test_a_signed_last_command_is_named_and_a_dropped_one_is_no_input() -> None:
     signed = input_fields(Task.from_config(PositionTaskConfig(signed_action_obs=True)), 3)
     assert signed[-1].name == "overload" and signed[-1].divisor == 4.0
     assert input_fields(Task.from_config(PositionTaskConfig()), 3)[-1].name == "overload_magnitude"
+    dropped = input_fields(Task.from_config(EndpointTaskConfig(last_command_obs=False, w_overload=0.0)), 3)
+    assert [f.name for f in dropped] == ["distance_to_target", "bearing_to_target", "heading_error"]
+
+
+TURN_STEP_TASKS = {
+    "position": PositionTaskConfig(step_turn_obs=True, w_overload=0.0),
+    "endpoint": EndpointTaskConfig(step_turn_obs=True, last_command_obs=False, w_overload=0.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(TURN_STEP_TASKS))
+def test_the_graph_derives_the_turn_step_entries_and_gives_the_actions_on_env_observations(
+    name: str, tmp_path: Path
+) -> None:
+    """A policy trained with task.step_turn_obs (the position default) takes eq. (6)'s raw inputs: the graph
+    appends clip(angle / (w dt), -1, 1) as the env does, so on the env's own observations the ONNX graph
+    commands what the policy does, and policy.json names what it derives."""
+    task = Task.from_config(TURN_STEP_TASKS[name])
+    env = gym.make_vec(task.env_id, 64, params=task.params)
+    obs_dim = env.single_observation_space.shape[0]
+    fields, turn_steps = input_fields(task, obs_dim), turn_step_inputs(task)
+    assert turn_steps is not None and len(fields) + len(turn_steps.indices) == obs_dim
+    torch.manual_seed(0)
+    actor = Actor(obs_dim, 1, [16, 16]).eval()
+    for weights in actor.parameters():  # out of the U(+-3e-3) final layer's near-constant output
+        torch.nn.init.normal_(weights, std=0.5)
+    scaler = ObservationScaler.for_space(env.single_observation_space, already_normalized=True)
+    policy = Policy(actor, scaler, np.array([-1.0]), np.array([1.0]))
+    rng = np.random.default_rng(0)
+    observations = [env.reset(seed=0)[0]]
+    pursuing = (
+        np.arange(64) < 32
+    )  # half the aircraft null the bearing (its entries inside the clip), half fly at random
+    for _ in range(300):
+        steer = np.clip(-observations[-1][:, len(fields)], -1.0, 1.0)
+        action = np.where(pursuing, steer, rng.uniform(-1, 1, 64)).astype(np.float32)[:, None]
+        observations.append(env.step(action)[0])
+    obs = np.concatenate(observations)
+    raw = raw_inputs(obs, fields)
+    np.testing.assert_allclose(normalized_inputs(raw, fields, turn_steps), obs, rtol=1e-5, atol=1e-6)
+    unclipped = np.abs(obs[:, len(fields) :]) < 1.0
+    assert unclipped.sum() >= 50 and (~unclipped).mean() > 0.1  # both sides of the clip, on every task
+    checkpoint = tmp_path / "policy.pt"
+    checkpoint.write_bytes(b"the source checkpoint's bytes")
+    export_files(policy, task, checkpoint, tmp_path / "out")
+    session = ort.InferenceSession(str(tmp_path / "out" / "policy.onnx"), providers=["CPUExecutionProvider"])
+    expected = policy(obs) * output_gain(task)
+    assert expected.std() > 0.1  # a policy whose command moves with the observation, not a constant
+    assert np.abs(session.run(None, {"observation": raw})[0] - expected).max() <= 1e-4
+    spec = json.loads((tmp_path / "out" / "policy.json").read_text())
+    assert spec["input"]["shape"] == ["batch", len(fields)] and len(spec["input"]["offset"]) == obs_dim
+    assert [d["from_index"] for d in spec["input"]["derived"]] == list(turn_steps.indices)
+
+
+def test_a_policy_whose_networks_do_not_match_its_task_is_refused(tmp_path: Path) -> None:
+    task = Task.from_config(PositionTaskConfig(step_turn_obs=True, w_overload=0.0))
+    scaler = ObservationScaler.for_space(gym.spaces.Box(-1.0, 1.0, (3,)), already_normalized=True)
+    policy = Policy(Actor(3, 1, [16, 16]).eval(), scaler, np.array([-1.0]), np.array([1.0]))
+    with pytest.raises(ConfigError, match=r"^export: the policy takes 3 observation entries, but task position"):
+        export_files(policy, task, tmp_path / "policy.pt", tmp_path / "out")
+    assert not (tmp_path / "out").exists()
