@@ -6,6 +6,7 @@ import dataclasses
 import itertools
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -209,16 +210,53 @@ def test_paper_preset_is_table_1_with_lillicraps_settings(compose_config) -> Non
     assert not typed.train.mirror_transitions and typed.train.stop_at_success is None
 
 
+# What the docs tell a reader to put before a position row's ARGS measured under the default before 2026-12-20.
+POSITION_DEFAULT_BEFORE_2026_12_20 = ("task.step_turn_obs=false", "task.w_overload=0.5", "agent.smooth_temporal=0")
+
+
+def test_the_documented_prefix_gives_back_the_position_default_before(compose_config) -> None:
+    """docs/results.md and docs/performance.md name their older position rows' ARGS against the default of
+    that time (experiment=best, gamma 0.999, stop at the first 100% validation); the prefix they give composes it."""
+    before = validate(
+        compose_config("task=position", "experiment=best", "agent.gamma=0.999", "train.stop_at_success=1.0")
+    )
+    prefixed = validate(compose_config("task=position", *POSITION_DEFAULT_BEFORE_2026_12_20, package_defaults=False))
+    assert to_plain(prefixed) == to_plain(before)
+    for page in ("results.md", "performance.md"):
+        assert (
+            " ".join(POSITION_DEFAULT_BEFORE_2026_12_20)
+            in (Path(__file__).resolve().parents[1] / "docs" / page).read_text()
+        )
+
+
+def test_the_position_default_is_the_caps_row_it_was_chosen_from(compose_config) -> None:
+    """docs/results.md's bold "CAPS's temporal term alone" row (bench/amd-epyc-avx2/caps_temporal.json: its
+    overrides on the default before, a 60k budget no run of it reached) composes today's default, so the
+    default's runs are that row's, transition for transition."""
+    row = ("task.step_turn_obs=true", "task.w_overload=0", "agent.smooth_temporal=0.05", "agent.smooth_spatial=0")
+    chosen = validate(
+        compose_config("task=position", *POSITION_DEFAULT_BEFORE_2026_12_20, *row, package_defaults=False)
+    )
+    assert to_plain(chosen) == to_plain(validate(compose_config("task=position", package_defaults=False)))
+
+
 def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> None:
     def user(*overrides: str):
         return validate(compose_config(*overrides, package_defaults=False))
 
     best = user("task=position", "experiment=best")
     assert best.agent.gamma == 0.99
-    # the position task's one change to the preset: a longer discount (the shaping discount follows)
+    # the position task's changes to the preset: a longer discount (the shaping discount follows), CAPS's
+    # temporal term, the resolution entry and no overload term in the potential
     position = user("task=position")
-    assert dataclasses.replace(position.agent, gamma=best.agent.gamma) == best.agent
+    assert dataclasses.replace(position.agent, gamma=best.agent.gamma, smooth_temporal=0.0) == best.agent
     assert (position.agent.gamma, position.task.shaping_gamma) == (0.999, 0.999)
+    assert (position.agent.smooth_temporal, position.agent.smooth_spatial) == (0.05, 0.0)
+    assert (
+        dataclasses.replace(position.task, shaping_gamma=best.task.shaping_gamma, step_turn_obs=False, w_overload=0.5)
+        == best.task
+    )
+    assert (position.task.step_turn_obs, position.task.w_overload) == (True, 0.0)
     assert position.train.stop_at_success == 1.0
     assert position.train.total_steps == best.train.total_steps == 200_000
     # the endpoint task's: that discount's like, wider nets, a lower actor learning rate and a longer budget

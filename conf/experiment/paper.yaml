@@ -4,6 +4,8 @@
 # update per transition, no warm-up, OU exploration re-initialised per episode (Table 1), and for what the
 # paper leaves open the settings of Lillicrap et al. (2015), the DDPG paper it follows: [256, 256] ReLU nets,
 # Adam with actor 1e-4 / critic 1e-3, final layers U(+-3e-3), no mirroring. docs/paper.md has each choice.
+defaults:
+  - override /tuned: none  # nothing of conf/tuned/ leaks in, the task keys included
 agent:
   hidden_sizes: [256, 256]
   activation: relu

@@ -4,7 +4,7 @@
 # docs/results.md, "make train with no arguments": it stops at 5-10k transitions; the time over the optimum is
 # then 1.016-1.089 (at the full 30k, 1.014-1.022).
 defaults:
-  - /experiment/best
+  - /preset/best
 train:
   total_steps: 30000
   stop_at_success: 1.0

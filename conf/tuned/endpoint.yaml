@@ -1,6 +1,6 @@
 # @package _global_
 # `make train TASK=endpoint` with nothing else: experiment=best (the position task's tuned settings, every choice
-# explained in conf/experiment/best.yaml), stopped once a validation pass scores 100% (1000 validation starts), and
+# explained in conf/preset/best.yaml), stopped once a validation pass scores 100% (1000 validation starts), and
 # four changes for this task (docs/endpoint.md, "Results", every run in bench/amd-epyc-avx2/endpoint_potential.json):
 # - agent.gamma 0.998 (the shaping discount follows): an 80 s flight is 800 decisions, and the success bonus of a
 #   long flight fades as gamma^T. With the heading_fade potential then the default: best.pt 96.0 / 92.3 / 87.7% of
@@ -13,7 +13,7 @@
 #   two seeds had not (and their best.pt held 98.6 / 99.8%), at 200k four.
 # The shaping potential is the env's default, task.potential=approach_path.
 defaults:
-  - /experiment/best
+  - /preset/best
 agent:
   gamma: 0.998
   hidden_sizes: [128, 128]
