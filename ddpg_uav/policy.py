@@ -2,7 +2,10 @@
 
 ``load_policy("position")`` loads the policy shipped with the package; ``load_policy(path)`` loads a
 checkpoint file or the best (else latest) checkpoint of a run directory. The result maps a batch of raw
-env observations, shape (N, obs_dim), to env actions, shape (N, action_dim), deterministically.
+env observations, shape (N, obs_dim), to env actions, shape (N, action_dim), deterministically. A policy
+trained on an observation its task's params reshape (``task.step_turn_obs``, as ``make train TASK=position``
+trains; ``task.last_command_obs=false``) also takes eq. (6)'s observation of the default env, shape
+(N, eq6_width), and builds its own from it as the env would.
 """
 
 from __future__ import annotations
@@ -14,11 +17,14 @@ from typing import Any
 import numpy as np
 import torch
 from gymnasium import spaces
+from omegaconf.errors import OmegaConfBaseException
 
 from ddpg_uav.agent.networks import Actor
 from ddpg_uav.agent.scaling import scale_action
 from ddpg_uav.checkpoint import CheckpointError, check_compatible, load_checkpoint
-from ddpg_uav.config import agent_config_from_plain  # noqa: F401  (re-exported)
+from ddpg_uav.config import VECTOR_ENVS, agent_config_from_plain, task_config_from_plain, task_params
+from ddpg_uav.envs.base import Eq6Adapter
+from ddpg_uav.errors import ConfigError
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "policies"
 SHIPPED_TASKS = ("position", "attitude", "endpoint")
@@ -63,7 +69,8 @@ class ObservationScaler:
 
 
 class Policy:
-    """Deterministic policy a = mu(s) (eq. 25) on raw env observations, returning env actions."""
+    """Deterministic policy a = mu(s) (eq. 25) on raw env observations, returning env actions. With
+    ``from_eq6`` it also takes eq. (6)'s observation (``from_eq6.eq6_width`` entries) and reshapes it first."""
 
     def __init__(
         self,
@@ -72,6 +79,7 @@ class Policy:
         action_low: np.ndarray,
         action_high: np.ndarray,
         meta: dict[str, Any] | None = None,
+        from_eq6: Eq6Adapter | None = None,
     ) -> None:
         self.actor = actor
         self.observation_scaler = observation_scaler
@@ -80,11 +88,16 @@ class Policy:
         self.meta = dict(meta or {})
         self._device = next(actor.parameters()).device
         self.obs_dim = int(observation_scaler.offset.shape[0])
+        # a width both layouts share would leave a batch's layout unknown: no reshaping then
+        self.from_eq6 = from_eq6 if from_eq6 is not None and from_eq6.eq6_width != self.obs_dim else None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs)
+        if self.from_eq6 is not None and obs.ndim == 2 and obs.shape[1] == self.from_eq6.eq6_width:
+            obs = self.from_eq6(obs)
         if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
-            raise ValueError(f"observations must have shape (N, {self.obs_dim}), got {obs.shape}")
+            also = f" or eq. (6)'s (N, {self.from_eq6.eq6_width})" if self.from_eq6 is not None else ""
+            raise ValueError(f"observations must have shape (N, {self.obs_dim}){also}, got {obs.shape}")
         was_training = self.actor.training  # the training loop evaluates its live actor: restore its mode
         self.actor.eval()
         try:
@@ -170,7 +183,21 @@ def load_policy(
         np.asarray(payload["action_low"]),
         np.asarray(payload["action_high"]),
         meta,
+        _eq6_adapter(meta["task"], path),
     )
+
+
+def _eq6_adapter(task: Any, path: Path) -> Eq6Adapter | None:
+    """How the checkpoint's observation follows from eq. (6)'s; None for eq. (6)'s own and a generic env's."""
+    name = task.get("name") if isinstance(task, dict) else None
+    if name not in VECTOR_ENVS:
+        return None
+    try:
+        params = task_params(task_config_from_plain(task))
+    except (ValueError, ConfigError, OmegaConfBaseException) as err:  # say so, do not guess its layout
+        raise CheckpointError(f"checkpoint {path}: its task section does not load: {err}") from None
+    assert params is not None
+    return VECTOR_ENVS[name].eq6_adapter(params)
 
 
 def export_policy(checkpoint: str | Path, out: str | Path, command: str) -> Path:

@@ -492,6 +492,21 @@ def test_documented_python(user_repo: UserRepo, block: DocBlock) -> None:
 # ---- what the README promises about them ---------------------------------------------------------------------
 
 
+def test_the_readme_snippet_flies_a_run_of_make_train_as_it_flies_the_shipped_policy(user_repo: UserRepo) -> None:
+    """ "load_policy("position")  # shipped policy; or a run dir": the run make train TASK=position trains sees
+    the bearing in turn steps too (4 inputs), and flies the default env's eq. (6) observations (3) all the same."""
+    run_dir = user_repo.ensure_run("position")
+    shipped = 'ddpg_uav.load_policy("position")'
+    (block,) = [b for b in documented_python() if shipped in b.text and "UAVPosition-v0" in b.text]
+    script = user_repo.root / "snippet_run.py"
+    script.write_text(
+        block.text.replace(shipped, f"ddpg_uav.load_policy({str(run_dir)!r})")
+        + "\nassert policy.obs_dim == 4 and obs.shape[1] == 3, (policy.obs_dim, obs.shape)\n"
+    )
+    result = user_repo.run([str(user_repo.root / ".venv" / "bin" / "python"), str(script)], timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+
+
 def test_make_eval_after_training_evaluates_that_run_with_its_own_numbers(user_repo: UserRepo) -> None:
     run_dir = user_repo.ensure_run("position")
     own = metrics_of(run_dir / "eval")

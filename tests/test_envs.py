@@ -751,6 +751,8 @@ def test_step_turn_obs_appends_each_angle_in_units_of_one_decisions_turn(
     def expected(paper_obs: np.ndarray) -> np.ndarray:
         return np.clip(paper_obs[:, list(angles)] * (np.pi / step_turn), -1.0, 1.0)
 
+    from_eq6 = vector_type.eq6_adapter(fine.params)
+    assert from_eq6 is not None and from_eq6.eq6_width == width
     obs_plain, _ = plain.reset(seed=3)
     obs_fine, _ = fine.reset(seed=3)
     actions = np.random.default_rng(1).uniform(-1, 1, (8, 256, 1)).astype(np.float32)
@@ -764,8 +766,21 @@ def test_step_turn_obs_appends_each_angle_in_units_of_one_decisions_turn(
             inside += int((np.abs(info["final_obs"][:, width:]) < 1.0).sum())  # attitude: success ends it
         np.testing.assert_array_equal(obs_fine[:, :width], obs_plain)
         np.testing.assert_allclose(obs_fine[:, width:], expected(obs_plain), rtol=1e-6, atol=1e-6)
+        np.testing.assert_array_equal(from_eq6(obs_plain), obs_fine)  # what a policy builds: bit for bit
         assert all(fine.single_observation_space.contains(o) for o in obs_fine)
     assert inside > 0  # some angle within one decision's turn: the entry is not only the clip's +-1
+
+
+def test_eq6_adapter_leaves_out_the_last_command_as_the_env_does() -> None:
+    params = {"step_turn_obs": True, "last_command_obs": False, "w_overload": 0.0}
+    plain, reshaped = EndpointVectorEnv(64), EndpointVectorEnv(64, params=params)
+    from_eq6 = EndpointVectorEnv.eq6_adapter(reshaped.params)
+    assert from_eq6 is not None
+    obs_plain, obs = plain.reset(seed=5)[0], reshaped.reset(seed=5)[0]
+    for action in np.random.default_rng(2).uniform(-1, 1, (20, 64, 1)).astype(np.float32):
+        np.testing.assert_array_equal(from_eq6(obs_plain), obs)
+        obs_plain, obs = plain.step(action)[0], reshaped.step(action)[0]
+    assert obs.shape == (64, 5)
 
 
 @pytest.mark.parametrize("form", [RewardForm.SHAPED, RewardForm.PAPER])

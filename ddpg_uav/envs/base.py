@@ -36,7 +36,7 @@ from ddpg_uav.envs.turbulence import SCALE_LENGTH, DrydenGusts, Turbulence
 if TYPE_CHECKING:
     from ddpg_uav.envs.render import TopDownRenderer
 
-__all__ = ["wrap_angle", "UAVVectorEnv", "UAVEnv"]
+__all__ = ["wrap_angle", "Eq6Adapter", "UAVVectorEnv", "UAVEnv"]
 
 FloatArray = npt.NDArray[np.float64]
 Obs = npt.NDArray[np.float32]
@@ -64,6 +64,33 @@ def wrap_angle(angle: npt.ArrayLike, out: FloatArray | None = None) -> FloatArra
     np.maximum(r, -math.pi, out=r)
     np.minimum(r, _BELOW_PI, out=r)
     return r
+
+
+def _turn_steps(angles: Obs, scale: float, out: Obs | None = None) -> Obs:
+    """clip(angle / (w dt), -1, 1) from angle / pi entries: ``scale`` = pi / (w dt), in float32 as the env has
+    always computed it."""
+    steps = np.multiply(angles, scale, out=out)
+    return np.clip(steps, -1.0, 1.0, out=steps)
+
+
+@dataclasses.dataclass(frozen=True)
+class Eq6Adapter:
+    """A task observation that params reshape (``step_turn_obs``, ``last_command_obs=false``) from the
+    observation of eq. (6) as the env's default params give it, exactly as the env builds it: the angles in turn
+    steps appended, the last command's entry left out. So a policy trained on such an observation flies the
+    default env, ``gym.make_vec("UAVPosition-v0")``, too."""
+
+    eq6_width: int
+    angle_indices: tuple[int, ...]
+    step_turn_scale: float  # pi / (w dt); 0: nothing appended
+    dropped_index: Optional[int]
+
+    def __call__(self, eq6_obs: Obs) -> Obs:
+        obs = np.asarray(eq6_obs, dtype=np.float32)
+        if self.step_turn_scale:
+            steps = _turn_steps(obs[:, list(self.angle_indices)], self.step_turn_scale)
+            obs = np.concatenate([obs, steps], axis=1)
+        return obs if self.dropped_index is None else np.delete(obs, self.dropped_index, axis=1)
 
 
 def _check_num_envs(num_envs: Any) -> int:
@@ -146,6 +173,18 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             obs_signs = tuple(sign for i, sign in enumerate(obs_signs) if i != dropped)
         return obs_signs, action_signs
 
+    @classmethod
+    def eq6_adapter(cls, params: FlightParams) -> Optional[Eq6Adapter]:
+        """How the observation under ``params`` follows from eq. (6)'s under the default params; None where it is
+        eq. (6)'s, or where eq. (6)'s does not hold it (a signed last command: the default shows abs(N_a))."""
+        if getattr(params, "signed_action_obs", False):
+            return None
+        scale = math.pi / params.step_turn if getattr(params, "step_turn_obs", False) else 0.0
+        dropped = cls.dropped_obs_index(params)
+        if not scale and dropped is None:
+            return None
+        return Eq6Adapter(len(cls.mirror_signs[0]), tuple(cls.angle_obs_indices), scale, dropped)
+
     def __init__(self, num_envs: int = 1, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
         self.num_envs = _check_num_envs(num_envs)
         _check_render_mode(render_mode)
@@ -217,9 +256,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         clip(angle / (w dt), -1, 1); the last command's entry removed (``last_command_obs=false``)."""
         if self._step_turn_scale:
             width = len(self.angle_obs_indices)
-            tail = obs[:, -width:]
-            np.multiply(obs[:, self.angle_obs_indices], self._step_turn_scale, out=tail)
-            np.clip(tail, -1.0, 1.0, out=tail)
+            _turn_steps(obs[:, self.angle_obs_indices], self._step_turn_scale, out=obs[:, -width:])
         if self._dropped_index is not None:
             return np.delete(obs, self._dropped_index, axis=1)
         return obs
