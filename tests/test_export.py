@@ -42,9 +42,10 @@ pytest.importorskip("onnxscript", reason="the `export` extra is not installed")
 
 ROOT = Path(__file__).resolve().parent.parent
 # N_a [g], by shipped policy: float32 rounding of the raw inputs (up to 70 km in metres for the endpoint task)
-# through the endpoint actor, the steepest, moves its ONNX command by up to 5.9e-5 g (position 4.8e-6, attitude
-# 2.4e-6; torch.export 0 for all three; the shipped policies of 2026-12-17); a wrong mapping moves it by ~1 g
-TOLERANCE = {"position": 1e-5, "attitude": 1e-5, "endpoint": 1e-4}
+# through the endpoint actor, the steepest, moves its ONNX command by up to 5.9e-5 g (attitude 2.4e-6; torch.export
+# 0; the shipped policies of 2026-12-17); the position policy of 2026-12-20 sees the bearing also in turn steps,
+# 160x steeper than bearing / pi: 1.5e-5 g; a wrong mapping moves it by ~1 g
+TOLERANCE = {"position": 1e-4, "attitude": 1e-5, "endpoint": 1e-4}
 
 
 def _task(name: str) -> Task:

@@ -3,6 +3,7 @@ load_policy read it back; TensorBoard serves its scalars over HTTP."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import socket
 import subprocess
@@ -17,7 +18,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 import ddpg_uav
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import PositionTaskConfig, validate
+from ddpg_uav.config import task_config_from_plain, validate
 from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluation import run_episodes
 from ddpg_uav.policy import load_policy
@@ -151,8 +152,15 @@ def test_evaluate_flies_the_policy_in_the_wind_the_command_line_sets(tmp_path: P
     assert (metrics["task"]["wind_speed"], metrics["task"]["wind_direction"]) == (15.0, 90.0)
     assert metrics["task"]["turbulence"] == "light"
     assert "air               wind 15 m/s from 90 deg, light Dryden turbulence (sigma 1.98 m/s)" in proc.stdout
-    flown = Task.from_config(PositionTaskConfig(wind_speed=15.0, wind_direction=90.0, turbulence=Turbulence.LIGHT))
-    results = run_episodes(load_policy("position"), flown, 20, metrics["seed"], num_envs=20, record=0)
+    policy = load_policy("position")
+    # the shipped policy's own task (its observation and reward keys), in the air the command line set
+    trained_on = task_config_from_plain(policy.meta["task"])
+    assert trained_on.wind_speed == 0.0
+    flown = Task.from_config(
+        dataclasses.replace(trained_on, wind_speed=15.0, wind_direction=90.0, turbulence=Turbulence.LIGHT)
+    )
+    results = run_episodes(policy, flown, 20, metrics["seed"], num_envs=20, record=0)
+    assert results.success is not None and results.success.mean() == metrics["success_rate"] > 0.9
     assert metrics["mean_return"] == pytest.approx(float(np.mean(results.returns)), abs=1e-12)
 
 
