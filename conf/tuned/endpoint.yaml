@@ -1,7 +1,7 @@
 # @package _global_
 # `make train TASK=endpoint` with nothing else: experiment=best (the position task's tuned settings, every choice
 # explained in conf/preset/best.yaml), stopped once a validation pass scores 100% (1000 validation starts), and
-# four changes for this task (docs/endpoint.md, "Results", every run in bench/amd-epyc-avx2/endpoint_potential.json):
+# five changes for this task (docs/endpoint.md, "Results", every run in bench/amd-epyc-avx2/endpoint_potential.json):
 # - agent.gamma 0.998 (the shaping discount follows): an 80 s flight is 800 decisions, and the success bonus of a
 #   long flight fades as gamma^T. With the heading_fade potential then the default: best.pt 96.0 / 92.3 / 87.7% of
 #   the test starts on seeds 0 / 1 / 2, against 79.4% (seed 0) at 0.99, 84.2% at 0.995 and 62.5% at 0.999.
@@ -11,6 +11,12 @@
 #   about twice as much. Width alone lost a seed entirely, the lower actor rate alone helped two seeds of five.
 #   400k is the budget at which every seed's validation reached 100% (and stopped the run: 120k-335k); at 300k
 #   two seeds had not (and their best.pt held 98.6 / 99.8%), at 200k four.
+# - task.step_turn_obs true and train.total_steps 600000 (since 2026-12-20; docs/endpoint.md, "Results";
+#   bench/amd-epyc-avx2/endpoint_probes.json and bench/amd-epyc-zen5/endpoint_step_turn.json): the bearing and the
+#   heading error again in units of one decision's full-rate turn. On the five seeds best.pt 100 / 99.8 / 100 /
+#   100 / 99.9% at 1.144x the optimum on average (1.189x before), shorter flights on four seeds of five; seeds 2
+#   and 4 reach their 100% validation pass only at 455k and 405k, hence the budget. The command is busier (12-19
+#   g/s against 7-16).
 # The shaping potential is the env's default, task.potential=approach_path.
 defaults:
   - /preset/best
@@ -18,6 +24,8 @@ agent:
   gamma: 0.998
   hidden_sizes: [128, 128]
   actor_lr: 3.0e-4
+task:
+  step_turn_obs: true
 train:
   stop_at_success: 1.0
-  total_steps: 400000
+  total_steps: 600000
