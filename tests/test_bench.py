@@ -5,7 +5,11 @@ from __future__ import annotations
 
 import sys
 
-from ddpg_uav.bench.training import first_crossing, parse_progress, run_process
+from ddpg_uav.bench.training import OURS_QUIET, first_crossing, parse_progress, run_process
+from ddpg_uav.config import to_plain, validate
+
+# the keys the equal settings name so that the position task's default stays out of the comparison
+POSITION_DEFAULT_KEYS = ("agent.smooth_temporal", "task.step_turn_obs", "task.w_overload")
 
 
 def test_parse_progress_reads_both_programs_lines() -> None:
@@ -47,6 +51,20 @@ def test_equal_settings_arguments_fix_threads_only_when_asked() -> None:
         "64",
         "64",
     ]
+
+
+def test_equal_settings_compose_plain_ddpg_as_the_published_rows_ran(compose_config) -> None:
+    """The position task's default (CAPS's temporal term, the resolution entry) stays out of the comparison with
+    SB3: ours composes what the published rows' command composed under the default before 2026-12-20."""
+    from ddpg_uav.bench.__main__ import _equal_arguments
+
+    ours, _ = _equal_arguments(256, 20_000, None)
+    published = [o for o in ours if o.split("=")[0] not in POSITION_DEFAULT_KEYS + ("train.mirror_transitions",)]
+    before = ("task.step_turn_obs=false", "task.w_overload=0.5", "agent.smooth_temporal=0")
+    got = validate(compose_config("task=position", *OURS_QUIET, *ours, package_defaults=False))
+    then = validate(compose_config("task=position", *before, *OURS_QUIET, *published, package_defaults=False))
+    assert to_plain(got) == to_plain(then)
+    assert got.agent.smooth_temporal == 0 and not got.task.step_turn_obs and got.train.mirror_transitions
 
 
 def test_busy_neighbour_runs_only_inside_its_block() -> None:
