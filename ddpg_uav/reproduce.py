@@ -108,9 +108,12 @@ def _sweep(task: str, config: str, seeds: int, jobs: int, sweep_dir: Path, extra
 
 
 def _compose(task: str) -> Config:
+    """The config of the table's `best` rows of ``task``: the baselines fly their env (its reward included), not
+    whatever `make train TASK=<task>` adds to it today."""
     register_configs()
+    overrides = [f"task={task}", "experiment=best", *BUDGET[(task, "best")]]
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return validate(compose(config_name="config", overrides=[f"task={task}"]))
+        return validate(compose(config_name="config", overrides=overrides))
 
 
 def _baselines(task: str, seeds: Sequence[int], episodes: int) -> dict[str, Any]:

@@ -104,6 +104,14 @@ def test_the_endpoint_best_budget_is_what_make_train_task_endpoint_runs(compose_
     assert set(reproduce.BUDGET) == {(t, c) for t in reproduce.TASKS for c in reproduce.CONFIGS}
 
 
+def test_the_baselines_fly_the_env_of_the_tables_ddpg_rows() -> None:
+    """Not the position default's reshaped observation and reward (task.step_turn_obs, task.w_overload=0): the
+    env the `best` rows trained and were tested on, so their mean returns compare."""
+    position = reproduce._compose("position").task
+    assert (position.step_turn_obs, position.w_overload) == (False, 0.5)
+    assert reproduce._compose("endpoint").task.step_turn_obs  # the endpoint rows' own (BUDGET), reward unchanged
+
+
 def test_endpoint_baselines_include_the_optimums_own_path_on_the_same_starts() -> None:
     """The endpoint table's Dubins follower flies the very starts `python -m ddpg_uav.optimum --follower` does
     (seed + eval.seed_offset): all of them, within a decision of the optimum; pure pursuit, which ignores the
