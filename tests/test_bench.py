@@ -67,6 +67,26 @@ def test_equal_settings_compose_plain_ddpg_as_the_published_rows_ran(compose_con
     assert got.agent.smooth_temporal == 0 and not got.task.step_turn_obs and got.train.mirror_transitions
 
 
+def test_equal_settings_interleave_the_bfloat16_runs_and_report_their_ratios(monkeypatch) -> None:
+    """--bfloat16: per repeat ours float32, ours at agent.precision=bfloat16, SB3; the ratios are of those runs."""
+    from ddpg_uav.bench import __main__ as bench
+
+    walls = iter([10.0, 6.0, 20.0, 12.0, 6.0, 24.0])
+    calls: list[list[str]] = []
+
+    def fake_run(cmd: list[str], timeout_s: float) -> dict:
+        calls.append(cmd)
+        return {"returncode": 0, "wall_s": next(walls), "lines": []}
+
+    monkeypatch.setattr(bench.training, "run_process", fake_run)
+    monkeypatch.setattr(bench.training, "temp_run_dir", lambda: "/tmp/unused")
+    row = bench.equal_settings(500, 2, None, [64], 60.0, bfloat16=True)["by_hidden"]["[64,64]"]
+    kinds = ["sb3" if "ddpg_uav.bench.sb3" in c else "bf16" if bench.BFLOAT16 in c else "fp32" for c in calls]
+    assert kinds == ["fp32", "bf16", "sb3"] * 2
+    assert row["ratio_ours_over_sb3"]["median"] == 0.5 and row["ratio_ours_bfloat16_over_sb3"]["median"] == 0.275
+    assert row["ratio_bfloat16_over_float32"]["median"] == 0.55
+
+
 def test_busy_neighbour_runs_only_inside_its_block() -> None:
     from ddpg_uav.bench.__main__ import _BusyNeighbour
 

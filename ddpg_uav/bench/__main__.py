@@ -9,7 +9,8 @@ Parts (``--only`` picks some; default all), each merged into ``bench/results.jso
            per step, Gaussian noise 0.1, lr 1e-3, tau 0.005, gamma 0.99, buffer 1e6, CPU, --steps steps,
            [64,64] and [256,256]; the runs are interleaved (ours, SB3, ours, SB3, ...), median and min-max;
            twice: both at --threads torch threads (key ``equal``), and each program at its own default thread
-           count (key ``equal_defaults``: ours automatic, SB3 torch's default)
+           count (key ``equal_defaults``: ours automatic, SB3 torch's default); with --bfloat16 ours also at
+           agent.precision=bfloat16 beside its float32 runs
   contention  the equal-settings runs at each program's default threads, alone and beside one busy process
            (ours automatic, SB3 torch's default, ours forced to every CPU): the slowdown busy / alone
   solve    wall time to 95% rolling training success (last 100 episodes) on the position task: ours at
@@ -144,28 +145,41 @@ def contention(steps: int, repeats: int, sizes: Sequence[int], timeout_s: float)
     return out
 
 
+BFLOAT16 = "agent.precision=bfloat16"
+
+
 def equal_settings(
-    steps: int, repeats: int, threads: Optional[int], sizes: Sequence[int], timeout_s: float
+    steps: int,
+    repeats: int,
+    threads: Optional[int],
+    sizes: Sequence[int],
+    timeout_s: float,
+    bfloat16: bool = False,
 ) -> dict[str, Any]:
     """Whole-process wall time, ours vs SB3 at equal settings, interleaved, per hidden width in ``sizes``.
 
     ``threads``: N forces N torch threads on both sides; None leaves each program at its own default (ours
-    ``train.torch_threads=0``, the automatic choice; SB3 torch's default, every CPU)."""
+    ``train.torch_threads=0``, the automatic choice; SB3 torch's default, every CPU). ``bfloat16``: ours also
+    at ``agent.precision=bfloat16``, each repeat ours float32, ours bfloat16, SB3."""
     out: dict[str, Any] = {
         "steps": steps,
         "repeats": repeats,
         "torch_threads": "each program's default" if threads is None else threads,
         "by_hidden": {},
     }
+    names = ("ours", "ours_bfloat16", "sb3") if bfloat16 else ("ours", "sb3")
     for h in sizes:
         ours_ov, sb3_args = _equal_arguments(h, steps, threads)
-        runs: dict[str, list[dict[str, Any]]] = {"ours": [], "sb3": []}
+        runs: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
         for r in range(repeats):
-            for name in ("ours", "sb3"):
+            for name in names:
                 cmd = (
-                    training.ours_command([*ours_ov, f"seed={r}"], training.temp_run_dir())
-                    if name == "ours"
-                    else training.sb3_command([*sb3_args, "--seed", str(r)])
+                    training.sb3_command([*sb3_args, "--seed", str(r)])
+                    if name == "sb3"
+                    else training.ours_command(
+                        [*ours_ov, *([BFLOAT16] if name == "ours_bfloat16" else []), f"seed={r}"],
+                        training.temp_run_dir(),
+                    )
                 )
                 res = training.run_process(cmd, timeout_s)
                 if res["returncode"] != 0:
@@ -182,6 +196,15 @@ def equal_settings(
             "ours_command": " ".join(training.ours_command([*ours_ov, "seed=0"], "<tmp>")),
             "sb3_command": " ".join(training.sb3_command([*sb3_args, "--seed", "0"])),
         }
+        if bfloat16:
+            bf16_s = [x["wall_s"] for x in runs["ours_bfloat16"]]
+            out["by_hidden"][f"[{h},{h}]"].update(
+                {
+                    "ours_bfloat16_wall_s": _stats(bf16_s),
+                    "ratio_ours_bfloat16_over_sb3": _stats([b / s for b, s in zip(bf16_s, sb3_s)]),
+                    "ratio_bfloat16_over_float32": _stats([b / o for b, o in zip(bf16_s, ours_s)]),
+                }
+            )
     return out
 
 
@@ -376,6 +399,12 @@ def _equal_lines(q: dict[str, Any]) -> list[str]:
             f"  {h:<10} ours {o['median']:.1f} s [{o['min']:.1f}-{o['max']:.1f}]  SB3 {s['median']:.1f} s "
             f"[{s['min']:.1f}-{s['max']:.1f}]  ours/SB3 {x['median']:.2f} [{x['min']:.2f}-{x['max']:.2f}]"
         )
+        if "ours_bfloat16_wall_s" in r:
+            b, y = r["ours_bfloat16_wall_s"], r["ratio_ours_bfloat16_over_sb3"]
+            lines.append(
+                f"  {'':<10} ours at bfloat16 {b['median']:.1f} s [{b['min']:.1f}-{b['max']:.1f}]  "
+                f"ours/SB3 {y['median']:.2f} [{y['min']:.2f}-{y['max']:.2f}]"
+            )
     return lines
 
 
@@ -462,6 +491,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--repeats", type=int, default=3, help="equal-settings runs per program and size")
     parser.add_argument("--threads", type=int, default=1, help="torch threads of both programs' training")
     parser.add_argument(
+        "--bfloat16",
+        action="store_true",
+        help="equal part: ours also at agent.precision=bfloat16, interleaved with the float32 and SB3 runs",
+    )
+    parser.add_argument(
         "--sizes",
         type=int,
         nargs="+",
@@ -529,9 +563,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if "equal" in args.only:
         steps = 2000 if args.quick else args.steps
         repeats = 1 if args.quick else args.repeats
-        results["equal"] = equal_settings(steps, repeats, args.threads, args.sizes, timeout)
+        results["equal"] = equal_settings(steps, repeats, args.threads, args.sizes, timeout, args.bfloat16)
         results["equal_defaults"] = equal_settings(
-            steps, repeats, None, args.sizes[:1] if args.quick else args.sizes, timeout
+            steps, repeats, None, args.sizes[:1] if args.quick else args.sizes, timeout, args.bfloat16
         )
     if "contention" in args.only:
         results["contention"] = contention(
