@@ -46,6 +46,7 @@ from omegaconf import DictConfig, OmegaConf
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import ConfigError, ExportConfig, register_configs, task_name
 from ddpg_uav.envs import VECTOR_ENVS
+from ddpg_uav.envs.base import turn_step_scale
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
 from ddpg_uav.evaluate import checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.policy import Policy, load_policy
@@ -74,10 +75,8 @@ def input_fields(task: Task, obs_dim: int) -> list[InputField]:
     generic env's observation as it is). The entries ``step_turn_obs`` appends are no inputs: the graph derives
     them (:func:`turn_step_inputs`)."""
     fields = _eq_6_fields(task, obs_dim)
-    p = task.params
-    if p is not None and not getattr(p, "last_command_obs", True):
-        return fields[:-1]  # the last command is eq. (6)'s last entry in every UAV task that can drop it
-    return fields
+    dropped = VECTOR_ENVS[task.name].dropped_obs_index(task.params) if task.params is not None else None
+    return fields if dropped is None else [f for i, f in enumerate(fields) if i != dropped]
 
 
 def _eq_6_fields(task: Task, obs_dim: int) -> list[InputField]:
@@ -120,10 +119,8 @@ class TurnStepInputs:
 
 def turn_step_inputs(task: Task) -> Optional[TurnStepInputs]:
     """What ``task``'s observation appends under ``step_turn_obs``; None where it appends nothing."""
-    p = task.params
-    if p is None or not getattr(p, "step_turn_obs", False):
-        return None
-    return TurnStepInputs(tuple(VECTOR_ENVS[task.name].angle_obs_indices), math.pi / p.step_turn)
+    scale = turn_step_scale(task.params) if task.params is not None else 0.0
+    return TurnStepInputs(tuple(VECTOR_ENVS[task.name].angle_obs_indices), scale) if scale else None
 
 
 class ExportedPolicy(torch.nn.Module):

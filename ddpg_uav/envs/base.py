@@ -36,7 +36,7 @@ from ddpg_uav.envs.turbulence import SCALE_LENGTH, DrydenGusts, Turbulence
 if TYPE_CHECKING:
     from ddpg_uav.envs.render import TopDownRenderer
 
-__all__ = ["wrap_angle", "Eq6Adapter", "UAVVectorEnv", "UAVEnv"]
+__all__ = ["wrap_angle", "turn_step_scale", "Eq6Adapter", "UAVVectorEnv", "UAVEnv"]
 
 FloatArray = npt.NDArray[np.float64]
 Obs = npt.NDArray[np.float32]
@@ -64,6 +64,12 @@ def wrap_angle(angle: npt.ArrayLike, out: FloatArray | None = None) -> FloatArra
     np.maximum(r, -math.pi, out=r)
     np.minimum(r, _BELOW_PI, out=r)
     return r
+
+
+def turn_step_scale(params: FlightParams) -> float:
+    """pi / (w dt): the factor from an angle / pi observation entry to the angle in units of one decision's
+    full-rate turn (``step_turn_obs``); 0 where the params append no such entries."""
+    return math.pi / params.step_turn if getattr(params, "step_turn_obs", False) else 0.0
 
 
 def _turn_steps(angles: Obs, scale: float, out: Obs | None = None) -> Obs:
@@ -179,7 +185,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         eq. (6)'s, or where eq. (6)'s does not hold it (a signed last command: the default shows abs(N_a))."""
         if getattr(params, "signed_action_obs", False):
             return None
-        scale = math.pi / params.step_turn if getattr(params, "step_turn_obs", False) else 0.0
+        scale = turn_step_scale(params)
         dropped = cls.dropped_obs_index(params)
         if not scale and dropped is None:
             return None
@@ -197,7 +203,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
         if self._signed_action_index is not None:
             low[self._signed_action_index] = -1.0
         # angle / pi -> clip(angle / (w dt), -1, 1); 0 (and no entries) without step_turn_obs
-        self._step_turn_scale = math.pi / p.step_turn if p.step_turn_obs else 0.0
+        self._step_turn_scale = turn_step_scale(p)
         if p.step_turn_obs:
             ones = np.ones(len(self.angle_obs_indices), dtype=np.float32)
             low, high = np.concatenate([low, -ones]), np.concatenate([high, ones])
