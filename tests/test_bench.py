@@ -8,8 +8,8 @@ import sys
 from ddpg_uav.bench.training import OURS_QUIET, first_crossing, parse_progress, run_process
 from ddpg_uav.config import to_plain, validate
 
-# the keys the equal settings name so that the position task's default stays out of the comparison
-POSITION_DEFAULT_KEYS = ("agent.smooth_temporal", "task.step_turn_obs", "task.w_overload")
+# the position default before 2026-12-20, under which every published equal row ran (docs/results.md's prefix)
+POSITION_DEFAULT_BEFORE = ("task.step_turn_obs=false", "task.w_overload=0.5", "agent.smooth_temporal=0")
 
 
 def test_parse_progress_reads_both_programs_lines() -> None:
@@ -59,10 +59,12 @@ def test_equal_settings_compose_plain_ddpg_as_the_published_rows_ran(compose_con
     from ddpg_uav.bench.__main__ import _equal_arguments
 
     ours, _ = _equal_arguments(256, 20_000, None)
-    published = [o for o in ours if o.split("=")[0] not in POSITION_DEFAULT_KEYS + ("train.mirror_transitions",)]
-    before = ("task.step_turn_obs=false", "task.w_overload=0.5", "agent.smooth_temporal=0")
+    named = {o.split("=")[0] for o in POSITION_DEFAULT_BEFORE} | {"train.mirror_transitions"}
+    published = [o for o in ours if o.split("=")[0] not in named]
     got = validate(compose_config("task=position", *OURS_QUIET, *ours, package_defaults=False))
-    then = validate(compose_config("task=position", *before, *OURS_QUIET, *published, package_defaults=False))
+    then = validate(
+        compose_config("task=position", *POSITION_DEFAULT_BEFORE, *OURS_QUIET, *published, package_defaults=False)
+    )
     assert to_plain(got) == to_plain(then)
     assert got.agent.smooth_temporal == 0 and not got.task.step_turn_obs and got.train.mirror_transitions
 
