@@ -104,7 +104,8 @@ class TrainConfig:
     checkpoint_every: int = 50_000
     success_window: int = 100  # episodes in the rolling success rate (logged once that many have ended)
     # 0 = auto (ddpg_uav/agent/threads.py: from the update's work and the CPUs this process may use, one CPU
-    # left free so that a busy neighbour never stalls the run); N forces N; null leaves torch's own default
+    # left free so that a busy neighbour never stalls the run; where the work asks for that CPU too, the run
+    # times its own updates with and without it and keeps the faster); N forces N; null leaves torch's default
     torch_threads: Optional[int] = 0
     # Flush subnormal floats to zero in this process (torch.set_flush_denormal): tiny gradients and Adam
     # moments otherwise hit the CPU's slow subnormal path; measured 1.25x more steps/s at [256,256] on this

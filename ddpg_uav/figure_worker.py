@@ -2,8 +2,9 @@
 
 Drawing the paper-style figure (Fig. 8: eight axes) costs ~1.2 s of matplotlib on this project's reference
 machine, about as much as flying the validation's 1000 episodes; a 25k-transition ``make train
-TASK=position`` validates five times. Where the process may use two CPUs or more, the training loop uses one
-(``train.torch_threads`` auto keeps one free), so the figure is drawn in a worker process (``python -m
+TASK=position`` validates five times. Where the process may use two CPUs or more, the training loop leaves one
+free (``train.torch_threads`` auto; a large network takes it back only while its updates measure faster with
+it, which a figure being drawn beside them makes less likely), so the figure is drawn in a worker process (``python -m
 ddpg_uav.figure_worker``: numpy, matplotlib and the env code, no torch) while training goes on, and its pixels
 are written to TensorBoard at the next validation or at the end of the run. The image is the same, pixel for
 pixel, as ``SummaryWriter.add_figure`` of the same figure would write (tests/test_figure_worker.py); only when

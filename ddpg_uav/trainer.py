@@ -50,7 +50,7 @@ from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, NoiseKind, UpdateMetrics, resolve_device
 from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from ddpg_uav.agent.scaling import ActionScaler
-from ddpg_uav.agent.threads import choose_threads, update_flops
+from ddpg_uav.agent.threads import ThreadTuner, choose_threads, update_flops
 from ddpg_uav.checkpoint import check_compatible, save_checkpoint, task_shape
 from ddpg_uav.config import Config, TrainConfig, check_env_id, config_from_plain, to_plain
 from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, RunDirError, TrainingInterrupted
@@ -374,9 +374,16 @@ class Trainer:
             self.tc.torch_threads,
             update_flops(self.obs_dim, self.action_dim, cfg.agent.hidden_sizes, cfg.agent.batch_size),
         )
+        # Measured between the rule's count and every usable CPU where the rule keeps one free (CPU only: on CUDA
+        # the update's time is not the host's)
+        self.tuner: Optional[ThreadTuner] = None
         if self.threads is not None:
             torch.set_num_threads(self.threads.threads)
-            print(f"torch threads: {self.threads.threads} ({self.threads.reason})", flush=True)
+            candidates = self.threads.candidates if self.device.type == "cpu" else ()
+            shown = "-".join(str(c) for c in candidates) if len(candidates) > 1 else str(self.threads.threads)
+            print(f"torch threads: {shown} ({self.threads.reason})", flush=True)
+            if len(candidates) > 1:
+                self.tuner = ThreadTuner(candidates, torch.set_num_threads)
         self.action_space = act_space
         self.scale_obs = ObservationScaler.for_space(obs_space, already_normalized=self.task.is_uav)
         self.action_low = np.asarray(act_space.low, np.float32)
@@ -503,8 +510,14 @@ class Trainer:
     def learn(self) -> None:
         """Once the warm-up is over: ``updates_per_step`` sampled minibatches, one update each (eqs. 18-23)."""
         if self.state.step >= self.tc.learning_starts:
-            for batch in self.buffer.sample_many(self.updates_per_step, self.cfg.agent.batch_size):
-                self.state.metrics = self.agent.update(batch)
+            if self.tuner is None:
+                self._update()
+            else:
+                self.tuner.run(self.updates_per_step, self._update)
+
+    def _update(self) -> None:
+        for batch in self.buffer.sample_many(self.updates_per_step, self.cfg.agent.batch_size):
+            self.state.metrics = self.agent.update(batch)
 
     # ---- periodic work ---------------------------------------------------------------------------------------
 
@@ -543,6 +556,9 @@ class Trainer:
             w.add_scalar("charts/success_rate", rate, s.step)
             fields["success"] = f"{rate:.2f}"
         w.add_scalar("charts/noise_scale", float(np.abs(s.exploration).mean()), s.step)
+        if self.tuner is not None:
+            w.add_scalar("charts/torch_threads", self.tuner.current, s.step)
+            fields["threads"] = str(self.tuner.current)
         if s.metrics is not None:
             bad_metric = _first_non_finite(s.metrics)
             if bad_metric is not None:

@@ -101,6 +101,44 @@ def test_a_trainer_state_round_trip_continues_bit_for_bit(compose_config: Any, t
     second.close()
 
 
+def test_a_measured_thread_choice_trains_the_same_bits(compose_config: Any, tmp_path: Path) -> None:
+    """The ThreadTuner switching between 1 and 2 threads mid-run (a fake clock makes each win in turn) leaves
+    the trainer's state as a run at one thread leaves it."""
+    from ddpg_uav.agent.threads import ThreadTuner
+
+    previous = torch.get_num_threads()
+    cfg = _cfg(compose_config, "train.num_envs=2")
+    plain, tuned = Trainer(cfg, tmp_path / "plain"), Trainer(cfg, tmp_path / "tuned")
+    applied: list[int] = []
+    now = [0.0, 0]  # seconds, calls
+
+    def clock() -> float:  # 2 threads look faster in the first probes, slower in the later ones
+        now[1] += 1
+        if torch.get_num_threads() == 2:
+            now[0] += 0.5 if now[1] < 40 else 3.0
+        else:
+            now[0] += 1.0
+        return now[0]
+
+    def set_threads(n: int) -> None:
+        applied.append(n)
+        torch.set_num_threads(n)
+
+    try:
+        tuned.tuner = ThreadTuner((1, 2), set_threads, probe_updates=2, every=6, warmup=1, clock=clock)
+        _steps(plain, 40)  # updates start at step 30 (train.learning_starts=60, two envs)
+        _steps(tuned, 40)
+        assert tuned.tuner.current == 2  # switched up
+        _steps(plain, 40)
+        _steps(tuned, 40)
+        assert tuned.tuner.current == 1 and tuned.tuner.probes >= 4  # and down again
+        assert_same_state(plain.state_dict(), tuned.state_dict())
+    finally:
+        torch.set_num_threads(previous)
+        plain.close()
+        tuned.close()
+
+
 def test_from_checkpoint_resumes_a_stopped_run_to_the_same_end(compose_config: Any, tmp_path: Path) -> None:
     cfg = _cfg(compose_config, "train.num_envs=2", "train.checkpoint_every=120")
     reference = train(cfg, tmp_path / "reference")
@@ -191,11 +229,16 @@ def test_auto_threads_are_chosen_and_said(
         cfg = _cfg(compose_config, "train.torch_threads=0", "agent.hidden_sizes=[256,256]", "agent.batch_size=256")
         trainer = Trainer(cfg, tmp_path / "auto")
         expected = auto_threads(update_flops(trainer.obs_dim, trainer.action_dim, [256, 256], 256), 8, "8 CPUs")
-        assert expected.threads == 7 and torch.get_num_threads() == 7  # 8 CPUs less one
-        assert "torch threads: 7 (auto: " in capsys.readouterr().out
+        assert expected.threads == 7 and torch.get_num_threads() == 7  # 8 CPUs less one, to start with
+        assert "torch threads: 7-8 (auto: " in capsys.readouterr().out  # and the eighth, where it measures faster
+        assert trainer.tuner is not None and trainer.tuner.candidates == (7, 8)
         trainer.close()
-        Trainer(_cfg(compose_config, "train.torch_threads=2"), tmp_path / "forced").close()
-        assert torch.get_num_threads() == 2
+        small = Trainer(_cfg(compose_config, "train.torch_threads=0"), tmp_path / "small")  # [16, 16]: no split
+        assert small.tuner is None and "torch threads: 1 (auto: " in capsys.readouterr().out
+        small.close()
+        forced = Trainer(_cfg(compose_config, "train.torch_threads=2", "agent.hidden_sizes=[256,256]"), tmp_path / "f")
+        assert torch.get_num_threads() == 2 and forced.tuner is None
         assert "torch threads: 2 (train.torch_threads)" in capsys.readouterr().out
+        forced.close()
     finally:
         torch.set_num_threads(before)
