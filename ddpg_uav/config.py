@@ -334,6 +334,12 @@ def _check_task_against_agent_and_train(typed: Config) -> None:
         "false for task=gym (a generic env declares no mirror symmetry)",
         mirror,
     )
+    _require(
+        not typed.agent.symmetric_actor or mirror_signs(task) is not None,
+        "agent.symmetric_actor",
+        "false for task=gym (a generic env declares no mirror symmetry)",
+        typed.agent.symmetric_actor,
+    )
     if not hasattr(task, "turn_model"):
         _require(
             typed.train.stop_at_success is None,
@@ -349,6 +355,12 @@ def _check_task_against_agent_and_train(typed: Config) -> None:
         "train.mirror_transitions",
         "false with task.turn_model=paper (N_a -> -N_a is no left-right mirror of the printed mapping)",
         mirror,
+    )
+    _require(
+        not typed.agent.symmetric_actor or TurnModel(task.turn_model) is TurnModel.COORDINATED,
+        "agent.symmetric_actor",
+        "false with task.turn_model=paper (N_a -> -N_a is no left-right mirror of the printed mapping)",
+        typed.agent.symmetric_actor,
     )
     # Potential-based shaping keeps the optimal policy only when its discount is the agent's (Ng et al. 1999);
     # the task configs set task.shaping_gamma to ${agent.gamma}, so this fires only on an explicit other value.

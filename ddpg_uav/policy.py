@@ -119,6 +119,8 @@ def policy_payload(
     """The part of a checkpoint that :func:`load_policy` reads: the actor and what it needs around it."""
     return {
         "actor": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
+        # the signs a symmetric actor (agent.symmetric_actor) mirrors with; None for a plain one
+        "actor_mirror": actor.mirror() if isinstance(actor, Actor) else None,
         "agent_config": agent_config,
         "obs_dim": int(observation_scaler.offset.shape[0]),
         "action_dim": int(np.prod(action_space.shape)),
@@ -171,6 +173,7 @@ def load_policy(
         config.activation,
         config.batch_norm,
         config.final_layer_init,
+        mirror=payload.get("actor_mirror"),  # absent from checkpoints older than the option: a plain actor
     ).to(device)
     try:
         actor.load_state_dict(payload["actor"])

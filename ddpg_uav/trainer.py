@@ -115,8 +115,16 @@ def make_buffer(agent_cfg: AgentConfig, obs_dim: int, action_dim: int, device: t
     return ReplayBuffer(agent_cfg.buffer_size, obs_dim, action_dim, device, seed=seed)
 
 
-def make_agent(agent_cfg: AgentConfig, obs_dim: int, action_dim: int, device: torch.device, seed: int) -> DDPG:
-    return DDPG(obs_dim, action_dim, agent_cfg, device, seed=seed)
+def make_agent(
+    agent_cfg: AgentConfig,
+    obs_dim: int,
+    action_dim: int,
+    device: torch.device,
+    seed: int,
+    mirror: Optional[tuple[np.ndarray, np.ndarray]] = None,
+) -> DDPG:
+    """The agent of Table 1; ``mirror``, the task's mirror signs, shapes a symmetric actor (agent.symmetric_actor)."""
+    return DDPG(obs_dim, action_dim, agent_cfg, device, seed=seed, mirror=mirror)
 
 
 def make_noise(agent_cfg: AgentConfig, num_envs: int, action_dim: int, dt: float, seed: int) -> Noise:
@@ -390,7 +398,9 @@ class Trainer:
         self.action_high = np.asarray(act_space.high, np.float32)
         self.to_env_action = ActionScaler(self.action_low, self.action_high)
         self.buffer = make_buffer(cfg.agent, self.obs_dim, self.action_dim, self.device, self.seeds.agent)  # T1.1
-        self.agent = make_agent(cfg.agent, self.obs_dim, self.action_dim, self.device, self.seeds.agent)  # T1.2
+        self.agent = make_agent(  # T1.2
+            cfg.agent, self.obs_dim, self.action_dim, self.device, self.seeds.agent, self.task.mirror
+        )
         self.noise = make_noise(cfg.agent, self.tc.num_envs, self.action_dim, self.task.dt, self.seeds.noise)
         self.warmup_rng = np.random.default_rng(self.seeds.warmup)
         self.updates_per_step = self.tc.updates_per_step if self.tc.updates_per_step is not None else self.tc.num_envs

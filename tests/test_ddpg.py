@@ -562,3 +562,25 @@ def test_target_noise_off_draws_nothing_and_validates() -> None:
         AgentConfig(target_noise=-0.1)
     with pytest.raises(ValueError, match="agent.target_noise_clip must be > 0, got 0"):
         AgentConfig(target_noise_clip=0)
+
+
+def test_a_symmetric_actor_trains_through_autograd_and_stays_symmetric() -> None:
+    mirror = ([1.0, -1.0, 1.0], [-1.0])  # eq. (6): distance, bearing, |N_a|
+    cfg = AgentConfig(hidden_sizes=[16, 16], batch_size=32, symmetric_actor=True)
+    assert not cfg.uses_manual_gradients()
+    agent = DDPG(3, 1, cfg, "cpu", seed=0, mirror=mirror)
+    gen = torch.Generator().manual_seed(1)
+    before = copy.deepcopy(agent.actor.state_dict())
+    for _ in range(5):
+        agent.update(_batch(gen))
+    assert any(not torch.equal(before[k], v) for k, v in agent.actor.state_dict().items())
+    signs = torch.tensor(mirror[0])
+    s = torch.randn(256, 3, generator=gen)
+    for net in (agent.actor, agent.actor_target):
+        with torch.no_grad():
+            torch.testing.assert_close(net(s * signs), -net(s), atol=1e-7, rtol=0)
+        assert net.mirror() == mirror
+    with pytest.raises(ValueError, match=r"agent.gradients must be 'auto' or 'autograd' with symmetric_actor=true"):
+        AgentConfig(symmetric_actor=True, gradients="manual")
+    with pytest.raises(ValueError, match="agent.symmetric_actor=true needs the task's left-right mirror signs"):
+        DDPG(3, 1, cfg, "cpu", seed=0)

@@ -202,20 +202,22 @@ TURN_STEP_TASKS = {
 }
 
 
+@pytest.mark.parametrize("symmetric", [False, True], ids=["plain", "symmetric-actor"])
 @pytest.mark.parametrize("name", sorted(TURN_STEP_TASKS))
 def test_the_graph_derives_the_turn_step_entries_and_gives_the_actions_on_env_observations(
-    name: str, tmp_path: Path
+    name: str, symmetric: bool, tmp_path: Path
 ) -> None:
     """A policy trained with task.step_turn_obs (the position default) takes eq. (6)'s raw inputs: the graph
     appends clip(angle / (w dt), -1, 1) as the env does, so on the env's own observations the ONNX graph
-    commands what the policy does, and policy.json names what it derives."""
+    commands what the policy does, and policy.json names what it derives; a symmetric actor
+    (agent.symmetric_actor) exports its mirrored half inside the same graph."""
     task = Task.from_config(TURN_STEP_TASKS[name])
     env = gym.make_vec(task.env_id, 64, params=task.params)
     obs_dim = env.single_observation_space.shape[0]
     fields, turn_steps = input_fields(task, obs_dim), turn_step_inputs(task)
     assert turn_steps is not None and len(fields) + len(turn_steps.indices) == obs_dim
     torch.manual_seed(0)
-    actor = Actor(obs_dim, 1, [16, 16]).eval()
+    actor = Actor(obs_dim, 1, [16, 16], mirror=task.mirror if symmetric else None).eval()
     for weights in actor.parameters():  # out of the U(+-3e-3) final layer's near-constant output
         torch.nn.init.normal_(weights, std=0.5)
     scaler = ObservationScaler.for_space(env.single_observation_space, already_normalized=True)

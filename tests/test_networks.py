@@ -114,3 +114,29 @@ def test_bad_arguments_raise() -> None:
         Critic(3, 1, [4], action_input="third")
     with pytest.raises(ValueError, match="obs_dim must be"):
         Critic(0, 1, [4])
+
+
+POSITION_MIRROR = ([1.0, -1.0, 1.0, -1.0], [-1.0])  # distance, bearing, |N_a|, turn steps; N_a
+
+
+def test_a_symmetric_actor_is_the_formula_and_mirrors_its_command() -> None:
+    actor = Actor(4, 1, [32, 32], generator=_gen(), mirror=POSITION_MIRROR)
+    plain = Actor(4, 1, [32, 32], generator=_gen())  # the same weights, no mirror
+    signs = torch.tensor(POSITION_MIRROR[0])
+    s = torch.randn(300, 4, generator=_gen(1))
+    with torch.no_grad():
+        z, z_mirrored = (torch.atanh(plain(x).double().clamp(-1 + 1e-15, 1 - 1e-15)) for x in (s, s * signs))
+    expected = torch.tanh(0.5 * (z - z_mirrored))  # tanh((z(s) + A z(S s)) / 2) with A = -1
+    torch.testing.assert_close(actor(s).double(), expected, atol=1e-5, rtol=0)
+    torch.testing.assert_close(actor(s * signs), -actor(s), atol=1e-7, rtol=0)
+    on_the_line_of_sight = torch.tensor([[0.7, 0.0, 0.3, 0.0], [2.0, 0.0, 0.0, 0.0]])
+    assert torch.equal(actor(on_the_line_of_sight), torch.zeros(2, 1))
+    assert actor.mirror() == POSITION_MIRROR and plain.mirror() is None
+    assert actor.state_dict().keys() == plain.state_dict().keys()  # the signs are not saved: they come from the task
+
+
+def test_a_symmetric_actor_refuses_signs_that_do_not_fit() -> None:
+    with pytest.raises(ValueError, match=r"needs 4 observation signs of \+1 or -1, got \[1.0, -1.0\]"):
+        Actor(4, 1, [8], mirror=([1.0, -1.0], [-1.0]))
+    with pytest.raises(ValueError, match=r"needs 1 action signs of \+1 or -1, got \[0.5\]"):
+        Actor(4, 1, [8], mirror=(POSITION_MIRROR[0], [0.5]))

@@ -12,6 +12,7 @@ import torch
 
 from ddpg_uav.checkpoint import load_checkpoint, save_checkpoint
 from ddpg_uav.config import Config, validate
+from ddpg_uav.tasks import Task
 from ddpg_uav.trainer import LoopState, SeedStreams, Trainer, train
 
 TINY = [
@@ -194,6 +195,7 @@ SMOKE = {
     "three-envs-two-updates": ["train.num_envs=3", "train.updates_per_step=2"],
     "mirrored": ["train.mirror_transitions=true"],
     "caps": ["agent.smooth_temporal=0.1", "agent.smooth_spatial=0.1"],
+    "symmetric-actor": ["task=position", "agent.symmetric_actor=true"],
     "paper-reward": ["task=position", "task.reward=paper"],
     "max-episodes": ["task=attitude", "task.max_steps=20", "train.max_episodes=5"],
 }
@@ -212,6 +214,16 @@ def test_smoke(name: str, compose_config: Any, tmp_path: Path) -> None:
     assert data["progress"]["step"] == summary.steps
     assert all(torch.isfinite(t).all() for t in data["agent"]["actor"].values())
     assert (tmp_path / "eval" / "metrics.json").is_file() and (tmp_path / "eval" / "final" / "metrics.json").is_file()
+    if name == "symmetric-actor":  # the saved policy loads as the symmetric actor that trained
+        from ddpg_uav.policy import load_policy
+
+        policy, (obs_signs, action_signs) = load_policy(tmp_path), Task.from_config(cfg.task).mirror
+        assert policy.actor.mirror() == data["policy"]["actor_mirror"] == (obs_signs.tolist(), action_signs.tolist())
+        signs = torch.from_numpy(obs_signs)
+        assert signs.tolist() == [1.0, -1.0, 1.0]  # eq. (6): only the bearing changes sign
+        s = torch.rand(64, 3) * 2 - 1
+        with torch.no_grad():
+            torch.testing.assert_close(policy.actor(s * signs), -policy.actor(s), atol=1e-7, rtol=0)
 
 
 def test_auto_threads_are_chosen_and_said(

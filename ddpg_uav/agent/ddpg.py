@@ -141,6 +141,10 @@ class AgentConfig:
                                    gains clip(N(0, target_noise^2), +-target_noise_clip), the sum clipped to
                                    [-1, 1]; 0 = off (DDPG). Fujimoto et al. use 0.2.
       target_noise_clip 0.5        the clip c of that noise (Fujimoto et al.: 0.5).
+      symmetric_actor  False       the actor mirror-symmetric by construction under the task's left-right
+                                   mirror (``networks.Actor``'s ``mirror``: mu(S s) = A mu(s) exactly, so an
+                                   aircraft on the line of sight is commanded exactly 0); needs a task with a
+                                   mirror (the UAV tasks) and takes the autograd path.
     """
 
     hidden_sizes: list[int] = field(default_factory=_default_hidden_sizes)
@@ -168,6 +172,7 @@ class AgentConfig:
     precision: Precision = Precision.FLOAT32
     target_noise: float = 0.0
     target_noise_clip: float = 0.5
+    symmetric_actor: bool = False
 
     def __post_init__(self) -> None:
         self.validate()
@@ -194,8 +199,9 @@ class AgentConfig:
                 enum(getattr(self, key))
             except ValueError:
                 raise _bad(key, f"one of {[e.value for e in enum]}", getattr(self, key)) from None
-        if not isinstance(self.batch_norm, bool):
-            raise _bad("batch_norm", "a bool", self.batch_norm)
+        for key in ("batch_norm", "symmetric_actor"):
+            if not isinstance(getattr(self, key), bool):
+                raise _bad(key, "a bool", getattr(self, key))
         for key, ok, allowed in _value_rules(self):
             if not ok(getattr(self, key)):
                 raise _bad(key, allowed, getattr(self, key))
@@ -208,6 +214,8 @@ class AgentConfig:
         return self.smooth_temporal > 0 or self.smooth_spatial > 0
 
     def _manual_unsupported_reason(self) -> Optional[str]:
+        if self.symmetric_actor:
+            return "symmetric_actor=true (the hand-derived passes cover the plain actor)"
         return manual_grad.unsupported_reason(self.activation, self.batch_norm)
 
     def uses_manual_gradients(self) -> bool:
@@ -357,11 +365,14 @@ def smoothness_penalty(
 
 
 def _lerp_tensors(module: nn.Module) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
-    """(float tensors to interpolate, other buffers to copy): parameters plus BN running stats."""
+    """(float tensors to interpolate, other buffers to copy): parameters plus BN running stats (the persistent
+    buffers; a symmetric actor's mirror signs are constants of the task)."""
     floats: list[torch.Tensor] = list(module.parameters())
     others: list[torch.Tensor] = []
+    saved = {id(t) for t in module.state_dict(keep_vars=True).values()}
     for b in module.buffers():
-        (floats if b.is_floating_point() else others).append(b)
+        if id(b) in saved:
+            (floats if b.is_floating_point() else others).append(b)
     return floats, others
 
 
@@ -412,6 +423,7 @@ class DDPG:
         device: where networks live; batches passed to ``update`` must be on it (the replay buffer's device).
         seed: int or CPU ``torch.Generator`` for the weight initialisation. Weights are drawn on the CPU and
             then moved, so a seed gives the same initial networks on every device.
+        mirror: the task's (observation, action) mirror signs; ``config.symmetric_actor`` needs them.
     """
 
     def __init__(
@@ -421,6 +433,7 @@ class DDPG:
         config: AgentConfig,
         device: torch.device | str,
         seed: int | torch.Generator,
+        mirror: Optional[tuple[Sequence[float] | np.ndarray, Sequence[float] | np.ndarray]] = None,
     ) -> None:
         config.validate()
         self.config = config
@@ -430,8 +443,17 @@ class DDPG:
         self.max_grad_norm = None if config.max_grad_norm is None else float(config.max_grad_norm)
         gen = _make_cpu_generator(seed)
         hs = [int(h) for h in config.hidden_sizes]
+        if config.symmetric_actor and mirror is None:
+            raise ValueError("agent.symmetric_actor=true needs the task's left-right mirror signs; none were given")
         self.actor = Actor(
-            obs_dim, action_dim, hs, config.activation, config.batch_norm, config.final_layer_init, gen
+            obs_dim,
+            action_dim,
+            hs,
+            config.activation,
+            config.batch_norm,
+            config.final_layer_init,
+            gen,
+            mirror if config.symmetric_actor else None,
         ).to(self.device)
         self.critic = Critic(
             obs_dim,

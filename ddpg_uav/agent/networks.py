@@ -17,6 +17,7 @@ import math
 from collections.abc import Callable, Sequence
 from enum import Enum
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -99,6 +100,13 @@ class Actor(nn.Module):
     Layout: [BN(s)] -> (Linear -> [BN] -> act) per hidden size -> Linear -> tanh. With ``batch_norm`` the
     state input and every hidden layer are batch-normalised, as in Lillicrap et al.; eval mode then uses the
     running statistics (acting, eq. 25, and the target network).
+
+    ``mirror`` = (S, A), the task's left-right mirror as sign vectors of the observation and the action (the
+    env's ``mirror_signs``), makes the actor mirror-symmetric by construction: with z(s) the layout's output
+    before the tanh, mu(s) = tanh((z(s) + A z(S s)) / 2), so mu(S s) = A mu(s) for any weights (a mirrored
+    state gets the mirrored command; with A = -1 the actor is odd in the signed entries and commands 0 on the
+    line of sight), to float32 rounding: the matrix kernels may round a row differently by its place in a
+    small batch (~1e-9 here). Both halves run as one batch of 2B through the same layers.
     """
 
     def __init__(
@@ -110,6 +118,7 @@ class Actor(nn.Module):
         batch_norm: bool = False,
         final_layer_init: float = 3e-3,
         generator: torch.Generator | None = None,
+        mirror: tuple[Sequence[float] | np.ndarray, Sequence[float] | np.ndarray] | None = None,
     ) -> None:
         super().__init__()
         _check_sizes(obs_dim, action_dim, hidden_sizes, final_layer_init)
@@ -123,9 +132,28 @@ class Actor(nn.Module):
         self.out = _linear(sizes[-1], self.action_dim, final_layer_init, generator)
         self.input_norm = nn.BatchNorm1d(self.obs_dim) if self.batch_norm else None
         self.norms = nn.ModuleList(nn.BatchNorm1d(h) for h in sizes[1:]) if self.batch_norm else None
+        self.mirror_obs: torch.Tensor | None
+        self.mirror_action: torch.Tensor | None
+        obs_signs, action_signs = (None, None) if mirror is None else _mirror_signs(mirror, obs_dim, action_dim)
+        # not persistent: the signs come from the task with every construction, so checkpoints keep their keys
+        self.register_buffer("mirror_obs", obs_signs, persistent=False)
+        self.register_buffer("mirror_action", action_signs, persistent=False)
+
+    def mirror(self) -> tuple[list[float], list[float]] | None:
+        """The (S, A) sign vectors the actor is symmetric under, or None for a plain actor."""
+        if self.mirror_obs is None or self.mirror_action is None:
+            return None
+        return self.mirror_obs.tolist(), self.mirror_action.tolist()
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Actions for a batch of (normalised) observations, shape (B, obs_dim) -> (B, action_dim)."""
+        if self.mirror_obs is None or self.mirror_action is None:
+            return torch.tanh(self._preactivation(obs))
+        n = obs.shape[0]
+        both = self._preactivation(torch.cat((obs, obs * self.mirror_obs)))
+        return torch.tanh(0.5 * (both[:n] + self.mirror_action * both[n:]))
+
+    def _preactivation(self, obs: torch.Tensor) -> torch.Tensor:
         x = obs
         if self.norms is None:
             for layer in self.hidden:
@@ -135,7 +163,17 @@ class Actor(nn.Module):
             x = self.input_norm(x)
             for layer, norm in zip(self.hidden, self.norms):
                 x = self._act(norm(F.linear(x, layer.weight, layer.bias)))
-        return torch.tanh(F.linear(x, self.out.weight, self.out.bias))
+        return F.linear(x, self.out.weight, self.out.bias)
+
+
+def _mirror_signs(
+    mirror: tuple[Sequence[float] | np.ndarray, Sequence[float] | np.ndarray], obs_dim: int, action_dim: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    obs_signs, action_signs = (torch.as_tensor(np.asarray(m, dtype=np.float32).reshape(-1)) for m in mirror)
+    for name, signs, dim in (("observation", obs_signs, obs_dim), ("action", action_signs, action_dim)):
+        if signs.numel() != dim or not bool(((signs == 1) | (signs == -1)).all()):
+            raise ValueError(f"the actor's mirror needs {dim} {name} signs of +1 or -1, got {signs.tolist()}")
+    return obs_signs, action_signs
 
 
 class Critic(nn.Module):
