@@ -40,6 +40,7 @@ __all__ = [
     "MIN_FLOPS_PER_THREAD",
     "PROBE_EVERY",
     "PROBE_UPDATES",
+    "SWITCH_MARGIN",
     "ThreadChoice",
     "ThreadTuner",
     "auto_threads",
