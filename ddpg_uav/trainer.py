@@ -389,7 +389,10 @@ class Trainer:
             torch.set_num_threads(self.threads.threads)
             candidates = self.threads.candidates if self.device.type == "cpu" else ()
             shown = "-".join(str(c) for c in candidates) if len(candidates) > 1 else str(self.threads.threads)
-            print(f"torch threads: {shown} ({self.threads.reason})", flush=True)
+            reason = self.threads.reason
+            if self.threads.candidates and not candidates:
+                reason += f"; not measured: the updates run on {self.device.type}"
+            print(f"torch threads: {shown} ({reason})", flush=True)
             if len(candidates) > 1:
                 self.tuner = ThreadTuner(candidates, torch.set_num_threads)
         self.action_space = act_space
