@@ -327,19 +327,19 @@ def _check_eval(ev: EvalConfig) -> None:
 
 def _check_task_against_agent_and_train(typed: Config) -> None:
     """The rules that tie a UAV task's own keys to the agent's and the loop's."""
-    task, mirror = typed.task, typed.train.mirror_transitions
-    _require(
-        not mirror or mirror_signs(task) is not None,
-        "train.mirror_transitions",
-        "false for task=gym (a generic env declares no mirror symmetry)",
-        mirror,
+    task = typed.task
+    # the options that use the task's left-right mirror: mirrored transitions and the symmetric actor
+    mirror_users = (
+        ("train.mirror_transitions", typed.train.mirror_transitions),
+        ("agent.symmetric_actor", typed.agent.symmetric_actor),
     )
-    _require(
-        not typed.agent.symmetric_actor or mirror_signs(task) is not None,
-        "agent.symmetric_actor",
-        "false for task=gym (a generic env declares no mirror symmetry)",
-        typed.agent.symmetric_actor,
-    )
+    for key, wanted in mirror_users:
+        _require(
+            not wanted or mirror_signs(task) is not None,
+            key,
+            "false for task=gym (a generic env declares no mirror symmetry)",
+            wanted,
+        )
     if not hasattr(task, "turn_model"):
         _require(
             typed.train.stop_at_success is None,
@@ -350,18 +350,13 @@ def _check_task_against_agent_and_train(typed: Config) -> None:
         return
     # Under the printed mapping (eq. 5) N_a -> -N_a flips a pitch-up into a pitch-down, not a left turn into a
     # right one: the mirrored transitions would be flights that never happen.
-    _require(
-        not mirror or TurnModel(task.turn_model) is TurnModel.COORDINATED,
-        "train.mirror_transitions",
-        "false with task.turn_model=paper (N_a -> -N_a is no left-right mirror of the printed mapping)",
-        mirror,
-    )
-    _require(
-        not typed.agent.symmetric_actor or TurnModel(task.turn_model) is TurnModel.COORDINATED,
-        "agent.symmetric_actor",
-        "false with task.turn_model=paper (N_a -> -N_a is no left-right mirror of the printed mapping)",
-        typed.agent.symmetric_actor,
-    )
+    for key, wanted in mirror_users:
+        _require(
+            not wanted or TurnModel(task.turn_model) is TurnModel.COORDINATED,
+            key,
+            "false with task.turn_model=paper (N_a -> -N_a is no left-right mirror of the printed mapping)",
+            wanted,
+        )
     # Potential-based shaping keeps the optimal policy only when its discount is the agent's (Ng et al. 1999);
     # the task configs set task.shaping_gamma to ${agent.gamma}, so this fires only on an explicit other value.
     if RewardForm(task.reward) is RewardForm.SHAPED and task.shaping_gamma != typed.agent.gamma:
