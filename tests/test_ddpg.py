@@ -19,6 +19,7 @@ from ddpg_uav.agent.ddpg import (
     AgentConfig,
     NoiseKind,
     UpdateMetrics,
+    action_penalty,
     actor_loss,
     critic_loss,
     resolve_device,
@@ -476,6 +477,32 @@ def test_smoothness_penalty_is_the_caps_formula_by_hand() -> None:
     loss = smoothness_penalty(obs, obs, actor, 1.0, 0.0, 0.1, None)
     (grad,) = torch.autograd.grad(loss, [actor.w])
     assert float(grad) == 0.0
+
+
+def test_action_penalty_is_the_weighted_mean_square_of_the_actions() -> None:
+    actions = torch.tensor([[0.5, -1.0], [0.0, 0.25]])
+    expected = 0.3 * (0.25 + 1.0 + 0.0 + 0.0625) / 4
+    assert float(action_penalty(actions, 0.3)) == pytest.approx(expected, rel=1e-6)
+    # its gradient is 2 w a / n, entry by entry
+    a = actions.clone().requires_grad_(True)
+    (grad,) = torch.autograd.grad(action_penalty(a, 0.3), [a])
+    torch.testing.assert_close(grad, 2 * 0.3 * actions / 4)
+
+
+def test_action_penalty_changes_only_the_actor_step_and_off_is_bit_for_bit_the_plain_update() -> None:
+    batch = _batch(torch.Generator().manual_seed(0))
+    plain = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0)
+    off = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], action_l2=0.0), CPU, seed=0)
+    pulled = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], action_l2=1.0), CPU, seed=0)
+    metrics = [agent.update(batch) for agent in (plain, off, pulled)]
+    for a, b in zip(plain.state_dict()["actor"].values(), off.state_dict()["actor"].values()):
+        assert torch.equal(a, b)
+    for a, b in zip(plain.critic.parameters(), pulled.critic.parameters()):  # the critic step is eq. (18) alone
+        assert torch.equal(a, b)
+    assert any(not torch.equal(a, b) for a, b in zip(plain.actor.parameters(), pulled.actor.parameters()))
+    assert torch.equal(metrics[0].actor_loss, metrics[2].actor_loss)  # the logged loss stays eq. (21)'s
+    with pytest.raises(ValueError, match="agent.action_l2 must be >= 0, got -0.1"):
+        AgentConfig(action_l2=-0.1)
 
 
 def test_smoothing_takes_autograd_under_auto_and_the_hand_derived_path_only_when_asked() -> None:

@@ -140,6 +140,24 @@ def test_manual_caps_updates_follow_the_autograd_ones_to_rounding() -> None:
     assert torch.equal(manual._smooth_gen.get_state(), auto._smooth_gen.get_state())
 
 
+@pytest.mark.parametrize("kw", [{"action_l2": 0.3}, {"action_l2": 0.3, "smooth_temporal": 0.5}])
+def test_manual_action_penalty_updates_follow_the_autograd_ones_to_rounding(kw) -> None:
+    """Twenty updates with the action penalty (alone and beside a CAPS term) under gradients=manual against
+    gradients=autograd: the same networks to float32 rounding (autograd sums the actor passes' parameter
+    gradients in its own order; the hand-derived path adds 2 w mu / n at mu)."""
+    manual, m_metrics = _trained("manual", **kw)
+    auto, a_metrics = _trained("autograd", **kw)
+    assert manual._manual and not auto._manual
+    plain, _ = _trained("manual")
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        for p, q in zip(getattr(manual, name).parameters(), getattr(auto, name).parameters()):
+            torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
+    assert any(not torch.equal(p, q) for p, q in zip(manual.actor.parameters(), plain.actor.parameters()))
+    for m, a in zip(m_metrics, a_metrics):
+        for x, y in zip(m, a):
+            torch.testing.assert_close(x, y, rtol=1e-4, atol=1e-6)
+
+
 @pytest.mark.parametrize(
     "kw", [{}, {"action_input": "second", "activation": "tanh"}, {"max_grad_norm": 0.5, "weight_decay": 1e-2}]
 )

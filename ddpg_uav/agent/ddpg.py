@@ -141,6 +141,10 @@ class AgentConfig:
                                    gains clip(N(0, target_noise^2), +-target_noise_clip), the sum clipped to
                                    [-1, 1]; 0 = off (DDPG). Fujimoto et al. use 0.2.
       target_noise_clip 0.5        the clip c of that noise (Fujimoto et al.: 0.5).
+      action_l2        0.0         the actor loss gains action_l2 * mean(mu(s)^2) (the action penalty of
+                                   OpenAI Baselines' HER DDPG, Andrychowicz et al. 2017, who use 1.0): a pull
+                                   towards 0 straight into the actor where the critic's action gradient is
+                                   weak; the critic and the env's reward are untouched. 0 = off.
       symmetric_actor  False       the actor mirror-symmetric by construction under the task's left-right
                                    mirror (``networks.Actor``'s ``mirror``: mu(S s) = A mu(s) exactly, so an
                                    aircraft on the line of sight is commanded exactly 0); needs a task with a
@@ -172,6 +176,7 @@ class AgentConfig:
     precision: Precision = Precision.FLOAT32
     target_noise: float = 0.0
     target_noise_clip: float = 0.5
+    action_l2: float = 0.0
     symmetric_actor: bool = False
 
     def __post_init__(self) -> None:
@@ -260,6 +265,7 @@ def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str
         ("smooth_sigma", lambda v: _finite(v) and v > 0, "> 0"),
         ("target_noise", lambda v: _finite(v) and v >= 0, ">= 0"),
         ("target_noise_clip", lambda v: _finite(v) and v > 0, "> 0"),
+        ("action_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
     ]
 
 
@@ -334,6 +340,13 @@ def critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 def actor_loss(observations: torch.Tensor, actor: nn.Module, critic: nn.Module) -> torch.Tensor:
     """Eq. (21) as a loss: -mean Q(s, mu(s)); its gradient in theta^mu is -E[grad_a Q grad_theta mu]."""
     return critic(observations, actor(observations)).float().mean().neg()  # float(): a no-op in float32
+
+
+def action_penalty(actions: torch.Tensor, weight: float) -> torch.Tensor:
+    """The action penalty of OpenAI Baselines' HER DDPG (Andrychowicz et al., 2017): weight * mean(mu(s)^2)
+    over the batch and the action's entries, for actions in [-1, 1]. Added to eq. (21)'s loss it pulls the
+    command towards 0 wherever the critic's gradient in the action is weaker than 2 weight mu."""
+    return actions.float().square().mean().mul(weight)
 
 
 def smoothness_penalty(
@@ -574,7 +587,9 @@ class DDPG:
         # leaves every critic gradient untouched and skips computing the critic's weight gradients (the
         # engine prunes those dW products); measured as fast as toggling requires_grad, and simpler.
         a_loss = actor_loss(obs, self.actor, self.critic)
-        if self._smoothing:  # CAPS terms; the logged actor_loss stays eq. (21)'s
+        # The penalties below join the gradient only; the logged actor_loss stays eq. (21)'s.
+        extra = action_penalty(self.actor(obs), self.config.action_l2) if self.config.action_l2 > 0 else None
+        if self._smoothing:  # CAPS terms
             penalty = smoothness_penalty(
                 obs,
                 next_obs,
@@ -584,9 +599,11 @@ class DDPG:
                 self.config.smooth_sigma,
                 self._smooth_gen,
             )
+            if extra is not None:
+                penalty = penalty + extra
             a_grads = torch.autograd.grad(a_loss + penalty, self._actor_params)
         else:
-            a_grads = torch.autograd.grad(a_loss, self._actor_params)
+            a_grads = torch.autograd.grad(a_loss if extra is None else a_loss + extra, self._actor_params)
         if self.max_grad_norm is not None:
             _clip_grad_norm_(a_grads, self.max_grad_norm)
         self._actor_step(a_grads)
@@ -646,6 +663,8 @@ class DDPG:
                 self._smooth_gen,
             )
             grad_action = grad_action + grad_mu
+        if self.config.action_l2 > 0:  # d/dmu of weight * mean(mu^2)
+            grad_action = grad_action + pi.action.mul(2.0 * self.config.action_l2 / pi.action.numel())
         a_grads = manual_grad.actor_backward(self.actor, pi, grad_action)
         if self._smoothing:
             for fwd_other, grad_other in others:
