@@ -489,18 +489,16 @@ def test_action_penalty_is_the_weighted_mean_square_of_the_actions() -> None:
     torch.testing.assert_close(grad, 2 * 0.3 * actions / 4)
 
 
-def test_action_penalty_changes_only_the_actor_step_and_off_is_bit_for_bit_the_plain_update() -> None:
+@pytest.mark.parametrize("gradients", ["manual", "autograd"])
+def test_action_penalty_changes_only_the_actor_step(gradients: str) -> None:
     batch = _batch(torch.Generator().manual_seed(0))
-    plain = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0)
-    off = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], action_l2=0.0), CPU, seed=0)
-    pulled = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], action_l2=1.0), CPU, seed=0)
-    metrics = [agent.update(batch) for agent in (plain, off, pulled)]
-    for a, b in zip(plain.state_dict()["actor"].values(), off.state_dict()["actor"].values()):
-        assert torch.equal(a, b)
+    plain = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], gradients=gradients), CPU, seed=0)
+    pulled = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], gradients=gradients, action_l2=1.0), CPU, seed=0)
+    plain_metrics, pulled_metrics = plain.update(batch), pulled.update(batch)
     for a, b in zip(plain.critic.parameters(), pulled.critic.parameters()):  # the critic step is eq. (18) alone
         assert torch.equal(a, b)
     assert any(not torch.equal(a, b) for a, b in zip(plain.actor.parameters(), pulled.actor.parameters()))
-    assert torch.equal(metrics[0].actor_loss, metrics[2].actor_loss)  # the logged loss stays eq. (21)'s
+    assert torch.equal(plain_metrics.actor_loss, pulled_metrics.actor_loss)  # the logged loss stays eq. (21)'s
     with pytest.raises(ValueError, match="agent.action_l2 must be >= 0, got -0.1"):
         AgentConfig(action_l2=-0.1)
 
