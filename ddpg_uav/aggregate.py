@@ -6,8 +6,8 @@ rolling training success rate (``charts/success_rate`` vs step, from the TensorB
 their overrides less ``seed``; each group gets the mean, standard deviation and 95% interval of the mean (Student t
 over seeds) of the test success rate and the time-to-goal ratio, and the steps and wall seconds until the rolling
 success first reached 95%. Writes into ``<dir>/aggregate/``: ``summary.csv``, ``summary.md`` (the table and the failed
-jobs with their error line), ``jobs.csv`` (one row per job) and ``learning_curves.png`` (mean and a +-1 std band over
-seeds per group).
+jobs with their error line), ``jobs.csv`` (one row per job) and ``learning_curves.png`` (each seed's curve, and the
+mean and a +-1 std band over seeds per group on the steps they all reached).
 
 A job without metrics (failed, cut off, still running) is listed with its error line and left out of the
 statistics; it never stops the aggregate.
@@ -351,38 +351,59 @@ def markdown(rows: Sequence[dict[str, Any]], jobs: Sequence[Job], sweep_dir: Pat
     return "\n".join(lines) + "\n"
 
 
-def plot_curves(path: Path, jobs: Sequence[Job], tag: str = CURVE_TAG) -> Optional[Path]:
-    """Mean over seeds and a +-1 std band of ``tag`` vs step, one line per group; None if no job logged it."""
+def shared_mean_band(curves: Sequence[Curve]) -> tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]:
+    """(steps, mean, std) of ``curves`` over the steps every one of them reached; std is None for one curve.
+
+    Seeds log at their own steps, so each is interpolated onto the union of their steps inside the shared range; a
+    run that stopped early (a sweep's early stop) ends the band there rather than being extrapolated.
+    """
+    lo, hi = max(c.steps[0] for c in curves), min(c.steps[-1] for c in curves)
+    grid = np.unique(np.concatenate([c.steps for c in curves]))
+    grid = grid[(grid >= lo) & (grid <= hi)] if hi >= lo else curves[0].steps
+    stack = np.stack([np.interp(grid, c.steps, c.values) for c in curves])
+    std = stack.std(axis=0, ddof=1) if len(curves) > 1 else None
+    return grid, stack.mean(axis=0), std
+
+
+def draw_curves(ax: Any, jobs: Sequence[Job]) -> int:
+    """Each finished seed's curve (thin, to its last step) and its group's mean +- 1 std (thick, over the steps all
+    of the group's seeds reached) on ``ax``; returns how many groups were drawn."""
+    labels = group_labels(jobs)
+    drawn = 0
+    for group, label in labels.items():
+        curves = [j.curve for j in jobs if j.group == group and j.ok and j.curve is not None and j.curve.steps.size]
+        if not curves:
+            continue
+        grid, mean, std = shared_mean_band(curves)
+        (line,) = ax.plot(grid, mean, linewidth=2.0, label=f"{label} ({len(curves)} seeds)")
+        if std is not None:
+            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
+            for c in curves:
+                ax.plot(c.steps, c.values, color=line.get_color(), linewidth=0.7, alpha=0.55)
+        drawn += 1
+    return drawn
+
+
+def plot_curves(
+    path: Path, jobs: Sequence[Job], tag: str = CURVE_TAG, threshold: float = SUCCESS_THRESHOLD
+) -> Optional[Path]:
+    """``draw_curves`` of ``tag`` vs step into ``path`` (a success rate with ``threshold`` dotted); None if no
+    finished job logged it."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    labels = group_labels(jobs)
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    drawn = False
-    for group, label in labels.items():
-        curves = [j.curve for j in jobs if j.group == group and j.ok and j.curve is not None and j.curve.steps.size]
-        if not curves:
-            continue
-        lo, hi = max(c.steps[0] for c in curves), min(c.steps[-1] for c in curves)
-        grid = np.unique(np.concatenate([c.steps for c in curves]))
-        grid = grid[(grid >= lo) & (grid <= hi)] if hi >= lo else curves[0].steps
-        stack = np.stack([np.interp(grid, c.steps, c.values) for c in curves])  # seeds log at their own steps
-        mean = stack.mean(axis=0)
-        (line,) = ax.plot(grid, mean, label=f"{label} ({len(curves)} seeds)")
-        if len(curves) > 1:
-            std = stack.std(axis=0, ddof=1)
-            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
-        drawn = True
-    if not drawn:
+    if not draw_curves(ax, jobs):
         plt.close(fig)
         return None
     ax.set_xlabel("environment steps")
     ax.set_ylabel(tag.split("/")[-1].replace("_", " "))
     if tag.endswith("success_rate"):
         ax.set_ylim(-0.02, 1.02)
-    ax.set_title("training curves: mean ± 1 std over seeds")
+        ax.axhline(threshold, color="0.4", linestyle=":", linewidth=1.0, label=f"{threshold:.0%}")
+    ax.set_title("training curves: each seed (thin) and mean ± 1 std over the steps all seeds reached", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -443,7 +464,7 @@ def aggregate(
     md = out / "summary.md"
     md.write_text(markdown(rows, jobs, sweep_dir, threshold))
     paths.append(md)
-    png = plot_curves(out / "learning_curves.png", jobs, tag)
+    png = plot_curves(out / "learning_curves.png", jobs, tag, threshold)
     if png is not None:
         paths.append(png)
     return {"rows": rows, "jobs": jobs, "paths": paths}

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import pytest
 from torch.utils.tensorboard import SummaryWriter
 
@@ -164,3 +165,38 @@ def test_not_a_multirun_dir(tmp_path: Path, capsys) -> None:
         aggregate.aggregate(tmp_path)
     assert aggregate.main([str(tmp_path / "missing")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def _curve(points: Sequence[tuple[float, float]]) -> aggregate.Curve:
+    steps, values = (np.array(v, dtype=float) for v in zip(*points))
+    return aggregate.Curve(steps, values, np.zeros_like(steps))
+
+
+def test_shared_mean_band_ends_at_the_shortest_run() -> None:
+    long = _curve([(100, 0.2), (200, 0.4), (300, 0.9), (400, 1.0)])
+    short = _curve([(100, 0.4), (250, 0.7)])
+    grid, mean, std = aggregate.shared_mean_band([long, short])
+    np.testing.assert_array_equal(grid, [100, 200, 250])
+    at = {100: (0.2, 0.4), 200: (0.4, 0.6), 250: (0.65, 0.7)}  # each curve interpolated on the union of steps
+    np.testing.assert_allclose(mean, [(a + b) / 2 for a, b in at.values()])
+    assert std is not None
+    np.testing.assert_allclose(std, [abs(a - b) / math.sqrt(2) for a, b in at.values()])  # sample std of two
+    assert aggregate.shared_mean_band([long])[2] is None
+
+
+def test_draw_curves_shows_each_seed_to_its_last_step(sweep_dir: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    jobs = aggregate.aggregate(sweep_dir)["jobs"]
+    fig, ax = plt.subplots()
+    try:
+        assert aggregate.draw_curves(ax, jobs) == 2
+        ends = sorted(float(line.get_xdata()[-1]) for line in ax.get_lines())
+        # lr 1e-4: three seeds to 400, 200, 200 and their mean to 200; lr 1e-3: one finished seed, its own line
+        assert ends == [200.0, 200.0, 200.0, 200.0, 400.0]
+        assert len(ax.collections) == 1  # one band: a single seed has none
+    finally:
+        plt.close(fig)
