@@ -49,6 +49,7 @@ from tqdm import tqdm
 from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, NoiseKind, UpdateMetrics, resolve_device
 from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
+from ddpg_uav.agent.nstep import NStepCollector
 from ddpg_uav.agent.scaling import ActionScaler
 from ddpg_uav.agent.threads import ThreadTuner, choose_threads, update_flops
 from ddpg_uav.checkpoint import check_compatible, save_checkpoint, task_shape
@@ -95,13 +96,15 @@ class SeedStreams(NamedTuple):
 
 
 class Transition(NamedTuple):
-    """(s_t, a_t, r_t, s_{t+1}, terminated) of every env, observations normalised: what Table 1 stores in D."""
+    """(s_t, a_t, r_t, s_{t+1}, terminated) of every env, observations normalised: what Table 1 stores in D;
+    ``ended`` (terminated or truncated) closes each env's pending n-step returns (``agent.n_steps``)."""
 
     obs: np.ndarray
     action: np.ndarray
     reward: np.ndarray
     next_obs: np.ndarray
     terminated: np.ndarray
+    ended: np.ndarray
 
 
 # ---- factories ---------------------------------------------------------------------------------------------
@@ -112,7 +115,14 @@ def make_envs(task: Task, num_envs: int) -> VectorEnv:
 
 
 def make_buffer(agent_cfg: AgentConfig, obs_dim: int, action_dim: int, device: torch.device, seed: int) -> ReplayBuffer:
-    return ReplayBuffer(agent_cfg.buffer_size, obs_dim, action_dim, device, seed=seed)
+    return ReplayBuffer(agent_cfg.buffer_size, obs_dim, action_dim, device, seed=seed, n_step=agent_cfg.n_steps > 1)
+
+
+def make_nstep(agent_cfg: AgentConfig, num_envs: int, obs_dim: int, action_dim: int) -> Optional[NStepCollector]:
+    """The n-step return collector of ``agent.n_steps`` > 1; None for DDPG's one-step transitions."""
+    if agent_cfg.n_steps == 1:
+        return None
+    return NStepCollector(agent_cfg.n_steps, agent_cfg.gamma, num_envs, obs_dim, action_dim)
 
 
 def make_agent(
@@ -401,6 +411,7 @@ class Trainer:
         self.action_high = np.asarray(act_space.high, np.float32)
         self.to_env_action = ActionScaler(self.action_low, self.action_high)
         self.buffer = make_buffer(cfg.agent, self.obs_dim, self.action_dim, self.device, self.seeds.agent)  # T1.1
+        self.nstep = make_nstep(cfg.agent, self.tc.num_envs, self.obs_dim, self.action_dim)
         self.agent = make_agent(  # T1.2
             cfg.agent, self.obs_dim, self.action_dim, self.device, self.seeds.agent, self.task.mirror
         )
@@ -495,13 +506,14 @@ class Trainer:
     def env_step(self, obs: np.ndarray, action: np.ndarray) -> Transition:
         """Execute a_t in every env; count the step, and restart the noise of each env whose episode ended."""
         next_obs, reward, terminated, truncated, info = self.envs.step(self.to_env_action(action))
-        transition = Transition(obs, action, reward, self.scale_obs(true_next_observations(next_obs, info)), terminated)
+        ended = terminated | truncated
+        real_next = self.scale_obs(true_next_observations(next_obs, info))
+        transition = Transition(obs, action, reward, real_next, terminated, ended)
         s = self.state
         s.obs = next_obs
         s.step += self.tc.num_envs
         s.episode_return += reward
         s.episode_length += 1
-        ended = terminated | truncated
         if ended.any():
             self.noise.reset(ended)  # T1.4 for the envs whose next episode starts now
             s.recent_returns += s.episode_return[ended].tolist()
@@ -514,11 +526,22 @@ class Trainer:
         return transition
 
     def store(self, transition: Transition) -> None:
-        """Save the transitions into D (with their mirror images under ``train.mirror_transitions``)."""
+        """Save the transitions into D (with their mirror images under ``train.mirror_transitions``); with n-step
+        returns, those whose n rewards are in or whose episode ended."""
+        one_step = transition[:5]
+        if self.nstep is None:
+            if self.mirror is not None:
+                self.buffer.add(*mirrored_transitions(*one_step, self.mirror))
+            else:
+                self.buffer.add(*one_step)
+            return
+        rows = self.nstep.push(*one_step, transition.ended)
         if self.mirror is not None:
-            self.buffer.add(*mirrored_transitions(*transition, self.mirror))
+            obs, action, ret, nxt, term = mirrored_transitions(*rows[:5], self.mirror)
+            boot = np.concatenate((rows.bootstrap_observations, rows.bootstrap_observations * self.mirror[0]))
+            self.buffer.add(obs, action, ret, nxt, term, boot, np.concatenate((rows.discounts, rows.discounts)))
         else:
-            self.buffer.add(*transition)
+            self.buffer.add(*rows)
 
     def learn(self) -> None:
         """Once the warm-up is over: ``updates_per_step`` sampled minibatches, one update each (eqs. 18-23)."""
@@ -642,6 +665,7 @@ class Trainer:
                 "warmup_rng": dict(self.warmup_rng.bit_generator.state),
                 "torch_rng": torch.get_rng_state(),
                 "env": env.state_dict() if hasattr(env, "state_dict") else None,
+                "nstep": None if self.nstep is None else self.nstep.state_dict(),
                 **s.state_dict(),
             }
         return payload
@@ -674,6 +698,8 @@ class Trainer:
         self.warmup_rng.bit_generator.state = saved["warmup_rng"]
         torch.set_rng_state(saved["torch_rng"])
         self.state.load_state_dict(saved, progress, self.device)
+        if self.nstep is not None:
+            self.nstep.load_state_dict(saved["nstep"])
         self._load_env_state(saved["env"])
         self.prior_wall = float(progress.get("wall_time_s", 0.0))
         self.last_good = (source / "checkpoints" / "latest.pt", self.state.step)
@@ -698,6 +724,8 @@ class Trainer:
         s.episode_return[:] = 0.0
         s.episode_length[:] = 0
         self.noise.reset()
+        if self.nstep is not None:
+            self.nstep.clear()  # the pending decisions belong to the episodes just dropped
 
     def save(self, name: str, with_resume_state: bool = False) -> Path:
         """Write checkpoints/<name>; never from non-finite weights, so latest.pt stays the last good one."""

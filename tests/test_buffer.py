@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from ddpg_uav.agent.buffer import ReplayBatch, ReplayBuffer
+from ddpg_uav.agent.buffer import NStepReplayBatch, ReplayBatch, ReplayBuffer
 
 CPU = torch.device("cpu")
 
@@ -162,3 +162,43 @@ def test_sample_many_equals_repeated_sample_bit_for_bit() -> None:
     assert bufs[0].sample_many(0, 32) == []
     with pytest.raises(ValueError, match="num_batches must be >= 0"):
         bufs[0].sample_many(-1, 32)
+
+
+def _nstep_rows(start: int, n: int) -> tuple[np.ndarray, ...]:
+    obs, act, rew, nxt, term = _rows(start, n)
+    return obs, act, rew, nxt, term, obs + 3.0, 0.9 ** (1 + np.arange(start, start + n) % 3)
+
+
+@pytest.mark.parametrize("as_torch", [False, True])
+def test_nstep_rows_keep_their_bootstrap_state_and_discount(as_torch: bool) -> None:
+    buf = ReplayBuffer(64, 2, 1, CPU, seed=0, n_step=True)
+    rows = _nstep_rows(0, 40)
+    buf.add(*(torch.as_tensor(r) for r in rows) if as_torch else rows)
+    assert buf.nbytes == 64 * (3 * 2 + 1 + 3) * 4
+    for batch in (buf.sample(32), *buf.sample_many(3, 16)):
+        assert isinstance(batch, NStepReplayBatch)
+        i = batch.observations[:, 0]
+        torch.testing.assert_close(batch.next_observations, batch.observations + 0.5)  # s_{t+1} as before
+        torch.testing.assert_close(batch.bootstrap_observations, batch.observations + 3.0)
+        torch.testing.assert_close(batch.discounts, torch.tensor(0.9) ** (1 + i % 3))
+        torch.testing.assert_close(batch.rewards, 10.0 * i)
+    one_step = ReplayBuffer(64, 2, 1, CPU, seed=0)
+    one_step.add(*_rows(0, 4))
+    assert type(one_step.sample(2)) is ReplayBatch and len(one_step.sample(2)) == 5
+
+
+def test_nstep_columns_are_required_exactly_where_the_buffer_has_them() -> None:
+    with pytest.raises(ValueError, match="pass bootstrap_observations and discounts"):
+        ReplayBuffer(8, 2, 1, CPU, seed=0, n_step=True).add(*_rows(0, 2))
+    with pytest.raises(ValueError, match="need a buffer made with n_step=True"):
+        ReplayBuffer(8, 2, 1, CPU, seed=0).add(*_nstep_rows(0, 2))
+    obs, act, rew, nxt, term, boot, disc = _nstep_rows(0, 2)
+    with pytest.raises(ValueError, match=r"must have shape \(2, 2\) and \(2,\)"):
+        ReplayBuffer(8, 2, 1, CPU, seed=0, n_step=True).add(obs, act, rew, nxt, term, boot[:, :1], disc)
+    nstep = ReplayBuffer(8, 2, 1, CPU, seed=0, n_step=True)
+    nstep.add(*_nstep_rows(0, 3))
+    with pytest.raises(ValueError, match=r"rows hold n-step columns; this run does not use n-step returns"):
+        ReplayBuffer(8, 2, 1, CPU, seed=0).load_state_dict(nstep.state_dict())
+    restored = ReplayBuffer(8, 2, 1, CPU, seed=0, n_step=True)
+    restored.load_state_dict(nstep.state_dict())
+    assert torch.equal(restored.state_dict()["storage"], nstep.state_dict()["storage"])

@@ -11,7 +11,7 @@ import pytest
 import torch
 from torch import nn
 
-from ddpg_uav.agent.buffer import ReplayBatch
+from ddpg_uav.agent.buffer import NStepReplayBatch, ReplayBatch
 from ddpg_uav.agent.ddpg import (
     DDPG,
     ActionInput,
@@ -72,6 +72,48 @@ def test_td_target_eq18_hand_values_terminated_rows_do_not_bootstrap() -> None:
     expected = torch.tensor([1 + 0.9 * 8.0, 1.0, -1 + 0.9 * 5.0, 0 + 0.9 * 0.5])
     torch.testing.assert_close(y, expected, rtol=0, atol=1e-6)
     assert not y.requires_grad
+
+
+def test_td_target_nstep_hand_values() -> None:
+    """y = R + gamma^m (1 - d) Q'(s_{t+m}, mu'(s_{t+m})): each row's own discount, terminal rows none."""
+    actor, critic = _tiny_nets()
+    b = _hand_batch()
+    discounts = torch.tensor([0.9**3, 0.9**2, 0.9, 0.9**3])
+    y = td_target(b.rewards, b.terminations, b.next_observations, actor, critic, gamma=0.5, discounts=discounts)
+    expected = torch.tensor([1 + 0.9**3 * 8.0, 1.0, -1 + 0.9 * 5.0, 0 + 0.9**3 * 0.5])  # gamma unused
+    torch.testing.assert_close(y, expected, rtol=0, atol=1e-6)
+    one_step = td_target(b.rewards, b.terminations, b.next_observations, actor, critic, gamma=0.9)
+    torch.testing.assert_close(
+        td_target(b.rewards, b.terminations, b.next_observations, actor, critic, 0.5, torch.full((4,), 0.9)),
+        one_step,
+        rtol=0,
+        atol=1e-6,
+    )
+
+
+@pytest.mark.parametrize("gradients", ["manual", "autograd"])
+def test_nstep_update_bootstraps_from_the_rows_bootstrap_state(gradients: str) -> None:
+    """An n-step batch whose bootstrap state is s' and discount gamma is the one-step batch: the same update
+    to rounding on both gradient paths; moving the bootstrap state moves the critic step."""
+    cfg = AgentConfig(hidden_sizes=[8, 8], batch_size=16, buffer_size=100, gradients=gradients)
+    gen = torch.Generator().manual_seed(0)
+    obs, nxt = torch.randn(16, 3, generator=gen), torch.randn(16, 3, generator=gen)
+    plain = ReplayBatch(
+        obs,
+        torch.rand(16, 1, generator=gen) * 2 - 1,
+        torch.randn(16, generator=gen),
+        nxt,
+        (torch.rand(16, generator=gen) < 0.2).float(),
+    )
+    as_nstep = NStepReplayBatch(*plain, nxt.clone(), torch.full((16,), cfg.gamma))
+    elsewhere = as_nstep._replace(bootstrap_observations=nxt + 1.0)
+    agents = [DDPG(3, 1, cfg, CPU, seed=1) for _ in range(3)]
+    losses = [agent.update(batch).critic_loss for agent, batch in zip(agents, (plain, as_nstep, elsewhere))]
+    ref, same, _ = (a.critic.state_dict() for a in agents)
+    for key in ref:
+        torch.testing.assert_close(same[key], ref[key], rtol=0, atol=1e-6)
+    torch.testing.assert_close(losses[1], losses[0])
+    assert not torch.allclose(losses[2], losses[0])  # the target bootstrapped from the moved state
 
 
 def test_critic_loss_eq18_hand_value() -> None:
@@ -348,6 +390,7 @@ def test_agent_config_defaults_and_validation_messages() -> None:
         "max_grad_norm": ({"max_grad_norm": 0.0}, "agent.max_grad_norm must be > 0 or null"),
         "activation": ({"activation": "swish"}, "agent.activation must be one of"),
         "noise_theta": ({"noise_theta": 30.0, "noise_dt": 0.1}, "agent.noise_theta must be < 2 / agent.noise_dt"),
+        "n_steps": ({"n_steps": 0}, "agent.n_steps must be an int >= 1, got 0"),
     }
     for kwargs, msg in cases.values():
         with pytest.raises(ValueError, match=msg.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):

@@ -505,3 +505,29 @@ def test_gym_task_resume_is_inexact_with_a_warning(tmp_path: Path, monkeypatch: 
     with pytest.warns(ResumeNotExactWarning, match="task=gym"):
         summary = train(resume_config(_compose(*overrides), overrides), run_dir)
     assert summary.steps == 200
+
+
+def test_nstep_run_resumes_exactly_with_its_pending_returns(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """agent.n_steps=3: the decisions still waiting for their third reward at the checkpoint are in latest.pt,
+    so the resumed run stores and learns what the uninterrupted one did."""
+    reference_dir, run_dir = tmp_path / "reference", tmp_path / "run"
+    train(_cfg("agent.n_steps=3"), reference_dir)
+    saved = load_checkpoint(reference_dir / "checkpoints" / "latest.pt")["resume"]
+    assert saved["nstep"]["n"] == 3 and saved["buffer"]["n_step"] is True
+    real_save = Trainer.save
+    writes = []
+
+    def save_then_crash(self, name, with_resume_state=False):
+        out = real_save(self, name, with_resume_state)
+        writes.append(name)
+        if writes.count("latest.pt") == 5:
+            raise RuntimeError("simulated crash right after a checkpoint")
+        return out
+
+    monkeypatch.setattr(Trainer, "save", save_then_crash)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        train(_cfg("agent.n_steps=3"), run_dir)
+    monkeypatch.undo()
+    assert int(load_checkpoint(run_dir / "checkpoints" / "latest.pt")["resume"]["nstep"]["count"].sum()) > 0
+    train(_resume_cfg(run_dir), run_dir)
+    _assert_identical_runs(run_dir, reference_dir)

@@ -26,7 +26,7 @@ from torch import nn
 from torch.optim.adam import adam as _functional_adam
 
 from ddpg_uav.agent import manual_grad
-from ddpg_uav.agent.buffer import ReplayBatch
+from ddpg_uav.agent.buffer import NStepReplayBatch, ReplayBatch
 from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
 from ddpg_uav.errors import SlowPrecisionWarning
 
@@ -149,6 +149,10 @@ class AgentConfig:
                                    mirror (``networks.Actor``'s ``mirror``: mu(S s) = A mu(s) exactly, so an
                                    aircraft on the line of sight is commanded exactly 0); needs a task with a
                                    mirror (the UAV tasks) and takes the autograd path.
+      n_steps          1           n-step returns (``nstep.py``; Stable-Baselines3's ``n_steps``, D4PG's n):
+                                   eq. (18)'s target sums the next n rewards and bootstraps n decisions on,
+                                   y = sum_{k<n} gamma^k r_{t+k} + gamma^n (1 - d) Q'(s_{t+n}, mu'(s_{t+n})),
+                                   fewer at an episode's end. 1 = DDPG's one-step target.
     """
 
     hidden_sizes: list[int] = field(default_factory=_default_hidden_sizes)
@@ -178,6 +182,7 @@ class AgentConfig:
     target_noise_clip: float = 0.5
     action_l2: float = 0.0
     symmetric_actor: bool = False
+    n_steps: int = 1
 
     def __post_init__(self) -> None:
         self.validate()
@@ -266,6 +271,7 @@ def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str
         ("target_noise", lambda v: _finite(v) and v >= 0, ">= 0"),
         ("target_noise_clip", lambda v: _finite(v) and v > 0, "> 0"),
         ("action_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("n_steps", count, "an int >= 1"),
     ]
 
 
@@ -304,6 +310,7 @@ def td_target(
     actor_target: Callable[[torch.Tensor], torch.Tensor],
     critic_target: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
     gamma: float,
+    discounts: Optional[torch.Tensor] = None,
 ) -> torch.Tensor:
     """TD target of the critic loss, eq. (18), in DDPG's correct form (PAPER-NOTES item 4):
 
@@ -312,8 +319,14 @@ def td_target(
     The paper prints ``max_a' Q'(s, a)``: that is a misprint (max over a continuous action is what DDPG
     replaces by the target actor mu', and the bootstrap is at the next state s'). Only `terminated` rows stop
     the bootstrap; truncated (time-limit) rows are stored with terminated = 0, so they bootstrap.
+
+    With n-step returns (``discounts`` given, ``agent.n_steps`` > 1) ``rewards`` are each row's discounted sum
+    of m rewards, ``next_observations`` the state m decisions on and ``discounts`` gamma^m:
+    y = R + gamma^m (1 - terminated) Q'(s_{t+m}, mu'(s_{t+m})); ``gamma`` is then unused.
     """
     next_q = critic_target(next_observations, actor_target(next_observations)).float()  # a no-op in float32
+    if discounts is not None:
+        return torch.addcmul(rewards, (1.0 - terminations).mul_(discounts), next_q)
     # r + gamma * (1 - d) * Q' as two fused ops (rsub, addcmul) instead of four.
     return torch.addcmul(rewards, 1.0 - terminations, next_q, value=gamma)
 
@@ -330,6 +343,13 @@ def smoothed_target_action(
     """
     eps = torch.randn(action.shape, generator=generator, device=action.device, dtype=action.dtype)
     return action.add(eps.mul_(sigma).clamp_(-noise_clip, noise_clip)).clamp_(-1.0, 1.0)
+
+
+def _bootstrap(batch: ReplayBatch | NStepReplayBatch) -> tuple[Optional[torch.Tensor], Optional[torch.Tensor]]:
+    """(bootstrap states, discounts) of an n-step batch; (None, None) for a one-step one."""
+    if isinstance(batch, NStepReplayBatch):
+        return batch.bootstrap_observations, batch.discounts
+    return None, None
 
 
 def critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -550,7 +570,7 @@ class DDPG:
         return out[0] if single else out
 
     # ------------------------------------------------------------------ learning (eqs. 18, 21, 23)
-    def update(self, batch: ReplayBatch) -> UpdateMetrics:
+    def update(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
         """One gradient step of critic (eq. 18) then actor (eq. 21), then the soft target update (eq. 23).
 
         Table 1's order: the actor step uses the critic just updated. No host synchronisation: the returned
@@ -565,9 +585,10 @@ class DDPG:
             return self._update_manual(batch)
         return self._update_autograd(batch)
 
-    def _update_autograd(self, batch: ReplayBatch) -> UpdateMetrics:
+    def _update_autograd(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
         """``update`` with autograd's gradients (batch norm, any activation, the CAPS terms)."""
-        obs, actions, rewards, next_obs, terms = batch
+        obs, actions, rewards, next_obs, terms = batch[:5]
+        boot_obs, discounts = _bootstrap(batch)
         if self.config.batch_norm:
             # BN must use batch statistics here even if someone left the networks in eval mode.
             self.actor.train()
@@ -575,7 +596,15 @@ class DDPG:
 
         # Critic, eq. (18). Gradients come from autograd.grad and go straight into the optimizer's Adam
         # kernel (_AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
-        y = td_target(rewards, terms, next_obs, self._autograd_target_action, self.critic_target, self.gamma)
+        y = td_target(
+            rewards,
+            terms,
+            next_obs if boot_obs is None else boot_obs,
+            self._autograd_target_action,
+            self.critic_target,
+            self.gamma,
+            discounts,
+        )
         q = self.critic(obs, actions).float()  # a no-op in float32
         c_loss = critic_loss(q, y)
         c_grads = torch.autograd.grad(c_loss, self._critic_params)
@@ -632,14 +661,23 @@ class DDPG:
         return manual_grad.critic_forward(self.critic_target, obs, action).q
 
     @torch.no_grad()
-    def _update_manual(self, batch: ReplayBatch) -> UpdateMetrics:
+    def _update_manual(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
         """``update`` with the gradients of eqs. (18) and (21) from the hand-derived passes: the same steps in
         the same order, nothing recorded for autograd."""
-        obs, actions, rewards, next_obs, terms = batch
+        obs, actions, rewards, next_obs, terms = batch[:5]
+        boot_obs, discounts = _bootstrap(batch)
         n = obs.shape[0]
 
         # Critic, eq. (18): d/dQ of mean (Q - y)^2 is 2 (Q - y) / B.
-        y = td_target(rewards, terms, next_obs, self._target_action, self._target_q, self.gamma)
+        y = td_target(
+            rewards,
+            terms,
+            next_obs if boot_obs is None else boot_obs,
+            self._target_action,
+            self._target_q,
+            self.gamma,
+            discounts,
+        )
         fwd = manual_grad.critic_forward(self.critic, obs, actions)
         c_loss = critic_loss(fwd.q, y)
         c_grads = manual_grad.critic_backward(self.critic, fwd, (fwd.q - y).mul_(2.0 / n))
