@@ -1,6 +1,6 @@
 """DDPG components (paper section 3): networks, replay buffer (eq. 22), noise (eq. 24), updates (eqs. 18-23)."""
 
-from ddpg_uav.agent.buffer import ReplayBatch, ReplayBuffer
+from ddpg_uav.agent.buffer import NStepReplayBatch, ReplayBatch, ReplayBuffer
 from ddpg_uav.agent.ddpg import (
     DDPG,
     AgentConfig,
@@ -14,6 +14,7 @@ from ddpg_uav.agent.ddpg import (
 )
 from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
 from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
+from ddpg_uav.agent.nstep import NStepBatch, NStepCollector
 from ddpg_uav.agent.scaling import check_bounds, scale_action, unscale_action
 
 __all__ = [
@@ -24,6 +25,9 @@ __all__ = [
     "AgentConfig",
     "Critic",
     "GaussianNoise",
+    "NStepBatch",
+    "NStepCollector",
+    "NStepReplayBatch",
     "NoiseKind",
     "OrnsteinUhlenbeckNoise",
     "ReplayBatch",
