@@ -95,6 +95,8 @@ class TrainConfig:
     # Stop once a periodic validation (train.eval_episodes starts, every train.eval_every transitions) scores a
     # success rate >= this; None: train the whole budget. The final validation and tests run as usual.
     stop_at_success: Optional[float] = None
+    # ... in this many consecutive validation passes (1: the first such pass stops the run)
+    stop_after_passes: int = 1
     num_envs: int = 1
     learning_starts: int = 0  # random-action warm-up transitions; Table 1 has none
     updates_per_step: Optional[int] = None  # gradient updates per vector step; None: num_envs (one per transition)
@@ -297,6 +299,7 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
         _require(
             0.0 < train.stop_at_success <= 1.0, "train.stop_at_success", "in (0, 1] or null", train.stop_at_success
         )
+    _require(train.stop_after_passes >= 1, "train.stop_after_passes", ">= 1", train.stop_after_passes)
     if train.updates_per_step is not None:
         _require(train.updates_per_step >= 0, "train.updates_per_step", ">= 0 or null", train.updates_per_step)
     for key in ("log_every", "eval_every", "eval_episodes", "checkpoint_every", "success_window"):

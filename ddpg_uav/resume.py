@@ -27,6 +27,7 @@ RESUMABLE_KEYS = (
     "train.total_steps",
     "train.max_episodes",
     "train.stop_at_success",
+    "train.stop_after_passes",
     "train.progress",
     "train.torch_threads",
     "eval.episodes",

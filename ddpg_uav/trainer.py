@@ -175,6 +175,7 @@ class LoopState:
     step: int = 0
     episodes: int = 0
     best_score: Optional[float] = None
+    passes_at_stop_score: int = 0  # consecutive validation passes at >= train.stop_at_success, up to the latest
     # the next step at which each periodic job (log, eval, checkpoint) is due
     next_due: dict[str, int] = field(default_factory=dict)
 
@@ -222,6 +223,7 @@ class LoopState:
         )
         self.step, self.episodes = int(progress["step"]), int(progress["episode"])
         self.best_score = progress["best_eval_score"]
+        self.passes_at_stop_score = int(progress.get("passes_at_stop_score", 0))
         self.next_due = {
             "log": int(saved["next_log"]),
             "eval": int(saved["next_eval"]),
@@ -243,9 +245,14 @@ def true_next_observations(next_obs: np.ndarray, info: dict[str, Any]) -> np.nda
     return real
 
 
-def reached_stop_score(tc: TrainConfig, best_score: Optional[float]) -> bool:
-    """Whether a validation has scored ``train.stop_at_success`` (the run then stops training)."""
-    return tc.stop_at_success is not None and best_score is not None and best_score >= tc.stop_at_success
+def reached_stop_score(tc: TrainConfig, best_score: Optional[float], passes_at_stop_score: int = 0) -> bool:
+    """Whether validation has scored ``train.stop_at_success`` in ``train.stop_after_passes`` consecutive passes
+    (the run then stops training); with one pass, whether any pass has."""
+    if tc.stop_at_success is None or best_score is None:
+        return False
+    if tc.stop_after_passes == 1:
+        return best_score >= tc.stop_at_success
+    return passes_at_stop_score >= tc.stop_after_passes
 
 
 def resume_hint(cfg: Config, run_dir: Path) -> str:
@@ -486,7 +493,7 @@ class Trainer:
             s.step >= tc.total_steps
             or s.episodes >= max_episodes
             or self.stop.signum is not None
-            or reached_stop_score(tc, s.best_score)
+            or reached_stop_score(tc, s.best_score, s.passes_at_stop_score)
         )
 
     def select_action(self) -> tuple[np.ndarray, np.ndarray]:
@@ -624,6 +631,8 @@ class Trainer:
         # >=: of equally scored checkpoints the later one, trained longer (validation success often ties at 1.0
         # while the flights still get shorter)
         score = score_of(summary)
+        at_stop = self.tc.stop_at_success is not None and score >= self.tc.stop_at_success
+        s.passes_at_stop_score = s.passes_at_stop_score + 1 if at_stop else 0
         if s.best_score is None or score >= s.best_score:
             s.best_score = score
             self.save("best.pt")
@@ -654,6 +663,7 @@ class Trainer:
                 "step": s.step,
                 "episode": s.episodes,
                 "best_eval_score": s.best_score,
+                "passes_at_stop_score": s.passes_at_stop_score,
                 "wall_time_s": self.wall_time(),
             },
         }
@@ -905,7 +915,8 @@ def finished_summary(resumed: dict[str, Any], tc: TrainConfig, run_dir: Path) ->
     progress = resumed["progress"]
     step, episodes = int(progress["step"]), int(progress["episode"])
     limit = tc.max_episodes if tc.max_episodes is not None else np.inf
-    if step < tc.total_steps and episodes < limit and not reached_stop_score(tc, progress["best_eval_score"]):
+    stopped = reached_stop_score(tc, progress["best_eval_score"], int(progress.get("passes_at_stop_score", 0)))
+    if step < tc.total_steps and episodes < limit and not stopped:
         return None
     try:
         metrics = json.loads((run_dir / FINAL_METRICS).read_text())

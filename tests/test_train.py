@@ -18,7 +18,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 import ddpg_uav
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import task_config_from_plain, validate
+from ddpg_uav.config import ConfigError, task_config_from_plain, validate
 from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluation import run_episodes
 from ddpg_uav.policy import load_policy
@@ -351,6 +351,47 @@ def test_stop_at_success_ends_training_at_the_first_validation_that_scores_it(
     # resuming a run that stopped this way does nothing more: it is finished
     again = train(validate(compose_config(*base, f"train.resume={tmp_path / 'stop'}")), tmp_path / "stop")
     assert again.steps == 600
+
+
+def test_stop_after_passes_needs_consecutive_passes_at_the_score(
+    compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    base = [
+        "task=attitude",
+        "task.max_steps=100",
+        "train.total_steps=1500",
+        "train.num_envs=2",
+        "train.log_every=100",
+        "train.eval_every=300",
+        "train.eval_episodes=4",
+        "train.checkpoint_every=1000",
+        "train.progress=false",
+        "train.learning_starts=100",
+        "agent.batch_size=16",
+        "agent.hidden_sizes=[16,16]",
+        "eval.episodes=4",
+        "eval.num_envs=4",
+        "train.stop_at_success=0.9",
+        "train.stop_after_passes=2",
+    ]
+    # validations at 300, 600, 900, 1200 score 1.0, 0.5, 1.0, 1.0: the pair at 900-1200 stops the run, not 300
+    scores = iter([1.0, 0.5, 1.0, 1.0, 0.0, 0.0])
+    real_validation = Trainer.validation
+
+    def scripted(self, *args, **kwargs):
+        results, summary = real_validation(self, *args, **kwargs)
+        return results, {**summary, "success_rate": next(scores)}
+
+    monkeypatch.setattr(Trainer, "validation", scripted)
+    summary = train(validate(compose_config(*base)), tmp_path / "run")
+    assert summary.steps == 1200
+    progress = load_checkpoint(tmp_path / "run" / "checkpoints" / "latest.pt")["progress"]
+    assert progress["passes_at_stop_score"] == 2
+    monkeypatch.undo()
+    again = train(validate(compose_config(*base, f"train.resume={tmp_path / 'run'}")), tmp_path / "run")
+    assert again.steps == 1200  # finished: a resume does nothing more
+    with pytest.raises(ConfigError, match="train.stop_after_passes must be >= 1, got 0"):
+        validate(compose_config(*base[:-1], "train.stop_after_passes=0"))
 
 
 def test_true_next_observations_replaces_only_ended_rows() -> None:
