@@ -198,7 +198,29 @@ SMOKE = {
     "symmetric-actor": ["task=position", "agent.symmetric_actor=true"],
     "paper-reward": ["task=position", "task.reward=paper"],
     "max-episodes": ["task=attitude", "task.max_steps=20", "train.max_episodes=5"],
+    "n-step": ["task=position", "agent.n_steps=3", "train.mirror_transitions=true", "train.num_envs=3"],
 }
+
+
+def test_nstep_rows_reach_the_buffer_with_their_mirror_images(compose_config: Any, tmp_path: Path) -> None:
+    """agent.n_steps=3 beside train.mirror_transitions: every decision is stored once (with its mirror image)
+    when its third reward is in or its episode ends, and each stored pair mirrors the bootstrap state too."""
+    cfg = _cfg(compose_config, "agent.n_steps=3", "train.mirror_transitions=true", "train.num_envs=2")
+    trainer = Trainer(cfg, tmp_path)
+    for _ in range(80):  # max_steps 50: every env ends an episode on the way
+        obs, action = trainer.select_action()
+        before = len(trainer.buffer)
+        trainer.store(trainer.env_step(obs, action))
+        stored = trainer.buffer.state_dict()["storage"][before:]
+        half = len(stored) // 2
+        obs_signs = torch.from_numpy(trainer.task.mirror[0])
+        o, buf = trainer.obs_dim, trainer.buffer
+        for cols in (slice(0, o), slice(buf._s1, buf._s1 + o), slice(buf._boot, buf._g)):
+            torch.testing.assert_close(stored[half:, cols], stored[:half, cols] * obs_signs, rtol=0, atol=0)
+    assert len(trainer.buffer) + 2 * trainer.nstep.pending == 2 * 80 * 2  # nothing lost, nothing twice
+    discounts = trainer.buffer.state_dict()["storage"][:, -1]
+    gamma = cfg.agent.gamma
+    assert set(discounts.tolist()) <= {float(torch.tensor(gamma**m, dtype=torch.float32)) for m in (1, 2, 3)}
 
 
 @pytest.mark.parametrize("name", sorted(SMOKE))
