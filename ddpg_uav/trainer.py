@@ -551,8 +551,9 @@ class Trainer:
             self.buffer.add(*rows)
 
     def learn(self) -> None:
-        """Once the warm-up is over: ``updates_per_step`` sampled minibatches, one update each (eqs. 18-23)."""
-        if self.state.step >= self.tc.learning_starts:
+        """Once the warm-up is over: ``updates_per_step`` sampled minibatches, one update each (eqs. 18-23).
+        (With n-step returns D is still empty for the first n - 1 vector steps of a run without warm-up.)"""
+        if self.state.step >= self.tc.learning_starts and len(self.buffer):
             if self.tuner is None:
                 self._update()
             else:

@@ -199,6 +199,7 @@ SMOKE = {
     "paper-reward": ["task=position", "task.reward=paper"],
     "max-episodes": ["task=attitude", "task.max_steps=20", "train.max_episodes=5"],
     "n-step": ["task=position", "agent.n_steps=3", "train.mirror_transitions=true", "train.num_envs=3"],
+    "n-step-no-warm-up": ["agent.n_steps=4", "train.learning_starts=0"],  # D is empty for the first 3 steps
 }
 
 
