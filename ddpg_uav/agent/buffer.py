@@ -70,7 +70,7 @@ class ReplayBuffer:
         obs_dim, action_dim: sizes of s and a.
         device: where the storage lives (the agent's device), so sampled batches need no copy.
         seed: an int, or a ``torch.Generator`` on ``device``; the only source of sampling randomness.
-        n_step: rows also hold a bootstrap state and its discount (n-step returns, ``ReplayBatch``).
+        n_step: rows also hold a bootstrap state and its discount (n-step returns, ``NStepReplayBatch``).
     """
 
     def __init__(
