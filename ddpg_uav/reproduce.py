@@ -65,6 +65,7 @@ BUDGET = {
         "agent.gamma=0.998",
         "agent.hidden_sizes=[128,128]",
         "agent.actor_lr=3e-4",
+        "agent.n_steps=3",
         "task.step_turn_obs=true",
         "train.total_steps=600000",
         "train.stop_at_success=1.0",

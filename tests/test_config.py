@@ -268,12 +268,16 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
     preset = best.agent
     assert (
         dataclasses.replace(
-            endpoint.agent, gamma=preset.gamma, hidden_sizes=preset.hidden_sizes, actor_lr=preset.actor_lr
+            endpoint.agent,
+            gamma=preset.gamma,
+            hidden_sizes=preset.hidden_sizes,
+            actor_lr=preset.actor_lr,
+            n_steps=preset.n_steps,
         )
         == preset
     )
     assert (endpoint.agent.gamma, endpoint.task.shaping_gamma) == (0.998, 0.998)
-    assert (endpoint.agent.hidden_sizes, endpoint.agent.actor_lr) == ([128, 128], 3e-4)
+    assert (endpoint.agent.hidden_sizes, endpoint.agent.actor_lr, endpoint.agent.n_steps) == ([128, 128], 3e-4, 3)
     assert (endpoint.train.stop_at_success, endpoint.train.total_steps) == (1.0, 600_000)
     assert endpoint.task.step_turn_obs and not user("task=endpoint", "experiment=best").task.step_turn_obs
     attitude = user("task=attitude")

@@ -1,7 +1,7 @@
 # @package _global_
 # `make train TASK=endpoint` with nothing else: experiment=best (the position task's tuned settings, every choice
 # explained in conf/preset/best.yaml), stopped once a validation pass scores 100% (1000 validation starts), and
-# five changes for this task (docs/endpoint.md, "Results", every run in bench/amd-epyc-avx2/endpoint_potential.json):
+# six changes for this task (docs/endpoint.md, "Results", every run in bench/amd-epyc-avx2/endpoint_potential.json):
 # - agent.gamma 0.998 (the shaping discount follows): an 80 s flight is 800 decisions, and the success bonus of a
 #   long flight fades as gamma^T. With the heading_fade potential then the default: best.pt 96.0 / 92.3 / 87.7% of
 #   the test starts on seeds 0 / 1 / 2, against 79.4% (seed 0) at 0.99, 84.2% at 0.995 and 62.5% at 0.999.
@@ -17,6 +17,10 @@
 #   100 / 99.9% at 1.144x the optimum on average (1.189x before), shorter flights on four seeds of five; seeds 2
 #   and 4 reach their 100% validation pass only at 455k and 405k, hence the budget. The command is busier (12-19
 #   g/s against 7-16).
+# - agent.n_steps 3 (since 2026-12-20; docs/endpoint.md, "n-step returns"; bench/amd-epyc-zen5/endpoint_n_steps.json):
+#   eq. (18)'s target sums three rewards and bootstraps three decisions on. On the five seeds best.pt 100% each
+#   after 100-150k transitions (265-455k before), rolling training success 95% within 10 minutes on every seed
+#   (two of five before), at 1.166x the optimum on average (1.144x before).
 # The shaping potential is the env's default, task.potential=approach_path.
 defaults:
   - /preset/best
@@ -24,6 +28,7 @@ agent:
   gamma: 0.998
   hidden_sizes: [128, 128]
   actor_lr: 3.0e-4
+  n_steps: 3
 task:
   step_turn_obs: true
 train:
