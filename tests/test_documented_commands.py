@@ -365,13 +365,12 @@ def run_reproduce(repo: UserRepo, argv: list[str]) -> None:
     result = repo.run(with_args(argv, REPRODUCE_BUDGET), timeout=600).check()
     table = (repo.root / "results-quick" / "summary.md").read_text()
     assert "| attitude | DDPG, `experiment=best` | best.pt | 1 |" in table, result.stdout[-2000:]
-    # the published results/ are the committed ones, untouched
-    assert (
-        subprocess.run(
-            ["diff", "-r", str(REPO / "results"), str(repo.root / "results")], capture_output=True
-        ).returncode
-        == 0
-    )
+    # the published results/ are the committed ones, untouched (the checkout's ignored run dirs, results/runs/,
+    # which a full `make reproduce` leaves there, are not part of what a clone has)
+    published = sorted(name for name in _repo_files() if Path(name).parts[0] == "results")
+    in_copy = sorted(str(p.relative_to(repo.root)) for p in (repo.root / "results").rglob("*") if p.is_file())
+    assert in_copy == published
+    assert [n for n in published if (REPO / n).read_bytes() != (repo.root / n).read_bytes()] == []
 
 
 def run_robustness(repo: UserRepo, argv: list[str]) -> None:
