@@ -205,24 +205,29 @@ def test_sigkill_then_cli_resume_then_sigterm_then_resume_matches_uninterrupted(
     assert curves[0] == curves[1] and len(curves[0]) == TOTAL // 100 - 1
 
 
-def test_crash_at_a_checkpoint_boundary_then_resume_in_process(
-    reference: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    run_dir = tmp_path / "run"
+def _crash_after_checkpoint(monkeypatch: pytest.MonkeyPatch, nth: int, run: Any) -> None:
+    """``run()`` with the process "crashing" right after its ``nth`` latest.pt write (a RuntimeError)."""
     real_save = Trainer.save
     writes = []
 
     def save_then_crash(self, name, with_resume_state=False):
         out = real_save(self, name, with_resume_state)
         writes.append(name)
-        if writes.count("latest.pt") == 7:
+        if writes.count("latest.pt") == nth:
             raise RuntimeError("simulated crash right after a checkpoint")
         return out
 
     monkeypatch.setattr(Trainer, "save", save_then_crash)
     with pytest.raises(RuntimeError, match="simulated crash"):
-        train(_cfg(), run_dir)
+        run()
     monkeypatch.undo()
+
+
+def test_crash_at_a_checkpoint_boundary_then_resume_in_process(
+    reference: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    run_dir = tmp_path / "run"
+    _crash_after_checkpoint(monkeypatch, 7, lambda: train(_cfg(), run_dir))
     assert load_checkpoint(run_dir / "checkpoints" / "latest.pt")["progress"]["step"] == 700
     train(_resume_cfg(run_dir), run_dir)
     _assert_identical_runs(run_dir, reference)
@@ -514,20 +519,7 @@ def test_nstep_run_resumes_exactly_with_its_pending_returns(tmp_path: Path, monk
     train(_cfg("agent.n_steps=3"), reference_dir)
     saved = load_checkpoint(reference_dir / "checkpoints" / "latest.pt")["resume"]
     assert saved["nstep"]["n"] == 3 and saved["buffer"]["n_step"] is True
-    real_save = Trainer.save
-    writes = []
-
-    def save_then_crash(self, name, with_resume_state=False):
-        out = real_save(self, name, with_resume_state)
-        writes.append(name)
-        if writes.count("latest.pt") == 5:
-            raise RuntimeError("simulated crash right after a checkpoint")
-        return out
-
-    monkeypatch.setattr(Trainer, "save", save_then_crash)
-    with pytest.raises(RuntimeError, match="simulated crash"):
-        train(_cfg("agent.n_steps=3"), run_dir)
-    monkeypatch.undo()
+    _crash_after_checkpoint(monkeypatch, 5, lambda: train(_cfg("agent.n_steps=3"), run_dir))
     assert int(load_checkpoint(run_dir / "checkpoints" / "latest.pt")["resume"]["nstep"]["count"].sum()) > 0
     train(_resume_cfg(run_dir), run_dir)
     _assert_identical_runs(run_dir, reference_dir)

@@ -308,26 +308,29 @@ def test_generic_gym_task_trains(compose_config, tmp_path: Path) -> None:
     assert action.shape == (3, 1) and np.all(np.abs(action) <= 1.0)
 
 
+# A tiny attitude run validated every 300 transitions that stops once a pass scores 0.9 (the tests add the budget
+# and the validation size)
+STOP_RUN = [
+    "task=attitude",
+    "task.max_steps=100",
+    "train.num_envs=2",
+    "train.log_every=100",
+    "train.eval_every=300",
+    "train.checkpoint_every=1000",
+    "train.progress=false",
+    "train.learning_starts=100",
+    "agent.batch_size=16",
+    "agent.hidden_sizes=[16,16]",
+    "eval.episodes=4",
+    "eval.num_envs=4",
+    "train.stop_at_success=0.9",
+]
+
+
 def test_stop_at_success_ends_training_at_the_first_validation_that_scores_it(
     compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    base = [
-        "task=attitude",
-        "task.max_steps=100",
-        "train.total_steps=900",
-        "train.num_envs=2",
-        "train.log_every=100",
-        "train.eval_every=300",
-        "train.eval_episodes=8",
-        "train.checkpoint_every=1000",
-        "train.progress=false",
-        "train.learning_starts=100",
-        "agent.batch_size=16",
-        "agent.hidden_sizes=[16,16]",
-        "eval.episodes=4",
-        "eval.num_envs=4",
-        "train.stop_at_success=0.9",
-    ]
+    base = [*STOP_RUN, "train.total_steps=900", "train.eval_episodes=8"]
     # an untrained policy's validations score below 0.9: the whole budget
     assert train(validate(compose_config(*base)), tmp_path / "full").steps == 900
     # the second validation (step 600) scores 1.0: training stops there, the final tests follow as usual
@@ -356,24 +359,7 @@ def test_stop_at_success_ends_training_at_the_first_validation_that_scores_it(
 def test_stop_after_passes_needs_consecutive_passes_at_the_score(
     compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    base = [
-        "task=attitude",
-        "task.max_steps=100",
-        "train.total_steps=1500",
-        "train.num_envs=2",
-        "train.log_every=100",
-        "train.eval_every=300",
-        "train.eval_episodes=4",
-        "train.checkpoint_every=1000",
-        "train.progress=false",
-        "train.learning_starts=100",
-        "agent.batch_size=16",
-        "agent.hidden_sizes=[16,16]",
-        "eval.episodes=4",
-        "eval.num_envs=4",
-        "train.stop_at_success=0.9",
-        "train.stop_after_passes=2",
-    ]
+    base = [*STOP_RUN, "train.total_steps=1500", "train.eval_episodes=4", "train.stop_after_passes=2"]
     # validations at 300, 600, 900, 1200 score 1.0, 0.5, 1.0, 1.0: the pair at 900-1200 stops the run, not 300
     scores = iter([1.0, 0.5, 1.0, 1.0, 0.0, 0.0])
     real_validation = Trainer.validation

@@ -345,11 +345,12 @@ def smoothed_target_action(
     return action.add(eps.mul_(sigma).clamp_(-noise_clip, noise_clip)).clamp_(-1.0, 1.0)
 
 
-def _bootstrap(batch: ReplayBatch | NStepReplayBatch) -> tuple[Optional[torch.Tensor], Optional[torch.Tensor]]:
-    """(bootstrap states, discounts) of an n-step batch; (None, None) for a one-step one."""
+def _bootstrap(batch: ReplayBatch | NStepReplayBatch) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
+    """(the states eq. (18) bootstraps from, their discounts): an n-step batch's own; s' and None (gamma) for a
+    one-step one."""
     if isinstance(batch, NStepReplayBatch):
         return batch.bootstrap_observations, batch.discounts
-    return None, None
+    return batch.next_observations, None
 
 
 def critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -596,15 +597,7 @@ class DDPG:
 
         # Critic, eq. (18). Gradients come from autograd.grad and go straight into the optimizer's Adam
         # kernel (_AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
-        y = td_target(
-            rewards,
-            terms,
-            next_obs if boot_obs is None else boot_obs,
-            self._autograd_target_action,
-            self.critic_target,
-            self.gamma,
-            discounts,
-        )
+        y = td_target(rewards, terms, boot_obs, self._autograd_target_action, self.critic_target, self.gamma, discounts)
         q = self.critic(obs, actions).float()  # a no-op in float32
         c_loss = critic_loss(q, y)
         c_grads = torch.autograd.grad(c_loss, self._critic_params)
@@ -669,15 +662,7 @@ class DDPG:
         n = obs.shape[0]
 
         # Critic, eq. (18): d/dQ of mean (Q - y)^2 is 2 (Q - y) / B.
-        y = td_target(
-            rewards,
-            terms,
-            next_obs if boot_obs is None else boot_obs,
-            self._target_action,
-            self._target_q,
-            self.gamma,
-            discounts,
-        )
+        y = td_target(rewards, terms, boot_obs, self._target_action, self._target_q, self.gamma, discounts)
         fwd = manual_grad.critic_forward(self.critic, obs, actions)
         c_loss = critic_loss(fwd.q, y)
         c_grads = manual_grad.critic_backward(self.critic, fwd, (fwd.q - y).mul_(2.0 / n))

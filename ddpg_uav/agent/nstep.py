@@ -110,8 +110,9 @@ class NStepCollector:
         done = np.flatnonzero(ended & (self._count > 0))
         if done.size:
             counts = self._count[done]
-            env_of, entry = np.nonzero(np.arange(self.n)[None, :] < counts[:, None])  # (env, entry) pairs, in order
-            rew = np.where(np.arange(self.n)[None, :] < counts[:, None], self._rew[done], 0.0)
+            pending = np.arange(self.n)[None, :] < counts[:, None]
+            env_of, entry = np.nonzero(pending)  # (env, entry) pairs, in order
+            rew = np.where(pending, self._rew[done], 0.0)
             returns = (rew @ self._suffix)[env_of, entry]
             src = done[env_of]
             parts.append(
