@@ -124,6 +124,7 @@ def test_wrong_type_fails_at_composition(compose_config, override) -> None:
         (["task.signed_action_obs=true", "task.action_rate_cost=-1"], "task.action_rate_cost"),
         (["task.overload_cost=-0.001"], "task.overload_cost"),
         (["task=endpoint", "task.overload_cost=-1"], "task.overload_cost"),
+        (["task=endpoint", "task.time_cost=-0.001"], "task.time_cost"),
         (["task.last_command_obs=false"], "task.w_overload"),
         (["task.last_command_obs=false", "task.w_overload=0", "task.signed_action_obs=true"], "task.signed_action_obs"),
     ],

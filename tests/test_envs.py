@@ -824,6 +824,26 @@ def test_overload_cost_pays_c_times_each_commands_magnitude(vector_type: type) -
         np.testing.assert_allclose(r_rated - r_both, c * np.abs(applied), rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.parametrize("vector_type", [PositionVectorEnv, EndpointVectorEnv])
+def test_time_cost_pays_c_every_decision(vector_type: type) -> None:
+    """r = the task's reward - c every decision, ending ones included (the terminals and the time limit)."""
+    c, n, steps = 0.002, 4, 25
+    base = {"max_steps": 10}  # every episode ends (truncates) at 10 and 20
+    free, costly = vector_type(n, params=base), vector_type(n, params={**base, "time_cost": c})
+    for env in (free, costly):
+        env.reset(seed=5)
+    actions = np.random.default_rng(1).uniform(-1.3, 1.3, (steps, n, 1)).astype(np.float32)
+    ended = 0
+    for t in range(steps):
+        obs_f, r_free, term_f, trunc_f, _ = free.step(actions[t])
+        obs_c, r_costly, term_c, trunc_c, _ = costly.step(actions[t])
+        np.testing.assert_allclose(r_free - r_costly, np.full(n, c), rtol=1e-12)
+        np.testing.assert_array_equal(obs_f, obs_c)  # a price on time, not another flight
+        np.testing.assert_array_equal(term_f | trunc_f, term_c | trunc_c)
+        ended += int((term_f | trunc_f).sum())
+    assert ended >= 2 * n
+
+
 def test_action_rate_cost_is_saved_with_the_env_state() -> None:
     params = {"signed_action_obs": True, "action_rate_cost": 0.01}
     env, copy = PositionVectorEnv(3, params=params), PositionVectorEnv(3, params=params)
@@ -844,6 +864,7 @@ def test_action_rate_cost_is_saved_with_the_env_state() -> None:
         ({"signed_action_obs": 1}, "signed_action_obs must be true or false, got 1"),
         ({"overload_cost": -0.001}, "overload_cost must be a finite number >= 0"),
         ({"overload_cost": float("nan")}, "overload_cost must be a finite number >= 0"),
+        ({"time_cost": -0.001}, "time_cost must be a finite number >= 0"),
     ],
 )
 def test_bad_action_rate_params_are_refused(params: dict[str, Any], message: str) -> None:

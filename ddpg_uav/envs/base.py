@@ -213,6 +213,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             low, high = np.delete(low, self._dropped_index), np.delete(high, self._dropped_index)
         self._rate_cost = float(getattr(p, "action_rate_cost", 0.0))
         self._overload_cost = float(getattr(p, "overload_cost", 0.0))
+        self._time_cost = float(getattr(p, "time_cost", 0.0))
         self._last_na = np.zeros(n)  # the command of each aircraft's previous decision (0 at a start)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -536,6 +537,8 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             self._phi = phi
         if command_cost is not None:  # after the endings: the last decision's costs are paid too
             reward -= command_cost
+        if self._time_cost:
+            reward -= self._time_cost
         return out_obs, reward, terminated, truncated, info
 
     def _fly(self, na: FloatArray) -> None:

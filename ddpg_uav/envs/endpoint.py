@@ -113,7 +113,8 @@ class EndpointVectorEnv(UAVVectorEnv[EndpointParams]):
     heading_range) * eq. (13) (:func:`endpoint_potential`). ``reward=paper``: eq. (11) + eq. (13) every step (the
     printed per-step terms summed), plus eq. (14) on termination.
     With ``params.action_rate_cost`` = c > 0 every step also pays -c abs(a_t - a_{t-1}) (a_{-1} = 0 at a start),
-    and with ``params.overload_cost`` = c > 0 -c abs(a_t), as the position task's.
+    with ``params.overload_cost`` = c > 0 -c abs(a_t), and with ``params.time_cost`` = c > 0 -c, as the position
+    task's.
 
     ## Starting State
 

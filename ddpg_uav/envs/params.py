@@ -285,6 +285,12 @@ class PositionParams(FlightParams):
     cost that the shaping does not cancel. A turn pays c per decision whatever its rate, so in effect c times the
     heading change over w dt (a slower turn takes longer and pays the same); a command that chatters while the
     aircraft flies straight pays up to c every decision for nothing. 0 (the default): the paper's reward."""
+    time_cost: float = 0.0
+    """c >= 0: every decision also pays -c, outside the potential: a price on time itself. It keeps the sparse
+    problem's optimum (the shortest successful flight pays least), and adds c (1 - gamma^T) / (1 - gamma) of
+    return against a flight of T decisions, so the critic sees longer flights cost more than gamma^T alone
+    says. c <= 1 - gamma keeps leaving the arena (-1) no better than flying to the time limit. 0 (the default):
+    the paper's reward."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -307,6 +313,7 @@ class PositionParams(FlightParams):
             raise _fail("signed_action_obs", "true or false", self.signed_action_obs)
         self.action_rate_cost = _non_negative("action_rate_cost", self.action_rate_cost)
         self.overload_cost = _non_negative("overload_cost", self.overload_cost)
+        self.time_cost = _non_negative("time_cost", self.time_cost)
         if not isinstance(self.last_command_obs, bool):
             raise _fail("last_command_obs", "true or false", self.last_command_obs)
         if not self.last_command_obs:

@@ -114,7 +114,8 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     potential, so unlike eq. (11)'s abs(N_a) term it is not cancelled by the shaping (it changes the optimum).
     With ``params.overload_cost`` = c > 0 every step also pays -c abs(a_t): eq. (11)'s overload term as a cost
     outside the potential (a turn pays c a decision whatever its rate; a command held while flying straight pays
-    for nothing).
+    for nothing). With ``params.time_cost`` = c > 0 every step also pays -c: a price on time, outside the
+    potential, that keeps the sparse problem's optimum (the shortest successful flight pays least).
 
     ## Starting State
 
