@@ -97,6 +97,9 @@ class TrainConfig:
     stop_at_success: Optional[float] = None
     # ... in this many consecutive validation passes (1: the first such pass stops the run)
     stop_after_passes: int = 1
+    # Of validation passes that tie on that score, best.pt keeps the one whose successful validation flights are
+    # shortest against the optimum (the mean time ratio on the same starts); false: the later one. UAV tasks only.
+    prefer_shorter_flights: bool = False
     num_envs: int = 1
     learning_starts: int = 0  # random-action warm-up transitions; Table 1 has none
     updates_per_step: Optional[int] = None  # gradient updates per vector step; None: num_envs (one per transition)

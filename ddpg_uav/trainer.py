@@ -175,6 +175,7 @@ class LoopState:
     step: int = 0
     episodes: int = 0
     best_score: Optional[float] = None
+    best_time_ratio: Optional[float] = None  # best.pt's validation mean time over the optimum (UAV tasks)
     passes_at_stop_score: int = 0  # consecutive validation passes at >= train.stop_at_success, up to the latest
     # the next step at which each periodic job (log, eval, checkpoint) is due
     next_due: dict[str, int] = field(default_factory=dict)
@@ -223,6 +224,7 @@ class LoopState:
         )
         self.step, self.episodes = int(progress["step"]), int(progress["episode"])
         self.best_score = progress["best_eval_score"]
+        self.best_time_ratio = progress.get("best_eval_time_ratio")
         self.passes_at_stop_score = int(progress.get("passes_at_stop_score", 0))
         self.next_due = {
             "log": int(saved["next_log"]),
@@ -302,6 +304,26 @@ def _box(space: Any, kind: str) -> spaces.Box:
 def score_of(summary: dict[str, Any]) -> float:
     """A validation's score: its success rate, or the mean return of a task without success (task=gym)."""
     return float(summary.get("success_rate", summary["mean_return"]))
+
+
+def replaces_best(
+    score: float,
+    time_ratio: Optional[float],
+    best_score: Optional[float],
+    best_time_ratio: Optional[float],
+    prefer_shorter_flights: bool,
+) -> bool:
+    """Whether a validation pass replaces best.pt: a higher score always; an equal one if it is the later pass
+    (trained longer: validation success often ties at 1.0 while the flights still get shorter), or with
+    ``prefer_shorter_flights`` only if its flights are no longer than best.pt's (a mean time ratio of None, no
+    successful flight or no optimum, never beats a number)."""
+    if best_score is None or score > best_score:
+        return True
+    if score < best_score:
+        return False
+    if not prefer_shorter_flights or best_time_ratio is None:
+        return True
+    return time_ratio is not None and time_ratio <= best_time_ratio
 
 
 class _Progress:
@@ -438,6 +460,7 @@ class Trainer:
         self.stop = _StopSignals()
         # (step, summary) of the newest periodic validation: finish() reuses it when no update came after it
         self._last_validation: Optional[tuple[int, dict[str, Any]]] = None
+        self._validation_optimum: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None
 
     @classmethod
     def from_checkpoint(
@@ -617,31 +640,53 @@ class Trainer:
         self.progress.report(s.step, tc.total_steps, fields)
 
     def validate(self) -> None:
-        """Fly the current policy from the validation starts; keep it as best.pt if it scores at least the best."""
+        """Fly the current policy from the validation starts; keep it as best.pt if it replaces the best
+        (:func:`replaces_best`)."""
         s = self.state
         results, summary = self.validation(self.tc.eval_episodes, record=4)
         self._last_validation = (s.step, summary)
         self.writer.add_scalar("eval/mean_return", summary["mean_return"], s.step)
-        for key in ("success_rate", *COMMAND_SCALARS):
-            if key in summary:
+        for key in ("success_rate", "time_ratio_mean", *COMMAND_SCALARS):
+            if summary.get(key) is not None:  # no mean time ratio while no validation flight succeeds
                 self.writer.add_scalar(f"eval/{key}", summary[key], s.step)
         if self.task.is_uav:
             self.figures.draw(
                 self.writer, "eval/trajectories", s.step, self.task.name, self.task.params, results.trajectories
             )
-        # >=: of equally scored checkpoints the later one, trained longer (validation success often ties at 1.0
-        # while the flights still get shorter)
         score = score_of(summary)
         at_stop = self.tc.stop_at_success is not None and score >= self.tc.stop_at_success
         s.passes_at_stop_score = s.passes_at_stop_score + 1 if at_stop else 0
-        if s.best_score is None or score >= s.best_score:
-            s.best_score = score
-            self.save("best.pt")
+        self._keep_if_best(summary)
+
+    def _keep_if_best(self, summary: dict[str, Any]) -> bool:
+        s = self.state
+        score, ratio = score_of(summary), summary.get("time_ratio_mean")
+        if not replaces_best(score, ratio, s.best_score, s.best_time_ratio, self.tc.prefer_shorter_flights):
+            return False
+        s.best_score, s.best_time_ratio = score, ratio
+        self.save("best.pt")
+        return True
 
     def validation(self, episodes: int, record: int) -> tuple[EpisodeResults, dict[str, Any]]:
         seed = self.cfg.seed + self.cfg.eval.validation_seed_offset
         results = run_episodes(self.policy(), self.task, episodes, seed, self.cfg.eval.num_envs, record)
-        return results, summarize(results)
+        return results, summarize(results, self._validation_time_ratio(results))
+
+    def _validation_time_ratio(self, results: EpisodeResults) -> Optional[np.ndarray]:
+        """Each validation flight's time over its start's optimum; the optimum is computed once a run (every
+        pass flies the same starts), again only if the starts differ."""
+        if results.start_states is None or results.targets is None:
+            return None
+        cached = self._validation_optimum
+        if cached is None or not (
+            np.array_equal(cached[0], results.start_states) and np.array_equal(cached[1], results.targets)
+        ):
+            best = self.task.min_time(results.start_states, results.targets)
+            if best is None:
+                return None
+            cached = self._validation_optimum = (results.start_states, results.targets, best)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return results.steps * self.task.dt / np.maximum(cached[2], self.task.dt)
 
     def policy(self) -> Policy:
         """The current deterministic policy a = mu(s) (eq. 25) on raw observations."""
@@ -664,6 +709,7 @@ class Trainer:
                 "step": s.step,
                 "episode": s.episodes,
                 "best_eval_score": s.best_score,
+                "best_eval_time_ratio": s.best_time_ratio,
                 "passes_at_stop_score": s.passes_at_stop_score,
                 "wall_time_s": self.wall_time(),
             },
@@ -792,9 +838,9 @@ class Trainer:
         self.envs.close()
 
     def finish(self) -> TrainSummary:
-        """The final validation (best.pt if it scores at least the best), then two reports on the same test
-        starts: eval/final/ for the policy the loop ended with, eval/ for best.pt (what ``make eval RUN=<run>``
-        and ``load_policy(<run>)`` give a user). eval/metrics.json is written last: it means "finished"."""
+        """The final validation (best.pt if it replaces the best: :func:`replaces_best`), then two reports on the
+        same test starts: eval/final/ for the policy the loop ended with, eval/ for best.pt (what ``make eval
+        RUN=<run>`` and ``load_policy(<run>)`` give a user). eval/metrics.json is written last: it means "finished"."""
         s = self.state
         # best.pt is chosen on validation starts only; the test starts below never take part in the choice.
         # A loop that ended on a validation step (a stop score, a budget that is a multiple of eval_every)
@@ -803,11 +849,7 @@ class Trainer:
             validation = self._last_validation[1]
         else:
             _, validation = self.validation(self.tc.eval_episodes, record=0)
-        final_score = score_of(validation)
-        best_is_final = s.best_score is None or final_score >= s.best_score
-        if best_is_final:
-            s.best_score = final_score
-            self.save("best.pt")
+        best_is_final = self._keep_if_best(validation)
         wall = self.wall_time()
         extra = {"train_steps": s.step, "train_episodes": s.episodes, "train_wall_time_s": wall}
         try:

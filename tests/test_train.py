@@ -22,6 +22,7 @@ from ddpg_uav.config import ConfigError, task_config_from_plain, validate
 from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluation import run_episodes
 from ddpg_uav.policy import load_policy
+from ddpg_uav.report import time_to_goal_ratio
 from ddpg_uav.tasks import Task
 from ddpg_uav.train import train, true_next_observations
 from ddpg_uav.trainer import Trainer
@@ -378,6 +379,42 @@ def test_stop_after_passes_needs_consecutive_passes_at_the_score(
     assert again.steps == 1200  # finished: a resume does nothing more
     with pytest.raises(ConfigError, match="train.stop_after_passes must be >= 1, got 0"):
         validate(compose_config(*base[:-1], "train.stop_after_passes=0"))
+
+
+def test_prefer_shorter_flights_keeps_the_tied_pass_with_the_shortest_validation_flights(
+    compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    base = [*STOP_RUN, "train.stop_at_success=null", "train.total_steps=900", "train.eval_episodes=4"]
+    # validations at 300, 600 and 900 all score 1.0, their flights at 1.3x, 1.1x and 1.2x the optimum
+    real_validation = Trainer.validation
+    ratios: list[float] = []
+    flown = []
+
+    def scripted(self, *args, **kwargs):
+        results, summary = real_validation(self, *args, **kwargs)
+        ours = self._validation_time_ratio(results)
+        flown.append((summary, ours, time_to_goal_ratio(self.task, results), id(self._validation_optimum)))
+        return results, {**summary, "success_rate": 1.0, "time_ratio_mean": ratios[len(flown) - 1]}
+
+    monkeypatch.setattr(Trainer, "validation", scripted)
+    for prefer, best_step, best_ratio in ((True, 600, 1.1), (False, 900, 1.2)):
+        ratios[:], flown[:] = [1.3, 1.1, 1.2], []
+        run = tmp_path / f"prefer_{prefer}"
+        train(validate(compose_config(*base, f"train.prefer_shorter_flights={prefer}")), run)
+        progress = load_checkpoint(run / "checkpoints" / "best.pt")["progress"]
+        assert (progress["step"], progress["best_eval_time_ratio"]) == (best_step, best_ratio)
+        metrics = json.loads((run / "eval" / "metrics.json").read_text())
+        assert metrics["train_steps"] == 900 and metrics["checkpoint"].endswith("best.pt")
+    # the real validation's time ratios: the test report's formula, on every pass (the optimum computed once)
+    for summary, ours, reference, _ in flown:
+        np.testing.assert_array_equal(ours, reference)
+        assert "time_ratio_mean" in summary
+    assert len({cached for *_, cached in flown}) == 1
+    events = EventAccumulator(str(tmp_path / "prefer_False"))
+    events.Reload()
+    logged = [(e.step, e.value) for e in events.Scalars("eval/time_ratio_mean")]
+    assert logged == [(300, pytest.approx(1.3)), (600, pytest.approx(1.1)), (900, pytest.approx(1.2))]
+    assert any(summary["time_ratio_mean"] is not None for summary, *_ in flown)
 
 
 def test_true_next_observations_replaces_only_ended_rows() -> None:

@@ -13,7 +13,7 @@ import torch
 from ddpg_uav.checkpoint import load_checkpoint, save_checkpoint
 from ddpg_uav.config import Config, validate
 from ddpg_uav.tasks import Task
-from ddpg_uav.trainer import LoopState, SeedStreams, Trainer, train
+from ddpg_uav.trainer import LoopState, SeedStreams, Trainer, replaces_best, train
 
 TINY = [
     "train.total_steps=240",
@@ -277,3 +277,29 @@ def test_auto_threads_are_chosen_and_said(
         forced.close()
     finally:
         torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize(
+    "score,ratio,best_score,best_ratio,prefer,expected",
+    [
+        (0.5, 1.2, None, None, False, True),  # the first pass
+        (0.5, None, None, None, True, True),
+        (0.9, 1.5, 0.8, 1.0, True, True),  # a higher score wins whatever its flights
+        (0.7, 1.0, 0.8, 1.2, True, False),  # a lower one never does
+        (0.8, 1.3, 0.8, 1.2, False, True),  # a tie: the later pass
+        (0.8, 1.3, 0.8, 1.2, True, False),  # ... or, preferring shorter flights, not a longer one
+        (0.8, 1.2, 0.8, 1.2, True, True),  # ... an equal one is the later, trained longer
+        (0.8, 1.1, 0.8, 1.2, True, True),
+        (0.8, None, 0.8, 1.2, True, False),  # no ratio never beats a number
+        (0.8, 1.1, 0.8, None, True, True),
+    ],
+)
+def test_replaces_best(
+    score: float,
+    ratio: float | None,
+    best_score: float | None,
+    best_ratio: float | None,
+    prefer: bool,
+    expected: bool,
+) -> None:
+    assert replaces_best(score, ratio, best_score, best_ratio, prefer) is expected
