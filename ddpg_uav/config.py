@@ -121,8 +121,8 @@ class TrainConfig:
     mirror_transitions: bool = False
     progress: bool = True
     # Exact resume (ddpg_uav/train.py): a run dir whose checkpoints/latest.pt the run continues in place, with
-    # the saved config (only train.total_steps / max_episodes / progress / torch_threads and eval.episodes /
-    # num_envs / figure_episodes may be overridden).
+    # the saved config (only resume.RESUMABLE_KEYS may be overridden: the budget, the stop rule, which tied
+    # validation pass best.pt keeps, progress, threads and eval.episodes / num_envs / figure_episodes).
     resume: Optional[str] = None
     save_buffer: bool = True  # False: smaller checkpoints, but a resumed run then is not exact (warned once)
 

@@ -28,6 +28,7 @@ RESUMABLE_KEYS = (
     "train.max_episodes",
     "train.stop_at_success",
     "train.stop_after_passes",
+    "train.prefer_shorter_flights",
     "train.progress",
     "train.torch_threads",
     "eval.episodes",

@@ -296,8 +296,14 @@ def test_resume_refuses_overrides_that_change_the_run(reference: Path, override:
 
 
 def test_resume_keeps_saved_config_and_accepts_longer_budget(reference: Path) -> None:
-    cfg = _resume_cfg(reference, "train.total_steps=5000", "eval.episodes=7", "train.log_every=100")
-    assert (cfg.train.total_steps, cfg.eval.episodes) == (5000, 7)
+    cfg = _resume_cfg(
+        reference,
+        "train.total_steps=5000",
+        "eval.episodes=7",
+        "train.log_every=100",
+        "train.prefer_shorter_flights=true",
+    )
+    assert (cfg.train.total_steps, cfg.eval.episodes, cfg.train.prefer_shorter_flights) == (5000, 7, True)
     assert cfg.task.max_steps == 60 and cfg.agent.hidden_sizes == [16, 16] and cfg.train.num_envs == 2
     assert cfg.train.resume == str(reference)
 
