@@ -289,8 +289,9 @@ class PositionParams(FlightParams):
     """c >= 0: every decision also pays -c, outside the potential: a price on time itself. It keeps the sparse
     problem's optimum (the shortest successful flight pays least), and adds c (1 - gamma^T) / (1 - gamma) of
     return against a flight of T decisions, so the critic sees longer flights cost more than gamma^T alone
-    says. c <= 1 - gamma keeps leaving the arena (-1) no better than flying to the time limit. 0 (the default):
-    the paper's reward."""
+    says. c <= 1 - gamma would keep leaving the arena (-1) no better than flying to the time limit; in the
+    default arena no episode can leave it (the target is 19 km or more from every edge, an episode flies 16 km
+    at most), so a larger c buys no escape. 0 (the default): the paper's reward."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
