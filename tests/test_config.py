@@ -263,8 +263,8 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
     assert (position.task.step_turn_obs, position.task.w_overload) == (True, 0.0)
     assert position.train.stop_at_success == 1.0
     assert position.train.total_steps == best.train.total_steps == 200_000
-    # the endpoint task's: that discount's like, wider nets, a lower actor learning rate, the resolution entry and
-    # a longer budget
+    # the endpoint task's: that discount's like, wider nets, a lower actor learning rate, three-step returns, the
+    # resolution entry, a price on time and a fixed budget whose shortest 100% validation pass is best.pt
     endpoint = user("task=endpoint")
     preset = best.agent
     assert (
@@ -279,7 +279,8 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
     )
     assert (endpoint.agent.gamma, endpoint.task.shaping_gamma) == (0.998, 0.998)
     assert (endpoint.agent.hidden_sizes, endpoint.agent.actor_lr, endpoint.agent.n_steps) == ([128, 128], 3e-4, 3)
-    assert (endpoint.train.stop_at_success, endpoint.train.total_steps) == (1.0, 600_000)
+    assert (endpoint.train.stop_at_success, endpoint.train.total_steps) == (None, 300_000)
+    assert endpoint.train.prefer_shorter_flights and endpoint.task.time_cost == 0.002
     assert endpoint.task.step_turn_obs and not user("task=endpoint", "experiment=best").task.step_turn_obs
     attitude = user("task=attitude")
     assert attitude.agent == best.agent and attitude.train.total_steps == 30_000

@@ -109,7 +109,8 @@ def test_the_baselines_fly_the_env_of_the_tables_ddpg_rows() -> None:
     env the `best` rows trained and were tested on, so their mean returns compare."""
     position = reproduce._compose("position").task
     assert (position.step_turn_obs, position.w_overload) == (False, 0.5)
-    assert reproduce._compose("endpoint").task.step_turn_obs  # the endpoint rows' own (BUDGET), reward unchanged
+    endpoint = reproduce._compose("endpoint").task  # the endpoint rows' own (BUDGET): their price on time too
+    assert endpoint.step_turn_obs and endpoint.time_cost == 0.002
 
 
 def test_endpoint_baselines_include_the_optimums_own_path_on_the_same_starts() -> None:
