@@ -50,10 +50,15 @@ def time_to_goal_ratio(task: Task | Any, results: EpisodeResults) -> Optional[np
     if task.params is None or results.start_states is None or results.targets is None:
         return None
     best = task.min_time(results.start_states, results.targets)
-    taken = results.steps * task.dt
+    assert best is not None  # None only for task=gym
+    return steps_over_optimum(results.steps, task.dt, best)
+
+
+def steps_over_optimum(steps: np.ndarray, dt: float, best: np.ndarray) -> np.ndarray:
+    """Each episode's flight time steps * dt over its start's optimal time ``best`` [s]."""
     with np.errstate(divide="ignore", invalid="ignore"):
         # an optimum below one decision cycle cannot be beaten by the discrete policy: floor it at dt
-        return taken / np.maximum(best, task.dt)  # type: ignore[arg-type]  # best is None only for task=gym
+        return steps * dt / np.maximum(best, dt)
 
 
 # A target's columns by its width: the attitude task's psi_T, the position task's point, the endpoint task's both.

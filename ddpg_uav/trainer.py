@@ -58,7 +58,7 @@ from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, 
 from ddpg_uav.evaluation import EpisodeResults, run_episodes, summarize
 from ddpg_uav.figure_worker import FigureRenderer, background_possible
 from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
-from ddpg_uav.report import figure_name, headline, report_label, write_report
+from ddpg_uav.report import figure_name, headline, report_label, steps_over_optimum, write_report
 from ddpg_uav.resume import check_same_run, load_resume_checkpoint
 from ddpg_uav.rundir import FINAL_METRICS, FINAL_POLICY_METRICS, check_writable
 from ddpg_uav.tasks import Task, mirrored_transitions
@@ -685,8 +685,7 @@ class Trainer:
             if best is None:
                 return None
             cached = self._validation_optimum = (results.start_states, results.targets, best)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return results.steps * self.task.dt / np.maximum(cached[2], self.task.dt)
+        return steps_over_optimum(results.steps, self.task.dt, cached[2])
 
     def policy(self) -> Policy:
         """The current deterministic policy a = mu(s) (eq. 25) on raw observations."""
