@@ -22,6 +22,7 @@ from ddpg_uav.agent.ddpg import (
     action_penalty,
     actor_loss,
     critic_loss,
+    preactivation_penalty,
     resolve_device,
     smoothed_target_action,
     soft_update_,
@@ -530,6 +531,40 @@ def test_action_penalty_is_the_weighted_mean_square_of_the_actions() -> None:
     a = actions.clone().requires_grad_(True)
     (grad,) = torch.autograd.grad(action_penalty(a, 0.3), [a])
     torch.testing.assert_close(grad, 2 * 0.3 * actions / 4)
+
+
+def test_preactivation_penalty_is_rlkits_formula_and_reaches_a_saturated_actor() -> None:
+    z = torch.tensor([[3.0, -1.0], [0.5, 0.0], [-20.0, 2.0]])
+    expected = 0.1 * ((9.0 + 1.0) + (0.25 + 0.0) + (400.0 + 4.0)) / 3  # mean over the batch of the sum over entries
+    assert float(preactivation_penalty(z, 0.1)) == pytest.approx(expected, rel=1e-6)
+    leaf = z.clone().requires_grad_(True)
+    (grad,) = torch.autograd.grad(preactivation_penalty(leaf, 0.1), [leaf])
+    torch.testing.assert_close(grad, 2 * 0.1 * z / 3)  # 2 w z / B
+    # Where the tanh saturates the action penalty's gradient vanishes and this one does not.
+    actor = Actor(3, 1, [8], generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        actor.out.bias.fill_(30.0)
+    obs = torch.randn(16, 3, generator=torch.Generator().manual_seed(1))
+    (through_action,) = torch.autograd.grad(action_penalty(actor(obs), 1.0), [actor.out.bias])
+    (through_z,) = torch.autograd.grad(preactivation_penalty(actor.preactivation(obs), 1.0), [actor.out.bias])
+    assert float(through_action.abs().max()) == 0.0 and float(through_z.abs().min()) > 1.0
+
+
+def test_preactivation_penalty_changes_only_the_actor_step_and_takes_autograd() -> None:
+    batch = _batch(torch.Generator().manual_seed(0))
+    plain = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], gradients="autograd"), CPU, seed=0)
+    config = AgentConfig(hidden_sizes=[8, 8], preactivation_l2=1.0)
+    assert not config.uses_manual_gradients()  # under gradients=auto
+    pulled = DDPG(3, 1, config, CPU, seed=0)
+    plain_metrics, pulled_metrics = plain.update(batch), pulled.update(batch)
+    for a, b in zip(plain.critic.parameters(), pulled.critic.parameters()):  # the critic step is eq. (18) alone
+        assert torch.equal(a, b)
+    assert any(not torch.equal(a, b) for a, b in zip(plain.actor.parameters(), pulled.actor.parameters()))
+    assert torch.equal(plain_metrics.actor_loss, pulled_metrics.actor_loss)  # the logged loss stays eq. (21)'s
+    with pytest.raises(ValueError, match="agent.preactivation_l2 must be >= 0, got -0.1"):
+        AgentConfig(preactivation_l2=-0.1)
+    with pytest.raises(ValueError, match="agent.gradients must be 'auto' or 'autograd' with preactivation_l2 > 0"):
+        AgentConfig(preactivation_l2=0.1, gradients="manual")
 
 
 @pytest.mark.parametrize("gradients", ["manual", "autograd"])

@@ -140,3 +140,16 @@ def test_a_symmetric_actor_refuses_signs_that_do_not_fit() -> None:
         Actor(4, 1, [8], mirror=([1.0, -1.0], [-1.0]))
     with pytest.raises(ValueError, match=r"needs 1 action signs of \+1 or -1, got \[0.5\]"):
         Actor(4, 1, [8], mirror=(POSITION_MIRROR[0], [0.5]))
+
+
+@pytest.mark.parametrize("mirror", [None, POSITION_MIRROR])
+def test_the_actor_is_the_tanh_of_its_preactivation(mirror) -> None:
+    actor = Actor(4, 1, [16, 16], generator=_gen(), mirror=mirror)
+    obs = torch.randn(64, 4, generator=_gen(1))
+    z = actor.preactivation(obs)
+    assert z.shape == (64, 1)
+    assert torch.equal(actor(obs), torch.tanh(z))  # the same kernels, bit for bit
+    with torch.no_grad():
+        actor.out.weight.mul_(1e4)  # saturated: the action says 1.0, the preactivation still tells them apart
+    z = actor.preactivation(obs)
+    assert bool((actor(obs).abs() == 1.0).any()) and z.abs().max() > 10

@@ -145,6 +145,12 @@ class AgentConfig:
                                    OpenAI Baselines' HER DDPG, Andrychowicz et al. 2017, who use 1.0): a pull
                                    towards 0 straight into the actor where the critic's action gradient is
                                    weak; the critic and the env's reward are untouched. 0 = off.
+      preactivation_l2 0.0         the actor loss gains preactivation_l2 * mean_batch sum_entries z(s)^2, z the
+                                   actor's output before its tanh (rlkit's DDPG ``policy_pre_activation_weight``):
+                                   where the tanh saturates, its slope ~ 0 hides the action from eq. (21)'s
+                                   gradient and from CAPS's terms, and this pull keeps them reaching the actor;
+                                   the critic and the env's reward are untouched. 0 = off; > 0 takes the
+                                   autograd path.
       symmetric_actor  False       the actor mirror-symmetric by construction under the task's left-right
                                    mirror (``networks.Actor``'s ``mirror``: mu(S s) = A mu(s) exactly, so an
                                    aircraft on the line of sight is commanded exactly 0); needs a task with a
@@ -181,6 +187,7 @@ class AgentConfig:
     target_noise: float = 0.0
     target_noise_clip: float = 0.5
     action_l2: float = 0.0
+    preactivation_l2: float = 0.0
     symmetric_actor: bool = False
     n_steps: int = 1
 
@@ -226,6 +233,8 @@ class AgentConfig:
     def _manual_unsupported_reason(self) -> Optional[str]:
         if self.symmetric_actor:
             return "symmetric_actor=true (the hand-derived passes cover the plain actor)"
+        if self.preactivation_l2 > 0:
+            return "preactivation_l2 > 0 (the hand-derived passes keep the action, not its preactivation)"
         return manual_grad.unsupported_reason(self.activation, self.batch_norm)
 
     def uses_manual_gradients(self) -> bool:
@@ -271,6 +280,7 @@ def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str
         ("target_noise", lambda v: _finite(v) and v >= 0, ">= 0"),
         ("target_noise_clip", lambda v: _finite(v) and v > 0, "> 0"),
         ("action_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("preactivation_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
         ("n_steps", count, "an int >= 1"),
     ]
 
@@ -368,6 +378,13 @@ def action_penalty(actions: torch.Tensor, weight: float) -> torch.Tensor:
     over the batch and the action's entries, for actions in [-1, 1]. Added to eq. (21)'s loss it pulls the
     command towards 0 wherever the critic's gradient in the action is weaker than 2 weight mu."""
     return actions.float().square().mean().mul(weight)
+
+
+def preactivation_penalty(preactivations: torch.Tensor, weight: float) -> torch.Tensor:
+    """rlkit's DDPG pre-activation penalty (``policy_pre_activation_weight``): weight * mean over the batch of
+    sum_i z_i(s)^2, z the actor's output before its tanh. Added to eq. (21)'s loss its gradient 2 weight z / B
+    reaches the actor however saturated the tanh, where the action's own gradient is scaled by 1 - mu^2 ~ 0."""
+    return preactivations.float().square().sum(dim=-1).mean().mul(weight)
 
 
 def smoothness_penalty(
@@ -611,6 +628,9 @@ class DDPG:
         a_loss = actor_loss(obs, self.actor, self.critic)
         # The penalties below join the gradient only; the logged actor_loss stays eq. (21)'s.
         extra = action_penalty(self.actor(obs), self.config.action_l2) if self.config.action_l2 > 0 else None
+        if self.config.preactivation_l2 > 0:
+            pull = preactivation_penalty(self.actor.preactivation(obs), self.config.preactivation_l2)
+            extra = pull if extra is None else extra + pull
         if self._smoothing:  # CAPS terms
             penalty = smoothness_penalty(
                 obs,

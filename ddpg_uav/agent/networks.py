@@ -147,11 +147,16 @@ class Actor(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Actions for a batch of (normalised) observations, shape (B, obs_dim) -> (B, action_dim)."""
+        return torch.tanh(self.preactivation(obs))
+
+    def preactivation(self, obs: torch.Tensor) -> torch.Tensor:
+        """The actor's output before its tanh, mu(s) = tanh(preactivation(s)); a symmetric actor's is the
+        mirrored average (z(s) + A z(S s)) / 2."""
         if self.mirror_obs is None or self.mirror_action is None:
-            return torch.tanh(self._preactivation(obs))
+            return self._preactivation(obs)
         n = obs.shape[0]
         both = self._preactivation(torch.cat((obs, obs * self.mirror_obs)))
-        return torch.tanh(0.5 * (both[:n] + self.mirror_action * both[n:]))
+        return 0.5 * (both[:n] + self.mirror_action * both[n:])
 
     def _preactivation(self, obs: torch.Tensor) -> torch.Tensor:
         x = obs
