@@ -12,6 +12,7 @@ assembles them into one tree and registers it.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -100,6 +101,10 @@ class TrainConfig:
     # Of validation passes that tie on that score, best.pt keeps the one whose successful validation flights are
     # shortest against the optimum (the mean time ratio on the same starts); false: the later one. UAV tasks only.
     prefer_shorter_flights: bool = False
+    # best.pt only from validation passes whose command is no busier than this (mean abs(dN_a/dt) over the
+    # validation flights [1/s]): such a pass always replaces a busier best.pt, a busier pass never replaces a
+    # calm one, and between two of a kind the rules above decide; null = no limit. UAV tasks only.
+    max_command_rate: Optional[float] = None
     num_envs: int = 1
     learning_starts: int = 0  # random-action warm-up transitions; Table 1 has none
     updates_per_step: Optional[int] = None  # gradient updates per vector step; None: num_envs (one per transition)
@@ -303,6 +308,13 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
             0.0 < train.stop_at_success <= 1.0, "train.stop_at_success", "in (0, 1] or null", train.stop_at_success
         )
     _require(train.stop_after_passes >= 1, "train.stop_after_passes", ">= 1", train.stop_after_passes)
+    if train.max_command_rate is not None:
+        _require(
+            math.isfinite(train.max_command_rate) and train.max_command_rate > 0,
+            "train.max_command_rate",
+            "> 0 or null",
+            train.max_command_rate,
+        )
     if train.updates_per_step is not None:
         _require(train.updates_per_step >= 0, "train.updates_per_step", ">= 0 or null", train.updates_per_step)
     for key in ("log_every", "eval_every", "eval_episodes", "checkpoint_every", "success_window"):

@@ -29,6 +29,7 @@ RESUMABLE_KEYS = (
     "train.stop_at_success",
     "train.stop_after_passes",
     "train.prefer_shorter_flights",
+    "train.max_command_rate",
     "train.progress",
     "train.torch_threads",
     "eval.episodes",

@@ -176,6 +176,7 @@ class LoopState:
     episodes: int = 0
     best_score: Optional[float] = None
     best_time_ratio: Optional[float] = None  # best.pt's validation mean time over the optimum (UAV tasks)
+    best_command_rate: Optional[float] = None  # best.pt's validation mean abs(dN_a/dt) [1/s] (UAV tasks)
     passes_at_stop_score: int = 0  # consecutive validation passes at >= train.stop_at_success, up to the latest
     # the next step at which each periodic job (log, eval, checkpoint) is due
     next_due: dict[str, int] = field(default_factory=dict)
@@ -225,6 +226,7 @@ class LoopState:
         self.step, self.episodes = int(progress["step"]), int(progress["episode"])
         self.best_score = progress["best_eval_score"]
         self.best_time_ratio = progress.get("best_eval_time_ratio")
+        self.best_command_rate = progress.get("best_eval_command_rate")
         self.passes_at_stop_score = int(progress.get("passes_at_stop_score", 0))
         self.next_due = {
             "log": int(saved["next_log"]),
@@ -312,12 +314,23 @@ def replaces_best(
     best_score: Optional[float],
     best_time_ratio: Optional[float],
     prefer_shorter_flights: bool,
+    command_rate: Optional[float] = None,
+    best_command_rate: Optional[float] = None,
+    max_command_rate: Optional[float] = None,
 ) -> bool:
     """Whether a validation pass replaces best.pt: a higher score always; an equal one if it is the later pass
     (trained longer: validation success often ties at 1.0 while the flights still get shorter), or with
     ``prefer_shorter_flights`` only if its flights are no longer than best.pt's (a mean time ratio of None, no
-    successful flight or no optimum, never beats a number)."""
-    if best_score is None or score > best_score:
+    successful flight or no optimum, never beats a number). With ``max_command_rate`` a pass whose command rate
+    is at most that limit (calm) comes before any busier one, whatever their scores; a rate of None is not calm."""
+    if best_score is None:
+        return True
+    if max_command_rate is not None:
+        calm = command_rate is not None and command_rate <= max_command_rate
+        best_calm = best_command_rate is not None and best_command_rate <= max_command_rate
+        if calm != best_calm:
+            return calm
+    if score > best_score:
         return True
     if score < best_score:
         return False
@@ -660,10 +673,20 @@ class Trainer:
 
     def _keep_if_best(self, summary: dict[str, Any]) -> bool:
         s = self.state
-        score, ratio = score_of(summary), summary.get("time_ratio_mean")
-        if not replaces_best(score, ratio, s.best_score, s.best_time_ratio, self.tc.prefer_shorter_flights):
+        score, ratio, rate = score_of(summary), summary.get("time_ratio_mean"), summary.get("command_rate_mean")
+        tc = self.tc
+        if not replaces_best(
+            score,
+            ratio,
+            s.best_score,
+            s.best_time_ratio,
+            tc.prefer_shorter_flights,
+            rate,
+            s.best_command_rate,
+            tc.max_command_rate,
+        ):
             return False
-        s.best_score, s.best_time_ratio = score, ratio
+        s.best_score, s.best_time_ratio, s.best_command_rate = score, ratio, rate
         self.save("best.pt")
         return True
 
@@ -709,6 +732,7 @@ class Trainer:
                 "episode": s.episodes,
                 "best_eval_score": s.best_score,
                 "best_eval_time_ratio": s.best_time_ratio,
+                "best_eval_command_rate": s.best_command_rate,
                 "passes_at_stop_score": s.passes_at_stop_score,
                 "wall_time_s": self.wall_time(),
             },

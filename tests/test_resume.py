@@ -302,8 +302,10 @@ def test_resume_keeps_saved_config_and_accepts_longer_budget(reference: Path) ->
         "eval.episodes=7",
         "train.log_every=100",
         "train.prefer_shorter_flights=true",
+        "train.max_command_rate=0.2",
     )
     assert (cfg.train.total_steps, cfg.eval.episodes, cfg.train.prefer_shorter_flights) == (5000, 7, True)
+    assert cfg.train.max_command_rate == 0.2
     assert cfg.task.max_steps == 60 and cfg.agent.hidden_sizes == [16, 16] and cfg.train.num_envs == 2
     assert cfg.train.resume == str(reference)
 

@@ -417,6 +417,34 @@ def test_prefer_shorter_flights_keeps_the_tied_pass_with_the_shortest_validation
     assert any(summary["time_ratio_mean"] is not None for summary, *_ in flown)
 
 
+def test_max_command_rate_keeps_best_pt_among_the_calm_passes(
+    compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    base = [*STOP_RUN, "train.stop_at_success=null", "train.total_steps=900", "train.eval_episodes=4"]
+    # validations at 300, 600 and 900 all score 1.0: flights at 1.3x, 1.1x, 1.2x, commands at 0.1, 0.5, 0.2 per s
+    real_validation = Trainer.validation
+    passes: list[tuple[float, float]] = []
+    flown: list[dict] = []
+
+    def scripted(self, *args, **kwargs):
+        results, summary = real_validation(self, *args, **kwargs)
+        ratio, rate = passes[len(flown)]
+        flown.append(summary)
+        return results, {**summary, "success_rate": 1.0, "time_ratio_mean": ratio, "command_rate_mean": rate}
+
+    monkeypatch.setattr(Trainer, "validation", scripted)
+    for limit, best_step, best_rate in (("0.3", 900, 0.2), ("null", 600, 0.5), ("0.05", 600, 0.5)):
+        passes[:], flown[:] = [(1.3, 0.1), (1.1, 0.5), (1.2, 0.2)], []
+        run = tmp_path / f"limit_{limit}"
+        overrides = ["train.prefer_shorter_flights=true", f"train.max_command_rate={limit}"]
+        train(validate(compose_config(*base, *overrides)), run)
+        progress = load_checkpoint(run / "checkpoints" / "best.pt")["progress"]
+        assert (progress["step"], progress["best_eval_command_rate"]) == (best_step, best_rate), limit
+        assert "command_rate_mean" in flown[0]  # the real validation measures the command
+    with pytest.raises(ConfigError, match="train.max_command_rate must be > 0 or null, got 0.0"):
+        validate(compose_config(*base, "train.max_command_rate=0"))
+
+
 def test_true_next_observations_replaces_only_ended_rows() -> None:
     next_obs = np.array([[1.0], [2.0], [3.0]])
     final = np.empty(3, dtype=object)

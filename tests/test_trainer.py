@@ -303,3 +303,23 @@ def test_replaces_best(
     expected: bool,
 ) -> None:
     assert replaces_best(score, ratio, best_score, best_ratio, prefer) is expected
+    # no limit on the command, or a limit both passes keep or both break: the same rule
+    for rate, best_rate in ((None, None), (0.2, 0.1), (3.0, 5.0)):
+        assert replaces_best(score, ratio, best_score, best_ratio, prefer, rate, best_rate, None) is expected
+    for rate, best_rate in ((0.2, 0.1), (3.0, 5.0), (None, 5.0)):
+        assert replaces_best(score, ratio, best_score, best_ratio, prefer, rate, best_rate, 0.25) is expected
+
+
+@pytest.mark.parametrize(
+    "score,rate,best_score,best_rate,expected",
+    [
+        (0.5, 9.0, None, None, True),  # the first pass, however busy
+        (0.9, 0.3, 1.0, 0.2, False),  # calm best.pt: a busier pass never replaces it, even scoring higher
+        (0.9, 0.2, 1.0, 0.3, True),  # busy best.pt: a calm pass replaces it, even scoring lower
+        (1.0, 0.25, 1.0, 0.3, True),  # at the limit is calm
+        (1.0, None, 1.0, 0.2, False),  # no rate is not calm ...
+        (1.0, 0.2, 1.0, None, True),  # ... and a calm pass replaces it
+    ],
+)
+def test_replaces_best_with_a_command_rate_limit(score, rate, best_score, best_rate, expected) -> None:
+    assert replaces_best(score, 1.0, best_score, 1.0, True, rate, best_rate, 0.25) is expected
