@@ -101,9 +101,9 @@ class TrainConfig:
     # Of validation passes that tie on that score, best.pt keeps the one whose successful validation flights are
     # shortest against the optimum (the mean time ratio on the same starts); false: the later one. UAV tasks only.
     prefer_shorter_flights: bool = False
-    # best.pt only from validation passes whose command is no busier than this (mean abs(dN_a/dt) over the
-    # validation flights [1/s]): such a pass always replaces a busier best.pt, a busier pass never replaces a
-    # calm one, and between two of a kind the rules above decide; null = no limit. UAV tasks only.
+    # Of validation passes tied on the score, best.pt keeps one whose command is no busier than this (mean
+    # abs(dN_a/dt) over the validation flights [1/s]) before a busier one, and prefer_shorter_flights decides
+    # between two of a kind; null = no limit. UAV tasks only.
     max_command_rate: Optional[float] = None
     num_envs: int = 1
     learning_starts: int = 0  # random-action warm-up transitions; Table 1 has none

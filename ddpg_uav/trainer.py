@@ -321,19 +321,18 @@ def replaces_best(
     """Whether a validation pass replaces best.pt: a higher score always; an equal one if it is the later pass
     (trained longer: validation success often ties at 1.0 while the flights still get shorter), or with
     ``prefer_shorter_flights`` only if its flights are no longer than best.pt's (a mean time ratio of None, no
-    successful flight or no optimum, never beats a number). With ``max_command_rate`` a pass whose command rate
-    is at most that limit (calm) comes before any busier one, whatever their scores; a rate of None is not calm."""
-    if best_score is None:
+    successful flight or no optimum, never beats a number). With ``max_command_rate``, of two passes tied on the
+    score one whose command rate is at most that limit (calm) comes before a busier one, before the flights are
+    compared; a rate of None is not calm."""
+    if best_score is None or score > best_score:
         return True
+    if score < best_score:
+        return False
     if max_command_rate is not None:
         calm = command_rate is not None and command_rate <= max_command_rate
         best_calm = best_command_rate is not None and best_command_rate <= max_command_rate
         if calm != best_calm:
             return calm
-    if score > best_score:
-        return True
-    if score < best_score:
-        return False
     if not prefer_shorter_flights or best_time_ratio is None:
         return True
     return time_ratio is not None and time_ratio <= best_time_ratio

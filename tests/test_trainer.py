@@ -314,9 +314,10 @@ def test_replaces_best(
     "score,rate,best_score,best_rate,expected",
     [
         (0.5, 9.0, None, None, True),  # the first pass, however busy
-        (0.9, 0.3, 1.0, 0.2, False),  # calm best.pt: a busier pass never replaces it, even scoring higher
-        (0.9, 0.2, 1.0, 0.3, True),  # busy best.pt: a calm pass replaces it, even scoring lower
-        (1.0, 0.25, 1.0, 0.3, True),  # at the limit is calm
+        (1.0, 0.9, 0.9, 0.2, True),  # the score comes first: a higher one wins, however busy ...
+        (0.9, 0.2, 1.0, 0.9, False),  # ... and a lower one loses, however calm
+        (1.0, 0.3, 1.0, 0.2, False),  # tied: a busier pass never replaces a calm best.pt ...
+        (1.0, 0.25, 1.0, 0.3, True),  # ... a calm one replaces a busy best.pt (at the limit is calm)
         (1.0, None, 1.0, 0.2, False),  # no rate is not calm ...
         (1.0, 0.2, 1.0, None, True),  # ... and a calm pass replaces it
     ],
