@@ -540,6 +540,10 @@ def test_preactivation_penalty_is_rlkits_formula_and_reaches_a_saturated_actor()
     leaf = z.clone().requires_grad_(True)
     (grad,) = torch.autograd.grad(preactivation_penalty(leaf, 0.1), [leaf])
     torch.testing.assert_close(grad, 2 * 0.1 * z / 3)  # 2 w z / B
+    # with a bound only the excess of abs(z) counts: (3 - 2)^2 + (20 - 2)^2 here, nothing below the bound
+    assert float(preactivation_penalty(z, 0.1, bound=2.0)) == pytest.approx(0.1 * (1.0 + 324.0) / 3, rel=1e-6)
+    (grad,) = torch.autograd.grad(preactivation_penalty(leaf, 0.1, bound=2.0), [leaf])
+    torch.testing.assert_close(grad, torch.tensor([[2 * 0.1 * 1.0 / 3, 0.0], [0.0, 0.0], [-2 * 0.1 * 18.0 / 3, 0.0]]))
     # Where the tanh saturates the action penalty's gradient vanishes and this one does not.
     actor = Actor(3, 1, [8], generator=torch.Generator().manual_seed(0))
     with torch.no_grad():
@@ -563,6 +567,8 @@ def test_preactivation_penalty_changes_only_the_actor_step_and_takes_autograd() 
     assert torch.equal(plain_metrics.actor_loss, pulled_metrics.actor_loss)  # the logged loss stays eq. (21)'s
     with pytest.raises(ValueError, match="agent.preactivation_l2 must be >= 0, got -0.1"):
         AgentConfig(preactivation_l2=-0.1)
+    with pytest.raises(ValueError, match="agent.preactivation_bound must be >= 0, got -1.0"):
+        AgentConfig(preactivation_bound=-1.0)
     with pytest.raises(ValueError, match="agent.gradients must be 'auto' or 'autograd' with preactivation_l2 > 0"):
         AgentConfig(preactivation_l2=0.1, gradients="manual")
 

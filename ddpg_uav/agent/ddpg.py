@@ -151,6 +151,9 @@ class AgentConfig:
                                    gradient and from CAPS's terms, and this pull keeps them reaching the actor;
                                    the critic and the env's reward are untouched. 0 = off; > 0 takes the
                                    autograd path.
+      preactivation_bound 0.0      the pull counts only the part of abs(z) beyond this bound,
+                                   max(abs(z) - bound, 0)^2 (0: rlkit's z^2), so that a command short of
+                                   tanh(bound) is not pulled at all.
       symmetric_actor  False       the actor mirror-symmetric by construction under the task's left-right
                                    mirror (``networks.Actor``'s ``mirror``: mu(S s) = A mu(s) exactly, so an
                                    aircraft on the line of sight is commanded exactly 0); needs a task with a
@@ -188,6 +191,7 @@ class AgentConfig:
     target_noise_clip: float = 0.5
     action_l2: float = 0.0
     preactivation_l2: float = 0.0
+    preactivation_bound: float = 0.0
     symmetric_actor: bool = False
     n_steps: int = 1
 
@@ -281,6 +285,7 @@ def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str
         ("target_noise_clip", lambda v: _finite(v) and v > 0, "> 0"),
         ("action_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
         ("preactivation_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("preactivation_bound", lambda v: _finite(v) and v >= 0, ">= 0"),
         ("n_steps", count, "an int >= 1"),
     ]
 
@@ -380,11 +385,14 @@ def action_penalty(actions: torch.Tensor, weight: float) -> torch.Tensor:
     return actions.float().square().mean().mul(weight)
 
 
-def preactivation_penalty(preactivations: torch.Tensor, weight: float) -> torch.Tensor:
+def preactivation_penalty(preactivations: torch.Tensor, weight: float, bound: float = 0.0) -> torch.Tensor:
     """rlkit's DDPG pre-activation penalty (``policy_pre_activation_weight``): weight * mean over the batch of
     sum_i z_i(s)^2, z the actor's output before its tanh. Added to eq. (21)'s loss its gradient 2 weight z / B
-    reaches the actor however saturated the tanh, where the action's own gradient is scaled by 1 - mu^2 ~ 0."""
-    return preactivations.float().square().sum(dim=-1).mean().mul(weight)
+    reaches the actor however saturated the tanh, where the action's own gradient is scaled by 1 - mu^2 ~ 0.
+    With ``bound`` > 0 only the part of abs(z) beyond the bound counts: weight * mean sum max(abs(z) - bound, 0)^2."""
+    z = preactivations.float()
+    excess = z if bound <= 0 else (z.abs() - bound).clamp_min(0.0)
+    return excess.square().sum(dim=-1).mean().mul(weight)
 
 
 def smoothness_penalty(
@@ -629,7 +637,9 @@ class DDPG:
         # The penalties below join the gradient only; the logged actor_loss stays eq. (21)'s.
         extra = action_penalty(self.actor(obs), self.config.action_l2) if self.config.action_l2 > 0 else None
         if self.config.preactivation_l2 > 0:
-            pull = preactivation_penalty(self.actor.preactivation(obs), self.config.preactivation_l2)
+            pull = preactivation_penalty(
+                self.actor.preactivation(obs), self.config.preactivation_l2, self.config.preactivation_bound
+            )
             extra = pull if extra is None else extra + pull
         if self._smoothing:  # CAPS terms
             penalty = smoothness_penalty(
