@@ -365,6 +365,12 @@ def _check_task_against_agent_and_train(typed: Config) -> None:
             "null for task=gym (a generic env has no success rate)",
             typed.train.stop_at_success,
         )
+        _require(
+            typed.train.max_command_rate is None,
+            "train.max_command_rate",
+            "null for task=gym (a generic env has no N_a command)",
+            typed.train.max_command_rate,
+        )
         return
     # Under the printed mapping (eq. 5) N_a -> -N_a flips a pitch-up into a pitch-down, not a left turn into a
     # right one: the mirrored transitions would be flights that never happen.

@@ -568,7 +568,9 @@ def test_preactivation_penalty_changes_only_the_actor_step_and_takes_autograd() 
     with pytest.raises(ValueError, match="agent.preactivation_l2 must be >= 0, got -0.1"):
         AgentConfig(preactivation_l2=-0.1)
     with pytest.raises(ValueError, match="agent.preactivation_bound must be >= 0, got -1.0"):
-        AgentConfig(preactivation_bound=-1.0)
+        AgentConfig(preactivation_l2=0.1, preactivation_bound=-1.0)
+    with pytest.raises(ValueError, match=r"agent.preactivation_bound must be 0 unless agent.preactivation_l2 > 0"):
+        AgentConfig(preactivation_bound=3.0)
     with pytest.raises(ValueError, match="agent.gradients must be 'auto' or 'autograd' with preactivation_l2 > 0"):
         AgentConfig(preactivation_l2=0.1, gradients="manual")
 

@@ -443,6 +443,8 @@ def test_max_command_rate_keeps_best_pt_among_the_calm_passes(
         assert "command_rate_mean" in flown[0]  # the real validation measures the command
     with pytest.raises(ConfigError, match="train.max_command_rate must be > 0 or null, got 0.0"):
         validate(compose_config(*base, "train.max_command_rate=0"))
+    with pytest.raises(ConfigError, match="train.max_command_rate must be null for task=gym"):
+        validate(compose_config("task=gym", "train.max_command_rate=0.2"))
 
 
 def test_true_next_observations_replaces_only_ended_rows() -> None:

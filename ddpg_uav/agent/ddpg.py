@@ -226,6 +226,12 @@ class AgentConfig:
         for key, ok, allowed in _value_rules(self):
             if not ok(getattr(self, key)):
                 raise _bad(key, allowed, getattr(self, key))
+        if self.preactivation_bound > 0 and not self.preactivation_l2 > 0:
+            raise _bad(
+                "preactivation_bound",
+                "0 unless agent.preactivation_l2 > 0 (it bounds that pull)",
+                self.preactivation_bound,
+            )
         why_not = self._manual_unsupported_reason()
         if GradientMode(self.gradients) is GradientMode.MANUAL and why_not is not None:
             raise _bad("gradients", f"'auto' or 'autograd' with {why_not}", self.gradients)
