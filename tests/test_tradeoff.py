@@ -98,6 +98,25 @@ def test_draw_writes_the_figure(tmp_path: Path) -> None:
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_shared_overrides_are_those_every_configuration_names(tmp_path: Path) -> None:
+    configs = ["a=1 b=2 c=3", "b=2 a=1", "a=1 d=4 b=2"]
+    assert tradeoff.shared_overrides(configs) == ["a=1", "b=2"]  # in the first one's order
+    assert tradeoff.shared_overrides(["a=1 b=2"]) == []  # one configuration: its label says it all
+    assert tradeoff.shared_overrides(["default", "a=1"]) == []
+    assert tradeoff.shared_overrides(["a=1", "b=2"]) == []
+    out = tmp_path / "shared.png"
+    runs = [RecordedRun(c, 1.01, 0.2) for c in configs]
+    tradeoff.draw(runs, (0.19, 1.002), out, xlim=(0.1, 1.0), ylim=(1.0, 1.04))
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_command_refuses_bad_limits_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        tradeoff.main(["x.json", "--ylim", "1.04", "1.0"])
+    assert exit_info.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].endswith("--ylim needs 0 < LOW < HIGH, got 1.04 1.0")
+
+
 def test_the_command_refuses_a_missing_or_unreadable_file_in_one_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

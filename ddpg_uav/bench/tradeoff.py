@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -107,10 +108,30 @@ def pure_pursuit_point(seeds: Sequence[int] = range(5), episodes: int = 1000) ->
     return float(rate), float(ratio)
 
 
-def draw(runs: Sequence[RecordedRun], pursuit: tuple[float, float], out: Path) -> None:
+def shared_overrides(configs: Sequence[str]) -> list[str]:
+    """The overrides every one of two or more configurations names, in the first one's order: said once in the
+    figure's title instead of in every label (none for a single configuration, or where one is ``default``)."""
+    if len(configs) < 2 or "default" in configs:
+        return []
+    common = set.intersection(*(set(c.split()) for c in configs))
+    return [o for o in configs[0].split() if o in common]
+
+
+def _short(overrides: Sequence[str]) -> str:
+    return " ".join(overrides).replace("task.", "").replace("agent.", "")
+
+
+def draw(
+    runs: Sequence[RecordedRun],
+    pursuit: tuple[float, float],
+    out: Path,
+    xlim: tuple[float, float] = (0.05, 100.0),
+    ylim: tuple[float, float] = (0.995, 1.11),
+) -> None:
     from matplotlib import pyplot as plt
 
     configs = list(dict.fromkeys(r.config for r in runs))
+    shared = shared_overrides(configs)
     fig, ax = plt.subplots(figsize=(14, 6.5))
     ax.fill_between([1e-2, pursuit[0]], 0.99, TARGET_TIME_RATIO, color="tab:green", alpha=0.12, label="target")
     markers = "osD^v<>PXh*"
@@ -119,18 +140,21 @@ def draw(runs: Sequence[RecordedRun], pursuit: tuple[float, float], out: Path) -
         mine = [r for r in runs if r.config == config]
         flown = [r for r in mine if r.flown]
         failed = len(mine) - len(flown)
-        short = config.replace("task.", "").replace("agent.", "")
+        short = _short([o for o in config.split() if o not in shared]) or "nothing else"
         label = f"{short} ({len(flown)} run{'s' * (len(flown) != 1)}{f', {failed} not learned' if failed else ''})"
         xs = [r.command_rate for r in flown]
         ys = [r.time_ratio for r in flown]
         ax.scatter(xs, ys, s=36, marker=markers[i % len(markers)], color=colors(i % 20), label=label)
     ax.scatter([pursuit[0]], [pursuit[1]], s=160, marker="*", color="black", label="pure pursuit", zorder=5)
     ax.set_xscale("log")
-    ax.set_xlim(0.05, 100)
-    ax.set_ylim(0.995, 1.11)
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
     ax.set_xlabel("mean abs(dN_a/dt) over the test flights [1/s]  (log)")
     ax.set_ylabel("flight time / optimum (mean)")
-    ax.set_title("Position task: each run's best.pt on its seed's 1000 test starts")
+    title = "Position task: each run's best.pt on its seed's 1000 test starts"
+    if shared:
+        title += "\nevery run: " + "\n".join(textwrap.wrap(_short(shared), 110))
+    ax.set_title(title, fontsize=10 if shared else None)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     fig.subplots_adjust(left=0.06, right=0.53, bottom=0.09, top=0.94)
@@ -142,10 +166,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m ddpg_uav.bench.tradeoff", description=__doc__.split("\n")[0])
     parser.add_argument("files", nargs="+", type=Path, help="bench JSON files of recorded position runs")
     parser.add_argument("--out", type=Path, default=Path("tradeoff.png"))
+    parser.add_argument("--xlim", type=float, nargs=2, default=(0.05, 100.0), metavar=("LOW", "HIGH"))
+    parser.add_argument("--ylim", type=float, nargs=2, default=(0.995, 1.11), metavar=("LOW", "HIGH"))
     args = parser.parse_args(argv)
+    for name in ("xlim", "ylim"):
+        low, high = getattr(args, name)
+        if not (np.isfinite(low) and np.isfinite(high) and 0 < low < high):
+            parser.error(f"--{name} needs 0 < LOW < HIGH, got {low} {high}")
     runs = read_runs(parser, args.files)
     pursuit = pure_pursuit_point()
-    draw(runs, pursuit, args.out)
+    draw(runs, pursuit, args.out, tuple(args.xlim), tuple(args.ylim))
     flown = sum(r.flown for r in runs)
     print(f"pure pursuit: {pursuit[0]:.3f} per second, {pursuit[1]:.4f}x; {len(runs)} runs, {flown} flown")
     print(f"wrote {args.out}")
