@@ -75,6 +75,8 @@ def test_every_published_bench_file_of_the_figure_is_readable() -> None:
         runs = recorded_runs(REPO / "bench" / "amd-epyc-avx2" / f"{name}.json")
         assert runs and all(r.config for r in runs)
         assert all(r.time_ratio is None or 0.99 < r.time_ratio < 1.5 for r in runs), name
+    preactivation = recorded_runs(REPO / "bench" / "amd-epyc-zen5" / "preactivation.json")
+    assert len(preactivation) == 31 and all(r.flown and r.seed is not None for r in preactivation)
 
 
 def test_pure_pursuit_is_flown_on_the_test_starts_of_each_seed(monkeypatch: pytest.MonkeyPatch) -> None:
