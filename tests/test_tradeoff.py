@@ -14,12 +14,15 @@ from ddpg_uav.bench.tradeoff import RecordedRun, config_of, recorded_runs, seed_
 REPO = Path(__file__).resolve().parent.parent
 
 
-def test_config_of_drops_the_seed_and_the_budget_only() -> None:
+def test_config_of_drops_the_seed_and_a_capping_budget_only() -> None:
     assert config_of('make train TASK=position ARGS="seed=3 task.w_overload=0 train.total_steps=60000"') == (
         "task.w_overload=0"
     )
     assert config_of('make train TASK=position ARGS="seed=1"') == "default"
     assert config_of("/usr/bin/time make train TASK=position") == "default"
+    # without a validation stop the budget is the run's length: it stays
+    unstopped = 'make train TASK=position ARGS="seed=2 train.stop_at_success=null train.total_steps=150000"'
+    assert config_of(unstopped) == "train.stop_at_success=null train.total_steps=150000"
     # a key that only starts like a dropped one stays
     assert config_of('make train TASK=position ARGS="seed=0 train.total_steps_x=1 agent.seed_like=2"') == (
         "train.total_steps_x=1 agent.seed_like=2"
@@ -76,7 +79,7 @@ def test_every_published_bench_file_of_the_figure_is_readable() -> None:
         assert runs and all(r.config for r in runs)
         assert all(r.time_ratio is None or 0.99 < r.time_ratio < 1.5 for r in runs), name
     preactivation = recorded_runs(REPO / "bench" / "amd-epyc-zen5" / "preactivation.json")
-    assert len(preactivation) == 31 and all(r.flown and r.seed is not None for r in preactivation)
+    assert len(preactivation) == 46 and all(r.flown and r.seed is not None for r in preactivation)
 
 
 def test_pure_pursuit_is_flown_on_the_test_starts_of_each_seed(monkeypatch: pytest.MonkeyPatch) -> None:

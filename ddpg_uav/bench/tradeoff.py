@@ -47,9 +47,12 @@ class RecordedRun:
 
 
 def config_of(command: str) -> str:
-    """``make train TASK=position ARGS="seed=3 task.w_overload=0"`` -> ``task.w_overload=0``."""
+    """``make train TASK=position ARGS="seed=3 task.w_overload=0"`` -> ``task.w_overload=0``. The budget is kept
+    where no validation stop can end the run first (``train.stop_at_success=null``): there it is the run's length."""
     args = re.search(r'ARGS="([^"]*)"', command)
-    kept = [a for a in (args.group(1).split() if args else []) if not _DROPPED.match(a)]
+    words = args.group(1).split() if args else []
+    unstopped = "train.stop_at_success=null" in words
+    kept = [a for a in words if not _DROPPED.match(a) or (unstopped and a.startswith("train.total_steps="))]
     return " ".join(kept) or "default"
 
 
