@@ -554,17 +554,22 @@ def test_preactivation_penalty_is_rlkits_formula_and_reaches_a_saturated_actor()
     assert float(through_action.abs().max()) == 0.0 and float(through_z.abs().min()) > 1.0
 
 
-def test_preactivation_penalty_changes_only_the_actor_step_and_takes_autograd() -> None:
+def _assert_the_pull_moves_only_the_actor_step(plain: DDPG, pulled: DDPG) -> None:
+    """One update of each from the same batch: the critic step is eq. (18) alone and the logged actor loss stays
+    eq. (21)'s, while the pulled actor's step differs."""
     batch = _batch(torch.Generator().manual_seed(0))
+    plain_metrics, pulled_metrics = plain.update(batch), pulled.update(batch)
+    for a, b in zip(plain.critic.parameters(), pulled.critic.parameters()):
+        assert torch.equal(a, b)
+    assert any(not torch.equal(a, b) for a, b in zip(plain.actor.parameters(), pulled.actor.parameters()))
+    assert torch.equal(plain_metrics.actor_loss, pulled_metrics.actor_loss)
+
+
+def test_preactivation_penalty_changes_only_the_actor_step_and_takes_autograd() -> None:
     plain = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], gradients="autograd"), CPU, seed=0)
     config = AgentConfig(hidden_sizes=[8, 8], preactivation_l2=1.0)
     assert not config.uses_manual_gradients()  # under gradients=auto
-    pulled = DDPG(3, 1, config, CPU, seed=0)
-    plain_metrics, pulled_metrics = plain.update(batch), pulled.update(batch)
-    for a, b in zip(plain.critic.parameters(), pulled.critic.parameters()):  # the critic step is eq. (18) alone
-        assert torch.equal(a, b)
-    assert any(not torch.equal(a, b) for a, b in zip(plain.actor.parameters(), pulled.actor.parameters()))
-    assert torch.equal(plain_metrics.actor_loss, pulled_metrics.actor_loss)  # the logged loss stays eq. (21)'s
+    _assert_the_pull_moves_only_the_actor_step(plain, DDPG(3, 1, config, CPU, seed=0))
     with pytest.raises(ValueError, match="agent.preactivation_l2 must be >= 0, got -0.1"):
         AgentConfig(preactivation_l2=-0.1)
     with pytest.raises(ValueError, match="agent.preactivation_bound must be >= 0, got -1.0"):
@@ -577,14 +582,9 @@ def test_preactivation_penalty_changes_only_the_actor_step_and_takes_autograd() 
 
 @pytest.mark.parametrize("gradients", ["manual", "autograd"])
 def test_action_penalty_changes_only_the_actor_step(gradients: str) -> None:
-    batch = _batch(torch.Generator().manual_seed(0))
     plain = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], gradients=gradients), CPU, seed=0)
     pulled = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], gradients=gradients, action_l2=1.0), CPU, seed=0)
-    plain_metrics, pulled_metrics = plain.update(batch), pulled.update(batch)
-    for a, b in zip(plain.critic.parameters(), pulled.critic.parameters()):  # the critic step is eq. (18) alone
-        assert torch.equal(a, b)
-    assert any(not torch.equal(a, b) for a, b in zip(plain.actor.parameters(), pulled.actor.parameters()))
-    assert torch.equal(plain_metrics.actor_loss, pulled_metrics.actor_loss)  # the logged loss stays eq. (21)'s
+    _assert_the_pull_moves_only_the_actor_step(plain, pulled)
     with pytest.raises(ValueError, match="agent.action_l2 must be >= 0, got -0.1"):
         AgentConfig(action_l2=-0.1)
 
