@@ -30,6 +30,11 @@ def test_groups_exist() -> None:
 @pytest.mark.parametrize("task,agent,experiment", list(itertools.product(TASKS, AGENTS, EXPERIMENTS)))
 def test_every_combination_composes_and_validates(compose_config, task, agent, experiment) -> None:
     overrides = [f"task={task}", f"agent={agent}"] + ([f"experiment={experiment}"] if experiment else [])
+    if experiment == "flyable" and task in ("attitude", "gym"):
+        # the position task's preset prices time, a key these tasks do not have: refused as it composes
+        with pytest.raises(ConfigCompositionException, match="experiment/flyable"):
+            compose_config(*overrides, package_defaults=False)
+        return
     if task == "gym" and experiment == "best":
         # the tuned preset mirrors transitions, which a generic env cannot: refused in one line, and fine without
         with pytest.raises(ConfigError, match=r"^train.mirror_transitions must be false for task=gym"):
@@ -242,6 +247,35 @@ def test_the_position_default_is_the_caps_row_it_was_chosen_from(compose_config)
         compose_config("task=position", *POSITION_DEFAULT_BEFORE_2026_12_20, *row, package_defaults=False)
     )
     assert to_plain(chosen) == to_plain(validate(compose_config("task=position", package_defaults=False)))
+
+
+# The overrides docs/results.md gives for the flyable rows trained to 150k transitions, on `make train TASK=position`.
+FLYABLE_OVERRIDES = (
+    "agent.symmetric_actor=true agent.smooth_temporal=0.3 agent.preactivation_l2=0.001 agent.preactivation_bound=3 "
+    "task.time_cost=0.001 train.prefer_shorter_flights=true train.stop_at_success=null train.total_steps=150000 "
+    "train.max_command_rate=0.195"
+)
+
+
+def test_the_flyable_preset_is_the_documented_rows_on_the_position_default(compose_config) -> None:
+    """experiment=flyable composes what docs/results.md's flyable rows ran (ddpg_uav/policies/position.pt is seed
+    0's best.pt), on top of the position task's own defaults, which it keeps."""
+    preset = validate(compose_config("task=position", "experiment=flyable", package_defaults=False))
+    rows = validate(compose_config("task=position", *FLYABLE_OVERRIDES.split(), package_defaults=False))
+    assert to_plain(preset) == to_plain(rows)
+    default = validate(compose_config("task=position", package_defaults=False))
+    assert (preset.agent.gamma, preset.task.step_turn_obs, preset.task.w_overload) == (
+        default.agent.gamma,
+        default.task.step_turn_obs,
+        default.task.w_overload,
+    )
+    assert (preset.train.total_steps, preset.train.stop_at_success, preset.train.max_command_rate) == (
+        150_000,
+        None,
+        0.195,
+    )
+    docs = Path(__file__).resolve().parents[1] / "docs" / "results.md"
+    assert " ".join(docs.read_text().split()).count(FLYABLE_OVERRIDES) >= 1
 
 
 def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> None:

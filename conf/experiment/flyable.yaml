@@ -1,0 +1,30 @@
+# @package _global_
+# experiment=flyable: the position policy an engineer would fly (docs/results.md, "A pull on the actor's
+# preactivation ... and a limit on the kept command"; seeds 0-4: 100% success each, 1.004-1.006x the optimal
+# time, the command as calm as pure pursuit's on the same starts). Built on `make train TASK=position`'s own
+# settings (conf/tuned/position.yaml), which it keeps, and measured on that task only. ddpg_uav/policies/
+# position.pt is its seed 0.
+# - agent.symmetric_actor: mu(-s) = -mu(s) by construction, so the command has no bias on the line of sight
+#   to correct and snap back from once aligned;
+# - agent.smooth_temporal 0.3: CAPS's temporal term, six times the default's;
+# - agent.preactivation_l2 1e-3 with agent.preactivation_bound 3: a pull on the actor's output before its tanh
+#   beyond abs(z) = 3, so a saturated full-rate bang-bang (where 1 - mu^2 = 0 and no other gradient reaches the
+#   actor) is pulled back to where eq. (21) and CAPS act, and a full-rate turn is not;
+# - task.time_cost 1e-3: a price on each decision outside the shaping potential, so a calm command does not
+#   buy its calm with time;
+# - train.max_command_rate 0.195 with train.prefer_shorter_flights: of the validation passes that score best,
+#   best.pt keeps one whose command moves at most 0.195 of full rate per second, the shortest flights of those;
+# - 150k transitions and no stop at the first 100% pass (train.stop_at_success null): the calm passes come
+#   after the first successful ones (best.pt at 20k-145k on seeds 0-4).
+agent:
+  symmetric_actor: true
+  smooth_temporal: 0.3
+  preactivation_l2: 1.0e-3
+  preactivation_bound: 3.0
+task:
+  time_cost: 1.0e-3
+train:
+  total_steps: 150000
+  stop_at_success: null
+  prefer_shorter_flights: true
+  max_command_rate: 0.195
