@@ -98,6 +98,10 @@ class TrainConfig:
     stop_at_success: Optional[float] = None
     # ... in this many consecutive validation passes (1: the first such pass stops the run)
     stop_after_passes: int = 1
+    # ... and only passes whose successful validation flights take at most this times the optimum on average
+    # count toward the stop; null: any. With max_command_rate (below) a pass counts only if its command is no
+    # busier than that, either way. UAV tasks only.
+    stop_at_time_ratio: Optional[float] = None
     # Of validation passes that tie on that score, best.pt keeps the one whose successful validation flights are
     # shortest against the optimum (the mean time ratio on the same starts); false: the later one. UAV tasks only.
     prefer_shorter_flights: bool = False
@@ -308,6 +312,19 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
             0.0 < train.stop_at_success <= 1.0, "train.stop_at_success", "in (0, 1] or null", train.stop_at_success
         )
     _require(train.stop_after_passes >= 1, "train.stop_after_passes", ">= 1", train.stop_after_passes)
+    if train.stop_at_time_ratio is not None:
+        _require(
+            math.isfinite(train.stop_at_time_ratio) and train.stop_at_time_ratio >= 1.0,
+            "train.stop_at_time_ratio",
+            ">= 1 (a flight's time over its optimum) or null",
+            train.stop_at_time_ratio,
+        )
+        _require(
+            train.stop_at_success is not None,
+            "train.stop_at_time_ratio",
+            "null without train.stop_at_success (it only narrows which passes stop a run)",
+            train.stop_at_time_ratio,
+        )
     if train.max_command_rate is not None:
         _require(
             math.isfinite(train.max_command_rate) and train.max_command_rate > 0,

@@ -28,6 +28,7 @@ RESUMABLE_KEYS = (
     "train.max_episodes",
     "train.stop_at_success",
     "train.stop_after_passes",
+    "train.stop_at_time_ratio",
     "train.prefer_shorter_flights",
     "train.max_command_rate",
     "train.progress",

@@ -177,7 +177,7 @@ class LoopState:
     best_score: Optional[float] = None
     best_time_ratio: Optional[float] = None  # best.pt's validation mean time over the optimum (UAV tasks)
     best_command_rate: Optional[float] = None  # best.pt's validation mean abs(dN_a/dt) [1/s] (UAV tasks)
-    passes_at_stop_score: int = 0  # consecutive validation passes at >= train.stop_at_success, up to the latest
+    passes_at_stop_score: int = 0  # consecutive validation passes that counted toward the stop, up to the latest
     # the next step at which each periodic job (log, eval, checkpoint) is due
     next_due: dict[str, int] = field(default_factory=dict)
 
@@ -249,12 +249,26 @@ def true_next_observations(next_obs: np.ndarray, info: dict[str, Any]) -> np.nda
     return real
 
 
+def counts_toward_stop(
+    tc: TrainConfig, score: float, time_ratio: Optional[float], command_rate: Optional[float]
+) -> bool:
+    """Whether a validation pass counts toward ``train.stop_at_success``: it scores that, its flights take at
+    most ``train.stop_at_time_ratio`` times the optimum (when set) and its command is no busier than
+    ``train.max_command_rate`` (when set). A pass without the figure a limit needs does not count."""
+    if tc.stop_at_success is None or score < tc.stop_at_success:
+        return False
+    if tc.stop_at_time_ratio is not None and (time_ratio is None or time_ratio > tc.stop_at_time_ratio):
+        return False
+    return tc.max_command_rate is None or (command_rate is not None and command_rate <= tc.max_command_rate)
+
+
 def reached_stop_score(tc: TrainConfig, best_score: Optional[float], passes_at_stop_score: int = 0) -> bool:
-    """Whether validation has scored ``train.stop_at_success`` in ``train.stop_after_passes`` consecutive passes
-    (the run then stops training); with one pass, whether any pass has."""
+    """Whether ``train.stop_after_passes`` consecutive validation passes counted toward the stop
+    (:func:`counts_toward_stop`; the run then stops training); with one pass and no time or command limit, whether
+    any pass has scored ``train.stop_at_success``."""
     if tc.stop_at_success is None or best_score is None:
         return False
-    if tc.stop_after_passes == 1:
+    if tc.stop_after_passes == 1 and tc.stop_at_time_ratio is None and tc.max_command_rate is None:
         return best_score >= tc.stop_at_success
     return passes_at_stop_score >= tc.stop_after_passes
 
@@ -665,8 +679,9 @@ class Trainer:
             self.figures.draw(
                 self.writer, "eval/trajectories", s.step, self.task.name, self.task.params, results.trajectories
             )
-        score = score_of(summary)
-        at_stop = self.tc.stop_at_success is not None and score >= self.tc.stop_at_success
+        at_stop = counts_toward_stop(
+            self.tc, score_of(summary), summary.get("time_ratio_mean"), summary.get("command_rate_mean")
+        )
         s.passes_at_stop_score = s.passes_at_stop_score + 1 if at_stop else 0
         self._keep_if_best(summary)
 

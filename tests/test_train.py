@@ -447,6 +447,49 @@ def test_max_command_rate_keeps_best_pt_among_the_calm_passes(
         validate(compose_config("task=gym", "train.max_command_rate=0.2"))
 
 
+def test_stop_at_time_ratio_and_max_command_rate_choose_the_pass_that_stops_the_run(
+    compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    base = [*STOP_RUN, "train.total_steps=1500", "train.eval_episodes=4", "train.prefer_shorter_flights=true"]
+    # validations at 300, 600, 900, 1200 all score 1.0: (time ratio, command rate) as below
+    passes = [(1.3, 0.1), (1.1, 0.5), (1.2, 0.2), (1.1, 0.2), (1.0, 0.1)]
+    real_validation = Trainer.validation
+    flown: list[dict] = []
+
+    def scripted(self, *args, **kwargs):
+        results, summary = real_validation(self, *args, **kwargs)
+        ratio, rate = passes[len(flown)]
+        flown.append(summary)
+        return results, {**summary, "success_rate": 1.0, "time_ratio_mean": ratio, "command_rate_mean": rate}
+
+    monkeypatch.setattr(Trainer, "validation", scripted)
+    for limits, stop_step in (
+        ([], 300),  # the first pass at the score, as before
+        (["train.max_command_rate=0.3"], 300),  # calm as well
+        (["train.stop_at_time_ratio=1.15"], 600),  # short enough
+        (["train.stop_at_time_ratio=1.15", "train.max_command_rate=0.3"], 1200),  # both
+        (["train.stop_at_time_ratio=1.05", "train.max_command_rate=0.3", "train.stop_after_passes=2"], 1500),
+    ):
+        flown[:] = []
+        run = tmp_path / "_".join(x.split("=")[1] for x in limits) if limits else tmp_path / "none"
+        summary = train(validate(compose_config(*base, *limits)), run)
+        assert summary.steps == stop_step, limits
+        if stop_step < 1500:  # the stopping pass is best.pt: the calm shortest so far
+            assert load_checkpoint(run / "checkpoints" / "best.pt")["progress"]["step"] == stop_step, limits
+    monkeypatch.undo()
+    # a run stopped this way stays finished when resumed
+    run = tmp_path / "1.15_0.3"
+    again = train(validate(compose_config(*base, f"train.resume={run}")), run)
+    assert again.steps == 1200
+    with pytest.raises(
+        ConfigError,
+        match=r"^train.stop_at_time_ratio must be >= 1 \(a flight's time over its optimum\) or null, got 0.9$",
+    ):
+        validate(compose_config(*base, "train.stop_at_time_ratio=0.9"))
+    with pytest.raises(ConfigError, match=r"^train.stop_at_time_ratio must be null without train.stop_at_success"):
+        validate(compose_config(*base, "train.stop_at_success=null", "train.stop_at_time_ratio=1.01"))
+
+
 def test_true_next_observations_replaces_only_ended_rows() -> None:
     next_obs = np.array([[1.0], [2.0], [3.0]])
     final = np.empty(3, dtype=object)

@@ -11,9 +11,17 @@ import pytest
 import torch
 
 from ddpg_uav.checkpoint import load_checkpoint, save_checkpoint
-from ddpg_uav.config import Config, validate
+from ddpg_uav.config import Config, TrainConfig, validate
 from ddpg_uav.tasks import Task
-from ddpg_uav.trainer import LoopState, SeedStreams, Trainer, replaces_best, train
+from ddpg_uav.trainer import (
+    LoopState,
+    SeedStreams,
+    Trainer,
+    counts_toward_stop,
+    reached_stop_score,
+    replaces_best,
+    train,
+)
 
 TINY = [
     "train.total_steps=240",
@@ -324,3 +332,41 @@ def test_replaces_best(
 )
 def test_replaces_best_with_a_command_rate_limit(score, rate, best_score, best_rate, expected) -> None:
     assert replaces_best(score, 1.0, best_score, 1.0, True, rate, best_rate, 0.25) is expected
+
+
+@pytest.mark.parametrize(
+    "score,ratio,rate,time_limit,rate_limit,expected",
+    [
+        (1.0, 1.3, 9.0, None, None, True),  # no limit: the score alone
+        (0.9, 1.0, 0.1, None, None, False),
+        (1.0, 1.008, 9.0, 1.008, None, True),  # at the time limit counts ...
+        (1.0, 1.0081, 0.1, 1.008, None, False),  # ... beyond it does not
+        (1.0, None, 0.1, 1.008, None, False),  # no ratio (no successful flight) does not
+        (1.0, 1.3, 0.195, None, 0.195, True),  # at the command limit counts ...
+        (1.0, 1.3, 0.196, None, 0.195, False),  # ... a busier pass does not
+        (1.0, 1.3, None, None, 0.195, False),
+        (1.0, 1.005, 0.19, 1.008, 0.195, True),  # both limits kept
+        (1.0, 1.005, 0.2, 1.008, 0.195, False),
+        (0.99, 1.005, 0.19, 1.008, 0.195, False),  # the score still first
+    ],
+)
+def test_counts_toward_stop(score, ratio, rate, time_limit, rate_limit, expected) -> None:
+    tc = TrainConfig(stop_at_success=1.0, stop_at_time_ratio=time_limit, max_command_rate=rate_limit)
+    assert counts_toward_stop(tc, score, ratio, rate) is expected
+    assert counts_toward_stop(TrainConfig(stop_at_success=None), score, ratio, rate) is False
+
+
+def test_reached_stop_score_counts_passes_once_a_limit_narrows_them() -> None:
+    # without a time or command limit, one pass at the score ever is enough (the rule before the limits)
+    assert reached_stop_score(TrainConfig(stop_at_success=1.0), 1.0, 0)
+    # with either limit, the pass must have counted: best.pt at 100% is not enough
+    for tc in (
+        TrainConfig(stop_at_success=1.0, stop_at_time_ratio=1.01),
+        TrainConfig(stop_at_success=1.0, max_command_rate=0.2),
+    ):
+        assert not reached_stop_score(tc, 1.0, 0)
+        assert reached_stop_score(tc, 1.0, 1)
+    assert not reached_stop_score(
+        TrainConfig(stop_at_success=1.0, stop_at_time_ratio=1.01, stop_after_passes=2), 1.0, 1
+    )
+    assert not reached_stop_score(TrainConfig(stop_at_success=None, stop_at_time_ratio=None), 1.0, 5)
