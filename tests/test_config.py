@@ -257,25 +257,30 @@ FLYABLE_OVERRIDES = (
 )
 
 
+# ... and the stop docs/results.md adds to them for experiment=flyable
+FLYABLE_STOP = "train.stop_at_success=1.0 train.stop_at_time_ratio=1.008"
+
+
 def test_the_flyable_preset_is_the_documented_rows_on_the_position_default(compose_config) -> None:
-    """experiment=flyable composes what docs/results.md's flyable rows ran (ddpg_uav/policies/position.pt is seed
-    0's best.pt), on top of the position task's own defaults, which it keeps."""
+    """experiment=flyable composes what docs/results.md's flyable rows ran, with the stop it adds to them
+    (ddpg_uav/policies/position.pt is seed 0's best.pt), on top of the position task's own defaults, which it
+    keeps."""
     preset = validate(compose_config("task=position", "experiment=flyable", package_defaults=False))
-    rows = validate(compose_config("task=position", *FLYABLE_OVERRIDES.split(), package_defaults=False))
-    assert to_plain(preset) == to_plain(rows)
+    rows = (*FLYABLE_OVERRIDES.split(), *FLYABLE_STOP.split())
+    assert to_plain(preset) == to_plain(validate(compose_config("task=position", *rows, package_defaults=False)))
     default = validate(compose_config("task=position", package_defaults=False))
     assert (preset.agent.gamma, preset.task.step_turn_obs, preset.task.w_overload) == (
         default.agent.gamma,
         default.task.step_turn_obs,
         default.task.w_overload,
     )
-    assert (preset.train.total_steps, preset.train.stop_at_success, preset.train.max_command_rate) == (
+    assert (preset.train.total_steps, preset.train.stop_at_time_ratio, preset.train.max_command_rate) == (
         150_000,
-        None,
+        1.008,
         0.195,
     )
-    docs = Path(__file__).resolve().parents[1] / "docs" / "results.md"
-    assert " ".join(docs.read_text().split()).count(FLYABLE_OVERRIDES) >= 1
+    docs = " ".join((Path(__file__).resolve().parents[1] / "docs" / "results.md").read_text().split())
+    assert FLYABLE_OVERRIDES in docs and FLYABLE_STOP in docs
 
 
 def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> None:

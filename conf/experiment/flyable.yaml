@@ -13,9 +13,10 @@
 # - task.time_cost 1e-3: a price on each decision outside the shaping potential, so a calm command does not
 #   buy its calm with time;
 # - train.max_command_rate 0.195 with train.prefer_shorter_flights: of the validation passes that score best,
-#   best.pt keeps one whose command moves at most 0.195 of full rate per second, the shortest flights of those;
-# - 150k transitions and no stop at the first 100% pass (train.stop_at_success null): the calm passes come
-#   after the first successful ones (best.pt at 20k-145k on seeds 0-4).
+#   best.pt keeps one whose command moves at most 0.195 g per second, the shortest flights of those;
+# - the run stops at the first validation pass that scores 100%, is that calm and flies within 1.008x the
+#   optimum on average (train.stop_at_time_ratio), else after 150k transitions: the calm passes come after the
+#   first successful ones, at 20k / 50k / 90k / 40k / 145k transitions on seeds 0-4 (mean 69k).
 agent:
   symmetric_actor: true
   smooth_temporal: 0.3
@@ -25,6 +26,7 @@ task:
   time_cost: 1.0e-3
 train:
   total_steps: 150000
-  stop_at_success: null
+  stop_at_success: 1.0
+  stop_at_time_ratio: 1.008
   prefer_shorter_flights: true
   max_command_rate: 0.195
