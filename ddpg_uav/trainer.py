@@ -249,6 +249,11 @@ def true_next_observations(next_obs: np.ndarray, info: dict[str, Any]) -> np.nda
     return real
 
 
+def _at_most(value: Optional[float], limit: float) -> bool:
+    """A measured figure within its limit; a figure that was not measured (None) is not."""
+    return value is not None and value <= limit
+
+
 def counts_toward_stop(
     tc: TrainConfig, score: float, time_ratio: Optional[float], command_rate: Optional[float]
 ) -> bool:
@@ -257,9 +262,9 @@ def counts_toward_stop(
     ``train.max_command_rate`` (when set). A pass without the figure a limit needs does not count."""
     if tc.stop_at_success is None or score < tc.stop_at_success:
         return False
-    if tc.stop_at_time_ratio is not None and (time_ratio is None or time_ratio > tc.stop_at_time_ratio):
+    if tc.stop_at_time_ratio is not None and not _at_most(time_ratio, tc.stop_at_time_ratio):
         return False
-    return tc.max_command_rate is None or (command_rate is not None and command_rate <= tc.max_command_rate)
+    return tc.max_command_rate is None or _at_most(command_rate, tc.max_command_rate)
 
 
 def reached_stop_score(tc: TrainConfig, best_score: Optional[float], passes_at_stop_score: int = 0) -> bool:
@@ -343,13 +348,13 @@ def replaces_best(
     if score < best_score:
         return False
     if max_command_rate is not None:
-        calm = command_rate is not None and command_rate <= max_command_rate
-        best_calm = best_command_rate is not None and best_command_rate <= max_command_rate
+        calm = _at_most(command_rate, max_command_rate)
+        best_calm = _at_most(best_command_rate, max_command_rate)
         if calm != best_calm:
             return calm
     if not prefer_shorter_flights or best_time_ratio is None:
         return True
-    return time_ratio is not None and time_ratio <= best_time_ratio
+    return _at_most(time_ratio, best_time_ratio)
 
 
 class _Progress:

@@ -417,13 +417,10 @@ def test_prefer_shorter_flights_keeps_the_tied_pass_with_the_shortest_validation
     assert any(summary["time_ratio_mean"] is not None for summary, *_ in flown)
 
 
-def test_max_command_rate_keeps_best_pt_among_the_calm_passes(
-    compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    base = [*STOP_RUN, "train.stop_at_success=null", "train.total_steps=900", "train.eval_episodes=4"]
-    # validations at 300, 600 and 900 all score 1.0: flights at 1.3x, 1.1x, 1.2x, commands at 0.1, 0.5, 0.2 per s
+def _script_validations(monkeypatch: pytest.MonkeyPatch, passes: list[tuple[float, float]]) -> list[dict]:
+    """Every validation pass scores 1.0 with the next (time ratio, command rate) of ``passes``; returns the list
+    of the real validations' summaries, one per pass flown (clear it, and refill ``passes``, between runs)."""
     real_validation = Trainer.validation
-    passes: list[tuple[float, float]] = []
     flown: list[dict] = []
 
     def scripted(self, *args, **kwargs):
@@ -433,6 +430,16 @@ def test_max_command_rate_keeps_best_pt_among_the_calm_passes(
         return results, {**summary, "success_rate": 1.0, "time_ratio_mean": ratio, "command_rate_mean": rate}
 
     monkeypatch.setattr(Trainer, "validation", scripted)
+    return flown
+
+
+def test_max_command_rate_keeps_best_pt_among_the_calm_passes(
+    compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    base = [*STOP_RUN, "train.stop_at_success=null", "train.total_steps=900", "train.eval_episodes=4"]
+    # validations at 300, 600 and 900 all score 1.0: flights at 1.3x, 1.1x, 1.2x, commands at 0.1, 0.5, 0.2 per s
+    passes: list[tuple[float, float]] = []
+    flown = _script_validations(monkeypatch, passes)
     for limit, best_step, best_rate in (("0.3", 900, 0.2), ("null", 600, 0.5), ("0.05", 600, 0.5)):
         passes[:], flown[:] = [(1.3, 0.1), (1.1, 0.5), (1.2, 0.2)], []
         run = tmp_path / f"limit_{limit}"
@@ -451,18 +458,9 @@ def test_stop_at_time_ratio_and_max_command_rate_choose_the_pass_that_stops_the_
     compose_config, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     base = [*STOP_RUN, "train.total_steps=1500", "train.eval_episodes=4", "train.prefer_shorter_flights=true"]
-    # validations at 300, 600, 900, 1200 all score 1.0: (time ratio, command rate) as below
+    # validations at 300, 600, 900, 1200 and 1500 all score 1.0: (time ratio, command rate) as below
     passes = [(1.3, 0.1), (1.1, 0.5), (1.2, 0.2), (1.1, 0.2), (1.0, 0.1)]
-    real_validation = Trainer.validation
-    flown: list[dict] = []
-
-    def scripted(self, *args, **kwargs):
-        results, summary = real_validation(self, *args, **kwargs)
-        ratio, rate = passes[len(flown)]
-        flown.append(summary)
-        return results, {**summary, "success_rate": 1.0, "time_ratio_mean": ratio, "command_rate_mean": rate}
-
-    monkeypatch.setattr(Trainer, "validation", scripted)
+    flown = _script_validations(monkeypatch, passes)
     for limits, stop_step in (
         ([], 300),  # the first pass at the score, as before
         (["train.max_command_rate=0.3"], 300),  # calm as well
