@@ -284,6 +284,47 @@ def test_bfloat16_passes_match_autograd_under_autocast(activation, action_input,
 
 
 @pytest.mark.parametrize("mode", ["manual", "autograd"])
+def test_bfloat16_actor_step_sees_the_critic_just_updated(mode: str) -> None:
+    """Table 1's order under agent.precision=bfloat16: the actor's gradient goes through the critic after its
+    step. Autocast keeps one bfloat16 copy of each parameter per context, so the updates must equal ones that
+    cast every parameter afresh at every product (cache_enabled=False), and differ from ones run under a single
+    context around the whole update, whose actor step would see the critic from before its step."""
+
+    fixed, fresh, one_context = (_trained_for_bf16(mode, cache) for cache in (None, False, True))
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        for p, q in zip(getattr(fixed, name).parameters(), getattr(fresh, name).parameters()):
+            assert torch.equal(p, q), name
+    assert any(not torch.equal(p, q) for p, q in zip(fixed.actor.parameters(), one_context.actor.parameters()))
+
+
+def _trained_for_bf16(mode: str, outer_cache: bool | None) -> DDPG:
+    """Five bfloat16 updates: through ``DDPG.update`` (``outer_cache`` None), or with the agent's own autocast
+    turned off and the whole update run under one autocast context with its cast cache on or off."""
+    rng = np.random.default_rng(0)
+    n = 500
+    obs = rng.uniform(-1, 1, (n, OBS)).astype(np.float32)
+    buf = ReplayBuffer(n, OBS, ACT, torch.device("cpu"), seed=0)
+    buf.add(
+        obs,
+        rng.uniform(-1, 1, (n, ACT)).astype(np.float32),
+        rng.standard_normal(n).astype(np.float32),
+        np.roll(obs, 1, axis=0),
+        rng.random(n) < 0.1,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SlowPrecisionWarning)  # this CPU's speed is not what is tested
+        agent = DDPG(OBS, ACT, AgentConfig(hidden_sizes=[16, 16], gradients=mode, precision="bfloat16"), "cpu", seed=0)
+    for batch in buf.sample_many(5, 64):
+        if outer_cache is None:
+            agent.update(batch)
+        else:
+            agent._autocast_dtype = None
+            with torch.autocast("cpu", dtype=torch.bfloat16, cache_enabled=outer_cache):
+                agent.update(batch)
+    return agent
+
+
+@pytest.mark.parametrize("mode", ["manual", "autograd"])
 def test_bfloat16_updates_keep_every_state_tensor_in_float32(mode: str) -> None:
     """agent.precision=bfloat16: twenty updates leave weights, targets and Adam moments float32, the metrics
     float32, and the networks close to the float32 run's (the same data, seed and order)."""

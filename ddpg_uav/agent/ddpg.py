@@ -11,6 +11,7 @@ The formulas are pure functions, each tested on its own (tests/test_ddpg.py):
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import warnings
@@ -638,15 +639,22 @@ class DDPG:
 
         Table 1's order: the actor step uses the critic just updated. No host synchronisation: the returned
         metrics are 0-d tensors. Gradients by hand (``manual_grad.py``) or by autograd: ``agent.gradients``.
-        With ``agent.precision=bfloat16`` the whole step runs under autocast, which lowers only the matrix
-        products; the losses, the TD target and every parameter and optimizer tensor stay float32.
+        With ``agent.precision=bfloat16`` each of the two gradient computations runs under its own autocast
+        (``_lowered``), which lowers only the matrix products; the losses, the TD target and every parameter
+        and optimizer tensor stay float32.
         """
-        if self._autocast_dtype is not None:
-            with torch.autocast(self.device.type, dtype=self._autocast_dtype):
-                return self._update_manual(batch) if self._manual else self._update_autograd(batch)
         if self._manual:
             return self._update_manual(batch)
         return self._update_autograd(batch)
+
+    def _lowered(self) -> contextlib.AbstractContextManager[Any]:
+        """The precision of one gradient computation: autocast under ``agent.precision=bfloat16``, nothing in
+        float32. One per computation, never one around a whole update: autocast keeps its bfloat16 copy of each
+        parameter until its context exits, so under one context the actor's step would see the critic's
+        weights from before the critic's step."""
+        if self._autocast_dtype is None:
+            return contextlib.nullcontext()
+        return torch.autocast(self.device.type, dtype=self._autocast_dtype)
 
     def _update_autograd(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
         """``update`` with autograd's gradients (batch norm, any activation, the CAPS terms)."""
@@ -659,10 +667,13 @@ class DDPG:
 
         # Critic, eq. (18). Gradients come from autograd.grad and go straight into the optimizer's Adam
         # kernel (_AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
-        y = td_target(rewards, terms, boot_obs, self._autograd_target_action, self.critic_target, self.gamma, discounts)
-        q = self.critic(obs, actions).float()  # a no-op in float32
-        c_loss = critic_loss(q, y)
-        c_grads = torch.autograd.grad(c_loss, self._critic_params)
+        with self._lowered():
+            y = td_target(
+                rewards, terms, boot_obs, self._autograd_target_action, self.critic_target, self.gamma, discounts
+            )
+            q = self.critic(obs, actions).float()  # a no-op in float32
+            c_loss = critic_loss(q, y)
+            c_grads = torch.autograd.grad(c_loss, self._critic_params)
         if self.max_grad_norm is not None:
             _clip_grad_norm_(c_grads, self.max_grad_norm)
         self._critic_step(c_grads)
@@ -670,29 +681,30 @@ class DDPG:
         # Actor, eq. (21), through the critic just updated. Asking autograd for the actor's gradients only
         # leaves every critic gradient untouched and skips computing the critic's weight gradients (the
         # engine prunes those dW products); measured as fast as toggling requires_grad, and simpler.
-        a_loss = actor_loss(obs, self.actor, self.critic)
-        # The penalties below join the gradient only; the logged actor_loss stays eq. (21)'s.
-        extra = action_penalty(self.actor(obs), self.config.action_l2) if self.config.action_l2 > 0 else None
-        if self.config.preactivation_l2 > 0:
-            pull = preactivation_penalty(
-                self.actor.preactivation(obs), self.config.preactivation_l2, self.config.preactivation_bound
-            )
-            extra = pull if extra is None else extra + pull
-        if self._smoothing:  # CAPS terms
-            penalty = smoothness_penalty(
-                obs,
-                next_obs,
-                self.actor,
-                self.config.smooth_temporal,
-                self.config.smooth_spatial,
-                self.config.smooth_sigma,
-                self._smooth_gen,
-            )
-            if extra is not None:
-                penalty = penalty + extra
-            a_grads = torch.autograd.grad(a_loss + penalty, self._actor_params)
-        else:
-            a_grads = torch.autograd.grad(a_loss if extra is None else a_loss + extra, self._actor_params)
+        with self._lowered():
+            a_loss = actor_loss(obs, self.actor, self.critic)
+            # The penalties below join the gradient only; the logged actor_loss stays eq. (21)'s.
+            extra = action_penalty(self.actor(obs), self.config.action_l2) if self.config.action_l2 > 0 else None
+            if self.config.preactivation_l2 > 0:
+                pull = preactivation_penalty(
+                    self.actor.preactivation(obs), self.config.preactivation_l2, self.config.preactivation_bound
+                )
+                extra = pull if extra is None else extra + pull
+            if self._smoothing:  # CAPS terms
+                penalty = smoothness_penalty(
+                    obs,
+                    next_obs,
+                    self.actor,
+                    self.config.smooth_temporal,
+                    self.config.smooth_spatial,
+                    self.config.smooth_sigma,
+                    self._smooth_gen,
+                )
+                if extra is not None:
+                    penalty = penalty + extra
+                a_grads = torch.autograd.grad(a_loss + penalty, self._actor_params)
+            else:
+                a_grads = torch.autograd.grad(a_loss if extra is None else a_loss + extra, self._actor_params)
         if self.max_grad_norm is not None:
             _clip_grad_norm_(a_grads, self.max_grad_norm)
         self._actor_step(a_grads)
@@ -729,39 +741,43 @@ class DDPG:
         n = obs.shape[0]
 
         # Critic, eq. (18): d/dQ of mean (Q - y)^2 is 2 (Q - y) / B.
-        y = td_target(rewards, terms, boot_obs, self._target_action, self._target_q, self.gamma, discounts)
-        fwd = manual_grad.critic_forward(self.critic, obs, actions, self._products)
-        c_loss = critic_loss(fwd.q, y)
-        c_grads = manual_grad.critic_backward(self.critic, fwd, (fwd.q - y).mul_(2.0 / n), self._products)
+        with self._lowered():
+            y = td_target(rewards, terms, boot_obs, self._target_action, self._target_q, self.gamma, discounts)
+            fwd = manual_grad.critic_forward(self.critic, obs, actions, self._products)
+            c_loss = critic_loss(fwd.q, y)
+            c_grads = manual_grad.critic_backward(self.critic, fwd, (fwd.q - y).mul_(2.0 / n), self._products)
         if self.max_grad_norm is not None:
             _clip_grad_norm_(c_grads, self.max_grad_norm)
         self._critic_step(c_grads)
 
         # Actor, eq. (21): d/dQ of -mean Q(s, mu(s)) is -1 / B; back through the critic to a, then the actor.
-        pi = manual_grad.actor_forward(self.actor, obs, self._products)
-        q_pi = manual_grad.critic_forward(self.critic, obs, pi.action, self._products)
-        a_loss = q_pi.q.mean().neg()
-        grad_action = manual_grad.critic_action_grad(self.critic, q_pi, q_pi.q.new_full((n,), -1.0 / n), self._products)
-        if self._smoothing:  # CAPS: its action gradients join eq. (21)'s at mu(s); the logged loss stays (21)
-            grad_mu, others = manual_grad.smoothness_action_grads(
-                self.actor,
-                pi,
-                next_obs,
-                self.config.smooth_temporal,
-                self.config.smooth_spatial,
-                self.config.smooth_sigma,
-                self._smooth_gen,
-                self._products,
+        with self._lowered():
+            pi = manual_grad.actor_forward(self.actor, obs, self._products)
+            q_pi = manual_grad.critic_forward(self.critic, obs, pi.action, self._products)
+            a_loss = q_pi.q.mean().neg()
+            grad_action = manual_grad.critic_action_grad(
+                self.critic, q_pi, q_pi.q.new_full((n,), -1.0 / n), self._products
             )
-            grad_action = grad_action + grad_mu
-        if self.config.action_l2 > 0:  # d/dmu of weight * mean(mu^2)
-            grad_action = grad_action + pi.action.mul(2.0 * self.config.action_l2 / pi.action.numel())
-        a_grads = manual_grad.actor_backward(self.actor, pi, grad_action, self._products)
-        if self._smoothing:
-            for fwd_other, grad_other in others:
-                torch._foreach_add_(
-                    a_grads, manual_grad.actor_backward(self.actor, fwd_other, grad_other, self._products)
+            if self._smoothing:  # CAPS: its action gradients join eq. (21)'s at mu(s); the logged loss stays (21)
+                grad_mu, others = manual_grad.smoothness_action_grads(
+                    self.actor,
+                    pi,
+                    next_obs,
+                    self.config.smooth_temporal,
+                    self.config.smooth_spatial,
+                    self.config.smooth_sigma,
+                    self._smooth_gen,
+                    self._products,
                 )
+                grad_action = grad_action + grad_mu
+            if self.config.action_l2 > 0:  # d/dmu of weight * mean(mu^2)
+                grad_action = grad_action + pi.action.mul(2.0 * self.config.action_l2 / pi.action.numel())
+            a_grads = manual_grad.actor_backward(self.actor, pi, grad_action, self._products)
+            if self._smoothing:
+                for fwd_other, grad_other in others:
+                    torch._foreach_add_(
+                        a_grads, manual_grad.actor_backward(self.actor, fwd_other, grad_other, self._products)
+                    )
         if self.max_grad_norm is not None:
             _clip_grad_norm_(a_grads, self.max_grad_norm)
         self._actor_step(a_grads)
