@@ -78,9 +78,11 @@ class Precision(str, Enum):
     """The arithmetic of ``DDPG.update``'s matrix products (``agent.precision``).
 
     FLOAT32 (default): everything in float32, the published results. BFLOAT16: the networks' forward and
-    backward products under ``torch.autocast(dtype=bfloat16)``, with float32 master weights, Adam state, target
-    networks, TD target and losses; acting, evaluation and export stay float32. Pays on CPUs with native
-    bfloat16 matrix units (AVX512-BF16 / AMX) and on CUDA; elsewhere it is slower (docs/performance.md).
+    backward products under ``torch.autocast(dtype=bfloat16)`` (one context per gradient computation), with
+    float32 master weights, Adam state, target networks, TD target and losses; acting, evaluation and export stay
+    float32. Pays on CPUs with native bfloat16 matrix units (AVX512-BF16 / AMX) and on CUDA; elsewhere it is
+    slower. It kept the attitude task's five seeds and lost two of the position task's five
+    (docs/performance.md, "Precision").
     """
 
     FLOAT32 = "float32"
