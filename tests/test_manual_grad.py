@@ -78,7 +78,7 @@ def test_actor_forward_and_gradients_match_autograd(activation, action_input, hi
         torch.testing.assert_close(g, e)
 
 
-def _trained(mode: str, **kw) -> tuple[DDPG, list]:
+def _buffer() -> ReplayBuffer:
     rng = np.random.default_rng(0)
     n = 2000
     obs = rng.uniform(-1, 1, (n, OBS)).astype(np.float32)
@@ -87,8 +87,12 @@ def _trained(mode: str, **kw) -> tuple[DDPG, list]:
     term = rng.random(n) < 0.1
     buf = ReplayBuffer(n, OBS, ACT, torch.device("cpu"), seed=0)
     buf.add(obs, act, rew, np.roll(obs, 1, axis=0), term)
+    return buf
+
+
+def _trained(mode: str, **kw) -> tuple[DDPG, list]:
     agent = DDPG(OBS, ACT, AgentConfig(hidden_sizes=[16, 16], gradients=mode, **kw), "cpu", seed=0)
-    metrics = [agent.update(b) for b in buf.sample_many(20, 64)]
+    metrics = [agent.update(b) for b in _buffer().sample_many(20, 64)]
     return agent, metrics
 
 
@@ -300,21 +304,10 @@ def test_bfloat16_actor_step_sees_the_critic_just_updated(mode: str) -> None:
 def _trained_for_bf16(mode: str, outer_cache: bool | None) -> DDPG:
     """Five bfloat16 updates: through ``DDPG.update`` (``outer_cache`` None), or with the agent's own autocast
     turned off and the whole update run under one autocast context with its cast cache on or off."""
-    rng = np.random.default_rng(0)
-    n = 500
-    obs = rng.uniform(-1, 1, (n, OBS)).astype(np.float32)
-    buf = ReplayBuffer(n, OBS, ACT, torch.device("cpu"), seed=0)
-    buf.add(
-        obs,
-        rng.uniform(-1, 1, (n, ACT)).astype(np.float32),
-        rng.standard_normal(n).astype(np.float32),
-        np.roll(obs, 1, axis=0),
-        rng.random(n) < 0.1,
-    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SlowPrecisionWarning)  # this CPU's speed is not what is tested
         agent = DDPG(OBS, ACT, AgentConfig(hidden_sizes=[16, 16], gradients=mode, precision="bfloat16"), "cpu", seed=0)
-    for batch in buf.sample_many(5, 64):
+    for batch in _buffer().sample_many(5, 64):
         if outer_cache is None:
             agent.update(batch)
         else:
