@@ -81,8 +81,8 @@ class Precision(str, Enum):
     backward products under ``torch.autocast(dtype=bfloat16)`` (one context per gradient computation), with
     float32 master weights, Adam state, target networks, TD target and losses; acting, evaluation and export stay
     float32. Pays on CPUs with native bfloat16 matrix units (AVX512-BF16 / AMX) and on CUDA; elsewhere it is
-    slower. It kept the attitude task's five seeds and lost two of the position task's five
-    (docs/performance.md, "Precision").
+    slower. It kept the attitude task's five seeds and lost two of the position task's five at [64, 64], one at
+    [256, 256] (docs/performance.md, "Precision").
     """
 
     FLOAT32 = "float32"
