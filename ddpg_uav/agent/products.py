@@ -33,14 +33,21 @@ def onednn_unavailable_reason(device: torch.device) -> Optional[str]:
     if not torch.backends.mkldnn.is_available():
         return "this torch build has no oneDNN (torch.backends.mkldnn.is_available() is False)"
     try:
-        op = getattr(torch.ops.mkldnn, "_linear_pointwise")  # noqa: B009 (torch.ops resolves ops on attribute access)
+        # only whether the op exists: torch.ops resolves ops on attribute access
+        getattr(torch.ops.mkldnn, "_linear_pointwise")  # noqa: B009
     except (AttributeError, RuntimeError):
         return "this torch build has no torch.ops.mkldnn._linear_pointwise"
     try:  # a build may register the op and still refuse it on this CPU: try one tiny product
-        op(torch.ones(1, 2), torch.ones(2, 2), torch.zeros(2), "none", [], "")
+        _onednn_linear(torch.ones(1, 2), torch.ones(2, 2), torch.zeros(2))
     except RuntimeError as e:
         return f"oneDNN refused a float32 product here ({str(e).splitlines()[0] if str(e) else type(e).__name__})"
     return None
+
+
+def _onednn_linear(x: Tensor, weight: Tensor, bias: Optional[Tensor]) -> Tensor:
+    """x W^T (+ b) through oneDNN's linear primitive with no fused post-op; the op is looked up at each call
+    (torch.ops resolves ops on attribute access, and a build without it must still import this module)."""
+    return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
 
 
 class MatrixProducts:
@@ -61,19 +68,19 @@ class MatrixProducts:
     def linear(self, x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
         """x W^T + b, (B, in) -> (B, out)."""
         if self.takes(weight.shape[0], weight.shape[1]):
-            return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
+            return _onednn_linear(x, weight, bias)
         return torch.addmm(bias, x, weight.t())
 
     def weight_grad(self, dz: Tensor, x: Tensor) -> Tensor:
         """dL/dW = dz^T x, (B, out) and (B, in) -> (out, in)."""
         if self.takes(dz.shape[1], x.shape[1]):
-            return torch.ops.mkldnn._linear_pointwise(dz.t(), x.t(), None, "none", [], "")
+            return _onednn_linear(dz.t(), x.t(), None)
         return dz.t().mm(x)
 
     def input_grad(self, dz: Tensor, weight: Tensor) -> Tensor:
         """dL/dx = dz W, (B, out) and (out, in) -> (B, in)."""
         if self.takes(weight.shape[0], weight.shape[1]):
-            return torch.ops.mkldnn._linear_pointwise(dz, weight.t(), None, "none", [], "")
+            return _onednn_linear(dz, weight.t(), None)
         return dz.mm(weight)
 
 
