@@ -57,6 +57,7 @@ from ddpg_uav.config import Config, TrainConfig, check_env_id, config_from_plain
 from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, RunDirError, TrainingInterrupted
 from ddpg_uav.evaluation import EpisodeResults, run_episodes, summarize
 from ddpg_uav.figure_worker import FigureRenderer, background_possible
+from ddpg_uav.loop_times import LoopTimes, loop_times_text
 from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
 from ddpg_uav.report import figure_name, headline, report_label, steps_over_optimum, write_report
 from ddpg_uav.resume import check_same_run, load_resume_checkpoint
@@ -486,6 +487,7 @@ class Trainer:
         self.ckpt_dir = self.run_dir / "checkpoints"
         self.last_good: tuple[Optional[Path], Optional[int]] = (None, None)
         self.prior_wall = 0.0
+        self.loop_times = LoopTimes()
         self.resumed = False
         obs, _ = self.envs.reset(seed=self.seeds.env)  # T1.4: s_0 of every env
         self.noise.reset()
@@ -524,13 +526,20 @@ class Trainer:
         self._open_outputs()
         try:
             with self.stop:
+                clock, times = time.perf_counter, self.loop_times
                 while not self.done():
+                    t0 = clock()
                     obs, action = self.select_action()  # T1.6
+                    t1 = clock()
                     transition = self.env_step(obs, action)  # T1.7-8, and T1.4 for each env whose episode ended
+                    t2 = clock()
                     self.store(transition)  # T1.9
+                    t3 = clock()
                     self.learn()  # T1.10-12
+                    t4 = clock()
                     self.progress.update(self.tc.num_envs)
                     self.periodic()
+                    times.add_step((t0, t1, t2, t3, t4, clock()))
                 self.save("latest.pt", with_resume_state=True)  # end of the loop, or a signal asked to stop
             if self.stop.signum is not None:
                 raise TrainingInterrupted(
@@ -619,6 +628,7 @@ class Trainer:
     def _update(self) -> None:
         for batch in self.buffer.sample_many(self.updates_per_step, self.cfg.agent.batch_size):
             self.state.metrics = self.agent.update(batch)
+            self.loop_times.updates += 1
 
     # ---- periodic work ---------------------------------------------------------------------------------------
 
@@ -896,7 +906,12 @@ class Trainer:
             _, validation = self.validation(self.tc.eval_episodes, record=0)
         best_is_final = self._keep_if_best(validation)
         wall = self.wall_time()
-        extra = {"train_steps": s.step, "train_episodes": s.episodes, "train_wall_time_s": wall}
+        extra = {
+            "train_steps": s.step,
+            "train_episodes": s.episodes,
+            "train_wall_time_s": wall,
+            "train_loop_time_s": self.loop_times.as_dict(),
+        }
         try:
             final_results = test_episodes(self.policy(), self.cfg, self.task)
             final_dir = self.run_dir / FINAL_POLICY_METRICS.parent
@@ -986,7 +1001,8 @@ def closing_lines(summary: TrainSummary) -> str:
     m, f = summary.metrics, summary.final_metrics
     return (
         f"done: {summary.steps} steps, {summary.episodes} episodes in {summary.wall_time_s:.0f} s\n"
-        f"test of checkpoints/best.pt (what make eval RUN=<run> loads): {_test_headline(m)} over "
+        + (f"{loop_times_text(m['train_loop_time_s'])}\n" if "train_loop_time_s" in m else "")
+        + f"test of checkpoints/best.pt (what make eval RUN=<run> loads): {_test_headline(m)} over "
         f"{m['episodes']} episodes -> {summary.run_dir / FINAL_METRICS}\n"
         f"test of the final policy (latest.pt): {_test_headline(f)} -> "
         f"{summary.run_dir / FINAL_POLICY_METRICS}\n"

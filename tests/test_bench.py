@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import sys
 
+import pytest
+
 from ddpg_uav.bench.training import OURS_QUIET, first_crossing, parse_progress, run_process
 from ddpg_uav.config import to_plain, validate
 
@@ -82,11 +84,32 @@ def test_equal_settings_interleave_the_bfloat16_runs_and_report_their_ratios(mon
 
     monkeypatch.setattr(bench.training, "run_process", fake_run)
     monkeypatch.setattr(bench.training, "temp_run_dir", lambda: "/tmp/unused")
+    loop = {"acting": 1.0, "env_step": 2.0, "buffer_write": 0.5, "updates": 5.0, "periodic": 0.5, "updates_count": 9}
+    monkeypatch.setattr(bench.training, "loop_times", lambda run_dir: dict(loop))
     row = bench.equal_settings(500, 2, None, [64], 60.0, bfloat16=True)["by_hidden"]["[64,64]"]
     kinds = ["sb3" if "ddpg_uav.bench.sb3" in c else "bf16" if bench.BFLOAT16 in c else "fp32" for c in calls]
     assert kinds == ["fp32", "bf16", "sb3"] * 2
     assert row["ratio_ours_over_sb3"]["median"] == 0.5 and row["ratio_ours_bfloat16_over_sb3"]["median"] == 0.275
     assert row["ratio_bfloat16_over_float32"]["median"] == 0.55
+    # without the 4 s of acting, env steps, buffer writes and periodic work: (10 - 4) / 20 and (12 - 4) / 24
+    assert row["ratio_ours_updates_and_start_over_sb3"]["median"] == pytest.approx((6 / 20 + 8 / 24) / 2)
+    assert row["ratio_ours_bfloat16_updates_and_start_over_sb3"]["median"] == pytest.approx((2 / 20 + 2 / 24) / 2)
+    assert row["ours_loop_time_s"] == loop
+    assert "without these three and the periodic work: /SB3 0.32 [0.30-0.33]" in "\n".join(
+        bench._equal_lines({"steps": 500, "repeats": 2, "torch_threads": "default", "by_hidden": {"[64,64]": row}})
+    )
+
+
+def test_loop_times_are_read_from_a_finished_run_and_a_missing_report_is_named(tmp_path) -> None:
+    import json
+
+    from ddpg_uav.bench import training
+
+    (tmp_path / "eval").mkdir()
+    (tmp_path / "eval" / "metrics.json").write_text(json.dumps({"train_loop_time_s": {"updates": 1.5}}))
+    assert training.loop_times(str(tmp_path)) == {"updates": 1.5}
+    with pytest.raises(RuntimeError, match=r"our run left no loop times in .*nowhere/eval/metrics.json"):
+        training.loop_times(str(tmp_path / "nowhere"))
 
 
 def test_busy_neighbour_runs_only_inside_its_block() -> None:

@@ -33,7 +33,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("run dir and checkpoints", ("ddpg_uav.rundir", "ddpg_uav.checkpoint", "ddpg_uav.resume", "ddpg_uav.policy")),
     (
         "trainer and evaluation",
-        ("ddpg_uav.trainer", "ddpg_uav.evaluation", "ddpg_uav.report", "ddpg_uav.figure_worker"),
+        ("ddpg_uav.trainer", "ddpg_uav.loop_times", "ddpg_uav.evaluation", "ddpg_uav.report", "ddpg_uav.figure_worker"),
     ),
     ("command line", ("ddpg_uav.train", "ddpg_uav.evaluate", "ddpg_uav.sweep", "ddpg_uav.export", "ddpg_uav.bench")),
     ("pipelines", ("ddpg_uav.aggregate", "ddpg_uav.reproduce", "ddpg_uav.robustness")),

@@ -173,17 +173,19 @@ def equal_settings(
         runs: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
         for r in range(repeats):
             for name in names:
+                run_dir = training.temp_run_dir()
                 cmd = (
                     training.sb3_command([*sb3_args, "--seed", str(r)])
                     if name == "sb3"
                     else training.ours_command(
-                        [*ours_ov, *([BFLOAT16] if name == "ours_bfloat16" else []), f"seed={r}"],
-                        training.temp_run_dir(),
+                        [*ours_ov, *([BFLOAT16] if name == "ours_bfloat16" else []), f"seed={r}"], run_dir
                     )
                 )
                 res = training.run_process(cmd, timeout_s)
                 if res["returncode"] != 0:
                     raise RuntimeError(f"{name} failed: " + "\n".join(t for _, t in res["lines"][-20:]))
+                if name != "sb3":
+                    res["loop_time_s"] = training.loop_times(run_dir)
                 runs[name].append(res)
                 print(f"  equal [{h},{h}] {name} run {r}: {res['wall_s']:.1f} s", flush=True)
         ours_s, sb3_s = [x["wall_s"] for x in runs["ours"]], [x["wall_s"] for x in runs["sb3"]]
@@ -191,6 +193,7 @@ def equal_settings(
             "ours_wall_s": _stats(ours_s),
             "sb3_wall_s": _stats(sb3_s),
             "ratio_ours_over_sb3": _stats([o / s for o, s in zip(ours_s, sb3_s)]),
+            **_without_loop_work("ours", runs["ours"], sb3_s),
             "ours_ms_per_step": 1e3 * statistics.median(ours_s) / steps,
             "sb3_ms_per_step": 1e3 * statistics.median(sb3_s) / steps,
             "ours_command": " ".join(training.ours_command([*ours_ov, "seed=0"], "<tmp>")),
@@ -203,9 +206,24 @@ def equal_settings(
                     "ours_bfloat16_wall_s": _stats(bf16_s),
                     "ratio_ours_bfloat16_over_sb3": _stats([b / s for b, s in zip(bf16_s, sb3_s)]),
                     "ratio_bfloat16_over_float32": _stats([b / o for b, o in zip(bf16_s, ours_s)]),
+                    **_without_loop_work("ours_bfloat16", runs["ours_bfloat16"], sb3_s),
                 }
             )
     return out
+
+
+def _without_loop_work(name: str, runs: Sequence[dict[str, Any]], sb3_s: Sequence[float]) -> dict[str, Any]:
+    """Where our runs' time went (the medians of each loop phase's seconds, ``train_loop_time_s``), and what
+    they would take against SB3's if their env steps, actions, buffer writes and periodic work cost nothing:
+    (wall - those phases) / SB3's wall, per pair. That leaves the updates and the process's start and end, so it
+    bounds what making any of the rest faster can reach."""
+    rest = ("acting", "env_step", "buffer_write", "periodic")
+    loops = [x["loop_time_s"] for x in runs]
+    left = [x["wall_s"] - sum(loop[k] for k in rest) for x, loop in zip(runs, loops)]
+    return {
+        f"{name}_loop_time_s": {k: statistics.median(loop[k] for loop in loops) for k in loops[0]},
+        f"ratio_{name}_updates_and_start_over_sb3": _stats([o / s for o, s in zip(left, sb3_s)]),
+    }
 
 
 def solve(
@@ -404,13 +422,24 @@ def _equal_lines(q: dict[str, Any]) -> list[str]:
             f"  {h:<10} ours {o['median']:.1f} s [{o['min']:.1f}-{o['max']:.1f}]  SB3 {s['median']:.1f} s "
             f"[{s['min']:.1f}-{s['max']:.1f}]  ours/SB3 {x['median']:.2f} [{x['min']:.2f}-{x['max']:.2f}]"
         )
+        lines.append(_floor_line(r, "ours"))
         if "ours_bfloat16_wall_s" in r:
             b, y = r["ours_bfloat16_wall_s"], r["ratio_ours_bfloat16_over_sb3"]
             lines.append(
                 f"  {'':<10} ours at bfloat16 {b['median']:.1f} s [{b['min']:.1f}-{b['max']:.1f}]  "
                 f"ours/SB3 {y['median']:.2f} [{y['min']:.2f}-{y['max']:.2f}]"
             )
+            lines.append(_floor_line(r, "ours_bfloat16"))
     return lines
+
+
+def _floor_line(r: dict[str, Any], name: str) -> str:
+    loop, z = r[f"{name}_loop_time_s"], r[f"ratio_{name}_updates_and_start_over_sb3"]
+    return (
+        f"  {'':<10}   of which updates {loop['updates']:.1f} s, env steps {loop['env_step']:.1f} s, acting "
+        f"{loop['acting']:.1f} s, buffer writes {loop['buffer_write']:.1f} s; without these three and the periodic "
+        f"work: /SB3 {z['median']:.2f} [{z['min']:.2f}-{z['max']:.2f}]"
+    )
 
 
 def _contention_lines(c: dict[str, Any]) -> list[str]:

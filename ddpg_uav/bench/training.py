@@ -10,6 +10,7 @@ rolling success of the last 100 training episodes), which :func:`run_process` ti
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
@@ -18,13 +19,17 @@ import tempfile
 import threading
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ddpg_uav.rundir import FINAL_METRICS
+
 __all__ = [
     "OURS_QUIET",
     "first_crossing",
+    "loop_times",
     "ours_command",
     "parse_progress",
     "run_process",
@@ -182,6 +187,16 @@ def throughput(
         "updates_per_s": steps * updates_per_step / elapsed,
         "us_per_transition": 1e6 * elapsed / transitions,
     }
+
+
+def loop_times(run_dir: str) -> dict[str, Any]:
+    """The seconds of each training-loop phase of our finished run in ``run_dir`` (``train_loop_time_s`` of its
+    eval/metrics.json, :mod:`ddpg_uav.loop_times`)."""
+    path = Path(run_dir) / FINAL_METRICS
+    try:
+        return dict(json.loads(path.read_text())["train_loop_time_s"])
+    except (OSError, ValueError, KeyError) as err:
+        raise RuntimeError(f"our run left no loop times in {path}: {err}") from None
 
 
 def temp_run_dir() -> str:
