@@ -10,7 +10,9 @@ Parts (``--only`` picks some; default all), each merged into ``bench/results.jso
            [64,64] and [256,256]; the runs are interleaved (ours, SB3, ours, SB3, ...), median and min-max;
            twice: both at --threads torch threads (key ``equal``), and each program at its own default thread
            count (key ``equal_defaults``: ours automatic, SB3 torch's default); with --bfloat16 ours also at
-           agent.precision=bfloat16 beside its float32 runs
+           agent.precision=bfloat16 beside its float32 runs; for our runs also the seconds of each training-loop
+           phase (their ``train_loop_time_s``) and ours / SB3 without the env steps, acting, buffer writes and
+           periodic work (``ratio_<ours>_updates_and_start_over_sb3``)
   contention  the equal-settings runs at each program's default threads, alone and beside one busy process
            (ours automatic, SB3 torch's default, ours forced to every CPU): the slowdown busy / alone
   solve    wall time to 95% rolling training success (last 100 episodes) on the position task: ours at
@@ -173,10 +175,10 @@ def equal_settings(
         runs: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
         for r in range(repeats):
             for name in names:
-                run_dir = training.temp_run_dir()
+                run_dir = None if name == "sb3" else training.temp_run_dir()
                 cmd = (
                     training.sb3_command([*sb3_args, "--seed", str(r)])
-                    if name == "sb3"
+                    if run_dir is None
                     else training.ours_command(
                         [*ours_ov, *([BFLOAT16] if name == "ours_bfloat16" else []), f"seed={r}"], run_dir
                     )
@@ -184,7 +186,7 @@ def equal_settings(
                 res = training.run_process(cmd, timeout_s)
                 if res["returncode"] != 0:
                     raise RuntimeError(f"{name} failed: " + "\n".join(t for _, t in res["lines"][-20:]))
-                if name != "sb3":
+                if run_dir is not None:
                     res["loop_time_s"] = training.loop_times(run_dir)
                 runs[name].append(res)
                 print(f"  equal [{h},{h}] {name} run {r}: {res['wall_s']:.1f} s", flush=True)
