@@ -767,6 +767,7 @@ class Trainer:
                 "best_eval_command_rate": s.best_command_rate,
                 "passes_at_stop_score": s.passes_at_stop_score,
                 "wall_time_s": self.wall_time(),
+                "loop_time_s": self.loop_times.state_dict(),
             },
         }
         if with_resume_state:
@@ -814,6 +815,7 @@ class Trainer:
             self.nstep.load_state_dict(saved["nstep"])
         self._load_env_state(saved["env"])
         self.prior_wall = float(progress.get("wall_time_s", 0.0))
+        self.loop_times.load_state_dict(progress.get("loop_time_s"), self.state.step)
         self.last_good = (source / "checkpoints" / "latest.pt", self.state.step)
         self.resumed = True
         print(f"resuming {self.run_dir} at step {self.state.step} (episode {self.state.episodes})", flush=True)

@@ -12,6 +12,7 @@ import torch
 
 from ddpg_uav.checkpoint import load_checkpoint, save_checkpoint
 from ddpg_uav.config import Config, TrainConfig, validate
+from ddpg_uav.loop_times import LOOP_PHASES
 from ddpg_uav.tasks import Task
 from ddpg_uav.trainer import (
     LoopState,
@@ -58,9 +59,11 @@ def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def assert_same_state(a: dict[str, Any], b: dict[str, Any], *ignored: str) -> None:
-    """Every tensor and value of two trainer state dicts equal, bit for bit (wall time and ``ignored`` aside)."""
+    """Every tensor and value of two trainer state dicts equal, bit for bit (wall time, the loop's phase seconds
+    and ``ignored`` aside; the loop's update count is compared)."""
     fa, fb = _flat(a), _flat(b)
-    for key in ("progress.wall_time_s.", *ignored):
+    clocks = [f"progress.loop_time_s.{key}." for key, _ in LOOP_PHASES]
+    for key in ("progress.wall_time_s.", *clocks, *ignored):
         fa.pop(key), fb.pop(key)
     assert fa.keys() == fb.keys()
     for key in fa:
@@ -163,6 +166,9 @@ def test_from_checkpoint_resumes_a_stopped_run_to_the_same_end(compose_config: A
     assert resumed.state.step == 120
     summary = resumed.run()
     assert summary.steps == reference.steps == 240
+    # the loop times go on through the resume: the same updates counted as the uninterrupted run's
+    ours, theirs = summary.metrics["train_loop_time_s"], reference.metrics["train_loop_time_s"]
+    assert ours["updates_count"] == theirs["updates_count"] > 0 and "since_step" not in ours
     assert_same_state(
         load_checkpoint(tmp_path / "reference" / "checkpoints" / "latest.pt"),
         load_checkpoint(tmp_path / "run" / "checkpoints" / "latest.pt"),
