@@ -80,10 +80,9 @@ def draw(bars: Sequence[Bar], out: Path, title: str) -> None:
             left += seconds
         ax.text(left, y, f" {left:.1f} s", va="center", fontsize=8)
         if bar.target_s is not None:
-            ax.plot(
-                [bar.target_s] * 2, [y - 0.42, y + 0.42], color="black", lw=2, label=None if "t" in drawn else "target"
-            )
-            drawn.add("t")
+            label = None if "target" in drawn else "target"
+            ax.plot([bar.target_s] * 2, [y - 0.42, y + 0.42], color="black", lw=2, label=label)
+            drawn.add("target")
     ax.set_yticks(ys, [b.label for b in bars])
     ax.set_xlabel("wall seconds of the whole process (median of the interleaved runs)")
     ax.set_title(title, fontsize=10)
