@@ -1,15 +1,9 @@
-"""Where a run's time goes: the loop's phase timer, its report in eval/metrics.json and the closing line."""
+"""Where a run's time goes: the loop's phase timer, its checkpoint round trip and its closing-line text (a real
+run's report: tests/test_trainer.py)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Any
-
-import pytest
-
-from ddpg_uav.config import validate
 from ddpg_uav.loop_times import LOOP_PHASES, LoopTimes, loop_times_text
-from ddpg_uav.trainer import closing_lines, train
 
 
 def test_add_step_sums_each_phase_between_its_two_readings() -> None:
@@ -54,42 +48,3 @@ def test_a_checkpoint_carries_the_times_and_an_older_one_counts_from_the_resume(
     again.load_state_dict(older.state_dict(), step=200)  # resumed once more: still counted from step 100
     assert again.since_step == 100
     assert loop_times_text(again.as_dict()).startswith("time in the training loop since its resume at step 100: ")
-
-
-@pytest.mark.parametrize("updates_per_step", [1, 2])
-def test_a_run_reports_its_phases_and_counts_every_update(
-    updates_per_step: int, compose_config: Any, tmp_path: Path
-) -> None:
-    steps, starts, num_envs = 240, 60, 2
-    cfg = validate(
-        compose_config(
-            "task=attitude",
-            "task.max_steps=50",
-            f"train.total_steps={steps}",
-            f"train.learning_starts={starts}",
-            f"train.num_envs={num_envs}",
-            f"train.updates_per_step={updates_per_step}",
-            "train.log_every=60",
-            "train.eval_every=120",
-            "train.checkpoint_every=100000",
-            "train.progress=false",
-            "train.torch_threads=1",
-            "agent.batch_size=16",
-            "agent.buffer_size=2000",
-            "agent.hidden_sizes=[16,16]",
-            "eval.episodes=2",
-            "eval.num_envs=2",
-            "eval.figure_episodes=1",
-            "train.eval_episodes=2",
-        )
-    )
-    summary = train(cfg, tmp_path)
-    times = summary.metrics["train_loop_time_s"]
-    assert summary.final_metrics["train_loop_time_s"] == times
-    # updates_per_step updates a vector step from the one whose transitions reach learning_starts (step 60 of
-    # 2, 4, ..., 240) on
-    assert times["updates_count"] == ((steps - starts) // num_envs + 1) * updates_per_step
-    phases = [times[key] for key, _ in LOOP_PHASES]
-    assert all(s >= 0 for s in phases) and times["updates"] > 0 and times["periodic"] > 0  # two validations
-    assert sum(phases) <= summary.wall_time_s
-    assert loop_times_text(times) in closing_lines(summary).splitlines()

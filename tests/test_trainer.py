@@ -12,12 +12,13 @@ import torch
 
 from ddpg_uav.checkpoint import load_checkpoint, save_checkpoint
 from ddpg_uav.config import Config, TrainConfig, validate
-from ddpg_uav.loop_times import LOOP_PHASES
+from ddpg_uav.loop_times import LOOP_PHASES, loop_times_text
 from ddpg_uav.tasks import Task
 from ddpg_uav.trainer import (
     LoopState,
     SeedStreams,
     Trainer,
+    closing_lines,
     counts_toward_stop,
     reached_stop_score,
     replaces_best,
@@ -236,6 +237,25 @@ def test_nstep_rows_reach_the_buffer_with_their_mirror_images(compose_config: An
     discounts = trainer.buffer.state_dict()["storage"][:, -1]
     gamma = cfg.agent.gamma
     assert set(discounts.tolist()) <= {float(torch.tensor(gamma**m, dtype=torch.float32)) for m in (1, 2, 3)}
+
+
+@pytest.mark.parametrize("updates_per_step", [1, 2])
+def test_a_run_reports_its_loop_phases_and_counts_every_update(
+    updates_per_step: int, compose_config: Any, tmp_path: Path
+) -> None:
+    cfg = _cfg(compose_config, "train.num_envs=2", f"train.updates_per_step={updates_per_step}", "train.eval_every=120")
+    steps, starts, num_envs = cfg.train.total_steps, cfg.train.learning_starts, cfg.train.num_envs
+    summary = train(cfg, tmp_path)
+    times = summary.metrics["train_loop_time_s"]
+    assert summary.final_metrics["train_loop_time_s"] == times
+    # updates_per_step updates a vector step from the one whose transitions reach learning_starts (step 60 of
+    # 2, 4, ..., 240) on
+    assert (steps, starts, num_envs) == (240, 60, 2)
+    assert times["updates_count"] == ((steps - starts) // num_envs + 1) * updates_per_step
+    phases = [times[key] for key, _ in LOOP_PHASES]
+    assert all(s >= 0 for s in phases) and times["updates"] > 0 and times["periodic"] > 0  # two validations
+    assert sum(phases) <= summary.wall_time_s
+    assert loop_times_text(times) in closing_lines(summary).splitlines()
 
 
 @pytest.mark.parametrize("name", sorted(SMOKE))
