@@ -27,7 +27,7 @@ JSBSIM_STAMP := $(VENV)/.installed-jsbsim
 LAUNCH_ARGS := $(if $(filter joblib,$(LAUNCHER)),hydra/launcher=joblib hydra.launcher.n_jobs=$(JOBS),hydra/launcher=$(LAUNCHER))
 
 .DEFAULT_GOAL := help
-.PHONY: help setup lint test test-fast train eval jsbsim export robustness tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
+.PHONY: help setup lint test test-fast train eval seeds jsbsim export robustness tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 16
@@ -88,6 +88,17 @@ sweep: $(if $(filter ray%,$(LAUNCHER)),$(CLUSTER_STAMP),$(SWEEP_STAMP)) ## seeds
 aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate DIR=outputs/multirun/<task>/<time>
 	@test -n "$(DIR)" || { echo "make aggregate: DIR=<multirun dir> is required" >&2; exit 2; }
 	$(PY) -m ddpg_uav.aggregate $(DIR)
+
+# make seeds: the task's default on N fresh seeds FIRST.. (never used by tuning), JOBS at a time, then the
+# learning success rate across them (ddpg_uav/seed_report.py): results/seeds/<task>.json and .md
+N ?= 20
+FIRST ?= 1000
+SEEDS_DIR := $(if $(DIR),$(abspath $(DIR)),$(CURDIR)/results/runs/seeds/$(TASK))
+seeds: $(SWEEP_STAMP) ## the default on fresh seeds and its learning success rate: make seeds TASK=position N=20 [FIRST=1000] [JOBS=2]
+	$(PY) -m ddpg_uav.sweep -m task=$(TASK) "seed=range($(FIRST),$$(( $(FIRST) + $(N) )))" train.torch_threads=$(THREADS) \
+		train.progress=false $(LAUNCH_ARGS) hydra.sweep.dir=$(SEEDS_DIR) $(ARGS); status=$$?; \
+	$(PY) -m ddpg_uav.seed_report $(SEEDS_DIR) --task $(TASK) --out results/seeds $(if $(ARGS),,--docs docs/seeds.md) \
+		--command "make seeds TASK=$(TASK) N=$(N) FIRST=$(FIRST)$(if $(ARGS), ARGS=\"$(ARGS)\")" || status=$$?; exit $$status
 
 reproduce: $(SWEEP_STAMP) ## the three tasks, 5 seeds, best + paper presets, baselines: regenerates results/ (ARGS="--tasks endpoint ...")
 	$(PY) -m ddpg_uav.reproduce --out results $(ARGS)

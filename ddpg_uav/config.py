@@ -109,8 +109,16 @@ class TrainConfig:
     # abs(dN_a/dt) over the validation flights [1/s]) before a busier one, and prefer_shorter_flights decides
     # between two of a kind; null = no limit. UAV tasks only.
     max_command_rate: Optional[float] = None
+    # The restart rule: an attempt whose best validation score is still below restart_below once it has trained
+    # restart_after transitions starts over as a fresh member (new networks, targets, optimizer state, empty
+    # replay buffer, noise and warm-up, seeded from (seed, attempt)), at most max_restarts times. The budget
+    # counts every attempt's transitions; best.pt is the best validation pass of any attempt (each flies the same
+    # validation starts). null: never restart (DDPG as one run, Table 1).
+    restart_below: Optional[float] = None
+    restart_after: int = 30_000
+    max_restarts: int = 3
     num_envs: int = 1
-    learning_starts: int = 0  # random-action warm-up transitions; Table 1 has none
+    learning_starts: int = 0  # random-action warm-up transitions of each attempt; Table 1 has none
     updates_per_step: Optional[int] = None  # gradient updates per vector step; None: num_envs (one per transition)
     log_every: int = 1_000  # env transitions between scalar logs (the only host syncs of the loop)
     eval_every: int = 10_000  # env transitions between evaluations (rolling best checkpoint, trajectory figure)
@@ -312,6 +320,15 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
             0.0 < train.stop_at_success <= 1.0, "train.stop_at_success", "in (0, 1] or null", train.stop_at_success
         )
     _require(train.stop_after_passes >= 1, "train.stop_after_passes", ">= 1", train.stop_after_passes)
+    if train.restart_below is not None:
+        _require(
+            math.isfinite(train.restart_below) and 0.0 < train.restart_below <= 1.0,
+            "train.restart_below",
+            "in (0, 1] or null",
+            train.restart_below,
+        )
+    _require(train.restart_after >= 1, "train.restart_after", ">= 1", train.restart_after)
+    _require(train.max_restarts >= 0, "train.max_restarts", ">= 0", train.max_restarts)
     if train.stop_at_time_ratio is not None:
         _require(
             math.isfinite(train.stop_at_time_ratio) and train.stop_at_time_ratio >= 1.0,

@@ -92,8 +92,11 @@ class SeedStreams(NamedTuple):
     agent: int
 
     @classmethod
-    def of(cls, seed: int) -> SeedStreams:
-        return cls(*np.random.SeedSequence(seed).generate_state(len(cls._fields)).tolist())
+    def of(cls, seed: int, attempt: int = 0) -> SeedStreams:
+        """The streams of ``seed``; those of a restart's ``attempt`` > 0 (``train.restart_below``) are spawned
+        children of it, independent of attempt 0's and of every other seed's."""
+        sequence = np.random.SeedSequence(seed, spawn_key=(attempt,) if attempt else ())
+        return cls(*sequence.generate_state(len(cls._fields)).tolist())
 
 
 class Transition(NamedTuple):
@@ -179,6 +182,9 @@ class LoopState:
     best_time_ratio: Optional[float] = None  # best.pt's validation mean time over the optimum (UAV tasks)
     best_command_rate: Optional[float] = None  # best.pt's validation mean abs(dN_a/dt) [1/s] (UAV tasks)
     passes_at_stop_score: int = 0  # consecutive validation passes that counted toward the stop, up to the latest
+    attempt: int = 0  # restarts so far (train.restart_below); each attempt is a fresh agent from attempt_start on
+    attempt_start: int = 0
+    attempt_best_score: Optional[float] = None  # the best validation score of the current attempt
     # the next step at which each periodic job (log, eval, checkpoint) is due
     next_due: dict[str, int] = field(default_factory=dict)
 
@@ -229,6 +235,9 @@ class LoopState:
         self.best_time_ratio = progress.get("best_eval_time_ratio")
         self.best_command_rate = progress.get("best_eval_command_rate")
         self.passes_at_stop_score = int(progress.get("passes_at_stop_score", 0))
+        self.attempt = int(progress.get("attempt", 0))
+        self.attempt_start = int(progress.get("attempt_start_step", 0))
+        self.attempt_best_score = progress.get("attempt_best_eval_score", self.best_score)
         self.next_due = {
             "log": int(saved["next_log"]),
             "eval": int(saved["next_eval"]),
@@ -266,6 +275,17 @@ def counts_toward_stop(
     if tc.stop_at_time_ratio is not None and not _at_most(time_ratio, tc.stop_at_time_ratio):
         return False
     return tc.max_command_rate is None or _at_most(command_rate, tc.max_command_rate)
+
+
+def restart_due(tc: TrainConfig, s: LoopState) -> bool:
+    """Whether the current attempt starts over (``train.restart_below``): restarts are left, it has trained
+    ``train.restart_after`` transitions, and its best validation score is below ``train.restart_below``."""
+    return (
+        tc.restart_below is not None
+        and s.attempt < tc.max_restarts
+        and s.step - s.attempt_start >= tc.restart_after
+        and (s.attempt_best_score is None or s.attempt_best_score < tc.restart_below)
+    )
 
 
 def reached_stop_score(tc: TrainConfig, best_score: Optional[float], passes_at_stop_score: int = 0) -> bool:
@@ -567,7 +587,7 @@ class Trainer:
         clipped to the action box."""
         s = self.state
         obs = self.scale_obs(s.obs)
-        if s.step < self.tc.learning_starts:
+        if s.step - s.attempt_start < self.tc.learning_starts:
             action = self.warmup_rng.uniform(-1.0, 1.0, size=(self.tc.num_envs, self.action_dim)).astype(np.float32)
         else:
             s.exploration = self.noise.sample()
@@ -619,7 +639,7 @@ class Trainer:
     def learn(self) -> None:
         """Once the warm-up is over: ``updates_per_step`` sampled minibatches, one update each (eqs. 18-23).
         (With n-step returns D is still empty for the first n - 1 vector steps of a run without warm-up.)"""
-        if self.state.step >= self.tc.learning_starts and len(self.buffer):
+        if self.state.step - self.state.attempt_start >= self.tc.learning_starts and len(self.buffer):
             if self.tuner is None:
                 self._update()
             else:
@@ -702,6 +722,34 @@ class Trainer:
         )
         s.passes_at_stop_score = s.passes_at_stop_score + 1 if at_stop else 0
         self._keep_if_best(summary)
+        score = score_of(summary)
+        s.attempt_best_score = score if s.attempt_best_score is None else max(s.attempt_best_score, score)
+        if restart_due(self.tc, s):
+            self.restart()
+
+    def restart(self) -> None:
+        """The restart rule (``train.restart_below``): a fresh member from here on, seeded from (seed, attempt):
+        new networks, targets and optimizer state (T1.2), an empty replay buffer (T1.1), new noise and warm-up.
+        The envs fly on; best.pt and the stop rule's score carry over (every attempt flies the same validation
+        starts)."""
+        s, cfg = self.state, self.cfg
+        print(
+            f"restart {s.attempt + 1} of {self.tc.max_restarts} at step {s.step}: best validation score "
+            f"{s.attempt_best_score:.3f} of this attempt < train.restart_below={self.tc.restart_below} after "
+            f"{s.step - s.attempt_start} transitions",
+            flush=True,
+        )
+        s.attempt += 1
+        s.attempt_start, s.attempt_best_score, s.passes_at_stop_score = s.step, None, 0
+        streams = SeedStreams.of(cfg.seed, s.attempt)
+        torch.manual_seed(streams.agent)
+        self.buffer = make_buffer(cfg.agent, self.obs_dim, self.action_dim, self.device, streams.agent)
+        self.nstep = make_nstep(cfg.agent, self.tc.num_envs, self.obs_dim, self.action_dim)
+        self.agent = make_agent(cfg.agent, self.obs_dim, self.action_dim, self.device, streams.agent, self.task.mirror)
+        self.noise = make_noise(cfg.agent, self.tc.num_envs, self.action_dim, self.task.dt, streams.noise)
+        self.warmup_rng = np.random.default_rng(streams.warmup)
+        self._last_validation = None  # it flew the weights just dropped
+        self.writer.add_scalar("charts/attempt", s.attempt, s.step)
 
     def _keep_if_best(self, summary: dict[str, Any]) -> bool:
         s = self.state
@@ -766,6 +814,9 @@ class Trainer:
                 "best_eval_time_ratio": s.best_time_ratio,
                 "best_eval_command_rate": s.best_command_rate,
                 "passes_at_stop_score": s.passes_at_stop_score,
+                "attempt": s.attempt,
+                "attempt_start_step": s.attempt_start,
+                "attempt_best_eval_score": s.attempt_best_score,
                 "wall_time_s": self.wall_time(),
                 "loop_time_s": self.loop_times.state_dict(),
             },
@@ -913,6 +964,15 @@ class Trainer:
             "train_episodes": s.episodes,
             "train_wall_time_s": wall,
             "train_loop_time_s": self.loop_times.as_dict(),
+            # None without a stop rule; False: the budget ran out first (closing_lines says so)
+            "reached_stop_score": (
+                None
+                if self.tc.stop_at_success is None
+                else reached_stop_score(self.tc, s.best_score, s.passes_at_stop_score)
+            ),
+            "stop_at_success": self.tc.stop_at_success,
+            "best_validation_score": s.best_score,
+            "restarts": s.attempt,
         }
         try:
             final_results = test_episodes(self.policy(), self.cfg, self.task)
@@ -998,11 +1058,22 @@ def _test_headline(metrics: dict[str, Any]) -> str:
     return f"mean return {metrics['mean_return']:.2f}"
 
 
+def _missed_stop_text(metrics: dict[str, Any]) -> str:
+    best = metrics.get("best_validation_score")
+    return (
+        f"stop score NOT reached: the budget ran out before a validation pass met train.stop_at_success="
+        f"{metrics.get('stop_at_success')} (best validation score {'none' if best is None else f'{best:.3f}'}; "
+        "best.pt holds that pass)\n"
+    )
+
+
 def closing_lines(summary: TrainSummary) -> str:
     """What a finished run prints: both test reports, each named, and the commands that read the run."""
     m, f = summary.metrics, summary.final_metrics
     return (
         f"done: {summary.steps} steps, {summary.episodes} episodes in {summary.wall_time_s:.0f} s\n"
+        + (_missed_stop_text(m) if m.get("reached_stop_score") is False else "")
+        + (f"restarts: {m['restarts']} (train.restart_below: each a fresh agent)\n" if m.get("restarts") else "")
         + (f"{loop_times_text(m['train_loop_time_s'])}\n" if "train_loop_time_s" in m else "")
         + f"test of checkpoints/best.pt (what make eval RUN=<run> loads): {_test_headline(m)} over "
         f"{m['episodes']} episodes -> {summary.run_dir / FINAL_METRICS}\n"

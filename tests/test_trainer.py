@@ -20,8 +20,10 @@ from ddpg_uav.trainer import (
     Trainer,
     closing_lines,
     counts_toward_stop,
+    make_agent,
     reached_stop_score,
     replaces_best,
+    restart_due,
     train,
 )
 
@@ -396,3 +398,87 @@ def test_reached_stop_score_counts_passes_once_a_limit_narrows_them() -> None:
         TrainConfig(stop_at_success=1.0, stop_at_time_ratio=1.01, stop_after_passes=2), 1.0, 1
     )
     assert not reached_stop_score(TrainConfig(stop_at_success=None, stop_at_time_ratio=None), 1.0, 5)
+
+
+def test_a_run_that_misses_its_stop_score_says_so(compose_config: Any, tmp_path: Path) -> None:
+    """metrics.json's reached_stop_score and best_validation_score, and a closing line, for a budget that ran out."""
+    cfg = _cfg(compose_config, "train.stop_at_success=1.0", "train.eval_every=120", "task.max_steps=5")
+    summary = train(cfg, tmp_path)
+    assert summary.metrics["reached_stop_score"] is False
+    assert summary.metrics["stop_at_success"] == 1.0
+    assert summary.metrics["best_validation_score"] == summary.best_eval_score
+    assert summary.best_eval_score is not None and summary.best_eval_score < 1.0  # 5 decisions never reach 3 deg
+    line = closing_lines(summary).splitlines()[1]
+    assert line.startswith("stop score NOT reached") and f"{summary.best_eval_score:.3f}" in line
+    no_rule = train(_cfg(compose_config, "task.max_steps=5"), tmp_path / "no_rule")
+    assert no_rule.metrics["reached_stop_score"] is None
+    assert "NOT reached" not in closing_lines(no_rule)
+
+
+RESTARTS = ("train.restart_below=1.0", "train.restart_after=60", "train.max_restarts=2", "train.eval_every=60")
+
+
+def test_restart_due_needs_restarts_left_a_spent_attempt_and_a_low_score() -> None:
+    tc = TrainConfig(restart_below=0.5, restart_after=100, max_restarts=1)
+    state = LoopState.start(np.zeros((1, 1)), 1, tc)
+    state.step, state.attempt_best_score = 100, 0.2
+    assert restart_due(tc, state)
+    state.attempt_best_score = 0.5  # reached the bar
+    assert not restart_due(tc, state)
+    state.attempt_best_score, state.step = 0.2, 99  # too early
+    assert not restart_due(tc, state)
+    state.step, state.attempt = 100, 1  # no restart left
+    assert not restart_due(tc, state)
+    assert not restart_due(TrainConfig(), LoopState.start(np.zeros((1, 1)), 1, TrainConfig()))  # off by default
+
+
+def test_a_restart_is_a_fresh_agent_seeded_from_seed_and_attempt(compose_config: Any, tmp_path: Path) -> None:
+    """Each restart starts a new agent, buffer and warm-up from (seed, attempt)'s streams; the run counts them."""
+    cfg = _cfg(compose_config, *RESTARTS)
+    trainer = Trainer(cfg, tmp_path)
+    summary = trainer.run()
+    assert summary.metrics["restarts"] == 2 == trainer.state.attempt
+    assert trainer.state.attempt_start == 120  # restarts at the validations of steps 60 and 120
+    # the buffer holds only the last attempt's transitions (its own warm-up included)
+    assert len(trainer.buffer) == cfg.train.total_steps - 120
+    assert "restarts: 2" in closing_lines(summary)
+    assert SeedStreams.of(cfg.seed, 0) == SeedStreams.of(cfg.seed)
+    assert len({SeedStreams.of(cfg.seed, k).agent for k in range(3)}) == 3
+
+
+def test_a_run_resumed_after_a_restart_ends_bit_for_bit_as_one_never_stopped(
+    compose_config: Any, tmp_path: Path
+) -> None:
+    common = (*RESTARTS, "train.checkpoint_every=90")
+    reference = train(_cfg(compose_config, *common), tmp_path / "reference")
+    assert reference.metrics["restarts"] == 2
+    Trainer(_cfg(compose_config, *common, "train.total_steps=90"), tmp_path / "run").run()  # after restart 1
+    resumed = Trainer.from_checkpoint(
+        tmp_path / "run", _cfg(compose_config, *common, f"train.resume={tmp_path / 'run'}")
+    )
+    assert (resumed.state.attempt, resumed.state.attempt_start) == (1, 60)
+    assert resumed.run().metrics["restarts"] == 2
+    assert_same_state(
+        load_checkpoint(tmp_path / "reference" / "checkpoints" / "latest.pt"),
+        load_checkpoint(tmp_path / "run" / "checkpoints" / "latest.pt"),
+        "config.train.resume.",
+        "config.train.total_steps.",
+    )
+
+
+def test_restart_builds_the_agent_of_seed_and_attempt(compose_config: Any, tmp_path: Path) -> None:
+    cfg = _cfg(compose_config, *RESTARTS)
+    trainer = Trainer(cfg, tmp_path)
+    trainer._open_outputs()
+    try:
+        trainer.state.step = trainer.state.attempt_best_score = 0
+        trainer.restart()
+    finally:
+        trainer.close()
+    streams = SeedStreams.of(cfg.seed, 1)
+    fresh = make_agent(cfg.agent, trainer.obs_dim, trainer.action_dim, trainer.device, streams.agent)
+    for ours, theirs in ((trainer.agent.actor, fresh.actor), (trainer.agent.critic, fresh.critic)):
+        for key, value in ours.state_dict().items():
+            assert torch.equal(value, theirs.state_dict()[key]), key
+    assert len(trainer.buffer) == 0 and trainer.state.attempt == 1
+    assert trainer.warmup_rng.bit_generator.state == np.random.default_rng(streams.warmup).bit_generator.state
