@@ -109,8 +109,9 @@ class TrainConfig:
     # abs(dN_a/dt) over the validation flights [1/s]) before a busier one, and prefer_shorter_flights decides
     # between two of a kind; null = no limit. UAV tasks only.
     max_command_rate: Optional[float] = None
-    # The restart rule: an attempt whose best validation score is still below restart_below once it has trained
-    # restart_after transitions starts over as a fresh member (new networks, targets, optimizer state, empty
+    # The restart rule: an attempt whose best validation score (of the passes within stop_at_time_ratio and
+    # max_command_rate, where set) is still below restart_below once it has trained restart_after transitions
+    # starts over as a fresh member (new networks, targets, optimizer state, empty
     # replay buffer, noise and warm-up, seeded from (seed, attempt)), at most max_restarts times. The budget
     # counts every attempt's transitions; best.pt is the best validation pass of any attempt (each flies the same
     # validation starts). null: never restart (DDPG as one run, Table 1).
@@ -334,12 +335,6 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
             math.isfinite(train.stop_at_time_ratio) and train.stop_at_time_ratio >= 1.0,
             "train.stop_at_time_ratio",
             ">= 1 (a flight's time over its optimum) or null",
-            train.stop_at_time_ratio,
-        )
-        _require(
-            train.stop_at_success is not None,
-            "train.stop_at_time_ratio",
-            "null without train.stop_at_success (it only narrows which passes stop a run)",
             train.stop_at_time_ratio,
         )
     if train.max_command_rate is not None:

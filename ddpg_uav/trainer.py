@@ -67,6 +67,8 @@ from ddpg_uav.tasks import Task, mirrored_transitions
 Noise = Union[OrnsteinUhlenbeckNoise, GaussianNoise]
 
 # How busy the validation policy's N_a command is (ddpg_uav.evaluation.command_activity), logged as eval/<key>.
+# what a validation pass must meet to stop the run, as metrics.json and the closing lines name them
+STOP_RULE_KEYS = ("stop_at_success", "stop_after_passes", "stop_at_time_ratio", "max_command_rate")
 COMMAND_SCALARS = ("command_rate_mean", "command_sign_flip_fraction_mean", "command_total_variation_mean")
 
 
@@ -272,6 +274,13 @@ def counts_toward_stop(
     ``train.max_command_rate`` (when set). A pass without the figure a limit needs does not count."""
     if tc.stop_at_success is None or score < tc.stop_at_success:
         return False
+    return within_stop_limits(tc, time_ratio, command_rate)
+
+
+def within_stop_limits(tc: TrainConfig, time_ratio: Optional[float], command_rate: Optional[float]) -> bool:
+    """Whether a validation pass meets the stop rule's limits other than its score: flights within
+    ``train.stop_at_time_ratio`` times the optimum and a command no busier than ``train.max_command_rate``,
+    each when set (and always when neither is)."""
     if tc.stop_at_time_ratio is not None and not _at_most(time_ratio, tc.stop_at_time_ratio):
         return False
     return tc.max_command_rate is None or _at_most(command_rate, tc.max_command_rate)
@@ -279,7 +288,9 @@ def counts_toward_stop(
 
 def restart_due(tc: TrainConfig, s: LoopState) -> bool:
     """Whether the current attempt starts over (``train.restart_below``): restarts are left, it has trained
-    ``train.restart_after`` transitions, and its best validation score is below ``train.restart_below``."""
+    ``train.restart_after`` transitions, and its best validation score is below ``train.restart_below``, counting
+    only the passes within the stop rule's limits (:func:`within_stop_limits`): with ``restart_below`` equal to
+    ``train.stop_at_success``, an attempt that has not met the stop rule in time starts over."""
     return (
         tc.restart_below is not None
         and s.attempt < tc.max_restarts
@@ -722,8 +733,9 @@ class Trainer:
         )
         s.passes_at_stop_score = s.passes_at_stop_score + 1 if at_stop else 0
         self._keep_if_best(summary)
-        score = score_of(summary)
-        s.attempt_best_score = score if s.attempt_best_score is None else max(s.attempt_best_score, score)
+        if within_stop_limits(self.tc, summary.get("time_ratio_mean"), summary.get("command_rate_mean")):
+            score = score_of(summary)
+            s.attempt_best_score = score if s.attempt_best_score is None else max(s.attempt_best_score, score)
         if restart_due(self.tc, s):
             self.restart()
 
@@ -970,7 +982,7 @@ class Trainer:
                 if self.tc.stop_at_success is None
                 else reached_stop_score(self.tc, s.best_score, s.passes_at_stop_score)
             ),
-            "stop_at_success": self.tc.stop_at_success,
+            **{key: getattr(self.tc, key) for key in STOP_RULE_KEYS},
             "best_validation_score": s.best_score,
             "restarts": s.attempt,
         }
@@ -1060,10 +1072,10 @@ def _test_headline(metrics: dict[str, Any]) -> str:
 
 def _missed_stop_text(metrics: dict[str, Any]) -> str:
     best = metrics.get("best_validation_score")
+    rule = ", ".join(f"train.{key}={metrics[key]}" for key in STOP_RULE_KEYS if metrics.get(key) is not None)
     return (
-        f"stop score NOT reached: the budget ran out before a validation pass met train.stop_at_success="
-        f"{metrics.get('stop_at_success')} (best validation score {'none' if best is None else f'{best:.3f}'}; "
-        "best.pt holds that pass)\n"
+        f"stop score NOT reached: the budget ran out before a validation pass met {rule} (best validation "
+        f"score {'none' if best is None else f'{best:.3f}'}; best.pt holds the best pass)\n"
     )
 
 

@@ -324,6 +324,7 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
     attitude = user("task=attitude")
     assert attitude.agent == best.agent and attitude.train.total_steps == 30_000
     assert attitude.train.mirror_transitions and attitude.train.stop_at_success == 1.0
+    assert attitude.train.stop_at_time_ratio == 1.02 and attitude.train.prefer_shorter_flights
     gym_task = user("task=gym")  # nothing a generic env refuses
     assert gym_task.agent == AgentConfig() and not gym_task.train.mirror_transitions
 

@@ -25,7 +25,7 @@ from ddpg_uav.policy import load_policy
 from ddpg_uav.report import time_to_goal_ratio
 from ddpg_uav.tasks import Task
 from ddpg_uav.train import train, true_next_observations
-from ddpg_uav.trainer import Trainer
+from ddpg_uav.trainer import Trainer, reached_stop_score
 
 SHORT = [
     "tuned=none",
@@ -484,8 +484,9 @@ def test_stop_at_time_ratio_and_max_command_rate_choose_the_pass_that_stops_the_
         match=r"^train.stop_at_time_ratio must be >= 1 \(a flight's time over its optimum\) or null, got 0.9$",
     ):
         validate(compose_config(*base, "train.stop_at_time_ratio=0.9"))
-    with pytest.raises(ConfigError, match=r"^train.stop_at_time_ratio must be null without train.stop_at_success"):
-        validate(compose_config(*base, "train.stop_at_success=null", "train.stop_at_time_ratio=1.01"))
+    # without a stop score it stops nothing (a per-task default limit must not refuse train.stop_at_success=null)
+    unstopped = validate(compose_config(*base, "train.stop_at_success=null", "train.stop_at_time_ratio=1.01"))
+    assert not reached_stop_score(unstopped.train, 1.0, 5)
 
 
 def test_true_next_observations_replaces_only_ended_rows() -> None:

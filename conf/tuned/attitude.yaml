@@ -1,10 +1,15 @@
 # @package _global_
-# `make train TASK=attitude` with nothing else: experiment=best, stopped once a validation pass scores 100%
-# (1000 validation starts), within the 30k-transition budget the results table uses for this task. Measured in
-# docs/results.md, "make train with no arguments": it stops at 5-10k transitions; the time over the optimum is
-# then 1.016-1.089 (at the full 30k, 1.014-1.022).
+# `make train TASK=attitude` with nothing else: experiment=best, stopped at the first validation pass (1000
+# validation starts) that scores 100% with flights within 1.02x the minimum time on average, within the 30k-
+# transition budget; of the 100% passes best.pt keeps the one with the shortest validation flights.
+# - Stopping at the first 100% pass alone handed back flights 1.02-1.52x the minimum time on fresh seeds (median
+#   1.16x). With train.stop_at_time_ratio 1.02 and train.prefer_shorter_flights, the tuning seeds 0-9 each stop at
+#   5-20k transitions, best.pt 100% of the test starts at 1.014-1.021x (bench/amd-epyc-zen5/seed_tuning.json,
+#   label att_*). Fresh seeds 1000-1019: docs/seeds.md (make seeds TASK=attitude).
 defaults:
   - /preset/best
 train:
   total_steps: 30000
   stop_at_success: 1.0
+  stop_at_time_ratio: 1.02
+  prefer_shorter_flights: true
