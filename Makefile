@@ -90,14 +90,19 @@ aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate 
 	$(PY) -m ddpg_uav.aggregate $(DIR)
 
 # make seeds: the task's default on N fresh seeds FIRST.. (never used by tuning), JOBS at a time, then the
-# learning success rate across them (ddpg_uav/seed_report.py): results/seeds/<task>.json and .md
+# learning success rate across them (ddpg_uav/seed_report.py). With neither ARGS nor DIR it is the published
+# figure (runs in results/runs/seeds/<task>/, a rerun skips the finished ones; the numbers in results/seeds/<task>.json
+# and .md and docs/seeds.md's table); otherwise the runs go to DIR (default outputs/seeds/<task>/<time>/) and the
+# report to <that dir>/report/.
 N ?= 20
 FIRST ?= 1000
-SEEDS_DIR := $(if $(DIR),$(abspath $(DIR)),$(CURDIR)/results/runs/seeds/$(TASK))
+SEEDS_PUBLISH := $(if $(ARGS)$(DIR),,yes)
+SEEDS_DIR := $(if $(DIR),$(abspath $(DIR)),$(if $(SEEDS_PUBLISH),$(CURDIR)/results/runs/seeds/$(TASK),$(CURDIR)/outputs/seeds/$(TASK)/$(shell date +%Y-%m-%d_%H-%M-%S)))
+SEEDS_REPORT := $(if $(SEEDS_PUBLISH),--out results/seeds --docs docs/seeds.md,--out $(SEEDS_DIR)/report)
 seeds: $(SWEEP_STAMP) ## the default on fresh seeds and its learning success rate: make seeds TASK=position N=20 [FIRST=1000] [JOBS=2]
 	$(PY) -m ddpg_uav.sweep -m task=$(TASK) "seed=range($(FIRST),$$(( $(FIRST) + $(N) )))" train.torch_threads=$(THREADS) \
 		train.progress=false $(LAUNCH_ARGS) hydra.sweep.dir=$(SEEDS_DIR) $(ARGS); status=$$?; \
-	$(PY) -m ddpg_uav.seed_report $(SEEDS_DIR) --task $(TASK) --out results/seeds $(if $(ARGS),,--docs docs/seeds.md) \
+	$(PY) -m ddpg_uav.seed_report $(SEEDS_DIR) --task $(TASK) $(SEEDS_REPORT) \
 		--command "make seeds TASK=$(TASK) N=$(N) FIRST=$(FIRST)$(if $(ARGS), ARGS=\"$(ARGS)\")" || status=$$?; exit $$status
 
 reproduce: $(SWEEP_STAMP) ## the three tasks, 5 seeds, best + paper presets, baselines: regenerates results/ (ARGS="--tasks endpoint ...")

@@ -7,7 +7,9 @@
 
 - the **learning success rate**: the fraction of seeds whose best.pt reaches at least ``--threshold`` (0.99)
   test success, with its 95% Wilson interval (a count of seeds, not of episodes);
-- wall time of the whole run (training, validation and the final tests), median and max;
+- wall time of each seed's job, from its start to its last test report (training, validation and the final
+  tests: ``job_status.json``'s ``ended - started``; a job that was resumed counts its training time,
+  ``train_wall_time_s``, instead), median and max;
 - the mean time over the optimum of each seed's successful test flights, median and worst across seeds;
 - the command activity (mean abs(dN_a/dt) [1/s]), median and worst;
 - per seed: test success, time ratio, command rate, wall time, transitions trained, whether the run reached its
@@ -29,6 +31,7 @@ from typing import Any, Optional
 import numpy as np
 
 from ddpg_uav.evaluation import wilson_interval
+from ddpg_uav.rundir import read_status
 
 FINAL_METRICS = Path("eval") / "metrics.json"
 THRESHOLD = 0.99
@@ -49,7 +52,12 @@ def seed_record(run_dir: Path) -> dict[str, Any]:
         return {**record, "status": "unfinished"}
     keys = ("success_rate", "time_ratio_mean", "command_rate_mean", "train_wall_time_s", "train_steps")
     record.update({key: metrics.get(key) for key in keys})
+    status = read_status(run_dir) or {}
+    job_wall = None
+    if status.get("status") == "completed" and not status.get("resumed") and "ended" in status:
+        job_wall = float(status["ended"]) - float(status["started"])
     record.update(
+        wall_s=job_wall if job_wall is not None else metrics.get("train_wall_time_s"),
         status="ok",
         reached_stop_score=metrics.get("reached_stop_score"),
         best_validation_score=metrics.get("best_validation_score"),
@@ -70,7 +78,7 @@ def summarize_seeds(records: Sequence[dict[str, Any]], threshold: float = THRESH
     learned = [r for r in records if r["status"] == "ok" and (r.get("success_rate") or 0.0) >= threshold]
     n = len(records)
     lo, hi = wilson_interval(len(learned), n) if n else (None, None)
-    wall = _median_max([r.get("train_wall_time_s") for r in records])
+    wall = _median_max([r.get("wall_s") for r in records])
     ratio = _median_max([r.get("time_ratio_mean") for r in records])
     rate = _median_max([r.get("command_rate_mean") for r in records])
     return {
@@ -116,7 +124,7 @@ def markdown(task: str, summary: dict[str, Any], records: Sequence[dict[str, Any
         reached = {True: "reached", False: "not reached", None: "-"}[r.get("reached_stop_score")]
         lines.append(
             f"| {r['seed']} | {_fmt(r['success_rate'], '.3f')} | {_fmt(r['time_ratio_mean'], '.3f')} | "
-            f"{_fmt(r['command_rate_mean'], '.2f')} | {_fmt(r['train_wall_time_s'], '.0f')} | "
+            f"{_fmt(r['command_rate_mean'], '.2f')} | {_fmt(r['wall_s'], '.0f')} | "
             f"{_fmt(r['train_steps'], 'd')} | {r['attempts']} | {reached} |"
         )
     return "\n".join(lines) + "\n"

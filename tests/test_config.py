@@ -219,8 +219,18 @@ def test_paper_preset_is_table_1_with_lillicraps_settings(compose_config) -> Non
     assert not typed.train.mirror_transitions and typed.train.stop_at_success is None
 
 
-# What the docs tell a reader to put before a position row's ARGS measured under the default before 2026-12-20.
+# What the docs tell a reader to put before a position row's ARGS measured under the default before 2026-12-20
+# (after the prefix of the default before 2026-12-25, below).
 POSITION_DEFAULT_BEFORE_2026_12_20 = ("task.step_turn_obs=false", "task.w_overload=0.5", "agent.smooth_temporal=0")
+# ... and before a row measured under the default of 2026-12-20 to 2026-12-24 (three-step returns, the calm and
+# short stop and the restart rule came on 2026-12-25: conf/tuned/position.yaml)
+POSITION_DEFAULT_BEFORE_2026_12_25 = (
+    "agent.n_steps=1",
+    "train.stop_at_time_ratio=null",
+    "train.max_command_rate=null",
+    "train.prefer_shorter_flights=false",
+    "train.restart_below=null",
+)
 
 
 def test_the_documented_prefix_gives_back_the_position_default_before(compose_config) -> None:
@@ -229,24 +239,32 @@ def test_the_documented_prefix_gives_back_the_position_default_before(compose_co
     before = validate(
         compose_config("task=position", "experiment=best", "agent.gamma=0.999", "train.stop_at_success=1.0")
     )
-    prefixed = validate(compose_config("task=position", *POSITION_DEFAULT_BEFORE_2026_12_20, package_defaults=False))
+    prefixed = validate(
+        compose_config(
+            "task=position",
+            *POSITION_DEFAULT_BEFORE_2026_12_25,
+            *POSITION_DEFAULT_BEFORE_2026_12_20,
+            package_defaults=False,
+        )
+    )
     assert to_plain(prefixed) == to_plain(before)
     for page in ("results.md", "performance.md"):
-        assert (
-            " ".join(POSITION_DEFAULT_BEFORE_2026_12_20)
-            in (Path(__file__).resolve().parents[1] / "docs" / page).read_text()
-        )
+        text = " ".join((Path(__file__).resolve().parents[1] / "docs" / page).read_text().split())
+        assert " ".join(POSITION_DEFAULT_BEFORE_2026_12_20) in text
+        assert " ".join(POSITION_DEFAULT_BEFORE_2026_12_25) in text
 
 
 def test_the_position_default_is_the_caps_row_it_was_chosen_from(compose_config) -> None:
     """docs/results.md's bold "CAPS's temporal term alone" row (bench/amd-epyc-avx2/caps_temporal.json: its
-    overrides on the default before, a 60k budget no run of it reached) composes today's default, so the
-    default's runs are that row's, transition for transition."""
+    overrides on the default before, a 60k budget no run of it reached) composes the default of 2026-12-20 to
+    2026-12-24, so that default's runs are that row's, transition for transition."""
     row = ("task.step_turn_obs=true", "task.w_overload=0", "agent.smooth_temporal=0.05", "agent.smooth_spatial=0")
-    chosen = validate(
-        compose_config("task=position", *POSITION_DEFAULT_BEFORE_2026_12_20, *row, package_defaults=False)
+    before = (*POSITION_DEFAULT_BEFORE_2026_12_25, *POSITION_DEFAULT_BEFORE_2026_12_20)
+    chosen = validate(compose_config("task=position", *before, *row, package_defaults=False))
+    default_then = validate(
+        compose_config("task=position", *POSITION_DEFAULT_BEFORE_2026_12_25, package_defaults=False)
     )
-    assert to_plain(chosen) == to_plain(validate(compose_config("task=position", package_defaults=False)))
+    assert to_plain(chosen) == to_plain(default_then)
 
 
 # The overrides docs/results.md gives for the flyable rows trained to 150k transitions, on `make train TASK=position`.
@@ -266,7 +284,7 @@ def test_the_flyable_preset_is_the_documented_rows_on_the_position_default(compo
     (ddpg_uav/policies/position.pt is seed 0's best.pt), on top of the position task's own defaults, which it
     keeps."""
     preset = validate(compose_config("task=position", "experiment=flyable", package_defaults=False))
-    rows = (*FLYABLE_OVERRIDES.split(), *FLYABLE_STOP.split())
+    rows = (*POSITION_DEFAULT_BEFORE_2026_12_25, *FLYABLE_OVERRIDES.split(), *FLYABLE_STOP.split())
     assert to_plain(preset) == to_plain(validate(compose_config("task=position", *rows, package_defaults=False)))
     default = validate(compose_config("task=position", package_defaults=False))
     assert (preset.agent.gamma, preset.task.step_turn_obs, preset.task.w_overload) == (
@@ -292,7 +310,11 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
     # the position task's changes to the preset: a longer discount (the shaping discount follows), CAPS's
     # temporal term, the resolution entry and no overload term in the potential
     position = user("task=position")
-    assert dataclasses.replace(position.agent, gamma=best.agent.gamma, smooth_temporal=0.0) == best.agent
+    assert dataclasses.replace(position.agent, gamma=best.agent.gamma, smooth_temporal=0.0, n_steps=1) == best.agent
+    assert position.agent.n_steps == 3
+    assert (position.train.stop_at_time_ratio, position.train.max_command_rate) == (1.03, 1.0)
+    assert position.train.prefer_shorter_flights
+    assert (position.train.restart_below, position.train.restart_after, position.train.max_restarts) == (1.0, 30_000, 3)
     assert (position.agent.gamma, position.task.shaping_gamma) == (0.999, 0.999)
     assert (position.agent.smooth_temporal, position.agent.smooth_spatial) == (0.05, 0.0)
     assert (

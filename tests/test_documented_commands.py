@@ -350,6 +350,23 @@ def run_sweep(repo: UserRepo, argv: list[str]) -> None:
     assert (repo.sweep_dir / "aggregate" / "summary.md").is_file()
 
 
+def run_seeds(repo: UserRepo, argv: list[str]) -> None:
+    """make seeds on at most two seeds and a tiny budget (ARGS), so its report goes beside the runs, never over
+    the published results/seeds/ and docs/seeds.md."""
+    variables = make_vars(argv)
+    task = variables.get("TASK", "position")
+    n = min(int(variables.get("N", 20)), 2)
+    argv = with_var(argv, "N", str(n)) if "N" in variables else [*argv, f"N={n}"]
+    published = [repo.root / "results" / "seeds" / f"{task}.json", repo.root / "docs" / "seeds.md"]
+    before = [p.read_bytes() if p.is_file() else None for p in published]
+    result = repo.run(with_args(argv, TRAIN_BUDGET)).check()
+    sweep = sorted((repo.root / "outputs" / "seeds" / task).iterdir())[-1]
+    report = json.loads((sweep / "report" / f"{task}.json").read_text())
+    assert report["summary"]["seeds"] == n and report["per_seed"][0]["seed"] == 1000, result.stdout[-2000:]
+    assert f"of {n} fresh seeds learn" in result.stdout
+    assert [p.read_bytes() if p.is_file() else None for p in published] == before
+
+
 def run_aggregate(repo: UserRepo, argv: list[str]) -> None:
     if repo.sweep_dir is None:
         run_sweep(repo, ["make", "sweep", "TASK=attitude", "SEEDS=2"])
@@ -445,6 +462,7 @@ MAKE_RULES = {
     "export": run_export,
     "tensorboard": run_tensorboard,
     "sweep": run_sweep,
+    "seeds": run_seeds,
     "aggregate": run_aggregate,
     "reproduce": run_reproduce,
     "reproduce-quick": run_reproduce,

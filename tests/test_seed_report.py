@@ -18,6 +18,9 @@ def _job(sweep: Path, k: int, seed: int, metrics: dict[str, Any] | None) -> Path
     (job / ".hydra").mkdir(parents=True)
     (job / ".hydra" / "config.yaml").write_text(f"task:\n  name: position\nseed: {seed}\ndevice: auto\n")
     if metrics is not None:
+        started = 1_800_000_000.0
+        status = {"status": "completed", "started": started, "ended": started + metrics["train_wall_time_s"] + 5}
+        (job / "job_status.json").write_text(json.dumps(status))
         (job / "eval").mkdir()
         (job / "eval" / "metrics.json").write_text(json.dumps(metrics))
     return job
@@ -48,7 +51,7 @@ def test_the_rate_counts_seeds_at_the_threshold_and_an_unfinished_run_as_not_lea
     assert (summary["seeds"], summary["learned"]) == (4, 2)
     assert summary["not_learned"] == [1002, 1003]
     assert summary["learned_ci95"] == pytest.approx(list(wilson_interval(2, 4)))
-    assert summary["wall_s_median"] == 200.0 and summary["wall_s_max"] == 700.0
+    assert summary["wall_s_median"] == 205.0 and summary["wall_s_max"] == 705.0  # the job's, its tests included
     assert summary["time_ratio_median"] == pytest.approx(1.05) and summary["time_ratio_worst"] == pytest.approx(1.30)
 
 

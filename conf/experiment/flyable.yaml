@@ -18,6 +18,7 @@
 #   optimum on average (train.stop_at_time_ratio), else after 150k transitions: the calm passes come after the
 #   first successful ones, at 20k / 50k / 90k / 40k / 145k transitions on seeds 0-4 (mean 69k).
 agent:
+  n_steps: 1  # the position default's three-step returns (since 2026-12-25) are not part of this preset
   symmetric_actor: true
   smooth_temporal: 0.3
   preactivation_l2: 1.0e-3
@@ -30,3 +31,4 @@ train:
   stop_at_time_ratio: 1.008
   prefer_shorter_flights: true
   max_command_rate: 0.195
+  restart_below: null  # nor its restart rule
