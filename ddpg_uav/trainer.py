@@ -745,10 +745,11 @@ class Trainer:
         The envs fly on; best.pt and the stop rule's score carry over (every attempt flies the same validation
         starts)."""
         s, cfg = self.state, self.cfg
+        best = "none" if s.attempt_best_score is None else f"{s.attempt_best_score:.3f}"
         print(
-            f"restart {s.attempt + 1} of {self.tc.max_restarts} at step {s.step}: best validation score "
-            f"{s.attempt_best_score:.3f} of this attempt < train.restart_below={self.tc.restart_below} after "
-            f"{s.step - s.attempt_start} transitions",
+            f"restart {s.attempt + 1} of {self.tc.max_restarts} at step {s.step}: best validation score {best} of "
+            f"this attempt (passes within the stop rule's limits) < train.restart_below={self.tc.restart_below} "
+            f"after {s.step - s.attempt_start} transitions",
             flush=True,
         )
         s.attempt += 1

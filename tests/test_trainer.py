@@ -471,7 +471,8 @@ def test_restart_builds_the_agent_of_seed_and_attempt(compose_config: Any, tmp_p
     trainer = Trainer(cfg, tmp_path)
     trainer._open_outputs()
     try:
-        trainer.state.step = trainer.state.attempt_best_score = 0
+        trainer.state.step = 0
+        trainer.state.attempt_best_score = None  # no pass within the stop rule's limits yet
         trainer.restart()
     finally:
         trainer.close()
