@@ -84,3 +84,17 @@ def test_the_docs_block_is_replaced_and_a_page_without_one_refused(tmp_path: Pat
     assert new == f"# Seeds\n\nintro\n\n{start}\nnew table\n{end}\n\nafter\n"
     with pytest.raises(ValueError, match="no block"):
         with_table("# no block\n", "position", "x\n")
+
+
+def test_docs_seeds_md_holds_the_tables_of_the_committed_results() -> None:
+    """docs/seeds.md's generated blocks are what results/seeds/<task>.json gives (make seeds regenerates both)."""
+    from ddpg_uav.seed_report import block_markers, table_of
+
+    root = Path(__file__).resolve().parent.parent
+    results = root / "results" / "seeds"
+    page = (root / "docs" / "seeds.md").read_text()
+    tasks = sorted(p.stem for p in results.glob("*.json"))
+    assert tasks, "results/seeds/ holds no task's results"
+    for task in tasks:
+        start, end = block_markers(task)
+        assert f"{start}\n{table_of(results, task)}{end}" in page, f"docs/seeds.md's {task} table is stale"
