@@ -35,6 +35,7 @@ from ddpg_uav.config import ConfigError, EvalConfig, FlightModel, register_confi
 from ddpg_uav.evaluation import EpisodeResults, PolicyFn, run_episodes, summarize
 from ddpg_uav.policy import SHIPPED_DIR, SHIPPED_TASKS, load_policy, resolve_checkpoint
 from ddpg_uav.report import format_summary, report_label, time_to_goal_ratio, write_report
+from ddpg_uav.rundir import create_unique_dir
 from ddpg_uav.tasks import Task, task_name
 from ddpg_uav.video import write_episode_videos
 
@@ -127,13 +128,10 @@ def flight_conditions(task_cfg: Any, composed_task: Any) -> Any:
 
 
 def fresh_dir(parent: Path) -> Path:
-    """A new timestamped dir under ``parent`` (``<YYYY-mm-dd_HH-MM-SS>``, a suffix if that exists): an
-    evaluation never writes over an earlier report."""
-    stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
-    candidate, n = parent / stamp, 1
-    while candidate.exists():
-        candidate, n = parent / f"{stamp}_{n}", n + 1
-    return candidate
+    """A new timestamped dir under ``parent`` (``<YYYY-mm-dd_HH-MM-SS>``, ``_1``, ``_2``, ... if that exists),
+    created exclusively: an evaluation never writes over an earlier report, nor two started in the same second
+    into one dir."""
+    return create_unique_dir(parent / time.strftime("%Y-%m-%d_%H-%M-%S"))
 
 
 def check_aircraft(task: Task, aircraft: str) -> None:

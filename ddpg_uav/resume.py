@@ -12,14 +12,14 @@ import copy
 from collections.abc import Sequence
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ddpg_uav.checkpoint import load_checkpoint
-from ddpg_uav.config import Config, config_from_plain, validate
+from ddpg_uav.config import CONFIG_DIR, Config, config_from_plain, register_configs, validate
 from ddpg_uav.errors import CheckpointError, ConfigError, ResumeNotExactWarning  # noqa: F401  (re-exported)
-from ddpg_uav.rundir import check_writable
+from ddpg_uav.rundir import check_writable, create_unique_dir, refuse_links
 
 # The keys a resume may change: they decide how long the run goes on and what the final evaluation does,
 # never what the continued training computes. Everything else comes from the run's saved config.
@@ -148,7 +148,10 @@ def _quote(path: str) -> str:
 
 def prepare_argv(argv: list[str]) -> list[str]:
     """Before Hydra runs: ``train.resume=<dir>`` makes Hydra's run dir that dir, and stops Hydra from rewriting
-    its ``.hydra/`` (the saved config stays the run's record); a fresh run's output dir is checked writable.
+    its ``.hydra/`` (the saved config stays the run's record). A fresh run's config is composed and checked
+    first (:func:`~ddpg_uav.config.validate`), so a bad value leaves no directory behind, and its run dir
+    (``hydra.run.dir``) is created here, exclusively: two runs started in the same second get a dir each
+    (``<time>``, ``<time>_1``, ...). An explicit ``hydra.run.dir`` is the user's and is only checked writable.
 
     Raises :class:`ConfigError` / :class:`RunDirError` (one line) before any work.
     """
@@ -165,12 +168,43 @@ def prepare_argv(argv: list[str]) -> list[str]:
         if run_dir is not None and Path(run_dir.strip("'\"")).resolve() != target.resolve():
             raise ConfigError(f"train.resume continues {target} in place; drop hydra.run.dir={run_dir}")
         check_writable(target)
+        refuse_links(target)
         extra = [f"hydra.run.dir={_quote(str(target))}"] if run_dir is None else []
         return [argv[0], *args, *extra, "hydra.output_subdir=null"]
+    composed = _composed_run_config(args)
     if run_dir is not None and "${" not in run_dir:
         check_writable(Path(run_dir.strip("'\"")))
-    elif run_dir is None:
+        return argv
+    if run_dir is None and composed is not None:
+        chosen = create_unique_dir(Path(str(composed.hydra.run.dir)))
+        check_writable(chosen)
+        return [argv[0], *args, f"hydra.run.dir={_quote(str(chosen))}"]
+    if run_dir is None:
         root = values.get("eval.outputs_root", "outputs")
         if "${" not in root:
             check_writable(Path(root.strip("'\"")))
     return argv
+
+
+def _composed_run_config(args: Sequence[str]) -> Optional[DictConfig]:
+    """The config (with its ``hydra`` node) that Hydra will compose from ``args``, checked by
+    :func:`~ddpg_uav.config.validate` (a :class:`ConfigError` propagates); None where composing or resolving it
+    fails otherwise: Hydra then reports that itself, as it always has."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.hydra_config import HydraConfig
+
+    register_configs()
+    try:
+        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+            composed = compose(config_name="config", overrides=list(args), return_hydra_config=True)
+            HydraConfig.instance().set_config(composed)
+            str(composed.hydra.run.dir)  # resolvable now, or left to Hydra
+    except Exception:  # noqa: BLE001  (Hydra's own message, from Hydra's own run, is the one to show)
+        return None
+    try:
+        validate(composed)
+    except ConfigError:
+        raise
+    except Exception:  # noqa: BLE001  (a failure validate does not name: the run reports it as before)
+        return None
+    return composed

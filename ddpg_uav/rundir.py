@@ -7,9 +7,11 @@ the final policy) and, for a sweep job, ``job_status.json``.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Optional
 
@@ -41,9 +43,64 @@ def read_status(run_dir: Path) -> Optional[dict[str, Any]]:
 def write_status(run_dir: Path, **fields: Any) -> None:
     """Replace ``job_status.json`` atomically (a reader never sees half a file, even if the job is killed)."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    tmp = run_dir / f".{STATUS_FILE}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(fields, indent=2, default=str) + "\n")
-    os.replace(tmp, run_dir / STATUS_FILE)
+    atomic_write(run_dir / STATUS_FILE, json.dumps(fields, indent=2, default=str) + "\n")
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """A new temporary file beside ``path`` for a writer to fill; renamed over ``path`` when the block ends
+    without an error (removed otherwise). A reader never sees half a file, and a symlink planted at ``path``
+    is replaced by the file, never written through."""
+    path = Path(path)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        with open(tmp, "rb") as handle:
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def atomic_write(path: Path, data: str | bytes) -> Path:
+    """Write ``data`` (text as UTF-8) to ``path`` through :func:`atomic_path`; return the path."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data.encode() if isinstance(data, str) else data)
+    return Path(path)
+
+
+def create_unique_dir(path: Path) -> Path:
+    """Create ``path`` (and its parents) exclusively; if it exists, the first of ``<path>_1``, ``<path>_2``, ...
+    that does not: two runs or reports started in the same second get a directory each. One-line
+    :class:`RunDirError` if the directory cannot be created."""
+    path = Path(path)
+    candidate, n = path, 1
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        while True:
+            try:
+                candidate.mkdir()
+                return candidate
+            except FileExistsError:
+                candidate, n = path.with_name(f"{path.name}_{n}"), n + 1
+    except OSError as err:
+        raise RunDirError(f"cannot create the directory {candidate}: {err.strerror or err}") from None
+
+
+# The entries of a run dir that training writes into (or, for train.log, Hydra's logging appends to).
+WRITTEN_ENTRIES = ("train.log", ".hydra", "checkpoints", "eval", "eval/final")
+
+
+def refuse_links(run_dir: Path) -> None:
+    """One-line :class:`RunDirError` if an entry of ``run_dir`` that training writes into is a symbolic link: a
+    run never writes through a link planted in its dir (files it replaces are renamed over, see
+    :func:`atomic_path`)."""
+    for entry in WRITTEN_ENTRIES:
+        if (Path(run_dir) / entry).is_symlink():
+            raise RunDirError(f"{Path(run_dir) / entry} is a symbolic link: a run does not write through one")
 
 
 def check_writable(directory: Path) -> None:

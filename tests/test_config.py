@@ -173,6 +173,16 @@ def test_cli_refuses_bad_value_with_one_line_and_no_work(tmp_path) -> None:
     assert not (run_dir / "checkpoints").exists()
 
 
+@pytest.mark.parametrize("where", ["outputs_root", "run_dir"])
+def test_a_config_error_leaves_no_run_dir_behind(tmp_path, where: str) -> None:
+    place = f"eval.outputs_root={tmp_path}" if where == "outputs_root" else f"hydra.run.dir={tmp_path / 'run'}"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ddpg_uav.train", "agent.tau=2", place], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 2 and "agent.tau" in proc.stderr, proc.stderr
+    assert list(tmp_path.iterdir()) == [], list(tmp_path.rglob("*"))  # no .hydra/, no empty train.log
+
+
 def test_cli_refuses_unknown_task(tmp_path) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "ddpg_uav.train", "task=nosuchtask", f"hydra.run.dir={tmp_path}"],

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ddpg_uav import evaluate as evaluate_module
 from ddpg_uav.config import AttitudeTaskConfig, EndpointTaskConfig, PositionTaskConfig
 from ddpg_uav.evaluate import evaluation_seed, fresh_dir
 from ddpg_uav.evaluation import (
@@ -64,10 +65,16 @@ def test_episodes_figure_refuses_a_task_without_a_paper_layout() -> None:
 
 def test_fresh_dir_never_reuses_an_existing_report_dir(tmp_path) -> None:
     first = fresh_dir(tmp_path)
-    first.mkdir()
     second = fresh_dir(tmp_path)
-    assert second != first and second.parent == tmp_path and not second.exists()
+    assert second != first and second.parent == tmp_path and first.is_dir() and second.is_dir()
     assert second.name.startswith(first.name[:16])  # same timestamp to the minute, or a later one
+
+
+def test_two_evaluations_in_the_same_second_get_a_dir_each(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(evaluate_module.time, "strftime", lambda pattern: "2026-01-01_00-00-00")
+    dirs = [fresh_dir(tmp_path / "evals") for _ in range(3)]
+    assert [d.name for d in dirs] == ["2026-01-01_00-00-00", "2026-01-01_00-00-00_1", "2026-01-01_00-00-00_2"]
+    assert all(d.is_dir() for d in dirs)
 
 
 def test_report_labels_name_the_policy() -> None:

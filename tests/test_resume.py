@@ -5,6 +5,7 @@ states, replay buffer, noise, generators, env state, counters), bit for bit, on 
 
 from __future__ import annotations
 
+import datetime
 import errno
 import os
 import re
@@ -33,6 +34,7 @@ from ddpg_uav import train as train_module  # noqa: E402
 from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics  # noqa: E402
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, validate  # noqa: E402
+from ddpg_uav.resume import prepare_argv  # noqa: E402
 from ddpg_uav.train import (  # noqa: E402
     ResumeNotExactWarning,
     RunDirError,
@@ -533,3 +535,32 @@ def test_nstep_run_resumes_exactly_with_its_pending_returns(tmp_path: Path, monk
     assert int(load_checkpoint(run_dir / "checkpoints" / "latest.pt")["resume"]["nstep"]["count"].sum()) > 0
     train(_resume_cfg(run_dir), run_dir)
     _assert_identical_runs(run_dir, reference_dir)
+
+
+def _frozen_clock(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Hydra's ${now:...} reads 2026-01-01 00:00:00, however long the test takes."""
+    import hydra.core.utils
+
+    class Frozen(datetime.datetime):
+        @classmethod
+        def now(cls, tz: Any = None) -> Frozen:
+            return cls(2026, 1, 1, 0, 0, 0)
+
+    monkeypatch.setattr(hydra.core.utils, "datetime", Frozen)
+
+
+def test_two_runs_started_in_the_same_second_get_a_run_dir_each(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _frozen_clock(monkeypatch)
+    argv = ["ddpg_uav.train", "tuned=none", "task=attitude", f"eval.outputs_root={tmp_path}"]
+    chosen = []
+    for _ in range(3):
+        prepared = prepare_argv(list(argv))
+        assert prepared[: len(argv)] == argv and len(prepared) == len(argv) + 1
+        key, _, value = prepared[-1].partition("=")
+        assert key == "hydra.run.dir"
+        chosen.append(Path(value))
+    stamp = tmp_path / "attitude" / "2026-01-01_00-00-00"
+    assert chosen == [stamp, stamp.with_name(stamp.name + "_1"), stamp.with_name(stamp.name + "_2")]
+    assert all(path.is_dir() for path in chosen)
