@@ -67,7 +67,32 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
     version = data.get("format_version")
     if version != FORMAT_VERSION:
         raise CheckpointError(f"checkpoint {path} has format version {version}, this code reads {FORMAT_VERSION}")
+    for section in WEIGHT_SECTIONS:
+        bad = first_non_finite_tensor(data.get(section), section)
+        if bad is not None:
+            raise CheckpointError(f"checkpoint {path} was refused: {bad}")
     return data
+
+
+# The sections that hold network weights and optimizer states: never loaded with a NaN or inf in them.
+WEIGHT_SECTIONS = ("policy", "agent")
+
+
+def first_non_finite_tensor(tree: Any, where: str) -> Optional[str]:
+    """``"<where>.<key>... holds N non-finite values of M"`` for the first floating tensor in ``tree`` (nested
+    dicts and lists) with a NaN or inf; None if every one is finite."""
+    if isinstance(tree, torch.Tensor):
+        if tree.is_floating_point() or tree.is_complex():
+            finite = torch.isfinite(tree)
+            if not bool(finite.all()):
+                return f"{where} holds {int((~finite).sum())} non-finite values of {tree.numel()}"
+        return None
+    items = tree.items() if isinstance(tree, dict) else enumerate(tree) if isinstance(tree, (list, tuple)) else ()
+    for key, value in items:
+        bad = first_non_finite_tensor(value, f"{where}.{key}")
+        if bad is not None:
+            return bad
+    return None
 
 
 def task_shape(task: str, obs_dim: int, action_dim: int, hidden_sizes: Sequence[int]) -> dict[str, Any]:

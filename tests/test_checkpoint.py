@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import pickle
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -122,3 +124,53 @@ def test_shape_of_a_file_without_shape_section_comes_from_its_policy() -> None:
     assert checkpoint_shape(data) == task_shape("attitude", 1, 1, [16, 16])
     with pytest.raises(CheckpointError, match=r"which does not fit \(task position"):
         check_compatible(data, 1, 1, [16, 16], "position")
+
+
+def _shipped_with(tmp_path: Path, name: str, edit) -> Path:
+    """The shipped position policy, edited by ``edit(data)`` and saved (format tags kept) as ``tmp_path/name``."""
+    from ddpg_uav.policy import resolve_checkpoint
+
+    data = load_checkpoint(resolve_checkpoint("position"))
+    edit(data)
+    payload = {k: v for k, v in data.items() if k not in ("kind", "format_version")}
+    return save_checkpoint(payload, tmp_path / name)
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_non_finite_weights_are_refused_at_every_load_naming_the_tensor(tmp_path: Path, value: float) -> None:
+    from ddpg_uav.policy import load_policy
+
+    def poison(data: dict) -> None:
+        key = next(iter(data["policy"]["actor"]))
+        data["policy"]["actor"][key].view(-1)[0] = value
+
+    path = _shipped_with(tmp_path, "bad.pt", poison)
+    for load in (load_checkpoint, load_policy):
+        with pytest.raises(CheckpointError) as info:
+            load(path)
+        message = str(info.value)
+        assert "policy.actor." in message and "1 non-finite values" in message and "\n" not in message
+    with pytest.raises(CheckpointError, match=r"agent\.critic\..* non-finite"):
+        load_checkpoint(save_checkpoint({"agent": {"critic": {"w": torch.tensor([1.0, value])}}}, tmp_path / "c.pt"))
+
+
+@pytest.mark.parametrize("command", ["export", "evaluate"])
+def test_the_commands_refuse_a_checkpoint_with_nan_weights_in_one_line(tmp_path: Path, command: str) -> None:
+    def poison(data: dict) -> None:
+        next(iter(data["policy"]["actor"].values())).fill_(float("nan"))
+
+    path = _shipped_with(tmp_path, "nan.pt", poison)
+    key = "export" if command == "export" else "eval"
+    out = tmp_path / "out"
+    extra = ["eval.episodes=2"] if command == "evaluate" else []
+    proc = subprocess.run(
+        [sys.executable, "-m", f"ddpg_uav.{command}", f"{key}.run={path}", f"{key}.out_dir={out}", *extra],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "non-finite" in lines[0] and "policy.actor." in lines[0], proc.stderr
+    assert not out.exists()
