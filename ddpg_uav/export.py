@@ -50,6 +50,7 @@ from ddpg_uav.envs.base import turn_step_scale
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
 from ddpg_uav.evaluate import checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.policy import Policy, load_policy
+from ddpg_uav.rundir import atomic_path, atomic_write
 from ddpg_uav.tasks import Task
 
 ONNX_FILE, PROGRAM_FILE, SPEC_FILE = "policy.onnx", "policy.pt2", "policy.json"
@@ -274,7 +275,7 @@ def _quiet(*loggers: str) -> Iterator[None]:
 
 
 def export_files(policy: Policy, task: Task, checkpoint: Path, out_dir: Path) -> list[Path]:
-    """Write policy.onnx, policy.pt2 and policy.json into ``out_dir``; return their paths."""
+    """Write policy.onnx, policy.pt2 and policy.json into ``out_dir`` (each atomically); return their paths."""
     try:
         import onnxscript  # noqa: F401  (torch.onnx's dynamo exporter needs it)
     except ImportError:
@@ -293,7 +294,8 @@ def export_files(policy: Policy, task: Task, checkpoint: Path, out_dir: Path) ->
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / ONNX_FILE, out_dir / PROGRAM_FILE, out_dir / SPEC_FILE]
     program = torch.export.export(module, (example,), dynamic_shapes=dynamic)
-    torch.export.save(program, paths[1])
+    with atomic_path(paths[1]) as tmp:
+        torch.export.save(program, tmp)
     output = "overload" if task.is_uav else "action"
     with warnings.catch_warnings(), redirect_stdout(io.StringIO()), _quiet("torch.onnx", "onnxscript", "onnx_ir"):
         warnings.simplefilter("ignore")  # the exporter's progress lines and notes, none of them ours to act on
@@ -308,8 +310,9 @@ def export_files(policy: Policy, task: Task, checkpoint: Path, out_dir: Path) ->
             verbose=False,
         )
     assert onnx_program is not None
-    onnx_program.save(str(paths[0]), external_data=False)
-    paths[2].write_text(json.dumps(policy_spec(task, policy, fields, checkpoint), indent=2) + "\n")
+    with atomic_path(paths[0]) as tmp:
+        onnx_program.save(str(tmp), external_data=False)
+    atomic_write(paths[2], json.dumps(policy_spec(task, policy, fields, checkpoint), indent=2) + "\n")
     return paths
 
 

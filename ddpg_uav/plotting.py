@@ -21,6 +21,7 @@ from ddpg_uav.envs import wrap_angle  # noqa: E402
 from ddpg_uav.envs.params import PositionParams  # noqa: E402
 from ddpg_uav.envs.rewards import attitude_reward, position_reward  # noqa: E402
 from ddpg_uav.optimum import endpoint_entry  # noqa: E402
+from ddpg_uav.rundir import atomic_path  # noqa: E402
 from ddpg_uav.trajectory import Trajectory  # noqa: E402
 
 STATE_X, STATE_Z, STATE_PSI = 3, 5, 2
@@ -219,7 +220,12 @@ def histogram(values: np.ndarray, title: str, xlabel: str, reference: Optional[f
 
 
 def save_figure(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` to ``path`` (its format from the suffix) atomically: a symlink there is replaced, never
+    written through."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or None)
+    finally:
+        plt.close(fig)
     return path

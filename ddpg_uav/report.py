@@ -19,6 +19,7 @@ from ddpg_uav import plotting
 from ddpg_uav.config import to_plain
 from ddpg_uav.envs.turbulence import Turbulence, intensity
 from ddpg_uav.evaluation import EpisodeResults, episode_command_activity, summarize
+from ddpg_uav.rundir import atomic_path, atomic_write
 from ddpg_uav.tasks import Task, as_task
 
 # What each kind of tested policy is, in the words a report uses.
@@ -88,7 +89,7 @@ def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional
     if activity is not None:
         columns += list(activity)
         rows += [values.tolist() for values in activity.values()]
-    with path.open("w", newline="") as handle:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(columns)
         writer.writerows(zip(*rows))
@@ -118,6 +119,11 @@ def figure_name(task: Task | Any) -> str:
     return "trajectories.png" if as_task(task).is_uav else "returns.png"
 
 
+def _copy(source: Path, target: Path) -> None:
+    with atomic_path(target) as tmp:
+        shutil.copyfile(source, tmp)
+
+
 def write_report(
     out_dir: Path,
     task: Task | Any,
@@ -126,7 +132,8 @@ def write_report(
     figure_of_same_results: Optional[Path] = None,
 ) -> tuple[dict[str, Any], list[Path]]:
     """Write metrics.json, episodes.csv, the figure and (a UAV task with a success) the time-ratio histogram
-    ``time_ratio.png`` into ``out_dir``; return the metrics and the paths.
+    ``time_ratio.png`` into ``out_dir``, each atomically (a symlink in its place is replaced, never written
+    through); return the metrics and the paths.
 
     ``figure_of_same_results``: the figure another report drew of these same ``results``, copied with its
     histogram instead of drawn again (the pictures are the same; drawing them costs ~1 s)."""
@@ -135,15 +142,15 @@ def write_report(
     ratio = time_to_goal_ratio(task, results)
     metrics = {**summarize(results, ratio), **extra, "task": to_plain(task.config)}
     paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio)]
-    paths[0].write_text(json.dumps(metrics, indent=2, default=float) + "\n")
+    atomic_write(paths[0], json.dumps(metrics, indent=2, default=float) + "\n")
     figure_path = out_dir / figure_name(task)
     ratio_path = out_dir / TIME_RATIO_FIGURE
     if figure_of_same_results is not None:
-        shutil.copyfile(figure_of_same_results, figure_path)
+        _copy(figure_of_same_results, figure_path)
         paths.append(figure_path)
         same_ratios = figure_of_same_results.parent / TIME_RATIO_FIGURE
         if same_ratios.is_file():
-            shutil.copyfile(same_ratios, ratio_path)
+            _copy(same_ratios, ratio_path)
             paths.append(ratio_path)
         return metrics, paths
     if task.is_uav:

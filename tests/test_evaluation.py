@@ -159,3 +159,34 @@ def test_a_report_draws_the_time_ratio_histogram_of_its_successes(tmp_path: Path
     assert not none_won.success.any()
     _, paths = write_report(tmp_path / "c", short, none_won, {})
     assert not (tmp_path / "c" / TIME_RATIO_FIGURE).exists() and len(paths) == 3
+
+
+def test_a_report_replaces_symlinks_planted_in_its_dir_and_never_writes_through_them(tmp_path: Path) -> None:
+    from ddpg_uav.baselines import make_baseline
+    from ddpg_uav.report import TIME_RATIO_FIGURE, write_report
+    from ddpg_uav.tasks import Task
+
+    task = Task.from_config(AttitudeTaskConfig())
+    results = run_episodes(make_baseline("bang_bang", "attitude", task.params), task, 4, 0, 4, record=1)
+    out, outside = tmp_path / "report", tmp_path / "outside"
+    out.mkdir()
+    outside.mkdir()
+    names = ["metrics.json", "episodes.csv", "trajectories.png", TIME_RATIO_FIGURE]
+    for name in names:
+        (outside / name).write_text("not yours")
+        (out / name).symlink_to(outside / name)
+    _, paths = write_report(out, task, results, {})
+    assert {p.name for p in paths} == set(names)
+    for name in names:
+        assert (outside / name).read_text() == "not yours", name
+        assert (out / name).is_file() and not (out / name).is_symlink(), name
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)  # no temporary file left
+    assert oct((out / "metrics.json").stat().st_mode & 0o777) == oct(0o666 & ~_umask())
+
+
+def _umask() -> int:
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

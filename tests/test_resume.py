@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import datetime
 import errno
+import json
 import os
 import re
 import signal
@@ -564,3 +565,26 @@ def test_two_runs_started_in_the_same_second_get_a_run_dir_each(
     stamp = tmp_path / "attitude" / "2026-01-01_00-00-00"
     assert chosen == [stamp, stamp.with_name(stamp.name + "_1"), stamp.with_name(stamp.name + "_2")]
     assert all(path.is_dir() for path in chosen)
+
+
+def test_resume_never_writes_through_a_symlink_planted_in_the_run_dir(tmp_path: Path) -> None:
+    run_dir, outside = tmp_path / "run", tmp_path / "outside"
+    train(_cfg("train.total_steps=200"), run_dir)
+    outside.mkdir()
+    for name in ("metrics.json", "final/episodes.csv"):
+        victim = outside / name.replace("/", "_")
+        victim.write_text("not yours")
+        (run_dir / "eval" / name).unlink()
+        (run_dir / "eval" / name).symlink_to(victim)
+    train(_resume_cfg(run_dir, "train.total_steps=400"), run_dir)
+    assert [p.read_text() for p in sorted(outside.iterdir())] == ["not yours", "not yours"]
+    assert not (run_dir / "eval" / "metrics.json").is_symlink()
+    assert json.loads((run_dir / "eval" / "metrics.json").read_text())["train_steps"] == 400
+    # a directory the run writes into, planted as a link out of the run dir: refused before any work
+    latest = (run_dir / "checkpoints" / "latest.pt").read_bytes()
+    (run_dir / "eval").rename(outside / "eval")
+    (run_dir / "eval").symlink_to(outside / "eval")
+    with pytest.raises(RunDirError, match=r"eval is a symbolic link") as info:
+        train(_resume_cfg(run_dir, "train.total_steps=600"), run_dir)
+    assert "\n" not in str(info.value)
+    assert (run_dir / "checkpoints" / "latest.pt").read_bytes() == latest
