@@ -12,6 +12,7 @@ assembles them into one tree and registers it.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from dataclasses import dataclass, field
 from enum import Enum
@@ -430,12 +431,46 @@ def _validated_agent(agent: AgentConfig) -> AgentConfig:
     return agent
 
 
+def _schema_keys(schema: Any) -> list[str]:
+    return [f.name for f in dataclasses.fields(schema)]
+
+
+def _refuse_unknown(node: Any, known: list[str], prefix: str) -> None:
+    for key in map(str, node.keys() if isinstance(node, DictConfig) else ()):
+        if key not in known:
+            near = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+            hint = f" (did you mean {prefix}{near[0]}?)" if near else ""
+            raise ConfigError(
+                f"{prefix}{key} is not a config key{hint}: the schema has no such key, so it would be ignored"
+            )
+
+
+def check_known_keys(cfg: DictConfig, schema: Any = None, groups: Optional[dict[str, Any]] = None) -> None:
+    """Refuse (one-line :class:`ConfigError`) a key that no schema declares: ``+agent.foo=1`` adds one past
+    Hydra's own struct check (``+`` opens the node), and nothing would read it. ``schema``: the top level's
+    dataclass (:class:`Config`), ``groups``: each group's (default: agent, train, eval and the task's own)."""
+    top = _schema_keys(schema if schema is not None else Config)
+    _refuse_unknown(cfg, [*top, "hydra"], "")
+    if groups is None:
+        groups = {"agent": AgentConfig, "train": TrainConfig, "eval": EvalConfig}
+        task_node = cfg.get("task")
+        if isinstance(task_node, DictConfig):
+            try:
+                groups["task"] = _TASK_SCHEMAS[TaskName(str(task_node.get("name")))]
+            except ValueError:
+                pass  # an unknown task: its own check names it
+    for group, group_schema in groups.items():
+        _refuse_unknown(cfg.get(group), _schema_keys(group_schema), f"{group}.")
+
+
 def validate(cfg: DictConfig | Config) -> Config:
     """Run every range check; return the config as typed dataclass objects.
 
-    Raises :class:`ConfigError` (one line, naming the key) on the first value out of range, before any work.
+    Raises :class:`ConfigError` (one line, naming the key) on the first value out of range or key no schema
+    declares, before any work.
     """
     if isinstance(cfg, DictConfig):
+        check_known_keys(cfg)
         # the agent first: the UAV tasks' shaping_gamma interpolates agent.gamma, whose own error names it
         agent = _validated_agent(_typed_group(cfg.agent, "agent."))
         typed = Config(

@@ -44,7 +44,14 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import ConfigError, ExportConfig, register_configs, task_name
+from ddpg_uav.config import (
+    ConfigError,
+    ExportCommandConfig,
+    ExportConfig,
+    check_known_keys,
+    register_configs,
+    task_name,
+)
 from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.base import turn_step_scale
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
@@ -332,6 +339,7 @@ def export(ex: ExportConfig, task_name: str, task_given: Optional[str]) -> list[
 @hydra.main(config_path="../conf", config_name="export", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> None:
     try:
+        check_known_keys(cfg, ExportCommandConfig, {"export": ExportConfig})
         ex = OmegaConf.to_object(cfg.export)  # the task node is only named: its interpolations need an agent
         assert isinstance(ex, ExportConfig)
         export(ex, task_name(cfg.task), explicit_override("task"))

@@ -87,6 +87,46 @@ def test_unknown_key_fails_at_composition(compose_config, override) -> None:
         compose_config(override)
 
 
+@pytest.mark.parametrize(
+    "overrides,message",
+    [
+        (["+agent.foo=1"], "agent.foo is not a config key"),
+        (["+agent.actor_Lr=0.5"], "agent.actor_Lr is not a config key (did you mean agent.actor_lr?)"),
+        (["+task.heading_tolerance=0.1"], "task.heading_tolerance is not a config key"),
+        (["task=attitude", "+task.d_min=1"], "task.d_min is not a config key"),
+        (["+train.x.y=1"], "train.x is not a config key"),
+        (["+eval.episode=3"], "eval.episode is not a config key (did you mean eval.episodes?)"),
+        (["+sed=1"], "sed is not a config key (did you mean seed?)"),
+    ],
+)
+def test_a_key_added_with_plus_that_no_schema_declares_is_refused(compose_config, overrides, message) -> None:
+    with pytest.raises(ConfigError) as info:
+        validate(compose_config(*overrides))
+    assert str(info.value).startswith(message) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("command", ["train", "evaluate", "export"])
+def test_the_commands_refuse_an_added_unknown_key_in_one_line(tmp_path, command: str) -> None:
+    key = {"train": "agent.foo", "evaluate": "eval.foo", "export": "export.foo"}[command]
+    proc = subprocess.run(
+        [sys.executable, "-m", f"ddpg_uav.{command}", f"+{key}=1", f"eval.outputs_root={tmp_path}"]
+        if command != "export"
+        else [sys.executable, "-m", "ddpg_uav.export", f"+{key}=1", f"export.outputs_root={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and f"{key} is not a config key" in lines[0], proc.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_gym_env_kwargs_stay_free_form(compose_config) -> None:
+    typed = validate(compose_config("task=gym", "+task.env_kwargs.g=9.81"))
+    assert typed.task.env_kwargs == {"g": 9.81}
+
+
 @pytest.mark.parametrize("override", ["seed=abc", "agent.batch_size=big", "task.speed=fast", "train.num_envs=1.5"])
 def test_wrong_type_fails_at_composition(compose_config, override) -> None:
     with pytest.raises(ConfigCompositionException):
