@@ -21,10 +21,11 @@ from typing import Any, Optional, Union
 
 import gymnasium as gym
 import numpy as np
+import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from ddpg_uav.agent.ddpg import AgentConfig
+from ddpg_uav.agent.ddpg import AgentConfig, resolve_device
 from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams, RewardForm, TurnModel
 from ddpg_uav.errors import CheckpointError, ConfigError
@@ -305,6 +306,12 @@ def _require(ok: bool, key: str, allowed: str, value: Any) -> None:
 def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
     _require(train.total_steps >= 1, "train.total_steps", ">= 1", train.total_steps)
     _require(train.num_envs >= 1, "train.num_envs", ">= 1", train.num_envs)
+    _require(
+        train.num_envs <= train.total_steps,
+        "train.num_envs",
+        f"<= train.total_steps ({train.total_steps}: one vector step is num_envs transitions)",
+        train.num_envs,
+    )
     _require(train.learning_starts >= 0, "train.learning_starts", ">= 0", train.learning_starts)
     if train.max_episodes is not None:
         _require(train.max_episodes >= 1, "train.max_episodes", ">= 1 or null", train.max_episodes)
@@ -334,7 +341,12 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
             train.max_command_rate,
         )
     if train.updates_per_step is not None:
-        _require(train.updates_per_step >= 0, "train.updates_per_step", ">= 0 or null", train.updates_per_step)
+        _require(
+            train.updates_per_step >= 1,
+            "train.updates_per_step",
+            ">= 1 or null (null: one update per transition; 0 would never learn)",
+            train.updates_per_step,
+        )
     for key in ("log_every", "eval_every", "eval_episodes", "checkpoint_every", "success_window"):
         value = getattr(train, key)
         _require(value >= 1, f"train.{key}", ">= 1", value)
@@ -412,6 +424,13 @@ def _check_task_against_agent_and_train(typed: Config) -> None:
 def _check_device(device: str) -> None:
     ok = device in ("auto", "cpu", "mps") or device == "cuda" or device.startswith("cuda:")
     _require(ok, "device", "'auto', 'cpu', 'cuda', 'cuda:N' or 'mps'", device)
+    if device.startswith("cuda"):
+        try:
+            resolve_device(device)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+    if device == "mps":
+        _require(torch.backends.mps.is_available(), "device", "available ('mps' is not on this machine)", device)
 
 
 def _typed_group(node: Any, prefix: str) -> Any:
@@ -492,6 +511,7 @@ def validate(cfg: DictConfig | Config) -> Config:
     _check_task_against_agent_and_train(typed)
     _check_train(typed.train, typed.agent)
     _check_eval(typed.eval)
+    _require(typed.seed >= 0, "seed", ">= 0 (numpy's generators take no negative seed)", typed.seed)
     _check_device(typed.device)
     return typed
 

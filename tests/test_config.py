@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from hydra.errors import ConfigCompositionException
 
 from ddpg_uav.agent.ddpg import AgentConfig, NoiseKind
@@ -156,6 +157,14 @@ def test_wrong_type_fails_at_composition(compose_config, override) -> None:
         (["train.num_envs=0"], "train.num_envs"),
         (["train.total_steps=0"], "train.total_steps"),
         (["device=tpu"], "device"),
+        (["task.max_steps=1000000000"], "task.max_steps"),
+        (["task=endpoint", "task.max_steps=100001"], "task.max_steps"),
+        (["task.wind_speed=200"], "task.wind_speed"),
+        (["task=attitude", "task.speed=100", "task.wind_speed=150"], "task.wind_speed"),
+        (["task.wind_speed=10", "task.wind_speed_max=250"], "task.wind_speed_max"),
+        (["train.updates_per_step=0"], "train.updates_per_step"),
+        (["train.num_envs=1000", "train.total_steps=100"], "train.num_envs"),
+        (["seed=-1"], "seed"),
         (["eval.episodes=0"], "eval.episodes"),
         (["eval.validation_seed_offset=1000000"], "eval.validation_seed_offset"),
         (["task.shaping_gamma=0.9"], "task.shaping_gamma"),
@@ -180,6 +189,21 @@ def test_out_of_range_value_names_the_key(compose_config, overrides, key) -> Non
     message = str(info.value)
     assert message.startswith(key + " "), message
     assert "\n" not in message
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has CUDA")
+@pytest.mark.parametrize("device", ["cuda", "cuda:0", "cuda:3"])
+def test_a_cuda_device_on_a_machine_without_cuda_is_refused_before_any_work(compose_config, device: str) -> None:
+    with pytest.raises(ConfigError, match=r"^device must be available, got 'cuda.*CUDA is not available$"):
+        validate(compose_config(f"device={device}"))
+
+
+def test_the_largest_values_in_range_are_accepted(compose_config) -> None:
+    typed = validate(
+        compose_config("task.max_steps=100000", "task.wind_speed=199", "train.num_envs=100", "train.total_steps=100")
+    )
+    assert typed.task.max_steps == 100_000 and typed.train.num_envs == typed.train.total_steps
+    assert validate(compose_config("train.updates_per_step=1", "seed=0")).train.updates_per_step == 1
 
 
 @pytest.mark.parametrize("task,index", [("position", 2), ("endpoint", 3)])

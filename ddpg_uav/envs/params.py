@@ -73,6 +73,10 @@ class RewardForm(str, Enum):
     paper = "paper"
 
 
+MAX_EPISODE_STEPS = 100_000
+"""The most decisions an episode may have (``task.max_steps``)."""
+
+
 def _fail(name: str, rule: str, value: Any) -> ValueError:
     return ValueError(f"{name} must be {rule}, got {value!r}")
 
@@ -137,7 +141,9 @@ class FlightParams:
     dt: float = 0.1
     """Decision cycle [s] (paper section 4)."""
     max_steps: int = 500
-    """Decisions per episode T (paper section 4); reaching it truncates the episode."""
+    """Decisions per episode T (paper section 4); reaching it truncates the episode. At most
+    :data:`MAX_EPISODE_STEPS` (100 000: 10 000 s of flight at dt = 0.1 s, 200 times the paper's T), so that a
+    test of 1 000 episodes ends."""
     substeps: int = 1
     """RK4 sub-steps per decision. One is enough: RK4 with dt = 0.1 s on a max-rate level turn is off the
     closed-form circle by 1e-7 m after 50 s (measured by ``python -m ddpg_uav.bench.env``)."""
@@ -180,6 +186,8 @@ class FlightParams:
         self.na_max = _positive("na_max", self.na_max)
         self.dt = _positive("dt", self.dt)
         self.max_steps = _count("max_steps", self.max_steps)
+        if self.max_steps > MAX_EPISODE_STEPS:
+            raise _fail("max_steps", f"<= {MAX_EPISODE_STEPS} (decisions per episode)", self.max_steps)
         self.substeps = _count("substeps", self.substeps)
         self.g = _positive("g", self.g)
         self.arena_x = _positive("arena_x", self.arena_x)
@@ -189,10 +197,15 @@ class FlightParams:
         self.reward = _enum("reward", RewardForm, self.reward)
         self.shaping_gamma = _unit("shaping_gamma", self.shaping_gamma)
         self.wind_speed = _non_negative("wind_speed", self.wind_speed)
+        airspeed = f"< speed ({self.speed} m/s: a wind at or above the airspeed blows the aircraft backwards)"
+        if self.wind_speed >= self.speed:
+            raise _fail("wind_speed", airspeed, self.wind_speed)
         if self.wind_speed_max is not None:
             self.wind_speed_max = _non_negative("wind_speed_max", self.wind_speed_max)
             if self.wind_speed_max < self.wind_speed:
                 raise _fail("wind_speed_max", f">= wind_speed ({self.wind_speed}) or null", self.wind_speed_max)
+            if self.wind_speed_max >= self.speed:
+                raise _fail("wind_speed_max", f"{airspeed} or null", self.wind_speed_max)
         self.wind_direction = _optional_finite("wind_direction", self.wind_direction)
         self.turbulence = _enum("turbulence", Turbulence, self.turbulence)
         if not isinstance(self.step_turn_obs, bool):
