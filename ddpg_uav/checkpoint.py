@@ -9,16 +9,17 @@ the task and network shape it was written for (``"shape"``); :func:`check_compat
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, Optional
 
 import torch
 
-from ddpg_uav.errors import CheckpointError, RunDirError  # noqa: F401  (RunDirError: re-exported)
+from ddpg_uav.errors import CheckpointError, ConfigError, RunDirError  # noqa: F401  (RunDirError: re-exported)
 from ddpg_uav.rundir import check_writable  # noqa: F401  (re-exported)
 
 FORMAT_VERSION = 1
@@ -142,3 +143,25 @@ def check_compatible(
     wanted = task_shape(task if task is not None else saved["task"], obs_dim, action_dim, hidden_sizes)
     if any(saved.get(key) != value for key, value in wanted.items()):
         raise CheckpointError(f"{source} holds ({_describe(saved)}), which does not fit ({_describe(wanted)})")
+
+
+def one_line(err: BaseException) -> str:
+    """An error's message on one line (torch's load_state_dict lists each mismatch on a line of its own)."""
+    parts = [part.strip() for part in str(err).splitlines() if part.strip()]
+    return "; ".join(parts) if parts else type(err).__name__
+
+
+@contextlib.contextmanager
+def restoring_from(path: str | Path) -> Iterator[None]:
+    """Turn what a hand-edited or damaged checkpoint makes the restoring code raise (a missing key, a tensor of
+    the wrong shape, a section of the wrong type) into a one-line :class:`CheckpointError` naming ``path``;
+    config refusals (:class:`ConfigError`) pass through as they are."""
+    try:
+        yield
+    except (CheckpointError, ConfigError):
+        raise
+    except KeyError as err:
+        key = err.args[0] if err.args else "?"
+        raise CheckpointError(f"checkpoint {path} does not load: it has no {key!r} entry") from None
+    except (ValueError, RuntimeError, TypeError, IndexError, AttributeError) as err:
+        raise CheckpointError(f"checkpoint {path} does not load: {one_line(err)}") from None

@@ -21,7 +21,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from ddpg_uav.agent.networks import Actor
 from ddpg_uav.agent.scaling import scale_action
-from ddpg_uav.checkpoint import CheckpointError, check_compatible, load_checkpoint
+from ddpg_uav.checkpoint import CheckpointError, check_compatible, load_checkpoint, one_line, restoring_from
 from ddpg_uav.config import VECTOR_ENVS, agent_config_from_plain, task_config_from_plain, task_params
 from ddpg_uav.envs.base import Eq6Adapter
 from ddpg_uav.errors import ConfigError
@@ -157,6 +157,11 @@ def load_policy(
     actor does not fit the shape it declares, or (with ``expected_obs_dim``) another task's, is refused."""
     path = resolve_checkpoint(task_or_path)
     data = load_checkpoint(path, map_location=device)
+    with restoring_from(path):  # a hand-edited file: a missing key or a wrong shape, in one line
+        return _policy_from(data, path, device, expected_obs_dim)
+
+
+def _policy_from(data: dict[str, Any], path: Path, device: str | torch.device, expected_obs_dim: int | None) -> Policy:
     payload = data.get("policy")
     if not isinstance(payload, dict):
         raise CheckpointError(f"checkpoint {path} has no policy section")
@@ -178,16 +183,22 @@ def load_policy(
     try:
         actor.load_state_dict(payload["actor"])
     except RuntimeError as err:
-        raise CheckpointError(f"checkpoint {path}: actor weights do not fit the network it describes: {err}") from None
+        raise CheckpointError(
+            f"checkpoint {path}: actor weights do not fit the network it describes: {one_line(err)}"
+        ) from None
+    scaler = ObservationScaler.from_state(payload["observation_scaler"])
+    bounds = np.asarray(payload["action_low"]), np.asarray(payload["action_high"])
+    widths = {
+        "observation_scaler offset": (scaler.offset.shape, payload["obs_dim"]),
+        "observation_scaler scale": (scaler.scale.shape, payload["obs_dim"]),
+        "action_low": (bounds[0].shape, payload["action_dim"]),
+        "action_high": (bounds[1].shape, payload["action_dim"]),
+    }
+    for name, (shape, width) in widths.items():
+        if tuple(shape) != (int(width),):
+            raise CheckpointError(f"checkpoint {path}: policy {name} has shape {tuple(shape)}, not ({width},)")
     meta = {"checkpoint": str(path), "task": payload.get("task", {}), "step": data.get("progress", {}).get("step")}
-    return Policy(
-        actor,
-        ObservationScaler.from_state(payload["observation_scaler"]),
-        np.asarray(payload["action_low"]),
-        np.asarray(payload["action_high"]),
-        meta,
-        _eq6_adapter(meta["task"], path),
-    )
+    return Policy(actor, scaler, bounds[0], bounds[1], meta, _eq6_adapter(meta["task"], path))
 
 
 def _eq6_adapter(task: Any, path: Path) -> Eq6Adapter | None:

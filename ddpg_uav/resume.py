@@ -16,7 +16,7 @@ from typing import Any, Optional
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from ddpg_uav.checkpoint import load_checkpoint
+from ddpg_uav.checkpoint import load_checkpoint, restoring_from
 from ddpg_uav.config import CONFIG_DIR, Config, config_from_plain, register_configs, validate
 from ddpg_uav.errors import CheckpointError, ConfigError, ResumeNotExactWarning  # noqa: F401  (re-exported)
 from ddpg_uav.rundir import check_writable, create_unique_dir, refuse_links
@@ -63,12 +63,40 @@ def check_same_run(saved: dict[str, Any], plain_cfg: dict[str, Any], path: Path)
 
 
 def load_resume_checkpoint(resume: str) -> dict[str, Any]:
-    """``<resume>/checkpoints/latest.pt``, loaded safely; refused (one line) if it holds no resume state."""
+    """``<resume>/checkpoints/latest.pt``, loaded safely; refused (one line) if it holds no resume state or no
+    config, or if it is a checkpoint of another task than the run dir's own record (``.hydra/config.yaml``)."""
     path = Path(resume) / "checkpoints" / "latest.pt"
     data = load_checkpoint(path)
     if "resume" not in data:
         raise CheckpointError(f"{path} holds no resume state (written before train.resume existed)")
+    config = data.get("config")
+    if not isinstance(config, dict):
+        raise CheckpointError(f"checkpoint {path} does not load: it has no config section")
+    for key in ("task", "agent", "train", "eval", "seed", "device"):
+        if key not in config:
+            raise CheckpointError(f"checkpoint {path} does not load: its config has no {key!r} entry")
+    with restoring_from(path):
+        saved_task = config["task"]
+        recorded = _recorded_task(Path(resume))
+        for key in ("name", "env_id"):
+            if recorded is not None and key in recorded and str(recorded[key]) != str(saved_task.get(key)):
+                raise CheckpointError(
+                    f"{path} is a checkpoint of task.{key}={saved_task.get(key)}, but {resume} is a run of "
+                    f"task.{key}={recorded[key]} (its .hydra/config.yaml): a latest.pt copied from another run "
+                    "is not resumed"
+                )
     return data
+
+
+def _recorded_task(run_dir: Path) -> Optional[dict[str, Any]]:
+    """The task section Hydra recorded when the run dir was made (``.hydra/config.yaml``), or None if unknown."""
+    try:
+        loaded = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+        task = loaded.get("task") if isinstance(loaded, DictConfig) else None
+        plain = OmegaConf.to_container(task, resolve=False) if isinstance(task, DictConfig) else None
+    except Exception:  # noqa: BLE001  (no file, or not Hydra's: nothing to compare with)
+        return None
+    return plain if isinstance(plain, dict) else None  # type: ignore[return-value]
 
 
 def _override_key(override: str) -> tuple[str, str]:
@@ -81,7 +109,7 @@ def resume_config(composed: DictConfig, overrides: Sequence[str]) -> Config:
     line's :data:`RESUMABLE_KEYS`. Any other override that changes a saved value is refused (one line), as is a
     ``task=`` naming another task; overrides equal to the saved values (``make train TASK=...``) pass."""
     run_dir = Path(str(composed.train.resume))
-    data = load_checkpoint(run_dir / "checkpoints" / "latest.pt")
+    data = load_resume_checkpoint(str(run_dir))
     saved = data["config"]
     effective = copy.deepcopy(saved)
     for override in overrides:

@@ -52,7 +52,7 @@ from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from ddpg_uav.agent.nstep import NStepCollector
 from ddpg_uav.agent.scaling import ActionScaler
 from ddpg_uav.agent.threads import ThreadTuner, choose_threads, update_flops
-from ddpg_uav.checkpoint import check_compatible, save_checkpoint, task_shape
+from ddpg_uav.checkpoint import check_compatible, restoring_from, save_checkpoint, task_shape
 from ddpg_uav.config import Config, TrainConfig, check_env_id, config_from_plain, to_plain
 from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, RunDirError, TrainingInterrupted
 from ddpg_uav.evaluation import EpisodeResults, run_episodes, summarize
@@ -61,7 +61,7 @@ from ddpg_uav.loop_times import LoopTimes, loop_times_text
 from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
 from ddpg_uav.report import figure_name, headline, report_label, steps_over_optimum, write_report
 from ddpg_uav.resume import check_same_run, load_resume_checkpoint
-from ddpg_uav.rundir import FINAL_METRICS, FINAL_POLICY_METRICS, check_writable, refuse_links
+from ddpg_uav.rundir import FINAL_CHECKPOINT, FINAL_METRICS, FINAL_POLICY_METRICS, check_writable, refuse_links
 from ddpg_uav.tasks import Task, mirrored_transitions
 
 Noise = Union[OrnsteinUhlenbeckNoise, GaussianNoise]
@@ -515,7 +515,8 @@ class Trainer:
             cfg = config_from_plain(data["config"])
             cfg.train.resume = str(source)
         trainer = cls(cfg, Path(run_dir) if run_dir is not None else Path(source))
-        trainer.load_state_dict(data, source=Path(source))
+        with restoring_from(Path(source) / FINAL_CHECKPOINT):
+            trainer.load_state_dict(data, source=Path(source))
         return trainer
 
     # ---- Table 1 ---------------------------------------------------------------------------------------------
@@ -1091,7 +1092,8 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
         if finished is not None:
             return finished
         trainer = Trainer(cfg, run_dir, started)
-        trainer.load_state_dict(data, source=Path(cfg.train.resume))
+        with restoring_from(Path(cfg.train.resume) / FINAL_CHECKPOINT):  # a hand-edited latest.pt: one line
+            trainer.load_state_dict(data, source=Path(cfg.train.resume))
     else:
         if not cfg.train.save_buffer:  # a resume says it once, in load_state_dict
             warnings.warn(

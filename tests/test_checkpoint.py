@@ -174,3 +174,30 @@ def test_the_commands_refuse_a_checkpoint_with_nan_weights_in_one_line(tmp_path:
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "non-finite" in lines[0] and "policy.actor." in lines[0], proc.stderr
     assert not out.exists()
+
+
+def _lie_about_obs_dim(data: dict) -> None:
+    data["policy"]["obs_dim"] = data["shape"]["obs_dim"] = 9
+    data["policy"]["actor_mirror"] = None  # else the mirror's signs are what give the lie away
+
+
+POLICY_EDITS = {
+    "missing key": (lambda d: d["policy"].pop("agent_config"), "has no 'agent_config' entry"),
+    "lying obs_dim": (_lie_about_obs_dim, "actor weights do not fit the network it describes: "),
+    "short scaler": (
+        lambda d: d["policy"]["observation_scaler"].__setitem__("offset", [0.0]),
+        "policy observation_scaler offset has shape (1,), not (",
+    ),
+    "wrong action bounds": (lambda d: d["policy"].__setitem__("action_low", [-1.0, -1.0]), "action_low has shape (2,)"),
+}
+
+
+@pytest.mark.parametrize("case", list(POLICY_EDITS))
+def test_a_hand_edited_policy_is_refused_in_one_line(tmp_path: Path, case: str) -> None:
+    from ddpg_uav.policy import load_policy
+
+    edit, needle = POLICY_EDITS[case]
+    path = _shipped_with(tmp_path, "edited.pt", edit)
+    with pytest.raises(CheckpointError) as info:
+        load_policy(path)
+    assert needle in str(info.value) and "\n" not in str(info.value), str(info.value)

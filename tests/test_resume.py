@@ -588,3 +588,63 @@ def test_resume_never_writes_through_a_symlink_planted_in_the_run_dir(tmp_path: 
         train(_resume_cfg(run_dir, "train.total_steps=600"), run_dir)
     assert "\n" not in str(info.value)
     assert (run_dir / "checkpoints" / "latest.pt").read_bytes() == latest
+
+
+def _edited_copy(reference: Path, tmp_path: Path, edit) -> Path:
+    """A copy of the reference run whose latest.pt was edited by ``edit(data)`` (and saved with its format tags)."""
+    import shutil
+
+    run_dir = tmp_path / "edited"
+    shutil.copytree(reference, run_dir)
+    latest = run_dir / "checkpoints" / "latest.pt"
+    data = load_checkpoint(latest)
+    edit(data)
+    checkpoint_module.save_checkpoint({k: v for k, v in data.items() if k not in ("kind", "format_version")}, latest)
+    return run_dir
+
+
+def _first(tree: dict) -> str:
+    return next(iter(tree))
+
+
+HAND_EDITS = {
+    "missing resume key": (lambda d: d["resume"].pop("torch_rng"), "has no 'torch_rng' entry"),
+    "missing agent key": (lambda d: d["agent"].pop("critic_target"), "has no 'critic_target' entry"),
+    "missing config section": (lambda d: d["config"].pop("eval"), "its config has no 'eval' entry"),
+    "wrong critic shape": (
+        lambda d: d["agent"]["critic"].__setitem__(_first(d["agent"]["critic"]), torch.zeros(3, 3)),
+        "size mismatch",
+    ),
+    "lying obs_dim": (lambda d: d["agent"].__setitem__("obs_dim", 7), "checkpoint dims must be (obs 1"),
+    "wrong Adam moment shape": (
+        lambda d: d["agent"]["critic_optimizer"]["state"][0].__setitem__("exp_avg", torch.zeros(2)),
+        "critic_optimizer exp_avg of parameter 0 has shape (2,)",
+    ),
+    "short buffer": (
+        lambda d: d["resume"]["buffer"].__setitem__("storage", d["resume"]["buffer"]["storage"][:-5]),
+        "replay buffer storage must have shape",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(HAND_EDITS))
+def test_a_hand_edited_latest_pt_is_refused_in_one_line(reference: Path, tmp_path: Path, case: str) -> None:
+    edit, needle = HAND_EDITS[case]
+    run_dir = _edited_copy(reference, tmp_path, edit)
+    with pytest.raises(CheckpointError) as info:
+        train(_resume_cfg(run_dir, f"train.total_steps={TOTAL + 200}"), run_dir)
+    message = str(info.value)
+    assert needle in message and "\n" not in message, message
+    assert str(run_dir / "checkpoints" / "latest.pt") in message
+
+
+def test_another_tasks_latest_pt_copied_into_a_run_dir_is_refused(reference: Path, tmp_path: Path) -> None:
+    run_dir = _edited_copy(reference, tmp_path, lambda data: None)
+    (run_dir / ".hydra").mkdir()
+    (run_dir / ".hydra" / "config.yaml").write_text("task:\n  name: position\n  env_id: UAVPosition-v0\n")
+    with pytest.raises(CheckpointError) as info:
+        _resume_cfg(run_dir)
+    message = str(info.value)
+    assert "task.name=attitude" in message and "task.name=position" in message and "\n" not in message
+    (run_dir / ".hydra" / "config.yaml").write_text("task:\n  name: attitude\n  env_id: UAVAttitude-v0\n")
+    assert _resume_cfg(run_dir).train.resume == str(run_dir)  # its own record: resumed as before

@@ -827,6 +827,8 @@ class DDPG:
         self.critic_target.load_state_dict(state["critic_target"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        for name, optimizer in (("actor_optimizer", self.actor_optimizer), ("critic_optimizer", self.critic_optimizer)):
+            _check_state_shapes(name, optimizer)
         for key, generator, option in self._option_generators():
             if key not in state:
                 raise ValueError(f"checkpoint has no {key} state, but {option}")
@@ -834,6 +836,18 @@ class DDPG:
         # Optimizer.load_state_dict replaces the state tensors: re-cache them.
         self._actor_step = _AdamStep(self.actor_optimizer)
         self._critic_step = _AdamStep(self.critic_optimizer)
+
+
+def _check_state_shapes(name: str, optimizer: torch.optim.Optimizer) -> None:
+    """ValueError (one line) if a loaded moment tensor does not have its parameter's shape (Adam does not check)."""
+    for group in optimizer.param_groups:
+        for index, param in enumerate(group["params"]):
+            for key, value in optimizer.state.get(param, {}).items():
+                if isinstance(value, torch.Tensor) and value.dim() > 0 and value.shape != param.shape:
+                    raise ValueError(
+                        f"{name} {key} of parameter {index} has shape {tuple(value.shape)}, "
+                        f"the parameter {tuple(param.shape)}"
+                    )
 
 
 class _AdamStep:
