@@ -24,6 +24,7 @@ from ddpg_uav.rundir import check_writable  # noqa: F401  (re-exported)
 
 FORMAT_VERSION = 1
 KIND = "ddpg-uav-checkpoint"
+ZIP_MAGIC = b"PK\x03\x04"  # torch.save writes a zip archive (since torch 1.6); anything else is no checkpoint
 
 
 def save_checkpoint(payload: dict[str, Any], path: Path) -> Path:
@@ -55,6 +56,15 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} does not exist")
     try:
+        with open(path, "rb") as handle:
+            head = handle.read(len(ZIP_MAGIC))
+    except OSError as err:
+        raise CheckpointError(f"checkpoint {path} cannot be read: {err.strerror or err}") from None
+    if not head:
+        raise CheckpointError(f"checkpoint {path} is empty (0 bytes): not a checkpoint (a write that never finished?)")
+    if head != ZIP_MAGIC:
+        raise CheckpointError(f"{path} is not a ddpg-uav checkpoint (not a file torch.save writes)")
+    try:
         data = torch.load(path, map_location=map_location, weights_only=True)
     except pickle.UnpicklingError as err:
         first_line = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
@@ -62,7 +72,7 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
             f"checkpoint {path} was refused: it holds more than tensors and plain data ({first_line})"
         ) from None
     except (RuntimeError, EOFError, OSError) as err:
-        raise CheckpointError(f"checkpoint {path} cannot be read: {err}") from None
+        raise CheckpointError(f"checkpoint {path} cannot be read: {one_line(err)}") from None
     if not isinstance(data, dict) or data.get("kind") != KIND:
         raise CheckpointError(f"{path} is not a ddpg-uav checkpoint")
     version = data.get("format_version")

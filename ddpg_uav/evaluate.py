@@ -84,7 +84,13 @@ def choose_checkpoint(run: Optional[str], task: str, outputs_root: Path) -> tupl
     under ``outputs_root``, else the policy shipped for ``task``, else a :class:`CheckpointError`."""
     if run is not None:
         path = resolve_checkpoint(run).resolve()
-        return path, _policy_kind(path), f"evaluating {path}"
+        what = f"evaluating {path}"
+        if run in SHIPPED_TASKS and Path(run).exists():  # the shipped name wins over a local path: say so
+            what = (
+                f"evaluating the shipped policy {_display(path)}: {run!r} names a shipped policy first; "
+                f"for the local {Path(run).resolve()} give ./{run}"
+            )
+        return path, _policy_kind(path), what
     newest = newest_run(outputs_root, task)
     if newest is not None:
         path = resolve_checkpoint(newest).resolve()

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -201,3 +202,17 @@ def test_a_hand_edited_policy_is_refused_in_one_line(tmp_path: Path, case: str) 
     with pytest.raises(CheckpointError) as info:
         load_policy(path)
     assert needle in str(info.value) and "\n" not in str(info.value), str(info.value)
+
+
+def test_an_empty_file_or_random_bytes_are_no_checkpoint(tmp_path: Path) -> None:
+    (tmp_path / "empty.pt").write_bytes(b"")
+    with pytest.raises(CheckpointError, match=r"empty \(0 bytes\): not a checkpoint"):
+        load_checkpoint(tmp_path / "empty.pt")
+    (tmp_path / "noise.pt").write_bytes(np.random.default_rng(0).bytes(4096))
+    with pytest.raises(CheckpointError, match="is not a ddpg-uav checkpoint") as info:
+        load_checkpoint(tmp_path / "noise.pt")
+    assert "more than tensors" not in str(info.value)
+    (tmp_path / "short.pt").write_bytes(b"PK\x03\x04" + b"\0" * 10)
+    with pytest.raises(CheckpointError, match="cannot be read: .+") as info:
+        load_checkpoint(tmp_path / "short.pt")
+    assert "\n" not in str(info.value)

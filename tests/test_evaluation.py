@@ -190,3 +190,16 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def test_a_shipped_name_that_is_also_a_local_dir_says_which_it_took(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from ddpg_uav.evaluate import choose_checkpoint
+    from ddpg_uav.policy import SHIPPED_DIR
+
+    monkeypatch.chdir(tmp_path)
+    path, kind, what = choose_checkpoint("position", "position", tmp_path / "outputs")
+    assert (path, kind) == (SHIPPED_DIR / "position.pt", "shipped") and "local" not in what
+    (tmp_path / "position" / "checkpoints").mkdir(parents=True)
+    path, kind, what = choose_checkpoint("position", "position", tmp_path / "outputs")
+    assert (path, kind) == (SHIPPED_DIR / "position.pt", "shipped")
+    assert "shipped policy" in what and f"for the local {tmp_path / 'position'} give ./position" in what
