@@ -14,6 +14,8 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
+import typing
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -273,6 +275,43 @@ def mirror_signs(task_cfg: Any) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     obs_signs, action_signs = env_type.mirror_signs_for(params)
     return np.asarray(obs_signs, np.float32), np.asarray(action_signs, np.float32)
+
+
+def _int_typed(schema: Any, key: str) -> bool:
+    """Whether ``key`` of the dataclass ``schema`` is an ``int`` (or ``Optional[int]``) field."""
+    hint = typing.get_type_hints(schema).get(key) if dataclasses.is_dataclass(schema) else None
+    return hint is int or (typing.get_origin(hint) is Union and set(typing.get_args(hint)) == {int, type(None)})
+
+
+_INTEGRAL_FLOAT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+|[+-]?\d+\.0*")
+
+
+def integral_overrides(args: list[str], schema: Any = None) -> list[str]:
+    """``key=1e6`` -> ``key=1000000`` where ``key`` is an integer field of ``schema`` (default :class:`Config`;
+    ``task.*`` if any task's schema has it as an integer) and the number is a whole one: the docs write buffer
+    sizes as 1e6, which Hydra parses as a float and an ``int`` field refuses. Anything else is left as it is."""
+    schema = Config if schema is None else schema
+    out = []
+    for arg in args:
+        key, sep, value = arg.partition("=")
+        if sep and _INTEGRAL_FLOAT.fullmatch(value.strip()) and _integer_key(schema, key.lstrip("+~")):
+            number = float(value)
+            if math.isfinite(number) and number.is_integer():
+                arg = f"{key}={int(number)}"
+        out.append(arg)
+    return out
+
+
+def _integer_key(schema: Any, dotted: str) -> bool:
+    group, _, leaf = dotted.rpartition(".")
+    if not group:
+        return _int_typed(schema, leaf)
+    if "." in group:
+        return False
+    if group == "task":
+        return any(_int_typed(task_schema, leaf) for task_schema in _TASK_SCHEMAS.values())
+    sub = typing.get_type_hints(schema).get(group) if dataclasses.is_dataclass(schema) else None
+    return _int_typed(sub, leaf)
 
 
 def check_env_id(task_cfg: Any) -> None:

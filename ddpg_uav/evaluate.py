@@ -31,7 +31,15 @@ from omegaconf import DictConfig
 from ddpg_uav import plotting
 from ddpg_uav.acmi import write_acmi_files
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import ConfigError, EvalConfig, FlightModel, register_configs, task_config_from_plain, validate
+from ddpg_uav.config import (
+    ConfigError,
+    EvalConfig,
+    FlightModel,
+    integral_overrides,
+    register_configs,
+    task_config_from_plain,
+    validate,
+)
 from ddpg_uav.evaluation import EpisodeResults, PolicyFn, run_episodes, summarize
 from ddpg_uav.policy import SHIPPED_DIR, SHIPPED_TASKS, load_policy, resolve_checkpoint
 from ddpg_uav.report import format_summary, report_label, time_to_goal_ratio, write_report
@@ -289,6 +297,7 @@ def _hydra_main(cfg: DictConfig) -> None:
 
 def main() -> None:
     register_configs()
+    sys.argv = [sys.argv[0], *integral_overrides(sys.argv[1:])]  # eval.episodes=1e3
     _hydra_main()
 
 

@@ -17,7 +17,7 @@ from typing import Any, Optional
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ddpg_uav.checkpoint import load_checkpoint, restoring_from
-from ddpg_uav.config import CONFIG_DIR, Config, config_from_plain, register_configs, validate
+from ddpg_uav.config import CONFIG_DIR, Config, config_from_plain, integral_overrides, register_configs, validate
 from ddpg_uav.errors import CheckpointError, ConfigError, ResumeNotExactWarning  # noqa: F401  (re-exported)
 from ddpg_uav.rundir import check_writable, create_unique_dir, refuse_links
 
@@ -176,16 +176,19 @@ def _quote(path: str) -> str:
 
 def prepare_argv(argv: list[str]) -> list[str]:
     """Before Hydra runs: ``train.resume=<dir>`` makes Hydra's run dir that dir, and stops Hydra from rewriting
-    its ``.hydra/`` (the saved config stays the run's record). A fresh run's config is composed and checked
-    first (:func:`~ddpg_uav.config.validate`), so a bad value leaves no directory behind, and its run dir
-    (``hydra.run.dir``) is created here, exclusively: two runs started in the same second get a dir each
-    (``<time>``, ``<time>_1``, ...). An explicit ``hydra.run.dir`` is the user's and is only checked writable.
+    its ``.hydra/`` (the saved config stays the run's record). A whole number written as a float (``1e6``) for
+    an integer key becomes that integer (:func:`~ddpg_uav.config.integral_overrides`). A fresh run's config is
+    composed and checked first (:func:`~ddpg_uav.config.validate`), so a bad value leaves no directory behind,
+    and its run dir (``hydra.run.dir``) is created here, exclusively: two runs started in the same second get a
+    dir each (``<time>``, ``<time>_1``, ...). An explicit ``hydra.run.dir`` is the user's and is only checked
+    writable.
 
     Raises :class:`ConfigError` / :class:`RunDirError` (one line) before any work.
     """
-    args = argv[1:]
-    if any(a.startswith("-") for a in args):  # --help, --cfg, -m: leave Hydra's own modes alone
+    if any(a.startswith("-") for a in argv[1:]):  # --help, --cfg, -m: leave Hydra's own modes alone
         return argv
+    args = integral_overrides(argv[1:])  # agent.buffer_size=1e6, as the docs write it
+    argv = [argv[0], *args]
     values = dict(_override_key(a) for a in args if "=" in a)
     resume = values.get("train.resume")
     run_dir = values.get("hydra.run.dir")

@@ -442,3 +442,25 @@ def test_step_turn_obs_from_the_command_line_widens_the_observation_and_its_mirr
     assert built.mirror[0][-1] == -1.0  # an angle in turn steps changes sign in the mirror image
     with pytest.raises(ConfigCompositionException, match="task.step_turn_obs=maybe"):  # the schema's bool
         compose_config(f"task={task}", "task.step_turn_obs=maybe")
+
+
+def test_a_whole_number_written_as_a_float_is_accepted_for_an_integer_key(compose_config, tmp_path) -> None:
+    from ddpg_uav.config import integral_overrides
+    from ddpg_uav.resume import prepare_argv
+
+    given = ["agent.buffer_size=1e6", "train.total_steps=2.5e5", "task.max_steps=5e2", "+agent.batch_size=1.28e2"]
+    assert integral_overrides(given) == [
+        "agent.buffer_size=1000000",
+        "train.total_steps=250000",
+        "task.max_steps=500",
+        "+agent.batch_size=128",
+    ]
+    kept = ["agent.tau=1e-3", "agent.buffer_size=1.5", "agent.hidden_sizes=[1e2]", "task=attitude", "seed=x"]
+    assert integral_overrides(kept) == kept
+    typed = validate(compose_config(*integral_overrides(["agent.buffer_size=1e6", "train.max_episodes=1e3"])))
+    assert typed.agent.buffer_size == 1_000_000 and isinstance(typed.agent.buffer_size, int)
+    assert typed.train.max_episodes == 1000
+    with pytest.raises(ConfigCompositionException):
+        compose_config(*integral_overrides(["agent.buffer_size=1.5e0"]))  # not a whole number: refused as before
+    argv = prepare_argv(["train", "tuned=none", "agent.buffer_size=1e6", f"hydra.run.dir={tmp_path / 'run'}"])
+    assert argv[2] == "agent.buffer_size=1000000"
