@@ -17,7 +17,15 @@ from typing import Any, Optional
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ddpg_uav.checkpoint import load_checkpoint, restoring_from
-from ddpg_uav.config import CONFIG_DIR, Config, config_from_plain, integral_overrides, register_configs, validate
+from ddpg_uav.config import (
+    CONFIG_DIR,
+    Config,
+    TaskName,
+    config_from_plain,
+    integral_overrides,
+    register_configs,
+    validate,
+)
 from ddpg_uav.errors import CheckpointError, ConfigError, ResumeNotExactWarning  # noqa: F401  (re-exported)
 from ddpg_uav.rundir import check_writable, create_unique_dir, refuse_links
 
@@ -79,13 +87,24 @@ def load_resume_checkpoint(resume: str) -> dict[str, Any]:
         saved_task = config["task"]
         recorded = _recorded_task(Path(resume))
         for key in ("name", "env_id"):
-            if recorded is not None and key in recorded and str(recorded[key]) != str(saved_task.get(key)):
+            if recorded is not None and key in recorded and _same_value(key, recorded[key], saved_task.get(key)):
+                continue
+            if recorded is not None and key in recorded:
                 raise CheckpointError(
                     f"{path} is a checkpoint of task.{key}={saved_task.get(key)}, but {resume} is a run of "
                     f"task.{key}={recorded[key]} (its .hydra/config.yaml): a latest.pt copied from another run "
                     "is not resumed"
                 )
     return data
+
+
+def _same_value(key: str, recorded: Any, saved: Any) -> bool:
+    """Whether a task key Hydra recorded equals the checkpoint's (Hydra writes the task name as its enum member
+    name, ``ATTITUDE``; a checkpoint stores the value, ``attitude``)."""
+    if key == "name":
+        names = {str(recorded), str(saved)}
+        return len({TaskName[n].value if n in TaskName.__members__ else n for n in names}) == 1
+    return str(recorded) == str(saved)
 
 
 def _recorded_task(run_dir: Path) -> Optional[dict[str, Any]]:

@@ -641,10 +641,11 @@ def test_a_hand_edited_latest_pt_is_refused_in_one_line(reference: Path, tmp_pat
 def test_another_tasks_latest_pt_copied_into_a_run_dir_is_refused(reference: Path, tmp_path: Path) -> None:
     run_dir = _edited_copy(reference, tmp_path, lambda data: None)
     (run_dir / ".hydra").mkdir()
-    (run_dir / ".hydra" / "config.yaml").write_text("task:\n  name: position\n  env_id: UAVPosition-v0\n")
+    (run_dir / ".hydra" / "config.yaml").write_text("task:\n  name: POSITION\n  env_id: UAVPosition-v0\n")
     with pytest.raises(CheckpointError) as info:
         _resume_cfg(run_dir)
     message = str(info.value)
-    assert "task.name=attitude" in message and "task.name=position" in message and "\n" not in message
-    (run_dir / ".hydra" / "config.yaml").write_text("task:\n  name: attitude\n  env_id: UAVAttitude-v0\n")
-    assert _resume_cfg(run_dir).train.resume == str(run_dir)  # its own record: resumed as before
+    assert "task.name=attitude" in message and "task.name=POSITION" in message and "\n" not in message
+    for name in ("ATTITUDE", "attitude"):  # its own record (Hydra writes the enum's member name): resumed
+        (run_dir / ".hydra" / "config.yaml").write_text(f"task:\n  name: {name}\n  env_id: UAVAttitude-v0\n")
+        assert _resume_cfg(run_dir).train.resume == str(run_dir)
