@@ -10,6 +10,7 @@ the task and network shape it was written for (``"shape"``); :func:`check_compat
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import pickle
 import tempfile
@@ -28,14 +29,18 @@ ZIP_MAGIC = b"PK\x03\x04"  # torch.save writes a zip archive (since torch 1.6); 
 
 
 def save_checkpoint(payload: dict[str, Any], path: Path) -> Path:
-    """Write ``payload`` (plus format tags) to ``path`` atomically; return the path."""
+    """Write ``payload`` (plus format tags) to ``path`` atomically; return the path. A failed write is an
+    ``OSError`` (:class:`RunDirError` where torch reports it as a ``RuntimeError``); the old file stays."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"kind": KIND, "format_version": FORMAT_VERSION, **payload}
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as handle:
-            torch.save(data, handle)
+            try:
+                torch.save(data, handle)
+            except RuntimeError as err:  # torch's zip writer reports a failed write (a full disk) so
+                raise RunDirError(errno.EIO, f"torch.save failed: {one_line(err)}") from None
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp_name, path)

@@ -56,6 +56,13 @@ def error_line(err: BaseException) -> str:
     return f"{type(err).__name__}: {message[0]}" if message else type(err).__name__
 
 
+def os_error_line(err: OSError) -> str:
+    """An OSError on one line: ``<file>: <reason>`` where it names a file, else its message."""
+    if err.strerror is None:
+        return error_line(err).partition(": ")[2] or type(err).__name__
+    return f"{err.filename}: {err.strerror}" if err.filename else err.strerror
+
+
 class JobFailed(RuntimeError):
     """Training ended through ``sys.exit``; the message is the error it exited on.
 

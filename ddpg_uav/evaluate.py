@@ -40,10 +40,11 @@ from ddpg_uav.config import (
     task_config_from_plain,
     validate,
 )
+from ddpg_uav.errors import os_error_line
 from ddpg_uav.evaluation import EpisodeResults, PolicyFn, run_episodes, summarize
 from ddpg_uav.policy import SHIPPED_DIR, SHIPPED_TASKS, load_policy, resolve_checkpoint
 from ddpg_uav.report import format_summary, report_label, time_to_goal_ratio, write_report
-from ddpg_uav.rundir import create_unique_dir
+from ddpg_uav.rundir import check_writable, create_unique_dir
 from ddpg_uav.tasks import Task, task_name
 from ddpg_uav.video import write_episode_videos
 
@@ -125,6 +126,8 @@ def _display(path: Path) -> str:
     except ValueError:
         return str(path)
 
+
+EXIT_IO = 4  # as ddpg_uav.train: a dir that cannot be written (config errors and bad checkpoints exit 2)
 
 WIND_KEYS = ("wind_speed", "wind_speed_max", "wind_direction", "turbulence")
 
@@ -252,6 +255,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     else:  # a shipped policy or a loose file: never write into the package
         out_dir = fresh_dir(Path(ev.outputs_root) / "eval" / task_name(task_cfg))
     out_dir = out_dir.resolve()  # printed and recorded as a path that works from anywhere
+    check_writable(out_dir)  # a read-only or full dir fails now, not after every episode is flown
     seed = evaluation_seed(checkpoint, typed.seed, explicit_override("seed") is not None) + ev.seed_offset
     started = time.perf_counter()
     if on_jsbsim:
@@ -293,6 +297,9 @@ def _hydra_main(cfg: DictConfig) -> None:
     except (ConfigError, CheckpointError) as err:
         print(f"ddpg-uav-eval: error: {err}", file=sys.stderr)
         sys.exit(2)
+    except OSError as err:  # the report dir cannot be written (read-only, a full disk)
+        print(f"ddpg-uav-eval: cannot write: {os_error_line(err)}", file=sys.stderr)
+        sys.exit(EXIT_IO)
 
 
 def main() -> None:

@@ -55,9 +55,10 @@ from ddpg_uav.config import (
 from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.base import turn_step_scale
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
-from ddpg_uav.evaluate import checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
+from ddpg_uav.errors import os_error_line
+from ddpg_uav.evaluate import EXIT_IO, checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.policy import Policy, load_policy
-from ddpg_uav.rundir import atomic_path, atomic_write
+from ddpg_uav.rundir import atomic_path, atomic_write, check_writable
 from ddpg_uav.tasks import Task
 
 ONNX_FILE, PROGRAM_FILE, SPEC_FILE = "policy.onnx", "policy.pt2", "policy.json"
@@ -330,7 +331,9 @@ def export(ex: ExportConfig, task_name: str, task_given: Optional[str]) -> list[
     print(what.replace("evaluating", "exporting", 1), flush=True)
     task = Task.from_config(checkpoint_task(checkpoint, load_checkpoint(checkpoint), task_given))
     out_dir = Path(ex.out_dir) if ex.out_dir else fresh_dir(Path(ex.outputs_root) / "export" / task.name)
-    paths = export_files(load_policy(checkpoint), task, checkpoint, out_dir.resolve())
+    policy = load_policy(checkpoint)
+    check_writable(out_dir.resolve())  # a read-only or full dir: one line before the export's work
+    paths = export_files(policy, task, checkpoint, out_dir.resolve())
     for path in paths:
         print(f"wrote {path}")
     return paths
@@ -346,6 +349,9 @@ def _hydra_main(cfg: DictConfig) -> None:
     except (ConfigError, CheckpointError) as err:
         print(f"ddpg-uav-export: error: {err}", file=sys.stderr)
         sys.exit(2)
+    except OSError as err:  # the export dir cannot be written (read-only, a full disk)
+        print(f"ddpg-uav-export: cannot write: {os_error_line(err)}", file=sys.stderr)
+        sys.exit(EXIT_IO)
 
 
 def main() -> None:

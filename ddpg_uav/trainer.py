@@ -885,6 +885,7 @@ class Trainer:
         )
 
     def close(self) -> None:
+        failing = sys.exc_info()[1] is not None  # closing on the way out of an error: that error is the one to tell
         if hasattr(self, "progress"):
             self.progress.close()
         if hasattr(self, "writer"):
@@ -892,7 +893,13 @@ class Trainer:
                 if hasattr(self, "figures"):
                     self.figures.close(self.writer)
             finally:
-                self.writer.close()
+                try:
+                    self.writer.close()
+                except OSError as err:  # its last flush, on a full disk
+                    if not failing:
+                        raise RunDirError(
+                            f"cannot write TensorBoard events in {self.run_dir}: {err.strerror or err}"
+                        ) from None
         self.envs.close()
 
     def finish(self) -> TrainSummary:

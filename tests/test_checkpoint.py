@@ -216,3 +216,40 @@ def test_an_empty_file_or_random_bytes_are_no_checkpoint(tmp_path: Path) -> None
     with pytest.raises(CheckpointError, match="cannot be read: .+") as info:
         load_checkpoint(tmp_path / "short.pt")
     assert "\n" not in str(info.value)
+
+
+def test_a_write_torch_reports_as_a_runtime_error_is_an_os_error_and_keeps_the_old_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from ddpg_uav.errors import RunDirError
+
+    path = save_checkpoint({"w": torch.ones(3)}, tmp_path / "latest.pt")
+
+    def full_disk(obj, handle, *args, **kwargs):
+        handle.write(b"PK partial")
+        raise RuntimeError("[enforce fail at inline_container.cc:664] . unexpected pos 64 vs 10\nmore detail")
+
+    monkeypatch.setattr(torch, "save", full_disk)
+    with pytest.raises(RunDirError) as info:
+        save_checkpoint({"w": torch.zeros(3)}, path)
+    monkeypatch.undo()
+    assert info.value.strerror.startswith("torch.save failed: [enforce fail") and "\n" not in info.value.strerror
+    assert torch.equal(load_checkpoint(path)["w"], torch.ones(3))
+    assert sorted(os.listdir(tmp_path)) == ["latest.pt"]
+
+
+@pytest.mark.parametrize("command", ["export", "evaluate"])
+def test_the_commands_refuse_an_unwritable_output_dir_in_one_line_before_the_work(tmp_path: Path, command: str) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    key = "export" if command == "export" else "eval"
+    proc = subprocess.run(
+        [sys.executable, "-m", f"ddpg_uav.{command}", f"{key}.run=attitude", f"{key}.out_dir={blocker / 'out'}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 4 and len(lines) == 1 and "cannot write" in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr and "episodes" not in proc.stdout

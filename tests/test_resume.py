@@ -649,3 +649,40 @@ def test_another_tasks_latest_pt_copied_into_a_run_dir_is_refused(reference: Pat
     for name in ("ATTITUDE", "attitude"):  # its own record (Hydra writes the enum's member name): resumed
         (run_dir / ".hydra" / "config.yaml").write_text(f"task:\n  name: {name}\n  env_id: UAVAttitude-v0\n")
         assert _resume_cfg(run_dir).train.resume == str(run_dir)
+
+
+def _failing_writer_close(monkeypatch: pytest.MonkeyPatch) -> None:
+    """TensorBoard's last flush hits a full disk (the events are written, then the close fails)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    real_close = SummaryWriter.close
+
+    def close_on_a_full_disk(self) -> None:
+        real_close(self)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(SummaryWriter, "close", close_on_a_full_disk)
+
+
+def test_a_full_disk_during_the_final_report_is_its_one_line_not_the_event_writers_close_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import ddpg_uav.trainer as trainer_module
+
+    def full_disk(*args: Any, **kwargs: Any) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(trainer_module, "write_report", full_disk)
+    _failing_writer_close(monkeypatch)
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg("train.total_steps=200"), tmp_path / "run")
+    assert info.value.code == 4
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot write the evaluation report" in err[0] and "No space left" in err[0], err
+    monkeypatch.undo()
+    _failing_writer_close(monkeypatch)  # the close error alone: one line, exit 4, like any other full disk
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg("train.total_steps=200"), tmp_path / "run2")
+    assert info.value.code == 4
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot write TensorBoard events" in err[0], err
