@@ -65,13 +65,13 @@ train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_step
 # and with neither the evaluation takes the default task's newest run (else its shipped policy).
 TASK_GIVEN := $(filter command line environment environment override,$(origin TASK))
 eval: $(STAMP) ## evaluate: make eval [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
-	$(PY) -m ddpg_uav.evaluate $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),eval.run=$(RUN)) $(ARGS)
+	$(PY) -m ddpg_uav.evaluate $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),'eval.run=$(RUN)') $(ARGS)
 
 jsbsim: $(JSBSIM_STAMP) ## a policy on JSBSim's F-16 and the point mass, same starts: make jsbsim [TASK=position] [RUN=...] [ARGS=...]
-	$(PY) -m ddpg_uav.evaluate eval.flight_model=jsbsim $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),eval.run=$(RUN)) $(ARGS)
+	$(PY) -m ddpg_uav.evaluate eval.flight_model=jsbsim $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),'eval.run=$(RUN)') $(ARGS)
 
 export: $(EXPORT_STAMP) ## ONNX + torch.export + policy.json: make export [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
-	$(PY) -m ddpg_uav.export $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),export.run=$(RUN)) $(ARGS)
+	$(PY) -m ddpg_uav.export $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),'export.run=$(RUN)') $(ARGS)
 
 tensorboard: $(STAMP) ## serve outputs/ on 127.0.0.1:6006 (PORT=... to change)
 	$(VENV)/bin/tensorboard --logdir outputs --host 127.0.0.1 --port $(PORT)
@@ -87,7 +87,7 @@ sweep: $(if $(filter ray%,$(LAUNCHER)),$(CLUSTER_STAMP),$(SWEEP_STAMP)) ## seeds
 
 aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate DIR=outputs/multirun/<task>/<time>
 	@test -n "$(DIR)" || { echo "make aggregate: DIR=<multirun dir> is required" >&2; exit 2; }
-	$(PY) -m ddpg_uav.aggregate $(DIR)
+	$(PY) -m ddpg_uav.aggregate '$(DIR)'
 
 reproduce: $(SWEEP_STAMP) ## the three tasks, 5 seeds, best + paper presets, baselines: regenerates results/ (ARGS="--tasks endpoint ...")
 	$(PY) -m ddpg_uav.reproduce --out results $(ARGS)

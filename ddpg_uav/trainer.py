@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
+import shlex
 import signal
 import sys
 import threading
@@ -280,7 +281,8 @@ def reached_stop_score(tc: TrainConfig, best_score: Optional[float], passes_at_s
 
 
 def resume_hint(cfg: Config, run_dir: Path) -> str:
-    return f'make train TASK={Task.from_config(cfg.task).name} ARGS="train.resume={run_dir}"'
+    """The command that resumes the run, quoted for a shell (a run dir with a space in it included)."""
+    return f'make train TASK={Task.from_config(cfg.task).name} ARGS="train.resume={shlex.quote(str(run_dir))}"'
 
 
 def flush_denormal_enabled() -> bool:
@@ -1016,7 +1018,8 @@ def closing_lines(summary: TrainSummary) -> str:
         f"{m['episodes']} episodes -> {summary.run_dir / FINAL_METRICS}\n"
         f"test of the final policy (latest.pt): {_test_headline(f)} -> "
         f"{summary.run_dir / FINAL_POLICY_METRICS}\n"
-        f"run dir: {summary.run_dir}\nevaluate: make eval RUN={summary.run_dir}\ntensorboard: make tensorboard"
+        f"run dir: {summary.run_dir}\nevaluate: make eval RUN={shlex.quote(str(summary.run_dir))}\n"
+        "tensorboard: make tensorboard"
     )
 
 

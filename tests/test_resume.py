@@ -10,6 +10,7 @@ import errno
 import json
 import os
 import re
+import shlex
 import signal
 import subprocess
 import sys
@@ -686,3 +687,29 @@ def test_a_full_disk_during_the_final_report_is_its_one_line_not_the_event_write
     assert info.value.code == 4
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot write TensorBoard events" in err[0], err
+
+
+def _make_runs(argv: list[str], module: str) -> list[str]:
+    """The arguments ``make -n`` shows the recipe passing to ``python -m <module>``, for ``argv`` as a shell
+    would split a printed command."""
+    repo = Path(__file__).resolve().parent.parent
+    shown = subprocess.run(["make", "-n", *argv], cwd=repo, capture_output=True, text=True, timeout=60).stdout
+    line = next(line for line in shown.splitlines() if f"-m {module}" in line)
+    return shlex.split(line)
+
+
+def test_the_printed_commands_work_for_a_run_dir_with_a_space(tmp_path: Path) -> None:
+    from ddpg_uav.trainer import TrainSummary, closing_lines, resume_hint
+
+    run_dir = tmp_path / "my runs" / "attitude run"
+    hint = resume_hint(_cfg(), run_dir)
+    assert hint.startswith("make train TASK=attitude ARGS=")
+    assert f"train.resume={run_dir}" in _make_runs(shlex.split(hint)[1:], "ddpg_uav.train")
+    metrics = {"episodes": 2, "success_rate": 1.0}
+    summary = TrainSummary(run_dir, 1, 1, 1.0, None, 1.0, metrics, metrics)
+    evaluate = next(line for line in closing_lines(summary).splitlines() if line.startswith("evaluate: "))
+    assert f"eval.run={run_dir}" in _make_runs(shlex.split(evaluate.partition(": ")[2])[1:], "ddpg_uav.evaluate")
+    for target, key in (("export", "export.run"), ("jsbsim", "eval.run")):
+        module = "ddpg_uav.export" if target == "export" else "ddpg_uav.evaluate"
+        assert f"{key}={run_dir}" in _make_runs([target, f"RUN={run_dir}"], module)
+    assert str(run_dir) in _make_runs(["aggregate", f"DIR={run_dir}"], "ddpg_uav.aggregate")
