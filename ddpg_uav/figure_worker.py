@@ -194,7 +194,10 @@ def _main() -> None:
     # the replies go out on a private copy of stdout; anything an import prints lands on stderr instead
     replies = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
-    serve(sys.stdin.buffer, replies)
+    try:
+        serve(sys.stdin.buffer, replies)
+    except BrokenPipeError:  # the trainer is gone (killed while a figure was drawn): nobody to reply to
+        os._exit(0)  # at once: the interpreter's exit would flush the dead pipe again and print that it failed
 
 
 if __name__ == "__main__":

@@ -122,3 +122,16 @@ def check_writable(directory: Path) -> None:
     except OSError as err:
         reason = err.strerror or str(err)
         raise RunDirError(f"cannot write the run directory {directory}: {reason}") from None
+
+
+def remove_stale_temporaries(run_dir: Path) -> list[Path]:
+    """Remove the temporary files (``.<name>.<random>.tmp``) that a write cut short (a SIGKILL mid-write) left in
+    ``run_dir``, its ``checkpoints/``, ``eval/`` and ``eval/final/``; return them. Called as a run starts or
+    resumes, when no write of its own is under way."""
+    removed = []
+    for sub in ("", "checkpoints", "eval", "eval/final"):
+        for tmp in sorted((Path(run_dir) / sub).glob(".*.tmp")):
+            if tmp.is_file() and not tmp.is_symlink():
+                tmp.unlink(missing_ok=True)
+                removed.append(tmp)
+    return removed

@@ -9,11 +9,13 @@ latest.pt; the line names the command that resumes the run).
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -44,6 +46,28 @@ from ddpg_uav.trainer import (  # noqa: F401  (re-exported: the names the traini
 EXIT_CONFIG, EXIT_NUMERICAL, EXIT_IO = 2, 3, 4  # signals exit with 128 + signum (SIGINT 130, SIGTERM 143)
 
 
+class _Terminated(BaseException):
+    """SIGTERM outside the loop's own handler (the final evaluation, the start): stop with one line."""
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """While active (main thread only), SIGTERM raises :class:`_Terminated`; the loop's own handler takes over
+    inside the loop (:class:`~ddpg_uav.trainer.Trainer` saves and stops) and gives this one back after it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum: int, frame: Any) -> None:
+        raise _Terminated
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def train_or_exit(cfg: Config, run_dir: Path, train_fn: Callable[[Config, Path], TrainSummary] = train) -> TrainSummary:
     """Run :func:`~ddpg_uav.trainer.train`; turn each known failure into one line on stderr and its exit code."""
 
@@ -51,16 +75,21 @@ def train_or_exit(cfg: Config, run_dir: Path, train_fn: Callable[[Config, Path],
         print(f"ddpg-uav-train: {kind}: {err}", file=sys.stderr, flush=True)
         sys.exit(code)
 
+    def last_checkpoint() -> str:
+        latest = run_dir / "checkpoints" / "latest.pt"
+        if not latest.is_file():
+            return "no checkpoint was written yet: start the run again"
+        return f"the last checkpoint is {latest}; resume with: {resume_hint(cfg, run_dir)}"
+
     try:
-        return train_fn(cfg, run_dir)
+        with _sigterm_raises():
+            return train_fn(cfg, run_dir)
     except TrainingInterrupted as err:
         fail("stopped", err, err.exit_code)
+    except _Terminated:  # during the final evaluation (latest.pt is written; the resume redoes the evaluation)
+        fail("stopped", f"SIGTERM outside the training loop; {last_checkpoint()}", 128 + signal.SIGTERM)
     except KeyboardInterrupt:  # a second signal, or Ctrl-C during the final evaluation
-        fail(
-            "interrupted",
-            f"the last checkpoint is {run_dir / 'checkpoints' / 'latest.pt'}; resume with: {resume_hint(cfg, run_dir)}",
-            128 + signal.SIGINT,
-        )
+        fail("interrupted", last_checkpoint(), 128 + signal.SIGINT)
     except NumericalFault as err:
         fail("numerical fault", err, EXIT_NUMERICAL)
     except RunDirError as err:

@@ -62,7 +62,14 @@ from ddpg_uav.loop_times import LoopTimes, loop_times_text
 from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
 from ddpg_uav.report import figure_name, headline, report_label, steps_over_optimum, write_report
 from ddpg_uav.resume import check_same_run, load_resume_checkpoint
-from ddpg_uav.rundir import FINAL_CHECKPOINT, FINAL_METRICS, FINAL_POLICY_METRICS, check_writable, refuse_links
+from ddpg_uav.rundir import (
+    FINAL_CHECKPOINT,
+    FINAL_METRICS,
+    FINAL_POLICY_METRICS,
+    check_writable,
+    refuse_links,
+    remove_stale_temporaries,
+)
 from ddpg_uav.tasks import Task, mirrored_transitions
 
 Noise = Union[OrnsteinUhlenbeckNoise, GaussianNoise]
@@ -1096,6 +1103,9 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     check_env_id(cfg.task)
     check_writable(run_dir)
     refuse_links(run_dir)  # a run never writes through a link planted in its dir
+    stale = remove_stale_temporaries(run_dir)
+    if stale:
+        print(f"removed {len(stale)} temporary file(s) a cut-short write left in {run_dir}", flush=True)
     if cfg.train.resume:
         data = load_resume_checkpoint(cfg.train.resume)
         finished = finished_summary(data, cfg.train, run_dir)

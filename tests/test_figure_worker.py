@@ -92,3 +92,25 @@ def test_no_worker_process_until_the_first_figure() -> None:
     assert renderer.background and renderer._worker is None  # a run without validations starts no process
     renderer.close(_Recorder())
     assert not renderer.background
+
+
+def test_a_worker_whose_trainer_was_killed_mid_figure_exits_without_a_word(flights: tuple[Any, list[Any]]) -> None:
+    import subprocess
+    import sys
+
+    from ddpg_uav.figure_worker import _send
+
+    params, trajectories = flights
+    worker = subprocess.Popen(
+        [sys.executable, "-m", "ddpg_uav.figure_worker"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert worker.stdin is not None and worker.stdout is not None and worker.stderr is not None
+    for _ in range(3):  # requests in flight, then the trainer's end of both pipes closes, as a SIGKILL closes it
+        _send(worker.stdin, ("position", params, trajectories))
+    worker.stdout.close()
+    worker.stdin.close()
+    assert worker.wait(timeout=120) == 0
+    assert worker.stderr.read().decode() == ""

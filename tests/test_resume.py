@@ -713,3 +713,58 @@ def test_the_printed_commands_work_for_a_run_dir_with_a_space(tmp_path: Path) ->
         module = "ddpg_uav.export" if target == "export" else "ddpg_uav.evaluate"
         assert f"{key}={run_dir}" in _make_runs([target, f"RUN={run_dir}"], module)
     assert str(run_dir) in _make_runs(["aggregate", f"DIR={run_dir}"], "ddpg_uav.aggregate")
+
+
+def test_sigterm_during_the_final_evaluation_is_one_line_and_the_resume_redoes_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run_dir = tmp_path / "run"
+    real_finish = Trainer.finish
+
+    def terminated_in_finish(self: Trainer):
+        os.kill(os.getpid(), signal.SIGTERM)  # delivered at once: the handler raises here
+        time.sleep(5)
+        return real_finish(self)
+
+    monkeypatch.setattr(Trainer, "finish", terminated_in_finish)
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg("train.total_steps=200"), run_dir)
+    monkeypatch.undo()
+    assert info.value.code == 128 + signal.SIGTERM
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "SIGTERM" in err[0] and f"train.resume={run_dir}" in err[0], err
+    assert not (run_dir / "eval" / "metrics.json").exists()
+    summary = train(_resume_cfg(run_dir), run_dir)  # the run is not finished: its resume evaluates it
+    assert summary.steps == 200 and (run_dir / "eval" / "metrics.json").is_file()
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_a_signal_before_the_first_checkpoint_offers_no_resume_of_a_missing_latest_pt(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def stopped_at_once(cfg: Config, run_dir: Path):
+        raise KeyboardInterrupt  # a second Ctrl-C while the first vector steps run
+
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg(), tmp_path / "run", stopped_at_once)
+    assert info.value.code == 130
+    err = capsys.readouterr().err.strip()
+    assert "no checkpoint was written yet" in err and "resume with" not in err and "\n" not in err
+
+
+def test_temporary_files_a_sigkill_left_mid_write_are_removed_on_resume(
+    reference: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import shutil
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(reference, run_dir)
+    left = [run_dir / "checkpoints" / ".latest.pt.k2j3h4.tmp", run_dir / "eval" / ".metrics.json.a1b2c3.tmp"]
+    for path in left:
+        path.write_bytes(b"\0" * 4096)
+    kept = run_dir / "checkpoints" / "notes.tmp"  # not one of ours (no leading dot): left alone
+    kept.write_text("mine")
+    capsys.readouterr()
+    train(_resume_cfg(run_dir), run_dir)  # finished: nothing to do, but the leftovers go
+    assert not any(path.exists() for path in left) and kept.exists()
+    assert f"removed 2 temporary file(s) a cut-short write left in {run_dir}" in capsys.readouterr().out
