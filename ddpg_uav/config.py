@@ -12,7 +12,10 @@ assembles them into one tree and registers it.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
+import re
+import typing
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -20,10 +23,11 @@ from typing import Any, Optional, Union
 
 import gymnasium as gym
 import numpy as np
+import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from ddpg_uav.agent.ddpg import AgentConfig
+from ddpg_uav.agent.ddpg import AgentConfig, resolve_device
 from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams, RewardForm, TurnModel
 from ddpg_uav.errors import CheckpointError, ConfigError
@@ -282,6 +286,43 @@ def mirror_signs(task_cfg: Any) -> tuple[np.ndarray, np.ndarray] | None:
     return np.asarray(obs_signs, np.float32), np.asarray(action_signs, np.float32)
 
 
+def _int_typed(schema: Any, key: str) -> bool:
+    """Whether ``key`` of the dataclass ``schema`` is an ``int`` (or ``Optional[int]``) field."""
+    hint = typing.get_type_hints(schema).get(key) if dataclasses.is_dataclass(schema) else None
+    return hint is int or (typing.get_origin(hint) is Union and set(typing.get_args(hint)) == {int, type(None)})
+
+
+_INTEGRAL_FLOAT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+|[+-]?\d+\.0*")
+
+
+def integral_overrides(args: list[str], schema: Any = None) -> list[str]:
+    """``key=1e6`` -> ``key=1000000`` where ``key`` is an integer field of ``schema`` (default :class:`Config`;
+    ``task.*`` if any task's schema has it as an integer) and the number is a whole one: the docs write buffer
+    sizes as 1e6, which Hydra parses as a float and an ``int`` field refuses. Anything else is left as it is."""
+    schema = Config if schema is None else schema
+    out = []
+    for arg in args:
+        key, sep, value = arg.partition("=")
+        if sep and _INTEGRAL_FLOAT.fullmatch(value.strip()) and _integer_key(schema, key.lstrip("+~")):
+            number = float(value)
+            if math.isfinite(number) and number.is_integer():
+                arg = f"{key}={int(number)}"
+        out.append(arg)
+    return out
+
+
+def _integer_key(schema: Any, dotted: str) -> bool:
+    group, _, leaf = dotted.rpartition(".")
+    if not group:
+        return _int_typed(schema, leaf)
+    if "." in group:
+        return False
+    if group == "task":
+        return any(_int_typed(task_schema, leaf) for task_schema in _TASK_SCHEMAS.values())
+    sub = typing.get_type_hints(schema).get(group) if dataclasses.is_dataclass(schema) else None
+    return _int_typed(sub, leaf)
+
+
 def check_env_id(task_cfg: Any) -> None:
     """``task=gym``: refuse an unregistered ``task.env_id`` before any work (one-line :class:`ConfigError`)."""
     if task_name(task_cfg) in VECTOR_ENVS:
@@ -313,6 +354,12 @@ def _require(ok: bool, key: str, allowed: str, value: Any) -> None:
 def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
     _require(train.total_steps >= 1, "train.total_steps", ">= 1", train.total_steps)
     _require(train.num_envs >= 1, "train.num_envs", ">= 1", train.num_envs)
+    _require(
+        train.num_envs <= train.total_steps,
+        "train.num_envs",
+        f"<= train.total_steps ({train.total_steps}: one vector step is num_envs transitions)",
+        train.num_envs,
+    )
     _require(train.learning_starts >= 0, "train.learning_starts", ">= 0", train.learning_starts)
     if train.max_episodes is not None:
         _require(train.max_episodes >= 1, "train.max_episodes", ">= 1 or null", train.max_episodes)
@@ -345,7 +392,12 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
             train.max_command_rate,
         )
     if train.updates_per_step is not None:
-        _require(train.updates_per_step >= 0, "train.updates_per_step", ">= 0 or null", train.updates_per_step)
+        _require(
+            train.updates_per_step >= 1,
+            "train.updates_per_step",
+            ">= 1 or null (null: one update per transition; 0 would never learn)",
+            train.updates_per_step,
+        )
     for key in ("log_every", "eval_every", "eval_episodes", "checkpoint_every", "success_window"):
         value = getattr(train, key)
         _require(value >= 1, f"train.{key}", ">= 1", value)
@@ -423,6 +475,13 @@ def _check_task_against_agent_and_train(typed: Config) -> None:
 def _check_device(device: str) -> None:
     ok = device in ("auto", "cpu", "mps") or device == "cuda" or device.startswith("cuda:")
     _require(ok, "device", "'auto', 'cpu', 'cuda', 'cuda:N' or 'mps'", device)
+    if device.startswith("cuda"):
+        try:
+            resolve_device(device)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+    if device == "mps":
+        _require(torch.backends.mps.is_available(), "device", "available ('mps' is not on this machine)", device)
 
 
 def _typed_group(node: Any, prefix: str) -> Any:
@@ -442,12 +501,46 @@ def _validated_agent(agent: AgentConfig) -> AgentConfig:
     return agent
 
 
+def _schema_keys(schema: Any) -> list[str]:
+    return [f.name for f in dataclasses.fields(schema)]
+
+
+def _refuse_unknown(node: Any, known: list[str], prefix: str) -> None:
+    for key in map(str, node.keys() if isinstance(node, DictConfig) else ()):
+        if key not in known:
+            near = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+            hint = f" (did you mean {prefix}{near[0]}?)" if near else ""
+            raise ConfigError(
+                f"{prefix}{key} is not a config key{hint}: the schema has no such key, so it would be ignored"
+            )
+
+
+def check_known_keys(cfg: DictConfig, schema: Any = None, groups: Optional[dict[str, Any]] = None) -> None:
+    """Refuse (one-line :class:`ConfigError`) a key that no schema declares: ``+agent.foo=1`` adds one past
+    Hydra's own struct check (``+`` opens the node), and nothing would read it. ``schema``: the top level's
+    dataclass (:class:`Config`), ``groups``: each group's (default: agent, train, eval and the task's own)."""
+    top = _schema_keys(schema if schema is not None else Config)
+    _refuse_unknown(cfg, [*top, "hydra"], "")
+    if groups is None:
+        groups = {"agent": AgentConfig, "train": TrainConfig, "eval": EvalConfig}
+        task_node = cfg.get("task")
+        if isinstance(task_node, DictConfig):
+            try:
+                groups["task"] = _TASK_SCHEMAS[TaskName(str(task_node.get("name")))]
+            except ValueError:
+                pass  # an unknown task: its own check names it
+    for group, group_schema in groups.items():
+        _refuse_unknown(cfg.get(group), _schema_keys(group_schema), f"{group}.")
+
+
 def validate(cfg: DictConfig | Config) -> Config:
     """Run every range check; return the config as typed dataclass objects.
 
-    Raises :class:`ConfigError` (one line, naming the key) on the first value out of range, before any work.
+    Raises :class:`ConfigError` (one line, naming the key) on the first value out of range or key no schema
+    declares, before any work.
     """
     if isinstance(cfg, DictConfig):
+        check_known_keys(cfg)
         # the agent first: the UAV tasks' shaping_gamma interpolates agent.gamma, whose own error names it
         agent = _validated_agent(_typed_group(cfg.agent, "agent."))
         typed = Config(
@@ -469,6 +562,7 @@ def validate(cfg: DictConfig | Config) -> Config:
     _check_task_against_agent_and_train(typed)
     _check_train(typed.train, typed.agent)
     _check_eval(typed.eval)
+    _require(typed.seed >= 0, "seed", ">= 0 (numpy's generators take no negative seed)", typed.seed)
     _check_device(typed.device)
     return typed
 

@@ -31,10 +31,20 @@ from omegaconf import DictConfig
 from ddpg_uav import plotting
 from ddpg_uav.acmi import write_acmi_files
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import ConfigError, EvalConfig, FlightModel, register_configs, task_config_from_plain, validate
+from ddpg_uav.config import (
+    ConfigError,
+    EvalConfig,
+    FlightModel,
+    integral_overrides,
+    register_configs,
+    task_config_from_plain,
+    validate,
+)
+from ddpg_uav.errors import os_error_line
 from ddpg_uav.evaluation import EpisodeResults, PolicyFn, run_episodes, summarize
 from ddpg_uav.policy import SHIPPED_DIR, SHIPPED_TASKS, load_policy, resolve_checkpoint
 from ddpg_uav.report import format_summary, report_label, time_to_goal_ratio, write_report
+from ddpg_uav.rundir import check_writable, create_unique_dir
 from ddpg_uav.tasks import Task, task_name
 from ddpg_uav.video import write_episode_videos
 
@@ -83,7 +93,13 @@ def choose_checkpoint(run: Optional[str], task: str, outputs_root: Path) -> tupl
     under ``outputs_root``, else the policy shipped for ``task``, else a :class:`CheckpointError`."""
     if run is not None:
         path = resolve_checkpoint(run).resolve()
-        return path, _policy_kind(path), f"evaluating {path}"
+        what = f"evaluating {path}"
+        if run in SHIPPED_TASKS and Path(run).exists():  # the shipped name wins over a local path: say so
+            what = (
+                f"evaluating the shipped policy {_display(path)}: {run!r} names a shipped policy first; "
+                f"for the local {Path(run).resolve()} give ./{run}"
+            )
+        return path, _policy_kind(path), what
     newest = newest_run(outputs_root, task)
     if newest is not None:
         path = resolve_checkpoint(newest).resolve()
@@ -111,6 +127,8 @@ def _display(path: Path) -> str:
         return str(path)
 
 
+EXIT_IO = 4  # as ddpg_uav.train: a dir that cannot be written (config errors and bad checkpoints exit 2)
+
 WIND_KEYS = ("wind_speed", "wind_speed_max", "wind_direction", "turbulence")
 
 
@@ -127,13 +145,10 @@ def flight_conditions(task_cfg: Any, composed_task: Any) -> Any:
 
 
 def fresh_dir(parent: Path) -> Path:
-    """A new timestamped dir under ``parent`` (``<YYYY-mm-dd_HH-MM-SS>``, a suffix if that exists): an
-    evaluation never writes over an earlier report."""
-    stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
-    candidate, n = parent / stamp, 1
-    while candidate.exists():
-        candidate, n = parent / f"{stamp}_{n}", n + 1
-    return candidate
+    """A new timestamped dir under ``parent`` (``<YYYY-mm-dd_HH-MM-SS>``, ``_1``, ``_2``, ... if that exists),
+    created exclusively: an evaluation never writes over an earlier report, nor two started in the same second
+    into one dir."""
+    return create_unique_dir(parent / time.strftime("%Y-%m-%d_%H-%M-%S"))
 
 
 def check_aircraft(task: Task, aircraft: str) -> None:
@@ -240,6 +255,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     else:  # a shipped policy or a loose file: never write into the package
         out_dir = fresh_dir(Path(ev.outputs_root) / "eval" / task_name(task_cfg))
     out_dir = out_dir.resolve()  # printed and recorded as a path that works from anywhere
+    check_writable(out_dir)  # a read-only or full dir fails now, not after every episode is flown
     seed = evaluation_seed(checkpoint, typed.seed, explicit_override("seed") is not None) + ev.seed_offset
     started = time.perf_counter()
     if on_jsbsim:
@@ -281,10 +297,14 @@ def _hydra_main(cfg: DictConfig) -> None:
     except (ConfigError, CheckpointError) as err:
         print(f"ddpg-uav-eval: error: {err}", file=sys.stderr)
         sys.exit(2)
+    except OSError as err:  # the report dir cannot be written (read-only, a full disk)
+        print(f"ddpg-uav-eval: cannot write: {os_error_line(err)}", file=sys.stderr)
+        sys.exit(EXIT_IO)
 
 
 def main() -> None:
     register_configs()
+    sys.argv = [sys.argv[0], *integral_overrides(sys.argv[1:])]  # eval.episodes=1e3
     _hydra_main()
 
 

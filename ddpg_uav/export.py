@@ -44,12 +44,21 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.config import ConfigError, ExportConfig, register_configs, task_name
+from ddpg_uav.config import (
+    ConfigError,
+    ExportCommandConfig,
+    ExportConfig,
+    check_known_keys,
+    register_configs,
+    task_name,
+)
 from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.base import turn_step_scale
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
-from ddpg_uav.evaluate import checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
+from ddpg_uav.errors import os_error_line
+from ddpg_uav.evaluate import EXIT_IO, checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.policy import Policy, load_policy
+from ddpg_uav.rundir import atomic_path, atomic_write, check_writable
 from ddpg_uav.tasks import Task
 
 ONNX_FILE, PROGRAM_FILE, SPEC_FILE = "policy.onnx", "policy.pt2", "policy.json"
@@ -274,7 +283,7 @@ def _quiet(*loggers: str) -> Iterator[None]:
 
 
 def export_files(policy: Policy, task: Task, checkpoint: Path, out_dir: Path) -> list[Path]:
-    """Write policy.onnx, policy.pt2 and policy.json into ``out_dir``; return their paths."""
+    """Write policy.onnx, policy.pt2 and policy.json into ``out_dir`` (each atomically); return their paths."""
     try:
         import onnxscript  # noqa: F401  (torch.onnx's dynamo exporter needs it)
     except ImportError:
@@ -293,7 +302,8 @@ def export_files(policy: Policy, task: Task, checkpoint: Path, out_dir: Path) ->
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / ONNX_FILE, out_dir / PROGRAM_FILE, out_dir / SPEC_FILE]
     program = torch.export.export(module, (example,), dynamic_shapes=dynamic)
-    torch.export.save(program, paths[1])
+    with atomic_path(paths[1]) as tmp:
+        torch.export.save(program, tmp)
     output = "overload" if task.is_uav else "action"
     with warnings.catch_warnings(), redirect_stdout(io.StringIO()), _quiet("torch.onnx", "onnxscript", "onnx_ir"):
         warnings.simplefilter("ignore")  # the exporter's progress lines and notes, none of them ours to act on
@@ -308,8 +318,9 @@ def export_files(policy: Policy, task: Task, checkpoint: Path, out_dir: Path) ->
             verbose=False,
         )
     assert onnx_program is not None
-    onnx_program.save(str(paths[0]), external_data=False)
-    paths[2].write_text(json.dumps(policy_spec(task, policy, fields, checkpoint), indent=2) + "\n")
+    with atomic_path(paths[0]) as tmp:
+        onnx_program.save(str(tmp), external_data=False)
+    atomic_write(paths[2], json.dumps(policy_spec(task, policy, fields, checkpoint), indent=2) + "\n")
     return paths
 
 
@@ -320,7 +331,9 @@ def export(ex: ExportConfig, task_name: str, task_given: Optional[str]) -> list[
     print(what.replace("evaluating", "exporting", 1), flush=True)
     task = Task.from_config(checkpoint_task(checkpoint, load_checkpoint(checkpoint), task_given))
     out_dir = Path(ex.out_dir) if ex.out_dir else fresh_dir(Path(ex.outputs_root) / "export" / task.name)
-    paths = export_files(load_policy(checkpoint), task, checkpoint, out_dir.resolve())
+    policy = load_policy(checkpoint)
+    check_writable(out_dir.resolve())  # a read-only or full dir: one line before the export's work
+    paths = export_files(policy, task, checkpoint, out_dir.resolve())
     for path in paths:
         print(f"wrote {path}")
     return paths
@@ -329,12 +342,16 @@ def export(ex: ExportConfig, task_name: str, task_given: Optional[str]) -> list[
 @hydra.main(config_path="../conf", config_name="export", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> None:
     try:
+        check_known_keys(cfg, ExportCommandConfig, {"export": ExportConfig})
         ex = OmegaConf.to_object(cfg.export)  # the task node is only named: its interpolations need an agent
         assert isinstance(ex, ExportConfig)
         export(ex, task_name(cfg.task), explicit_override("task"))
     except (ConfigError, CheckpointError) as err:
         print(f"ddpg-uav-export: error: {err}", file=sys.stderr)
         sys.exit(2)
+    except OSError as err:  # the export dir cannot be written (read-only, a full disk)
+        print(f"ddpg-uav-export: cannot write: {os_error_line(err)}", file=sys.stderr)
+        sys.exit(EXIT_IO)
 
 
 def main() -> None:

@@ -12,14 +12,22 @@ import copy
 from collections.abc import Sequence
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from ddpg_uav.checkpoint import load_checkpoint
-from ddpg_uav.config import Config, config_from_plain, validate
+from ddpg_uav.checkpoint import load_checkpoint, restoring_from
+from ddpg_uav.config import (
+    CONFIG_DIR,
+    Config,
+    TaskName,
+    config_from_plain,
+    integral_overrides,
+    register_configs,
+    validate,
+)
 from ddpg_uav.errors import CheckpointError, ConfigError, ResumeNotExactWarning  # noqa: F401  (re-exported)
-from ddpg_uav.rundir import check_writable
+from ddpg_uav.rundir import check_writable, create_unique_dir, refuse_links
 
 # The keys a resume may change: they decide how long the run goes on and what the final evaluation does,
 # never what the continued training computes. Everything else comes from the run's saved config.
@@ -63,12 +71,51 @@ def check_same_run(saved: dict[str, Any], plain_cfg: dict[str, Any], path: Path)
 
 
 def load_resume_checkpoint(resume: str) -> dict[str, Any]:
-    """``<resume>/checkpoints/latest.pt``, loaded safely; refused (one line) if it holds no resume state."""
+    """``<resume>/checkpoints/latest.pt``, loaded safely; refused (one line) if it holds no resume state or no
+    config, or if it is a checkpoint of another task than the run dir's own record (``.hydra/config.yaml``)."""
     path = Path(resume) / "checkpoints" / "latest.pt"
     data = load_checkpoint(path)
     if "resume" not in data:
         raise CheckpointError(f"{path} holds no resume state (written before train.resume existed)")
+    config = data.get("config")
+    if not isinstance(config, dict):
+        raise CheckpointError(f"checkpoint {path} does not load: it has no config section")
+    for key in ("task", "agent", "train", "eval", "seed", "device"):
+        if key not in config:
+            raise CheckpointError(f"checkpoint {path} does not load: its config has no {key!r} entry")
+    with restoring_from(path):
+        saved_task = config["task"]
+        recorded = _recorded_task(Path(resume))
+        for key in ("name", "env_id"):
+            if recorded is not None and key in recorded and _same_value(key, recorded[key], saved_task.get(key)):
+                continue
+            if recorded is not None and key in recorded:
+                raise CheckpointError(
+                    f"{path} is a checkpoint of task.{key}={saved_task.get(key)}, but {resume} is a run of "
+                    f"task.{key}={recorded[key]} (its .hydra/config.yaml): a latest.pt copied from another run "
+                    "is not resumed"
+                )
     return data
+
+
+def _same_value(key: str, recorded: Any, saved: Any) -> bool:
+    """Whether a task key Hydra recorded equals the checkpoint's (Hydra writes the task name as its enum member
+    name, ``ATTITUDE``; a checkpoint stores the value, ``attitude``)."""
+    if key == "name":
+        names = {str(recorded), str(saved)}
+        return len({TaskName[n].value if n in TaskName.__members__ else n for n in names}) == 1
+    return str(recorded) == str(saved)
+
+
+def _recorded_task(run_dir: Path) -> Optional[dict[str, Any]]:
+    """The task section Hydra recorded when the run dir was made (``.hydra/config.yaml``), or None if unknown."""
+    try:
+        loaded = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+        task = loaded.get("task") if isinstance(loaded, DictConfig) else None
+        plain = OmegaConf.to_container(task, resolve=False) if isinstance(task, DictConfig) else None
+    except Exception:  # noqa: BLE001  (no file, or not Hydra's: nothing to compare with)
+        return None
+    return plain if isinstance(plain, dict) else None  # type: ignore[return-value]
 
 
 def _override_key(override: str) -> tuple[str, str]:
@@ -81,7 +128,7 @@ def resume_config(composed: DictConfig, overrides: Sequence[str]) -> Config:
     line's :data:`RESUMABLE_KEYS`. Any other override that changes a saved value is refused (one line), as is a
     ``task=`` naming another task; overrides equal to the saved values (``make train TASK=...``) pass."""
     run_dir = Path(str(composed.train.resume))
-    data = load_checkpoint(run_dir / "checkpoints" / "latest.pt")
+    data = load_resume_checkpoint(str(run_dir))
     saved = data["config"]
     effective = copy.deepcopy(saved)
     for override in overrides:
@@ -148,13 +195,19 @@ def _quote(path: str) -> str:
 
 def prepare_argv(argv: list[str]) -> list[str]:
     """Before Hydra runs: ``train.resume=<dir>`` makes Hydra's run dir that dir, and stops Hydra from rewriting
-    its ``.hydra/`` (the saved config stays the run's record); a fresh run's output dir is checked writable.
+    its ``.hydra/`` (the saved config stays the run's record). A whole number written as a float (``1e6``) for
+    an integer key becomes that integer (:func:`~ddpg_uav.config.integral_overrides`). A fresh run's config is
+    composed and checked first (:func:`~ddpg_uav.config.validate`), so a bad value leaves no directory behind,
+    and its run dir (``hydra.run.dir``) is created here, exclusively: two runs started in the same second get a
+    dir each (``<time>``, ``<time>_1``, ...). An explicit ``hydra.run.dir`` is the user's and is only checked
+    writable.
 
     Raises :class:`ConfigError` / :class:`RunDirError` (one line) before any work.
     """
-    args = argv[1:]
-    if any(a.startswith("-") for a in args):  # --help, --cfg, -m: leave Hydra's own modes alone
+    if any(a.startswith("-") for a in argv[1:]):  # --help, --cfg, -m: leave Hydra's own modes alone
         return argv
+    args = integral_overrides(argv[1:])  # agent.buffer_size=1e6, as the docs write it
+    argv = [argv[0], *args]
     values = dict(_override_key(a) for a in args if "=" in a)
     resume = values.get("train.resume")
     run_dir = values.get("hydra.run.dir")
@@ -165,12 +218,43 @@ def prepare_argv(argv: list[str]) -> list[str]:
         if run_dir is not None and Path(run_dir.strip("'\"")).resolve() != target.resolve():
             raise ConfigError(f"train.resume continues {target} in place; drop hydra.run.dir={run_dir}")
         check_writable(target)
+        refuse_links(target)
         extra = [f"hydra.run.dir={_quote(str(target))}"] if run_dir is None else []
         return [argv[0], *args, *extra, "hydra.output_subdir=null"]
+    composed = _composed_run_config(args)
     if run_dir is not None and "${" not in run_dir:
         check_writable(Path(run_dir.strip("'\"")))
-    elif run_dir is None:
+        return argv
+    if run_dir is None and composed is not None:
+        chosen = create_unique_dir(Path(str(composed.hydra.run.dir)))
+        check_writable(chosen)
+        return [argv[0], *args, f"hydra.run.dir={_quote(str(chosen))}"]
+    if run_dir is None:
         root = values.get("eval.outputs_root", "outputs")
         if "${" not in root:
             check_writable(Path(root.strip("'\"")))
     return argv
+
+
+def _composed_run_config(args: Sequence[str]) -> Optional[DictConfig]:
+    """The config (with its ``hydra`` node) that Hydra will compose from ``args``, checked by
+    :func:`~ddpg_uav.config.validate` (a :class:`ConfigError` propagates); None where composing or resolving it
+    fails otherwise: Hydra then reports that itself, as it always has."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.hydra_config import HydraConfig
+
+    register_configs()
+    try:
+        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+            composed = compose(config_name="config", overrides=list(args), return_hydra_config=True)
+            HydraConfig.instance().set_config(composed)
+            str(composed.hydra.run.dir)  # resolvable now, or left to Hydra
+    except Exception:  # noqa: BLE001  (Hydra's own message, from Hydra's own run, is the one to show)
+        return None
+    try:
+        validate(composed)
+    except ConfigError:
+        raise
+    except Exception:  # noqa: BLE001  (a failure validate does not name: the run reports it as before)
+        return None
+    return composed

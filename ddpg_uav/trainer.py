@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
+import shlex
 import signal
 import sys
 import threading
@@ -52,7 +53,7 @@ from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from ddpg_uav.agent.nstep import NStepCollector
 from ddpg_uav.agent.scaling import ActionScaler
 from ddpg_uav.agent.threads import ThreadTuner, choose_threads, update_flops
-from ddpg_uav.checkpoint import check_compatible, save_checkpoint, task_shape
+from ddpg_uav.checkpoint import check_compatible, restoring_from, save_checkpoint, task_shape
 from ddpg_uav.config import Config, TrainConfig, check_env_id, config_from_plain, to_plain
 from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, RunDirError, TrainingInterrupted
 from ddpg_uav.evaluation import EpisodeResults, run_episodes, summarize
@@ -61,7 +62,14 @@ from ddpg_uav.loop_times import LoopTimes, loop_times_text
 from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
 from ddpg_uav.report import figure_name, headline, report_label, steps_over_optimum, write_report
 from ddpg_uav.resume import check_same_run, load_resume_checkpoint
-from ddpg_uav.rundir import FINAL_METRICS, FINAL_POLICY_METRICS, check_writable
+from ddpg_uav.rundir import (
+    FINAL_CHECKPOINT,
+    FINAL_METRICS,
+    FINAL_POLICY_METRICS,
+    check_writable,
+    refuse_links,
+    remove_stale_temporaries,
+)
 from ddpg_uav.tasks import Task, mirrored_transitions
 
 Noise = Union[OrnsteinUhlenbeckNoise, GaussianNoise]
@@ -311,7 +319,8 @@ def reached_stop_score(tc: TrainConfig, best_score: Optional[float], passes_at_s
 
 
 def resume_hint(cfg: Config, run_dir: Path) -> str:
-    return f'make train TASK={Task.from_config(cfg.task).name} ARGS="train.resume={run_dir}"'
+    """The command that resumes the run, quoted for a shell (a run dir with a space in it included)."""
+    return f'make train TASK={Task.from_config(cfg.task).name} ARGS="train.resume={shlex.quote(str(run_dir))}"'
 
 
 def flush_denormal_enabled() -> bool:
@@ -546,7 +555,8 @@ class Trainer:
             cfg = config_from_plain(data["config"])
             cfg.train.resume = str(source)
         trainer = cls(cfg, Path(run_dir) if run_dir is not None else Path(source))
-        trainer.load_state_dict(data, source=Path(source))
+        with restoring_from(Path(source) / FINAL_CHECKPOINT):
+            trainer.load_state_dict(data, source=Path(source))
         return trainer
 
     # ---- Table 1 ---------------------------------------------------------------------------------------------
@@ -948,6 +958,7 @@ class Trainer:
         )
 
     def close(self) -> None:
+        failing = sys.exc_info()[1] is not None  # closing on the way out of an error: that error is the one to tell
         if hasattr(self, "progress"):
             self.progress.close()
         if hasattr(self, "writer"):
@@ -955,7 +966,13 @@ class Trainer:
                 if hasattr(self, "figures"):
                     self.figures.close(self.writer)
             finally:
-                self.writer.close()
+                try:
+                    self.writer.close()
+                except OSError as err:  # its last flush, on a full disk
+                    if not failing:
+                        raise RunDirError(
+                            f"cannot write TensorBoard events in {self.run_dir}: {err.strerror or err}"
+                        ) from None
         self.envs.close()
 
     def finish(self) -> TrainSummary:
@@ -1092,7 +1109,8 @@ def closing_lines(summary: TrainSummary) -> str:
         f"{m['episodes']} episodes -> {summary.run_dir / FINAL_METRICS}\n"
         f"test of the final policy (latest.pt): {_test_headline(f)} -> "
         f"{summary.run_dir / FINAL_POLICY_METRICS}\n"
-        f"run dir: {summary.run_dir}\nevaluate: make eval RUN={summary.run_dir}\ntensorboard: make tensorboard"
+        f"run dir: {summary.run_dir}\nevaluate: make eval RUN={shlex.quote(str(summary.run_dir))}\n"
+        "tensorboard: make tensorboard"
     )
 
 
@@ -1168,13 +1186,18 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     started = time.perf_counter()
     check_env_id(cfg.task)
     check_writable(run_dir)
+    refuse_links(run_dir)  # a run never writes through a link planted in its dir
+    stale = remove_stale_temporaries(run_dir)
+    if stale:
+        print(f"removed {len(stale)} temporary file(s) a cut-short write left in {run_dir}", flush=True)
     if cfg.train.resume:
         data = load_resume_checkpoint(cfg.train.resume)
         finished = finished_summary(data, cfg.train, run_dir)
         if finished is not None:
             return finished
         trainer = Trainer(cfg, run_dir, started)
-        trainer.load_state_dict(data, source=Path(cfg.train.resume))
+        with restoring_from(Path(cfg.train.resume) / FINAL_CHECKPOINT):  # a hand-edited latest.pt: one line
+            trainer.load_state_dict(data, source=Path(cfg.train.resume))
     else:
         if not cfg.train.save_buffer:  # a resume says it once, in load_state_dict
             warnings.warn(

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import os
 import pickle
+import subprocess
+import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -122,3 +125,131 @@ def test_shape_of_a_file_without_shape_section_comes_from_its_policy() -> None:
     assert checkpoint_shape(data) == task_shape("attitude", 1, 1, [16, 16])
     with pytest.raises(CheckpointError, match=r"which does not fit \(task position"):
         check_compatible(data, 1, 1, [16, 16], "position")
+
+
+def _shipped_with(tmp_path: Path, name: str, edit) -> Path:
+    """The shipped position policy, edited by ``edit(data)`` and saved (format tags kept) as ``tmp_path/name``."""
+    from ddpg_uav.policy import resolve_checkpoint
+
+    data = load_checkpoint(resolve_checkpoint("position"))
+    edit(data)
+    payload = {k: v for k, v in data.items() if k not in ("kind", "format_version")}
+    return save_checkpoint(payload, tmp_path / name)
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_non_finite_weights_are_refused_at_every_load_naming_the_tensor(tmp_path: Path, value: float) -> None:
+    from ddpg_uav.policy import load_policy
+
+    def poison(data: dict) -> None:
+        key = next(iter(data["policy"]["actor"]))
+        data["policy"]["actor"][key].view(-1)[0] = value
+
+    path = _shipped_with(tmp_path, "bad.pt", poison)
+    for load in (load_checkpoint, load_policy):
+        with pytest.raises(CheckpointError) as info:
+            load(path)
+        message = str(info.value)
+        assert "policy.actor." in message and "1 non-finite values" in message and "\n" not in message
+    with pytest.raises(CheckpointError, match=r"agent\.critic\..* non-finite"):
+        load_checkpoint(save_checkpoint({"agent": {"critic": {"w": torch.tensor([1.0, value])}}}, tmp_path / "c.pt"))
+
+
+@pytest.mark.parametrize("command", ["export", "evaluate"])
+def test_the_commands_refuse_a_checkpoint_with_nan_weights_in_one_line(tmp_path: Path, command: str) -> None:
+    def poison(data: dict) -> None:
+        next(iter(data["policy"]["actor"].values())).fill_(float("nan"))
+
+    path = _shipped_with(tmp_path, "nan.pt", poison)
+    key = "export" if command == "export" else "eval"
+    out = tmp_path / "out"
+    extra = ["eval.episodes=2"] if command == "evaluate" else []
+    proc = subprocess.run(
+        [sys.executable, "-m", f"ddpg_uav.{command}", f"{key}.run={path}", f"{key}.out_dir={out}", *extra],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "non-finite" in lines[0] and "policy.actor." in lines[0], proc.stderr
+    assert not out.exists()
+
+
+def _lie_about_obs_dim(data: dict) -> None:
+    data["policy"]["obs_dim"] = data["shape"]["obs_dim"] = 9
+    data["policy"]["actor_mirror"] = None  # else the mirror's signs are what give the lie away
+
+
+POLICY_EDITS = {
+    "missing key": (lambda d: d["policy"].pop("agent_config"), "has no 'agent_config' entry"),
+    "lying obs_dim": (_lie_about_obs_dim, "actor weights do not fit the network it describes: "),
+    "short scaler": (
+        lambda d: d["policy"]["observation_scaler"].__setitem__("offset", [0.0]),
+        "policy observation_scaler offset has shape (1,), not (",
+    ),
+    "wrong action bounds": (lambda d: d["policy"].__setitem__("action_low", [-1.0, -1.0]), "action_low has shape (2,)"),
+}
+
+
+@pytest.mark.parametrize("case", list(POLICY_EDITS))
+def test_a_hand_edited_policy_is_refused_in_one_line(tmp_path: Path, case: str) -> None:
+    from ddpg_uav.policy import load_policy
+
+    edit, needle = POLICY_EDITS[case]
+    path = _shipped_with(tmp_path, "edited.pt", edit)
+    with pytest.raises(CheckpointError) as info:
+        load_policy(path)
+    assert needle in str(info.value) and "\n" not in str(info.value), str(info.value)
+
+
+def test_an_empty_file_or_random_bytes_are_no_checkpoint(tmp_path: Path) -> None:
+    (tmp_path / "empty.pt").write_bytes(b"")
+    with pytest.raises(CheckpointError, match=r"empty \(0 bytes\): not a checkpoint"):
+        load_checkpoint(tmp_path / "empty.pt")
+    (tmp_path / "noise.pt").write_bytes(np.random.default_rng(0).bytes(4096))
+    with pytest.raises(CheckpointError, match="is not a ddpg-uav checkpoint") as info:
+        load_checkpoint(tmp_path / "noise.pt")
+    assert "more than tensors" not in str(info.value)
+    (tmp_path / "short.pt").write_bytes(b"PK\x03\x04" + b"\0" * 10)
+    with pytest.raises(CheckpointError, match="cannot be read: .+") as info:
+        load_checkpoint(tmp_path / "short.pt")
+    assert "\n" not in str(info.value)
+
+
+def test_a_write_torch_reports_as_a_runtime_error_is_an_os_error_and_keeps_the_old_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from ddpg_uav.errors import RunDirError
+
+    path = save_checkpoint({"w": torch.ones(3)}, tmp_path / "latest.pt")
+
+    def full_disk(obj, handle, *args, **kwargs):
+        handle.write(b"PK partial")
+        raise RuntimeError("[enforce fail at inline_container.cc:664] . unexpected pos 64 vs 10\nmore detail")
+
+    monkeypatch.setattr(torch, "save", full_disk)
+    with pytest.raises(RunDirError) as info:
+        save_checkpoint({"w": torch.zeros(3)}, path)
+    monkeypatch.undo()
+    assert info.value.strerror.startswith("torch.save failed: [enforce fail") and "\n" not in info.value.strerror
+    assert torch.equal(load_checkpoint(path)["w"], torch.ones(3))
+    assert sorted(os.listdir(tmp_path)) == ["latest.pt"]
+
+
+@pytest.mark.parametrize("command", ["export", "evaluate"])
+def test_the_commands_refuse_an_unwritable_output_dir_in_one_line_before_the_work(tmp_path: Path, command: str) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    key = "export" if command == "export" else "eval"
+    proc = subprocess.run(
+        [sys.executable, "-m", f"ddpg_uav.{command}", f"{key}.run=attitude", f"{key}.out_dir={blocker / 'out'}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 4 and len(lines) == 1 and "cannot write" in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr and "episodes" not in proc.stdout

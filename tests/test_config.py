@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from hydra.errors import ConfigCompositionException
 
 from ddpg_uav.agent.ddpg import AgentConfig, NoiseKind
@@ -87,6 +88,46 @@ def test_unknown_key_fails_at_composition(compose_config, override) -> None:
         compose_config(override)
 
 
+@pytest.mark.parametrize(
+    "overrides,message",
+    [
+        (["+agent.foo=1"], "agent.foo is not a config key"),
+        (["+agent.actor_Lr=0.5"], "agent.actor_Lr is not a config key (did you mean agent.actor_lr?)"),
+        (["+task.heading_tolerance=0.1"], "task.heading_tolerance is not a config key"),
+        (["task=attitude", "+task.d_min=1"], "task.d_min is not a config key"),
+        (["+train.x.y=1"], "train.x is not a config key"),
+        (["+eval.episode=3"], "eval.episode is not a config key (did you mean eval.episodes?)"),
+        (["+sed=1"], "sed is not a config key (did you mean seed?)"),
+    ],
+)
+def test_a_key_added_with_plus_that_no_schema_declares_is_refused(compose_config, overrides, message) -> None:
+    with pytest.raises(ConfigError) as info:
+        validate(compose_config(*overrides))
+    assert str(info.value).startswith(message) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("command", ["train", "evaluate", "export"])
+def test_the_commands_refuse_an_added_unknown_key_in_one_line(tmp_path, command: str) -> None:
+    key = {"train": "agent.foo", "evaluate": "eval.foo", "export": "export.foo"}[command]
+    proc = subprocess.run(
+        [sys.executable, "-m", f"ddpg_uav.{command}", f"+{key}=1", f"eval.outputs_root={tmp_path}"]
+        if command != "export"
+        else [sys.executable, "-m", "ddpg_uav.export", f"+{key}=1", f"export.outputs_root={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and f"{key} is not a config key" in lines[0], proc.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_gym_env_kwargs_stay_free_form(compose_config) -> None:
+    typed = validate(compose_config("task=gym", "+task.env_kwargs.g=9.81"))
+    assert typed.task.env_kwargs == {"g": 9.81}
+
+
 @pytest.mark.parametrize("override", ["seed=abc", "agent.batch_size=big", "task.speed=fast", "train.num_envs=1.5"])
 def test_wrong_type_fails_at_composition(compose_config, override) -> None:
     with pytest.raises(ConfigCompositionException):
@@ -116,6 +157,14 @@ def test_wrong_type_fails_at_composition(compose_config, override) -> None:
         (["train.num_envs=0"], "train.num_envs"),
         (["train.total_steps=0"], "train.total_steps"),
         (["device=tpu"], "device"),
+        (["task.max_steps=1000000000"], "task.max_steps"),
+        (["task=endpoint", "task.max_steps=100001"], "task.max_steps"),
+        (["task.wind_speed=200"], "task.wind_speed"),
+        (["task=attitude", "task.speed=100", "task.wind_speed=150"], "task.wind_speed"),
+        (["task.wind_speed=10", "task.wind_speed_max=250"], "task.wind_speed_max"),
+        (["train.updates_per_step=0"], "train.updates_per_step"),
+        (["train.num_envs=1000", "train.total_steps=100"], "train.num_envs"),
+        (["seed=-1"], "seed"),
         (["eval.episodes=0"], "eval.episodes"),
         (["eval.validation_seed_offset=1000000"], "eval.validation_seed_offset"),
         (["task.shaping_gamma=0.9"], "task.shaping_gamma"),
@@ -140,6 +189,21 @@ def test_out_of_range_value_names_the_key(compose_config, overrides, key) -> Non
     message = str(info.value)
     assert message.startswith(key + " "), message
     assert "\n" not in message
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has CUDA")
+@pytest.mark.parametrize("device", ["cuda", "cuda:0", "cuda:3"])
+def test_a_cuda_device_on_a_machine_without_cuda_is_refused_before_any_work(compose_config, device: str) -> None:
+    with pytest.raises(ConfigError, match=r"^device must be available, got 'cuda.*CUDA is not available$"):
+        validate(compose_config(f"device={device}"))
+
+
+def test_the_largest_values_in_range_are_accepted(compose_config) -> None:
+    typed = validate(
+        compose_config("task.max_steps=100000", "task.wind_speed=199", "train.num_envs=100", "train.total_steps=100")
+    )
+    assert typed.task.max_steps == 100_000 and typed.train.num_envs == typed.train.total_steps
+    assert validate(compose_config("train.updates_per_step=1", "seed=0")).train.updates_per_step == 1
 
 
 @pytest.mark.parametrize("task,index", [("position", 2), ("endpoint", 3)])
@@ -171,6 +235,16 @@ def test_cli_refuses_bad_value_with_one_line_and_no_work(tmp_path) -> None:
     assert len(lines) == 1 and "agent.tau" in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
     assert not (run_dir / "checkpoints").exists()
+
+
+@pytest.mark.parametrize("where", ["outputs_root", "run_dir"])
+def test_a_config_error_leaves_no_run_dir_behind(tmp_path, where: str) -> None:
+    place = f"eval.outputs_root={tmp_path}" if where == "outputs_root" else f"hydra.run.dir={tmp_path / 'run'}"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ddpg_uav.train", "agent.tau=2", place], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 2 and "agent.tau" in proc.stderr, proc.stderr
+    assert list(tmp_path.iterdir()) == [], list(tmp_path.rglob("*"))  # no .hydra/, no empty train.log
 
 
 def test_cli_refuses_unknown_task(tmp_path) -> None:
@@ -391,3 +465,25 @@ def test_step_turn_obs_from_the_command_line_widens_the_observation_and_its_mirr
     assert built.mirror[0][-1] == -1.0  # an angle in turn steps changes sign in the mirror image
     with pytest.raises(ConfigCompositionException, match="task.step_turn_obs=maybe"):  # the schema's bool
         compose_config(f"task={task}", "task.step_turn_obs=maybe")
+
+
+def test_a_whole_number_written_as_a_float_is_accepted_for_an_integer_key(compose_config, tmp_path) -> None:
+    from ddpg_uav.config import integral_overrides
+    from ddpg_uav.resume import prepare_argv
+
+    given = ["agent.buffer_size=1e6", "train.total_steps=2.5e5", "task.max_steps=5e2", "+agent.batch_size=1.28e2"]
+    assert integral_overrides(given) == [
+        "agent.buffer_size=1000000",
+        "train.total_steps=250000",
+        "task.max_steps=500",
+        "+agent.batch_size=128",
+    ]
+    kept = ["agent.tau=1e-3", "agent.buffer_size=1.5", "agent.hidden_sizes=[1e2]", "task=attitude", "seed=x"]
+    assert integral_overrides(kept) == kept
+    typed = validate(compose_config(*integral_overrides(["agent.buffer_size=1e6", "train.max_episodes=1e3"])))
+    assert typed.agent.buffer_size == 1_000_000 and isinstance(typed.agent.buffer_size, int)
+    assert typed.train.max_episodes == 1000
+    with pytest.raises(ConfigCompositionException):
+        compose_config(*integral_overrides(["agent.buffer_size=1.5e0"]))  # not a whole number: refused as before
+    argv = prepare_argv(["train", "tuned=none", "agent.buffer_size=1e6", f"hydra.run.dir={tmp_path / 'run'}"])
+    assert argv[2] == "agent.buffer_size=1000000"

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ddpg_uav import evaluate as evaluate_module
 from ddpg_uav.config import AttitudeTaskConfig, EndpointTaskConfig, PositionTaskConfig
 from ddpg_uav.evaluate import evaluation_seed, fresh_dir
 from ddpg_uav.evaluation import (
@@ -64,10 +65,16 @@ def test_episodes_figure_refuses_a_task_without_a_paper_layout() -> None:
 
 def test_fresh_dir_never_reuses_an_existing_report_dir(tmp_path) -> None:
     first = fresh_dir(tmp_path)
-    first.mkdir()
     second = fresh_dir(tmp_path)
-    assert second != first and second.parent == tmp_path and not second.exists()
+    assert second != first and second.parent == tmp_path and first.is_dir() and second.is_dir()
     assert second.name.startswith(first.name[:16])  # same timestamp to the minute, or a later one
+
+
+def test_two_evaluations_in_the_same_second_get_a_dir_each(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(evaluate_module.time, "strftime", lambda pattern: "2026-01-01_00-00-00")
+    dirs = [fresh_dir(tmp_path / "evals") for _ in range(3)]
+    assert [d.name for d in dirs] == ["2026-01-01_00-00-00", "2026-01-01_00-00-00_1", "2026-01-01_00-00-00_2"]
+    assert all(d.is_dir() for d in dirs)
 
 
 def test_report_labels_name_the_policy() -> None:
@@ -152,3 +159,47 @@ def test_a_report_draws_the_time_ratio_histogram_of_its_successes(tmp_path: Path
     assert not none_won.success.any()
     _, paths = write_report(tmp_path / "c", short, none_won, {})
     assert not (tmp_path / "c" / TIME_RATIO_FIGURE).exists() and len(paths) == 3
+
+
+def test_a_report_replaces_symlinks_planted_in_its_dir_and_never_writes_through_them(tmp_path: Path) -> None:
+    from ddpg_uav.baselines import make_baseline
+    from ddpg_uav.report import TIME_RATIO_FIGURE, write_report
+    from ddpg_uav.tasks import Task
+
+    task = Task.from_config(AttitudeTaskConfig())
+    results = run_episodes(make_baseline("bang_bang", "attitude", task.params), task, 4, 0, 4, record=1)
+    out, outside = tmp_path / "report", tmp_path / "outside"
+    out.mkdir()
+    outside.mkdir()
+    names = ["metrics.json", "episodes.csv", "trajectories.png", TIME_RATIO_FIGURE]
+    for name in names:
+        (outside / name).write_text("not yours")
+        (out / name).symlink_to(outside / name)
+    _, paths = write_report(out, task, results, {})
+    assert {p.name for p in paths} == set(names)
+    for name in names:
+        assert (outside / name).read_text() == "not yours", name
+        assert (out / name).is_file() and not (out / name).is_symlink(), name
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)  # no temporary file left
+    assert oct((out / "metrics.json").stat().st_mode & 0o777) == oct(0o666 & ~_umask())
+
+
+def _umask() -> int:
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_a_shipped_name_that_is_also_a_local_dir_says_which_it_took(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from ddpg_uav.evaluate import choose_checkpoint
+    from ddpg_uav.policy import SHIPPED_DIR
+
+    monkeypatch.chdir(tmp_path)
+    path, kind, what = choose_checkpoint("position", "position", tmp_path / "outputs")
+    assert (path, kind) == (SHIPPED_DIR / "position.pt", "shipped") and "local" not in what
+    (tmp_path / "position" / "checkpoints").mkdir(parents=True)
+    path, kind, what = choose_checkpoint("position", "position", tmp_path / "outputs")
+    assert (path, kind) == (SHIPPED_DIR / "position.pt", "shipped")
+    assert "shipped policy" in what and f"for the local {tmp_path / 'position'} give ./position" in what

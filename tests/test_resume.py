@@ -5,9 +5,12 @@ states, replay buffer, noise, generators, env state, counters), bit for bit, on 
 
 from __future__ import annotations
 
+import datetime
 import errno
+import json
 import os
 import re
+import shlex
 import signal
 import subprocess
 import sys
@@ -33,6 +36,7 @@ from ddpg_uav import train as train_module  # noqa: E402
 from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics  # noqa: E402
 from ddpg_uav.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, validate  # noqa: E402
+from ddpg_uav.resume import prepare_argv  # noqa: E402
 from ddpg_uav.train import (  # noqa: E402
     ResumeNotExactWarning,
     RunDirError,
@@ -533,3 +537,234 @@ def test_nstep_run_resumes_exactly_with_its_pending_returns(tmp_path: Path, monk
     assert int(load_checkpoint(run_dir / "checkpoints" / "latest.pt")["resume"]["nstep"]["count"].sum()) > 0
     train(_resume_cfg(run_dir), run_dir)
     _assert_identical_runs(run_dir, reference_dir)
+
+
+def _frozen_clock(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Hydra's ${now:...} reads 2026-01-01 00:00:00, however long the test takes."""
+    import hydra.core.utils
+
+    class Frozen(datetime.datetime):
+        @classmethod
+        def now(cls, tz: Any = None) -> Frozen:
+            return cls(2026, 1, 1, 0, 0, 0)
+
+    monkeypatch.setattr(hydra.core.utils, "datetime", Frozen)
+
+
+def test_two_runs_started_in_the_same_second_get_a_run_dir_each(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _frozen_clock(monkeypatch)
+    argv = ["ddpg_uav.train", "tuned=none", "task=attitude", f"eval.outputs_root={tmp_path}"]
+    chosen = []
+    for _ in range(3):
+        prepared = prepare_argv(list(argv))
+        assert prepared[: len(argv)] == argv and len(prepared) == len(argv) + 1
+        key, _, value = prepared[-1].partition("=")
+        assert key == "hydra.run.dir"
+        chosen.append(Path(value))
+    stamp = tmp_path / "attitude" / "2026-01-01_00-00-00"
+    assert chosen == [stamp, stamp.with_name(stamp.name + "_1"), stamp.with_name(stamp.name + "_2")]
+    assert all(path.is_dir() for path in chosen)
+
+
+def test_resume_never_writes_through_a_symlink_planted_in_the_run_dir(tmp_path: Path) -> None:
+    run_dir, outside = tmp_path / "run", tmp_path / "outside"
+    train(_cfg("train.total_steps=200"), run_dir)
+    outside.mkdir()
+    for name in ("metrics.json", "final/episodes.csv"):
+        victim = outside / name.replace("/", "_")
+        victim.write_text("not yours")
+        (run_dir / "eval" / name).unlink()
+        (run_dir / "eval" / name).symlink_to(victim)
+    train(_resume_cfg(run_dir, "train.total_steps=400"), run_dir)
+    assert [p.read_text() for p in sorted(outside.iterdir())] == ["not yours", "not yours"]
+    assert not (run_dir / "eval" / "metrics.json").is_symlink()
+    assert json.loads((run_dir / "eval" / "metrics.json").read_text())["train_steps"] == 400
+    # a directory the run writes into, planted as a link out of the run dir: refused before any work
+    latest = (run_dir / "checkpoints" / "latest.pt").read_bytes()
+    (run_dir / "eval").rename(outside / "eval")
+    (run_dir / "eval").symlink_to(outside / "eval")
+    with pytest.raises(RunDirError, match=r"eval is a symbolic link") as info:
+        train(_resume_cfg(run_dir, "train.total_steps=600"), run_dir)
+    assert "\n" not in str(info.value)
+    assert (run_dir / "checkpoints" / "latest.pt").read_bytes() == latest
+
+
+def _edited_copy(reference: Path, tmp_path: Path, edit) -> Path:
+    """A copy of the reference run whose latest.pt was edited by ``edit(data)`` (and saved with its format tags)."""
+    import shutil
+
+    run_dir = tmp_path / "edited"
+    shutil.copytree(reference, run_dir)
+    latest = run_dir / "checkpoints" / "latest.pt"
+    data = load_checkpoint(latest)
+    edit(data)
+    checkpoint_module.save_checkpoint({k: v for k, v in data.items() if k not in ("kind", "format_version")}, latest)
+    return run_dir
+
+
+def _first(tree: dict) -> str:
+    return next(iter(tree))
+
+
+HAND_EDITS = {
+    "missing resume key": (lambda d: d["resume"].pop("torch_rng"), "has no 'torch_rng' entry"),
+    "missing agent key": (lambda d: d["agent"].pop("critic_target"), "has no 'critic_target' entry"),
+    "missing config section": (lambda d: d["config"].pop("eval"), "its config has no 'eval' entry"),
+    "wrong critic shape": (
+        lambda d: d["agent"]["critic"].__setitem__(_first(d["agent"]["critic"]), torch.zeros(3, 3)),
+        "size mismatch",
+    ),
+    "lying obs_dim": (lambda d: d["agent"].__setitem__("obs_dim", 7), "checkpoint dims must be (obs 1"),
+    "wrong Adam moment shape": (
+        lambda d: d["agent"]["critic_optimizer"]["state"][0].__setitem__("exp_avg", torch.zeros(2)),
+        "critic_optimizer exp_avg of parameter 0 has shape (2,)",
+    ),
+    "short buffer": (
+        lambda d: d["resume"]["buffer"].__setitem__("storage", d["resume"]["buffer"]["storage"][:-5]),
+        "replay buffer storage must have shape",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(HAND_EDITS))
+def test_a_hand_edited_latest_pt_is_refused_in_one_line(reference: Path, tmp_path: Path, case: str) -> None:
+    edit, needle = HAND_EDITS[case]
+    run_dir = _edited_copy(reference, tmp_path, edit)
+    with pytest.raises(CheckpointError) as info:
+        train(_resume_cfg(run_dir, f"train.total_steps={TOTAL + 200}"), run_dir)
+    message = str(info.value)
+    assert needle in message and "\n" not in message, message
+    assert str(run_dir / "checkpoints" / "latest.pt") in message
+
+
+def test_another_tasks_latest_pt_copied_into_a_run_dir_is_refused(reference: Path, tmp_path: Path) -> None:
+    run_dir = _edited_copy(reference, tmp_path, lambda data: None)
+    (run_dir / ".hydra").mkdir()
+    (run_dir / ".hydra" / "config.yaml").write_text("task:\n  name: POSITION\n  env_id: UAVPosition-v0\n")
+    with pytest.raises(CheckpointError) as info:
+        _resume_cfg(run_dir)
+    message = str(info.value)
+    assert "task.name=attitude" in message and "task.name=POSITION" in message and "\n" not in message
+    for name in ("ATTITUDE", "attitude"):  # its own record (Hydra writes the enum's member name): resumed
+        (run_dir / ".hydra" / "config.yaml").write_text(f"task:\n  name: {name}\n  env_id: UAVAttitude-v0\n")
+        assert _resume_cfg(run_dir).train.resume == str(run_dir)
+
+
+def _failing_writer_close(monkeypatch: pytest.MonkeyPatch) -> None:
+    """TensorBoard's last flush hits a full disk (the events are written, then the close fails)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    real_close = SummaryWriter.close
+
+    def close_on_a_full_disk(self) -> None:
+        real_close(self)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(SummaryWriter, "close", close_on_a_full_disk)
+
+
+def test_a_full_disk_during_the_final_report_is_its_one_line_not_the_event_writers_close_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import ddpg_uav.trainer as trainer_module
+
+    def full_disk(*args: Any, **kwargs: Any) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(trainer_module, "write_report", full_disk)
+    _failing_writer_close(monkeypatch)
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg("train.total_steps=200"), tmp_path / "run")
+    assert info.value.code == 4
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot write the evaluation report" in err[0] and "No space left" in err[0], err
+    monkeypatch.undo()
+    _failing_writer_close(monkeypatch)  # the close error alone: one line, exit 4, like any other full disk
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg("train.total_steps=200"), tmp_path / "run2")
+    assert info.value.code == 4
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot write TensorBoard events" in err[0], err
+
+
+def _make_runs(argv: list[str], module: str) -> list[str]:
+    """The arguments ``make -n`` shows the recipe passing to ``python -m <module>``, for ``argv`` as a shell
+    would split a printed command."""
+    repo = Path(__file__).resolve().parent.parent
+    shown = subprocess.run(["make", "-n", *argv], cwd=repo, capture_output=True, text=True, timeout=60).stdout
+    line = next(line for line in shown.splitlines() if f"-m {module}" in line)
+    return shlex.split(line)
+
+
+def test_the_printed_commands_work_for_a_run_dir_with_a_space(tmp_path: Path) -> None:
+    from ddpg_uav.trainer import TrainSummary, closing_lines, resume_hint
+
+    run_dir = tmp_path / "my runs" / "attitude run"
+    hint = resume_hint(_cfg(), run_dir)
+    assert hint.startswith("make train TASK=attitude ARGS=")
+    assert f"train.resume={run_dir}" in _make_runs(shlex.split(hint)[1:], "ddpg_uav.train")
+    metrics = {"episodes": 2, "success_rate": 1.0}
+    summary = TrainSummary(run_dir, 1, 1, 1.0, None, 1.0, metrics, metrics)
+    evaluate = next(line for line in closing_lines(summary).splitlines() if line.startswith("evaluate: "))
+    assert f"eval.run={run_dir}" in _make_runs(shlex.split(evaluate.partition(": ")[2])[1:], "ddpg_uav.evaluate")
+    for target, key in (("export", "export.run"), ("jsbsim", "eval.run")):
+        module = "ddpg_uav.export" if target == "export" else "ddpg_uav.evaluate"
+        assert f"{key}={run_dir}" in _make_runs([target, f"RUN={run_dir}"], module)
+    assert str(run_dir) in _make_runs(["aggregate", f"DIR={run_dir}"], "ddpg_uav.aggregate")
+
+
+def test_sigterm_during_the_final_evaluation_is_one_line_and_the_resume_redoes_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run_dir = tmp_path / "run"
+    real_finish = Trainer.finish
+
+    def terminated_in_finish(self: Trainer):
+        os.kill(os.getpid(), signal.SIGTERM)  # delivered at once: the handler raises here
+        time.sleep(5)
+        return real_finish(self)
+
+    monkeypatch.setattr(Trainer, "finish", terminated_in_finish)
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg("train.total_steps=200"), run_dir)
+    monkeypatch.undo()
+    assert info.value.code == 128 + signal.SIGTERM
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "SIGTERM" in err[0] and f"train.resume={run_dir}" in err[0], err
+    assert not (run_dir / "eval" / "metrics.json").exists()
+    summary = train(_resume_cfg(run_dir), run_dir)  # the run is not finished: its resume evaluates it
+    assert summary.steps == 200 and (run_dir / "eval" / "metrics.json").is_file()
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_a_signal_before_the_first_checkpoint_offers_no_resume_of_a_missing_latest_pt(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def stopped_at_once(cfg: Config, run_dir: Path):
+        raise KeyboardInterrupt  # a second Ctrl-C while the first vector steps run
+
+    with pytest.raises(SystemExit) as info:
+        train_or_exit(_cfg(), tmp_path / "run", stopped_at_once)
+    assert info.value.code == 130
+    err = capsys.readouterr().err.strip()
+    assert "no checkpoint was written yet" in err and "resume with" not in err and "\n" not in err
+
+
+def test_temporary_files_a_sigkill_left_mid_write_are_removed_on_resume(
+    reference: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import shutil
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(reference, run_dir)
+    left = [run_dir / "checkpoints" / ".latest.pt.k2j3h4.tmp", run_dir / "eval" / ".metrics.json.a1b2c3.tmp"]
+    for path in left:
+        path.write_bytes(b"\0" * 4096)
+    kept = run_dir / "checkpoints" / "notes.tmp"  # not one of ours (no leading dot): left alone
+    kept.write_text("mine")
+    capsys.readouterr()
+    train(_resume_cfg(run_dir), run_dir)  # finished: nothing to do, but the leftovers go
+    assert not any(path.exists() for path in left) and kept.exists()
+    assert f"removed 2 temporary file(s) a cut-short write left in {run_dir}" in capsys.readouterr().out
