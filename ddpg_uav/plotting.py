@@ -20,8 +20,8 @@ from ddpg_uav.dubins import WORDS, dubins_path_points, shortest_dubins  # noqa: 
 from ddpg_uav.envs import wrap_angle  # noqa: E402
 from ddpg_uav.envs.params import PositionParams  # noqa: E402
 from ddpg_uav.envs.rewards import attitude_reward, position_reward  # noqa: E402
+from ddpg_uav.files import atomic_path  # noqa: E402
 from ddpg_uav.optimum import endpoint_entry  # noqa: E402
-from ddpg_uav.rundir import atomic_path  # noqa: E402
 from ddpg_uav.trajectory import Trajectory  # noqa: E402
 
 STATE_X, STATE_Z, STATE_PSI = 3, 5, 2

@@ -7,16 +7,13 @@ the final policy) and, for a sweep job, ``job_status.json``.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import secrets
 import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Optional
 
 from ddpg_uav.errors import RunDirError
+from ddpg_uav.files import atomic_path, atomic_write  # noqa: F401  (re-exported: the run dir's writers)
 
 STATUS_FILE = "job_status.json"
 CHECKPOINT_DIR = Path("checkpoints")
@@ -45,36 +42,6 @@ def write_status(run_dir: Path, **fields: Any) -> None:
     """Replace ``job_status.json`` atomically (a reader never sees half a file, even if the job is killed)."""
     run_dir.mkdir(parents=True, exist_ok=True)
     atomic_write(run_dir / STATUS_FILE, json.dumps(fields, indent=2, default=str) + "\n")
-
-
-@contextlib.contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
-    """A new temporary file beside ``path`` for a writer to fill; renamed over ``path`` when the block ends
-    without an error (removed otherwise). A reader never sees half a file, and a symlink planted at ``path``
-    is replaced by the file, never written through."""
-    path = Path(path)
-    while True:  # a new file (O_EXCL), with the permissions the umask gives any file, as open("w") would
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-        try:
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            break
-        except FileExistsError:
-            continue
-    try:
-        yield tmp
-        with open(tmp, "rb") as handle:
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def atomic_write(path: Path, data: str | bytes) -> Path:
-    """Write ``data`` (text as UTF-8) to ``path`` through :func:`atomic_path`; return the path."""
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data.encode() if isinstance(data, str) else data)
-    return Path(path)
 
 
 def create_unique_dir(path: Path) -> Path:

@@ -12,7 +12,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "ddpg_uav"
 
 # Bottom up. A module may import from its own layer (no cycle) and any layer listed before it.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
-    ("errors", ("ddpg_uav.errors",)),
+    ("errors and files", ("ddpg_uav.errors", "ddpg_uav.files")),
     (
         "flight model and envs",
         (
