@@ -16,7 +16,8 @@
   stop score (``reached_stop_score``) and the best validation score it saw.
 
 A seed whose run failed or never finished counts as a seed that did not learn, and is named. Output:
-``<out>/<task>.json`` (the numbers) and ``<out>/<task>.md`` (the table docs/results.md quotes).
+``<out>/<task>.json`` (the numbers), ``<out>/<task>.md`` (the table docs/seeds.md quotes) and ``<out>/<task>.png``
+(per seed: the transitions it trained, by attempt, and its flights' time over the optimum).
 """
 
 from __future__ import annotations
@@ -152,6 +153,43 @@ def table_of(results_dir: Path, task: str) -> str:
     return markdown(task, payload["summary"], payload["per_seed"], payload["command"])
 
 
+def figure(task: str, records: Sequence[dict[str, Any]], threshold: float = THRESHOLD) -> Any:
+    """Two panels over the seeds: transitions trained (coloured by the attempts the restart rule needed, hatched
+    where best.pt fell short of ``threshold``) and the mean time over the optimum."""
+    from ddpg_uav.plotting import plt
+
+    rows = sorted((r for r in records if r["status"] == "ok"), key=lambda r: r["seed"])
+    labels = [str(r["seed"]) for r in rows]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    colours = {1: "tab:blue", 2: "tab:orange", 3: "tab:red", 4: "tab:purple"}
+    for k, r in enumerate(rows):
+        learned = (r.get("success_rate") or 0.0) >= threshold
+        top.bar(
+            k,
+            (r.get("train_steps") or 0) / 1000,
+            color=colours.get(r["attempts"], "k"),
+            hatch=None if learned else "//",
+        )
+        bottom.bar(k, r.get("time_ratio_mean") or 0.0, color="tab:green" if learned else "tab:gray")
+    from matplotlib.patches import Patch
+
+    handles = [
+        Patch(color=colour, label=f"{attempts} attempt{'s' if attempts > 1 else ''}")
+        for attempts, colour in colours.items()
+        if any(r["attempts"] == attempts for r in rows)
+    ]
+    top.set_ylabel("transitions trained [k]")
+    top.legend(handles=handles, loc="upper right", fontsize=8)
+    top.set_title(f"{task}: make train TASK={task} on fresh seeds, one bar a seed")
+    ratios = [r.get("time_ratio_mean") or 1.0 for r in rows]
+    bottom.set_ylim(1.0, max(1.05, max(ratios, default=1.0) * 1.01))
+    bottom.set_ylabel("time / optimum")
+    bottom.set_xticks(range(len(rows)), labels, rotation=90, fontsize=8)
+    bottom.set_xlabel("seed")
+    fig.tight_layout()
+    return fig
+
+
 def find_runs(sweep_dir: Path) -> list[Path]:
     """The job dirs of a sweep (``<sweep>/<k>/``), in job order."""
     jobs = [p for p in sweep_dir.iterdir() if p.is_dir() and p.name.isdigit()]
@@ -186,6 +224,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     (args.out / f"{args.task}.json").write_text(json.dumps(payload, indent=2) + "\n")
     table = markdown(args.task, summary, records, command)
     (args.out / f"{args.task}.md").write_text(table)
+    from ddpg_uav.plotting import save_figure
+
+    save_figure(figure(args.task, records, args.threshold), args.out / f"{args.task}.png")
     if args.docs is not None:
         try:
             args.docs.write_text(with_table(args.docs.read_text(), args.task, table))

@@ -67,6 +67,7 @@ def test_main_writes_the_json_and_the_table(tmp_path: Path, capsys: pytest.Captu
     assert table.startswith("**position**: 3 of 3 fresh seeds learn")
     assert "make seeds TASK=position N=3" in table
     assert table.count("| 100") == 3  # one row a seed
+    assert (out / "position.png").stat().st_size > 10_000  # the per-seed figure
     assert "3 of 3" in capsys.readouterr().out
 
 
