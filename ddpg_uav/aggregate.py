@@ -189,15 +189,24 @@ def failure_line(job_dir: Path) -> str:
     return "no eval/metrics.json and no recorded error (the job never finished)"
 
 
+def job_overrides(job_dir: Path) -> list[str]:
+    """The command line's overrides of a job, as Hydra recorded them (``.hydra/overrides.yaml``)."""
+    return [str(o) for o in (yaml.safe_load((job_dir / ".hydra" / "overrides.yaml").read_text()) or [])]
+
+
+def job_seed(job_dir: Path, overrides: Optional[Sequence[str]] = None) -> Optional[int]:
+    """The seed a job trained with: its ``seed=`` override, else its recorded config's, else None."""
+    for o in job_overrides(job_dir) if overrides is None else overrides:
+        if _override_key(o) == "seed":
+            return int(o.split("=", 1)[1])
+    config = job_dir / ".hydra" / "config.yaml"
+    return (yaml.safe_load(config.read_text()) or {}).get("seed") if config.is_file() else None
+
+
 def load_job(sweep_dir: Path, job_dir: Path, tag: str, threshold: float) -> Job:
     """One job: its overrides, seed, metrics and curve, or its error line."""
-    overrides = [str(o) for o in (yaml.safe_load((job_dir / ".hydra" / "overrides.yaml").read_text()) or [])]
-    seed = None
-    for o in overrides:
-        if _override_key(o) == "seed":
-            seed = int(o.split("=", 1)[1])
-    if seed is None and (job_dir / ".hydra" / "config.yaml").is_file():
-        seed = (yaml.safe_load((job_dir / ".hydra" / "config.yaml").read_text()) or {}).get("seed")
+    overrides = job_overrides(job_dir)
+    seed = job_seed(job_dir, overrides)
     group = tuple(sorted(o for o in overrides if _override_key(o) != "seed"))
     job = Job(str(job_dir.relative_to(sweep_dir)), job_dir, overrides, seed, group)
     metrics_path = job_dir / FINAL_METRICS

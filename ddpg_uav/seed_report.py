@@ -31,6 +31,7 @@ from typing import Any, Optional
 
 import numpy as np
 
+from ddpg_uav.aggregate import job_seed
 from ddpg_uav.evaluation import wilson_interval
 from ddpg_uav.rundir import read_status
 
@@ -40,12 +41,8 @@ THRESHOLD = 0.99
 
 def seed_record(run_dir: Path) -> dict[str, Any]:
     """One seed's row: its best.pt test figures, or ``status`` saying why there are none."""
-    config_file = run_dir / ".hydra" / "config.yaml"
-    seed: Optional[int] = None
-    if config_file.is_file():
-        for line in config_file.read_text().splitlines():
-            if line.startswith("seed:"):
-                seed = int(line.split(":", 1)[1])
+    overrides = run_dir / ".hydra" / "overrides.yaml"
+    seed = job_seed(run_dir, None if overrides.is_file() else [])
     record: dict[str, Any] = {"seed": seed, "run_dir": str(run_dir)}
     try:
         metrics = json.loads((run_dir / FINAL_METRICS).read_text())
@@ -67,6 +64,11 @@ def seed_record(run_dir: Path) -> dict[str, Any]:
     return record
 
 
+def learned(record: dict[str, Any], threshold: float = THRESHOLD) -> bool:
+    """Whether a seed's best.pt reached ``threshold`` test success (a run that never finished did not)."""
+    return record["status"] == "ok" and (record.get("success_rate") or 0.0) >= threshold
+
+
 def _median_max(values: Sequence[Optional[float]]) -> tuple[Optional[float], Optional[float]]:
     finite = [float(v) for v in values if v is not None and np.isfinite(v)]
     if not finite:
@@ -76,19 +78,19 @@ def _median_max(values: Sequence[Optional[float]]) -> tuple[Optional[float], Opt
 
 def summarize_seeds(records: Sequence[dict[str, Any]], threshold: float = THRESHOLD) -> dict[str, Any]:
     """The across-seed figures of :func:`seed_record` rows (module docstring)."""
-    learned = [r for r in records if r["status"] == "ok" and (r.get("success_rate") or 0.0) >= threshold]
+    wins = sum(learned(r, threshold) for r in records)
     n = len(records)
-    lo, hi = wilson_interval(len(learned), n) if n else (None, None)
+    lo, hi = wilson_interval(wins, n) if n else (None, None)
     wall = _median_max([r.get("wall_s") for r in records])
     ratio = _median_max([r.get("time_ratio_mean") for r in records])
     rate = _median_max([r.get("command_rate_mean") for r in records])
     return {
         "seeds": n,
         "threshold": threshold,
-        "learned": len(learned),
-        "learned_fraction": len(learned) / n if n else None,
+        "learned": wins,
+        "learned_fraction": wins / n if n else None,
         "learned_ci95": [lo, hi],
-        "not_learned": [r["seed"] for r in records if r not in learned],
+        "not_learned": [r["seed"] for r in records if not learned(r, threshold)],
         "wall_s_median": wall[0],
         "wall_s_max": wall[1],
         "time_ratio_median": ratio[0],
@@ -163,14 +165,14 @@ def figure(task: str, records: Sequence[dict[str, Any]], threshold: float = THRE
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     colours = {1: "tab:blue", 2: "tab:orange", 3: "tab:red", 4: "tab:purple"}
     for k, r in enumerate(rows):
-        learned = (r.get("success_rate") or 0.0) >= threshold
+        ok = learned(r, threshold)
         top.bar(
             k,
             (r.get("train_steps") or 0) / 1000,
             color=colours.get(r["attempts"], "k"),
-            hatch=None if learned else "//",
+            hatch=None if ok else "//",
         )
-        bottom.bar(k, r.get("time_ratio_mean") or 0.0, color="tab:green" if learned else "tab:gray")
+        bottom.bar(k, r.get("time_ratio_mean") or 0.0, color="tab:green" if ok else "tab:gray")
     from matplotlib.patches import Patch
 
     handles = [

@@ -74,9 +74,9 @@ from ddpg_uav.tasks import Task, mirrored_transitions
 
 Noise = Union[OrnsteinUhlenbeckNoise, GaussianNoise]
 
-# How busy the validation policy's N_a command is (ddpg_uav.evaluation.command_activity), logged as eval/<key>.
-# what a validation pass must meet to stop the run, as metrics.json and the closing lines name them
+# What a validation pass must meet to stop the run, as metrics.json and the closing lines name them.
 STOP_RULE_KEYS = ("stop_at_success", "stop_after_passes", "stop_at_time_ratio", "max_command_rate")
+# How busy the validation policy's N_a command is (ddpg_uav.evaluation.command_activity), logged as eval/<key>.
 COMMAND_SCALARS = ("command_rate_mean", "command_sign_flip_fraction_mean", "command_total_variation_mean")
 
 
@@ -511,16 +511,10 @@ class Trainer:
         self.action_low = np.asarray(act_space.low, np.float32)
         self.action_high = np.asarray(act_space.high, np.float32)
         self.to_env_action = ActionScaler(self.action_low, self.action_high)
-        self.buffer = make_buffer(cfg.agent, self.obs_dim, self.action_dim, self.device, self.seeds.agent)  # T1.1
-        self.nstep = make_nstep(cfg.agent, self.tc.num_envs, self.obs_dim, self.action_dim)
-        self.agent = make_agent(  # T1.2
-            cfg.agent, self.obs_dim, self.action_dim, self.device, self.seeds.agent, self.task.mirror
-        )
+        self._new_member(self.seeds)  # T1.1-2
         products = self.agent.products_summary()
         if products is not None:
             print(products, flush=True)
-        self.noise = make_noise(cfg.agent, self.tc.num_envs, self.action_dim, self.task.dt, self.seeds.noise)
-        self.warmup_rng = np.random.default_rng(self.seeds.warmup)
         self.updates_per_step = self.tc.updates_per_step if self.tc.updates_per_step is not None else self.tc.num_envs
         self.mirror = self.task.mirror if self.tc.mirror_transitions else None
         self.plain_cfg = to_plain(cfg)
@@ -766,13 +760,19 @@ class Trainer:
         s.attempt_start, s.attempt_best_score, s.passes_at_stop_score = s.step, None, 0
         streams = SeedStreams.of(cfg.seed, s.attempt)
         torch.manual_seed(streams.agent)
+        self._new_member(streams)
+        self._last_validation = None  # it flew the weights just dropped
+        self.writer.add_scalar("charts/attempt", s.attempt, s.step)
+
+    def _new_member(self, streams: SeedStreams) -> None:
+        """What one member learns with, from ``streams``: the replay buffer (T1.1), the n-step collector, the
+        agent (T1.2: networks, targets, optimizers), the exploration noise and the warm-up's generator."""
+        cfg = self.cfg
         self.buffer = make_buffer(cfg.agent, self.obs_dim, self.action_dim, self.device, streams.agent)
         self.nstep = make_nstep(cfg.agent, self.tc.num_envs, self.obs_dim, self.action_dim)
         self.agent = make_agent(cfg.agent, self.obs_dim, self.action_dim, self.device, streams.agent, self.task.mirror)
         self.noise = make_noise(cfg.agent, self.tc.num_envs, self.action_dim, self.task.dt, streams.noise)
         self.warmup_rng = np.random.default_rng(streams.warmup)
-        self._last_validation = None  # it flew the weights just dropped
-        self.writer.add_scalar("charts/attempt", s.attempt, s.step)
 
     def _keep_if_best(self, summary: dict[str, Any]) -> bool:
         s = self.state
