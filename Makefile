@@ -59,19 +59,19 @@ test-fast: $(STAMP) ## the suite without the tests marked slow (learning runs, t
 	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup --no-loadscope-reorder -m "not slow"
 
 train: $(STAMP) ## train: make train TASK=position ARGS="seed=1 train.total_steps=50000"
-	$(PY) -m ddpg_uav.train task=$(TASK) $(ARGS)
+	$(PY) -m ddpg_uav.cli.train task=$(TASK) $(ARGS)
 
 # TASK given on the command line (or in the environment) is passed on; otherwise RUN's checkpoint names the task,
 # and with neither the evaluation takes the default task's newest run (else its shipped policy).
 TASK_GIVEN := $(filter command line environment environment override,$(origin TASK))
 eval: $(STAMP) ## evaluate: make eval [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
-	$(PY) -m ddpg_uav.evaluate $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),'eval.run=$(RUN)') $(ARGS)
+	$(PY) -m ddpg_uav.cli.evaluate $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),'eval.run=$(RUN)') $(ARGS)
 
 jsbsim: $(JSBSIM_STAMP) ## a policy on JSBSim's F-16 and the point mass, same starts: make jsbsim [TASK=position] [RUN=...] [ARGS=...]
-	$(PY) -m ddpg_uav.evaluate eval.flight_model=jsbsim $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),'eval.run=$(RUN)') $(ARGS)
+	$(PY) -m ddpg_uav.cli.evaluate eval.flight_model=jsbsim $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),'eval.run=$(RUN)') $(ARGS)
 
 export: $(EXPORT_STAMP) ## ONNX + torch.export + policy.json: make export [TASK=position] [RUN=run dir or checkpoint] [ARGS=...]
-	$(PY) -m ddpg_uav.export $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),'export.run=$(RUN)') $(ARGS)
+	$(PY) -m ddpg_uav.cli.export $(if $(TASK_GIVEN),task=$(TASK)) $(if $(RUN),'export.run=$(RUN)') $(ARGS)
 
 tensorboard: $(STAMP) ## serve outputs/ on 127.0.0.1:6006 (PORT=... to change)
 	$(VENV)/bin/tensorboard --logdir outputs --host 127.0.0.1 --port $(PORT)
@@ -81,16 +81,16 @@ $(CLUSTER_STAMP): $(SWEEP_STAMP)
 	touch $(CLUSTER_STAMP)
 
 sweep: $(if $(filter ray%,$(LAUNCHER)),$(CLUSTER_STAMP),$(SWEEP_STAMP)) ## seeds x swept keys: make sweep TASK=position SEEDS=5 ARGS="agent.actor_lr=1e-4,1e-3"
-	$(PY) -m ddpg_uav.sweep -m task=$(TASK) 'seed=range($(SEEDS))' train.torch_threads=$(THREADS) \
+	$(PY) -m ddpg_uav.cli.sweep -m task=$(TASK) 'seed=range($(SEEDS))' train.torch_threads=$(THREADS) \
 		$(LAUNCH_ARGS) hydra.sweep.dir=$(SWEEP_DIR) $(ARGS); status=$$?; \
-	$(PY) -m ddpg_uav.aggregate $(SWEEP_DIR); exit $$status
+	$(PY) -m ddpg_uav.cli.aggregate $(SWEEP_DIR); exit $$status
 
 aggregate: $(STAMP) ## table and curves across seeds of a sweep: make aggregate DIR=outputs/multirun/<task>/<time>
 	@test -n "$(DIR)" || { echo "make aggregate: DIR=<multirun dir> is required" >&2; exit 2; }
-	$(PY) -m ddpg_uav.aggregate '$(DIR)'
+	$(PY) -m ddpg_uav.cli.aggregate '$(DIR)'
 
 # make seeds: the task's default on N fresh seeds FIRST.. (never used by tuning), JOBS at a time, then the
-# learning success rate across them (ddpg_uav/seed_report.py). With neither ARGS nor DIR it is the published
+# learning success rate across them (ddpg_uav/cli/seeds.py). With neither ARGS nor DIR it is the published
 # figure (runs in results/runs/seeds/<task>/, a rerun skips the finished ones; the numbers in results/seeds/<task>.json
 # and .md and docs/seeds.md's table); otherwise the runs go to DIR (default outputs/seeds/<task>/<time>/) and the
 # report to <that dir>/report/.
@@ -100,19 +100,19 @@ SEEDS_PUBLISH := $(if $(ARGS)$(DIR),,yes)
 SEEDS_DIR := $(if $(DIR),$(abspath $(DIR)),$(if $(SEEDS_PUBLISH),$(CURDIR)/results/runs/seeds/$(TASK),$(CURDIR)/outputs/seeds/$(TASK)/$(shell date +%Y-%m-%d_%H-%M-%S)))
 SEEDS_REPORT := $(if $(SEEDS_PUBLISH),--out results/seeds --docs docs/seeds.md,--out $(SEEDS_DIR)/report)
 seeds: $(SWEEP_STAMP) ## the default on fresh seeds and its learning success rate: make seeds TASK=position N=20 [FIRST=1000] [JOBS=2]
-	$(PY) -m ddpg_uav.sweep -m task=$(TASK) "seed=range($(FIRST),$$(( $(FIRST) + $(N) )))" train.torch_threads=$(THREADS) \
+	$(PY) -m ddpg_uav.cli.sweep -m task=$(TASK) "seed=range($(FIRST),$$(( $(FIRST) + $(N) )))" train.torch_threads=$(THREADS) \
 		train.progress=false $(LAUNCH_ARGS) hydra.sweep.dir=$(SEEDS_DIR) $(ARGS); status=$$?; \
-	$(PY) -m ddpg_uav.seed_report $(SEEDS_DIR) --task $(TASK) $(SEEDS_REPORT) \
+	$(PY) -m ddpg_uav.cli.seeds $(SEEDS_DIR) --task $(TASK) $(SEEDS_REPORT) \
 		--command "make seeds TASK=$(TASK) N=$(N) FIRST=$(FIRST)$(if $(ARGS), ARGS=\"$(ARGS)\")" || status=$$?; exit $$status
 
 reproduce: $(SWEEP_STAMP) ## the three tasks, 5 seeds, best + paper presets, baselines: regenerates results/ (ARGS="--tasks endpoint ...")
-	$(PY) -m ddpg_uav.reproduce --out results $(ARGS)
+	$(PY) -m ddpg_uav.cli.reproduce --out results $(ARGS)
 
 robustness: $(STAMP) ## shipped policies and baselines in wind (0-20 m/s) and Dryden turbulence: results/robustness.md
-	$(PY) -m ddpg_uav.robustness --out results $(ARGS)
+	$(PY) -m ddpg_uav.cli.robustness --out results $(ARGS)
 
 reproduce-quick: $(SWEEP_STAMP) ## the same pipeline in a few minutes (2 seeds, small budgets) into results-quick/ (ARGS="--seeds 1 ...")
-	$(PY) -m ddpg_uav.reproduce --quick --out results-quick $(ARGS)
+	$(PY) -m ddpg_uav.cli.reproduce --quick --out results-quick $(ARGS)
 
 bench-env: $(STAMP) ## env steps per second, native vector env vs a per-aircraft loop
 	$(PY) -m ddpg_uav.bench.env

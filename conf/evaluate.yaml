@@ -1,4 +1,4 @@
-# ddpg_uav.evaluate: the same groups as training; writes only into the eval output dir (no .hydra, no log file).
+# ddpg_uav.cli.evaluate: the same groups as training; writes only into the eval output dir (no .hydra, no log file).
 defaults:
   - _self_
   - config_schema

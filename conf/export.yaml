@@ -1,4 +1,4 @@
-# ddpg_uav.export: writes only into the export dir (no .hydra, no log file).
+# ddpg_uav.cli.export: writes only into the export dir (no .hydra, no log file).
 defaults:
   - _self_
   - export_schema

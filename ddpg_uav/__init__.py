@@ -16,12 +16,12 @@ __all__ = ["load_policy", "register_envs", "__version__"]
 register_envs()
 
 if TYPE_CHECKING:
-    from ddpg_uav.policy import load_policy
+    from ddpg_uav.policies import load_policy
 
 
 def __getattr__(name: str) -> Any:
     if name == "load_policy":
-        from ddpg_uav.policy import load_policy
+        from ddpg_uav.policies import load_policy
 
         return load_policy
     raise AttributeError(f"module 'ddpg_uav' has no attribute {name!r}")

@@ -142,7 +142,7 @@ class TrainConfig:
     # the same env steps and updates; the task is symmetric, so the policy learns both turn directions alike.
     mirror_transitions: bool = False
     progress: bool = True
-    # Exact resume (ddpg_uav/train.py): a run dir whose checkpoints/latest.pt the run continues in place, with
+    # Exact resume (ddpg_uav/cli/train.py): a run dir whose checkpoints/latest.pt the run continues in place, with
     # the saved config (only resume.RESUMABLE_KEYS may be overridden: the budget, the stop rule, which tied
     # validation pass best.pt keeps, progress, threads and eval.episodes / num_envs / figure_episodes).
     resume: Optional[str] = None
@@ -162,7 +162,7 @@ class FlightModel(str, Enum):
 
 @dataclass
 class EvalConfig:
-    """``ddpg_uav.evaluate``: test episodes with a = mu(s) (eq. 25)."""
+    """``ddpg_uav.cli.evaluate``: test episodes with a = mu(s) (eq. 25)."""
 
     episodes: int = 1_000
     seed_offset: int = 1_000_000  # test seeds = seed + offset: disjoint from training seeds
@@ -185,7 +185,7 @@ class EvalConfig:
 
 @dataclass
 class ExportConfig:
-    """``python -m ddpg_uav.export`` (``make export``): which policy, and where its exported files go."""
+    """``python -m ddpg_uav.cli.export`` (``make export``): which policy, and where its exported files go."""
 
     run: Optional[str] = None  # run dir or checkpoint; None: newest run of the task, else the shipped policy
     out_dir: Optional[str] = None  # default: <outputs_root>/export/<task>/<time>

@@ -1,7 +1,7 @@
 """Every exception and warning class of the package, in the bottom layer so that any module may raise them.
 
 Each is raised with a one-line message naming the problem; the command-line modules turn them into that line
-on stderr and an exit status (``ddpg_uav.train``: config 2, numerical 3, I/O 4, signals 128 + signum).
+on stderr and an exit status (``ddpg_uav.cli.train``: config 2, numerical 3, I/O 4, signals 128 + signum).
 """
 
 from __future__ import annotations

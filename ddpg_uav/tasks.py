@@ -15,7 +15,6 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from matplotlib.figure import Figure
 
-from ddpg_uav import optimum, plotting
 from ddpg_uav.config import (  # noqa: F401  (task_name, check_env_id: re-exported, the names callers know)
     UAVParams,
     check_env_id,
@@ -25,7 +24,9 @@ from ddpg_uav.config import (  # noqa: F401  (task_name, check_env_id: re-export
 )
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams
 from ddpg_uav.errors import ConfigError
-from ddpg_uav.trajectory import Trajectory
+from ddpg_uav.evaluation import plotting
+from ddpg_uav.evaluation.trajectory import Trajectory
+from ddpg_uav.reference import optimum
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from omegaconf import DictConfig
 
 import ddpg_uav  # noqa: F401  (registers the envs)
 from ddpg_uav.config import CONFIG_DIR, register_configs
-from ddpg_uav.trainer import torch_settings_restored
+from ddpg_uav.training.loop import torch_settings_restored
 
 
 @pytest.fixture(autouse=True)

@@ -1,4 +1,4 @@
-"""Tacview replays (ddpg_uav/acmi.py): the files follow the ACMI 2.2 text format line by line, and their
+"""Tacview replays (ddpg_uav/evaluation/acmi.py): the files follow the ACMI 2.2 text format line by line, and their
 positions, turned back into local metres, are the episode's trajectory to 0.1 m."""
 
 from __future__ import annotations
@@ -13,12 +13,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ddpg_uav.acmi import ORIGIN, GeoOrigin, acmi_text, geo_to_local, local_to_geo
+from ddpg_uav.cli.train import train
 from ddpg_uav.config import AttitudeTaskConfig, PositionTaskConfig, validate
-from ddpg_uav.evaluation import run_episodes
-from ddpg_uav.policy import load_policy
+from ddpg_uav.evaluation.acmi import ORIGIN, GeoOrigin, acmi_text, geo_to_local, local_to_geo
+from ddpg_uav.evaluation.episodes import run_episodes
+from ddpg_uav.policies import load_policy
 from ddpg_uav.tasks import Task
-from ddpg_uav.train import train
 
 NUMBER = r"-?\d+(\.\d+)?"
 OBJECT_LINE = re.compile(r"^(?P<id>[0-9a-f]+),T=(?P<t>[^,]*)(?P<props>(,[A-Za-z]+=[^,]*)*)$")
@@ -110,7 +110,7 @@ def test_an_attitude_replay_marks_the_target_heading() -> None:
 
 
 def _evaluate(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    cmd = [sys.executable, "-m", "ddpg_uav.evaluate", *args]
+    cmd = [sys.executable, "-m", "ddpg_uav.cli.evaluate", *args]
     return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
@@ -137,9 +137,9 @@ def test_a_replay_of_a_generic_env_is_refused_in_one_line(tmp_path: Path, compos
 
 
 def test_an_endpoint_replay_marks_the_target_point_its_ring_and_entry_heading(tmp_path: Path) -> None:
-    from ddpg_uav.acmi import write_acmi_files
-    from ddpg_uav.baselines import make_baseline
     from ddpg_uav.config import EndpointTaskConfig
+    from ddpg_uav.evaluation.acmi import write_acmi_files
+    from ddpg_uav.reference.baselines import make_baseline
 
     task = Task.from_config(EndpointTaskConfig())
     pursuit = make_baseline("pure_pursuit", "endpoint", task.params)

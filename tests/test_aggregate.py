@@ -1,4 +1,4 @@
-"""ddpg_uav.aggregate on hand-made multirun dirs: statistics across seeds, time to 95% success from the
+"""ddpg_uav.cli.aggregate on hand-made multirun dirs: statistics across seeds, time to 95% success from the
 TensorBoard curve, failed jobs named with their error line, the files written."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from torch.utils.tensorboard import SummaryWriter
 
-from ddpg_uav import aggregate, sweep
+from ddpg_uav.cli import aggregate, sweep
 
 
 def make_job(

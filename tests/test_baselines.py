@@ -1,4 +1,5 @@
-"""Tests of ddpg_uav.baselines with a local exact level-turn integrator, and in the real vector envs when present."""
+"""Tests of ddpg_uav.reference.baselines with a local exact level-turn integrator, and in the real vector envs when
+present."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ddpg_uav.baselines import (
+from ddpg_uav.reference.baselines import (
     BASELINES,
     BangBang,
     ProportionalNavigation,
@@ -19,7 +20,7 @@ from ddpg_uav.baselines import (
     baselines_for,
     make_baseline,
 )
-from ddpg_uav.optimum import attitude_min_time, position_min_time
+from ddpg_uav.reference.optimum import attitude_min_time, position_min_time
 
 PARAMS = SimpleNamespace(
     speed=200.0, na_max=4.0, dt=0.1, g=9.81, d_min=500.0, d_max=10_000.0, heading_tolerance=math.radians(3.0)

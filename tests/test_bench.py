@@ -125,7 +125,7 @@ def test_update_timing_has_bfloat16_caps_and_kernel_rows_beside_float32() -> Non
     import torch
 
     from ddpg_uav.bench.agent import time_updates
-    from ddpg_uav.trainer import flush_denormal_enabled
+    from ddpg_uav.training.loop import flush_denormal_enabled
 
     threads, flushing = torch.get_num_threads(), flush_denormal_enabled()
     row = time_updates([8], batch_size=8, threads=threads + 1, updates=2, repeats=1)

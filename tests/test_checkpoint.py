@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from ddpg_uav.checkpoint import (
+from ddpg_uav.training.checkpoint import (
     CheckpointError,
     check_compatible,
     checkpoint_shape,
@@ -129,7 +129,7 @@ def test_shape_of_a_file_without_shape_section_comes_from_its_policy() -> None:
 
 def _shipped_with(tmp_path: Path, name: str, edit) -> Path:
     """The shipped position policy, edited by ``edit(data)`` and saved (format tags kept) as ``tmp_path/name``."""
-    from ddpg_uav.policy import resolve_checkpoint
+    from ddpg_uav.policies import resolve_checkpoint
 
     data = load_checkpoint(resolve_checkpoint("position"))
     edit(data)
@@ -139,7 +139,7 @@ def _shipped_with(tmp_path: Path, name: str, edit) -> Path:
 
 @pytest.mark.parametrize("value", [float("nan"), float("inf")])
 def test_non_finite_weights_are_refused_at_every_load_naming_the_tensor(tmp_path: Path, value: float) -> None:
-    from ddpg_uav.policy import load_policy
+    from ddpg_uav.policies import load_policy
 
     def poison(data: dict) -> None:
         key = next(iter(data["policy"]["actor"]))
@@ -165,7 +165,7 @@ def test_the_commands_refuse_a_checkpoint_with_nan_weights_in_one_line(tmp_path:
     out = tmp_path / "out"
     extra = ["eval.episodes=2"] if command == "evaluate" else []
     proc = subprocess.run(
-        [sys.executable, "-m", f"ddpg_uav.{command}", f"{key}.run={path}", f"{key}.out_dir={out}", *extra],
+        [sys.executable, "-m", f"ddpg_uav.cli.{command}", f"{key}.run={path}", f"{key}.out_dir={out}", *extra],
         capture_output=True,
         text=True,
         timeout=300,
@@ -195,7 +195,7 @@ POLICY_EDITS = {
 
 @pytest.mark.parametrize("case", list(POLICY_EDITS))
 def test_a_hand_edited_policy_is_refused_in_one_line(tmp_path: Path, case: str) -> None:
-    from ddpg_uav.policy import load_policy
+    from ddpg_uav.policies import load_policy
 
     edit, needle = POLICY_EDITS[case]
     path = _shipped_with(tmp_path, "edited.pt", edit)
@@ -244,7 +244,7 @@ def test_the_commands_refuse_an_unwritable_output_dir_in_one_line_before_the_wor
     blocker.write_text("")
     key = "export" if command == "export" else "eval"
     proc = subprocess.run(
-        [sys.executable, "-m", f"ddpg_uav.{command}", f"{key}.run=attitude", f"{key}.out_dir={blocker / 'out'}"],
+        [sys.executable, "-m", f"ddpg_uav.cli.{command}", f"{key}.run=attitude", f"{key}.out_dir={blocker / 'out'}"],
         capture_output=True,
         text=True,
         timeout=300,

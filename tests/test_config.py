@@ -110,9 +110,9 @@ def test_a_key_added_with_plus_that_no_schema_declares_is_refused(compose_config
 def test_the_commands_refuse_an_added_unknown_key_in_one_line(tmp_path, command: str) -> None:
     key = {"train": "agent.foo", "evaluate": "eval.foo", "export": "export.foo"}[command]
     proc = subprocess.run(
-        [sys.executable, "-m", f"ddpg_uav.{command}", f"+{key}=1", f"eval.outputs_root={tmp_path}"]
+        [sys.executable, "-m", f"ddpg_uav.cli.{command}", f"+{key}=1", f"eval.outputs_root={tmp_path}"]
         if command != "export"
-        else [sys.executable, "-m", "ddpg_uav.export", f"+{key}=1", f"export.outputs_root={tmp_path}"],
+        else [sys.executable, "-m", "ddpg_uav.cli.export", f"+{key}=1", f"export.outputs_root={tmp_path}"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -225,7 +225,7 @@ def test_a_signed_last_command_is_mirrored_with_the_action(compose_config, task:
 def test_cli_refuses_bad_value_with_one_line_and_no_work(tmp_path) -> None:
     run_dir = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "-m", "ddpg_uav.train", "agent.tau=2", f"hydra.run.dir={run_dir}"],
+        [sys.executable, "-m", "ddpg_uav.cli.train", "agent.tau=2", f"hydra.run.dir={run_dir}"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -241,7 +241,7 @@ def test_cli_refuses_bad_value_with_one_line_and_no_work(tmp_path) -> None:
 def test_a_config_error_leaves_no_run_dir_behind(tmp_path, where: str) -> None:
     place = f"eval.outputs_root={tmp_path}" if where == "outputs_root" else f"hydra.run.dir={tmp_path / 'run'}"
     proc = subprocess.run(
-        [sys.executable, "-m", "ddpg_uav.train", "agent.tau=2", place], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "ddpg_uav.cli.train", "agent.tau=2", place], capture_output=True, text=True, timeout=120
     )
     assert proc.returncode == 2 and "agent.tau" in proc.stderr, proc.stderr
     assert list(tmp_path.iterdir()) == [], list(tmp_path.rglob("*"))  # no .hydra/, no empty train.log
@@ -249,7 +249,7 @@ def test_a_config_error_leaves_no_run_dir_behind(tmp_path, where: str) -> None:
 
 def test_cli_refuses_unknown_task(tmp_path) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "ddpg_uav.train", "task=nosuchtask", f"hydra.run.dir={tmp_path}"],
+        [sys.executable, "-m", "ddpg_uav.cli.train", "task=nosuchtask", f"hydra.run.dir={tmp_path}"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -469,7 +469,7 @@ def test_step_turn_obs_from_the_command_line_widens_the_observation_and_its_mirr
 
 def test_a_whole_number_written_as_a_float_is_accepted_for_an_integer_key(compose_config, tmp_path) -> None:
     from ddpg_uav.config import integral_overrides
-    from ddpg_uav.resume import prepare_argv
+    from ddpg_uav.training.resume import prepare_argv
 
     given = ["agent.buffer_size=1e6", "train.total_steps=2.5e5", "task.max_steps=5e2", "+agent.batch_size=1.28e2"]
     assert integral_overrides(given) == [

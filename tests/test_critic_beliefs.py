@@ -12,7 +12,7 @@ import pytest
 from ddpg_uav.bench import critic_beliefs as cb
 from ddpg_uav.config import validate
 from ddpg_uav.envs.position import PositionVectorEnv
-from ddpg_uav.trainer import train
+from ddpg_uav.training.loop import train
 
 
 def test_returns_to_go_match_a_loop() -> None:

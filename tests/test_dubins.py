@@ -1,4 +1,4 @@
-"""The Dubins solver (ddpg_uav/dubins.py): closed forms, every word lands on its goal, and the shortest word
+"""The Dubins solver (ddpg_uav/sim/dubins.py): closed forms, every word lands on its goal, and the shortest word
 against an independent brute-force search over arc-straight-arc and arc-arc-arc paths."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ddpg_uav.dubins import WORDS, dubins_path_end, dubins_words, shortest_dubins
+from ddpg_uav.sim.dubins import WORDS, dubins_path_end, dubins_words, shortest_dubins
 
 R = 1000.0
 TWO_PI = 2.0 * math.pi
@@ -154,7 +154,7 @@ def test_bad_input_is_refused() -> None:
 
 
 def test_path_points_run_from_the_start_to_the_end_at_even_spacing() -> None:
-    from ddpg_uav.dubins import dubins_path_points
+    from ddpg_uav.sim.dubins import dubins_path_points
 
     start, goal = _random_pairs(5, 3)
     best = shortest_dubins(start, goal, R)

@@ -1,4 +1,4 @@
-"""Eq. (3)-(5): the point-mass model, its RK4 integration and the action mapping (ddpg_uav/dynamics.py)."""
+"""Eq. (3)-(5): the point-mass model, its RK4 integration and the action mapping (ddpg_uav/sim/dynamics.py)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ddpg_uav.dynamics import (
+from ddpg_uav.sim.dynamics import (
     G,
     control_terms,
     controls_from_action,

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from ddpg_uav.baselines import baselines_for, make_baseline
 from ddpg_uav.config import EndpointTaskConfig
 from ddpg_uav.envs import (
     EndpointEnv,
@@ -25,8 +24,9 @@ from ddpg_uav.envs import (
     wrap_angle,
 )
 from ddpg_uav.envs.position import distance_and_bearing
-from ddpg_uav.evaluation import run_episodes
-from ddpg_uav.optimum import endpoint_min_time, main, potential_correlations
+from ddpg_uav.evaluation.episodes import run_episodes
+from ddpg_uav.reference.baselines import baselines_for, make_baseline
+from ddpg_uav.reference.optimum import endpoint_min_time, main, potential_correlations
 from ddpg_uav.tasks import Task
 
 CX = CZ = 25_000.0
@@ -190,8 +190,8 @@ def test_flying_the_optimal_dubins_path_succeeds_at_the_optimum() -> None:
     episode never before the optimal time and within a decision of it. The path aims 20 m inside the ring and
     1 deg inside the heading window: the continuous optimum often grazes the rim on the window's edge, an
     instant the 0.1 s decisions can step over."""
-    from ddpg_uav.dubins import WORDS, dubins_actions, shortest_dubins
-    from ddpg_uav.optimum import dubins_follower, endpoint_entry
+    from ddpg_uav.reference.optimum import dubins_follower, endpoint_entry
+    from ddpg_uav.sim.dubins import WORDS, dubins_actions, shortest_dubins
 
     p = EndpointParams()
     n = 40
@@ -219,5 +219,5 @@ def test_flying_the_optimal_dubins_path_succeeds_at_the_optimum() -> None:
     assert (ended > 0).all() and (flown >= best - 1e-9).all()  # never faster than the optimum
     assert (flown <= aimed + p.dt + 1e-6).all()  # the aimed path's time, up to the decision grid
     assert float(np.mean(flown / best)) < 1.01
-    check = dubins_follower(n, 17)  # the command line's figure (python -m ddpg_uav.optimum --follower)
+    check = dubins_follower(n, 17)  # the command line's figure (python -m ddpg_uav.reference.optimum --follower)
     assert check["success_rate"] == 1.0 and check["time_ratio_mean"] == pytest.approx(float(np.mean(flown / best)))

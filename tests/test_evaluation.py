@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddpg_uav import evaluate as evaluate_module
+from ddpg_uav.cli import evaluate as evaluate_module
+from ddpg_uav.cli.evaluate import evaluation_seed, fresh_dir
 from ddpg_uav.config import AttitudeTaskConfig, EndpointTaskConfig, PositionTaskConfig
-from ddpg_uav.evaluate import evaluation_seed, fresh_dir
-from ddpg_uav.evaluation import (
+from ddpg_uav.evaluation.episodes import (
     EpisodeResults,
     command_activity,
     episode_command_activity,
@@ -20,7 +20,7 @@ from ddpg_uav.evaluation import (
     summarize,
     wilson_interval,
 )
-from ddpg_uav.report import report_label, write_episodes_csv
+from ddpg_uav.evaluation.report import report_label, write_episodes_csv
 
 
 def test_wilson_interval_textbook_values() -> None:
@@ -57,7 +57,7 @@ def test_summarize_counts_success_and_steps() -> None:
 
 
 def test_episodes_figure_refuses_a_task_without_a_paper_layout() -> None:
-    from ddpg_uav import plotting
+    from ddpg_uav.evaluation import plotting
 
     with pytest.raises(ValueError, match="'position', 'attitude' or 'endpoint', got 'gym'"):
         plotting.episodes_figure("gym", None, [])
@@ -140,8 +140,8 @@ def test_episodes_csv_names_every_column_it_writes(task: object, target_columns:
 def test_a_report_draws_the_time_ratio_histogram_of_its_successes(tmp_path: Path) -> None:
     """time_ratio.png beside the figure when an episode succeeded (copied with the figure when another report
     drew the same results), none when no episode did."""
-    from ddpg_uav.baselines import make_baseline
-    from ddpg_uav.report import TIME_RATIO_FIGURE, write_report
+    from ddpg_uav.evaluation.report import TIME_RATIO_FIGURE, write_report
+    from ddpg_uav.reference.baselines import make_baseline
     from ddpg_uav.tasks import Task
 
     task = Task.from_config(AttitudeTaskConfig())
@@ -162,8 +162,8 @@ def test_a_report_draws_the_time_ratio_histogram_of_its_successes(tmp_path: Path
 
 
 def test_a_report_replaces_symlinks_planted_in_its_dir_and_never_writes_through_them(tmp_path: Path) -> None:
-    from ddpg_uav.baselines import make_baseline
-    from ddpg_uav.report import TIME_RATIO_FIGURE, write_report
+    from ddpg_uav.evaluation.report import TIME_RATIO_FIGURE, write_report
+    from ddpg_uav.reference.baselines import make_baseline
     from ddpg_uav.tasks import Task
 
     task = Task.from_config(AttitudeTaskConfig())
@@ -193,8 +193,8 @@ def _umask() -> int:
 
 
 def test_a_shipped_name_that_is_also_a_local_dir_says_which_it_took(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from ddpg_uav.evaluate import choose_checkpoint
-    from ddpg_uav.policy import SHIPPED_DIR
+    from ddpg_uav.cli.evaluate import choose_checkpoint
+    from ddpg_uav.policies import SHIPPED_DIR
 
     monkeypatch.chdir(tmp_path)
     path, kind, what = choose_checkpoint("position", "position", tmp_path / "outputs")

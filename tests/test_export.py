@@ -1,4 +1,4 @@
-"""The exported policies (ddpg_uav/export.py): onnxruntime and torch.export give load_policy's actions on the
+"""The exported policies (ddpg_uav/cli/export.py): onnxruntime and torch.export give load_policy's actions on the
 whole observation box, fly the same episodes to the same ends, and the command writes what it promises."""
 
 from __future__ import annotations
@@ -14,16 +14,7 @@ import pytest
 import torch
 
 from ddpg_uav.agent.networks import Actor
-from ddpg_uav.checkpoint import load_checkpoint
-from ddpg_uav.config import (
-    ConfigError,
-    EndpointTaskConfig,
-    ExportConfig,
-    PositionTaskConfig,
-    task_config_from_plain,
-)
-from ddpg_uav.evaluation import run_episodes
-from ddpg_uav.export import (
+from ddpg_uav.cli.export import (
     ExportedPolicy,
     export,
     export_files,
@@ -34,8 +25,17 @@ from ddpg_uav.export import (
     raw_inputs,
     turn_step_inputs,
 )
-from ddpg_uav.policy import ObservationScaler, Policy, load_policy, resolve_checkpoint
+from ddpg_uav.config import (
+    ConfigError,
+    EndpointTaskConfig,
+    ExportConfig,
+    PositionTaskConfig,
+    task_config_from_plain,
+)
+from ddpg_uav.evaluation.episodes import run_episodes
+from ddpg_uav.policies import ObservationScaler, Policy, load_policy, resolve_checkpoint
 from ddpg_uav.tasks import Task
+from ddpg_uav.training.checkpoint import load_checkpoint
 
 ort = pytest.importorskip("onnxruntime", reason="the `export` extra is not installed")
 pytest.importorskip("onnxscript", reason="the `export` extra is not installed")
@@ -157,7 +157,7 @@ def test_a_generic_env_policy_keeps_its_observation_scaler_and_action_bounds(tmp
 def test_the_command_refuses_bad_input_in_one_line(tmp_path: Path) -> None:
     """The command line itself (the export of the shipped policy on a fresh clone, and of a run, are
     README-command tests: tests/test_documented_commands.py)."""
-    cmd = [sys.executable, "-m", "ddpg_uav.export", f"export.run={tmp_path / 'nowhere'}"]
+    cmd = [sys.executable, "-m", "ddpg_uav.cli.export", f"export.run={tmp_path / 'nowhere'}"]
     missing = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert missing.returncode == 2 and missing.stderr.startswith("ddpg-uav-export: error: ")
     assert "nowhere" in missing.stderr and len(missing.stderr.strip().splitlines()) == 1

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from torch.utils.tensorboard._utils import figure_to_image
 
-from ddpg_uav import plotting
 from ddpg_uav.config import PositionTaskConfig
-from ddpg_uav.evaluation import run_episodes
-from ddpg_uav.figure_worker import FigureRenderer, figure_pixels
+from ddpg_uav.evaluation import plotting
+from ddpg_uav.evaluation.episodes import run_episodes
+from ddpg_uav.evaluation.figure_worker import FigureRenderer, figure_pixels
 from ddpg_uav.tasks import task_params
 
 
@@ -98,11 +98,11 @@ def test_a_worker_whose_trainer_was_killed_mid_figure_exits_without_a_word(fligh
     import subprocess
     import sys
 
-    from ddpg_uav.figure_worker import _send
+    from ddpg_uav.evaluation.figure_worker import _send
 
     params, trajectories = flights
     worker = subprocess.Popen(
-        [sys.executable, "-m", "ddpg_uav.figure_worker"],
+        [sys.executable, "-m", "ddpg_uav.evaluation.figure_worker"],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -13,7 +13,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ddpg_uav.dynamics import G as POINT_MASS_G
 from ddpg_uav.jsbsim.autopilot import (
     PID,
     G,
@@ -22,6 +21,7 @@ from ddpg_uav.jsbsim.autopilot import (
     bank_command,
     load_factor_command,
 )
+from ddpg_uav.sim.dynamics import G as POINT_MASS_G
 
 ATAN4_DEG = math.degrees(math.atan(4.0))
 START = np.array([200.0, 0.0, 0.0, 0.0, 2500.0, 0.0])

@@ -15,13 +15,13 @@ from hydra import compose, initialize_config_dir  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import open_dict  # noqa: E402
 
+from ddpg_uav.cli.evaluate import check_aircraft, evaluate  # noqa: E402
 from ddpg_uav.config import CONFIG_DIR, ConfigError, PositionTaskConfig, register_configs  # noqa: E402
 from ddpg_uav.envs import PositionVectorEnv  # noqa: E402
-from ddpg_uav.evaluate import check_aircraft, evaluate  # noqa: E402
-from ddpg_uav.evaluation import run_episodes, summarize  # noqa: E402
+from ddpg_uav.evaluation.episodes import run_episodes, summarize  # noqa: E402
+from ddpg_uav.evaluation.report import time_to_goal_ratio  # noqa: E402
 from ddpg_uav.jsbsim.envs import JSBSimAttitudeEnv, JSBSimPositionEnv  # noqa: E402
-from ddpg_uav.policy import SHIPPED_DIR, load_policy  # noqa: E402
-from ddpg_uav.report import time_to_goal_ratio  # noqa: E402
+from ddpg_uav.policies import SHIPPED_DIR, load_policy  # noqa: E402
 from ddpg_uav.tasks import Task  # noqa: E402
 
 START = [200.0, 0.0, 0.3, 21_000.0, 2500.0, 23_000.0]  # 4.5 km south-west of the target, heading a little left
@@ -94,7 +94,7 @@ def test_run_episodes_flies_the_given_starts_whatever_the_seed_and_chunking() ->
 
 
 def _evaluate(*overrides: str) -> dict:
-    """``python -m ddpg_uav.evaluate <overrides>`` in this process (the Hydra config and overrides it would see)."""
+    """``python -m ddpg_uav.cli.evaluate <overrides>`` in this process (the Hydra config and overrides it would see)."""
     register_configs()
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         cfg = compose(config_name="evaluate", overrides=list(overrides), return_hydra_config=True)

@@ -16,27 +16,41 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     (
         "flight model and envs",
         (
-            "ddpg_uav.dynamics",
+            "ddpg_uav.sim",
             "ddpg_uav.envs",
-            "ddpg_uav.dubins",
-            "ddpg_uav.optimum",
-            "ddpg_uav.trajectory",
-            "ddpg_uav.acmi",
-            "ddpg_uav.video",
-            "ddpg_uav.plotting",
+            "ddpg_uav.reference.optimum",
+            "ddpg_uav.evaluation.trajectory",
+            "ddpg_uav.evaluation.acmi",
+            "ddpg_uav.evaluation.video",
+            "ddpg_uav.evaluation.plotting",
             "ddpg_uav.jsbsim",
         ),
     ),
     ("agent", ("ddpg_uav.agent",)),
     ("config", ("ddpg_uav.config",)),
-    ("tasks", ("ddpg_uav.tasks", "ddpg_uav.baselines")),
-    ("run dir and checkpoints", ("ddpg_uav.rundir", "ddpg_uav.checkpoint", "ddpg_uav.resume", "ddpg_uav.policy")),
+    ("tasks", ("ddpg_uav.tasks", "ddpg_uav.reference.baselines")),
+    (
+        "run dir and checkpoints",
+        ("ddpg_uav.training.run_dir", "ddpg_uav.training.checkpoint", "ddpg_uav.training.resume", "ddpg_uav.policies"),
+    ),
     (
         "trainer and evaluation",
-        ("ddpg_uav.trainer", "ddpg_uav.loop_times", "ddpg_uav.evaluation", "ddpg_uav.report", "ddpg_uav.figure_worker"),
+        (
+            "ddpg_uav.training.loop",
+            "ddpg_uav.training.loop_times",
+            "ddpg_uav.evaluation.episodes",
+            "ddpg_uav.evaluation.report",
+            "ddpg_uav.evaluation.figure_worker",
+        ),
     ),
-    ("command line", ("ddpg_uav.train", "ddpg_uav.evaluate", "ddpg_uav.sweep", "ddpg_uav.export", "ddpg_uav.bench")),
-    ("pipelines", ("ddpg_uav.aggregate", "ddpg_uav.reproduce", "ddpg_uav.robustness", "ddpg_uav.seed_report")),
+    (
+        "command line",
+        ("ddpg_uav.cli.train", "ddpg_uav.cli.evaluate", "ddpg_uav.cli.sweep", "ddpg_uav.cli.export", "ddpg_uav.bench"),
+    ),
+    (
+        "pipelines",
+        ("ddpg_uav.cli.aggregate", "ddpg_uav.cli.reproduce", "ddpg_uav.cli.robustness", "ddpg_uav.cli.seeds"),
+    ),
 ]
 COMMAND_LINE = LAYERS[7][1]
 
@@ -49,7 +63,13 @@ def module_name(path: Path) -> str:
 MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
 
 
+WINGS = ("ddpg_uav.sim", "ddpg_uav.reference", "ddpg_uav.training", "ddpg_uav.evaluation", "ddpg_uav.cli")
+
+
 def layer_of(module: str) -> int:
+    if module in WINGS:  # a wing's __init__ holds its docstring only, below every layer
+        assert not imports_of(module), f"{module}/__init__.py imports: a wing's package imports nothing"
+        return 0
     for index, (_, prefixes) in enumerate(LAYERS):
         if any(module == p or module.startswith(p + ".") for p in prefixes):
             return index
@@ -74,7 +94,7 @@ def imports_of(module: str) -> list[tuple[int, str, list[str]]]:
                 continue
             names = [a.name for a in node.names]
             submodules = [f"{base}.{n}" for n in names if f"{base}.{n}" in MODULES]
-            if submodules:  # from ddpg_uav import plotting
+            if submodules:  # from ddpg_uav.evaluation import plotting
                 found += [(node.lineno, s, []) for s in submodules]
             else:
                 found.append((node.lineno, base, names))
@@ -134,7 +154,9 @@ def test_no_import_cycle() -> None:
 def test_the_walker_finds_imports_and_flags_an_upward_one() -> None:
     """Not vacuous: it sees the trainer imported by the training CLI, a lazy import inside a function, and it
     reports an upward edge with its line."""
-    assert "ddpg_uav.trainer" in {t for _, t, _ in imports_of("ddpg_uav.train")}
-    assert "ddpg_uav.checkpoint" in {t for _, t, _ in imports_of("ddpg_uav.policy")}  # inside export_policy()
-    (line,) = upward_imports("ddpg_uav.config", [(7, "ddpg_uav.train", ["main"])])
-    assert line.startswith("ddpg_uav/config.py:7 imports ddpg_uav.train (layer 7, command line) from layer 3")
+    assert "ddpg_uav.training.loop" in {t for _, t, _ in imports_of("ddpg_uav.cli.train")}
+    assert "ddpg_uav.training.checkpoint" in {
+        t for _, t, _ in imports_of("ddpg_uav.policies")
+    }  # inside export_policy()
+    (line,) = upward_imports("ddpg_uav.config", [(7, "ddpg_uav.cli.train", ["main"])])
+    assert line.startswith("ddpg_uav/config.py:7 imports ddpg_uav.cli.train (layer 7, command line) from layer 3")

@@ -1,4 +1,4 @@
-"""Tests of ddpg_uav.optimum: closed-form cases and a brute-force search over bang-bang/straight sequences."""
+"""Tests of ddpg_uav.reference.optimum: closed-form cases and a brute-force search over bang-bang/straight sequences."""
 
 from __future__ import annotations
 
@@ -7,8 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from ddpg_uav.dubins import shortest_dubins
-from ddpg_uav.optimum import attitude_min_time, endpoint_min_time, max_turn_rate, position_min_time, turn_radius
+from ddpg_uav.reference.optimum import (
+    attitude_min_time,
+    endpoint_min_time,
+    max_turn_rate,
+    position_min_time,
+    turn_radius,
+)
+from ddpg_uav.sim.dubins import shortest_dubins
 
 # Realistic numbers (v = 200 m/s, Na_max = 4): R = 1019.37 m, w = 0.1962 rad/s.
 SPEED, NA_MAX, G = 200.0, 4.0, 9.81
@@ -294,7 +300,7 @@ def test_endpoint_optimum_closed_forms_and_bounds() -> None:
 
 def test_endpoint_start_statistics_are_of_the_envs_own_starts(capsys: pytest.CaptureFixture[str]) -> None:
     from ddpg_uav.envs import EndpointVectorEnv
-    from ddpg_uav.optimum import endpoint_start_statistics, main
+    from ddpg_uav.reference.optimum import endpoint_start_statistics, main
 
     stats = endpoint_start_statistics(60, 4, chunk=30, progress=False)
     times = []
@@ -312,7 +318,7 @@ def test_a_start_already_on_heading_is_offered_its_short_arcs() -> None:
     """200 m short of the target, 510 m to its side, on the target heading: the straight ahead misses the ring
     by 10 m, a left arc of under 10 deg (inside the window) enters it. Arcs from a heading already in the window
     start at 0, not after a full circle."""
-    from ddpg_uav.optimum import _single_segment_lengths
+    from ddpg_uav.reference.optimum import _single_segment_lengths
 
     start = [CX - 200.0, CZ + 510.0, 0.0]
     length, pose = _single_segment_lengths(np.array([start]), np.array([[CX, CZ, 0.0]]), 500.0, TOL, RADIUS)

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ddpg_uav import plotting
 from ddpg_uav.config import AttitudeTaskConfig, PositionTaskConfig
 from ddpg_uav.envs.params import RewardForm
-from ddpg_uav.evaluation import run_episodes
+from ddpg_uav.evaluation import plotting
+from ddpg_uav.evaluation.episodes import run_episodes
 from ddpg_uav.tasks import task_params
 
 

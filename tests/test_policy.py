@@ -11,7 +11,7 @@ from gymnasium import spaces
 from ddpg_uav.agent.networks import Actor
 from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.params import EndpointParams, PositionParams
-from ddpg_uav.policy import ObservationScaler, Policy
+from ddpg_uav.policies import ObservationScaler, Policy
 
 
 def test_bounds_map_to_the_unit_box() -> None:

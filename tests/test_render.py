@@ -1,4 +1,4 @@
-"""Rendering (ddpg_uav/envs/render.py, ddpg_uav/video.py): rgb_array frames from the envs, Gymnasium's
+"""Rendering (ddpg_uav/envs/render.py, ddpg_uav/evaluation/video.py): rgb_array frames from the envs, Gymnasium's
 RecordVideo and env checker with a render mode, and the animations of `make eval ARGS="eval.video=true"`."""
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from ddpg_uav.envs import base
 from ddpg_uav.envs.params import AttitudeParams
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv
 from ddpg_uav.envs.render import FRAME_PIXELS, TopDownRenderer
-from ddpg_uav.evaluation import run_episodes
+from ddpg_uav.evaluation.episodes import run_episodes
+from ddpg_uav.evaluation.video import episode_frames, write_gif
 from ddpg_uav.tasks import Task
-from ddpg_uav.video import episode_frames, write_gif
 
 BLUE = np.array([31, 119, 180])  # matplotlib's tab:blue, the aircraft and its track
 

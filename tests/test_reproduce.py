@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from ddpg_uav import reproduce
+from ddpg_uav.cli import reproduce
 
 
 def test_across_seeds_mean_std_min() -> None:
@@ -65,7 +65,7 @@ def test_job_records_read_the_report_of_each_policy(tmp_path) -> None:
     wrote on the same test starts, never one for the other."""
     import json
 
-    from ddpg_uav.aggregate import Job
+    from ddpg_uav.cli.aggregate import Job
 
     job_dir = tmp_path / "0"
     (job_dir / "eval" / "final").mkdir(parents=True)
@@ -114,10 +114,10 @@ def test_the_baselines_fly_the_env_of_the_tables_ddpg_rows() -> None:
 
 
 def test_endpoint_baselines_include_the_optimums_own_path_on_the_same_starts() -> None:
-    """The endpoint table's Dubins follower flies the very starts `python -m ddpg_uav.optimum --follower` does
+    """The endpoint table's Dubins follower flies the very starts `python -m ddpg_uav.reference.optimum --follower` does
     (seed + eval.seed_offset): all of them, within a decision of the optimum; pure pursuit, which ignores the
     heading, succeeds far less often."""
-    from ddpg_uav.optimum import dubins_follower
+    from ddpg_uav.reference.optimum import dubins_follower
 
     table = reproduce._baselines("endpoint", [0], episodes=40)
     assert set(table) == {"random", "pure_pursuit", "dubins_follower"}
@@ -134,8 +134,8 @@ def test_test_starts_are_those_run_episodes_flies_in_chunks() -> None:
     """The follower's starts beyond one chunk: chunk c from reset(seed + c), as run_episodes draws them."""
     import numpy as np
 
-    from ddpg_uav.baselines import make_baseline
-    from ddpg_uav.evaluation import run_episodes
+    from ddpg_uav.evaluation.episodes import run_episodes
+    from ddpg_uav.reference.baselines import make_baseline
 
     cfg = reproduce._compose("endpoint")
     states, targets = reproduce._test_starts(cfg, 7, 40, 3)
@@ -147,7 +147,7 @@ def test_a_follower_flies_one_batch_and_refuses_another(tmp_path) -> None:
     import numpy as np
 
     from ddpg_uav.envs import EndpointParams, EndpointVectorEnv
-    from ddpg_uav.optimum import DubinsFollower
+    from ddpg_uav.reference.optimum import DubinsFollower
 
     p = EndpointParams()
     env = EndpointVectorEnv(3, p)

@@ -30,21 +30,21 @@ from hydra import compose, initialize_config_dir  # noqa: E402
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: E402
 
 import ddpg_uav  # noqa: E402,F401  (registers the envs)
-import ddpg_uav.checkpoint as checkpoint_module  # noqa: E402
-from ddpg_uav import plotting  # noqa: E402
-from ddpg_uav import train as train_module  # noqa: E402
+import ddpg_uav.training.checkpoint as checkpoint_module  # noqa: E402
 from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics  # noqa: E402
-from ddpg_uav.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
-from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, validate  # noqa: E402
-from ddpg_uav.resume import prepare_argv  # noqa: E402
-from ddpg_uav.train import (  # noqa: E402
+from ddpg_uav.cli import train as train_module  # noqa: E402
+from ddpg_uav.cli.train import (  # noqa: E402
     ResumeNotExactWarning,
     RunDirError,
     resume_config,
     train,
     train_or_exit,
 )
-from ddpg_uav.trainer import Trainer  # noqa: E402
+from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, validate  # noqa: E402
+from ddpg_uav.evaluation import plotting  # noqa: E402
+from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
+from ddpg_uav.training.loop import Trainer  # noqa: E402
+from ddpg_uav.training.resume import prepare_argv  # noqa: E402
 
 TOTAL = 1200
 # Tiny nets, short episodes (T = 60, so autoresets happen), a warm-up that spans the first checkpoint, one
@@ -161,7 +161,7 @@ def test_sigkill_then_cli_resume_then_sigterm_then_resume_matches_uninterrupted(
     SIGTERM mid-run (saves, exits 143, says how to resume) and is resumed again: the end is identical."""
     run_dir = tmp_path / "run"
     first = subprocess.Popen(
-        [sys.executable, "-m", "ddpg_uav.train", *BASE, f"hydra.run.dir={run_dir}"],
+        [sys.executable, "-m", "ddpg_uav.cli.train", *BASE, f"hydra.run.dir={run_dir}"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -177,7 +177,7 @@ def test_sigkill_then_cli_resume_then_sigterm_then_resume_matches_uninterrupted(
 
     # `make train TASK=attitude ARGS="train.resume=<run dir>"`; agent=ddpg: the group choice the run was made with
     second = subprocess.Popen(
-        [sys.executable, "-m", "ddpg_uav.train", "task=attitude", "agent=ddpg", f"train.resume={run_dir}"],
+        [sys.executable, "-m", "ddpg_uav.cli.train", "task=attitude", "agent=ddpg", f"train.resume={run_dir}"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -450,13 +450,13 @@ def test_unwritable_run_dir_is_refused_before_any_work(
     for bad in (blocker / "sub", Path("/proc/ddpg-uav-test/sub")):
         with pytest.raises(RunDirError, match=re.escape(f"cannot write the run directory {bad}: ")):
             train(_cfg(), bad)
-        monkeypatch.setattr(sys, "argv", ["ddpg_uav.train", "task=attitude", f"hydra.run.dir={bad}"])
+        monkeypatch.setattr(sys, "argv", ["ddpg_uav.cli.train", "task=attitude", f"hydra.run.dir={bad}"])
         with pytest.raises(SystemExit) as info:
             train_module.main()
         assert info.value.code == 4
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and f"cannot write the run directory {bad}" in err[0], err
-    monkeypatch.setattr(sys, "argv", ["ddpg_uav.train", f"eval.outputs_root={blocker}"])
+    monkeypatch.setattr(sys, "argv", ["ddpg_uav.cli.train", f"eval.outputs_root={blocker}"])
     with pytest.raises(SystemExit) as info:
         train_module.main()
     assert info.value.code == 4
@@ -465,7 +465,7 @@ def test_unwritable_run_dir_is_refused_before_any_work(
 def test_resume_of_a_dir_without_checkpoint_is_one_line(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.setattr(sys, "argv", ["ddpg_uav.train", f"train.resume={tmp_path}"])
+    monkeypatch.setattr(sys, "argv", ["ddpg_uav.cli.train", f"train.resume={tmp_path}"])
     with pytest.raises(SystemExit) as info:
         train_module.main()
     assert info.value.code == 2
@@ -555,7 +555,7 @@ def test_two_runs_started_in_the_same_second_get_a_run_dir_each(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     _frozen_clock(monkeypatch)
-    argv = ["ddpg_uav.train", "tuned=none", "task=attitude", f"eval.outputs_root={tmp_path}"]
+    argv = ["ddpg_uav.cli.train", "tuned=none", "task=attitude", f"eval.outputs_root={tmp_path}"]
     chosen = []
     for _ in range(3):
         prepared = prepare_argv(list(argv))
@@ -668,7 +668,7 @@ def _failing_writer_close(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_a_full_disk_during_the_final_report_is_its_one_line_not_the_event_writers_close_error(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import ddpg_uav.trainer as trainer_module
+    import ddpg_uav.training.loop as trainer_module
 
     def full_disk(*args: Any, **kwargs: Any) -> None:
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
@@ -699,20 +699,20 @@ def _make_runs(argv: list[str], module: str) -> list[str]:
 
 
 def test_the_printed_commands_work_for_a_run_dir_with_a_space(tmp_path: Path) -> None:
-    from ddpg_uav.trainer import TrainSummary, closing_lines, resume_hint
+    from ddpg_uav.training.loop import TrainSummary, closing_lines, resume_hint
 
     run_dir = tmp_path / "my runs" / "attitude run"
     hint = resume_hint(_cfg(), run_dir)
     assert hint.startswith("make train TASK=attitude ARGS=")
-    assert f"train.resume={run_dir}" in _make_runs(shlex.split(hint)[1:], "ddpg_uav.train")
+    assert f"train.resume={run_dir}" in _make_runs(shlex.split(hint)[1:], "ddpg_uav.cli.train")
     metrics = {"episodes": 2, "success_rate": 1.0}
     summary = TrainSummary(run_dir, 1, 1, 1.0, None, 1.0, metrics, metrics)
     evaluate = next(line for line in closing_lines(summary).splitlines() if line.startswith("evaluate: "))
-    assert f"eval.run={run_dir}" in _make_runs(shlex.split(evaluate.partition(": ")[2])[1:], "ddpg_uav.evaluate")
+    assert f"eval.run={run_dir}" in _make_runs(shlex.split(evaluate.partition(": ")[2])[1:], "ddpg_uav.cli.evaluate")
     for target, key in (("export", "export.run"), ("jsbsim", "eval.run")):
-        module = "ddpg_uav.export" if target == "export" else "ddpg_uav.evaluate"
+        module = "ddpg_uav.cli.export" if target == "export" else "ddpg_uav.cli.evaluate"
         assert f"{key}={run_dir}" in _make_runs([target, f"RUN={run_dir}"], module)
-    assert str(run_dir) in _make_runs(["aggregate", f"DIR={run_dir}"], "ddpg_uav.aggregate")
+    assert str(run_dir) in _make_runs(["aggregate", f"DIR={run_dir}"], "ddpg_uav.cli.aggregate")
 
 
 def test_sigterm_during_the_final_evaluation_is_one_line_and_the_resume_redoes_it(

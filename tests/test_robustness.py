@@ -1,4 +1,4 @@
-"""The wind and turbulence table (ddpg_uav/robustness.py): one row per task, policy and condition, the still-air
+"""The wind and turbulence table (ddpg_uav/cli/robustness.py): one row per task, policy and condition, the still-air
 row equal to the plain evaluation, a turbulent row equal to an evaluation in that turbulence, and bad arguments
 refused."""
 
@@ -9,12 +9,12 @@ from pathlib import Path
 
 import pytest
 
+from ddpg_uav.cli.robustness import main, robustness
 from ddpg_uav.config import PositionTaskConfig
 from ddpg_uav.envs import Turbulence
-from ddpg_uav.evaluation import run_episodes, summarize
-from ddpg_uav.policy import load_policy, resolve_checkpoint
-from ddpg_uav.report import time_to_goal_ratio
-from ddpg_uav.robustness import main, robustness
+from ddpg_uav.evaluation.episodes import run_episodes, summarize
+from ddpg_uav.evaluation.report import time_to_goal_ratio
+from ddpg_uav.policies import load_policy, resolve_checkpoint
 from ddpg_uav.tasks import Task
 
 

@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from ddpg_uav.evaluation import wilson_interval
-from ddpg_uav.seed_report import main, seed_record, summarize_seeds
+from ddpg_uav.cli.seeds import main, seed_record, summarize_seeds
+from ddpg_uav.evaluation.episodes import wilson_interval
 
 
 def _job(sweep: Path, k: int, seed: int, metrics: dict[str, Any] | None) -> Path:
@@ -77,7 +77,7 @@ def test_main_names_a_missing_sweep_in_one_line(tmp_path: Path, capsys: pytest.C
 
 
 def test_the_docs_block_is_replaced_and_a_page_without_one_refused(tmp_path: Path) -> None:
-    from ddpg_uav.seed_report import block_markers, with_table
+    from ddpg_uav.cli.seeds import block_markers, with_table
 
     start, end = block_markers("position")
     page = f"# Seeds\n\nintro\n\n{start}\nold table\n{end}\n\nafter\n"
@@ -89,7 +89,7 @@ def test_the_docs_block_is_replaced_and_a_page_without_one_refused(tmp_path: Pat
 
 def test_docs_seeds_md_holds_the_tables_of_the_committed_results() -> None:
     """docs/seeds.md's generated blocks are what results/seeds/<task>.json gives (make seeds regenerates both)."""
-    from ddpg_uav.seed_report import block_markers, table_of
+    from ddpg_uav.cli.seeds import block_markers, table_of
 
     root = Path(__file__).resolve().parent.parent
     results = root / "results" / "seeds"

@@ -1,6 +1,6 @@
 """Sweeps: a real Hydra multirun through the joblib launcher (and through a real local Ray head when the
 `cluster` extra is installed) writes complete job dirs, survives a job that fails, aggregates, and a rerun
-into the same sweep dir trains nothing; plus the job bookkeeping of ddpg_uav.sweep in-process."""
+into the same sweep dir trains nothing; plus the job bookkeeping of ddpg_uav.cli.sweep in-process."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from ddpg_uav import aggregate, sweep
+from ddpg_uav.cli import aggregate, sweep
 
 # Tiny budget: 120 transitions, episodes of 20 decisions (so the rolling success rate gets logged), no
 # in-loop evaluation, one final checkpoint; two jobs in parallel on this machine's two cores.
@@ -47,7 +47,7 @@ TINY = [
 
 def run_sweep(sweep_dir: Path, *overrides: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "ddpg_uav.sweep", "-m", *TINY, *overrides, f"hydra.sweep.dir={sweep_dir}"],
+        [sys.executable, "-m", "ddpg_uav.cli.sweep", "-m", *TINY, *overrides, f"hydra.sweep.dir={sweep_dir}"],
         capture_output=True,
         text=True,
         timeout=300,
@@ -130,7 +130,7 @@ def test_rerun_of_a_finished_sweep_trains_nothing(joblib_sweep) -> None:
         assert "skipped_at" in sweep.read_status(p)
 
 
-# ---- ddpg_uav.sweep in-process ----------------------------------------------------------------------------
+# ---- ddpg_uav.cli.sweep in-process ----------------------------------------------------------------------------
 
 
 def _finish(run_dir: Path) -> None:

@@ -17,15 +17,15 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 import ddpg_uav
-from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.cli.train import train, true_next_observations
 from ddpg_uav.config import ConfigError, task_config_from_plain, validate
 from ddpg_uav.envs import Turbulence
-from ddpg_uav.evaluation import run_episodes
-from ddpg_uav.policy import load_policy
-from ddpg_uav.report import time_to_goal_ratio
+from ddpg_uav.evaluation.episodes import run_episodes
+from ddpg_uav.evaluation.report import time_to_goal_ratio
+from ddpg_uav.policies import load_policy
 from ddpg_uav.tasks import Task
-from ddpg_uav.train import train, true_next_observations
-from ddpg_uav.trainer import Trainer, reached_stop_score
+from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.training.loop import Trainer, reached_stop_score
 
 SHORT = [
     "tuned=none",
@@ -51,7 +51,7 @@ def trained_run(tmp_path_factory) -> Path:
     """One real short training run through the CLI (Hydra composes, writes .hydra/ and the run dir)."""
     run_dir = tmp_path_factory.mktemp("run") / "position"
     proc = subprocess.run(
-        [sys.executable, "-m", "ddpg_uav.train", "task=position", *SHORT, f"hydra.run.dir={run_dir}"],
+        [sys.executable, "-m", "ddpg_uav.cli.train", "task=position", *SHORT, f"hydra.run.dir={run_dir}"],
         capture_output=True,
         text=True,
         timeout=300,
@@ -124,7 +124,7 @@ def test_evaluate_cli_writes_into_chosen_dir(trained_run: Path, tmp_path: Path) 
         [
             sys.executable,
             "-m",
-            "ddpg_uav.evaluate",
+            "ddpg_uav.cli.evaluate",
             f"eval.run={trained_run}",
             "eval.episodes=12",
             "seed=123",
@@ -146,7 +146,7 @@ def test_evaluate_flies_the_policy_in_the_wind_the_command_line_sets(tmp_path: P
     out = tmp_path / "windy"
     wind = ["task.wind_speed=15", "task.wind_direction=90", "task.turbulence=light"]
     budget = ["eval.episodes=20", "eval.num_envs=20", "eval.figure_episodes=1", f"eval.out_dir={out}"]
-    cmd = [sys.executable, "-m", "ddpg_uav.evaluate", "task=position", *wind, *budget]
+    cmd = [sys.executable, "-m", "ddpg_uav.cli.evaluate", "task=position", *wind, *budget]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     metrics = json.loads((out / "metrics.json").read_text())
@@ -167,7 +167,7 @@ def test_evaluate_flies_the_policy_in_the_wind_the_command_line_sets(tmp_path: P
 
 def test_evaluate_refuses_task_mismatch(trained_run: Path, tmp_path: Path) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "ddpg_uav.evaluate", "task=attitude", f"eval.run={trained_run}"],
+        [sys.executable, "-m", "ddpg_uav.cli.evaluate", "task=attitude", f"eval.run={trained_run}"],
         capture_output=True,
         text=True,
         timeout=300,

@@ -10,11 +10,10 @@ import numpy as np
 import pytest
 import torch
 
-from ddpg_uav.checkpoint import load_checkpoint, save_checkpoint
 from ddpg_uav.config import Config, TrainConfig, validate
-from ddpg_uav.loop_times import LOOP_PHASES, loop_times_text
 from ddpg_uav.tasks import Task
-from ddpg_uav.trainer import (
+from ddpg_uav.training.checkpoint import load_checkpoint, save_checkpoint
+from ddpg_uav.training.loop import (
     LoopState,
     SeedStreams,
     Trainer,
@@ -26,6 +25,7 @@ from ddpg_uav.trainer import (
     restart_due,
     train,
 )
+from ddpg_uav.training.loop_times import LOOP_PHASES, loop_times_text
 
 TINY = [
     "train.total_steps=240",
@@ -274,7 +274,7 @@ def test_smoke(name: str, compose_config: Any, tmp_path: Path) -> None:
     assert all(torch.isfinite(t).all() for t in data["agent"]["actor"].values())
     assert (tmp_path / "eval" / "metrics.json").is_file() and (tmp_path / "eval" / "final" / "metrics.json").is_file()
     if name == "symmetric-actor":  # the saved policy loads as the symmetric actor that trained
-        from ddpg_uav.policy import load_policy
+        from ddpg_uav.policies import load_policy
 
         policy, (obs_signs, action_signs) = load_policy(tmp_path), Task.from_config(cfg.task).mirror
         assert policy.actor.mirror() == data["policy"]["actor_mirror"] == (obs_signs.tolist(), action_signs.tolist())

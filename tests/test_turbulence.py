@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from ddpg_uav.envs import AttitudeVectorEnv, PositionParams, PositionVectorEnv, Turbulence
-from ddpg_uav.envs.turbulence import (
+from ddpg_uav.evaluation.report import flight_air
+from ddpg_uav.sim.turbulence import (
     FEET,
     SCALE_LENGTH,
     DrydenGusts,
@@ -17,7 +18,6 @@ from ddpg_uav.envs.turbulence import (
     lateral_autocorrelation,
     longitudinal_autocorrelation,
 )
-from ddpg_uav.report import flight_air
 
 DT, SPEED = 0.1, 200.0
 

@@ -4,7 +4,7 @@ Parts (``--only`` picks some; default all), each merged into ``bench/results.jso
   env      full env steps/s at N = 1, 64, 1024, 16384 (``ddpg_uav.bench.env``)
   agent    gradient updates/s at batch 256 for [h,h] of --sizes (default 64 256) and the defaults, 1 and 2 threads,
            beside the minimal eager update and the update at ``agent.precision=bfloat16`` (``ddpg_uav.bench.agent``)
-  equal    whole-process training wall time at equal settings, ours (``python -m ddpg_uav.train``) against
+  equal    whole-process training wall time at equal settings, ours (``python -m ddpg_uav.cli.train``) against
            Stable-Baselines3 DDPG (``ddpg_uav.bench.sb3``): 1 env, batch 256, learning starts 1000, one update
            per step, Gaussian noise 0.1, lr 1e-3, tau 0.005, gamma 0.99, buffer 1e6, CPU, --steps steps,
            [64,64] and [256,256]; the runs are interleaved (ours, SB3, ours, SB3, ...), median and min-max;

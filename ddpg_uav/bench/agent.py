@@ -37,7 +37,7 @@ import torch
 from ddpg_uav.agent.buffer import ReplayBatch, ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode, Precision, UpdateMetrics, native_bfloat16_missing
 from ddpg_uav.errors import SlowPrecisionWarning
-from ddpg_uav.trainer import torch_settings_restored
+from ddpg_uav.training.loop import torch_settings_restored
 
 OBS_DIM, ACTION_DIM = 3, 1  # UAV position task: {D_T, delta_psi_T, N_y} (eq. 6) and {Na} (eq. 4)
 CAPS_TEMPORAL = 0.05  # the weight of docs/results.md's calmest position runs

@@ -54,11 +54,11 @@ import numpy as np
 import torch
 
 from ddpg_uav.agent.ddpg import DDPG
-from ddpg_uav.baselines import PurePursuit
-from ddpg_uav.checkpoint import load_checkpoint
 from ddpg_uav.config import Config, config_from_plain
-from ddpg_uav.evaluation import episode_chunks
+from ddpg_uav.evaluation.episodes import episode_chunks
+from ddpg_uav.reference.baselines import PurePursuit
 from ddpg_uav.tasks import Task
+from ddpg_uav.training.checkpoint import load_checkpoint
 
 ActFn = Callable[[np.ndarray], np.ndarray]
 GRID_POINTS = 41  # Q(s, a) on a in linspace(-1, 1, 41): steps of 0.05

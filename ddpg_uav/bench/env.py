@@ -27,8 +27,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ddpg_uav.dynamics import G, control_terms, rk4_inplace, rk4_level_inplace, rk4_step, rk4_workspace
 from ddpg_uav.envs import AttitudeParams, PositionParams, register_envs
+from ddpg_uav.sim.dynamics import G, control_terms, rk4_inplace, rk4_level_inplace, rk4_step, rk4_workspace
 
 __all__ = ["python_loop_position_step", "python_loop_attitude_step", "rk4_error", "run_benchmark", "main"]
 

@@ -15,9 +15,9 @@ import time
 from typing import Any
 
 from ddpg_uav.config import PositionTaskConfig
-from ddpg_uav.evaluation import run_episodes
-from ddpg_uav.figure_worker import FigureRenderer
-from ddpg_uav.policy import load_policy
+from ddpg_uav.evaluation.episodes import run_episodes
+from ddpg_uav.evaluation.figure_worker import FigureRenderer
+from ddpg_uav.policies import load_policy
 from ddpg_uav.tasks import Task
 
 

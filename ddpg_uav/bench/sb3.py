@@ -6,7 +6,7 @@ Run as its own process (the benchmark times whole processes, import and start-up
 
 One env (``gymnasium.make``; SB3 wraps it in ``Monitor`` + ``DummyVecEnv`` itself), CPU, Gaussian action noise
 (``NormalActionNoise``), one gradient step per env step. Every ``--log-every`` steps it prints a line in the
-format ``ddpg_uav.train`` prints with ``train.progress=false`` (``step S/T | ... | success R``), where R is the
+format ``ddpg_uav.cli.train`` prints with ``train.progress=false`` (``step S/T | ... | success R``), where R is the
 rolling success rate of the last ``--window`` training episodes (``info["success"]`` at each episode's end),
 so that the benchmark reads both programs' progress the same way. ``stable-baselines3`` is a ``bench`` extra,
 never a runtime dependency: this module imports it only when run.

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ddpg_uav.baselines import make_baseline
 from ddpg_uav.config import EvalConfig, PositionTaskConfig
-from ddpg_uav.evaluation import run_episodes, summarize
-from ddpg_uav.report import time_to_goal_ratio
+from ddpg_uav.evaluation.episodes import run_episodes, summarize
+from ddpg_uav.evaluation.report import time_to_goal_ratio
+from ddpg_uav.reference.baselines import make_baseline
 from ddpg_uav.tasks import Task
 
 TEST_SEED = EvalConfig().seed_offset  # a run of seed=N tests on the held-out starts of seed TEST_SEED + N

@@ -3,7 +3,7 @@ rate, throughput scaling, and peak memory. ``python -m ddpg_uav.bench`` runs the
 
 Every training run is its own process, timed from ``Popen`` to exit (interpreter start, imports, set-up,
 training, final evaluation and report), with its peak RSS from ``os.wait4``. Ours goes through the real CLI
-(``python -m ddpg_uav.train``, Hydra and all) with the periodic evaluations and checkpoints pushed past the
+(``python -m ddpg_uav.cli.train``, Hydra and all) with the periodic evaluations and checkpoints pushed past the
 end; Stable-Baselines3 through ``ddpg_uav.bench.sb3``. Both print ``step S/T | ... | success R`` lines (R: the
 rolling success of the last 100 training episodes), which :func:`run_process` timestamps as they arrive.
 """
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ddpg_uav.rundir import FINAL_METRICS
+from ddpg_uav.training.run_dir import FINAL_METRICS
 
 __all__ = [
     "OURS_QUIET",
@@ -54,11 +54,11 @@ _PROGRESS = re.compile(r"step (\d+)/\d+.*?\|\s*success ([0-9.]+)")
 
 
 def ours_command(overrides: Sequence[str], run_dir: str) -> list[str]:
-    """``python -m ddpg_uav.train task=position <quiet> <overrides> hydra.run.dir=<run_dir>``."""
+    """``python -m ddpg_uav.cli.train task=position <quiet> <overrides> hydra.run.dir=<run_dir>``."""
     return [
         sys.executable,
         "-m",
-        "ddpg_uav.train",
+        "ddpg_uav.cli.train",
         "task=position",
         *OURS_QUIET,
         *overrides,
@@ -137,7 +137,7 @@ def throughput(
     min_time_s: float = 1.5,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Training-loop throughput in one process: the loop of ``ddpg_uav.train`` (act, Gaussian noise, clip,
+    """Training-loop throughput in one process: the loop of ``ddpg_uav.cli.train`` (act, Gaussian noise, clip,
     vector env step, buffer add, ``updates_per_step`` updates from one ``sample_many``), on the position task,
     after a warm-up. Returns env transitions/s, gradient updates/s and microseconds per transition."""
     import gymnasium as gym
@@ -191,7 +191,7 @@ def throughput(
 
 def loop_times(run_dir: str) -> dict[str, Any]:
     """The seconds of each training-loop phase of our finished run in ``run_dir`` (``train_loop_time_s`` of its
-    eval/metrics.json, :mod:`ddpg_uav.loop_times`)."""
+    eval/metrics.json, :mod:`ddpg_uav.training.loop_times`)."""
     path = Path(run_dir) / FINAL_METRICS
     try:
         return dict(json.loads(path.read_text())["train_loop_time_s"])

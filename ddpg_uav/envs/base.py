@@ -28,10 +28,10 @@ from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ddpg_uav.dynamics import STATE_DIM, control_terms, rk4_inplace, rk4_level_inplace, rk4_workspace
 from ddpg_uav.envs.params import FlightParams, RewardForm, TurnModel
 from ddpg_uav.envs.rewards import potential_shaping, terminal_reward
-from ddpg_uav.envs.turbulence import SCALE_LENGTH, DrydenGusts, Turbulence
+from ddpg_uav.sim.dynamics import STATE_DIM, control_terms, rk4_inplace, rk4_level_inplace, rk4_workspace
+from ddpg_uav.sim.turbulence import SCALE_LENGTH, DrydenGusts, Turbulence
 
 if TYPE_CHECKING:
     from ddpg_uav.envs.render import TopDownRenderer
@@ -238,7 +238,7 @@ class UAVVectorEnv(VectorEnv[Obs, Obs, np.ndarray], Generic[P]):
             if p.turbulence is Turbulence.NONE
             else DrydenGusts(p.turbulence_intensity, SCALE_LENGTH, p.speed, p.dt)
         )
-        self._gust = np.zeros((3, n))  # each aircraft's Dryden state (ddpg_uav.envs.turbulence.DrydenGusts)
+        self._gust = np.zeros((3, n))  # each aircraft's Dryden state (ddpg_uav.sim.turbulence.DrydenGusts)
         self._renderers: list[TopDownRenderer] = []  # one per aircraft, made at the first render()
         self._autoreset = True  # the single-aircraft view turns it off: gymnasium.Env does not autoreset
         self._needs_reset = True

@@ -52,7 +52,7 @@ def approach_path_length(
 
     delta_psi_T is eq. (7)'s bearing and delta_psi_c - delta_psi_T = psi_T - psi_los the angle from the line of
     sight to the target heading (eq. 9's error once the aircraft points at the target). It ignores that the
-    turns move the aircraft, so it is not the optimum (``ddpg_uav.optimum.endpoint_min_time``), and it uses no
+    turns move the aircraft, so it is not the optimum (``ddpg_uav.reference.optimum.endpoint_min_time``), and it uses no
     optimum routine."""
     length = np.abs(wrap_angle(heading_error - bearing))
     length += np.abs(bearing)

@@ -18,7 +18,7 @@ from enum import Enum
 from numbers import Integral, Real
 from typing import Any, Optional
 
-from ddpg_uav.envs.turbulence import Turbulence, intensity
+from ddpg_uav.sim.turbulence import Turbulence, intensity
 
 __all__ = [
     "TurnModel",
@@ -33,7 +33,7 @@ __all__ = [
 
 
 class TurnModel(str, Enum):
-    """How the action N_a becomes the controls of eq. (3) (see ``ddpg_uav.dynamics.controls_from_action``)."""
+    """How the action N_a becomes the controls of eq. (3) (see ``ddpg_uav.sim.dynamics.controls_from_action``)."""
 
     COORDINATED = "coordinated"
     """Coordinated level turn: N_y = sqrt(1 + N_a^2), gamma_c = atan(N_a); theta = 0, v constant (default)."""
@@ -171,7 +171,7 @@ class FlightParams:
     """Where the wind blows from [deg, clockwise from north, as a weather report gives it]; None: uniform per
     episode. The observation stays the paper's: the agent does not see the wind."""
     turbulence: Turbulence = Turbulence.NONE
-    """Dryden turbulence on top of the steady wind (:mod:`ddpg_uav.envs.turbulence`: MIL-F-8785C medium/high
+    """Dryden turbulence on top of the steady wind (:mod:`ddpg_uav.sim.turbulence`: MIL-F-8785C medium/high
     altitude, the intensity of the level at the start altitude arena_height / 2, 2500 m by default). ``none``
     (the default) draws nothing from the generator."""
     step_turn_obs: bool = False
@@ -377,7 +377,7 @@ class EndpointParams(PositionParams):
 
     max_steps: int = 800
     """Decisions per episode: 80 s, not the paper's 50, so that every start can be flown with margin: over 100k
-    sampled starts the longest optimal time (:func:`ddpg_uav.optimum.endpoint_min_time`) is under 0.8 of it
+    sampled starts the longest optimal time (:func:`ddpg_uav.reference.optimum.endpoint_min_time`) is under 0.8 of it
     (docs/endpoint.md)."""
     d_max: float = 16_000.0
     """Observation scale and D_T^max of eq. (11) [m]: one episode's flight distance (800 x 0.1 s x 200 m/s)."""

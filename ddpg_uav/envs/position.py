@@ -68,10 +68,10 @@ class PositionVectorEnv(UAVVectorEnv[PositionParams]):
     position and heading. Flight is the 3-DoF point-mass model of eq. (3), integrated with RK4 over each
     decision cycle ``dt`` with the control held; the action is the lateral overload N_a of eq. (4), turned
     into (N_x, N_y, gamma_c) by a coordinated level turn (default, ``TurnModel.COORDINATED``) or by eq. (5)
-    as printed (``TurnModel.PAPER``, which cannot turn: see ``ddpg_uav.dynamics.controls_from_action``).
+    as printed (``TurnModel.PAPER``, which cannot turn: see ``ddpg_uav.sim.dynamics.controls_from_action``).
     With ``params.wind_speed`` (or ``wind_speed_max``) > 0 the air mass moves: each decision adds wind * dt
     to the position (exact for a steady wind), drawn per episode after the start; still air draws nothing.
-    With ``params.turbulence`` (light | moderate | severe) Dryden gusts (``ddpg_uav.envs.turbulence``) along and
+    With ``params.turbulence`` (light | moderate | severe) Dryden gusts (``ddpg_uav.sim.turbulence``) along and
     across the track add gust * dt too, sampled exactly at dt from the env's generator; ``none`` draws nothing.
 
     ## Action Space

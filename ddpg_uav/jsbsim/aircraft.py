@@ -4,7 +4,7 @@
 level at the point-mass state's speed, heading and altitude; :meth:`~JSBSimAircraft.step` holds a lateral
 overload N_a [g] for one decision (0.1 s) while :class:`~ddpg_uav.jsbsim.autopilot.LevelTurnAutopilot` flies it
 as a level coordinated turn at every JSBSim frame; both return the aircraft's state in the point-mass
-columns of :mod:`ddpg_uav.dynamics`:
+columns of :mod:`ddpg_uav.sim.dynamics`:
 
     0 v      true airspeed [m/s] (= ground speed: JSBSim's atmosphere has no wind unless one is set)
     1 theta  flight-path angle [rad], > 0 climbing (``flight-path/gamma-rad``)
@@ -36,9 +36,9 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
-from ddpg_uav.dynamics import STATE_DIM
 from ddpg_uav.envs.base import wrap_angle
 from ddpg_uav.jsbsim.autopilot import ControlCommand, LevelTurnAutopilot, Measurement
+from ddpg_uav.sim.dynamics import STATE_DIM
 
 __all__ = ["JSBSimAircraft", "INSTALL_HINT", "fly"]
 

@@ -1,6 +1,6 @@
 """Outer-loop autopilot that flies the point-mass action N_a as a level coordinated turn on a 6-DoF aircraft.
 
-The point mass of :mod:`ddpg_uav.dynamics` turns at bank angle ``atan(N_a)`` and load factor
+The point mass of :mod:`ddpg_uav.sim.dynamics` turns at bank angle ``atan(N_a)`` and load factor
 ``sqrt(1 + N_a^2)`` with its flight-path angle held at zero. A 6-DoF aircraft has to be flown there: this
 module maps (commanded N_a, measured bank, roll rate, load factor, altitude, vertical speed, airspeed) to
 normalised stick / throttle commands, in three decoupled loops run at every JSBSim frame:
@@ -43,7 +43,7 @@ __all__ = [
 ]
 
 G: Final[float] = 9.81
-"""Gravitational acceleration [m/s^2]; the same value as :data:`ddpg_uav.dynamics.G`."""
+"""Gravitational acceleration [m/s^2]; the same value as :data:`ddpg_uav.sim.dynamics.G`."""
 
 NA_MAX: Final[float] = 4.0
 """Largest |N_a| [g] the point mass flies (``na_max``); larger commands are clipped to it."""

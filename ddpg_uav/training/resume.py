@@ -1,7 +1,7 @@
 """The config rules of a resume: which keys a resumed run may change, and how its config is formed.
 
 What a checkpoint holds, and how a run continues from it bit for bit, is the trainer's business
-(:meth:`ddpg_uav.trainer.Trainer.state_dict`). Here: :func:`resume_config` forms the resumed run's config (the
+(:meth:`ddpg_uav.training.loop.Trainer.state_dict`). Here: :func:`resume_config` forms the resumed run's config (the
 saved one wins; only :data:`RESUMABLE_KEYS` may change), :func:`check_same_run` refuses a checkpoint of another
 config, and :func:`prepare_argv` points Hydra at the run dir before it starts.
 """
@@ -16,7 +16,6 @@ from typing import Any, Optional
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from ddpg_uav.checkpoint import load_checkpoint, restoring_from
 from ddpg_uav.config import (
     CONFIG_DIR,
     Config,
@@ -27,7 +26,8 @@ from ddpg_uav.config import (
     validate,
 )
 from ddpg_uav.errors import CheckpointError, ConfigError, ResumeNotExactWarning  # noqa: F401  (re-exported)
-from ddpg_uav.rundir import check_writable, create_unique_dir, refuse_links
+from ddpg_uav.training.checkpoint import load_checkpoint, restoring_from
+from ddpg_uav.training.run_dir import check_writable, create_unique_dir, refuse_links
 
 # The keys a resume may change: they decide how long the run goes on and what the final evaluation does,
 # never what the continued training computes. Everything else comes from the run's saved config.

@@ -1,6 +1,6 @@
 """Tacview replays: a recorded flight as an ACMI 2.2 text file (``make eval ARGS="eval.acmi=true"``).
 
-The envs fly in local metres: x north, z east, y up (``ddpg_uav.dynamics``), with psi_c counter-clockwise from
+The envs fly in local metres: x north, z east, y up (``ddpg_uav.sim.dynamics``), with psi_c counter-clockwise from
 north. A replay places that frame at :data:`ORIGIN` (the arena's corner x = z = 0; ``ReferenceLatitude`` /
 ``ReferenceLongitude`` of the file): latitude and longitude offsets are north / M and east / (N cos(lat0)),
 with M and N the WGS-84 meridional and prime-vertical radii at lat0, so a 10 km arena is placed to well under a
@@ -21,7 +21,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ddpg_uav.trajectory import Trajectory
+from ddpg_uav.evaluation.trajectory import Trajectory
 
 WGS84_A = 6_378_137.0  # semi-major axis [m]
 WGS84_E2 = 6.694379990141317e-3  # first eccentricity squared

@@ -1,4 +1,4 @@
-"""Results across seeds of a sweep: ``python -m ddpg_uav.aggregate outputs/multirun/position/<time>``.
+"""Results across seeds of a sweep: ``python -m ddpg_uav.cli.aggregate outputs/multirun/position/<time>``.
 
 Reads every job dir of a Hydra multirun (``<dir>/<job num>/``, found by its ``.hydra/overrides.yaml``): the test
 metrics of ``eval/metrics.json`` (the run's ``checkpoints/best.pt``, the policy ``make eval RUN=<job>`` loads) and the
@@ -30,7 +30,7 @@ import numpy as np
 import yaml
 
 from ddpg_uav.errors import AggregateError
-from ddpg_uav.rundir import FINAL_METRICS, read_status
+from ddpg_uav.training.run_dir import FINAL_METRICS, read_status
 
 CURVE_TAG = "charts/success_rate"
 SUCCESS_THRESHOLD = 0.95
@@ -480,7 +480,7 @@ def aggregate(
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.aggregate", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.cli.aggregate", description=__doc__.split("\n\n")[0])
     parser.add_argument("sweep_dir", type=Path, help="a multirun dir: outputs/multirun/<task>/<time>")
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: <sweep_dir>/aggregate)")
     parser.add_argument("--tag", default=CURVE_TAG, help=f"TensorBoard scalar of the curves (default {CURVE_TAG})")

@@ -1,6 +1,6 @@
-"""Sweeps over seeds and hyperparameters: ``python -m ddpg_uav.sweep -m task=position 'seed=range(5)' ...``.
+"""Sweeps over seeds and hyperparameters: ``python -m ddpg_uav.cli.sweep -m task=position 'seed=range(5)' ...``.
 
-The same Hydra app as :mod:`ddpg_uav.train` (same ``conf/``, same run dirs), with a task function that makes a
+The same Hydra app as :mod:`ddpg_uav.cli.train` (same ``conf/``, same run dirs), with a task function that makes a
 multirun safe to run long and to run again:
 
 * each job records its outcome in ``<job>/job_status.json`` (``running`` -> ``completed`` / ``failed`` /
@@ -15,7 +15,7 @@ multirun safe to run long and to run again:
   trains only what is missing. A job cut off midway resumes when training supports ``train.resume``.
 
 Hydra runs every job of a batch even when one fails (the basic sweeper sends one batch by default and reads
-the results afterwards), then exits non-zero naming the first failure; ``python -m ddpg_uav.aggregate`` reads
+the results afterwards), then exits non-zero naming the first failure; ``python -m ddpg_uav.cli.aggregate`` reads
 what the others wrote.
 """
 
@@ -35,10 +35,10 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from ddpg_uav import train as train_cli
+from ddpg_uav.cli import train as train_cli
 from ddpg_uav.config import register_configs, validate
 from ddpg_uav.errors import JobFailed, SweepError, error_line  # noqa: F401  (re-exported)
-from ddpg_uav.rundir import (  # noqa: F401  (re-exported: the sweep's public run-dir helpers)
+from ddpg_uav.training.run_dir import (  # noqa: F401  (re-exported: the sweep's public run-dir helpers)
     FINAL_CHECKPOINT,
     FINAL_METRICS,
     STATUS_FILE,
@@ -132,7 +132,7 @@ def run_job(cfg: DictConfig, run_dir: Path, task: Optional[Callable[[DictConfig]
     return result
 
 
-@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+@hydra.main(config_path="../../conf", config_name="config", version_base="1.3")
 def _sweep_main(cfg: DictConfig) -> Any:
     return run_job(cfg, Path(HydraConfig.get().runtime.output_dir))
 

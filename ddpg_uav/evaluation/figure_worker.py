@@ -1,15 +1,15 @@
 """The TensorBoard trajectory figure of each validation, drawn on a spare CPU.
 
-Drawing the paper-style figure (Fig. 8: eight axes) costs ~1.2 s of matplotlib on this project's reference
-machine, about as much as flying the validation's 1000 episodes; a 25k-transition ``make train
-TASK=position`` validates five times. Where the process may use two CPUs or more, the training loop leaves one
-free (``train.torch_threads`` auto; a large network takes it back only while its updates measure faster with
-it, which a figure being drawn beside them makes less likely), so the figure is drawn in a worker process (``python -m
-ddpg_uav.figure_worker``: numpy, matplotlib and the env code, no torch) while training goes on, and its pixels
-are written to TensorBoard at the next validation or at the end of the run. The image is the same, pixel for
-pixel, as ``SummaryWriter.add_figure`` of the same figure would write (tests/test_figure_worker.py); only when
-it reaches the event file changes. On one CPU the figure is drawn in the loop, as before. Nothing here touches
-the training's random streams or tensors.
+Drawing the paper-style figure (Fig. 8: eight axes) costs ~1.2 s of matplotlib on this project's reference machine,
+about as much as flying the validation's 1000 episodes; a 25k-transition ``make train TASK=position`` validates five
+times. Where the process may use two CPUs or more, the training loop leaves one free (``train.torch_threads`` auto;
+a large network takes it back only while its updates measure faster with it, which a figure being drawn beside them
+makes less likely), so the figure is drawn in a worker process (``python -m ddpg_uav.evaluation.figure_worker``:
+numpy, matplotlib and the env code, no torch) while training goes on, and its pixels are written to TensorBoard at
+the next validation or at the end of the run. The image is the same, pixel for pixel, as
+``SummaryWriter.add_figure`` of the same figure would write (tests/test_figure_worker.py); only when it reaches the
+event file changes. On one CPU the figure is drawn in the loop, as before. Nothing here touches the training's
+random streams or tensors.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from typing import IO, Any, Optional, Protocol
 
 import numpy as np
 
-from ddpg_uav.trajectory import Trajectory
+from ddpg_uav.evaluation.trajectory import Trajectory
 
 __all__ = ["FigureRenderer", "figure_pixels", "background_possible", "serve"]
 
@@ -41,7 +41,7 @@ def figure_pixels(task_name: str, params: Any, trajectories: Sequence[Trajectory
     from matplotlib import pyplot as plt
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from ddpg_uav import plotting
+    from ddpg_uav.evaluation import plotting
 
     fig = plotting.episodes_figure(task_name, params, trajectories)
     try:
@@ -122,7 +122,7 @@ class FigureRenderer:
             # its own session: the Ctrl-C meant for the trainer (which saves, then stops) does not reach it;
             # it ends when its input closes, at the trainer's end whatever the cause
             self._worker = subprocess.Popen(
-                [sys.executable, "-m", "ddpg_uav.figure_worker"],
+                [sys.executable, "-m", "ddpg_uav.evaluation.figure_worker"],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
                 start_new_session=True,
@@ -164,7 +164,7 @@ class FigureRenderer:
     def _exited(self) -> str:
         assert self._worker is not None
         code = self._worker.wait()
-        return f"the figure worker (python -m ddpg_uav.figure_worker) exited with code {code}"
+        return f"the figure worker (python -m ddpg_uav.evaluation.figure_worker) exited with code {code}"
 
     def close(self, writer: Optional[ImageWriter] = None) -> None:
         """Write the figure still being drawn into ``writer`` (dropped without one), then stop the worker."""

@@ -1,4 +1,4 @@
-"""Policies in wind and turbulence: ``python -m ddpg_uav.robustness [--winds 0 5 10 20]
+"""Policies in wind and turbulence: ``python -m ddpg_uav.cli.robustness [--winds 0 5 10 20]
 [--turbulence light moderate severe] [--policy LABEL=RUN ...]`` (``make robustness``).
 
 For each task, each policy (the shipped one, any ``--policy label=<run dir or checkpoint>`` of that task, and
@@ -22,15 +22,15 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ddpg_uav.baselines import baselines_for, make_baseline
-from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.cli.evaluate import checkpoint_task
 from ddpg_uav.config import AttitudeTaskConfig, EvalConfig, PositionTaskConfig
 from ddpg_uav.envs import Turbulence
-from ddpg_uav.evaluate import checkpoint_task
-from ddpg_uav.evaluation import PolicyFn, run_episodes, summarize
-from ddpg_uav.policy import load_policy, resolve_checkpoint
-from ddpg_uav.report import time_to_goal_ratio
+from ddpg_uav.evaluation.episodes import PolicyFn, run_episodes, summarize
+from ddpg_uav.evaluation.report import time_to_goal_ratio
+from ddpg_uav.policies import load_policy, resolve_checkpoint
+from ddpg_uav.reference.baselines import baselines_for, make_baseline
 from ddpg_uav.tasks import Task
+from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
 
 TASK_CONFIGS = {"position": PositionTaskConfig, "attitude": AttitudeTaskConfig}
 WINDS = (0.0, 5.0, 10.0, 20.0)
@@ -152,7 +152,7 @@ def _label_path(text: str) -> tuple[str, str]:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.robustness", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.cli.robustness", description=__doc__.split("\n\n")[0])
     parser.add_argument("--tasks", nargs="+", choices=list(TASK_CONFIGS), default=list(TASK_CONFIGS))
     parser.add_argument("--winds", nargs="+", type=float, default=list(WINDS), help="steady wind speeds [m/s]")
     parser.add_argument(
@@ -181,7 +181,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     flown_in = conditions(args.winds, [Turbulence(t) for t in args.turbulence])
     rows = robustness(args.tasks, flown_in, args.episodes, args.seed, extra)
     args.out.mkdir(parents=True, exist_ok=True)
-    command = "python -m ddpg_uav.robustness " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = "python -m ddpg_uav.cli.robustness " + " ".join(argv if argv is not None else sys.argv[1:])
     (args.out / "robustness.json").write_text(json.dumps({"command": command.strip(), "rows": rows}, indent=2) + "\n")
     (args.out / "robustness.md").write_text(markdown(rows, command.strip()))
     print(f"wrote {args.out / 'robustness.json'}\nwrote {args.out / 'robustness.md'}")

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ddpg_uav.dubins import shortest_dubins
+from ddpg_uav.sim.dubins import shortest_dubins
 
 if TYPE_CHECKING:
     from ddpg_uav.envs.params import EndpointParams
@@ -513,7 +513,7 @@ def endpoint_entry(
     entry pose (x, z, psi_c) that time reaches: the optimal path is the Dubins path from the start to it.
 
     Constant speed v and turn radius R = v^2 / (g Na_max) (the coordinated level turn): between two poses the
-    shortest path is the Dubins path (:func:`ddpg_uav.dubins.shortest_dubins`), so the optimum is
+    shortest path is the Dubins path (:func:`ddpg_uav.sim.dubins.shortest_dubins`), so the optimum is
     min over entry poses P of dubins(start, P) / v. The entry pose is searched on a polar grid of the disc
     (``radii`` rings including the centre and the rim, ``bearings`` points each) times ``headings`` headings over
     [psi_T - tolerance, psi_T + tolerance], then refined around each start's best few grid poses by
@@ -669,7 +669,7 @@ class DubinsFollower:
     """The optimum's own path as a policy: for each of a vector env's episodes, the Dubins path from its start to
     :func:`endpoint_entry`'s entry pose for a set ``inside`` m inside the ring and ``heading_inside`` rad inside
     the heading window (the continuous optimum can graze the rim on the window's edge, an instant 0.1 s
-    decisions step over), flown open loop with the env's actions and dt (:func:`ddpg_uav.dubins.dubins_actions`).
+    decisions step over), flown open loop with the env's actions and dt (:func:`ddpg_uav.sim.dubins.dubins_actions`).
 
     Call k returns every episode's k-th action, so one follower flies one batch of episodes from their first
     step: built from the ``states`` (N, 6) and ``targets`` (N, 3) that batch's reset gave. :attr:`optimal_time`:
@@ -684,7 +684,7 @@ class DubinsFollower:
         inside: float = 20.0,
         heading_inside: float = math.radians(1.0),
     ) -> None:
-        from ddpg_uav.dubins import WORDS, dubins_actions
+        from ddpg_uav.sim.dubins import WORDS, dubins_actions
 
         s, t, p = np.asarray(states, dtype=np.float64), np.asarray(targets, dtype=np.float64), params
         where = (s[:, 3], s[:, 5], s[:, 2], t[:, 0], t[:, 1], t[:, 2], p.speed, p.na_max)
@@ -752,14 +752,14 @@ def dubins_follower(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m ddpg_uav.optimum [--starts N] [--seed S] [--follower | --potentials]``: the endpoint task's
+    """``python -m ddpg_uav.reference.optimum [--starts N] [--seed S] [--follower | --potentials]``: the endpoint task's
     optimal times over its starts, or (``--follower``) the optimum's own path flown from ``--starts`` starts (the
     check of the metric), or (``--potentials``) each shaping potential's correlation with minus the time to go
     on ``--starts`` poses."""
     import argparse
     import json
 
-    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.optimum", description=main.__doc__)
+    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.reference.optimum", description=main.__doc__)
     parser.add_argument("--starts", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
     what = parser.add_mutually_exclusive_group()

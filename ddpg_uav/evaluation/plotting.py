@@ -16,13 +16,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from ddpg_uav.dubins import WORDS, dubins_path_points, shortest_dubins  # noqa: E402
 from ddpg_uav.envs import wrap_angle  # noqa: E402
 from ddpg_uav.envs.params import PositionParams  # noqa: E402
 from ddpg_uav.envs.rewards import attitude_reward, position_reward  # noqa: E402
+from ddpg_uav.evaluation.trajectory import Trajectory  # noqa: E402
 from ddpg_uav.files import atomic_path  # noqa: E402
-from ddpg_uav.optimum import endpoint_entry  # noqa: E402
-from ddpg_uav.trajectory import Trajectory  # noqa: E402
+from ddpg_uav.reference.optimum import endpoint_entry  # noqa: E402
+from ddpg_uav.sim.dubins import WORDS, dubins_path_points, shortest_dubins  # noqa: E402
 
 STATE_X, STATE_Z, STATE_PSI = 3, 5, 2
 
@@ -113,7 +113,7 @@ def attitude_figure(trajectories: Sequence[Trajectory]) -> Figure:
 
 def endpoint_figure(trajectories: Sequence[Trajectory], params: Any) -> Figure:
     """Fig. 8 layout for the endpoint task: the position figure, with the target heading psi_T drawn through the
-    ring (blue), the optimal (Dubins) path from each start dashed (:func:`ddpg_uav.optimum.endpoint_entry`),
+    ring (blue), the optimal (Dubins) path from each start dashed (:func:`ddpg_uav.reference.optimum.endpoint_entry`),
     and each episode's final heading error in its title."""
     fig = position_figure(trajectories, params)
     radius = params.speed**2 / (params.g * params.na_max)

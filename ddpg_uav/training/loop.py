@@ -53,16 +53,17 @@ from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from ddpg_uav.agent.nstep import NStepCollector
 from ddpg_uav.agent.scaling import ActionScaler
 from ddpg_uav.agent.threads import ThreadTuner, choose_threads, update_flops
-from ddpg_uav.checkpoint import check_compatible, restoring_from, save_checkpoint, task_shape
 from ddpg_uav.config import Config, TrainConfig, check_env_id, config_from_plain, to_plain
 from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, RunDirError, TrainingInterrupted
-from ddpg_uav.evaluation import EpisodeResults, run_episodes, summarize
-from ddpg_uav.figure_worker import FigureRenderer, background_possible
-from ddpg_uav.loop_times import LoopTimes, loop_times_text
-from ddpg_uav.policy import ObservationScaler, Policy, load_policy, policy_payload
-from ddpg_uav.report import figure_name, headline, report_label, steps_over_optimum, write_report
-from ddpg_uav.resume import check_same_run, load_resume_checkpoint
-from ddpg_uav.rundir import (
+from ddpg_uav.evaluation.episodes import EpisodeResults, run_episodes, summarize
+from ddpg_uav.evaluation.figure_worker import FigureRenderer, background_possible
+from ddpg_uav.evaluation.report import figure_name, headline, report_label, steps_over_optimum, write_report
+from ddpg_uav.policies import ObservationScaler, Policy, load_policy, policy_payload
+from ddpg_uav.tasks import Task, mirrored_transitions
+from ddpg_uav.training.checkpoint import check_compatible, restoring_from, save_checkpoint, task_shape
+from ddpg_uav.training.loop_times import LoopTimes, loop_times_text
+from ddpg_uav.training.resume import check_same_run, load_resume_checkpoint
+from ddpg_uav.training.run_dir import (
     FINAL_CHECKPOINT,
     FINAL_METRICS,
     FINAL_POLICY_METRICS,
@@ -70,13 +71,12 @@ from ddpg_uav.rundir import (
     refuse_links,
     remove_stale_temporaries,
 )
-from ddpg_uav.tasks import Task, mirrored_transitions
 
 Noise = Union[OrnsteinUhlenbeckNoise, GaussianNoise]
 
 # What a validation pass must meet to stop the run, as metrics.json and the closing lines name them.
 STOP_RULE_KEYS = ("stop_at_success", "stop_after_passes", "stop_at_time_ratio", "max_command_rate")
-# How busy the validation policy's N_a command is (ddpg_uav.evaluation.command_activity), logged as eval/<key>.
+# How busy the validation policy's N_a command is (ddpg_uav.evaluation.episodes.command_activity), logged as eval/<key>.
 COMMAND_SCALARS = ("command_rate_mean", "command_sign_flip_fraction_mean", "command_total_variation_mean")
 
 
@@ -820,7 +820,7 @@ class Trainer:
     # ---- saving and loading ----------------------------------------------------------------------------------
 
     def state_dict(self, with_resume_state: bool = True) -> dict[str, Any]:
-        """A checkpoint: the policy (what :func:`~ddpg_uav.policy.load_policy` reads), the agent, the config, the
+        """A checkpoint: the policy (what :func:`~ddpg_uav.policies.load_policy` reads), the agent, the config, the
         network shape and progress; ``with_resume_state`` adds everything else an exact resume needs."""
         s = self.state
         payload: dict[str, Any] = {
@@ -859,7 +859,7 @@ class Trainer:
 
     def load_state_dict(self, data: dict[str, Any], source: Optional[Path] = None) -> None:
         """Continue from a checkpoint taken by :meth:`state_dict` (a ``latest.pt``); refuses (one line) one of
-        another config (:data:`~ddpg_uav.resume.RESUMABLE_KEYS` aside) or another network shape."""
+        another config (:data:`~ddpg_uav.training.resume.RESUMABLE_KEYS` aside) or another network shape."""
         source = Path(source) if source is not None else self.run_dir
         check_same_run(data["config"], self.plain_cfg, source)
         check_compatible(

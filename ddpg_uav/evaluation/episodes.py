@@ -10,8 +10,8 @@ from typing import Any, Optional
 import numpy as np
 from gymnasium.vector import VectorEnv
 
+from ddpg_uav.evaluation.trajectory import Trajectory
 from ddpg_uav.tasks import Task, as_task
-from ddpg_uav.trajectory import Trajectory
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]
 EnvFactory = Callable[[int], VectorEnv]

@@ -11,7 +11,7 @@ import numpy as np
 from PIL import Image
 
 from ddpg_uav.envs.render import TopDownRenderer
-from ddpg_uav.trajectory import Trajectory
+from ddpg_uav.evaluation.trajectory import Trajectory
 
 FRAMES_PER_SECOND = 10
 

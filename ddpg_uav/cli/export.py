@@ -1,4 +1,4 @@
-"""Export a policy: ``python -m ddpg_uav.export [task=position] [export.run=DIR|FILE] [export.out_dir=DIR]``.
+"""Export a policy: ``python -m ddpg_uav.cli.export [task=position] [export.run=DIR|FILE] [export.out_dir=DIR]``.
 
 Writes, into ``outputs/export/<task>/<time>/`` (or ``export.out_dir``):
 
@@ -43,7 +43,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.cli.evaluate import EXIT_IO, checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.config import (
     ConfigError,
     ExportCommandConfig,
@@ -56,10 +56,10 @@ from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.base import turn_step_scale
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
 from ddpg_uav.errors import os_error_line
-from ddpg_uav.evaluate import EXIT_IO, checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
-from ddpg_uav.policy import Policy, load_policy
-from ddpg_uav.rundir import atomic_path, atomic_write, check_writable
+from ddpg_uav.policies import Policy, load_policy
 from ddpg_uav.tasks import Task
+from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.training.run_dir import atomic_path, atomic_write, check_writable
 
 ONNX_FILE, PROGRAM_FILE, SPEC_FILE = "policy.onnx", "policy.pt2", "policy.json"
 INPUT_NAME = "observation"
@@ -339,7 +339,7 @@ def export(ex: ExportConfig, task_name: str, task_given: Optional[str]) -> list[
     return paths
 
 
-@hydra.main(config_path="../conf", config_name="export", version_base="1.3")
+@hydra.main(config_path="../../conf", config_name="export", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> None:
     try:
         check_known_keys(cfg, ExportCommandConfig, {"export": ExportConfig})

@@ -1,10 +1,10 @@
 """Reproduce the paper's two experiments, and the endpoint task, and regenerate ``results/``:
-``python -m ddpg_uav.reproduce``.
+``python -m ddpg_uav.cli.reproduce``.
 
 For each task (position, attitude, endpoint) and configuration (``best``: ``experiment=best``; ``paper``:
 ``experiment=paper``, section 4 as printed) it trains ``--seeds`` seeds as one Hydra multirun
-(:mod:`ddpg_uav.sweep`, joblib launcher, jobs side by side), aggregates them across seeds
-(:mod:`ddpg_uav.aggregate`), evaluates the baselines (:mod:`ddpg_uav.baselines`) on the very starts each
+(:mod:`ddpg_uav.cli.sweep`, joblib launcher, jobs side by side), aggregates them across seeds
+(:mod:`ddpg_uav.cli.aggregate`), evaluates the baselines (:mod:`ddpg_uav.reference.baselines`) on the very starts each
 seed's policy was tested on, and writes:
 
 - ``results/runs/<task>/<config>/``: the multirun (every job a normal run dir) and its ``aggregate/``;
@@ -38,13 +38,13 @@ from typing import Any, Optional
 import numpy as np
 from hydra import compose, initialize_config_dir
 
-from ddpg_uav import plotting
-from ddpg_uav.aggregate import aggregate
-from ddpg_uav.baselines import baselines_for, make_baseline
+from ddpg_uav.cli.aggregate import aggregate
 from ddpg_uav.config import CONFIG_DIR, Config, register_configs, validate
-from ddpg_uav.evaluation import episode_chunks, run_episodes, summarize
-from ddpg_uav.optimum import DubinsFollower
-from ddpg_uav.report import time_to_goal_ratio
+from ddpg_uav.evaluation import plotting
+from ddpg_uav.evaluation.episodes import episode_chunks, run_episodes, summarize
+from ddpg_uav.evaluation.report import time_to_goal_ratio
+from ddpg_uav.reference.baselines import baselines_for, make_baseline
+from ddpg_uav.reference.optimum import DubinsFollower
 from ddpg_uav.tasks import make_vector_env, task_params
 
 TASKS = ("position", "attitude", "endpoint")
@@ -53,7 +53,7 @@ CONFIGS = ("best", "paper")
 # suffix and the table's label.
 SELECTIONS = {"final": ("", "final"), "bestpt": ("_bestpt", "best.pt")}
 REPORT = {"final": Path("eval") / "final", "bestpt": Path("eval")}  # where training wrote each test report
-# How busy each policy's N_a command is (ddpg_uav.evaluation.command_activity): mean over a seed's episodes.
+# How busy each policy's N_a command is (ddpg_uav.evaluation.episodes.command_activity): mean over a seed's episodes.
 COMMAND_KEYS = ("command_rate_mean", "command_sign_flip_fraction_mean")
 # Transitions per run; the paper preset's budget is its own (M = 1000 episodes, at most 500k transitions).
 BUDGET = {
@@ -93,7 +93,7 @@ def _sweep(task: str, config: str, seeds: int, jobs: int, sweep_dir: Path, extra
     cmd = [
         sys.executable,
         "-m",
-        "ddpg_uav.sweep",
+        "ddpg_uav.cli.sweep",
         "-m",
         f"task={task}",
         f"experiment={config}",
@@ -155,7 +155,7 @@ def _test_starts(cfg: Config, episodes: int, seed: int, chunk: int) -> tuple[np.
 
 
 def _dubins_follower(cfg: Config, params: Any, seeds: Sequence[int], episodes: int) -> dict[str, Any]:
-    """The endpoint optimum's own path (:class:`ddpg_uav.optimum.DubinsFollower`) on each seed's test starts,
+    """The endpoint optimum's own path (:class:`ddpg_uav.reference.optimum.DubinsFollower`) on each seed's test starts,
     those the other baselines fly (chunks of 1000), all planned and flown as one batch."""
     per_seed = []
     for seed in seeds:
@@ -304,7 +304,7 @@ def _summary_markdown(rows: list[dict[str, Any]], baselines: dict[str, dict[str,
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.reproduce", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m ddpg_uav.cli.reproduce", description=__doc__.split("\n\n")[0])
     parser.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS))
     parser.add_argument("--configs", nargs="+", choices=CONFIGS, default=list(CONFIGS))
     parser.add_argument("--seeds", type=int, default=None, help="seeds per task and configuration (5; --quick: 2)")

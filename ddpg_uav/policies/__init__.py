@@ -21,12 +21,12 @@ from omegaconf.errors import OmegaConfBaseException
 
 from ddpg_uav.agent.networks import Actor
 from ddpg_uav.agent.scaling import scale_action
-from ddpg_uav.checkpoint import CheckpointError, check_compatible, load_checkpoint, one_line, restoring_from
 from ddpg_uav.config import VECTOR_ENVS, agent_config_from_plain, task_config_from_plain, task_params
 from ddpg_uav.envs.base import Eq6Adapter
 from ddpg_uav.errors import ConfigError
+from ddpg_uav.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, one_line, restoring_from
 
-SHIPPED_DIR = Path(__file__).resolve().parent / "policies"
+SHIPPED_DIR = Path(__file__).resolve().parent
 SHIPPED_TASKS = ("position", "attitude", "endpoint")
 
 
@@ -217,7 +217,7 @@ def _eq6_adapter(task: Any, path: Path) -> Eq6Adapter | None:
 def export_policy(checkpoint: str | Path, out: str | Path, command: str) -> Path:
     """Write the policy part of a training checkpoint (actor, scalers, task, config; no critic, optimizer or
     replay state) as a small checkpoint that :func:`load_policy` reads, with the command that trained it."""
-    from ddpg_uav.checkpoint import save_checkpoint
+    from ddpg_uav.training.checkpoint import save_checkpoint
 
     data = load_checkpoint(Path(checkpoint))
     payload: dict[str, Any] = {key: data[key] for key in ("policy", "config", "progress", "shape") if key in data}
@@ -225,9 +225,9 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str) -> Path
     return save_checkpoint(payload, Path(out))
 
 
-if __name__ == "__main__":  # python -m ddpg_uav.policy CHECKPOINT OUT "COMMAND THAT TRAINED IT"
+if __name__ == "__main__":  # python -m ddpg_uav.policies CHECKPOINT OUT "COMMAND THAT TRAINED IT"
     import sys
 
     if len(sys.argv) != 4:
-        sys.exit("usage: python -m ddpg_uav.policy CHECKPOINT OUT 'command that trained it'")
+        sys.exit("usage: python -m ddpg_uav.policies CHECKPOINT OUT 'command that trained it'")
     print(f"wrote {export_policy(sys.argv[1], sys.argv[2], sys.argv[3])}")

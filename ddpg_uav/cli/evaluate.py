@@ -1,4 +1,4 @@
-"""Evaluate a trained policy: ``python -m ddpg_uav.evaluate [task=position] [eval.run=DIR|FILE] [eval.*=...]``.
+"""Evaluate a trained policy: ``python -m ddpg_uav.cli.evaluate [task=position] [eval.run=DIR|FILE] [eval.*=...]``.
 
 Runs ``eval.episodes`` test episodes with a = mu(s) (eq. 25, no noise) from seeds ``seed + eval.seed_offset``
 (``seed``: as given, else the seed the checkpoint was trained with, so a run is tested on its own test starts)
@@ -28,9 +28,6 @@ import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from ddpg_uav import plotting
-from ddpg_uav.acmi import write_acmi_files
-from ddpg_uav.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.config import (
     ConfigError,
     EvalConfig,
@@ -41,12 +38,15 @@ from ddpg_uav.config import (
     validate,
 )
 from ddpg_uav.errors import os_error_line
-from ddpg_uav.evaluation import EpisodeResults, PolicyFn, run_episodes, summarize
-from ddpg_uav.policy import SHIPPED_DIR, SHIPPED_TASKS, load_policy, resolve_checkpoint
-from ddpg_uav.report import format_summary, report_label, time_to_goal_ratio, write_report
-from ddpg_uav.rundir import check_writable, create_unique_dir
+from ddpg_uav.evaluation import plotting
+from ddpg_uav.evaluation.acmi import write_acmi_files
+from ddpg_uav.evaluation.episodes import EpisodeResults, PolicyFn, run_episodes, summarize
+from ddpg_uav.evaluation.report import format_summary, report_label, time_to_goal_ratio, write_report
+from ddpg_uav.evaluation.video import write_episode_videos
+from ddpg_uav.policies import SHIPPED_DIR, SHIPPED_TASKS, load_policy, resolve_checkpoint
 from ddpg_uav.tasks import Task, task_name
-from ddpg_uav.video import write_episode_videos
+from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.training.run_dir import check_writable, create_unique_dir
 
 
 def newest_run(outputs_root: Path, task: str) -> Optional[Path]:
@@ -127,7 +127,7 @@ def _display(path: Path) -> str:
         return str(path)
 
 
-EXIT_IO = 4  # as ddpg_uav.train: a dir that cannot be written (config errors and bad checkpoints exit 2)
+EXIT_IO = 4  # as ddpg_uav.cli.train: a dir that cannot be written (config errors and bad checkpoints exit 2)
 
 WIND_KEYS = ("wind_speed", "wind_speed_max", "wind_direction", "turbulence")
 
@@ -290,7 +290,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     return metrics
 
 
-@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+@hydra.main(config_path="../../conf", config_name="evaluate", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> None:
     try:
         evaluate(cfg)

@@ -1,6 +1,6 @@
-"""Train DDPG: ``python -m ddpg_uav.train task=position [agent.*=...] [train.*=...] [seed=N]``.
+"""Train DDPG: ``python -m ddpg_uav.cli.train task=position [agent.*=...] [train.*=...] [seed=N]``.
 
-The command line around :class:`ddpg_uav.trainer.Trainer`: :func:`main` composes ``conf/`` with Hydra, checks
+The command line around :class:`ddpg_uav.training.loop.Trainer`: :func:`main` composes ``conf/`` with Hydra, checks
 every value, and :func:`run` trains into the run directory ``outputs/<task>/<time>/`` (config in ``.hydra/``,
 TensorBoard events, ``checkpoints/``, ``eval/``), turning each known failure into one line on stderr and an exit
 status: config 2, numerical fault 3, I/O 4, SIGINT / SIGTERM 128 + the signal (130 / 143, after saving
@@ -30,8 +30,7 @@ from ddpg_uav.errors import (  # noqa: F401  (NumericalFault, ResumeNotExactWarn
     RunDirError,
     TrainingInterrupted,
 )
-from ddpg_uav.resume import prepare_argv, resume_config
-from ddpg_uav.trainer import (  # noqa: F401  (re-exported: the names the training API has always had)
+from ddpg_uav.training.loop import (  # noqa: F401  (re-exported: the names the training API has always had)
     TrainSummary,
     closing_lines,
     flush_denormal_enabled,
@@ -42,6 +41,7 @@ from ddpg_uav.trainer import (  # noqa: F401  (re-exported: the names the traini
     train,
     true_next_observations,
 )
+from ddpg_uav.training.resume import prepare_argv, resume_config
 
 EXIT_CONFIG, EXIT_NUMERICAL, EXIT_IO = 2, 3, 4  # signals exit with 128 + signum (SIGINT 130, SIGTERM 143)
 
@@ -53,7 +53,7 @@ class _Terminated(BaseException):
 @contextlib.contextmanager
 def _sigterm_raises() -> Iterator[None]:
     """While active (main thread only), SIGTERM raises :class:`_Terminated`; the loop's own handler takes over
-    inside the loop (:class:`~ddpg_uav.trainer.Trainer` saves and stops) and gives this one back after it."""
+    inside the loop (:class:`~ddpg_uav.training.loop.Trainer` saves and stops) and gives this one back after it."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -69,7 +69,7 @@ def _sigterm_raises() -> Iterator[None]:
 
 
 def train_or_exit(cfg: Config, run_dir: Path, train_fn: Callable[[Config, Path], TrainSummary] = train) -> TrainSummary:
-    """Run :func:`~ddpg_uav.trainer.train`; turn each known failure into one line on stderr and its exit code."""
+    """Run :func:`~ddpg_uav.training.loop.train`; turn each known failure into one line on stderr and its exit code."""
 
     def fail(kind: str, err: object, code: int) -> None:
         print(f"ddpg-uav-train: {kind}: {err}", file=sys.stderr, flush=True)
@@ -100,7 +100,7 @@ def train_or_exit(cfg: Config, run_dir: Path, train_fn: Callable[[Config, Path],
 
 
 def run(cfg: DictConfig, run_dir: Path, overrides: Sequence[str] = ()) -> Optional[float]:
-    """What ``python -m ddpg_uav.train <overrides>`` does with its composed config: check it (a resume's config
+    """What ``python -m ddpg_uav.cli.train <overrides>`` does with its composed config: check it (a resume's config
     is the saved one, plus the ``overrides`` a resume may change), train into ``run_dir``, print the closing
     lines; returns the best validation score. Exits (``sys.exit``) with one line on each known failure."""
     try:
@@ -116,7 +116,7 @@ def run(cfg: DictConfig, run_dir: Path, overrides: Sequence[str] = ()) -> Option
     return summary.best_eval_score
 
 
-@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+@hydra.main(config_path="../../conf", config_name="config", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> Optional[float]:
     hydra_cfg = HydraConfig.get()
     return run(cfg, Path(hydra_cfg.runtime.output_dir), list(hydra_cfg.overrides.task))

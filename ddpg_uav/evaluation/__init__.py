@@ -1,0 +1,1 @@
+"""Evaluation: test episodes, their reports and figures, videos and Tacview replays."""
