@@ -13,12 +13,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ddpg_uav.cli.train import train
 from ddpg_uav.config import AttitudeTaskConfig, PositionTaskConfig, validate
 from ddpg_uav.evaluation.acmi import ORIGIN, GeoOrigin, acmi_text, geo_to_local, local_to_geo
 from ddpg_uav.evaluation.episodes import run_episodes
 from ddpg_uav.policies import load_policy
 from ddpg_uav.tasks import Task
+from ddpg_uav.training.loop import train
 
 NUMBER = r"-?\d+(\.\d+)?"
 OBJECT_LINE = re.compile(r"^(?P<id>[0-9a-f]+),T=(?P<t>[^,]*)(?P<props>(,[A-Za-z]+=[^,]*)*)$")

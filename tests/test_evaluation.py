@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddpg_uav.cli import evaluate as evaluate_module
-from ddpg_uav.cli.evaluate import evaluation_seed, fresh_dir
+from ddpg_uav.cli import common
+from ddpg_uav.cli.common import fresh_dir
+from ddpg_uav.cli.evaluate import evaluation_seed
 from ddpg_uav.config import AttitudeTaskConfig, EndpointTaskConfig, PositionTaskConfig
 from ddpg_uav.evaluation.episodes import (
     EpisodeResults,
@@ -71,7 +72,7 @@ def test_fresh_dir_never_reuses_an_existing_report_dir(tmp_path) -> None:
 
 
 def test_two_evaluations_in_the_same_second_get_a_dir_each(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(evaluate_module.time, "strftime", lambda pattern: "2026-01-01_00-00-00")
+    monkeypatch.setattr(common.time, "strftime", lambda pattern: "2026-01-01_00-00-00")
     dirs = [fresh_dir(tmp_path / "evals") for _ in range(3)]
     assert [d.name for d in dirs] == ["2026-01-01_00-00-00", "2026-01-01_00-00-00_1", "2026-01-01_00-00-00_2"]
     assert all(d.is_dir() for d in dirs)
@@ -193,7 +194,7 @@ def _umask() -> int:
 
 
 def test_a_shipped_name_that_is_also_a_local_dir_says_which_it_took(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from ddpg_uav.cli.evaluate import choose_checkpoint
+    from ddpg_uav.cli.common import choose_checkpoint
     from ddpg_uav.policies import SHIPPED_DIR
 
     monkeypatch.chdir(tmp_path)

@@ -41,18 +41,12 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "ddpg_uav.evaluation.episodes",
             "ddpg_uav.evaluation.report",
             "ddpg_uav.evaluation.figure_worker",
+            "ddpg_uav.evaluation.across_seeds",
         ),
     ),
-    (
-        "command line",
-        ("ddpg_uav.cli.train", "ddpg_uav.cli.evaluate", "ddpg_uav.cli.sweep", "ddpg_uav.cli.export", "ddpg_uav.bench"),
-    ),
-    (
-        "pipelines",
-        ("ddpg_uav.cli.aggregate", "ddpg_uav.cli.reproduce", "ddpg_uav.cli.robustness", "ddpg_uav.cli.seeds"),
-    ),
+    ("what the commands share", ("ddpg_uav.cli.common",)),
+    ("commands", ("ddpg_uav.cli", "ddpg_uav.bench")),
 ]
-COMMAND_LINE = LAYERS[7][1]
 
 
 def module_name(path: Path) -> str:
@@ -120,16 +114,6 @@ def test_imports_go_down_the_layers(module: str) -> None:
     assert upward_imports(module, imports_of(module)) == []
 
 
-def test_pipelines_use_only_public_names_of_command_line_modules() -> None:
-    for module in LIBRARY:
-        if layer_of(module) != 8:
-            continue
-        for line, target, names in imports_of(module):
-            if layer_of(target) == 7:
-                private = [n for n in names if n.startswith("_")]
-                assert not private, f"{module}:{line} imports private {private} of the command line module {target}"
-
-
 def test_no_import_cycle() -> None:
     graph = {
         m: sorted({t for _, t, _ in imports_of(m) if t in MODULES and t != m and t != "ddpg_uav"}) for m in LIBRARY
@@ -152,11 +136,11 @@ def test_no_import_cycle() -> None:
 
 
 def test_the_walker_finds_imports_and_flags_an_upward_one() -> None:
-    """Not vacuous: it sees the trainer imported by the training CLI, a lazy import inside a function, and it
+    """Not vacuous: it sees the trainer imported by the commands' shared part, a lazy import inside a function, and it
     reports an upward edge with its line."""
-    assert "ddpg_uav.training.loop" in {t for _, t, _ in imports_of("ddpg_uav.cli.train")}
+    assert "ddpg_uav.training.loop" in {t for _, t, _ in imports_of("ddpg_uav.cli.common")}
     assert "ddpg_uav.training.checkpoint" in {
         t for _, t, _ in imports_of("ddpg_uav.policies")
     }  # inside export_policy()
     (line,) = upward_imports("ddpg_uav.config", [(7, "ddpg_uav.cli.train", ["main"])])
-    assert line.startswith("ddpg_uav/config.py:7 imports ddpg_uav.cli.train (layer 7, command line) from layer 3")
+    assert line.startswith("ddpg_uav/config.py:7 imports ddpg_uav.cli.train (layer 8, commands) from layer 3")

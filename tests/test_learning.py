@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from ddpg_uav.cli.train import train
 from ddpg_uav.config import validate
+from ddpg_uav.training.loop import train
 
 pytestmark = pytest.mark.slow  # minutes: make test-fast skips this module
 

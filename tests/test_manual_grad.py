@@ -206,8 +206,8 @@ def test_training_restores_the_callers_torch_settings(tmp_path, monkeypatch) -> 
     """train() flushes subnormals and sets threads for its own run only (train.flush_denormal, torch_threads)."""
     from hydra import compose, initialize_config_dir
 
-    from ddpg_uav.cli.train import flush_denormal_enabled, train
     from ddpg_uav.config import CONFIG_DIR, register_configs, validate
+    from ddpg_uav.training.loop import flush_denormal_enabled, train
 
     register_configs()
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):

@@ -33,18 +33,19 @@ import ddpg_uav  # noqa: E402,F401  (registers the envs)
 import ddpg_uav.training.checkpoint as checkpoint_module  # noqa: E402
 from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics  # noqa: E402
 from ddpg_uav.cli import train as train_module  # noqa: E402
-from ddpg_uav.cli.train import (  # noqa: E402
-    ResumeNotExactWarning,
-    RunDirError,
-    resume_config,
-    train,
-    train_or_exit,
-)
+from ddpg_uav.cli.common import train_or_exit  # noqa: E402
 from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, validate  # noqa: E402
+from ddpg_uav.errors import ResumeNotExactWarning, RunDirError  # noqa: E402
 from ddpg_uav.evaluation import plotting  # noqa: E402
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
-from ddpg_uav.training.loop import Trainer  # noqa: E402
-from ddpg_uav.training.resume import prepare_argv  # noqa: E402
+from ddpg_uav.training.loop import (
+    Trainer,  # noqa: E402
+    train,  # noqa: E402
+)
+from ddpg_uav.training.resume import (
+    prepare_argv,  # noqa: E402
+    resume_config,  # noqa: E402
+)
 
 TOTAL = 1200
 # Tiny nets, short episodes (T = 60, so autoresets happen), a warm-up that spans the first checkpoint, one

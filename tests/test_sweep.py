@@ -19,7 +19,8 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from ddpg_uav.cli import aggregate, sweep
+from ddpg_uav.cli import sweep
+from ddpg_uav.evaluation import across_seeds
 
 # Tiny budget: 120 transitions, episodes of 20 decisions (so the rolling success rate gets logged), no
 # in-loop evaluation, one final checkpoint; two jobs in parallel on this machine's two cores.
@@ -99,7 +100,7 @@ def test_failed_job_does_not_stop_the_others_and_is_recorded(joblib_sweep) -> No
 
 def test_sweep_aggregates_and_names_the_failed_jobs(joblib_sweep) -> None:
     sweep_dir, _ = joblib_sweep
-    result = aggregate.aggregate(sweep_dir)
+    result = across_seeds.aggregate(sweep_dir)
     rows = {r["group"]: r for r in result["rows"]}
     assert set(rows) == {"agent.tau=0.5", "agent.tau=5.0"}
     assert rows["agent.tau=0.5"]["seeds"] == 2 and rows["agent.tau=0.5"]["failed"] == 0
@@ -273,7 +274,7 @@ def test_ray_cluster_sweep(tmp_path: Path) -> None:
         assert proc.returncode == 0, proc.stderr[-3000:]
         for num in ("0", "1"):
             assert_complete(sweep_dir / num)
-        rows = aggregate.aggregate(sweep_dir)["rows"]
+        rows = across_seeds.aggregate(sweep_dir)["rows"]
         assert [(r["group"], r["seeds"], r["failed"]) for r in rows] == [("all", 2, 0)]
     finally:
         # the head and every Ray process it started share its session (process group): stop them all

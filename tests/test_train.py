@@ -17,7 +17,6 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 import ddpg_uav
-from ddpg_uav.cli.train import train, true_next_observations
 from ddpg_uav.config import ConfigError, task_config_from_plain, validate
 from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluation.episodes import run_episodes
@@ -25,7 +24,7 @@ from ddpg_uav.evaluation.report import time_to_goal_ratio
 from ddpg_uav.policies import load_policy
 from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.training.loop import Trainer, reached_stop_score
+from ddpg_uav.training.loop import Trainer, reached_stop_score, train, true_next_observations
 
 SHORT = [
     "tuned=none",

@@ -21,20 +21,19 @@ import dataclasses
 import sys
 import time
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import hydra
 import numpy as np
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
+from ddpg_uav.cli.common import EXIT_IO, checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.config import (
     ConfigError,
     EvalConfig,
     FlightModel,
     integral_overrides,
     register_configs,
-    task_config_from_plain,
     validate,
 )
 from ddpg_uav.errors import os_error_line
@@ -43,38 +42,10 @@ from ddpg_uav.evaluation.acmi import write_acmi_files
 from ddpg_uav.evaluation.episodes import EpisodeResults, PolicyFn, run_episodes, summarize
 from ddpg_uav.evaluation.report import format_summary, report_label, time_to_goal_ratio, write_report
 from ddpg_uav.evaluation.video import write_episode_videos
-from ddpg_uav.policies import SHIPPED_DIR, SHIPPED_TASKS, load_policy, resolve_checkpoint
+from ddpg_uav.policies import load_policy
 from ddpg_uav.tasks import Task, task_name
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.training.run_dir import check_writable, create_unique_dir
-
-
-def newest_run(outputs_root: Path, task: str) -> Optional[Path]:
-    """The newest run dir under ``outputs_root/<task>/`` that has a checkpoint."""
-    runs = sorted(p for p in (outputs_root / task).glob("*") if (p / "checkpoints").is_dir())
-    return runs[-1] if runs else None
-
-
-def explicit_override(key: str) -> Optional[str]:
-    """The value of ``key=...`` on the command line, or None when the config's default is in force."""
-    for override in HydraConfig.get().overrides.task:
-        if override.startswith(f"{key}="):
-            return override.split("=", 1)[1]
-    return None
-
-
-def checkpoint_task(path: Path, checkpoint: dict[str, Any], asked: Optional[str]) -> Any:
-    """The task config of the policy in ``checkpoint`` (read from ``path``); ConfigError if the command line
-    asked for another task (``asked``: its ``task=`` value, or None)."""
-    try:
-        task_cfg = task_config_from_plain(checkpoint["policy"]["task"])
-    except KeyError:
-        raise CheckpointError(f"{path}: no task in its policy section") from None
-    except ValueError as err:
-        raise CheckpointError(f"{path}: {err}") from None
-    if asked is not None and asked != task_name(task_cfg):
-        raise ConfigError(f"task={asked} was asked for, but {path} holds a policy of task {task_name(task_cfg)}")
-    return task_cfg
+from ddpg_uav.training.run_dir import check_writable
 
 
 def evaluation_seed(checkpoint: dict[str, Any], seed: int, seed_given: bool) -> int:
@@ -85,49 +56,6 @@ def evaluation_seed(checkpoint: dict[str, Any], seed: int, seed_given: bool) -> 
         return seed
     return int(checkpoint.get("config", {}).get("seed", seed))
 
-
-def choose_checkpoint(run: Optional[str], task: str, outputs_root: Path) -> tuple[Path, str, str]:
-    """(checkpoint file, policy kind for the report, the line that says what is evaluated and why).
-
-    ``run`` given: that run dir (its best.pt, else latest.pt) or file. Otherwise the newest run of ``task``
-    under ``outputs_root``, else the policy shipped for ``task``, else a :class:`CheckpointError`."""
-    if run is not None:
-        path = resolve_checkpoint(run).resolve()
-        what = f"evaluating {path}"
-        if run in SHIPPED_TASKS and Path(run).exists():  # the shipped name wins over a local path: say so
-            what = (
-                f"evaluating the shipped policy {_display(path)}: {run!r} names a shipped policy first; "
-                f"for the local {Path(run).resolve()} give ./{run}"
-            )
-        return path, _policy_kind(path), what
-    newest = newest_run(outputs_root, task)
-    if newest is not None:
-        path = resolve_checkpoint(newest).resolve()
-        return path, _policy_kind(path), f"evaluating the newest run of task {task}: {path}"
-    where = f"no run of task {task} under {outputs_root}/"
-    if task not in SHIPPED_TASKS:
-        raise CheckpointError(f"{where}, and no policy is shipped for task {task}: pass eval.run=<run dir or file>")
-    path = resolve_checkpoint(task)
-    return path, "shipped", f"{where}: evaluating the shipped policy {_display(path)}"
-
-
-def _policy_kind(path: Path) -> str:
-    if path.parent == SHIPPED_DIR:
-        return "shipped"
-    if path.parent.name == "checkpoints" and path.name in ("best.pt", "latest.pt"):
-        return "best" if path.name == "best.pt" else "final"
-    return "checkpoint"
-
-
-def _display(path: Path) -> str:
-    """A shipped policy's path as the repo shows it (ddpg_uav/policies/<task>.pt), else the path itself."""
-    try:
-        return str(path.relative_to(SHIPPED_DIR.parent.parent))
-    except ValueError:
-        return str(path)
-
-
-EXIT_IO = 4  # as ddpg_uav.cli.train: a dir that cannot be written (config errors and bad checkpoints exit 2)
 
 WIND_KEYS = ("wind_speed", "wind_speed_max", "wind_direction", "turbulence")
 
@@ -142,13 +70,6 @@ def flight_conditions(task_cfg: Any, composed_task: Any) -> Any:
     if not hasattr(task_cfg, "wind_speed"):
         raise ConfigError(f"task.{next(iter(given))} is a UAV task key; task {task_name(task_cfg)} has no wind")
     return dataclasses.replace(task_cfg, **given)
-
-
-def fresh_dir(parent: Path) -> Path:
-    """A new timestamped dir under ``parent`` (``<YYYY-mm-dd_HH-MM-SS>``, ``_1``, ``_2``, ... if that exists),
-    created exclusively: an evaluation never writes over an earlier report, nor two started in the same second
-    into one dir."""
-    return create_unique_dir(parent / time.strftime("%Y-%m-%d_%H-%M-%S"))
 
 
 def check_aircraft(task: Task, aircraft: str) -> None:

@@ -43,7 +43,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ddpg_uav.cli.evaluate import EXIT_IO, checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
+from ddpg_uav.cli.common import EXIT_IO, checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
 from ddpg_uav.config import (
     ConfigError,
     ExportCommandConfig,

@@ -38,9 +38,9 @@ from typing import Any, Optional
 import numpy as np
 from hydra import compose, initialize_config_dir
 
-from ddpg_uav.cli.aggregate import aggregate
 from ddpg_uav.config import CONFIG_DIR, Config, register_configs, validate
 from ddpg_uav.evaluation import plotting
+from ddpg_uav.evaluation.across_seeds import aggregate
 from ddpg_uav.evaluation.episodes import episode_chunks, run_episodes, summarize
 from ddpg_uav.evaluation.report import time_to_goal_ratio
 from ddpg_uav.reference.baselines import baselines_for, make_baseline

@@ -22,7 +22,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ddpg_uav.cli.evaluate import checkpoint_task
+from ddpg_uav.cli.common import checkpoint_task
 from ddpg_uav.config import AttitudeTaskConfig, EvalConfig, PositionTaskConfig
 from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluation.episodes import PolicyFn, run_episodes, summarize

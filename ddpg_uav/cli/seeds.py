@@ -31,7 +31,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ddpg_uav.cli.aggregate import job_seed
+from ddpg_uav.evaluation.across_seeds import job_seed
 from ddpg_uav.evaluation.episodes import wilson_interval
 from ddpg_uav.training.run_dir import read_status
 

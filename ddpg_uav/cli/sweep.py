@@ -35,7 +35,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from ddpg_uav.cli import train as train_cli
+from ddpg_uav.cli.common import run_training
 from ddpg_uav.config import register_configs, validate
 from ddpg_uav.errors import JobFailed, SweepError, error_line  # noqa: F401  (re-exported)
 from ddpg_uav.training.run_dir import (  # noqa: F401  (re-exported: the sweep's public run-dir helpers)
@@ -110,7 +110,7 @@ def run_job(cfg: DictConfig, run_dir: Path, task: Optional[Callable[[DictConfig]
         validate(cfg)  # a bad value becomes an ordinary exception here, before the CLI would sys.exit(2)
         resumed = _set_resume(cfg, run_dir)
         try:
-            result = task(cfg) if task is not None else train_cli.run(cfg, run_dir, overrides)
+            result = task(cfg) if task is not None else run_training(cfg, run_dir, overrides)
         except SystemExit as err:  # the CLI's exit; keep it from killing a joblib worker pool
             raise JobFailed(err) from err
     except BaseException as err:

@@ -223,11 +223,3 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str) -> Path
     payload: dict[str, Any] = {key: data[key] for key in ("policy", "config", "progress", "shape") if key in data}
     payload["provenance"] = {"trained_by": command, "source_checkpoint": str(checkpoint)}
     return save_checkpoint(payload, Path(out))
-
-
-if __name__ == "__main__":  # python -m ddpg_uav.policies CHECKPOINT OUT "COMMAND THAT TRAINED IT"
-    import sys
-
-    if len(sys.argv) != 4:
-        sys.exit("usage: python -m ddpg_uav.policies CHECKPOINT OUT 'command that trained it'")
-    print(f"wrote {export_policy(sys.argv[1], sys.argv[2], sys.argv[3])}")
