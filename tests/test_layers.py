@@ -37,6 +37,13 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
         "trainer and evaluation",
         (
             "ddpg_uav.training.loop",
+            "ddpg_uav.training.run",
+            "ddpg_uav.training.state",
+            "ddpg_uav.training.factories",
+            "ddpg_uav.training.stop_rules",
+            "ddpg_uav.training.outputs",
+            "ddpg_uav.training.validation",
+            "ddpg_uav.training.end_of_run",
             "ddpg_uav.training.loop_times",
             "ddpg_uav.evaluation.episodes",
             "ddpg_uav.evaluation.report",

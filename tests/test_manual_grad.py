@@ -234,15 +234,15 @@ def test_training_restores_the_callers_torch_settings(tmp_path, monkeypatch) -> 
     threads = torch.get_num_threads()
     assert not flush_denormal_enabled()
     seen = {}
-    import ddpg_uav.training.loop as trainer_module
+    import ddpg_uav.training.run as run_module
 
-    original = trainer_module.make_agent
+    original = run_module.make_agent
 
     def spy(*args, **kwargs):  # the agent is built inside the run: record the settings in force there
         seen.update(flush=flush_denormal_enabled(), threads=torch.get_num_threads())
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(trainer_module, "make_agent", spy)
+    monkeypatch.setattr(run_module, "make_agent", spy)
     train(cfg, tmp_path)
     assert seen == {"flush": True, "threads": 1}
     assert not flush_denormal_enabled() and torch.get_num_threads() == threads

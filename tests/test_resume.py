@@ -669,12 +669,12 @@ def _failing_writer_close(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_a_full_disk_during_the_final_report_is_its_one_line_not_the_event_writers_close_error(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import ddpg_uav.training.loop as trainer_module
+    import ddpg_uav.training.end_of_run as end_of_run_module
 
     def full_disk(*args: Any, **kwargs: Any) -> None:
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(trainer_module, "write_report", full_disk)
+    monkeypatch.setattr(end_of_run_module, "write_report", full_disk)
     _failing_writer_close(monkeypatch)
     with pytest.raises(SystemExit) as info:
         train_or_exit(_cfg("train.total_steps=200"), tmp_path / "run")
@@ -700,7 +700,9 @@ def _make_runs(argv: list[str], module: str) -> list[str]:
 
 
 def test_the_printed_commands_work_for_a_run_dir_with_a_space(tmp_path: Path) -> None:
-    from ddpg_uav.training.loop import TrainSummary, closing_lines, resume_hint
+    from ddpg_uav.training.end_of_run import closing_lines
+    from ddpg_uav.training.run import resume_hint
+    from ddpg_uav.training.state import TrainSummary
 
     run_dir = tmp_path / "my runs" / "attitude run"
     hint = resume_hint(_cfg(), run_dir)

@@ -24,7 +24,9 @@ from ddpg_uav.evaluation.report import time_to_goal_ratio
 from ddpg_uav.policies import load_policy
 from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.training.loop import Trainer, reached_stop_score, train, true_next_observations
+from ddpg_uav.training.loop import Trainer, train
+from ddpg_uav.training.state import true_next_observations
+from ddpg_uav.training.stop_rules import reached_stop_score
 
 SHORT = [
     "tuned=none",
@@ -391,8 +393,8 @@ def test_prefer_shorter_flights_keeps_the_tied_pass_with_the_shortest_validation
 
     def scripted(self, *args, **kwargs):
         results, summary = real_validation(self, *args, **kwargs)
-        ours = self._validation_time_ratio(results)
-        flown.append((summary, ours, time_to_goal_ratio(self.task, results), id(self._validation_optimum)))
+        ours = self.validator.time_ratio(results)
+        flown.append((summary, ours, time_to_goal_ratio(self.task, results), id(self.validator._optimum)))
         return results, {**summary, "success_rate": 1.0, "time_ratio_mean": ratios[len(flown) - 1]}
 
     monkeypatch.setattr(Trainer, "validation", scripted)

@@ -13,19 +13,13 @@ import torch
 from ddpg_uav.config import Config, TrainConfig, validate
 from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import load_checkpoint, save_checkpoint
-from ddpg_uav.training.loop import (
-    LoopState,
-    SeedStreams,
-    Trainer,
-    closing_lines,
-    counts_toward_stop,
-    make_agent,
-    reached_stop_score,
-    replaces_best,
-    restart_due,
-    train,
-)
+from ddpg_uav.training.end_of_run import closing_lines
+from ddpg_uav.training.factories import make_agent
+from ddpg_uav.training.loop import Trainer, train
 from ddpg_uav.training.loop_times import LOOP_PHASES, loop_times_text
+from ddpg_uav.training.outputs import RunOutputs
+from ddpg_uav.training.state import LoopState, SeedStreams
+from ddpg_uav.training.stop_rules import counts_toward_stop, reached_stop_score, replaces_best, restart_due
 
 TINY = [
     "train.total_steps=240",
@@ -469,7 +463,7 @@ def test_a_run_resumed_after_a_restart_ends_bit_for_bit_as_one_never_stopped(
 def test_restart_builds_the_agent_of_seed_and_attempt(compose_config: Any, tmp_path: Path) -> None:
     cfg = _cfg(compose_config, *RESTARTS)
     trainer = Trainer(cfg, tmp_path)
-    trainer._open_outputs()
+    trainer.outputs = RunOutputs(tmp_path, trainer.tc, trainer.task, trainer.plain_cfg, 0, resumed=False)
     try:
         trainer.state.step = 0
         trainer.state.attempt_best_score = None  # no pass within the stop rule's limits yet

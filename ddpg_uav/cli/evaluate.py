@@ -145,7 +145,24 @@ def fly_on_jsbsim(
     }
 
 
+def report_dir(ev: EvalConfig, checkpoint_path: Path, task: str) -> Path:
+    """Where the report goes (``eval.out_dir``, else a new dir), resolved and checked writable now, not after
+    every episode is flown."""
+    if ev.out_dir is not None:
+        out_dir = Path(ev.out_dir)
+    elif ev.flight_model is FlightModel.JSBSIM:
+        out_dir = fresh_dir(Path(ev.outputs_root) / "jsbsim" / task)
+    elif checkpoint_path.parent.name == "checkpoints":  # beside the run's own reports, never over them
+        out_dir = fresh_dir(checkpoint_path.parent.parent / "evals")
+    else:  # a shipped policy or a loose file: never write into the package
+        out_dir = fresh_dir(Path(ev.outputs_root) / "eval" / task)
+    out_dir = out_dir.resolve()  # printed and recorded as a path that works from anywhere
+    check_writable(out_dir)
+    return out_dir
+
+
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
+    """Test the chosen policy (module docstring) and write its report; returns its metrics."""
     typed = validate(cfg)
     ev = typed.eval
     checkpoint_path, kind, what = choose_checkpoint(ev.run, task_name(typed.task), Path(ev.outputs_root))
@@ -167,16 +184,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         task_cfg = dataclasses.replace(task_cfg, **still)
         task = Task.from_config(task_cfg)
     policy: PolicyFn = load_policy(checkpoint_path)
-    if ev.out_dir is not None:
-        out_dir = Path(ev.out_dir)
-    elif on_jsbsim:
-        out_dir = fresh_dir(Path(ev.outputs_root) / "jsbsim" / task_name(task_cfg))
-    elif checkpoint_path.parent.name == "checkpoints":  # beside the run's own reports, never over them
-        out_dir = fresh_dir(checkpoint_path.parent.parent / "evals")
-    else:  # a shipped policy or a loose file: never write into the package
-        out_dir = fresh_dir(Path(ev.outputs_root) / "eval" / task_name(task_cfg))
-    out_dir = out_dir.resolve()  # printed and recorded as a path that works from anywhere
-    check_writable(out_dir)  # a read-only or full dir fails now, not after every episode is flown
+    out_dir = report_dir(ev, checkpoint_path, task_name(task_cfg))
     seed = evaluation_seed(checkpoint, typed.seed, explicit_override("seed") is not None) + ev.seed_offset
     started = time.perf_counter()
     if on_jsbsim:

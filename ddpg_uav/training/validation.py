@@ -1,0 +1,42 @@
+"""Validation: the current policy flown from the run's validation starts (``seed +
+eval.validation_seed_offset``, disjoint from the test starts), with each flight's time over its optimum."""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+
+from ddpg_uav.config import Config
+from ddpg_uav.evaluation.episodes import EpisodeResults, run_episodes, summarize
+from ddpg_uav.evaluation.report import steps_over_optimum
+from ddpg_uav.policies import Policy
+from ddpg_uav.tasks import Task
+
+
+class Validator:
+    """Flies validation passes; the optimum of the starts is computed once a run (every pass flies the same
+    starts), again only if the starts differ."""
+
+    def __init__(self, cfg: Config, task: Task) -> None:
+        self.cfg, self.task = cfg, task
+        self._optimum: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None
+
+    def fly(self, policy: Policy, episodes: int, record: int) -> tuple[EpisodeResults, dict[str, Any]]:
+        seed = self.cfg.seed + self.cfg.eval.validation_seed_offset
+        results = run_episodes(policy, self.task, episodes, seed, self.cfg.eval.num_envs, record)
+        return results, summarize(results, self.time_ratio(results))
+
+    def time_ratio(self, results: EpisodeResults) -> Optional[np.ndarray]:
+        """Each validation flight's time over its start's optimum (None without an optimum)."""
+        if results.start_states is None or results.targets is None:
+            return None
+        cached = self._optimum
+        if cached is None or not (
+            np.array_equal(cached[0], results.start_states) and np.array_equal(cached[1], results.targets)
+        ):
+            best = self.task.min_time(results.start_states, results.targets)
+            if best is None:
+                return None
+            cached = self._optimum = (results.start_states, results.targets, best)
+        return steps_over_optimum(results.steps, self.task.dt, cached[2])
