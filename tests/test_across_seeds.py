@@ -16,8 +16,8 @@ import pytest
 from torch.utils.tensorboard import SummaryWriter
 
 from ddpg_uav.cli import aggregate as aggregate_cli
-from ddpg_uav.cli import sweep
 from ddpg_uav.evaluation import across_seeds
+from ddpg_uav.training import layout
 
 
 def make_job(
@@ -68,7 +68,7 @@ def sweep_dir(tmp_path: Path) -> Path:
         [(100, 0.5), (200, 0.95)],
     )
     failed = make_job(d, 3, ["task=position", "seed=1", "agent.actor_lr=1e-3"])
-    sweep.write_status(failed, status="failed", error="NumericalFault: non-finite critic_loss at step 4000")
+    layout.write_status(failed, status="failed", error="NumericalFault: non-finite critic_loss at step 4000")
     make_job(
         d,
         4,
@@ -141,7 +141,7 @@ def test_error_line_from_the_log_when_no_status_file(tmp_path: Path) -> None:
     (cut / "checkpoints" / "latest.pt").write_bytes(b"x")
     assert "cut off" in across_seeds.failure_line(cut)
     running = make_job(tmp_path, 2, ["seed=2"])
-    sweep.write_status(running, status="running")
+    layout.write_status(running, status="running")
     assert "still running or was killed" in across_seeds.failure_line(running)
 
 

@@ -31,7 +31,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("tasks", ("ddpg_uav.tasks", "ddpg_uav.reference.baselines")),
     (
         "run dir and checkpoints",
-        ("ddpg_uav.training.run_dir", "ddpg_uav.training.checkpoint", "ddpg_uav.training.resume", "ddpg_uav.policies"),
+        ("ddpg_uav.training.layout", "ddpg_uav.training.checkpoint", "ddpg_uav.training.resume", "ddpg_uav.policies"),
     ),
     (
         "trainer and evaluation",
@@ -44,7 +44,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "ddpg_uav.training.outputs",
             "ddpg_uav.training.validation",
             "ddpg_uav.training.end_of_run",
-            "ddpg_uav.training.loop_times",
+            "ddpg_uav.training.phase_times",
             "ddpg_uav.evaluation.episodes",
             "ddpg_uav.evaluation.report",
             "ddpg_uav.evaluation.figure_worker",

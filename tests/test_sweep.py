@@ -19,8 +19,10 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
+from ddpg_uav import errors
 from ddpg_uav.cli import sweep
 from ddpg_uav.evaluation import across_seeds
+from ddpg_uav.training import layout
 
 # Tiny budget: 120 transitions, episodes of 20 decisions (so the rolling success rate gets logged), no
 # in-loop evaluation, one final checkpoint; two jobs in parallel on this machine's two cores.
@@ -61,7 +63,7 @@ def assert_complete(job: Path) -> None:
     assert list(job.glob("events.out.tfevents.*")), f"{job}: no TensorBoard events"
     assert (job / "checkpoints" / "latest.pt").is_file()
     assert (job / "eval" / "metrics.json").is_file()
-    assert sweep.read_status(job)["status"] == "completed"
+    assert layout.read_status(job)["status"] == "completed"
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +93,7 @@ def test_failed_job_does_not_stop_the_others_and_is_recorded(joblib_sweep) -> No
     assert proc.returncode != 0  # Hydra reports the failure once every job of the batch has run
     assert "agent.tau must be in (0, 1]" in proc.stderr
     for num in ("1", "3"):
-        status = sweep.read_status(sweep_dir / num)
+        status = layout.read_status(sweep_dir / num)
         assert status["status"] == "failed"
         assert status["error"].startswith("ConfigError: agent.tau must be in (0, 1], got 5.0")
         assert "agent.tau=5.0" in status["overrides"]
@@ -128,7 +130,7 @@ def test_rerun_of_a_finished_sweep_trains_nothing(joblib_sweep) -> None:
     for p in finished:
         assert (p / "checkpoints" / "latest.pt").stat().st_mtime_ns == before[p]
         assert sorted(p.glob("events.out.tfevents.*")) == events[p]
-        assert "skipped_at" in sweep.read_status(p)
+        assert "skipped_at" in layout.read_status(p)
 
 
 # ---- ddpg_uav.cli.sweep in-process ----------------------------------------------------------------------------
@@ -157,7 +159,7 @@ def test_run_job_records_success_and_skips_a_finished_run(compose_config, tmp_pa
         return 0.5
 
     assert sweep.run_job(cfg, tmp_path, task) == 0.5
-    assert sweep.read_status(tmp_path)["status"] == "completed"
+    assert layout.read_status(tmp_path)["status"] == "completed"
     assert sweep.run_job(cfg, tmp_path, task) is None  # finished: not called again
     assert calls == [3]
 
@@ -166,18 +168,18 @@ def test_run_job_refuses_a_dir_of_another_config(compose_config, tmp_path: Path)
     """A changed sweep renumbers its jobs: job N's dir may hold another config's run, finished or failed."""
     finished, failed = tmp_path / "a", tmp_path / "b"
     sweep.run_job(compose_config("seed=1"), finished, lambda c: _finish(finished))
-    with pytest.raises(sweep.SweepError, match="finished run of another config"):
+    with pytest.raises(errors.SweepError, match="finished run of another config"):
         sweep.run_job(compose_config("seed=2"), finished, lambda c: None)
     with pytest.raises(ValueError):
         sweep.run_job(compose_config("agent.tau=5.0"), failed, lambda c: None)
-    with pytest.raises(sweep.SweepError, match="failed job of another config"):
+    with pytest.raises(errors.SweepError, match="failed job of another config"):
         sweep.run_job(compose_config("agent.tau=0.5"), failed, lambda c: None)
 
 
 def test_run_job_raises_config_errors_as_exceptions(compose_config, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="agent.tau"):
         sweep.run_job(compose_config("agent.tau=5.0"), tmp_path, lambda c: pytest.fail("trained"))
-    status = sweep.read_status(tmp_path)
+    status = layout.read_status(tmp_path)
     assert status["status"] == "failed" and "agent.tau" in status["error"] and "Traceback" in status["traceback"]
 
 
@@ -188,18 +190,18 @@ def test_run_job_turns_the_cli_exit_into_its_error(compose_config, tmp_path: Pat
         except FloatingPointError:
             sys.exit(3)  # what the CLI does: one line on stderr, an exit status
 
-    with pytest.raises(sweep.JobFailed, match="non-finite critic_loss"):
+    with pytest.raises(errors.JobFailed, match="non-finite critic_loss"):
         sweep.run_job(compose_config(), tmp_path, task)
-    assert sweep.read_status(tmp_path)["error"] == (
+    assert layout.read_status(tmp_path)["error"] == (
         "FloatingPointError: non-finite critic_loss at step 40 (training exited with status 3)"
     )
 
     def stopped(c):
         sys.exit(143)  # SIGTERM: latest.pt written, a rerun resumes
 
-    with pytest.raises(sweep.JobFailed):
+    with pytest.raises(errors.JobFailed):
         sweep.run_job(compose_config(), tmp_path, stopped)
-    assert sweep.read_status(tmp_path)["status"] == "interrupted"
+    assert layout.read_status(tmp_path)["status"] == "interrupted"
 
 
 def test_run_job_resumes_a_cut_off_run(compose_config, tmp_path: Path) -> None:
@@ -210,7 +212,7 @@ def test_run_job_resumes_a_cut_off_run(compose_config, tmp_path: Path) -> None:
     (tmp_path / "checkpoints" / "latest.pt").write_bytes(b"x")
     seen: list[str] = []
     sweep.run_job(cfg, tmp_path, lambda c: seen.append(c.train.resume))
-    assert seen == [str(tmp_path)] and sweep.read_status(tmp_path)["resumed"] is True
+    assert seen == [str(tmp_path)] and layout.read_status(tmp_path)["resumed"] is True
 
 
 # ---- a real Ray head on 127.0.0.1 -------------------------------------------------------------------------
@@ -296,6 +298,6 @@ def test_ray_cluster_sweep(tmp_path: Path) -> None:
 
 
 def test_status_file_is_json(tmp_path: Path) -> None:
-    sweep.write_status(tmp_path, status="running", note=Path("x"))
-    assert json.loads((tmp_path / sweep.STATUS_FILE).read_text()) == {"status": "running", "note": "x"}
+    layout.write_status(tmp_path, status="running", note=Path("x"))
+    assert json.loads((tmp_path / layout.STATUS_FILE).read_text()) == {"status": "running", "note": "x"}
     assert not list(tmp_path.glob(".*.tmp"))

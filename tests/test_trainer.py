@@ -16,8 +16,8 @@ from ddpg_uav.training.checkpoint import load_checkpoint, save_checkpoint
 from ddpg_uav.training.end_of_run import closing_lines
 from ddpg_uav.training.factories import make_agent
 from ddpg_uav.training.loop import Trainer, train
-from ddpg_uav.training.loop_times import LOOP_PHASES, loop_times_text
 from ddpg_uav.training.outputs import RunOutputs
+from ddpg_uav.training.phase_times import LOOP_PHASES, loop_times_text
 from ddpg_uav.training.state import LoopState, SeedStreams
 from ddpg_uav.training.stop_rules import counts_toward_stop, reached_stop_score, replaces_best, restart_due
 

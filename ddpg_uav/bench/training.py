@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ddpg_uav.training.run_dir import FINAL_METRICS
+from ddpg_uav.training.layout import FINAL_METRICS
 
 __all__ = [
     "OURS_QUIET",
@@ -191,7 +191,7 @@ def throughput(
 
 def loop_times(run_dir: str) -> dict[str, Any]:
     """The seconds of each training-loop phase of our finished run in ``run_dir`` (``train_loop_time_s`` of its
-    eval/metrics.json, :mod:`ddpg_uav.training.loop_times`)."""
+    eval/metrics.json, :mod:`ddpg_uav.training.phase_times`)."""
     path = Path(run_dir) / FINAL_METRICS
     try:
         return dict(json.loads(path.read_text())["train_loop_time_s"])

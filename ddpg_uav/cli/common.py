@@ -24,10 +24,10 @@ from ddpg_uav.errors import CheckpointError, ConfigError, NumericalFault, RunDir
 from ddpg_uav.policies import SHIPPED_DIR, SHIPPED_TASKS, resolve_checkpoint
 from ddpg_uav.tasks import task_name
 from ddpg_uav.training.end_of_run import closing_lines
+from ddpg_uav.training.layout import create_unique_dir
 from ddpg_uav.training.loop import train
 from ddpg_uav.training.resume import resume_config
 from ddpg_uav.training.run import resume_hint
-from ddpg_uav.training.run_dir import create_unique_dir
 from ddpg_uav.training.state import TrainSummary
 
 EXIT_CONFIG, EXIT_NUMERICAL, EXIT_IO = 2, 3, 4  # signals exit with 128 + signum (SIGINT 130, SIGTERM 143)

@@ -45,7 +45,7 @@ from ddpg_uav.evaluation.video import write_episode_videos
 from ddpg_uav.policies import load_policy
 from ddpg_uav.tasks import Task, task_name
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.training.run_dir import check_writable
+from ddpg_uav.training.layout import check_writable
 
 
 def evaluation_seed(checkpoint: dict[str, Any], seed: int, seed_given: bool) -> int:

@@ -56,10 +56,11 @@ from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.base import turn_step_scale
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
 from ddpg_uav.errors import os_error_line
+from ddpg_uav.files import atomic_path, atomic_write
 from ddpg_uav.policies import Policy, load_policy
 from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
-from ddpg_uav.training.run_dir import atomic_path, atomic_write, check_writable
+from ddpg_uav.training.layout import check_writable
 
 ONNX_FILE, PROGRAM_FILE, SPEC_FILE = "policy.onnx", "policy.pt2", "policy.json"
 INPUT_NAME = "observation"

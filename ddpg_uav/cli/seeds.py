@@ -33,7 +33,7 @@ import numpy as np
 
 from ddpg_uav.evaluation.across_seeds import job_seed
 from ddpg_uav.evaluation.episodes import wilson_interval
-from ddpg_uav.training.run_dir import read_status
+from ddpg_uav.training.layout import read_status
 
 FINAL_METRICS = Path("eval") / "metrics.json"
 THRESHOLD = 0.99

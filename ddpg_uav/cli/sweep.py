@@ -37,11 +37,9 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ddpg_uav.cli.common import run_training
 from ddpg_uav.config import register_configs, validate
-from ddpg_uav.errors import JobFailed, SweepError, error_line  # noqa: F401  (re-exported)
-from ddpg_uav.training.run_dir import (  # noqa: F401  (re-exported: the sweep's public run-dir helpers)
+from ddpg_uav.errors import JobFailed, SweepError, error_line
+from ddpg_uav.training.layout import (
     FINAL_CHECKPOINT,
-    FINAL_METRICS,
-    STATUS_FILE,
     is_finished,
     read_status,
     write_status,

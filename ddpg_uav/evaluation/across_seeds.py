@@ -28,7 +28,7 @@ import numpy as np
 import yaml
 
 from ddpg_uav.errors import AggregateError
-from ddpg_uav.training.run_dir import FINAL_METRICS, read_status
+from ddpg_uav.training.layout import FINAL_METRICS, read_status
 
 CURVE_TAG = "charts/success_rate"
 SUCCESS_THRESHOLD = 0.95

@@ -18,9 +18,9 @@ import numpy as np
 from ddpg_uav.config import to_plain
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.episodes import EpisodeResults, episode_command_activity, summarize
+from ddpg_uav.files import atomic_path, atomic_write
 from ddpg_uav.sim.turbulence import Turbulence, intensity
 from ddpg_uav.tasks import Task, as_task
-from ddpg_uav.training.run_dir import atomic_path, atomic_write
 
 # What each kind of tested policy is, in the words a report uses.
 POLICY_LABELS = {

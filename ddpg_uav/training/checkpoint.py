@@ -20,8 +20,7 @@ from typing import Any, Optional
 
 import torch
 
-from ddpg_uav.errors import CheckpointError, ConfigError, RunDirError  # noqa: F401  (RunDirError: re-exported)
-from ddpg_uav.training.run_dir import check_writable  # noqa: F401  (re-exported)
+from ddpg_uav.errors import CheckpointError, ConfigError, RunDirError
 
 FORMAT_VERSION = 1
 KIND = "ddpg-uav-checkpoint"

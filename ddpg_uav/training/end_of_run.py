@@ -16,8 +16,8 @@ from ddpg_uav.evaluation.episodes import EpisodeResults, run_episodes
 from ddpg_uav.evaluation.report import figure_name, headline, report_label, write_report
 from ddpg_uav.policies import Policy, load_policy
 from ddpg_uav.tasks import Task
-from ddpg_uav.training.loop_times import LoopTimes, loop_times_text
-from ddpg_uav.training.run_dir import FINAL_METRICS, FINAL_POLICY_METRICS
+from ddpg_uav.training.layout import FINAL_METRICS, FINAL_POLICY_METRICS
+from ddpg_uav.training.phase_times import LoopTimes, loop_times_text
 from ddpg_uav.training.state import LoopState, TrainSummary
 from ddpg_uav.training.stop_rules import STOP_RULE_KEYS, reached_stop_score
 

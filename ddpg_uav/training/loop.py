@@ -44,10 +44,10 @@ from ddpg_uav.evaluation.episodes import EpisodeResults
 from ddpg_uav.tasks import mirrored_transitions
 from ddpg_uav.training.checkpoint import restoring_from
 from ddpg_uav.training.end_of_run import finished_summary, run_facts, test_reports
+from ddpg_uav.training.layout import FINAL_CHECKPOINT, check_writable, refuse_links, remove_stale_temporaries
 from ddpg_uav.training.outputs import RunOutputs, StopSignals
 from ddpg_uav.training.resume import load_resume_checkpoint
 from ddpg_uav.training.run import TrainingRun, first_non_finite, resume_hint
-from ddpg_uav.training.run_dir import FINAL_CHECKPOINT, check_writable, refuse_links, remove_stale_temporaries
 from ddpg_uav.training.state import SeedStreams, TrainSummary, Transition, true_next_observations
 from ddpg_uav.training.stop_rules import (
     count_toward_stop,

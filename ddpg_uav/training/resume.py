@@ -25,9 +25,9 @@ from ddpg_uav.config import (
     register_configs,
     validate,
 )
-from ddpg_uav.errors import CheckpointError, ConfigError, ResumeNotExactWarning  # noqa: F401  (re-exported)
+from ddpg_uav.errors import CheckpointError, ConfigError
 from ddpg_uav.training.checkpoint import load_checkpoint, restoring_from
-from ddpg_uav.training.run_dir import check_writable, create_unique_dir, refuse_links
+from ddpg_uav.training.layout import check_writable, create_unique_dir, refuse_links
 
 # The keys a resume may change: they decide how long the run goes on and what the final evaluation does,
 # never what the continued training computes. Everything else comes from the run's saved config.

@@ -28,9 +28,9 @@ from ddpg_uav.policies import ObservationScaler, Policy, policy_payload
 from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import check_compatible, restoring_from, save_checkpoint, task_shape
 from ddpg_uav.training.factories import box, make_agent, make_buffer, make_envs, make_noise, make_nstep, make_threads
-from ddpg_uav.training.loop_times import LoopTimes
+from ddpg_uav.training.layout import FINAL_CHECKPOINT
+from ddpg_uav.training.phase_times import LoopTimes
 from ddpg_uav.training.resume import check_same_run, load_resume_checkpoint
-from ddpg_uav.training.run_dir import FINAL_CHECKPOINT
 from ddpg_uav.training.state import LoopState, SeedStreams
 
 Self = TypeVar("Self", bound="TrainingRun")

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from ddpg_uav.errors import RunDirError
-from ddpg_uav.files import atomic_path, atomic_write  # noqa: F401  (re-exported: the run dir's writers)
+from ddpg_uav.files import atomic_write
 
 STATUS_FILE = "job_status.json"
 CHECKPOINT_DIR = Path("checkpoints")

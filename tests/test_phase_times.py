@@ -3,7 +3,7 @@ run's report: tests/test_trainer.py)."""
 
 from __future__ import annotations
 
-from ddpg_uav.training.loop_times import LOOP_PHASES, LoopTimes, loop_times_text
+from ddpg_uav.training.phase_times import LOOP_PHASES, LoopTimes, loop_times_text
 
 
 def test_add_step_sums_each_phase_between_its_two_readings() -> None:
