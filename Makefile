@@ -27,7 +27,7 @@ JSBSIM_STAMP := $(VENV)/.installed-jsbsim
 LAUNCH_ARGS := $(if $(filter joblib,$(LAUNCHER)),hydra/launcher=joblib hydra.launcher.n_jobs=$(JOBS),hydra/launcher=$(LAUNCHER))
 
 .DEFAULT_GOAL := help
-.PHONY: help setup lint test test-fast train eval seeds jsbsim export robustness tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick
+.PHONY: help setup lint test test-fast train eval seeds jsbsim export robustness tensorboard bench bench-quick bench-env bench-agent clean sweep aggregate reproduce reproduce-quick docs
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 16
@@ -110,6 +110,11 @@ reproduce: $(SWEEP_STAMP) ## the three tasks, 5 seeds, best + paper presets, bas
 
 robustness: $(STAMP) ## shipped policies and baselines in wind (0-20 m/s) and Dryden turbulence: results/robustness.md
 	$(PY) -m ddpg_uav.robustness --out results $(ARGS)
+
+# make docs: the tables of README.md and docs/ between <!-- table:<name> --> markers, written afresh from the JSON
+# each names (ddpg_uav/cli/docs.py); ARGS=--check compares only, and exits 1 where a page is stale
+docs: $(STAMP) ## rewrite every results table of README.md and docs/ from the JSON under results/ and bench/
+	$(PY) -m ddpg_uav.cli.docs $(ARGS)
 
 reproduce-quick: $(SWEEP_STAMP) ## the same pipeline in a few minutes (2 seeds, small budgets) into results-quick/ (ARGS="--seeds 1 ...")
 	$(PY) -m ddpg_uav.reproduce --quick --out results-quick $(ARGS)

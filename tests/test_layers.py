@@ -36,7 +36,10 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
         ("ddpg_uav.trainer", "ddpg_uav.loop_times", "ddpg_uav.evaluation", "ddpg_uav.report", "ddpg_uav.figure_worker"),
     ),
     ("command line", ("ddpg_uav.train", "ddpg_uav.evaluate", "ddpg_uav.sweep", "ddpg_uav.export", "ddpg_uav.bench")),
-    ("pipelines", ("ddpg_uav.aggregate", "ddpg_uav.reproduce", "ddpg_uav.robustness", "ddpg_uav.seed_report")),
+    (
+        "pipelines",
+        ("ddpg_uav.aggregate", "ddpg_uav.reproduce", "ddpg_uav.robustness", "ddpg_uav.seed_report", "ddpg_uav.cli"),
+    ),
 ]
 COMMAND_LINE = LAYERS[7][1]
 
