@@ -308,8 +308,8 @@ POSITION_DEFAULT_BEFORE_2026_12_25 = (
 
 
 def test_the_documented_prefix_gives_back_the_position_default_before(compose_config) -> None:
-    """docs/results.md and docs/performance.md name their older position rows' ARGS against the default of
-    that time (experiment=best, gamma 0.999, stop at the first 100% validation); the prefix they give composes it."""
+    """docs/history.md gives the prefixes that put the older position rows' ARGS back on the default of that time
+    (experiment=best, gamma 0.999, stop at the first 100% validation); the prefixes compose it."""
     before = validate(
         compose_config("task=position", "experiment=best", "agent.gamma=0.999", "train.stop_at_success=1.0")
     )
@@ -322,14 +322,14 @@ def test_the_documented_prefix_gives_back_the_position_default_before(compose_co
         )
     )
     assert to_plain(prefixed) == to_plain(before)
-    for page in ("results.md", "performance.md"):
+    for page in ("history.md",):
         text = " ".join((Path(__file__).resolve().parents[1] / "docs" / page).read_text().split())
         assert " ".join(POSITION_DEFAULT_BEFORE_2026_12_20) in text
         assert " ".join(POSITION_DEFAULT_BEFORE_2026_12_25) in text
 
 
 def test_the_position_default_is_the_caps_row_it_was_chosen_from(compose_config) -> None:
-    """docs/results.md's bold "CAPS's temporal term alone" row (bench/amd-epyc-avx2/caps_temporal.json: its
+    """docs/actor-levers.md's "CAPS's temporal term" row (bench/amd-epyc-avx2/caps_temporal.json: its
     overrides on the default before, a 60k budget no run of it reached) composes the default of 2026-12-20 to
     2026-12-24, so that default's runs are that row's, transition for transition."""
     row = ("task.step_turn_obs=true", "task.w_overload=0", "agent.smooth_temporal=0.05", "agent.smooth_spatial=0")
@@ -341,7 +341,7 @@ def test_the_position_default_is_the_caps_row_it_was_chosen_from(compose_config)
     assert to_plain(chosen) == to_plain(default_then)
 
 
-# The overrides docs/results.md gives for the flyable rows trained to 150k transitions, on `make train TASK=position`.
+# The overrides docs/flyable.md gives for the flyable rows trained to 150k transitions, on `make train TASK=position`.
 FLYABLE_OVERRIDES = (
     "agent.symmetric_actor=true agent.smooth_temporal=0.3 agent.preactivation_l2=0.001 agent.preactivation_bound=3 "
     "task.time_cost=0.001 train.prefer_shorter_flights=true train.stop_at_success=null train.total_steps=150000 "
@@ -349,12 +349,12 @@ FLYABLE_OVERRIDES = (
 )
 
 
-# ... and the stop docs/results.md adds to them for experiment=flyable
+# ... and the stop docs/flyable.md adds to them for experiment=flyable
 FLYABLE_STOP = "train.stop_at_success=1.0 train.stop_at_time_ratio=1.008"
 
 
 def test_the_flyable_preset_is_the_documented_rows_on_the_position_default(compose_config) -> None:
-    """experiment=flyable composes what docs/results.md's flyable rows ran, with the stop it adds to them
+    """experiment=flyable composes what docs/flyable.md's rows ran, with the stop it adds to them
     (ddpg_uav/policies/position.pt is seed 0's best.pt), on top of the position task's own defaults, which it
     keeps."""
     preset = validate(compose_config("task=position", "experiment=flyable", package_defaults=False))
@@ -371,7 +371,7 @@ def test_the_flyable_preset_is_the_documented_rows_on_the_position_default(compo
         1.008,
         0.195,
     )
-    docs = " ".join((Path(__file__).resolve().parents[1] / "docs" / "results.md").read_text().split())
+    docs = " ".join((Path(__file__).resolve().parents[1] / "docs" / "flyable.md").read_text().split())
     assert FLYABLE_OVERRIDES in docs and FLYABLE_STOP in docs
 
 

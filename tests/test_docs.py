@@ -1,12 +1,16 @@
-"""make docs: every results table of the docs generated from its JSON (ddpg_uav/cli/docs.py).
+"""The docs a reader uses: every results table generated from its JSON (ddpg_uav/cli/docs.py), the pages short,
+and every link between them working.
 
-The generator's pieces on small inputs, and the two tables that make reproduce and make robustness write
-themselves (results/summary.md, results/robustness.md) written again from their JSON.
+A page and its JSON disagree when a generated block differs from what ``make docs`` would write now: the
+generator is run in memory over every page and compared. A table outside a generated block is allowed only where
+it is a reference table (named below), not a result; the lab notebook (docs/history/) keeps its tables as typed.
 """
 
 from __future__ import annotations
 
 import json
+import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -14,6 +18,162 @@ import pytest
 from ddpg_uav.cli import docs
 
 REPO = Path(__file__).resolve().parent.parent
+PAGES = docs.pages(REPO)
+README_LIMIT = 10_000  # bytes: README.md <= 10 KB
+PAGE_LIMIT = 25_000  # bytes: each docs page <= 25 KB
+LINKED = [*PAGES, REPO / "ddpg_uav" / "policies" / "README.md"]  # the pages whose links are checked
+
+# Tables that describe, not measure: (page, header row). Every other table of README.md and docs/*.md must be a
+# generated block.
+REFERENCE_TABLES = {
+    ("README.md", "| path | what |"),
+    ("README.md", "| page | what |"),
+    ("docs/results.md", "| page | the experiment | today's result |"),
+    ("docs/performance.md", "| page | what |"),
+    ("docs/history.md", "| notebook page | what it holds | today's page |"),
+    ("docs/history.md", "| task | the default of | prefix |"),
+    ("docs/configuration.md", "| task | `tuned/<task>.yaml` | why |"),
+    ("docs/configuration.md", "| group | options | what |"),
+    ("docs/paper.md", "| # | where | the paper | what we do, and why |"),
+    ("docs/reliability.md", "| fault | what the package does | test |"),
+    ("docs/jsbsim-autopilot.md", "| column | meaning | from |"),
+    ("docs/jsbsim-autopilot.md", "| property | trim value | note |"),
+}
+
+
+def _name(path: Path) -> str:
+    return str(path.relative_to(REPO))
+
+
+# ---- the pages and their JSON -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("page", PAGES, ids=_name)
+def test_every_generated_table_is_what_its_json_gives(page: Path) -> None:
+    text = page.read_text()
+    fresh = docs.rewrite(text, REPO)
+    stale = [name for name in docs.block_names(text) if _block(text, name) != _block(fresh, name)]
+    assert fresh == text, f"{_name(page)}: blocks {stale} differ from their JSON: run make docs"
+
+
+def _block(page: str, name: str) -> str:
+    start = page.index(f"<!-- table:{name} ")
+    return page[start : page.index(f"<!-- /table:{name} -->", start)]
+
+
+def test_every_table_of_the_generator_is_on_a_page() -> None:
+    used = {name for page in PAGES for name in docs.block_names(page.read_text())}
+    assert set(docs.TABLES) - used == set()
+
+
+def test_every_block_names_the_json_it_is_made_from() -> None:
+    for page in PAGES:
+        text = page.read_text()
+        for name in docs.block_names(text):
+            start, _ = docs.markers(name, docs.TABLES[name].sources)
+            assert start in text, f"{_name(page)}: the block {name} does not name {docs.TABLES[name].sources}"
+            assert all((REPO / s).is_file() for s in docs.TABLES[name].sources)
+            assert all(s.startswith(("results/", "bench/")) for s in docs.TABLES[name].sources)
+
+
+def _tables_outside_blocks(text: str) -> list[str]:
+    """The header row of every markdown table of ``text`` outside a generated block (table: or seeds:)."""
+    headers, inside, previous = [], False, ""
+    for line in text.splitlines():
+        if re.match(r"<!-- (table|seeds):", line):
+            inside = True
+        elif re.match(r"<!-- /(table|seeds):", line):
+            inside = False
+        elif line.startswith("|") and not previous.startswith("|") and not inside:
+            headers.append(line.strip())
+        previous = line
+    return headers
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if "history" not in p.relative_to(REPO).parts[1:2]], ids=_name)
+def test_every_results_table_is_generated(page: Path) -> None:
+    loose = [h for h in _tables_outside_blocks(page.read_text()) if (_name(page), h) not in REFERENCE_TABLES]
+    assert loose == [], f"{_name(page)}: tables typed by hand (make them a generated block, or move them to history)"
+
+
+def test_a_hand_typed_table_is_found() -> None:
+    text = "intro\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n<!-- table:x -->\n| c |\n|---|\n<!-- /table:x -->\n"
+    assert _tables_outside_blocks(text) == ["| a | b |"]
+
+
+# ---- sizes ----------------------------------------------------------------------------------------------------
+
+
+def test_the_readme_is_short() -> None:
+    assert len((REPO / "README.md").read_bytes()) <= README_LIMIT
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if p.name != "README.md"], ids=_name)
+def test_no_docs_page_is_long(page: Path) -> None:
+    assert len(page.read_bytes()) <= PAGE_LIMIT, f"{_name(page)}: split it (one page per experiment)"
+
+
+# ---- links ----------------------------------------------------------------------------------------------------
+
+LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+FENCE = re.compile(r"^```.*?^```", re.S | re.M)
+
+
+def slug(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation but '-' and '_' dropped, spaces to '-'."""
+    text = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return text.replace(" ", "-")
+
+
+def anchors(page: Path) -> set[str]:
+    """Every heading anchor of a markdown page, repeats numbered as GitHub numbers them."""
+    seen: dict[str, int] = {}
+    found = set()
+    for line in FENCE.sub("", page.read_text()).splitlines():
+        if match := re.match(r"#{1,6} (.*)", line):
+            base = slug(match[1])
+            found.add(base if base not in seen else f"{base}-{seen[base]}")
+            seen[base] = seen.get(base, 0) + 1
+    return found
+
+
+INLINE = re.compile(r"`[^`\n]*`")
+
+
+def links(page: Path) -> list[str]:
+    """The relative link targets of a page, outside code blocks and code spans."""
+    text = INLINE.sub("", FENCE.sub("", page.read_text()))
+    return [t for t in LINK.findall(text) if not re.match(r"[a-z]+:", t)]
+
+
+@pytest.mark.parametrize("page", LINKED, ids=_name)
+def test_every_relative_link_resolves(page: Path) -> None:
+    broken = []
+    for target in links(page):
+        path, _, anchor = target.partition("#")
+        resolved = (page.parent / path).resolve() if path else page
+        if not resolved.exists():
+            broken.append(f"{target} (no file {resolved.relative_to(REPO) if REPO in resolved.parents else resolved})")
+        elif anchor and resolved.suffix == ".md" and anchor not in anchors(resolved):
+            broken.append(f"{target} (no heading #{anchor})")
+    assert broken == [], f"{_name(page)}: {broken}"
+
+
+def test_the_anchor_rule_is_githubs() -> None:
+    assert slug("A pull on the actor's preactivation (`agent.preactivation_l2`)") == (
+        "a-pull-on-the-actors-preactivation-agentpreactivation_l2"
+    )
+    assert slug("`make train` with no arguments") == "make-train-with-no-arguments"
+    assert slug("On JSBSim's F-16") == "on-jsbsims-f-16"
+
+
+def test_a_broken_link_is_found(tmp_path: Path) -> None:
+    (tmp_path / "b.md").write_text("# Title\n")
+    page = tmp_path / "a.md"
+    page.write_text("[ok](b.md#title) [bad](b.md#nope) [gone](c.md) `[x](y)` [web](https://x.org)\n")
+    assert links(page) == ["b.md#title", "b.md#nope", "c.md"]
+    assert anchors(tmp_path / "b.md") == {"title"}
+
 
 # ---- the generator's pieces -----------------------------------------------------------------------------------
 
@@ -168,3 +328,18 @@ def test_a_block_is_rewritten_from_its_json_with_its_markers(tmp_path: Path) -> 
         docs.rewrite("<!-- table:other -->\n<!-- /table:other -->\n", tmp_path, TINY)
     with pytest.raises(ValueError, match="never closed"):
         docs.rewrite("<!-- table:tiny -->\n", tmp_path, TINY)
+
+
+def test_make_docs_check_finds_a_stale_page_and_make_docs_mends_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for name in ("results", "bench", "docs"):
+        shutil.copytree(REPO / name, tmp_path / name, ignore=shutil.ignore_patterns("runs"))
+    shutil.copy(REPO / "README.md", tmp_path / "README.md")
+    assert docs.main(["--check", "--root", str(tmp_path)]) == 0
+    page = tmp_path / "docs" / "robustness.md"
+    page.write_text(page.read_text().replace("100.0% / 1.004x", "100.0% / 1.001x", 1))
+    assert docs.main(["--check", "--root", str(tmp_path)]) == 1
+    assert "docs/robustness.md: a generated table differs from its JSON" in capsys.readouterr().err
+    assert docs.main(["--root", str(tmp_path)]) == 0
+    assert page.read_text() == (REPO / "docs" / "robustness.md").read_text()

@@ -447,6 +447,15 @@ def run_help(repo: UserRepo, argv: list[str]) -> None:
     assert {"train", "eval", "export", "test", "tensorboard", "sweep", "reproduce", "bench"} <= targets, targets
 
 
+def run_docs(repo: UserRepo, argv: list[str]) -> None:
+    """`make docs` on a clone rewrites nothing: every generated table already is what its JSON gives."""
+    pages = [repo.root / "README.md", *sorted((repo.root / "docs").rglob("*.md"))]
+    before = {page: _digest(page) for page in pages}
+    result = repo.run(argv).check()
+    assert "is up to date" in result.stdout, result.stdout[-2000:]
+    assert before == {page: _digest(page) for page in pages}
+
+
 def run_setup(repo: UserRepo, argv: list[str]) -> None:
     repo.run(argv).check()
 
@@ -471,6 +480,7 @@ MAKE_RULES = {
     "bench": run_bench,
     "bench-quick": run_bench,
     "help": run_help,
+    "docs": run_docs,
     "setup": run_setup,
     "test": not_from_inside_itself,
 }
