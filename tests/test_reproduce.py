@@ -65,7 +65,7 @@ def test_job_records_read_the_report_of_each_policy(tmp_path) -> None:
     wrote on the same test starts, never one for the other."""
     import json
 
-    from ddpg_uav.cli.aggregate import Job
+    from ddpg_uav.evaluation.across_seeds import Job
 
     job_dir = tmp_path / "0"
     (job_dir / "eval" / "final").mkdir(parents=True)
