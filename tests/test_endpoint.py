@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from ddpg_uav.cli.optimum import main
 from ddpg_uav.config import EndpointTaskConfig
 from ddpg_uav.envs import (
     EndpointEnv,
@@ -26,7 +27,7 @@ from ddpg_uav.envs import (
 from ddpg_uav.envs.position import distance_and_bearing
 from ddpg_uav.evaluation.episodes import run_episodes
 from ddpg_uav.reference.baselines import baselines_for, make_baseline
-from ddpg_uav.reference.optimum import endpoint_min_time, main, potential_correlations
+from ddpg_uav.reference.optimum import endpoint_min_time, potential_correlations
 from ddpg_uav.tasks import Task
 
 CX = CZ = 25_000.0
@@ -219,5 +220,5 @@ def test_flying_the_optimal_dubins_path_succeeds_at_the_optimum() -> None:
     assert (ended > 0).all() and (flown >= best - 1e-9).all()  # never faster than the optimum
     assert (flown <= aimed + p.dt + 1e-6).all()  # the aimed path's time, up to the decision grid
     assert float(np.mean(flown / best)) < 1.01
-    check = dubins_follower(n, 17)  # the command line's figure (python -m ddpg_uav.reference.optimum --follower)
+    check = dubins_follower(n, 17)  # the command line's figure (python -m ddpg_uav.cli.optimum --follower)
     assert check["success_rate"] == 1.0 and check["time_ratio_mean"] == pytest.approx(float(np.mean(flown / best)))

@@ -45,7 +45,14 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ),
     (
         "command line",
-        ("ddpg_uav.cli.train", "ddpg_uav.cli.evaluate", "ddpg_uav.cli.sweep", "ddpg_uav.cli.export", "ddpg_uav.bench"),
+        (
+            "ddpg_uav.cli.train",
+            "ddpg_uav.cli.evaluate",
+            "ddpg_uav.cli.sweep",
+            "ddpg_uav.cli.export",
+            "ddpg_uav.cli.optimum",
+            "ddpg_uav.bench",
+        ),
     ),
     (
         "pipelines",

@@ -299,8 +299,9 @@ def test_endpoint_optimum_closed_forms_and_bounds() -> None:
 
 
 def test_endpoint_start_statistics_are_of_the_envs_own_starts(capsys: pytest.CaptureFixture[str]) -> None:
+    from ddpg_uav.cli.optimum import main
     from ddpg_uav.envs import EndpointVectorEnv
-    from ddpg_uav.reference.optimum import endpoint_start_statistics, main
+    from ddpg_uav.reference.optimum import endpoint_start_statistics
 
     stats = endpoint_start_statistics(60, 4, chunk=30, progress=False)
     times = []

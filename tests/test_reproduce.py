@@ -114,7 +114,7 @@ def test_the_baselines_fly_the_env_of_the_tables_ddpg_rows() -> None:
 
 
 def test_endpoint_baselines_include_the_optimums_own_path_on_the_same_starts() -> None:
-    """The endpoint table's Dubins follower flies the very starts `python -m ddpg_uav.reference.optimum --follower` does
+    """The endpoint table's Dubins follower flies the very starts `python -m ddpg_uav.cli.optimum --follower` does
     (seed + eval.seed_offset): all of them, within a decision of the optimum; pure pursuit, which ignores the
     heading, succeeds far less often."""
     from ddpg_uav.reference.optimum import dubins_follower
