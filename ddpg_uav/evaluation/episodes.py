@@ -160,37 +160,18 @@ def _run_chunk(
     try:
         options = None if starts is None else {"state": starts[0], "target": starts[1]}
         obs, info = env.reset(seed=seed, options=options)
-        out = {"returns": np.zeros(n), "steps": np.zeros(n, dtype=np.int64)}
-        if params is not None:
-            out.update(
-                success=np.zeros(n, dtype=bool),
-                final_error=np.zeros(n),
-                start_states=np.array(info["state"], dtype=np.float64),
-                targets=np.array(info["target"], dtype=np.float64),
-                command_variation=np.zeros(n),
-                command_sign_flips=np.zeros(n, dtype=np.int64),
-            )
-            previous_na = np.zeros(n)
-        rec_states = [[info["state"][i].copy()] for i in range(n_rec)]
-        rec_rewards: list[list[float]] = [[] for _ in range(n_rec)]
-        rec_actions: list[list[np.ndarray]] = [[] for _ in range(n_rec)]
+        out = _chunk_outcomes(n, info, params is not None)
+        commands = None if params is None else _CommandCounter(n, params.na_max)
+        recording = _Recording(info, n_rec)
         active = np.ones(n, dtype=bool)
         while active.any():
             action = policy(obs)
-            if params is not None:  # N_a as the env applies it: a clipped to [-1, 1], times na_max
-                na = params.na_max * np.clip(np.asarray(action, dtype=np.float64)[:, 0], -1.0, 1.0)
-                paired = active & (out["steps"] > 0)
-                out["command_variation"][paired] += np.abs(na - previous_na)[paired]
-                out["command_sign_flips"][paired] += (na * previous_na < 0.0)[paired]
-                previous_na = na
+            if commands is not None:
+                commands.count(action, active & (out["steps"] > 0), out)
             obs, reward, terminated, truncated, info = env.step(action)
             out["returns"][active] += reward[active]
             out["steps"][active] += 1
-            for i in range(n_rec):
-                if active[i]:
-                    rec_states[i].append(info["state"][i].copy())
-                    rec_rewards[i].append(float(reward[i]))
-                    rec_actions[i].append(np.array(action[i], dtype=np.float64))
+            recording.add(active, info, reward, action)
             ended = (terminated | truncated) & active
             if key is not None and ended.any():
                 out["success"][ended] = info["success"][ended]
@@ -201,18 +182,69 @@ def _run_chunk(
             out.update({f"quality/{k}": np.asarray(v, dtype=np.float64) for k, v in quality.items()})
     finally:
         env.close()
-    recorded = [
-        Trajectory(
-            np.array(rec_states[i]),
-            np.array(rec_actions[i]),
-            np.array(rec_rewards[i]),
-            out["targets"][i],
-            bool(out["success"][i]),
-            task.dt,
+    return out, recording.trajectories(out, task.dt)
+
+
+def _chunk_outcomes(n: int, info: dict[str, Any], uav: bool) -> dict[str, np.ndarray]:
+    """The per-episode arrays a chunk fills, zeroed; a UAV task's also hold its starts from the reset's ``info``."""
+    out = {"returns": np.zeros(n), "steps": np.zeros(n, dtype=np.int64)}
+    if uav:
+        out.update(
+            success=np.zeros(n, dtype=bool),
+            final_error=np.zeros(n),
+            start_states=np.array(info["state"], dtype=np.float64),
+            targets=np.array(info["target"], dtype=np.float64),
+            command_variation=np.zeros(n),
+            command_sign_flips=np.zeros(n, dtype=np.int64),
         )
-        for i in range(n_rec)
-    ]
-    return out, recorded
+    return out
+
+
+class _CommandCounter:
+    """How much each episode's N_a command moves: the change and the sign flips between consecutive decisions,
+    of N_a as the env applies it (a clipped to [-1, 1], times na_max)."""
+
+    def __init__(self, n: int, na_max: float) -> None:
+        self.na_max = na_max
+        self.previous_na = np.zeros(n)
+
+    def count(self, action: np.ndarray, paired: np.ndarray, out: dict[str, np.ndarray]) -> None:
+        """Add this decision's change from the previous one to ``out``'s counts where ``paired``."""
+        na = self.na_max * np.clip(np.asarray(action, dtype=np.float64)[:, 0], -1.0, 1.0)
+        out["command_variation"][paired] += np.abs(na - self.previous_na)[paired]
+        out["command_sign_flips"][paired] += (na * self.previous_na < 0.0)[paired]
+        self.previous_na = na
+
+
+class _Recording:
+    """The first ``n_rec`` episodes of a chunk kept whole: every state from the start, reward and action."""
+
+    def __init__(self, info: dict[str, Any], n_rec: int) -> None:
+        self.states = [[info["state"][i].copy()] for i in range(n_rec)]
+        self.rewards: list[list[float]] = [[] for _ in range(n_rec)]
+        self.actions: list[list[np.ndarray]] = [[] for _ in range(n_rec)]
+
+    def add(self, active: np.ndarray, info: dict[str, Any], reward: np.ndarray, action: np.ndarray) -> None:
+        """One decision of the recorded episodes still running."""
+        for i in range(len(self.states)):
+            if active[i]:
+                self.states[i].append(info["state"][i].copy())
+                self.rewards[i].append(float(reward[i]))
+                self.actions[i].append(np.array(action[i], dtype=np.float64))
+
+    def trajectories(self, out: dict[str, np.ndarray], dt: float) -> list[Trajectory]:
+        """The recorded episodes, with their targets and outcomes from the chunk's ``out``."""
+        return [
+            Trajectory(
+                np.array(self.states[i]),
+                np.array(self.actions[i]),
+                np.array(self.rewards[i]),
+                out["targets"][i],
+                bool(out["success"][i]),
+                dt,
+            )
+            for i in range(len(self.states))
+        ]
 
 
 def episode_command_activity(results: EpisodeResults) -> Optional[dict[str, np.ndarray]]:

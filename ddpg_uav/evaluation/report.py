@@ -191,6 +191,9 @@ def flight_air(task: Any) -> Optional[str]:
 
 
 def format_summary(metrics: dict[str, Any]) -> str:
+    """The report's headline as aligned ``name  value`` lines: the policy, the episodes, the air, the success rate
+    and what came with it, the command's activity, the return, and a flight model's comparison with the point
+    mass."""
     rows = [
         ("policy", f"{metrics.get('policy', '?')} ({metrics.get('checkpoint', '')})"),
         *([("flight model", f"JSBSim {metrics.get('aircraft')}")] if metrics.get("flight_model") == "jsbsim" else []),
@@ -203,22 +206,7 @@ def format_summary(metrics: dict[str, Any]) -> str:
     if air is not None:
         rows.append(("air", air))
     if "success_rate" in metrics:
-        lo, hi = metrics["success_ci95"]
-        rows.append(("success rate", f"{metrics['success_rate']:.3f}  (95% CI {lo:.3f}-{hi:.3f})"))
-        if metrics.get("median_steps_to_success") is not None:
-            rows.append(
-                (
-                    "steps to success",
-                    f"mean {metrics['mean_steps_to_success']:.1f}, median {metrics['median_steps_to_success']:.0f}",
-                )
-            )
-        if metrics.get("time_ratio_mean") is not None:
-            rows.append(
-                ("time / optimum", f"mean {metrics['time_ratio_mean']:.3f}, median {metrics['time_ratio_median']:.3f}")
-            )
-        rows.append(
-            ("final error", f"median {metrics['final_error_median']:.4g}, p95 {metrics['final_error_p95']:.4g}")
-        )
+        rows += _success_rows(metrics)
     if "command_rate_mean" in metrics:
         rows.append(
             (
@@ -229,8 +217,35 @@ def format_summary(metrics: dict[str, Any]) -> str:
             )
         )
     rows.append(("mean return", f"{metrics['mean_return']:.3f}"))
+    rows += _flight_model_rows(metrics)
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
+
+
+def _success_rows(metrics: dict[str, Any]) -> list[tuple[str, Any]]:
+    """The success rate with its interval, the steps and time it took, and the final error."""
+    lo, hi = metrics["success_ci95"]
+    rows: list[tuple[str, Any]] = [("success rate", f"{metrics['success_rate']:.3f}  (95% CI {lo:.3f}-{hi:.3f})")]
+    if metrics.get("median_steps_to_success") is not None:
+        rows.append(
+            (
+                "steps to success",
+                f"mean {metrics['mean_steps_to_success']:.1f}, median {metrics['median_steps_to_success']:.0f}",
+            )
+        )
+    if metrics.get("time_ratio_mean") is not None:
+        rows.append(
+            ("time / optimum", f"mean {metrics['time_ratio_mean']:.3f}, median {metrics['time_ratio_median']:.3f}")
+        )
+    rows.append(("final error", f"median {metrics['final_error_median']:.4g}, p95 {metrics['final_error_p95']:.4g}"))
+    return rows
+
+
+def _flight_model_rows(metrics: dict[str, Any]) -> list[tuple[str, Any]]:
+    """A flight on another flight model: the point mass's figures on the same starts, and the flight quality."""
+    rows: list[tuple[str, Any]] = []
     reference = metrics.get("point_mass")
-    if reference is not None:  # a flight on another flight model: the point mass's figures on the same starts
+    if reference is not None:
         ratio = reference.get("time_ratio_mean")
         rows.append(
             (
@@ -250,5 +265,4 @@ def format_summary(metrics: dict[str, Any]) -> str:
                 f"max {quality['speed_error_max_mps']:.1f} m/s",
             )
         )
-    width = max(len(k) for k, _ in rows)
-    return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
+    return rows

@@ -533,34 +533,10 @@ def endpoint_entry(
     radius = turn_radius(speed, na_max, g)
     d_min = _nonnegative_scalar("d_min", d_min)
     tolerance = _nonnegative_scalar("tolerance", tolerance)
-    for name, value, low in (("bearings", bearings, 4), ("radii", radii, 2), ("headings", headings, 1)):
-        if int(value) != value or value < low:
-            raise ValueError(f"{name} must be an integer >= {low}, got {value}")
-    if int(refine_steps) != refine_steps or refine_steps < 0:
-        raise ValueError(f"refine_steps must be an integer >= 0, got {refine_steps}")
-    arrays = np.broadcast_arrays(
-        *(
-            _finite_array(name, value)
-            for name, value in (
-                ("start_x", start_x),
-                ("start_z", start_z),
-                ("start_heading", start_heading),
-                ("target_x", target_x),
-                ("target_z", target_z),
-                ("target_heading", target_heading),
-            )
-        )
-    )
-    shape = arrays[0].shape
-    sx, sz, sh, tx, tz, th = (a.reshape(-1) for a in arrays)
+    coarse, steps = _entry_grid(bearings, radii, headings, refine_steps)
+    poses = (start_x, start_z, start_heading, target_x, target_z, target_heading)
+    shape, (sx, sz, sh, tx, tz, th) = _flat_poses(poses)
     starts, targets = np.stack([sx, sz, sh], -1), np.stack([tx, tz, th], -1)
-    # the coarse grid: (radius fraction, bearing, heading fraction) triples, the centre once
-    rings = np.linspace(0.0, 1.0, radii)[1:]
-    grid_r = np.concatenate([[0.0], np.repeat(rings, bearings)])
-    grid_b = np.concatenate([[0.0], np.tile(np.linspace(0.0, _TWO_PI, bearings, endpoint=False), radii - 1)])
-    grid_h = np.linspace(-1.0, 1.0, headings) if headings > 1 else np.zeros(1)
-    coarse = (np.repeat(grid_r, grid_h.size), np.repeat(grid_b, grid_h.size), np.tile(grid_h, grid_r.size))
-    steps = (1.0 / (radii - 1), _TWO_PI / bearings, 2.0 / (headings - 1) if headings > 1 else 0.0)
     best, entry = np.empty(sx.size), np.empty((sx.size, 3))
     chunk = max(1, _CHUNK_ELEMENTS // (8 * coarse[0].size))
     for first in range(0, sx.size, chunk):
@@ -571,6 +547,35 @@ def endpoint_entry(
     done = (np.hypot(sx - tx, sz - tz) <= d_min) & (np.abs(np.mod(sh - th + math.pi, _TWO_PI) - math.pi) <= tolerance)
     entry = np.where(done[:, None], starts, entry)
     return (np.where(done, 0.0, best) / speed).reshape(shape), entry.reshape(*shape, 3)
+
+
+_POSE_NAMES = ("start_x", "start_z", "start_heading", "target_x", "target_z", "target_heading")
+
+
+def _flat_poses(poses: tuple[ArrayLike, ...]) -> tuple[tuple[int, ...], list[NDArray[np.float64]]]:
+    """The broadcast shape of the start and target pose arguments (each checked finite), and each of them
+    broadcast to it and flattened."""
+    arrays = np.broadcast_arrays(*(_finite_array(name, value) for name, value in zip(_POSE_NAMES, poses)))
+    return arrays[0].shape, [a.reshape(-1) for a in arrays]
+
+
+def _entry_grid(
+    bearings: int, radii: int, headings: int, refine_steps: int
+) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]], tuple[float, float, float]]:
+    """The coarse grid of entry poses, as (radius fraction, bearing, heading fraction) rows with the centre once,
+    and the grid's step along each of the three; ValueError for a grid too coarse to search."""
+    for name, value, low in (("bearings", bearings, 4), ("radii", radii, 2), ("headings", headings, 1)):
+        if int(value) != value or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value}")
+    if int(refine_steps) != refine_steps or refine_steps < 0:
+        raise ValueError(f"refine_steps must be an integer >= 0, got {refine_steps}")
+    rings = np.linspace(0.0, 1.0, radii)[1:]
+    grid_r = np.concatenate([[0.0], np.repeat(rings, bearings)])
+    grid_b = np.concatenate([[0.0], np.tile(np.linspace(0.0, _TWO_PI, bearings, endpoint=False), radii - 1)])
+    grid_h = np.linspace(-1.0, 1.0, headings) if headings > 1 else np.zeros(1)
+    coarse = (np.repeat(grid_r, grid_h.size), np.repeat(grid_b, grid_h.size), np.tile(grid_h, grid_r.size))
+    steps = (1.0 / (radii - 1), _TWO_PI / bearings, 2.0 / (headings - 1) if headings > 1 else 0.0)
+    return coarse, steps
 
 
 def _endpoint_min_time_of(
