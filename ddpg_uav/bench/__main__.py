@@ -172,26 +172,9 @@ def equal_settings(
     names = ("ours", "ours_bfloat16", "sb3") if bfloat16 else ("ours", "sb3")
     for h in sizes:
         ours_ov, sb3_args = _equal_arguments(h, steps, threads)
-        runs: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
-        for r in range(repeats):
-            for name in names:
-                run_dir = None if name == "sb3" else training.temp_run_dir()
-                cmd = (
-                    training.sb3_command([*sb3_args, "--seed", str(r)])
-                    if run_dir is None
-                    else training.ours_command(
-                        [*ours_ov, *([BFLOAT16] if name == "ours_bfloat16" else []), f"seed={r}"], run_dir
-                    )
-                )
-                res = training.run_process(cmd, timeout_s)
-                if res["returncode"] != 0:
-                    raise RuntimeError(f"{name} failed: " + "\n".join(t for _, t in res["lines"][-20:]))
-                if run_dir is not None:
-                    res["loop_time_s"] = training.loop_times(run_dir)
-                runs[name].append(res)
-                print(f"  equal [{h},{h}] {name} run {r}: {res['wall_s']:.1f} s", flush=True)
+        runs = _interleaved_runs(h, names, ours_ov, sb3_args, repeats, timeout_s)
         ours_s, sb3_s = [x["wall_s"] for x in runs["ours"]], [x["wall_s"] for x in runs["sb3"]]
-        out["by_hidden"][f"[{h},{h}]"] = {
+        row: dict[str, Any] = {
             "ours_wall_s": _stats(ours_s),
             "sb3_wall_s": _stats(sb3_s),
             "ratio_ours_over_sb3": _stats([o / s for o, s in zip(ours_s, sb3_s)]),
@@ -203,7 +186,7 @@ def equal_settings(
         }
         if bfloat16:
             bf16_s = [x["wall_s"] for x in runs["ours_bfloat16"]]
-            out["by_hidden"][f"[{h},{h}]"].update(
+            row.update(
                 {
                     "ours_bfloat16_wall_s": _stats(bf16_s),
                     "ratio_ours_bfloat16_over_sb3": _stats([b / s for b, s in zip(bf16_s, sb3_s)]),
@@ -211,7 +194,35 @@ def equal_settings(
                     **_without_loop_work("ours_bfloat16", runs["ours_bfloat16"], sb3_s),
                 }
             )
+        out["by_hidden"][f"[{h},{h}]"] = row
     return out
+
+
+def _interleaved_runs(
+    h: int, names: Sequence[str], ours_ov: list[str], sb3_args: list[str], repeats: int, timeout_s: float
+) -> dict[str, list[dict[str, Any]]]:
+    """Each program of ``names`` (``ours``, ``ours_bfloat16``, ``sb3``) ``repeats`` times at [h, h], one run of
+    each in turn per repeat, so that the machine's load drifts hit all alike; ours with their loop phases'
+    seconds (``loop_time_s``)."""
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
+    for r in range(repeats):
+        for name in names:
+            run_dir = None if name == "sb3" else training.temp_run_dir()
+            cmd = (
+                training.sb3_command([*sb3_args, "--seed", str(r)])
+                if run_dir is None
+                else training.ours_command(
+                    [*ours_ov, *([BFLOAT16] if name == "ours_bfloat16" else []), f"seed={r}"], run_dir
+                )
+            )
+            res = training.run_process(cmd, timeout_s)
+            if res["returncode"] != 0:
+                raise RuntimeError(f"{name} failed: " + "\n".join(t for _, t in res["lines"][-20:]))
+            if run_dir is not None:
+                res["loop_time_s"] = training.loop_times(run_dir)
+            runs[name].append(res)
+            print(f"  equal [{h},{h}] {name} run {r}: {res['wall_s']:.1f} s", flush=True)
+    return runs
 
 
 def _without_loop_work(name: str, runs: Sequence[dict[str, Any]], sb3_s: Sequence[float]) -> dict[str, Any]:
@@ -576,26 +587,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
 
         results["env"] = env_bench.run_benchmark(min_time=0.02 if args.quick else 0.05, trials=3 if args.quick else 15)
     if "agent" in args.only:
-        from ddpg_uav.agent.ddpg import AgentConfig
-        from ddpg_uav.bench import agent as agent_bench
-
-        sizes = [[h, h] for h in args.sizes]
-        if list(AgentConfig().hidden_sizes) not in sizes:
-            sizes.append(list(AgentConfig().hidden_sizes))
-        # --quick times bfloat16 at [64,64] only: on a CPU without native bfloat16 a [256,256] update takes ~0.1 s
-        rows = [
-            agent_bench.time_updates(
-                hs,
-                256,
-                th,
-                50 if args.quick else 100,
-                3 if args.quick else 5,
-                bfloat16=not args.quick or hs == [64, 64],
-            )
-            for hs in sizes
-            for th in (1, 2)
-        ]
-        results["agent"] = {"default_hidden_sizes": list(AgentConfig().hidden_sizes), "rows": rows}
+        results["agent"] = _agent_part(args.sizes, args.quick)
     if "equal" in args.only:
         steps = 2000 if args.quick else args.steps
         repeats = 1 if args.quick else args.repeats
@@ -611,18 +603,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             timeout,
         )
     if "solve" in args.only:
-        n = 1 if args.quick else args.seeds
-        n_sb3 = n if args.sb3_seeds is None else args.sb3_seeds
-        results["solve"] = solve(
-            list(range(n)),
-            args.best,
-            3000 if args.quick else args.solve_steps,
-            3000 if args.quick else args.sb3_steps,
-            args.sb3_arch,
-            list(range(n_sb3)),
-            args.threads,
-            timeout,
-        )
+        results["solve"] = _solve_part(args, timeout)
     if "scaling" in args.only:
         results["scaling"] = scaling(args.quick)
         plot_scaling(results["scaling"], args.plot)
@@ -633,6 +614,46 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     print(_table(results))
     print(f"wrote {args.json}" + (f" and {args.plot}" if "scaling" in args.only else ""))
     return results
+
+
+def _agent_part(hidden_widths: Sequence[int], quick: bool) -> dict[str, Any]:
+    """The ``agent`` part: updates/s at [h, h] for each width and at the default networks, 1 and 2 threads."""
+    from ddpg_uav.agent.ddpg import AgentConfig
+    from ddpg_uav.bench import agent as agent_bench
+
+    sizes = [[h, h] for h in hidden_widths]
+    if list(AgentConfig().hidden_sizes) not in sizes:
+        sizes.append(list(AgentConfig().hidden_sizes))
+    # --quick times bfloat16 at [64,64] only: on a CPU without native bfloat16 a [256,256] update takes ~0.1 s
+    rows = [
+        agent_bench.time_updates(
+            hs,
+            256,
+            th,
+            50 if quick else 100,
+            3 if quick else 5,
+            bfloat16=not quick or hs == [64, 64],
+        )
+        for hs in sizes
+        for th in (1, 2)
+    ]
+    return {"default_hidden_sizes": list(AgentConfig().hidden_sizes), "rows": rows}
+
+
+def _solve_part(args: argparse.Namespace, timeout_s: float) -> dict[str, Any]:
+    """The ``solve`` part with the command line's seeds and budgets (one seed and 3000 steps each with --quick)."""
+    n = 1 if args.quick else args.seeds
+    n_sb3 = n if args.sb3_seeds is None else args.sb3_seeds
+    return solve(
+        list(range(n)),
+        args.best,
+        3000 if args.quick else args.solve_steps,
+        3000 if args.quick else args.sb3_steps,
+        args.sb3_arch,
+        list(range(n_sb3)),
+        args.threads,
+        timeout_s,
+    )
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ import json
 import statistics
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any
 
@@ -151,50 +152,7 @@ def time_updates(
 def _time_updates(
     hidden_sizes: list[int], batch_size: int, threads: int, updates: int, repeats: int, seed: int, bfloat16: bool
 ) -> dict[str, Any]:
-    cfg = AgentConfig(hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000)
-    agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
-    autograd_cfg = AgentConfig(
-        hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000, gradients=GradientMode.AUTOGRAD
-    )
-    autograd_agent = DDPG(OBS_DIM, ACTION_DIM, autograd_cfg, torch.device("cpu"), seed)
-    baseline_agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
-    baseline = MinimalEagerUpdate(baseline_agent)
-    buf = _random_buffer(cfg.buffer_size, 50_000, seed)
-    fixed = buf.sample(batch_size)
-    ways = {
-        "update": lambda: agent.update(fixed),
-        "update (autograd)": lambda: autograd_agent.update(fixed),
-        "sample+update": lambda: agent.update(buf.sample(batch_size)),
-        "minimal eager baseline": lambda: baseline(fixed),
-    }
-    # The kernels of the hand-derived products (agent.onednn_min_width): torch's own everywhere, and oneDNN for
-    # every hidden-to-hidden layer of this size; ``update`` is one of the two, by the default width.
-    for name, width in (("update (torch kernels)", None), ("update (oneDNN hidden layers)", min(hidden_sizes))):
-        kernels_agent = DDPG(
-            OBS_DIM, ACTION_DIM, dataclasses.replace(cfg, onednn_min_width=width), torch.device("cpu"), seed
-        )
-        ways[name] = functools.partial(kernels_agent.update, fixed)
-    for mode in (GradientMode.MANUAL, GradientMode.AUTOGRAD):
-        caps_cfg = dataclasses.replace(cfg, smooth_temporal=CAPS_TEMPORAL, gradients=mode)
-        caps_agent = DDPG(OBS_DIM, ACTION_DIM, caps_cfg, torch.device("cpu"), seed)
-        ways[f"update (CAPS, {mode.value})"] = functools.partial(caps_agent.update, fixed)
-    if bfloat16:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", SlowPrecisionWarning)  # measuring how slow is the point here
-            bf16_cfg = dataclasses.replace(cfg, precision=Precision.BFLOAT16)
-            bf16_agent = DDPG(OBS_DIM, ACTION_DIM, bf16_cfg, torch.device("cpu"), seed)
-        ways["update (bfloat16)"] = lambda: bf16_agent.update(fixed)
-    for fn in ways.values():
-        for _ in range(30):  # warm-up: allocator, oneDNN primitive caches
-            fn()
-    ms: dict[str, list[float]] = {k: [] for k in ways}
-    for _ in range(repeats):
-        for name, fn in ways.items():
-            t0 = time.perf_counter()
-            for _ in range(updates):
-                m = fn()
-            m.critic_loss.item()  # one sync per block, as the training loop logs every K steps
-            ms[name].append(1e3 * (time.perf_counter() - t0) / updates)
+    ms = _time_ways(_update_ways(hidden_sizes, batch_size, seed, bfloat16), updates, repeats)
     out: dict[str, Any] = {
         "hidden_sizes": list(hidden_sizes),
         "batch_size": batch_size,
@@ -221,6 +179,64 @@ def _time_updates(
         )
         out["native_bfloat16"] = native_bfloat16_missing(torch.device("cpu")) is None
     return out
+
+
+def _update_ways(
+    hidden_sizes: list[int], batch_size: int, seed: int, bfloat16: bool
+) -> dict[str, Callable[[], UpdateMetrics]]:
+    """Name -> one update, each way on agents of the same networks and one fixed batch (``sample+update``
+    samples its own): what :func:`time_updates` times."""
+    cfg = AgentConfig(hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000)
+    agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
+    autograd_cfg = AgentConfig(
+        hidden_sizes=list(hidden_sizes), batch_size=batch_size, buffer_size=100_000, gradients=GradientMode.AUTOGRAD
+    )
+    autograd_agent = DDPG(OBS_DIM, ACTION_DIM, autograd_cfg, torch.device("cpu"), seed)
+    baseline_agent = DDPG(OBS_DIM, ACTION_DIM, cfg, torch.device("cpu"), seed)
+    baseline = MinimalEagerUpdate(baseline_agent)
+    buf = _random_buffer(cfg.buffer_size, 50_000, seed)
+    fixed = buf.sample(batch_size)
+    ways: dict[str, Callable[[], UpdateMetrics]] = {
+        "update": lambda: agent.update(fixed),
+        "update (autograd)": lambda: autograd_agent.update(fixed),
+        "sample+update": lambda: agent.update(buf.sample(batch_size)),
+        "minimal eager baseline": lambda: baseline(fixed),
+    }
+    # The kernels of the hand-derived products (agent.onednn_min_width): torch's own everywhere, and oneDNN for
+    # every hidden-to-hidden layer of this size; ``update`` is one of the two, by the default width.
+    for name, width in (("update (torch kernels)", None), ("update (oneDNN hidden layers)", min(hidden_sizes))):
+        kernels_agent = DDPG(
+            OBS_DIM, ACTION_DIM, dataclasses.replace(cfg, onednn_min_width=width), torch.device("cpu"), seed
+        )
+        ways[name] = functools.partial(kernels_agent.update, fixed)
+    for mode in (GradientMode.MANUAL, GradientMode.AUTOGRAD):
+        caps_cfg = dataclasses.replace(cfg, smooth_temporal=CAPS_TEMPORAL, gradients=mode)
+        caps_agent = DDPG(OBS_DIM, ACTION_DIM, caps_cfg, torch.device("cpu"), seed)
+        ways[f"update (CAPS, {mode.value})"] = functools.partial(caps_agent.update, fixed)
+    if bfloat16:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SlowPrecisionWarning)  # measuring how slow is the point here
+            bf16_cfg = dataclasses.replace(cfg, precision=Precision.BFLOAT16)
+            bf16_agent = DDPG(OBS_DIM, ACTION_DIM, bf16_cfg, torch.device("cpu"), seed)
+        ways["update (bfloat16)"] = lambda: bf16_agent.update(fixed)
+    return ways
+
+
+def _time_ways(ways: dict[str, Callable[[], UpdateMetrics]], updates: int, repeats: int) -> dict[str, list[float]]:
+    """Milliseconds per update of each way, one block of ``updates`` per way in turn, ``repeats`` times, after a
+    warm-up of every way."""
+    for fn in ways.values():
+        for _ in range(30):  # warm-up: allocator, oneDNN primitive caches
+            fn()
+    ms: dict[str, list[float]] = {k: [] for k in ways}
+    for _ in range(repeats):
+        for name, fn in ways.items():
+            t0 = time.perf_counter()
+            for _ in range(updates):
+                m = fn()
+            m.critic_loss.item()  # one sync per block, as the training loop logs every K steps
+            ms[name].append(1e3 * (time.perf_counter() - t0) / updates)
+    return ms
 
 
 def run_benchmark(repeats: int = 7, updates: int = 200, buffer_capacity: int = 1_000_000) -> dict[str, Any]:
