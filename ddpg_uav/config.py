@@ -21,18 +21,14 @@ from enum import Enum
 from pathlib import Path
 from typing import Any, Optional, Union
 
-import gymnasium as gym
-import numpy as np
 import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from ddpg_uav.agent.ddpg import AgentConfig, resolve_device
-from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams, RewardForm, TurnModel
+from ddpg_uav.envs.registry import UAV_TASKS, check_env_id, mirror_signs, task_name, task_params
 from ddpg_uav.errors import CheckpointError, ConfigError
-
-UAVParams = Union[PositionParams, AttitudeParams, EndpointParams]
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "conf"  # the repo's conf/ (editable install)
 
@@ -62,7 +58,7 @@ class PositionTaskConfig(PositionParams):
     """``task=position``: the paper's position task (section 4.1); every field of :class:`PositionParams`."""
 
     name: TaskName = TaskName.POSITION
-    env_id: str = "UAVPosition-v0"
+    env_id: str = UAV_TASKS["position"].env_id
 
 
 @dataclass
@@ -70,7 +66,7 @@ class AttitudeTaskConfig(AttitudeParams):
     """``task=attitude``: the paper's attitude task (section 4.2); every field of :class:`AttitudeParams`."""
 
     name: TaskName = TaskName.ATTITUDE
-    env_id: str = "UAVAttitude-v0"
+    env_id: str = UAV_TASKS["attitude"].env_id
 
 
 @dataclass
@@ -79,7 +75,7 @@ class EndpointTaskConfig(EndpointParams):
     :class:`EndpointParams`."""
 
     name: TaskName = TaskName.ENDPOINT
-    env_id: str = "UAVEndpoint-v0"
+    env_id: str = UAV_TASKS["endpoint"].env_id
 
 
 @dataclass
@@ -259,33 +255,6 @@ def config_from_plain(plain: dict[str, Any]) -> Config:
         raise CheckpointError(f"the checkpoint's config cannot be read: {message}") from None
 
 
-def task_name(task_cfg: Any) -> str:
-    """``position``, ``attitude``, ``endpoint`` or ``gym``: the name of a task config (typed or plain)."""
-    name = task_cfg.name
-    return name.value if hasattr(name, "value") else str(name)
-
-
-def task_params(task_cfg: Any) -> UAVParams | None:
-    """The params object of a UAV task config (validated by its constructor); None for ``task=gym``."""
-    env_type = VECTOR_ENVS.get(task_name(task_cfg))
-    if env_type is None:
-        return None
-    params_type = env_type.params_type
-    values = {f.name: getattr(task_cfg, f.name) for f in dataclasses.fields(params_type)}
-    return params_type(**values)  # type: ignore[return-value]  # params_type is PositionParams or AttitudeParams
-
-
-def mirror_signs(task_cfg: Any) -> tuple[np.ndarray, np.ndarray] | None:
-    """(observation signs, action signs) of the task's left-right mirror symmetry
-    (``UAVVectorEnv.mirror_signs_for`` its params) as float32 arrays; None for ``task=gym``, which declares none."""
-    env_type = VECTOR_ENVS.get(task_name(task_cfg))
-    params = task_params(task_cfg)
-    if env_type is None or params is None:
-        return None
-    obs_signs, action_signs = env_type.mirror_signs_for(params)
-    return np.asarray(obs_signs, np.float32), np.asarray(action_signs, np.float32)
-
-
 def _int_typed(schema: Any, key: str) -> bool:
     """Whether ``key`` of the dataclass ``schema`` is an ``int`` (or ``Optional[int]``) field."""
     hint = typing.get_type_hints(schema).get(key) if dataclasses.is_dataclass(schema) else None
@@ -321,17 +290,6 @@ def _integer_key(schema: Any, dotted: str) -> bool:
         return any(_int_typed(task_schema, leaf) for task_schema in _TASK_SCHEMAS.values())
     sub = typing.get_type_hints(schema).get(group) if dataclasses.is_dataclass(schema) else None
     return _int_typed(sub, leaf)
-
-
-def check_env_id(task_cfg: Any) -> None:
-    """``task=gym``: refuse an unregistered ``task.env_id`` before any work (one-line :class:`ConfigError`)."""
-    if task_name(task_cfg) in VECTOR_ENVS:
-        return
-    try:
-        gym.spec(task_cfg.env_id)
-    except gym.error.Error as err:
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise ConfigError(f"task.env_id {task_cfg.env_id!r} is not a registered Gymnasium env: {reason}") from None
 
 
 def register_configs() -> None:
@@ -439,7 +397,7 @@ def _check_task_against_agent_and_train(typed: Config) -> None:
             "false for task=gym (a generic env declares no mirror symmetry)",
             wanted,
         )
-    if not hasattr(task, "turn_model"):
+    if task_name(task) == TaskName.GYM:
         _require(
             typed.train.stop_at_success is None,
             "train.stop_at_success",

@@ -15,14 +15,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from matplotlib.figure import Figure
 
-from ddpg_uav.config import (  # noqa: F401  (task_name, check_env_id: re-exported, the names callers know)
-    UAVParams,
-    check_env_id,
-    mirror_signs,
-    task_name,
-    task_params,
-)
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams
+from ddpg_uav.envs.registry import UAVParams, mirror_signs, task_name, task_params
 from ddpg_uav.errors import ConfigError
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.trajectory import Trajectory

@@ -55,6 +55,28 @@ def test_task_schema_defaults_are_the_params_defaults(compose_config) -> None:
     assert attitude.heading_tolerance == AttitudeParams().heading_tolerance
 
 
+def test_each_uav_task_has_one_entry_in_the_registry_that_its_schema_and_gymnasium_follow() -> None:
+    """ddpg_uav.envs.registry is the home of a task's facts: its name, env id, envs and params class; the task
+    schema's defaults, Gymnasium's registration and the composed Task all read them from there."""
+    import gymnasium
+
+    from ddpg_uav.config import AttitudeTaskConfig, EndpointTaskConfig, PositionTaskConfig
+    from ddpg_uav.envs.registry import ENV_IDS, UAV_TASKS, VECTOR_ENVS
+    from ddpg_uav.tasks import Task
+
+    assert ENV_IDS == {
+        "UAVPosition-v0": ("ddpg_uav.envs.position:PositionEnv", "ddpg_uav.envs.position:PositionVectorEnv"),
+        "UAVAttitude-v0": ("ddpg_uav.envs.attitude:AttitudeEnv", "ddpg_uav.envs.attitude:AttitudeVectorEnv"),
+        "UAVEndpoint-v0": ("ddpg_uav.envs.endpoint:EndpointEnv", "ddpg_uav.envs.endpoint:EndpointVectorEnv"),
+    }
+    assert set(UAV_TASKS) == {name.value for name in TaskName} - {"gym"} == set(VECTOR_ENVS)
+    for schema in (PositionTaskConfig, AttitudeTaskConfig, EndpointTaskConfig):
+        entry = UAV_TASKS[schema.name.value]
+        assert schema.env_id == entry.env_id and issubclass(schema, entry.params_type)
+        assert gymnasium.spec(entry.env_id).vector_entry_point == ENV_IDS[entry.env_id][1]
+        assert type(Task.from_config(schema()).params) is entry.params_type
+
+
 def test_paper_preset_is_section_4(compose_config) -> None:
     typed = validate(compose_config("experiment=paper"))
     assert typed.train.max_episodes == 1000

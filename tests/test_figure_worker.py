@@ -9,10 +9,10 @@ import pytest
 from torch.utils.tensorboard._utils import figure_to_image
 
 from ddpg_uav.config import PositionTaskConfig
+from ddpg_uav.envs.registry import task_params
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.episodes import run_episodes
 from ddpg_uav.evaluation.figure_worker import FigureRenderer, figure_pixels
-from ddpg_uav.tasks import task_params
 
 
 class _Recorder:

@@ -7,9 +7,9 @@ import pytest
 
 from ddpg_uav.config import AttitudeTaskConfig, PositionTaskConfig
 from ddpg_uav.envs.params import RewardForm
+from ddpg_uav.envs.registry import task_params
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.episodes import run_episodes
-from ddpg_uav.tasks import task_params
 
 
 def _random_policy(seed: int):
