@@ -676,7 +676,7 @@ def test_a_steady_wind_shifts_a_straight_flight_by_wind_times_t() -> None:
 def test_random_wind_per_episode_is_drawn_within_its_range_and_saved_with_the_state() -> None:
     env = PositionVectorEnv(2000, params={"wind_speed": 5.0, "wind_speed_max": 20.0})
     env.reset(seed=3)
-    north, east = env._wind
+    north, east = env._flight.air.wind
     speed = np.hypot(north, east)
     assert speed.min() >= 5.0 - 1e-9 and speed.max() <= 20.0 + 1e-9
     assert abs(speed.mean() - 12.5) < 0.5
@@ -684,7 +684,7 @@ def test_random_wind_per_episode_is_drawn_within_its_range_and_saved_with_the_st
     assert np.histogram(from_north, bins=4, range=(0, 360))[0].min() > 400  # every quadrant
     copy = PositionVectorEnv(2000, params={"wind_speed": 5.0, "wind_speed_max": 20.0})
     copy.set_state(env.get_state())
-    np.testing.assert_array_equal(copy._wind, env._wind)
+    np.testing.assert_array_equal(copy._flight.air.wind, env._flight.air.wind)
     action = np.zeros((2000, 1))
     np.testing.assert_array_equal(copy.step(action)[0], env.step(action)[0])
 

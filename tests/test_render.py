@@ -15,7 +15,7 @@ from PIL import Image
 
 import ddpg_uav
 from ddpg_uav.config import ConfigError, PositionTaskConfig, validate
-from ddpg_uav.envs import base
+from ddpg_uav.envs import checks
 from ddpg_uav.envs.params import AttitudeParams
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv
 from ddpg_uav.envs.render import FRAME_PIXELS, TopDownRenderer
@@ -90,7 +90,7 @@ def test_record_video_writes_an_episode(tmp_path: Path) -> None:
 
 
 def test_human_mode_without_a_display_is_refused_in_one_line(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(base, "RENDER_MODES", ["rgb_array"])
+    monkeypatch.setattr(checks, "RENDER_MODES", ["rgb_array"])
     with pytest.raises(ValueError, match="render_mode='human' needs a display"):
         PositionEnv(render_mode="human")
     with pytest.raises(ValueError, match="render_mode must be None or one of"):

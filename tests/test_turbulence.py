@@ -119,7 +119,7 @@ def test_turbulent_env_state_round_trips_and_continues_bit_for_bit() -> None:
     for _ in range(600):
         a, b = env.step(np.full((8, 1), 0.2)), copy.step(np.full((8, 1), 0.2))
         np.testing.assert_array_equal(a[0], b[0])
-    np.testing.assert_array_equal(env._gust, copy._gust)
+    np.testing.assert_array_equal(env._flight.air.gust, copy._flight.air.gust)
 
 
 def test_turbulence_leaves_the_attitude_task_alone() -> None:

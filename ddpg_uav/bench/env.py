@@ -207,7 +207,7 @@ def _vector_runner(env_id: str, n: int, level: bool) -> Runner:
     def run(calls: int) -> None:
         for i in range(calls):
             if not level:
-                base._level = False  # force the general RK4 kernel (what the paper turn model always uses)
+                base._flight.level = False  # force the general RK4 kernel (what the paper turn model always uses)
             env.step(actions[i & 15])
 
     return run

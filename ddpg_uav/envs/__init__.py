@@ -11,7 +11,7 @@ env. Which task has which id, envs and params class: ``ddpg_uav.envs.registry``.
 from __future__ import annotations
 
 from ddpg_uav.envs.attitude import AttitudeEnv, AttitudeVectorEnv, attitude_success, heading_error
-from ddpg_uav.envs.base import UAVEnv, UAVVectorEnv, wrap_angle
+from ddpg_uav.envs.base import UAVVectorEnv, wrap_angle
 from ddpg_uav.envs.endpoint import (
     EndpointEnv,
     EndpointVectorEnv,
@@ -33,6 +33,7 @@ from ddpg_uav.envs.params import (
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv, distance_and_bearing, position_success
 from ddpg_uav.envs.registry import ENV_IDS, VECTOR_ENVS, register_envs
 from ddpg_uav.envs.rewards import attitude_reward, position_reward, potential_shaping, terminal_reward
+from ddpg_uav.envs.single import UAVEnv
 
 __all__ = [
     "ENV_IDS",

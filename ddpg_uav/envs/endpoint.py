@@ -9,10 +9,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ddpg_uav.envs.base import FloatArray, Obs, UAVEnv, UAVVectorEnv, wrap_angle
+from ddpg_uav.envs.base import FloatArray, Obs, UAVVectorEnv, wrap_angle
 from ddpg_uav.envs.params import EndpointParams, EndpointPotential, RewardForm
 from ddpg_uav.envs.position import distance_and_bearing, ring_starts
 from ddpg_uav.envs.rewards import attitude_reward, position_reward
+from ddpg_uav.envs.single import UAVEnv
 
 __all__ = [
     "endpoint_success",

@@ -9,9 +9,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ddpg_uav.envs.base import FloatArray, Obs, UAVEnv, UAVVectorEnv, wrap_angle
+from ddpg_uav.envs.base import FloatArray, Obs, UAVVectorEnv, wrap_angle
 from ddpg_uav.envs.params import PositionParams
 from ddpg_uav.envs.rewards import position_reward
+from ddpg_uav.envs.single import UAVEnv
 
 __all__ = ["distance_and_bearing", "position_success", "ring_starts", "PositionVectorEnv", "PositionEnv"]
 

@@ -17,10 +17,11 @@ import gymnasium
 import numpy as np
 
 from ddpg_uav.envs.attitude import AttitudeEnv, AttitudeVectorEnv
-from ddpg_uav.envs.base import UAVEnv, UAVVectorEnv
+from ddpg_uav.envs.base import UAVVectorEnv
 from ddpg_uav.envs.endpoint import EndpointEnv, EndpointVectorEnv
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, FlightParams, PositionParams
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv
+from ddpg_uav.envs.single import UAVEnv
 from ddpg_uav.errors import ConfigError
 
 __all__ = [

@@ -110,3 +110,23 @@ class TopDownRenderer:
 
     def close(self) -> None:
         self.fig.clear()
+
+
+def fleet_frames(
+    renderers: list[TopDownRenderer],
+    task: str,
+    params: Any,
+    state: np.ndarray,
+    target: np.ndarray,
+    steps: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """One frame per aircraft of a vector env, of where each is now (``state`` (6, N), no track: the
+    one-aircraft env keeps it), ``renderers`` made as more aircraft need one."""
+    while len(renderers) < state.shape[1]:
+        renderers.append(TopDownRenderer(task, params))
+    return tuple(
+        renderers[i].frame(
+            state[3, i : i + 1], state[5, i : i + 1], float(state[2, i]), target[i], steps[i] * params.dt
+        )
+        for i in range(state.shape[1])
+    )

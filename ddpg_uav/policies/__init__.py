@@ -22,7 +22,7 @@ from omegaconf.errors import OmegaConfBaseException
 from ddpg_uav.agent.networks import Actor
 from ddpg_uav.agent.scaling import scale_action
 from ddpg_uav.config import agent_config_from_plain, task_config_from_plain
-from ddpg_uav.envs.base import Eq6Adapter
+from ddpg_uav.envs.observation import Eq6Adapter
 from ddpg_uav.envs.registry import VECTOR_ENVS, task_params
 from ddpg_uav.errors import ConfigError
 from ddpg_uav.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, one_line, restoring_from
