@@ -121,6 +121,39 @@ def test_imports_go_down_the_layers(module: str) -> None:
     assert upward_imports(module, imports_of(module)) == []
 
 
+def is_command(module: str) -> bool:
+    """A module a user runs: it has ``if __name__ == "__main__"``."""
+    tree = ast.parse(MODULES[module].read_text())
+    return any(
+        isinstance(node, ast.If) and isinstance(node.test, ast.Compare) and ast.unparse(node.test.left) == "__name__"
+        for node in tree.body
+    )
+
+
+# The figure worker is started by the training loop as a process of its own (``python -m``), not by a user.
+WORKER_ENTRIES = {"ddpg_uav.evaluation.figure_worker"}
+
+
+def test_only_cli_and_bench_modules_are_commands() -> None:
+    commands = {m for m in LIBRARY if is_command(m)}
+    outside = sorted(m for m in commands - WORKER_ENTRIES if not m.startswith(("ddpg_uav.cli.", "ddpg_uav.bench")))
+    assert outside == [], f"library modules that are commands (move their command line into cli/): {outside}"
+    assert "ddpg_uav.cli.train" in commands and "ddpg_uav.cli.common" not in commands
+
+
+def test_no_command_imports_another_command() -> None:
+    """Outside bench/ (whose benchmarks drive each other), a command shares code through cli.common or the
+    library, never by importing another command."""
+    found = [
+        f"{m}:{line} imports the command {target}"
+        for m in LIBRARY
+        if m.startswith("ddpg_uav.cli.") and is_command(m)
+        for line, target, _ in imports_of(m)
+        if target in MODULES and target != m and is_command(target)
+    ]
+    assert found == []
+
+
 def test_no_import_cycle() -> None:
     graph = {
         m: sorted({t for _, t, _ in imports_of(m) if t in MODULES and t != m and t != "ddpg_uav"}) for m in LIBRARY

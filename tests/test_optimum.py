@@ -264,7 +264,7 @@ def _brute_entry_search(sx: float, sz: float, heading: float, target_heading: fl
     return float(shortest_dubins(np.array([sx, sz, heading]), poses, RADIUS).length.min()) / SPEED
 
 
-def test_endpoint_optimum_against_a_brute_force_search_over_entry_poses() -> None:
+def test_optimal_times_against_a_brute_force_search_over_entry_poses() -> None:
     """4 far starts on the fine grid, 6 near ones on the coarse grid: ours is never above the brute-force grid
     (by more than 1e-5 of it), and for the far starts within 0.05% (the fine grid's own resolution). Near the disc
     the grid misses the one-arc entries that ours takes exactly, so there ours may be below it."""
@@ -280,7 +280,7 @@ def test_endpoint_optimum_against_a_brute_force_search_over_entry_poses() -> Non
     assert (ours[4:] < brute[4:] - 0.01).any()  # a near start whose best entry is one arc, off the grid
 
 
-def test_endpoint_optimum_closed_forms_and_bounds() -> None:
+def test_optimal_times_closed_forms_and_bounds() -> None:
     # on the target heading, straight at the disc 3 km away: 2.5 km of straight flight
     ahead = endpoint_min_time(CX - 3_000.0, CZ, 0.0, CX, CZ, 0.0, SPEED, NA_MAX, 500.0, TOL, G)
     assert float(ahead) == pytest.approx(2_500.0 / SPEED, abs=1e-9)
@@ -299,8 +299,9 @@ def test_endpoint_optimum_closed_forms_and_bounds() -> None:
 
 
 def test_endpoint_start_statistics_are_of_the_envs_own_starts(capsys: pytest.CaptureFixture[str]) -> None:
+    from ddpg_uav.cli.optimal_times import main
     from ddpg_uav.envs import EndpointVectorEnv
-    from ddpg_uav.reference.optimum import endpoint_start_statistics, main
+    from ddpg_uav.reference.optimum import endpoint_start_statistics
 
     stats = endpoint_start_statistics(60, 4, chunk=30, progress=False)
     times = []

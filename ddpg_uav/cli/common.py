@@ -19,10 +19,10 @@ from typing import Any, Optional
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from ddpg_uav.config import Config, check_env_id, task_config_from_plain, validate
+from ddpg_uav.config import Config, task_config_from_plain, validate
+from ddpg_uav.envs.registry import check_env_id, task_name
 from ddpg_uav.errors import CheckpointError, ConfigError, NumericalFault, RunDirError, TrainingInterrupted
 from ddpg_uav.policies import SHIPPED_DIR, SHIPPED_TASKS, resolve_checkpoint
-from ddpg_uav.tasks import task_name
 from ddpg_uav.training.end_of_run import closing_lines
 from ddpg_uav.training.layout import create_unique_dir
 from ddpg_uav.training.loop import train

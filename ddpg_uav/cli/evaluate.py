@@ -36,6 +36,7 @@ from ddpg_uav.config import (
     register_configs,
     validate,
 )
+from ddpg_uav.envs.registry import task_name
 from ddpg_uav.errors import os_error_line
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.acmi import write_acmi_files
@@ -43,7 +44,7 @@ from ddpg_uav.evaluation.episodes import EpisodeResults, PolicyFn, run_episodes,
 from ddpg_uav.evaluation.report import format_summary, report_label, time_to_goal_ratio, write_report
 from ddpg_uav.evaluation.video import write_episode_videos
 from ddpg_uav.policies import load_policy
-from ddpg_uav.tasks import Task, task_name
+from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.training.layout import check_writable
 

@@ -50,11 +50,11 @@ from ddpg_uav.config import (
     ExportConfig,
     check_known_keys,
     register_configs,
-    task_name,
 )
 from ddpg_uav.envs import VECTOR_ENVS
-from ddpg_uav.envs.base import turn_step_scale
+from ddpg_uav.envs.observation import turn_step_scale
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
+from ddpg_uav.envs.registry import task_name
 from ddpg_uav.errors import os_error_line
 from ddpg_uav.files import atomic_path, atomic_write
 from ddpg_uav.policies import Policy, load_policy
