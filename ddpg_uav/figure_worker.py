@@ -91,8 +91,8 @@ def serve(requests: IO[bytes], replies: IO[bytes]) -> None:
 
 def background_possible() -> bool:
     """Whether the figures can be drawn beside the loop: a POSIX system (the worker runs in its own session) and
-    two usable CPUs or more (:func:`ddpg_uav.agent.threads.usable_cpus`)."""
-    from ddpg_uav.agent.threads import usable_cpus
+    two usable CPUs or more (:func:`ddpg_uav.agent.fast.threads.usable_cpus`)."""
+    from ddpg_uav.agent.fast.threads import usable_cpus
 
     return os.name == "posix" and usable_cpus()[0] >= 2
 

@@ -49,10 +49,10 @@ from tqdm import tqdm
 
 from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, NoiseKind, UpdateMetrics, resolve_device
+from ddpg_uav.agent.fast.threads import ThreadTuner, choose_threads, update_flops
 from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from ddpg_uav.agent.nstep import NStepCollector
 from ddpg_uav.agent.scaling import ActionScaler
-from ddpg_uav.agent.threads import ThreadTuner, choose_threads, update_flops
 from ddpg_uav.checkpoint import check_compatible, restoring_from, save_checkpoint, task_shape
 from ddpg_uav.config import Config, TrainConfig, check_env_id, config_from_plain, to_plain
 from ddpg_uav.errors import ConfigError, NumericalFault, ResumeNotExactWarning, RunDirError, TrainingInterrupted

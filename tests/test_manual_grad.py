@@ -1,4 +1,4 @@
-"""The hand-derived passes of ``ddpg_uav.agent.manual_grad`` against autograd, and DDPG's use of them."""
+"""The hand-derived passes of ``ddpg_uav.agent.fast.manual_grad`` against autograd, and DDPG's use of them."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from ddpg_uav.agent import manual_grad
 from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode
+from ddpg_uav.agent.fast import manual_grad
 from ddpg_uav.agent.networks import Actor, Critic
 from ddpg_uav.errors import SlowPrecisionWarning
 

@@ -1,4 +1,5 @@
-"""``ddpg_uav.agent.products``: which kernels take the hand-derived update's matrix products, and what that changes."""
+"""``ddpg_uav.agent.fast.products``: which kernels take the hand-derived update's matrix products, and what that
+changes."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import torch
 
 from ddpg_uav.agent.buffer import ReplayBatch
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig
-from ddpg_uav.agent.products import (
+from ddpg_uav.agent.fast.products import (
     TORCH_PRODUCTS,
     MatrixProducts,
     describe,

@@ -1,4 +1,4 @@
-"""train.torch_threads=0 (auto): the update's work, the usable CPUs, the rule (ddpg_uav/agent/threads.py) and the
+"""train.torch_threads=0 (auto): the update's work, the usable CPUs, the rule (ddpg_uav/agent/fast/threads.py) and the
 measured choice where the rule would keep a CPU free (ThreadTuner), which must not move a bit of training."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import torch
 
 from ddpg_uav.agent.buffer import ReplayBatch
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig
-from ddpg_uav.agent.threads import (
+from ddpg_uav.agent.fast.threads import (
     MIN_FLOPS_PER_THREAD,
     SWITCH_MARGIN,
     ThreadTuner,

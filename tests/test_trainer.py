@@ -119,7 +119,7 @@ def test_a_trainer_state_round_trip_continues_bit_for_bit(compose_config: Any, t
 def test_a_measured_thread_choice_trains_the_same_bits(compose_config: Any, tmp_path: Path) -> None:
     """The ThreadTuner switching between 1 and 2 threads mid-run (a fake clock makes each win in turn) leaves
     the trainer's state as a run at one thread leaves it."""
-    from ddpg_uav.agent.threads import ThreadTuner
+    from ddpg_uav.agent.fast.threads import ThreadTuner
 
     previous = torch.get_num_threads()
     cfg = _cfg(compose_config, "train.num_envs=2")
@@ -289,11 +289,11 @@ def test_auto_threads_are_chosen_and_said(
     compose_config: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """train.torch_threads=0 (the default) sets the automatic count for the run and prints why; N forces N."""
-    from ddpg_uav.agent.threads import auto_threads, update_flops
+    from ddpg_uav.agent.fast.threads import auto_threads, update_flops
 
     assert compose_config().train.torch_threads == 0
     monkeypatch.setattr("os.sched_getaffinity", lambda pid: set(range(8)))
-    monkeypatch.setattr("ddpg_uav.agent.threads.CGROUP_ROOT", tmp_path)  # no quota
+    monkeypatch.setattr("ddpg_uav.agent.fast.threads.CGROUP_ROOT", tmp_path)  # no quota
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     before = torch.get_num_threads()
     try:

@@ -26,11 +26,11 @@ import torch.nn.functional as F
 from torch import nn
 from torch.optim.adam import adam as _functional_adam
 
-from ddpg_uav.agent import manual_grad
 from ddpg_uav.agent.buffer import NStepReplayBatch, ReplayBatch
+from ddpg_uav.agent.fast import manual_grad
+from ddpg_uav.agent.fast.products import TORCH_PRODUCTS, onednn_unavailable_reason, update_products
+from ddpg_uav.agent.fast.products import describe as describe_products
 from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
-from ddpg_uav.agent.products import TORCH_PRODUCTS, onednn_unavailable_reason, update_products
-from ddpg_uav.agent.products import describe as describe_products
 from ddpg_uav.errors import SlowPrecisionWarning
 
 __all__ = [

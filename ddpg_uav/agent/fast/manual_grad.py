@@ -39,8 +39,8 @@ from typing import NamedTuple, Optional
 import torch
 from torch import Tensor
 
+from ddpg_uav.agent.fast.products import TORCH_PRODUCTS, MatrixProducts
 from ddpg_uav.agent.networks import Activation, Actor, Critic
-from ddpg_uav.agent.products import TORCH_PRODUCTS, MatrixProducts
 
 __all__ = [
     "ActorPass",
