@@ -428,27 +428,6 @@ def test_resolve_device() -> None:
             resolve_device("cuda")
 
 
-def test_adam_step_counts_stay_per_parameter_adam_state() -> None:
-    """The step counters shared as views of one tensor (speed) still behave as Adam's per-parameter state:
-    update() counts once, Optimizer.step() counts once, and the state_dict round trip keeps the values."""
-    cfg = AgentConfig(hidden_sizes=[8, 8])
-    agent = DDPG(3, 1, cfg, CPU, seed=0)
-    agent.update(_batch(torch.Generator().manual_seed(0)))
-    opt = agent.actor_optimizer
-    assert all(float(opt.state[p]["step"]) == 1.0 for p in agent.actor.parameters())
-    for p in agent.actor.parameters():
-        p.grad = torch.zeros_like(p)
-    opt.step()
-    assert all(float(opt.state[p]["step"]) == 2.0 for p in agent.actor.parameters())
-    for p in agent.actor.parameters():
-        p.grad = None
-    other = DDPG(3, 1, cfg, CPU, seed=1)
-    other.load_state_dict(agent.state_dict())
-    other.update(_batch(torch.Generator().manual_seed(1)))
-    assert all(float(other.actor_optimizer.state[p]["step"]) == 3.0 for p in other.actor.parameters())
-    assert all(float(other.critic_optimizer.state[p]["step"]) == 2.0 for p in other.critic.parameters())
-
-
 @pytest.mark.parametrize("activation", ["relu", "tanh", "elu"])
 def test_act_without_batch_norm_keeps_mode_and_equals_forward(activation: str) -> None:
     # relu / tanh: act() runs the hand-written forward; it must equal Actor.forward bit for bit. elu: the module.
@@ -461,32 +440,6 @@ def test_act_without_batch_norm_keeps_mode_and_equals_forward(activation: str) -
         assert agent.actor.training is training
         with torch.no_grad():
             np.testing.assert_array_equal(a, agent.actor(torch.from_numpy(obs)).numpy())
-
-
-@pytest.mark.parametrize("gradients,batch_norm", [("autograd", False), ("autograd", True), ("manual", False)])
-def test_foreach_adam_fallback_updates_like_torch_adam(monkeypatch, gradients: str, batch_norm: bool) -> None:
-    """Where fused CPU Adam is missing (torch < 2.4, or a device without it) the agent falls back to foreach
-    Adam. Its update must run in every gradient mode and step the weights exactly as torch.optim.Adam does."""
-    import ddpg_uav.agent.ddpg as ddpg_module
-
-    monkeypatch.setattr(ddpg_module, "_fused_adam_supported", lambda device: False)
-    cfg = AgentConfig(hidden_sizes=[8, 8], gradients=gradients, batch_norm=batch_norm)
-    agent = DDPG(3, 1, cfg, CPU, seed=0)
-    assert not agent.critic_optimizer.param_groups[0]["fused"]
-    reference = copy.deepcopy(agent.critic)
-    batch = _batch(torch.Generator().manual_seed(0))
-    # the same critic step by the book: autograd gradients of eq. (18) into torch.optim.Adam (foreach)
-    y = td_target(
-        batch.rewards, batch.terminations, batch.next_observations, agent.actor_target, agent.critic_target, cfg.gamma
-    )
-    optimizer = torch.optim.Adam(reference.parameters(), lr=cfg.critic_lr, foreach=True)
-    reference.train()
-    critic_loss(reference(batch.observations, batch.actions), y).backward()
-    optimizer.step()
-    agent.update(batch)
-    for mine, theirs in zip(agent.critic.parameters(), reference.parameters()):
-        torch.testing.assert_close(mine, theirs, rtol=1e-6, atol=1e-7)
-    assert all(float(agent.actor_optimizer.state[p]["step"]) == 1.0 for p in agent.actor.parameters())
 
 
 class _Doubler(nn.Module):

@@ -337,12 +337,12 @@ def test_bfloat16_updates_keep_every_state_tensor_in_float32(mode: str) -> None:
 
 
 def test_bfloat16_warns_where_it_would_be_slow(monkeypatch: pytest.MonkeyPatch) -> None:
-    from ddpg_uav.agent import ddpg
+    from ddpg_uav.agent.fast import precision
 
-    monkeypatch.setattr(ddpg, "native_bfloat16_missing", lambda device: "no bfloat16 units on this test CPU")
+    monkeypatch.setattr(precision, "native_bfloat16_missing", lambda device: "no bfloat16 units on this test CPU")
     with pytest.warns(SlowPrecisionWarning, match="agent.precision=bfloat16 will be slower than float32 here: no"):
         DDPG(OBS, ACT, AgentConfig(hidden_sizes=[8], precision="bfloat16"), "cpu", seed=0)
-    monkeypatch.setattr(ddpg, "native_bfloat16_missing", lambda device: None)
+    monkeypatch.setattr(precision, "native_bfloat16_missing", lambda device: None)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         DDPG(OBS, ACT, AgentConfig(hidden_sizes=[8], precision="bfloat16"), "cpu", seed=0)

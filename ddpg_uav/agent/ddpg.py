@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple, Optional
 
@@ -21,15 +20,15 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
-from torch.optim.adam import adam as _functional_adam
 
 from ddpg_uav.agent.buffer import NStepReplayBatch, ReplayBatch
 from ddpg_uav.agent.fast import manual_grad
+from ddpg_uav.agent.fast.adam import AdamStep, adam_options, check_state_shapes
+from ddpg_uav.agent.fast.precision import autocast_dtype, lowered
 from ddpg_uav.agent.fast.products import TORCH_PRODUCTS, onednn_unavailable_reason, update_products
 from ddpg_uav.agent.fast.products import describe as describe_products
 from ddpg_uav.agent.hyperparams import AgentConfig, GradientMode, NoiseKind, Precision
 from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
-from ddpg_uav.errors import SlowPrecisionWarning
 
 __all__ = [
     "ActionInput",
@@ -288,14 +287,13 @@ class DDPG:
         self.critic_target = copy.deepcopy(self.critic).eval().requires_grad_(False)
         self._actor_params = list(self.actor.parameters())
         self._critic_params = list(self.critic.parameters())
-        # Fused Adam: one kernel for all tensors of a network (CPU support since torch 2.4); foreach otherwise.
-        adam_kw: dict[str, Any] = {"fused": True} if _fused_adam_supported(self.device) else {"foreach": True}
+        adam_kw = adam_options(self.device)
         self.actor_optimizer = torch.optim.Adam(self._actor_params, lr=config.actor_lr, **adam_kw)
         self.critic_optimizer = torch.optim.Adam(
             self._critic_params, lr=config.critic_lr, weight_decay=config.weight_decay, **adam_kw
         )
-        self._actor_step = _AdamStep(self.actor_optimizer)
-        self._critic_step = _AdamStep(self.critic_optimizer)
+        self._actor_step = AdamStep(self.actor_optimizer, self.max_grad_norm)
+        self._critic_step = AdamStep(self.critic_optimizer, self.max_grad_norm)
         # Eq. (23) for both networks in one _foreach_lerp_ call: the tensor lists are built once.
         a_f, a_o = _lerp_tensors(self.actor)
         c_f, c_o = _lerp_tensors(self.critic)
@@ -316,14 +314,7 @@ class DDPG:
         # the same addmm / activation kernels as Actor.forward, bit for bit, without the module calls.
         self._manual_forward = manual_grad.unsupported_reason(config.activation, config.batch_norm) is None
         self.precision = Precision(config.precision)
-        self._autocast_dtype: Optional[torch.dtype] = None
-        if self.precision is Precision.BFLOAT16:
-            self._autocast_dtype = torch.bfloat16
-            slow = native_bfloat16_missing(self.device)
-            if slow is not None:
-                warnings.warn(
-                    f"agent.precision=bfloat16 will be slower than float32 here: {slow}", SlowPrecisionWarning, 2
-                )
+        self._autocast_dtype = autocast_dtype(self.precision, self.device, stacklevel=2)
         self._products = update_products(config.onednn_min_width, self.device, self._autocast_dtype is not None)
 
     def products_summary(self) -> Optional[str]:
@@ -389,13 +380,7 @@ class DDPG:
         return self._update_autograd(batch)
 
     def _lowered(self) -> contextlib.AbstractContextManager[Any]:
-        """The precision of one gradient computation: autocast under ``agent.precision=bfloat16``, nothing in
-        float32. One per computation, never one around a whole update: autocast keeps its bfloat16 copy of each
-        parameter until its context exits, so under one context the actor's step would see the critic's
-        weights from before the critic's step."""
-        if self._autocast_dtype is None:
-            return contextlib.nullcontext()
-        return torch.autocast(self.device.type, dtype=self._autocast_dtype)
+        return lowered(self.device, self._autocast_dtype)
 
     def _update_autograd(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
         """``update`` with autograd's gradients (batch norm, any activation, the CAPS terms)."""
@@ -407,7 +392,7 @@ class DDPG:
             self.critic.train()
 
         # Critic, eq. (18). Gradients come from autograd.grad and go straight into the optimizer's Adam
-        # kernel (_AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
+        # kernel (fast.adam.AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
         with self._lowered():
             y = td_target(
                 rewards, terms, boot_obs, self._autograd_target_action, self.critic_target, self.gamma, discounts
@@ -415,8 +400,6 @@ class DDPG:
             q = self.critic(obs, actions).float()  # a no-op in float32
             c_loss = critic_loss(q, y)
             c_grads = torch.autograd.grad(c_loss, self._critic_params)
-        if self.max_grad_norm is not None:
-            _clip_grad_norm_(c_grads, self.max_grad_norm)
         self._critic_step(c_grads)
 
         # Actor, eq. (21), through the critic just updated. Asking autograd for the actor's gradients only
@@ -446,8 +429,6 @@ class DDPG:
                 a_grads = torch.autograd.grad(a_loss + penalty, self._actor_params)
             else:
                 a_grads = torch.autograd.grad(a_loss if extra is None else a_loss + extra, self._actor_params)
-        if self.max_grad_norm is not None:
-            _clip_grad_norm_(a_grads, self.max_grad_norm)
         self._actor_step(a_grads)
 
         # Targets, eq. (23): both networks, parameters and BN running statistics, in one call.
@@ -487,8 +468,6 @@ class DDPG:
             fwd = manual_grad.critic_forward(self.critic, obs, actions, self._products)
             c_loss = critic_loss(fwd.q, y)
             c_grads = manual_grad.critic_backward(self.critic, fwd, (fwd.q - y).mul_(2.0 / n), self._products)
-        if self.max_grad_norm is not None:
-            _clip_grad_norm_(c_grads, self.max_grad_norm)
         self._critic_step(c_grads)
 
         # Actor, eq. (21): d/dQ of -mean Q(s, mu(s)) is -1 / B; back through the critic to a, then the actor.
@@ -519,8 +498,6 @@ class DDPG:
                     torch._foreach_add_(
                         a_grads, manual_grad.actor_backward(self.actor, fwd_other, grad_other, self._products)
                     )
-        if self.max_grad_norm is not None:
-            _clip_grad_norm_(a_grads, self.max_grad_norm)
         self._actor_step(a_grads)
 
         # Targets, eq. (23).
@@ -567,148 +544,11 @@ class DDPG:
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         for name, optimizer in (("actor_optimizer", self.actor_optimizer), ("critic_optimizer", self.critic_optimizer)):
-            _check_state_shapes(name, optimizer)
+            check_state_shapes(name, optimizer)
         for key, generator, option in self._option_generators():
             if key not in state:
                 raise ValueError(f"checkpoint has no {key} state, but {option}")
             generator.set_state(state[key])
         # Optimizer.load_state_dict replaces the state tensors: re-cache them.
-        self._actor_step = _AdamStep(self.actor_optimizer)
-        self._critic_step = _AdamStep(self.critic_optimizer)
-
-
-def _check_state_shapes(name: str, optimizer: torch.optim.Optimizer) -> None:
-    """ValueError (one line) if a loaded moment tensor does not have its parameter's shape (Adam does not check)."""
-    for group in optimizer.param_groups:
-        for index, param in enumerate(group["params"]):
-            for key, value in optimizer.state.get(param, {}).items():
-                if isinstance(value, torch.Tensor) and value.dim() > 0 and value.shape != param.shape:
-                    raise ValueError(
-                        f"{name} {key} of parameter {index} has shape {tuple(value.shape)}, "
-                        f"the parameter {tuple(param.shape)}"
-                    )
-
-
-class _AdamStep:
-    """Apply one ``torch.optim.Adam`` step with given gradients, through the functional Adam kernel.
-
-    Same maths and same state as ``optimizer.step()`` (so ``optimizer.state_dict()`` stays the checkpoint
-    format, and ``param_groups[0]["lr"]`` changes take effect), without the per-step Python bookkeeping of
-    ``Optimizer.step`` and without ``.grad`` fields (with autograd.grad in ``DDPG.update``: measured 0.2-0.5 ms
-    faster per update than zero_grad / backward / step on this CPU, same weights bit for bit).
-    The state is created up front exactly as ``Adam`` creates it lazily on its first step.
-    """
-
-    def __init__(self, optimizer: torch.optim.Adam) -> None:
-        if len(optimizer.param_groups) != 1:
-            raise ValueError(f"optimizer must have one param group, got {len(optimizer.param_groups)}")
-        self.group = optimizer.param_groups[0]
-        if self.group["amsgrad"] or self.group["maximize"] or self.group["capturable"] or self.group["differentiable"]:
-            raise ValueError("optimizer must be plain Adam (no amsgrad, maximize, capturable, differentiable)")
-        self.params: list[torch.Tensor] = list(self.group["params"])
-        fused = bool(self.group["fused"])
-        for p in self.params:
-            state = optimizer.state[p]
-            if not state:
-                # As Adam._init_group: a 0-d float32 step on the param's device for fused, on the CPU otherwise.
-                state["step"] = torch.zeros((), dtype=torch.float32, device=p.device) if fused else torch.tensor(0.0)
-                state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-                state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-        self.exp_avgs = [optimizer.state[p]["exp_avg"] for p in self.params]
-        self.exp_avg_sqs = [optimizer.state[p]["exp_avg_sq"] for p in self.params]
-        self.fused = fused
-        self.foreach = bool(self.group["foreach"]) if not fused else False
-        self._step_counts: torch.Tensor | None = None
-        if fused:
-            # Every parameter's 0-d `step` becomes a view of one 1-d tensor, so that counting a step is one
-            # add_ instead of _foreach_add_ over 0-d tensors, which on the CPU falls back to one add_ and one
-            # scalar conversion per tensor (measured ~45 us of the ~65 us of a [64,64] Adam step). The values,
-            # their dtype and device, and the state_dict format are unchanged; Optimizer.step() still works
-            # (it adds 1 to each view once).
-            steps = [optimizer.state[p]["step"] for p in self.params]
-            counts = torch.stack([s.detach().to(torch.float32) for s in steps]).to(self.params[0].device)
-            for i, p in enumerate(self.params):
-                optimizer.state[p]["step"] = counts[i]
-            self._step_counts = counts
-        self.steps = [optimizer.state[p]["step"] for p in self.params]
-
-    @torch.no_grad()  # the autograd update calls this with grad mode on; Adam's in-place updates must not record
-    def __call__(self, grads: Sequence[torch.Tensor]) -> None:
-        g = self.group
-        beta1, beta2 = g["betas"]
-        if self.fused and not g.get("decoupled_weight_decay", False):
-            # What torch.optim.adam._fused_adam does for one device and dtype, minus its regrouping and
-            # checks: measured 60-200 us faster per DDPG update than the public functional adam() below.
-            # test_ddpg.py checks it against torch.optim.Adam.step bit for bit.
-            assert self._step_counts is not None
-            self._step_counts.add_(1)
-            torch._fused_adam_(
-                self.params,
-                list(grads),
-                self.exp_avgs,
-                self.exp_avg_sqs,
-                [],
-                self.steps,
-                amsgrad=False,
-                lr=g["lr"],
-                beta1=beta1,
-                beta2=beta2,
-                weight_decay=g["weight_decay"],
-                eps=g["eps"],
-                maximize=False,
-                grad_scale=None,
-                found_inf=None,
-            )
-            return
-        _functional_adam(
-            self.params,
-            list(grads),
-            self.exp_avgs,
-            self.exp_avg_sqs,
-            [],
-            self.steps,
-            foreach=self.foreach,
-            fused=self.fused,
-            amsgrad=False,
-            beta1=beta1,
-            beta2=beta2,
-            lr=g["lr"],
-            weight_decay=g["weight_decay"],
-            eps=g["eps"],
-            maximize=False,
-            # only where set: the keyword is newer than the oldest torch pyproject allows
-            **({"decoupled_weight_decay": True} if g.get("decoupled_weight_decay") else {}),  # type: ignore[arg-type]
-        )
-
-
-def _clip_grad_norm_(grads: Sequence[torch.Tensor], max_norm: float) -> None:
-    """Scale ``grads`` in place to a total 2-norm of at most ``max_norm`` (clip_grad_norm_'s maths, no sync)."""
-    total = torch.nn.utils.get_total_norm(grads, 2.0, foreach=True)
-    torch._foreach_mul_(list(grads), torch.clamp(max_norm / (total + 1e-6), max=1.0))
-
-
-def native_bfloat16_missing(device: torch.device) -> Optional[str]:
-    """Why bfloat16 products would be emulated on ``device`` (slower than float32), or None where they are native:
-    CUDA devices that support bfloat16, CPUs that oneDNN runs bfloat16 on natively (AVX512-BF16 or AMX)."""
-    if device.type == "cuda":
-        return None if torch.cuda.is_bf16_supported() else f"{torch.cuda.get_device_name(device)} has no bfloat16"
-    if device.type != "cpu":
-        return None
-    try:
-        native = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
-    except (AttributeError, RuntimeError):
-        native = False
-    return None if native else "this CPU has no native bfloat16 matrix instructions (AVX512-BF16 or AMX)"
-
-
-def _fused_adam_supported(device: torch.device) -> bool:
-    """Fused Adam exists for CUDA, and for CPU since torch 2.4; probe once rather than parse versions."""
-    if device.type == "cuda":
-        return True
-    try:
-        p = nn.Parameter(torch.zeros(1, device=device))
-        p.grad = torch.zeros(1, device=device)
-        torch.optim.Adam([p], fused=True).step()
-        return True
-    except (RuntimeError, TypeError):
-        return False
+        self._actor_step = AdamStep(self.actor_optimizer, self.max_grad_norm)
+        self._critic_step = AdamStep(self.critic_optimizer, self.max_grad_norm)

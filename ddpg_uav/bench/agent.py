@@ -35,7 +35,8 @@ import numpy as np
 import torch
 
 from ddpg_uav.agent.buffer import ReplayBatch, ReplayBuffer
-from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode, Precision, UpdateMetrics, native_bfloat16_missing
+from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode, Precision, UpdateMetrics
+from ddpg_uav.agent.fast.precision import native_bfloat16_missing
 from ddpg_uav.errors import SlowPrecisionWarning
 from ddpg_uav.trainer import torch_settings_restored
 
