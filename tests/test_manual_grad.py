@@ -99,9 +99,10 @@ def _trained(mode: str, **kw) -> tuple[DDPG, list]:
 @pytest.mark.parametrize("activation,action_input,hidden", NETS)
 @pytest.mark.parametrize("temporal,spatial", [(0.3, 0.0), (0.0, 0.7), (0.3, 0.7)])
 def test_caps_gradients_match_autograd(activation, action_input, hidden, temporal, spatial) -> None:
-    """eq. (21)'s actor gradient plus the CAPS terms (ddpg.smoothness_penalty), by hand and by autograd, from the
+    """eq. (21)'s actor gradient plus the CAPS terms (extras.smoothness_penalty), by hand and by autograd, from the
     same perturbation draws; one state pair whose actions coincide exercises the norm's subgradient at 0."""
-    from ddpg_uav.agent.ddpg import actor_loss, smoothness_penalty
+    from ddpg_uav.agent.ddpg import actor_loss
+    from ddpg_uav.agent.extras import smoothness_penalty
 
     actor, critic = _nets(activation, action_input, hidden)
     obs, _, _ = _batch()

@@ -225,7 +225,7 @@ def smoothness_action_grads(
     generator: Optional[torch.Generator],
     products: MatrixProducts = TORCH_PRODUCTS,
 ) -> tuple[Tensor, list[tuple[ActorPass, Tensor]]]:
-    """The CAPS terms of ``ddpg.smoothness_penalty`` (temporal * mean ||mu(s) - mu(s')|| + spatial * mean
+    """The CAPS terms of ``extras.smoothness_penalty`` (temporal * mean ||mu(s) - mu(s')|| + spatial * mean
     ||mu(s) - mu(s + sigma eps)||) by hand, given ``pi``, the actor's pass on s: (dL/d mu(s), the passes on s'
     and s + sigma eps with dL/d of their actions). The perturbation eps is drawn from ``generator`` exactly as
     the autograd path draws it; a term whose weight is 0 is not computed and draws nothing."""
