@@ -11,11 +11,17 @@ import torch
 from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode
 from ddpg_uav.agent.fast import manual_grad
+from ddpg_uav.agent.fast.manual import ManualUpdate
 from ddpg_uav.agent.networks import Actor, Critic
 from ddpg_uav.errors import SlowPrecisionWarning
 
 OBS, ACT, B = 3, 2, 32
 NETS = [(act, ai, hs) for act in ("relu", "tanh") for ai in ("first", "second") for hs in ([8], [16, 16], [8, 8, 8])]
+
+
+def _manual(agent: DDPG) -> bool:
+    """Whether the agent's update takes the hand-derived strategy."""
+    return isinstance(agent.strategy, ManualUpdate)
 
 
 def _nets(activation: str, action_input: str, hidden: list[int]) -> tuple[Actor, Critic]:
@@ -134,8 +140,8 @@ def test_manual_caps_updates_follow_the_autograd_ones_to_rounding() -> None:
     kw = {"smooth_temporal": 0.5, "smooth_spatial": 0.3}
     manual, m_metrics = _trained("manual", **kw)
     auto, a_metrics = _trained("autograd", **kw)
-    assert manual._manual and not auto._manual
-    assert not _trained("auto", **kw)[0]._manual
+    assert _manual(manual) and not _manual(auto)
+    assert not _manual(_trained("auto", **kw)[0])
     for name in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(getattr(manual, name).parameters(), getattr(auto, name).parameters()):
             torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
@@ -152,7 +158,7 @@ def test_manual_action_penalty_updates_follow_the_autograd_ones_to_rounding(kw) 
     gradients in its own order; the hand-derived path adds 2 w mu / n at mu)."""
     manual, m_metrics = _trained("manual", **kw)
     auto, a_metrics = _trained("autograd", **kw)
-    assert manual._manual and not auto._manual
+    assert _manual(manual) and not _manual(auto)
     plain, _ = _trained("manual")
     for name in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(getattr(manual, name).parameters(), getattr(auto, name).parameters()):
@@ -171,7 +177,7 @@ def test_manual_update_equals_autograd_update(kw) -> None:
     bit for bit: the hand-derived passes call the kernels autograd calls, in the same order."""
     manual, m_metrics = _trained("manual", **kw)
     auto, a_metrics = _trained("autograd", **kw)
-    assert manual._manual and not auto._manual
+    assert _manual(manual) and not _manual(auto)
     for name in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(getattr(manual, name).parameters(), getattr(auto, name).parameters()):
             assert torch.equal(p, q), name
@@ -199,7 +205,7 @@ def test_auto_takes_the_manual_path_only_where_it_applies() -> None:
 
 def test_batch_norm_under_auto_still_learns_through_autograd() -> None:
     agent, metrics = _trained("auto", batch_norm=True)
-    assert not agent._manual
+    assert not _manual(agent)
     assert all(torch.isfinite(v).all() for m in metrics for v in m)
 
 
@@ -326,7 +332,7 @@ def test_bfloat16_updates_keep_every_state_tensor_in_float32(mode: str) -> None:
         warnings.simplefilter("ignore", SlowPrecisionWarning)  # this CPU's speed is not what is tested
         low, low_metrics = _trained(mode, precision="bfloat16")
     exact, _ = _trained(mode)
-    assert low.precision.value == "bfloat16" and low._manual == (mode == "manual")
+    assert low.precision.value == "bfloat16" and _manual(low) == (mode == "manual")
     for name in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(getattr(low, name).parameters(), getattr(exact, name).parameters()):
             assert p.dtype == torch.float32

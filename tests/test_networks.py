@@ -8,7 +8,7 @@ import pytest
 import torch
 from torch import nn
 
-from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
+from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic, init_generator
 
 
 def _gen(seed: int = 0) -> torch.Generator:
@@ -153,3 +153,12 @@ def test_the_actor_is_the_tanh_of_its_preactivation(mirror) -> None:
         actor.out.weight.mul_(1e4)  # saturated: the action says 1.0, the preactivation still tells them apart
     z = actor.preactivation(obs)
     assert bool((actor(obs).abs() == 1.0).any()) and z.abs().max() > 10
+
+
+def test_init_generator_takes_a_generator_or_an_int_seed() -> None:
+    gen = torch.Generator().manual_seed(3)
+    assert init_generator(gen) is gen
+    assert torch.equal(init_generator(3).get_state(), torch.Generator().manual_seed(3).get_state())
+    for bad in (True, 1.5, "3"):
+        with pytest.raises(ValueError, match="seed must be an int or a torch.Generator"):
+            init_generator(bad)  # type: ignore[arg-type]

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from ddpg_uav.agent.buffer import ReplayBatch
-from ddpg_uav.agent.ddpg import DDPG, AgentConfig
+from ddpg_uav.agent.ddpg import DDPG, AgentConfig, AutogradUpdate
+from ddpg_uav.agent.fast.manual import ManualUpdate
 from ddpg_uav.agent.fast.products import (
     TORCH_PRODUCTS,
     MatrixProducts,
@@ -133,7 +134,8 @@ def test_a_wide_update_through_onednn_follows_the_autograd_update_to_rounding() 
     autograd's (torch's kernels), every parameter within float32 rounding; and not the same bits, so the option
     is what decides them."""
     onednn, autograd = _after_updates(1), _after_updates(1, gradients="autograd")
-    assert onednn._manual and onednn._products.min_width == 256 and not autograd._manual
+    assert isinstance(onednn.strategy, ManualUpdate) and onednn.strategy.products.min_width == 256
+    assert isinstance(autograd.strategy, AutogradUpdate)
     differs = False
     for name in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(getattr(onednn, name).parameters(), getattr(autograd, name).parameters()):

@@ -1,70 +1,58 @@
-"""DDPG (paper section 3.3): configuration, the update formulas (eqs. 18, 21, 23) and the agent.
+"""DDPG (paper section 3.3): the update's formulas (eqs. 18, 21, 23 and the research extras' terms) and the agent.
 
 The formulas are pure functions, each tested on its own (tests/test_ddpg.py):
   td_target      eq. (18) target, DDPG form y = r + gamma (1 - terminated) Q'(s', mu'(s'))
   critic_loss    eq. (18)/(19): mean squared TD error
   actor_loss     eq. (21) as the loss -mean Q(s, mu(s))
   soft_update_   eq. (23): theta' <- tau theta + (1 - tau) theta', in place
-``DDPG.update`` chains them in Table 1's order (critic, actor, targets). The training loop (Table 1) lives in
-``ddpg_uav.train``; exploration noise (eq. 24) in ``noise.py``; the replay buffer (eq. 22) in ``buffer.py``.
+``DDPG.update`` chains them in Table 1's order (critic, actor, targets), with the research extras' terms of
+``extras.py`` where ``AgentConfig`` switches them on. It hands the networks' passes and gradients to an
+``UpdateStrategy``: ``AutogradUpdate`` below, or the hand-derived ``fast.manual.ManualUpdate`` (``agent.gradients``),
+the same maths. The training loop (Table 1) lives in ``ddpg_uav.train``; exploration noise (eq. 24) in
+``noise.py``; the replay buffer (eq. 22) in ``buffer.py``; the hyperparameters in ``hyperparams.py``.
 """
 
 from __future__ import annotations
 
-import contextlib
 import copy
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple, Optional
+from typing import Any, NamedTuple, Optional, Protocol
 
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch import nn
+from torch import Tensor, nn
 
 from ddpg_uav.agent.buffer import NStepReplayBatch, ReplayBatch
 from ddpg_uav.agent.extras import action_penalty, preactivation_penalty, smoothed_target_action, smoothness_penalty
 from ddpg_uav.agent.fast import manual_grad
 from ddpg_uav.agent.fast.adam import AdamStep, adam_options, check_state_shapes
+from ddpg_uav.agent.fast.manual import ManualUpdate
 from ddpg_uav.agent.fast.precision import autocast_dtype, lowered
-from ddpg_uav.agent.fast.products import TORCH_PRODUCTS, onednn_unavailable_reason, update_products
-from ddpg_uav.agent.fast.products import describe as describe_products
-from ddpg_uav.agent.hyperparams import AgentConfig, GradientMode, NoiseKind, Precision
-from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
+from ddpg_uav.agent.fast.products import TORCH_PRODUCTS, describe, linear_shapes
+from ddpg_uav.agent.hyperparams import AgentConfig, GradientMode, NoiseKind, Precision, resolve_device
+from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic, Networks, init_generator
+
+# What a checkpoint holds of the agent, in its order, besides the dims and the options' generators.
+_SAVED = ("actor", "critic", "actor_target", "critic_target", "actor_optimizer", "critic_optimizer")
 
 __all__ = [
     "ActionInput",
     "Activation",
     "AgentConfig",
+    "AutogradUpdate",
     "DDPG",
     "GradientMode",
     "NoiseKind",
     "Precision",
     "UpdateMetrics",
+    "UpdateStrategy",
     "actor_loss",
     "critic_loss",
     "resolve_device",
     "soft_update_",
     "td_target",
 ]
-
-
-def resolve_device(spec: str | torch.device = "auto") -> torch.device:
-    """ "auto" -> CUDA when available, else CPU; anything else is parsed by torch.device and checked to exist."""
-    if isinstance(spec, torch.device):
-        device = spec
-    elif spec == "auto":
-        return torch.device("cuda") if torch.cuda.is_available() else torch.device("cpu")
-    else:
-        try:
-            device = torch.device(spec)
-        except (RuntimeError, TypeError):
-            raise ValueError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:<i>', got {spec!r}") from None
-    if device.type == "cuda":
-        if not torch.cuda.is_available():
-            raise ValueError(f"device must be available, got {str(device)!r} but CUDA is not available")
-        if device.index is not None and device.index >= torch.cuda.device_count():
-            raise ValueError(f"device must be available, got {str(device)!r} ({torch.cuda.device_count()} GPUs)")
-    return device
 
 
 class UpdateMetrics(NamedTuple):
@@ -162,14 +150,75 @@ def soft_update_(
         torch._foreach_copy_(t_o, s_o)
 
 
-def _make_cpu_generator(seed: int | torch.Generator) -> torch.Generator:
-    if isinstance(seed, torch.Generator):
-        return seed
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"seed must be an int or a torch.Generator, got {seed!r}")
-    gen = torch.Generator()
-    gen.manual_seed(int(seed))
-    return gen
+class UpdateStrategy(Protocol):
+    """What ``DDPG.update`` hands off: eq. (18)'s target passes and the gradients of eqs. (18) and (21), by
+    ``AutogradUpdate`` (below) or ``fast.manual.ManualUpdate`` (``AgentConfig.uses_manual_gradients``)."""
+
+    def target_action(self, obs: Tensor) -> Tensor:
+        """mu'(s'), before TD3's smoothing."""
+
+    def target_q(self, obs: Tensor, action: Tensor) -> Tensor:
+        """Q'(s', a')."""
+
+    def critic_gradients(self, obs: Tensor, actions: Tensor, y: Tensor) -> tuple[Tensor, Tensor, Sequence[Tensor]]:
+        """(eq. 18's loss, Q(s, a), its gradient in theta^Q, in ``critic.parameters()`` order)."""
+
+    def actor_gradients(self, obs: Tensor, next_obs: Tensor) -> tuple[Tensor, Sequence[Tensor]]:
+        """(eq. 21's loss, the gradient in theta^mu of that loss plus the extras' terms)."""
+
+    def describe_products(self) -> Optional[str]:
+        """The run's start line on the update's matrix kernels (``fast/products.py``), None where moot."""
+
+
+class AutogradUpdate:
+    """``UpdateStrategy`` by autograd: every network (batch norm, any activation, the symmetric actor) and every
+    extra term. Gradients come from ``torch.autograd.grad``, never ``.grad`` fields (they go straight into
+    ``fast.adam.AdamStep``)."""
+
+    def __init__(self, nets: Networks, config: AgentConfig, smooth_generator: Optional[torch.Generator]) -> None:
+        self.nets, self.config, self._smooth_gen = nets, config, smooth_generator
+        self._actor_params = list(nets.actor.parameters())
+        self._critic_params = list(nets.critic.parameters())
+        self._smoothing = config.smoothing()
+
+    def target_action(self, obs: Tensor) -> Tensor:
+        return self.nets.actor_target(obs)
+
+    def target_q(self, obs: Tensor, action: Tensor) -> Tensor:
+        return self.nets.critic_target(obs, action)
+
+    def critic_gradients(self, obs: Tensor, actions: Tensor, y: Tensor) -> tuple[Tensor, Tensor, Sequence[Tensor]]:
+        if self.config.batch_norm:  # BN must use batch statistics here even if someone left eval mode on
+            self.nets.actor.train()
+            self.nets.critic.train()
+        q = self.nets.critic(obs, actions).float()  # a no-op in float32
+        loss = critic_loss(q, y)
+        return loss, q, torch.autograd.grad(loss, self._critic_params)
+
+    def actor_gradients(self, obs: Tensor, next_obs: Tensor) -> tuple[Tensor, Sequence[Tensor]]:
+        # The actor's gradients only: every critic gradient is left alone and the engine prunes the critic's dW
+        # products (measured as fast as toggling requires_grad, and simpler).
+        loss = actor_loss(obs, self.nets.actor, self.nets.critic)
+        extra = self._extra_terms(obs, next_obs)  # they join the gradient only; the logged loss stays eq. (21)'s
+        return loss, torch.autograd.grad(loss if extra is None else loss + extra, self._actor_params)
+
+    def _extra_terms(self, obs: Tensor, next_obs: Tensor) -> Optional[Tensor]:
+        """The actor loss's research extras, CAPS + (action penalty + preactivation pull), those switched on."""
+        cfg, actor = self.config, self.nets.actor
+        extra = action_penalty(actor(obs), cfg.action_l2) if cfg.action_l2 > 0 else None
+        if cfg.preactivation_l2 > 0:
+            pull = preactivation_penalty(actor.preactivation(obs), cfg.preactivation_l2, cfg.preactivation_bound)
+            extra = pull if extra is None else extra + pull
+        if not self._smoothing:
+            return extra
+        caps = smoothness_penalty(
+            obs, next_obs, actor, cfg.smooth_temporal, cfg.smooth_spatial, cfg.smooth_sigma, self._smooth_gen
+        )
+        return caps if extra is None else caps + extra
+
+    def describe_products(self) -> Optional[str]:
+        why_not, shapes = "the update takes autograd's path, which keeps torch's kernels", linear_shapes(*self.nets[:2])
+        return describe(self.config.onednn_min_width, TORCH_PRODUCTS, shapes, why_not)
 
 
 class DDPG:
@@ -199,87 +248,57 @@ class DDPG:
         self.device = torch.device(device)
         self.gamma, self.tau = float(config.gamma), float(config.tau)
         self.max_grad_norm = None if config.max_grad_norm is None else float(config.max_grad_norm)
-        gen = _make_cpu_generator(seed)
-        hs = [int(h) for h in config.hidden_sizes]
-        if config.symmetric_actor and mirror is None:
-            raise ValueError("agent.symmetric_actor=true needs the task's left-right mirror signs; none were given")
-        self.actor = Actor(
-            obs_dim,
-            action_dim,
-            hs,
-            config.activation,
-            config.batch_norm,
-            config.final_layer_init,
-            gen,
-            mirror if config.symmetric_actor else None,
-        ).to(self.device)
-        self.critic = Critic(
-            obs_dim,
-            action_dim,
-            hs,
-            config.activation,
-            config.batch_norm,
-            config.final_layer_init,
-            config.action_input,
-            gen,
-        ).to(self.device)
+        gen = init_generator(seed)
+        self.actor, self.critic = self._networks(gen, mirror)
         # Table 1: the targets start as copies. They never train: eval mode (BN uses the running statistics
         # they receive through eq. 23) and no grad.
         self.actor_target = copy.deepcopy(self.actor).eval().requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).eval().requires_grad_(False)
-        self._actor_params = list(self.actor.parameters())
-        self._critic_params = list(self.critic.parameters())
-        adam_kw = adam_options(self.device)
-        self.actor_optimizer = torch.optim.Adam(self._actor_params, lr=config.actor_lr, **adam_kw)
+        options = adam_options(self.device)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, **options)
         self.critic_optimizer = torch.optim.Adam(
-            self._critic_params, lr=config.critic_lr, weight_decay=config.weight_decay, **adam_kw
+            self.critic.parameters(), lr=config.critic_lr, weight_decay=config.weight_decay, **options
         )
-        self._actor_step = AdamStep(self.actor_optimizer, self.max_grad_norm)
-        self._critic_step = AdamStep(self.critic_optimizer, self.max_grad_norm)
+        self._new_adam_steps()
+        nets = Networks(self.actor, self.critic, self.actor_target, self.critic_target)
         # Eq. (23) for both networks in one _foreach_lerp_ call: the tensor lists are built once.
-        a_f, a_o = _lerp_tensors(self.actor)
-        c_f, c_o = _lerp_tensors(self.critic)
-        at_f, at_o = _lerp_tensors(self.actor_target)
-        ct_f, ct_o = _lerp_tensors(self.critic_target)
+        (a_f, a_o), (c_f, c_o), (at_f, at_o), (ct_f, ct_o) = (_lerp_tensors(net) for net in nets)
         self._soft_src, self._soft_dst = a_f + c_f, at_f + ct_f
         self._copy_src, self._copy_dst = a_o + c_o, at_o + ct_o
-        self._manual = config.uses_manual_gradients()
-        self._smoothing = config.smoothing()
-        # The spatial term's perturbations: a generator of its own (saved in state_dict), so no other stream moves.
-        self._smooth_gen: Optional[torch.Generator] = None
-        if config.smooth_spatial > 0:
-            self._smooth_gen = torch.Generator(device=self.device).manual_seed(gen.initial_seed() + 1)
-        self._target_noise_gen: Optional[torch.Generator] = None
-        if config.target_noise > 0:
-            self._target_noise_gen = torch.Generator(device=self.device).manual_seed(gen.initial_seed() + 2)
+        # The options' draws come from generators of their own (saved in state_dict), so no other stream moves.
+        self._smooth_gen = self._option_generator(config.smooth_spatial > 0, gen.initial_seed() + 1)
+        self._target_noise_gen = self._option_generator(config.target_noise > 0, gen.initial_seed() + 2)
         # act() takes the hand-written forward wherever it covers the actor (whatever agent.gradients says):
         # the same addmm / activation kernels as Actor.forward, bit for bit, without the module calls.
         self._manual_forward = manual_grad.unsupported_reason(config.activation, config.batch_norm) is None
         self.precision = Precision(config.precision)
         self._autocast_dtype = autocast_dtype(self.precision, self.device, stacklevel=2)
-        self._products = update_products(config.onednn_min_width, self.device, self._autocast_dtype is not None)
+        self.strategy: UpdateStrategy = (
+            ManualUpdate(nets, config, self._smooth_gen, self._autocast_dtype is not None, self.device)
+            if config.uses_manual_gradients()
+            else AutogradUpdate(nets, config, self._smooth_gen)
+        )
+
+    def _networks(self, gen: torch.Generator, mirror: Optional[tuple[Any, Any]]) -> tuple[Actor, Critic]:
+        cfg, hs = self.config, [int(h) for h in self.config.hidden_sizes]
+        if cfg.symmetric_actor and mirror is None:
+            raise ValueError("agent.symmetric_actor=true needs the task's left-right mirror signs; none were given")
+        signs = mirror if cfg.symmetric_actor else None
+        args = (self.obs_dim, self.action_dim, hs, cfg.activation, cfg.batch_norm, cfg.final_layer_init)
+        return Actor(*args, gen, signs).to(self.device), Critic(*args, cfg.action_input, gen).to(self.device)
+
+    def _option_generator(self, used: bool, seed: int) -> Optional[torch.Generator]:
+        return torch.Generator(device=self.device).manual_seed(seed) if used else None
+
+    def _new_adam_steps(self) -> None:
+        """(Re)bind the Adam steps to the optimizers' state tensors (Optimizer.load_state_dict replaces them)."""
+        self._actor_step = AdamStep(self.actor_optimizer, self.max_grad_norm)
+        self._critic_step = AdamStep(self.critic_optimizer, self.max_grad_norm)
 
     def products_summary(self) -> Optional[str]:
-        """For the run's start line: which kernels take the update's matrix products (``products.py``); None where
-        no layer is wide enough for ``agent.onednn_min_width`` to matter."""
-        weights = [
-            (int(m.weight.shape[0]), int(m.weight.shape[1]))
-            for net in (self.actor, self.critic)
-            for m in net.modules()
-            if isinstance(m, nn.Linear)
-        ]
-        if not self._manual:
-            why_not = "the update takes autograd's path, which keeps torch's kernels"
-        elif self._autocast_dtype is not None:
-            why_not = "agent.precision=bfloat16 leaves the kernels to autocast"
-        elif self._products is TORCH_PRODUCTS:  # the reason update_products found, asked again only here
-            why_not = onednn_unavailable_reason(self.device) or ""
-        else:
-            why_not = ""  # oneDNN takes the wide layers: describe names them, no reason needed
-        used = self._products if self._manual else TORCH_PRODUCTS
-        return describe_products(self.config.onednn_min_width, used, weights, why_not)
+        """The run's start line on the update's matrix kernels (``fast/products.py``), None where moot."""
+        return self.strategy.describe_products()
 
-    # ------------------------------------------------------------------ acting (eq. 24 / 25)
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
         """mu(s) for a batch (N, obs_dim) -> (N, action_dim) float32 in [-1, 1] (eq. 25; add noise for eq. 24).
@@ -289,8 +308,7 @@ class DDPG:
         """
         x = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
         single = x.ndim == 1
-        if single:
-            x = x.unsqueeze(0)
+        x = x.unsqueeze(0) if single else x
         if x.ndim != 2 or x.shape[1] != self.obs_dim:
             raise ValueError(f"obs must have shape (N, {self.obs_dim}), got {tuple(np.shape(obs))}")
         if self.config.batch_norm:
@@ -307,70 +325,28 @@ class DDPG:
         out = a.cpu().numpy()
         return out[0] if single else out
 
-    # ------------------------------------------------------------------ learning (eqs. 18, 21, 23)
     def update(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
         """One gradient step of critic (eq. 18) then actor (eq. 21), then the soft target update (eq. 23).
 
         Table 1's order: the actor step uses the critic just updated. No host synchronisation: the returned
-        metrics are 0-d tensors. Gradients by hand (``manual_grad.py``) or by autograd: ``agent.gradients``.
-        With ``agent.precision=bfloat16`` each of the two gradient computations runs under its own autocast
-        (``_lowered``), which lowers only the matrix products; the losses, the TD target and every parameter
-        and optimizer tensor stay float32.
+        metrics are 0-d tensors. The passes and gradients come from ``self.strategy`` (``agent.gradients``).
+        Under ``agent.precision=bfloat16`` each of the two gradient computations runs under its own autocast
+        (``fast/precision.py``), which lowers only the matrix products; the losses, the TD target and every
+        parameter and optimizer tensor stay float32.
         """
-        if self._manual:
-            return self._update_manual(batch)
-        return self._update_autograd(batch)
-
-    def _lowered(self) -> contextlib.AbstractContextManager[Any]:
-        return lowered(self.device, self._autocast_dtype)
-
-    def _update_autograd(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
-        """``update`` with autograd's gradients (batch norm, any activation, the CAPS terms)."""
         obs, actions, rewards, next_obs, terms = batch[:5]
         boot_obs, discounts = _bootstrap(batch)
-        if self.config.batch_norm:
-            # BN must use batch statistics here even if someone left the networks in eval mode.
-            self.actor.train()
-            self.critic.train()
+        strategy = self.strategy
 
-        # Critic, eq. (18). Gradients come from autograd.grad and go straight into the optimizer's Adam
-        # kernel (fast.adam.AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
-        with self._lowered():
-            y = td_target(
-                rewards, terms, boot_obs, self._autograd_target_action, self.critic_target, self.gamma, discounts
-            )
-            q = self.critic(obs, actions).float()  # a no-op in float32
-            c_loss = critic_loss(q, y)
-            c_grads = torch.autograd.grad(c_loss, self._critic_params)
+        # Critic, eq. (18), then one Adam step (AdamStep: gradient clipping, then the optimizer's Adam kernel).
+        with lowered(self.device, self._autocast_dtype):
+            y = td_target(rewards, terms, boot_obs, self._target_action, strategy.target_q, self.gamma, discounts)
+            c_loss, q, c_grads = strategy.critic_gradients(obs, actions, y)
         self._critic_step(c_grads)
 
-        # Actor, eq. (21), through the critic just updated. Asking autograd for the actor's gradients only
-        # leaves every critic gradient untouched and skips computing the critic's weight gradients (the
-        # engine prunes those dW products); measured as fast as toggling requires_grad, and simpler.
-        with self._lowered():
-            a_loss = actor_loss(obs, self.actor, self.critic)
-            # The penalties below join the gradient only; the logged actor_loss stays eq. (21)'s.
-            extra = action_penalty(self.actor(obs), self.config.action_l2) if self.config.action_l2 > 0 else None
-            if self.config.preactivation_l2 > 0:
-                pull = preactivation_penalty(
-                    self.actor.preactivation(obs), self.config.preactivation_l2, self.config.preactivation_bound
-                )
-                extra = pull if extra is None else extra + pull
-            if self._smoothing:  # CAPS terms
-                penalty = smoothness_penalty(
-                    obs,
-                    next_obs,
-                    self.actor,
-                    self.config.smooth_temporal,
-                    self.config.smooth_spatial,
-                    self.config.smooth_sigma,
-                    self._smooth_gen,
-                )
-                if extra is not None:
-                    penalty = penalty + extra
-                a_grads = torch.autograd.grad(a_loss + penalty, self._actor_params)
-            else:
-                a_grads = torch.autograd.grad(a_loss if extra is None else a_loss + extra, self._actor_params)
+        # Actor, eq. (21), through the critic just updated.
+        with lowered(self.device, self._autocast_dtype):
+            a_loss, a_grads = strategy.actor_gradients(obs, next_obs)
         self._actor_step(a_grads)
 
         # Targets, eq. (23): both networks, parameters and BN running statistics, in one call.
@@ -380,86 +356,20 @@ class DDPG:
                 torch._foreach_copy_(self._copy_dst, self._copy_src)
         return UpdateMetrics(c_loss.detach(), a_loss.detach(), q.detach().mean())
 
-    def _smoothed(self, action: torch.Tensor) -> torch.Tensor:
+    def _target_action(self, obs: Tensor) -> Tensor:
+        """Eq. (18)'s mu'(s'), with TD3's smoothing under ``agent.target_noise`` > 0."""
+        action = self.strategy.target_action(obs)
         if self._target_noise_gen is None:
             return action
-        return smoothed_target_action(
-            action, self.config.target_noise, self.config.target_noise_clip, self._target_noise_gen
-        )
+        cfg = self.config
+        return smoothed_target_action(action, cfg.target_noise, cfg.target_noise_clip, self._target_noise_gen)
 
-    def _autograd_target_action(self, obs: torch.Tensor) -> torch.Tensor:
-        return self._smoothed(self.actor_target(obs))
-
-    def _target_action(self, obs: torch.Tensor) -> torch.Tensor:
-        return self._smoothed(manual_grad.actor_forward(self.actor_target, obs, self._products).action)
-
-    def _target_q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return manual_grad.critic_forward(self.critic_target, obs, action, self._products).q
-
-    @torch.no_grad()
-    def _update_manual(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
-        """``update`` with the gradients of eqs. (18) and (21) from the hand-derived passes: the same steps in
-        the same order, nothing recorded for autograd."""
-        obs, actions, rewards, next_obs, terms = batch[:5]
-        boot_obs, discounts = _bootstrap(batch)
-        n = obs.shape[0]
-
-        # Critic, eq. (18): d/dQ of mean (Q - y)^2 is 2 (Q - y) / B.
-        with self._lowered():
-            y = td_target(rewards, terms, boot_obs, self._target_action, self._target_q, self.gamma, discounts)
-            fwd = manual_grad.critic_forward(self.critic, obs, actions, self._products)
-            c_loss = critic_loss(fwd.q, y)
-            c_grads = manual_grad.critic_backward(self.critic, fwd, (fwd.q - y).mul_(2.0 / n), self._products)
-        self._critic_step(c_grads)
-
-        # Actor, eq. (21): d/dQ of -mean Q(s, mu(s)) is -1 / B; back through the critic to a, then the actor.
-        with self._lowered():
-            pi = manual_grad.actor_forward(self.actor, obs, self._products)
-            q_pi = manual_grad.critic_forward(self.critic, obs, pi.action, self._products)
-            a_loss = q_pi.q.mean().neg()
-            grad_action = manual_grad.critic_action_grad(
-                self.critic, q_pi, q_pi.q.new_full((n,), -1.0 / n), self._products
-            )
-            if self._smoothing:  # CAPS: its action gradients join eq. (21)'s at mu(s); the logged loss stays (21)
-                grad_mu, others = manual_grad.smoothness_action_grads(
-                    self.actor,
-                    pi,
-                    next_obs,
-                    self.config.smooth_temporal,
-                    self.config.smooth_spatial,
-                    self.config.smooth_sigma,
-                    self._smooth_gen,
-                    self._products,
-                )
-                grad_action = grad_action + grad_mu
-            if self.config.action_l2 > 0:  # d/dmu of weight * mean(mu^2)
-                grad_action = grad_action + pi.action.mul(2.0 * self.config.action_l2 / pi.action.numel())
-            a_grads = manual_grad.actor_backward(self.actor, pi, grad_action, self._products)
-            if self._smoothing:
-                for fwd_other, grad_other in others:
-                    torch._foreach_add_(
-                        a_grads, manual_grad.actor_backward(self.actor, fwd_other, grad_other, self._products)
-                    )
-        self._actor_step(a_grads)
-
-        # Targets, eq. (23).
-        torch._foreach_lerp_(self._soft_dst, self._soft_src, self.tau)
-        if self._copy_dst:
-            torch._foreach_copy_(self._copy_dst, self._copy_src)
-        return UpdateMetrics(c_loss, a_loss, fwd.q.mean())
-
-    # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
         """Networks, targets and optimizer states: tensors and plain data only (torch.load(weights_only=True))."""
         return {
             "obs_dim": self.obs_dim,
             "action_dim": self.action_dim,
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "actor_target": self.actor_target.state_dict(),
-            "critic_target": self.critic_target.state_dict(),
-            "actor_optimizer": self.actor_optimizer.state_dict(),
-            "critic_optimizer": self.critic_optimizer.state_dict(),
+            **{name: getattr(self, name).state_dict() for name in _SAVED},
             **{key: generator.get_state() for key, generator, _ in self._option_generators()},
         }
 
@@ -479,18 +389,12 @@ class DDPG:
                 f"got (obs {state['obs_dim']}, action {state['action_dim']})"
             )
         # load_state_dict copies into the existing tensors, so the cached foreach lists stay valid.
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
-        self.actor_target.load_state_dict(state["actor_target"])
-        self.critic_target.load_state_dict(state["critic_target"])
-        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
-        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
-        for name, optimizer in (("actor_optimizer", self.actor_optimizer), ("critic_optimizer", self.critic_optimizer)):
-            check_state_shapes(name, optimizer)
+        for name in _SAVED:
+            getattr(self, name).load_state_dict(state[name])
+        check_state_shapes("actor_optimizer", self.actor_optimizer)
+        check_state_shapes("critic_optimizer", self.critic_optimizer)
         for key, generator, option in self._option_generators():
             if key not in state:
                 raise ValueError(f"checkpoint has no {key} state, but {option}")
             generator.set_state(state[key])
-        # Optimizer.load_state_dict replaces the state tensors: re-cache them.
-        self._actor_step = AdamStep(self.actor_optimizer, self.max_grad_norm)
-        self._critic_step = AdamStep(self.critic_optimizer, self.max_grad_norm)
+        self._new_adam_steps()

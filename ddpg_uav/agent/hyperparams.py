@@ -1,7 +1,8 @@
 """DDPG's hyperparameters (``AgentConfig``, the Hydra schema of the ``agent`` group) and the choices they name.
 
 The paper fixes none of them (PAPER-NOTES, "What the paper leaves open"); the defaults and their sources are in
-``AgentConfig``'s docstring. ``ddpg.py`` re-exports every name here.
+``AgentConfig``'s docstring. ``resolve_device`` reads the run's ``device`` key. ``ddpg.py`` re-exports every name
+here.
 """
 
 from __future__ import annotations
@@ -12,10 +13,12 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, Optional
 
+import torch
+
 from ddpg_uav.agent.fast import manual_grad
 from ddpg_uav.agent.networks import ActionInput, Activation
 
-__all__ = ["AgentConfig", "GradientMode", "NoiseKind", "Precision"]
+__all__ = ["AgentConfig", "GradientMode", "NoiseKind", "Precision", "resolve_device"]
 
 
 class NoiseKind(str, Enum):
@@ -275,3 +278,22 @@ def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str
         ("preactivation_bound", lambda v: _finite(v) and v >= 0, ">= 0"),
         ("n_steps", count, "an int >= 1"),
     ]
+
+
+def resolve_device(spec: str | torch.device = "auto") -> torch.device:
+    """ "auto" -> CUDA when available, else CPU; anything else is parsed by torch.device and checked to exist."""
+    if isinstance(spec, torch.device):
+        device = spec
+    elif spec == "auto":
+        return torch.device("cuda") if torch.cuda.is_available() else torch.device("cpu")
+    else:
+        try:
+            device = torch.device(spec)
+        except (RuntimeError, TypeError):
+            raise ValueError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:<i>', got {spec!r}") from None
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError(f"device must be available, got {str(device)!r} but CUDA is not available")
+        if device.index is not None and device.index >= torch.cuda.device_count():
+            raise ValueError(f"device must be available, got {str(device)!r} ({torch.cuda.device_count()} GPUs)")
+    return device

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -23,7 +24,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.nn.utils import skip_init
 
-__all__ = ["ActionInput", "Activation", "Actor", "Critic"]
+__all__ = ["ActionInput", "Activation", "Actor", "Critic", "Networks", "init_generator"]
 
 
 class Activation(str, Enum):
@@ -77,6 +78,17 @@ def _check_sizes(obs_dim: int, action_dim: int, hidden_sizes: Sequence[int], fin
         raise ValueError(f"hidden_sizes must be a non-empty list of positive ints, got {list(hidden_sizes)}")
     if not (final_layer_init >= 0.0 and math.isfinite(final_layer_init)):
         raise ValueError(f"final_layer_init must be finite and >= 0, got {final_layer_init}")
+
+
+def init_generator(seed: int | torch.Generator) -> torch.Generator:
+    """The CPU generator the initial weights are drawn from: ``seed`` itself if it is one, else seeded with it."""
+    if isinstance(seed, torch.Generator):
+        return seed
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed must be an int or a torch.Generator, got {seed!r}")
+    gen = torch.Generator()
+    gen.manual_seed(int(seed))
+    return gen
 
 
 def _linear(in_features: int, out_features: int, bound: float | None, generator: torch.Generator | None) -> nn.Linear:
@@ -245,3 +257,12 @@ class Critic(nn.Module):
         return torch.addmv(
             self.out.bias, x if x.dtype == self.out.weight.dtype else x.float(), self.out.weight.view(-1)
         )
+
+
+class Networks(NamedTuple):
+    """DDPG's four networks (Table 1): the online actor and critic, and their targets."""
+
+    actor: Actor
+    critic: Critic
+    actor_target: Actor
+    critic_target: Critic

@@ -21,9 +21,16 @@ from collections.abc import Sequence
 from typing import Optional
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
-__all__ = ["MatrixProducts", "TORCH_PRODUCTS", "describe", "onednn_unavailable_reason", "update_products"]
+__all__ = [
+    "MatrixProducts",
+    "TORCH_PRODUCTS",
+    "describe",
+    "linear_shapes",
+    "onednn_unavailable_reason",
+    "update_products",
+]
 
 
 def onednn_unavailable_reason(device: torch.device) -> Optional[str]:
@@ -85,6 +92,16 @@ class MatrixProducts:
 
 
 TORCH_PRODUCTS = MatrixProducts(None)
+
+
+def linear_shapes(*networks: nn.Module) -> list[tuple[int, int]]:
+    """The (out, in) weight shape of every linear layer of ``networks``, in order."""
+    return [
+        (int(m.weight.shape[0]), int(m.weight.shape[1]))
+        for net in networks
+        for m in net.modules()
+        if isinstance(m, nn.Linear)
+    ]
 
 
 def describe(
