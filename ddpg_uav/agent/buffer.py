@@ -135,12 +135,26 @@ class ReplayBuffer:
         ``next_observations`` is the observation each step reached (the env's ``final_obs``), not the reset
         observation; ``terminated`` excludes truncation so that time limits bootstrap.
         """
+        parts = (observations, actions, rewards, terminated, next_observations)
+        extra = self._checked_extra(parts, bootstrap_observations, discounts)
+        if observations.shape[0] == 0:
+            return
+        self._write(self._rows(parts, extra))
+
+    def _checked_extra(
+        self,
+        parts: tuple[np.ndarray | torch.Tensor, ...],
+        bootstrap_observations: np.ndarray | torch.Tensor | None,
+        discounts: np.ndarray | torch.Tensor | None,
+    ) -> tuple[np.ndarray | torch.Tensor, ...]:
+        """ValueError unless ``add``'s arguments have their shapes; the n-step columns, () for a one-step buffer."""
         if self.n_step != (bootstrap_observations is not None) or self.n_step != (discounts is not None):
             raise ValueError(
                 "this buffer stores n-step rows: pass bootstrap_observations and discounts"
                 if self.n_step
                 else "bootstrap_observations and discounts need a buffer made with n_step=True"
             )
+        observations, actions, rewards, terminated, next_observations = parts
         n = observations.shape[0]
         o, a = self.obs_dim, self.action_dim
         if tuple(observations.shape) != (n, o) or tuple(next_observations.shape) != (n, o):
@@ -155,34 +169,41 @@ class ReplayBuffer:
                 f"rewards and terminated must have shape ({n},), "
                 f"got {tuple(rewards.shape)} and {tuple(terminated.shape)}"
             )
-        if bootstrap_observations is not None and discounts is not None:
-            if tuple(bootstrap_observations.shape) != (n, o) or tuple(discounts.shape) != (n,):
-                raise ValueError(
-                    f"bootstrap_observations and discounts must have shape ({n}, {o}) and ({n},), "
-                    f"got {tuple(bootstrap_observations.shape)} and {tuple(discounts.shape)}"
-                )
-        if n == 0:
-            return
-        parts = (observations, actions, rewards, terminated, next_observations)
-        extra = () if bootstrap_observations is None or discounts is None else (bootstrap_observations, discounts)
+        if bootstrap_observations is None or discounts is None:
+            return ()
+        if tuple(bootstrap_observations.shape) != (n, o) or tuple(discounts.shape) != (n,):
+            raise ValueError(
+                f"bootstrap_observations and discounts must have shape ({n}, {o}) and ({n},), "
+                f"got {tuple(bootstrap_observations.shape)} and {tuple(discounts.shape)}"
+            )
+        return bootstrap_observations, discounts
+
+    def _rows(
+        self, parts: tuple[np.ndarray | torch.Tensor, ...], extra: tuple[np.ndarray | torch.Tensor, ...]
+    ) -> torch.Tensor:
+        """The rows [s | a | r | terminated | s' (| s_boot | discount)] of ``add``'s (s, a, r, terminated, s')."""
+        o = self.obs_dim
         if all(isinstance(p, np.ndarray) for p in (*parts, *extra)):
             # Assemble the rows on the host and move them in one copy.
-            host = np.empty((n, self.width), dtype=np.float32)
-            host[:, : self._a0] = observations
-            host[:, self._a0 : self._r] = actions
-            host[:, self._r] = rewards
-            host[:, self._d] = terminated
-            host[:, self._s1 : self._s1 + o] = next_observations
+            host = np.empty((parts[0].shape[0], self.width), dtype=np.float32)
+            host[:, : self._a0] = parts[0]
+            host[:, self._a0 : self._r] = parts[1]
+            host[:, self._r] = parts[2]
+            host[:, self._d] = parts[3]
+            host[:, self._s1 : self._s1 + o] = parts[4]
             if extra:
                 host[:, self._boot : self._g] = extra[0]
                 host[:, self._g] = extra[1]
-            rows = torch.from_numpy(host)
-        else:
-            ts = [torch.as_tensor(p, dtype=torch.float32, device=self.device) for p in (*parts, *extra)]
-            cols = [ts[0], ts[1], ts[2][:, None], ts[3][:, None], ts[4]]
-            if extra:
-                cols += [ts[5], ts[6][:, None]]
-            rows = torch.cat(cols, dim=1)
+            return torch.from_numpy(host)
+        ts = [torch.as_tensor(p, dtype=torch.float32, device=self.device) for p in (*parts, *extra)]
+        cols = [ts[0], ts[1], ts[2][:, None], ts[3][:, None], ts[4]]
+        if extra:
+            cols += [ts[5], ts[6][:, None]]
+        return torch.cat(cols, dim=1)
+
+    def _write(self, rows: torch.Tensor) -> None:
+        """Copy ``rows`` into the ring at its position, wrapping round, the oldest overwritten first."""
+        n = rows.shape[0]
         if n > self.capacity:
             # Only the newest `capacity` rows survive a ring this small; write them in the order they came.
             rows = rows[n - self.capacity :]

@@ -88,46 +88,49 @@ class NStepCollector:
         self._count += 1
         terminated = np.asarray(terminated, dtype=bool)
         ended = np.asarray(ended, dtype=bool)
-        parts: list[NStepBatch] = []
-
-        full = np.flatnonzero(self._count == self.n)
-        if full.size:
-            parts.append(
-                NStepBatch(
-                    self._obs[full, 0],
-                    self._act[full, 0],
-                    self._rew[full] @ self._powers[: self.n],
-                    self._next[full, 0],
-                    terminated[full],
-                    next_observations[full],
-                    np.full(full.size, self._powers[self.n]),
-                )
-            )
-            for buf in (self._obs, self._next, self._act, self._rew):
-                buf[full, :-1] = buf[full, 1:]
-            self._count[full] -= 1
-
-        done = np.flatnonzero(ended & (self._count > 0))
-        if done.size:
-            counts = self._count[done]
-            pending = np.arange(self.n)[None, :] < counts[:, None]
-            env_of, entry = np.nonzero(pending)  # (env, entry) pairs, in order
-            rew = np.where(pending, self._rew[done], 0.0)
-            returns = (rew @ self._suffix)[env_of, entry]
-            src = done[env_of]
-            parts.append(
-                NStepBatch(
-                    self._obs[src, entry],
-                    self._act[src, entry],
-                    returns,
-                    self._next[src, entry],
-                    terminated[src],
-                    next_observations[src],
-                    self._powers[counts[env_of] - entry],
-                )
-            )
+        parts = [self._completed(terminated, next_observations), self._flushed(ended, terminated, next_observations)]
         self._count[ended] = 0
-        return self._concat(parts)
+        return self._concat([part for part in parts if part is not None])
+
+    def _completed(self, terminated: np.ndarray, next_observations: np.ndarray) -> NStepBatch | None:
+        """Every env's oldest pending decision once it has n rewards (then dropped from the pending ones)."""
+        full = np.flatnonzero(self._count == self.n)
+        if not full.size:
+            return None
+        batch = NStepBatch(
+            self._obs[full, 0],
+            self._act[full, 0],
+            self._rew[full] @ self._powers[: self.n],
+            self._next[full, 0],
+            terminated[full],
+            next_observations[full],
+            np.full(full.size, self._powers[self.n]),
+        )
+        for buf in (self._obs, self._next, self._act, self._rew):
+            buf[full, :-1] = buf[full, 1:]
+        self._count[full] -= 1
+        return batch
+
+    def _flushed(self, ended: np.ndarray, terminated: np.ndarray, next_observations: np.ndarray) -> NStepBatch | None:
+        """For the envs whose episode ended, every decision still pending, oldest first, with the rewards it has."""
+        done = np.flatnonzero(ended & (self._count > 0))
+        if not done.size:
+            return None
+        counts = self._count[done]
+        pending = np.arange(self.n)[None, :] < counts[:, None]
+        env_of, entry = np.nonzero(pending)  # (env, entry) pairs, in order
+        rew = np.where(pending, self._rew[done], 0.0)
+        returns = (rew @ self._suffix)[env_of, entry]
+        src = done[env_of]
+        return NStepBatch(
+            self._obs[src, entry],
+            self._act[src, entry],
+            returns,
+            self._next[src, entry],
+            terminated[src],
+            next_observations[src],
+            self._powers[counts[env_of] - entry],
+        )
 
     def _concat(self, parts: list[NStepBatch]) -> NStepBatch:
         if not parts:
