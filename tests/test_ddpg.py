@@ -17,6 +17,7 @@ from ddpg_uav.agent.ddpg import (
     ActionInput,
     Activation,
     AgentConfig,
+    AutogradUpdate,
     UpdateMetrics,
     actor_loss,
     critic_loss,
@@ -24,6 +25,7 @@ from ddpg_uav.agent.ddpg import (
     td_target,
 )
 from ddpg_uav.agent.extras import smoothed_target_action
+from ddpg_uav.agent.fast.manual import ManualUpdate
 from ddpg_uav.agent.networks import Actor, Critic
 
 CPU = torch.device("cpu")
@@ -512,3 +514,27 @@ def test_a_symmetric_actor_trains_through_autograd_and_stays_symmetric() -> None
         AgentConfig(symmetric_actor=True, gradients="manual")
     with pytest.raises(ValueError, match="agent.symmetric_actor=true needs the task's left-right mirror signs"):
         DDPG(3, 1, cfg, "cpu", seed=0)
+
+
+@pytest.mark.parametrize(
+    "kw,manual",
+    [
+        ({}, True),
+        ({"gradients": "autograd"}, False),
+        ({"smooth_temporal": 0.1}, False),  # auto leaves CAPS to autograd
+        ({"smooth_temporal": 0.1, "gradients": "manual"}, True),
+        ({"batch_norm": True}, False),
+        ({"activation": "elu"}, False),
+    ],
+)
+def test_the_update_hands_off_to_the_strategy_the_config_names(kw: dict, manual: bool) -> None:
+    """One update, two strategies: the hand-derived one wherever AgentConfig.uses_manual_gradients says so, autograd
+    everywhere else; both satisfy UpdateStrategy and step every network."""
+    cfg = AgentConfig(hidden_sizes=[8, 8], **kw)
+    agent = DDPG(3, 1, cfg, CPU, seed=0)
+    assert cfg.uses_manual_gradients() is manual
+    assert isinstance(agent.strategy, ManualUpdate if manual else AutogradUpdate)
+    before = copy.deepcopy(agent.state_dict())
+    agent.update(_batch(torch.Generator().manual_seed(0)))
+    for key in ("actor", "critic", "actor_target", "critic_target"):
+        assert any(not torch.equal(before[key][k], v) for k, v in getattr(agent, key).state_dict().items()), key

@@ -175,3 +175,19 @@ def test_the_start_line_says_which_layers_take_onednn_and_why_none_do() -> None:
     )
     assert describe(256, MatrixProducts(256), [(64, 4), (64, 64), (1, 64)], "") is None  # nothing wide: no line
     assert describe(None, TORCH_PRODUCTS, weights, "") is None
+
+
+def test_the_start_line_names_the_strategys_kernels() -> None:
+    """DDPG.products_summary asks its update strategy: autograd keeps torch's kernels and says so; the hand-derived
+    strategy names the layers oneDNN takes (where this build has it), or says why none; narrow nets say nothing."""
+    autograd = DDPG(4, 1, AgentConfig(hidden_sizes=[256, 256], gradients="autograd"), "cpu", seed=0)
+    assert autograd.products_summary() == (
+        "matrix products: torch's own kernels (agent.onednn_min_width=256: the update takes autograd's path, which "
+        "keeps torch's kernels)"
+    )
+    manual = DDPG(4, 1, AgentConfig(hidden_sizes=[256, 256]), "cpu", seed=0).products_summary()
+    if onednn_unavailable_reason(torch.device("cpu")) is None:
+        assert manual is not None and manual.startswith("matrix products: oneDNN for 2 of the update's 6 layers")
+    else:
+        assert manual is not None and manual.startswith("matrix products: torch's own kernels")
+    assert DDPG(4, 1, AgentConfig(hidden_sizes=[64, 64]), "cpu", seed=0).products_summary() is None
