@@ -126,7 +126,7 @@ class TrainConfig:
     eval_episodes: int = 100
     checkpoint_every: int = 50_000
     success_window: int = 100  # episodes in the rolling success rate (logged once that many have ended)
-    # 0 = auto (ddpg_uav/agent/threads.py: from the update's work and the CPUs this process may use, one CPU
+    # 0 = auto (ddpg_uav/agent/fast/threads.py: from the update's work and the CPUs this process may use, one CPU
     # left free so that a busy neighbour never stalls the run; where the work asks for that CPU too, the run
     # times its own updates with and without it and keeps the faster); N forces N; null leaves torch's default
     torch_threads: Optional[int] = 0

@@ -17,17 +17,15 @@ from ddpg_uav.agent.ddpg import (
     ActionInput,
     Activation,
     AgentConfig,
-    NoiseKind,
+    AutogradUpdate,
     UpdateMetrics,
-    action_penalty,
     actor_loss,
     critic_loss,
-    preactivation_penalty,
-    resolve_device,
-    smoothed_target_action,
     soft_update_,
     td_target,
 )
+from ddpg_uav.agent.extras import smoothed_target_action
+from ddpg_uav.agent.fast.manual_update import ManualUpdate
 from ddpg_uav.agent.networks import Actor, Critic
 
 CPU = torch.device("cpu")
@@ -375,80 +373,6 @@ def test_state_dict_roundtrip_weights_only_and_continues_identically() -> None:
         DDPG(4, 1, cfg, CPU, seed=0).load_state_dict(state)
 
 
-def test_agent_config_defaults_and_validation_messages() -> None:
-    cfg = AgentConfig()
-    assert cfg.hidden_sizes == [256, 256] and cfg.batch_size == 256 and cfg.buffer_size == 1_000_000
-    assert (cfg.gamma, cfg.tau, cfg.actor_lr, cfg.critic_lr) == (0.99, 0.005, 1e-4, 1e-3)
-    assert cfg.noise is NoiseKind.OU and cfg.noise_dt is None
-    assert AgentConfig().hidden_sizes is not AgentConfig().hidden_sizes  # no shared mutable default
-    cases = {
-        "gamma": ({"gamma": 1.5}, "agent.gamma must be in [0, 1], got 1.5"),
-        "tau": ({"tau": 0.0}, "agent.tau must be in (0, 1], got 0.0"),
-        "hidden_sizes": ({"hidden_sizes": []}, "agent.hidden_sizes must be"),
-        "batch_size": ({"batch_size": 0}, "agent.batch_size must be an int >= 1, got 0"),
-        "batch>buffer": ({"batch_size": 64, "buffer_size": 10}, "agent.batch_size must be <="),
-        "actor_lr": ({"actor_lr": -1.0}, "agent.actor_lr must be > 0, got -1.0"),
-        "max_grad_norm": ({"max_grad_norm": 0.0}, "agent.max_grad_norm must be > 0 or null"),
-        "activation": ({"activation": "swish"}, "agent.activation must be one of"),
-        "noise_theta": ({"noise_theta": 30.0, "noise_dt": 0.1}, "agent.noise_theta must be < 2 / agent.noise_dt"),
-        "n_steps": ({"n_steps": 0}, "agent.n_steps must be an int >= 1, got 0"),
-    }
-    for kwargs, msg in cases.values():
-        with pytest.raises(ValueError, match=msg.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
-            AgentConfig(**kwargs)
-
-
-def test_agent_config_is_an_omegaconf_structured_schema() -> None:
-    omegaconf = pytest.importorskip("omegaconf")
-    OmegaConf = omegaconf.OmegaConf
-    schema = OmegaConf.structured(AgentConfig)
-    merged = OmegaConf.merge(
-        schema,
-        OmegaConf.from_dotlist(
-            ["hidden_sizes=[64,64]", "activation=tanh", "action_input=SECOND", "noise=gaussian", "max_grad_norm=1.0"]
-        ),
-    )
-    merged_obj = OmegaConf.to_object(merged)
-    assert isinstance(merged_obj, AgentConfig)
-    assert merged_obj.hidden_sizes == [64, 64] and merged_obj.activation is Activation.TANH
-    assert merged_obj.action_input is ActionInput.SECOND and merged_obj.noise is NoiseKind.GAUSSIAN
-    bad = OmegaConf.merge(schema, OmegaConf.from_dotlist(["gamma=2.0"]))
-    with pytest.raises(ValueError, match="agent.gamma"):
-        AgentConfig.validate(bad)  # validate() also works on the DictConfig itself
-
-
-def test_resolve_device() -> None:
-    assert resolve_device("cpu") == CPU
-    assert resolve_device(CPU) == CPU
-    assert resolve_device("auto") == (torch.device("cuda") if torch.cuda.is_available() else CPU)
-    with pytest.raises(ValueError, match="device must be"):
-        resolve_device("tpu-please")
-    if not torch.cuda.is_available():
-        with pytest.raises(ValueError, match="CUDA is not available"):
-            resolve_device("cuda")
-
-
-def test_adam_step_counts_stay_per_parameter_adam_state() -> None:
-    """The step counters shared as views of one tensor (speed) still behave as Adam's per-parameter state:
-    update() counts once, Optimizer.step() counts once, and the state_dict round trip keeps the values."""
-    cfg = AgentConfig(hidden_sizes=[8, 8])
-    agent = DDPG(3, 1, cfg, CPU, seed=0)
-    agent.update(_batch(torch.Generator().manual_seed(0)))
-    opt = agent.actor_optimizer
-    assert all(float(opt.state[p]["step"]) == 1.0 for p in agent.actor.parameters())
-    for p in agent.actor.parameters():
-        p.grad = torch.zeros_like(p)
-    opt.step()
-    assert all(float(opt.state[p]["step"]) == 2.0 for p in agent.actor.parameters())
-    for p in agent.actor.parameters():
-        p.grad = None
-    other = DDPG(3, 1, cfg, CPU, seed=1)
-    other.load_state_dict(agent.state_dict())
-    other.update(_batch(torch.Generator().manual_seed(1)))
-    assert all(float(other.actor_optimizer.state[p]["step"]) == 3.0 for p in other.actor.parameters())
-    assert all(float(other.critic_optimizer.state[p]["step"]) == 2.0 for p in other.critic.parameters())
-
-
 @pytest.mark.parametrize("activation", ["relu", "tanh", "elu"])
 def test_act_without_batch_norm_keeps_mode_and_equals_forward(activation: str) -> None:
     # relu / tanh: act() runs the hand-written forward; it must equal Actor.forward bit for bit. elu: the module.
@@ -461,97 +385,6 @@ def test_act_without_batch_norm_keeps_mode_and_equals_forward(activation: str) -
         assert agent.actor.training is training
         with torch.no_grad():
             np.testing.assert_array_equal(a, agent.actor(torch.from_numpy(obs)).numpy())
-
-
-@pytest.mark.parametrize("gradients,batch_norm", [("autograd", False), ("autograd", True), ("manual", False)])
-def test_foreach_adam_fallback_updates_like_torch_adam(monkeypatch, gradients: str, batch_norm: bool) -> None:
-    """Where fused CPU Adam is missing (torch < 2.4, or a device without it) the agent falls back to foreach
-    Adam. Its update must run in every gradient mode and step the weights exactly as torch.optim.Adam does."""
-    import ddpg_uav.agent.ddpg as ddpg_module
-
-    monkeypatch.setattr(ddpg_module, "_fused_adam_supported", lambda device: False)
-    cfg = AgentConfig(hidden_sizes=[8, 8], gradients=gradients, batch_norm=batch_norm)
-    agent = DDPG(3, 1, cfg, CPU, seed=0)
-    assert not agent.critic_optimizer.param_groups[0]["fused"]
-    reference = copy.deepcopy(agent.critic)
-    batch = _batch(torch.Generator().manual_seed(0))
-    # the same critic step by the book: autograd gradients of eq. (18) into torch.optim.Adam (foreach)
-    y = td_target(
-        batch.rewards, batch.terminations, batch.next_observations, agent.actor_target, agent.critic_target, cfg.gamma
-    )
-    optimizer = torch.optim.Adam(reference.parameters(), lr=cfg.critic_lr, foreach=True)
-    reference.train()
-    critic_loss(reference(batch.observations, batch.actions), y).backward()
-    optimizer.step()
-    agent.update(batch)
-    for mine, theirs in zip(agent.critic.parameters(), reference.parameters()):
-        torch.testing.assert_close(mine, theirs, rtol=1e-6, atol=1e-7)
-    assert all(float(agent.actor_optimizer.state[p]["step"]) == 1.0 for p in agent.actor.parameters())
-
-
-class _Doubler(nn.Module):
-    """mu(s) = 2 s[:, :1]: a differentiable 'actor' whose smoothness terms are known by hand."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.w = nn.Parameter(torch.tensor(2.0))
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.w * obs[:, :1]
-
-
-def test_smoothness_penalty_is_the_caps_formula_by_hand() -> None:
-    from ddpg_uav.agent.ddpg import smoothness_penalty
-
-    actor = _Doubler()
-    obs = torch.tensor([[0.5, 0.0], [-0.25, 1.0]])
-    nxt = torch.tensor([[0.0, 0.0], [0.25, 1.0]])
-    # temporal: mean |2 (s - s')| = mean(1.0, 1.0) = 1.0
-    assert float(smoothness_penalty(obs, nxt, actor, 0.3, 0.0, 0.1, None).detach()) == pytest.approx(0.3)
-    # spatial: mean |2 sigma eps_0| with eps drawn from the generator given
-    eps = torch.randn(obs.shape, generator=torch.Generator().manual_seed(5))
-    expected = 0.7 * float((2 * 0.1 * eps[:, 0]).abs().mean())
-    got = smoothness_penalty(obs, nxt, actor, 0.0, 0.7, 0.1, torch.Generator().manual_seed(5)).detach()
-    assert float(got) == pytest.approx(expected, rel=1e-6)
-    # zero weights: nothing, and nothing drawn
-    gen = torch.Generator().manual_seed(5)
-    assert float(smoothness_penalty(obs, nxt, actor, 0.0, 0.0, 0.1, gen).detach()) == 0.0
-    assert torch.equal(gen.get_state(), torch.Generator().manual_seed(5).get_state())
-    # equal actions: a finite (zero) gradient, no NaN from the norm at 0
-    loss = smoothness_penalty(obs, obs, actor, 1.0, 0.0, 0.1, None)
-    (grad,) = torch.autograd.grad(loss, [actor.w])
-    assert float(grad) == 0.0
-
-
-def test_action_penalty_is_the_weighted_mean_square_of_the_actions() -> None:
-    actions = torch.tensor([[0.5, -1.0], [0.0, 0.25]])
-    expected = 0.3 * (0.25 + 1.0 + 0.0 + 0.0625) / 4
-    assert float(action_penalty(actions, 0.3)) == pytest.approx(expected, rel=1e-6)
-    # its gradient is 2 w a / n, entry by entry
-    a = actions.clone().requires_grad_(True)
-    (grad,) = torch.autograd.grad(action_penalty(a, 0.3), [a])
-    torch.testing.assert_close(grad, 2 * 0.3 * actions / 4)
-
-
-def test_preactivation_penalty_is_rlkits_formula_and_reaches_a_saturated_actor() -> None:
-    z = torch.tensor([[3.0, -1.0], [0.5, 0.0], [-20.0, 2.0]])
-    expected = 0.1 * ((9.0 + 1.0) + (0.25 + 0.0) + (400.0 + 4.0)) / 3  # mean over the batch of the sum over entries
-    assert float(preactivation_penalty(z, 0.1)) == pytest.approx(expected, rel=1e-6)
-    leaf = z.clone().requires_grad_(True)
-    (grad,) = torch.autograd.grad(preactivation_penalty(leaf, 0.1), [leaf])
-    torch.testing.assert_close(grad, 2 * 0.1 * z / 3)  # 2 w z / B
-    # with a bound only the excess of abs(z) counts: (3 - 2)^2 + (20 - 2)^2 here, nothing below the bound
-    assert float(preactivation_penalty(z, 0.1, bound=2.0)) == pytest.approx(0.1 * (1.0 + 324.0) / 3, rel=1e-6)
-    (grad,) = torch.autograd.grad(preactivation_penalty(leaf, 0.1, bound=2.0), [leaf])
-    torch.testing.assert_close(grad, torch.tensor([[2 * 0.1 * 1.0 / 3, 0.0], [0.0, 0.0], [-2 * 0.1 * 18.0 / 3, 0.0]]))
-    # Where the tanh saturates the action penalty's gradient vanishes and this one does not.
-    actor = Actor(3, 1, [8], generator=torch.Generator().manual_seed(0))
-    with torch.no_grad():
-        actor.out.bias.fill_(30.0)
-    obs = torch.randn(16, 3, generator=torch.Generator().manual_seed(1))
-    (through_action,) = torch.autograd.grad(action_penalty(actor(obs), 1.0), [actor.out.bias])
-    (through_z,) = torch.autograd.grad(preactivation_penalty(actor.preactivation(obs), 1.0), [actor.out.bias])
-    assert float(through_action.abs().max()) == 0.0 and float(through_z.abs().min()) > 1.0
 
 
 def _assert_the_pull_moves_only_the_actor_step(plain: DDPG, pulled: DDPG) -> None:
@@ -618,20 +451,6 @@ def test_smoothing_changes_only_the_actor_step_and_resumes_exactly() -> None:
         assert torch.equal(a, b)
 
 
-def test_smoothed_target_action_is_td3_eq14_by_hand() -> None:
-    action = torch.tensor([[0.0], [0.9], [-0.95], [0.2]])
-    gen = torch.Generator().manual_seed(3)
-    eps = torch.randn(action.shape, generator=torch.Generator().manual_seed(3))
-    expected = [min(1.0, max(-1.0, float(a) + min(0.5, max(-0.5, 0.4 * float(e))))) for a, e in zip(action, eps)]
-    got = smoothed_target_action(action, 0.4, 0.5, gen)
-    torch.testing.assert_close(got.flatten(), torch.tensor(expected))
-    assert float(got.abs().max()) <= 1.0
-    assert torch.equal(action, torch.tensor([[0.0], [0.9], [-0.95], [0.2]]))  # the target actor's output untouched
-    # a large sigma: every perturbation is clipped at c
-    wide = smoothed_target_action(torch.zeros(1000, 1), 1e6, 0.3, torch.Generator().manual_seed(0))
-    assert torch.equal(wide.abs(), torch.full((1000, 1), 0.3)) and 0 < int((wide > 0).sum()) < 1000
-
-
 @pytest.mark.parametrize("gradients", ["autograd", "manual"])
 def test_target_noise_changes_only_the_td_target_and_resumes_exactly(gradients: str) -> None:
     plain_cfg = AgentConfig(hidden_sizes=[8, 8], gradients=gradients)
@@ -695,3 +514,27 @@ def test_a_symmetric_actor_trains_through_autograd_and_stays_symmetric() -> None
         AgentConfig(symmetric_actor=True, gradients="manual")
     with pytest.raises(ValueError, match="agent.symmetric_actor=true needs the task's left-right mirror signs"):
         DDPG(3, 1, cfg, "cpu", seed=0)
+
+
+@pytest.mark.parametrize(
+    "kw,manual",
+    [
+        ({}, True),
+        ({"gradients": "autograd"}, False),
+        ({"smooth_temporal": 0.1}, False),  # auto leaves CAPS to autograd
+        ({"smooth_temporal": 0.1, "gradients": "manual"}, True),
+        ({"batch_norm": True}, False),
+        ({"activation": "elu"}, False),
+    ],
+)
+def test_the_update_hands_off_to_the_strategy_the_config_names(kw: dict, manual: bool) -> None:
+    """One update, two strategies: the hand-derived one wherever AgentConfig.uses_manual_gradients says so, autograd
+    everywhere else; both satisfy UpdateStrategy and step every network."""
+    cfg = AgentConfig(hidden_sizes=[8, 8], **kw)
+    agent = DDPG(3, 1, cfg, CPU, seed=0)
+    assert cfg.uses_manual_gradients() is manual
+    assert isinstance(agent.strategy, ManualUpdate if manual else AutogradUpdate)
+    before = copy.deepcopy(agent.state_dict())
+    agent.update(_batch(torch.Generator().manual_seed(0)))
+    for key in ("actor", "critic", "actor_target", "critic_target"):
+        assert any(not torch.equal(before[key][k], v) for k, v in getattr(agent, key).state_dict().items()), key

@@ -1,4 +1,4 @@
-"""The hand-derived passes of ``ddpg_uav.agent.manual_grad`` against autograd, and DDPG's use of them."""
+"""The hand-derived passes of ``ddpg_uav.agent.fast.manual_grad`` against autograd, and DDPG's use of them."""
 
 from __future__ import annotations
 
@@ -8,14 +8,20 @@ import numpy as np
 import pytest
 import torch
 
-from ddpg_uav.agent import manual_grad
 from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode
+from ddpg_uav.agent.fast import manual_grad
+from ddpg_uav.agent.fast.manual_update import ManualUpdate
 from ddpg_uav.agent.networks import Actor, Critic
 from ddpg_uav.errors import SlowPrecisionWarning
 
 OBS, ACT, B = 3, 2, 32
 NETS = [(act, ai, hs) for act in ("relu", "tanh") for ai in ("first", "second") for hs in ([8], [16, 16], [8, 8, 8])]
+
+
+def _manual(agent: DDPG) -> bool:
+    """Whether the agent's update takes the hand-derived strategy."""
+    return isinstance(agent.strategy, ManualUpdate)
 
 
 def _nets(activation: str, action_input: str, hidden: list[int]) -> tuple[Actor, Critic]:
@@ -99,9 +105,10 @@ def _trained(mode: str, **kw) -> tuple[DDPG, list]:
 @pytest.mark.parametrize("activation,action_input,hidden", NETS)
 @pytest.mark.parametrize("temporal,spatial", [(0.3, 0.0), (0.0, 0.7), (0.3, 0.7)])
 def test_caps_gradients_match_autograd(activation, action_input, hidden, temporal, spatial) -> None:
-    """eq. (21)'s actor gradient plus the CAPS terms (ddpg.smoothness_penalty), by hand and by autograd, from the
+    """eq. (21)'s actor gradient plus the CAPS terms (extras.smoothness_penalty), by hand and by autograd, from the
     same perturbation draws; one state pair whose actions coincide exercises the norm's subgradient at 0."""
-    from ddpg_uav.agent.ddpg import actor_loss, smoothness_penalty
+    from ddpg_uav.agent.ddpg import actor_loss
+    from ddpg_uav.agent.extras import smoothness_penalty
 
     actor, critic = _nets(activation, action_input, hidden)
     obs, _, _ = _batch()
@@ -133,8 +140,8 @@ def test_manual_caps_updates_follow_the_autograd_ones_to_rounding() -> None:
     kw = {"smooth_temporal": 0.5, "smooth_spatial": 0.3}
     manual, m_metrics = _trained("manual", **kw)
     auto, a_metrics = _trained("autograd", **kw)
-    assert manual._manual and not auto._manual
-    assert not _trained("auto", **kw)[0]._manual
+    assert _manual(manual) and not _manual(auto)
+    assert not _manual(_trained("auto", **kw)[0])
     for name in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(getattr(manual, name).parameters(), getattr(auto, name).parameters()):
             torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
@@ -151,7 +158,7 @@ def test_manual_action_penalty_updates_follow_the_autograd_ones_to_rounding(kw) 
     gradients in its own order; the hand-derived path adds 2 w mu / n at mu)."""
     manual, m_metrics = _trained("manual", **kw)
     auto, a_metrics = _trained("autograd", **kw)
-    assert manual._manual and not auto._manual
+    assert _manual(manual) and not _manual(auto)
     plain, _ = _trained("manual")
     for name in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(getattr(manual, name).parameters(), getattr(auto, name).parameters()):
@@ -170,7 +177,7 @@ def test_manual_update_equals_autograd_update(kw) -> None:
     bit for bit: the hand-derived passes call the kernels autograd calls, in the same order."""
     manual, m_metrics = _trained("manual", **kw)
     auto, a_metrics = _trained("autograd", **kw)
-    assert manual._manual and not auto._manual
+    assert _manual(manual) and not _manual(auto)
     for name in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(getattr(manual, name).parameters(), getattr(auto, name).parameters()):
             assert torch.equal(p, q), name
@@ -198,7 +205,7 @@ def test_auto_takes_the_manual_path_only_where_it_applies() -> None:
 
 def test_batch_norm_under_auto_still_learns_through_autograd() -> None:
     agent, metrics = _trained("auto", batch_norm=True)
-    assert not agent._manual
+    assert not _manual(agent)
     assert all(torch.isfinite(v).all() for m in metrics for v in m)
 
 
@@ -325,7 +332,7 @@ def test_bfloat16_updates_keep_every_state_tensor_in_float32(mode: str) -> None:
         warnings.simplefilter("ignore", SlowPrecisionWarning)  # this CPU's speed is not what is tested
         low, low_metrics = _trained(mode, precision="bfloat16")
     exact, _ = _trained(mode)
-    assert low.precision.value == "bfloat16" and low._manual == (mode == "manual")
+    assert low.precision.value == "bfloat16" and _manual(low) == (mode == "manual")
     for name in ("actor", "critic", "actor_target", "critic_target"):
         for p, q in zip(getattr(low, name).parameters(), getattr(exact, name).parameters()):
             assert p.dtype == torch.float32
@@ -337,12 +344,12 @@ def test_bfloat16_updates_keep_every_state_tensor_in_float32(mode: str) -> None:
 
 
 def test_bfloat16_warns_where_it_would_be_slow(monkeypatch: pytest.MonkeyPatch) -> None:
-    from ddpg_uav.agent import ddpg
+    from ddpg_uav.agent.fast import precision
 
-    monkeypatch.setattr(ddpg, "native_bfloat16_missing", lambda device: "no bfloat16 units on this test CPU")
+    monkeypatch.setattr(precision, "native_bfloat16_missing", lambda device: "no bfloat16 units on this test CPU")
     with pytest.warns(SlowPrecisionWarning, match="agent.precision=bfloat16 will be slower than float32 here: no"):
         DDPG(OBS, ACT, AgentConfig(hidden_sizes=[8], precision="bfloat16"), "cpu", seed=0)
-    monkeypatch.setattr(ddpg, "native_bfloat16_missing", lambda device: None)
+    monkeypatch.setattr(precision, "native_bfloat16_missing", lambda device: None)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         DDPG(OBS, ACT, AgentConfig(hidden_sizes=[8], precision="bfloat16"), "cpu", seed=0)

@@ -1,331 +1,58 @@
-"""DDPG (paper section 3.3): configuration, the update formulas (eqs. 18, 21, 23) and the agent.
+"""DDPG (paper section 3.3): the update's formulas (eqs. 18, 21, 23 and the research extras' terms) and the agent.
 
 The formulas are pure functions, each tested on its own (tests/test_ddpg.py):
   td_target      eq. (18) target, DDPG form y = r + gamma (1 - terminated) Q'(s', mu'(s'))
   critic_loss    eq. (18)/(19): mean squared TD error
   actor_loss     eq. (21) as the loss -mean Q(s, mu(s))
   soft_update_   eq. (23): theta' <- tau theta + (1 - tau) theta', in place
-``DDPG.update`` chains them in Table 1's order (critic, actor, targets). The training loop (Table 1) lives in
-``ddpg_uav.train``; exploration noise (eq. 24) in ``noise.py``; the replay buffer (eq. 22) in ``buffer.py``.
+``DDPG.update`` chains them in Table 1's order (critic, actor, targets), with the research extras' terms of
+``extras.py`` where ``AgentConfig`` switches them on. It hands the networks' passes and gradients to an
+``UpdateStrategy``: ``AutogradUpdate`` below, or the hand-derived ``fast.manual.ManualUpdate`` (``agent.gradients``),
+the same maths. The training loop (Table 1) lives in ``ddpg_uav.train``; exploration noise (eq. 24) in
+``noise.py``; the replay buffer (eq. 22) in ``buffer.py``; the hyperparameters in ``hyperparams.py``.
 """
 
 from __future__ import annotations
 
-import contextlib
 import copy
-import math
-import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from enum import Enum
-from typing import Any, NamedTuple, Optional
+from typing import Any, NamedTuple, Optional, Protocol
 
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch import nn
-from torch.optim.adam import adam as _functional_adam
+from torch import Tensor, nn
 
-from ddpg_uav.agent import manual_grad
 from ddpg_uav.agent.buffer import NStepReplayBatch, ReplayBatch
-from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
-from ddpg_uav.agent.products import TORCH_PRODUCTS, onednn_unavailable_reason, update_products
-from ddpg_uav.agent.products import describe as describe_products
-from ddpg_uav.errors import SlowPrecisionWarning
+from ddpg_uav.agent.extras import action_penalty, preactivation_penalty, smoothed_target_action, smoothness_penalty
+from ddpg_uav.agent.fast import manual_grad
+from ddpg_uav.agent.fast.adam import AdamStep, adam_options, check_state_shapes
+from ddpg_uav.agent.fast.manual_update import ManualUpdate
+from ddpg_uav.agent.fast.precision import autocast_dtype, lowered
+from ddpg_uav.agent.fast.products import TORCH_PRODUCTS, describe, linear_shapes
+from ddpg_uav.agent.hyperparams import AgentConfig, GradientMode, NoiseKind, Precision, resolve_device
+from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic, Networks, init_generator
+
+# What a checkpoint holds of the agent, in its order, besides the dims and the options' generators.
+_SAVED = ("actor", "critic", "actor_target", "critic_target", "actor_optimizer", "critic_optimizer")
 
 __all__ = [
     "ActionInput",
     "Activation",
     "AgentConfig",
+    "AutogradUpdate",
     "DDPG",
     "GradientMode",
     "NoiseKind",
     "Precision",
     "UpdateMetrics",
+    "UpdateStrategy",
     "actor_loss",
     "critic_loss",
     "resolve_device",
     "soft_update_",
     "td_target",
 ]
-
-
-class NoiseKind(str, Enum):
-    """Exploration noise of eq. (24): the paper's Ornstein-Uhlenbeck process, or plain Gaussian."""
-
-    OU = "ou"
-    GAUSSIAN = "gaussian"
-    ou = "ou"  # lower-case aliases for OmegaConf, see networks.Activation
-    gaussian = "gaussian"
-
-
-class GradientMode(str, Enum):
-    """How ``DDPG.update`` gets its gradients: the hand-derived passes of ``manual_grad.py`` (MANUAL), autograd
-    (AUTOGRAD), or AUTO = manual wherever it covers the networks (no batch norm, ReLU or tanh) and the actor loss
-    has no CAPS term, else autograd. Both give the same gradients (bit for bit on this CPU without the CAPS terms,
-    to float32 rounding with them: tests/test_manual_grad.py; to float32 rounding too for the layers that
-    ``agent.onednn_min_width`` sends to oneDNN, tests/test_products.py); manual is faster."""
-
-    AUTO = "auto"
-    MANUAL = "manual"
-    AUTOGRAD = "autograd"
-    auto = "auto"  # lower-case aliases for OmegaConf, see networks.Activation
-    manual = "manual"
-    autograd = "autograd"
-
-
-class Precision(str, Enum):
-    """The arithmetic of ``DDPG.update``'s matrix products (``agent.precision``).
-
-    FLOAT32 (default): everything in float32, the published results. BFLOAT16: the networks' forward and
-    backward products under ``torch.autocast(dtype=bfloat16)`` (one context per gradient computation), with
-    float32 master weights, Adam state, target networks, TD target and losses; acting, evaluation and export stay
-    float32. Pays on CPUs with native bfloat16 matrix units (AVX512-BF16 / AMX) and on CUDA; elsewhere it is
-    slower. It kept the attitude task's five seeds and lost two of the position task's five at [64, 64], one at
-    [256, 256] (docs/performance.md, "Precision").
-    """
-
-    FLOAT32 = "float32"
-    BFLOAT16 = "bfloat16"
-    float32 = "float32"  # lower-case aliases for OmegaConf, see networks.Activation
-    bfloat16 = "bfloat16"
-
-
-def _default_hidden_sizes() -> list[int]:
-    return [256, 256]
-
-
-# Typing note: Optional[...] and List[...] rather than `X | None` / `list[int]`, because OmegaConf 2.3 reads
-# this dataclass as a structured-config schema and does not understand PEP 604 unions.
-def _bad(key: str, allowed: str, value: object) -> ValueError:
-    return ValueError(f"agent.{key} must be {allowed}, got {value!r}")
-
-
-def _finite(x: object) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-@dataclass
-class AgentConfig:
-    """DDPG hyperparameters; a plain dataclass that doubles as the Hydra schema of the `agent` group.
-
-    The paper gives none of these (PAPER-NOTES, "What the paper leaves open"); defaults follow Lillicrap et al.
-    (2015) unless stated:
-      hidden_sizes     [256, 256]  hidden widths of actor and critic (the team contract's default).
-      activation       relu        hidden nonlinearity (Lillicrap et al.).
-      batch_norm       False       BN on the state input and the pre-action layers (the paper names BN among
-                                   DDPG's techniques; off by default because our states are already normalised
-                                   and BN costs per-op time and couples samples within a batch).
-      action_input     first       critic input [s, a] as in the paper's Fig. 7 ("second" = Lillicrap et al.).
-      final_layer_init 3e-3        U(-f, f) for both output layers (Lillicrap et al.).
-      batch_size       256         minibatch (Lillicrap et al. use 64; 256 is cheap per sample and smoother).
-      buffer_size      1_000_000   replay capacity (Lillicrap et al.).
-      gamma            0.99        discount (Lillicrap et al.). The composed config sets the UAV tasks'
-                                   task.shaping_gamma to this value, and refuses another one under reward=shaped.
-      tau              0.005       soft update (Lillicrap et al. use 0.001; 0.005 is TD3/SB3's, faster tracking).
-      actor_lr         1e-4        Adam, actor (Lillicrap et al.).
-      critic_lr        1e-3        Adam, critic (Lillicrap et al.).
-      weight_decay     0.0         L2 on the critic only, as Lillicrap et al. (who use 1e-2; off by default).
-      max_grad_norm    None        gradient-norm clipping of both networks; None = off.
-      noise            ou          eq. (24)'s OU process.
-      noise_sigma      0.2         OU sigma (Lillicrap et al.); stationary std sigma/sqrt(2 theta) = 0.37.
-      noise_theta      0.15        OU theta [1/s]: correlation time 1/theta = 6.7 s of a 50 s episode.
-      noise_mu         0.0         OU mean.
-      noise_dt         None        OU time step [s]; None = the env's decision cycle (0.1 s in the paper).
-      gradients        auto        hand-derived gradients where they cover the networks, else autograd
-                                   (``GradientMode``; same numbers, fewer operations: docs/performance.md).
-      smooth_temporal  0.0         CAPS lambda_T (Mysore et al. 2021): the actor loss gains
-                                   lambda_T * mean ||mu(s) - mu(s')||, s' the stored next state.
-      smooth_spatial   0.0         CAPS lambda_S: + lambda_S * mean ||mu(s) - mu(s + eps)||, eps ~ N(0, sigma^2).
-      smooth_sigma     0.05        sigma of that perturbation, in normalised observation units.
-                                   Either term > 0 takes the autograd path under ``gradients=auto`` (the
-                                   published CAPS runs' gradients, bit for bit); ``gradients=manual`` takes
-                                   them by hand, the same to float32 rounding.
-      precision        float32     the update's matrix products (``Precision``): float32, or bfloat16 under
-                                   autocast with float32 weights, optimizer state, targets and losses.
-      onednn_min_width 256         the update's float32 products of every layer whose weight is at least this
-                                   wide in both dimensions run through oneDNN instead of torch's own kernels
-                                   (MKL in the x86 wheels, on AMD CPUs its AVX2 path: ``products.py``); None =
-                                   torch's everywhere. The same maths rounded in another order; acting and
-                                   evaluation keep torch's kernels. CPU only, float32 only.
-      target_noise     0.0         TD3's target policy smoothing (Fujimoto et al. 2018): eq. (18)'s mu'(s')
-                                   gains clip(N(0, target_noise^2), +-target_noise_clip), the sum clipped to
-                                   [-1, 1]; 0 = off (DDPG). Fujimoto et al. use 0.2.
-      target_noise_clip 0.5        the clip c of that noise (Fujimoto et al.: 0.5).
-      action_l2        0.0         the actor loss gains action_l2 * mean(mu(s)^2) (the action penalty of
-                                   OpenAI Baselines' HER DDPG, Andrychowicz et al. 2017, who use 1.0): a pull
-                                   towards 0 straight into the actor where the critic's action gradient is
-                                   weak; the critic and the env's reward are untouched. 0 = off.
-      preactivation_l2 0.0         the actor loss gains preactivation_l2 * mean_batch sum_entries z(s)^2, z the
-                                   actor's output before its tanh (rlkit's DDPG ``policy_pre_activation_weight``):
-                                   where the tanh saturates, its slope ~ 0 hides the action from eq. (21)'s
-                                   gradient and from CAPS's terms, and this pull keeps them reaching the actor;
-                                   the critic and the env's reward are untouched. 0 = off; > 0 takes the
-                                   autograd path.
-      preactivation_bound 0.0      the pull counts only the part of abs(z) beyond this bound,
-                                   max(abs(z) - bound, 0)^2 (0: rlkit's z^2), so that a command short of
-                                   tanh(bound) is not pulled at all.
-      symmetric_actor  False       the actor mirror-symmetric by construction under the task's left-right
-                                   mirror (``networks.Actor``'s ``mirror``: mu(S s) = A mu(s) exactly, so an
-                                   aircraft on the line of sight is commanded exactly 0); needs a task with a
-                                   mirror (the UAV tasks) and takes the autograd path.
-      n_steps          1           n-step returns (``nstep.py``; Stable-Baselines3's ``n_steps``, D4PG's n):
-                                   eq. (18)'s target sums the next n rewards and bootstraps n decisions on,
-                                   y = sum_{k<n} gamma^k r_{t+k} + gamma^n (1 - d) Q'(s_{t+n}, mu'(s_{t+n})),
-                                   fewer at an episode's end. 1 = DDPG's one-step target.
-    """
-
-    hidden_sizes: list[int] = field(default_factory=_default_hidden_sizes)
-    activation: Activation = Activation.RELU
-    batch_norm: bool = False
-    action_input: ActionInput = ActionInput.FIRST
-    final_layer_init: float = 3e-3
-    batch_size: int = 256
-    buffer_size: int = 1_000_000
-    gamma: float = 0.99
-    tau: float = 0.005
-    actor_lr: float = 1e-4
-    critic_lr: float = 1e-3
-    weight_decay: float = 0.0
-    max_grad_norm: Optional[float] = None
-    noise: NoiseKind = NoiseKind.OU
-    noise_sigma: float = 0.2
-    noise_theta: float = 0.15
-    noise_mu: float = 0.0
-    noise_dt: Optional[float] = None
-    gradients: GradientMode = GradientMode.AUTO
-    smooth_temporal: float = 0.0
-    smooth_spatial: float = 0.0
-    smooth_sigma: float = 0.05
-    precision: Precision = Precision.FLOAT32
-    onednn_min_width: Optional[int] = 256
-    target_noise: float = 0.0
-    target_noise_clip: float = 0.5
-    action_l2: float = 0.0
-    preactivation_l2: float = 0.0
-    preactivation_bound: float = 0.0
-    symmetric_actor: bool = False
-    n_steps: int = 1
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Raise ValueError("agent.<key> must be <range>, got <value>") on the first bad field.
-
-        Hydra/OmegaConf do not run ``__post_init__`` on a composed config, so the training loop calls this.
-        """
-        try:
-            hs = None if isinstance(self.hidden_sizes, str) else list(self.hidden_sizes)
-        except TypeError:
-            hs = None
-        if not hs or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in hs):
-            raise _bad("hidden_sizes", "a non-empty list of positive ints", self.hidden_sizes)
-        for key, enum in (
-            ("activation", Activation),
-            ("action_input", ActionInput),
-            ("noise", NoiseKind),
-            ("gradients", GradientMode),
-            ("precision", Precision),
-        ):
-            try:
-                enum(getattr(self, key))
-            except ValueError:
-                raise _bad(key, f"one of {[e.value for e in enum]}", getattr(self, key)) from None
-        for key in ("batch_norm", "symmetric_actor"):
-            if not isinstance(getattr(self, key), bool):
-                raise _bad(key, "a bool", getattr(self, key))
-        for key, ok, allowed in _value_rules(self):
-            if not ok(getattr(self, key)):
-                raise _bad(key, allowed, getattr(self, key))
-        if self.preactivation_bound > 0 and not self.preactivation_l2 > 0:
-            raise _bad(
-                "preactivation_bound",
-                "0 unless agent.preactivation_l2 > 0 (it bounds that pull)",
-                self.preactivation_bound,
-            )
-        why_not = self._manual_unsupported_reason()
-        if GradientMode(self.gradients) is GradientMode.MANUAL and why_not is not None:
-            raise _bad("gradients", f"'auto' or 'autograd' with {why_not}", self.gradients)
-
-    def smoothing(self) -> bool:
-        """Whether the actor loss carries a CAPS smoothness term."""
-        return self.smooth_temporal > 0 or self.smooth_spatial > 0
-
-    def _manual_unsupported_reason(self) -> Optional[str]:
-        if self.symmetric_actor:
-            return "symmetric_actor=true (the hand-derived passes cover the plain actor)"
-        if self.preactivation_l2 > 0:
-            return "preactivation_l2 > 0 (the hand-derived passes keep the action, not its preactivation)"
-        return manual_grad.unsupported_reason(self.activation, self.batch_norm)
-
-    def uses_manual_gradients(self) -> bool:
-        """Whether ``DDPG.update`` takes the hand-derived path for this configuration. ``auto`` leaves the CAPS
-        terms to autograd, whose gradients the published CAPS runs were trained on, bit for bit; ``manual``
-        takes them by hand (the same to float32 rounding, fewer operations)."""
-        mode = GradientMode(self.gradients)
-        if mode is GradientMode.AUTOGRAD or self._manual_unsupported_reason() is not None:
-            return False
-        return mode is GradientMode.MANUAL or not self.smoothing()
-
-
-def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str]]:
-    """(key, test, allowed range) of every numeric field, in the order :meth:`AgentConfig.validate` checks them;
-    a plain function, so that validate() works on a composed DictConfig too."""
-
-    def count(v: Any) -> bool:
-        return not isinstance(v, bool) and isinstance(v, int) and v >= 1
-
-    def optional_positive(v: Any) -> bool:
-        return v is None or (_finite(v) and v > 0)
-
-    dt = cfg.noise_dt if optional_positive(cfg.noise_dt) else None
-    return [
-        ("final_layer_init", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("batch_size", count, "an int >= 1"),
-        ("buffer_size", count, "an int >= 1"),
-        ("batch_size", lambda v: v <= cfg.buffer_size, f"<= agent.buffer_size ({cfg.buffer_size})"),
-        ("gamma", lambda v: _finite(v) and 0.0 <= v <= 1.0, "in [0, 1]"),
-        ("tau", lambda v: _finite(v) and 0.0 < v <= 1.0, "in (0, 1]"),
-        ("actor_lr", lambda v: _finite(v) and v > 0, "> 0"),
-        ("critic_lr", lambda v: _finite(v) and v > 0, "> 0"),
-        ("weight_decay", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("max_grad_norm", optional_positive, "> 0 or null"),
-        ("onednn_min_width", lambda v: v is None or count(v), "an int >= 1 or null"),
-        ("noise_sigma", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("noise_theta", lambda v: _finite(v) and v > 0, "> 0"),
-        ("noise_mu", _finite, "finite"),
-        ("noise_dt", optional_positive, "> 0 or null"),
-        ("noise_theta", lambda v: dt is None or v * dt < 2.0, f"< 2 / agent.noise_dt ({2.0 / dt if dt else None})"),
-        ("smooth_temporal", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("smooth_spatial", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("smooth_sigma", lambda v: _finite(v) and v > 0, "> 0"),
-        ("target_noise", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("target_noise_clip", lambda v: _finite(v) and v > 0, "> 0"),
-        ("action_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("preactivation_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("preactivation_bound", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("n_steps", count, "an int >= 1"),
-    ]
-
-
-def resolve_device(spec: str | torch.device = "auto") -> torch.device:
-    """ "auto" -> CUDA when available, else CPU; anything else is parsed by torch.device and checked to exist."""
-    if isinstance(spec, torch.device):
-        device = spec
-    elif spec == "auto":
-        return torch.device("cuda") if torch.cuda.is_available() else torch.device("cpu")
-    else:
-        try:
-            device = torch.device(spec)
-        except (RuntimeError, TypeError):
-            raise ValueError(f"device must be 'auto', 'cpu', 'cuda' or 'cuda:<i>', got {spec!r}") from None
-    if device.type == "cuda":
-        if not torch.cuda.is_available():
-            raise ValueError(f"device must be available, got {str(device)!r} but CUDA is not available")
-        if device.index is not None and device.index >= torch.cuda.device_count():
-            raise ValueError(f"device must be available, got {str(device)!r} ({torch.cuda.device_count()} GPUs)")
-    return device
 
 
 class UpdateMetrics(NamedTuple):
@@ -365,20 +92,6 @@ def td_target(
     return torch.addcmul(rewards, 1.0 - terminations, next_q, value=gamma)
 
 
-def smoothed_target_action(
-    action: torch.Tensor, sigma: float, noise_clip: float, generator: torch.Generator
-) -> torch.Tensor:
-    """TD3's target policy smoothing (Fujimoto et al. 2018, eq. 14), for eq. (18)'s mu'(s'):
-
-        a' = clip(mu'(s') + clip(eps, -c, c), -1, 1),   eps ~ N(0, sigma^2)
-
-    the actor's tanh range being [-1, 1]. It fits Q' to a neighbourhood of the target action rather than one
-    point, so a critic cannot reward a needle in the action (Fujimoto et al., section 5.3).
-    """
-    eps = torch.randn(action.shape, generator=generator, device=action.device, dtype=action.dtype)
-    return action.add(eps.mul_(sigma).clamp_(-noise_clip, noise_clip)).clamp_(-1.0, 1.0)
-
-
 def _bootstrap(batch: ReplayBatch | NStepReplayBatch) -> tuple[torch.Tensor, Optional[torch.Tensor]]:
     """(the states eq. (18) bootstraps from, their discounts): an n-step batch's own; s' and None (gamma) for a
     one-step one."""
@@ -395,51 +108,6 @@ def critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 def actor_loss(observations: torch.Tensor, actor: nn.Module, critic: nn.Module) -> torch.Tensor:
     """Eq. (21) as a loss: -mean Q(s, mu(s)); its gradient in theta^mu is -E[grad_a Q grad_theta mu]."""
     return critic(observations, actor(observations)).float().mean().neg()  # float(): a no-op in float32
-
-
-def action_penalty(actions: torch.Tensor, weight: float) -> torch.Tensor:
-    """The action penalty of OpenAI Baselines' HER DDPG (Andrychowicz et al., 2017): weight * mean(mu(s)^2)
-    over the batch and the action's entries, for actions in [-1, 1]. Added to eq. (21)'s loss it pulls the
-    command towards 0 wherever the critic's gradient in the action is weaker than 2 weight mu."""
-    return actions.float().square().mean().mul(weight)
-
-
-def preactivation_penalty(preactivations: torch.Tensor, weight: float, bound: float = 0.0) -> torch.Tensor:
-    """rlkit's DDPG pre-activation penalty (``policy_pre_activation_weight``): weight * mean over the batch of
-    sum_i z_i(s)^2, z the actor's output before its tanh. Added to eq. (21)'s loss its gradient 2 weight z / B
-    reaches the actor however saturated the tanh, where the action's own gradient is scaled by 1 - mu^2 ~ 0.
-    With ``bound`` > 0 only the part of abs(z) beyond the bound counts: weight * mean sum max(abs(z) - bound, 0)^2."""
-    z = preactivations.float()
-    excess = z if bound <= 0 else (z.abs() - bound).clamp_min(0.0)
-    return excess.square().sum(dim=-1).mean().mul(weight)
-
-
-def smoothness_penalty(
-    observations: torch.Tensor,
-    next_observations: torch.Tensor,
-    actor: nn.Module,
-    temporal: float,
-    spatial: float,
-    sigma: float,
-    generator: Optional[torch.Generator],
-) -> torch.Tensor:
-    """CAPS (Mysore et al., 2021, "Regularizing action policies for smooth control with reinforcement learning"):
-    temporal * mean ||mu(s) - mu(s')||_2 + spatial * mean ||mu(s) - mu(s_bar)||_2, s_bar ~ N(s, sigma^2 I).
-
-    Added to eq. (21)'s loss it makes the actor pay for a command that changes from one decision to the next
-    (temporal) or between nearby states (spatial); the critic and the env's reward are untouched. A term whose
-    weight is 0 is not computed (and draws nothing from ``generator``).
-    """
-    mu = actor(observations)
-    total = mu.new_zeros(())
-    if temporal > 0:
-        total = total + temporal * torch.linalg.vector_norm(mu - actor(next_observations), dim=-1).mean()
-    if spatial > 0:
-        noise = torch.randn(
-            observations.shape, generator=generator, device=observations.device, dtype=observations.dtype
-        )
-        total = total + spatial * torch.linalg.vector_norm(mu - actor(observations + sigma * noise), dim=-1).mean()
-    return total
 
 
 def _lerp_tensors(module: nn.Module) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
@@ -482,14 +150,75 @@ def soft_update_(
         torch._foreach_copy_(t_o, s_o)
 
 
-def _make_cpu_generator(seed: int | torch.Generator) -> torch.Generator:
-    if isinstance(seed, torch.Generator):
-        return seed
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"seed must be an int or a torch.Generator, got {seed!r}")
-    gen = torch.Generator()
-    gen.manual_seed(int(seed))
-    return gen
+class UpdateStrategy(Protocol):
+    """What ``DDPG.update`` hands off: eq. (18)'s target passes and the gradients of eqs. (18) and (21), by
+    ``AutogradUpdate`` (below) or ``fast.manual.ManualUpdate`` (``AgentConfig.uses_manual_gradients``)."""
+
+    def target_action(self, obs: Tensor) -> Tensor:
+        """mu'(s'), before TD3's smoothing."""
+
+    def target_q(self, obs: Tensor, action: Tensor) -> Tensor:
+        """Q'(s', a')."""
+
+    def critic_gradients(self, obs: Tensor, actions: Tensor, y: Tensor) -> tuple[Tensor, Tensor, Sequence[Tensor]]:
+        """(eq. 18's loss, Q(s, a), its gradient in theta^Q, in ``critic.parameters()`` order)."""
+
+    def actor_gradients(self, obs: Tensor, next_obs: Tensor) -> tuple[Tensor, Sequence[Tensor]]:
+        """(eq. 21's loss, the gradient in theta^mu of that loss plus the extras' terms)."""
+
+    def describe_products(self) -> Optional[str]:
+        """The run's start line on the update's matrix kernels (``fast/products.py``), None where moot."""
+
+
+class AutogradUpdate:
+    """``UpdateStrategy`` by autograd: every network (batch norm, any activation, the symmetric actor) and every
+    extra term. Gradients come from ``torch.autograd.grad``, never ``.grad`` fields (they go straight into
+    ``fast.adam.AdamStep``)."""
+
+    def __init__(self, nets: Networks, config: AgentConfig, smooth_generator: Optional[torch.Generator]) -> None:
+        self.nets, self.config, self._smooth_gen = nets, config, smooth_generator
+        self._actor_params = list(nets.actor.parameters())
+        self._critic_params = list(nets.critic.parameters())
+        self._smoothing = config.smoothing()
+
+    def target_action(self, obs: Tensor) -> Tensor:
+        return self.nets.actor_target(obs)
+
+    def target_q(self, obs: Tensor, action: Tensor) -> Tensor:
+        return self.nets.critic_target(obs, action)
+
+    def critic_gradients(self, obs: Tensor, actions: Tensor, y: Tensor) -> tuple[Tensor, Tensor, Sequence[Tensor]]:
+        if self.config.batch_norm:  # BN must use batch statistics here even if someone left eval mode on
+            self.nets.actor.train()
+            self.nets.critic.train()
+        q = self.nets.critic(obs, actions).float()  # a no-op in float32
+        loss = critic_loss(q, y)
+        return loss, q, torch.autograd.grad(loss, self._critic_params)
+
+    def actor_gradients(self, obs: Tensor, next_obs: Tensor) -> tuple[Tensor, Sequence[Tensor]]:
+        # The actor's gradients only: every critic gradient is left alone and the engine prunes the critic's dW
+        # products (measured as fast as toggling requires_grad, and simpler).
+        loss = actor_loss(obs, self.nets.actor, self.nets.critic)
+        extra = self._extra_terms(obs, next_obs)  # they join the gradient only; the logged loss stays eq. (21)'s
+        return loss, torch.autograd.grad(loss if extra is None else loss + extra, self._actor_params)
+
+    def _extra_terms(self, obs: Tensor, next_obs: Tensor) -> Optional[Tensor]:
+        """The actor loss's research extras, CAPS + (action penalty + preactivation pull), those switched on."""
+        cfg, actor = self.config, self.nets.actor
+        extra = action_penalty(actor(obs), cfg.action_l2) if cfg.action_l2 > 0 else None
+        if cfg.preactivation_l2 > 0:
+            pull = preactivation_penalty(actor.preactivation(obs), cfg.preactivation_l2, cfg.preactivation_bound)
+            extra = pull if extra is None else extra + pull
+        if not self._smoothing:
+            return extra
+        caps = smoothness_penalty(
+            obs, next_obs, actor, cfg.smooth_temporal, cfg.smooth_spatial, cfg.smooth_sigma, self._smooth_gen
+        )
+        return caps if extra is None else caps + extra
+
+    def describe_products(self) -> Optional[str]:
+        why_not, shapes = "the update takes autograd's path, which keeps torch's kernels", linear_shapes(*self.nets[:2])
+        return describe(self.config.onednn_min_width, TORCH_PRODUCTS, shapes, why_not)
 
 
 class DDPG:
@@ -519,95 +248,57 @@ class DDPG:
         self.device = torch.device(device)
         self.gamma, self.tau = float(config.gamma), float(config.tau)
         self.max_grad_norm = None if config.max_grad_norm is None else float(config.max_grad_norm)
-        gen = _make_cpu_generator(seed)
-        hs = [int(h) for h in config.hidden_sizes]
-        if config.symmetric_actor and mirror is None:
-            raise ValueError("agent.symmetric_actor=true needs the task's left-right mirror signs; none were given")
-        self.actor = Actor(
-            obs_dim,
-            action_dim,
-            hs,
-            config.activation,
-            config.batch_norm,
-            config.final_layer_init,
-            gen,
-            mirror if config.symmetric_actor else None,
-        ).to(self.device)
-        self.critic = Critic(
-            obs_dim,
-            action_dim,
-            hs,
-            config.activation,
-            config.batch_norm,
-            config.final_layer_init,
-            config.action_input,
-            gen,
-        ).to(self.device)
+        gen = init_generator(seed)
+        self.actor, self.critic = self._networks(gen, mirror)
         # Table 1: the targets start as copies. They never train: eval mode (BN uses the running statistics
         # they receive through eq. 23) and no grad.
         self.actor_target = copy.deepcopy(self.actor).eval().requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).eval().requires_grad_(False)
-        self._actor_params = list(self.actor.parameters())
-        self._critic_params = list(self.critic.parameters())
-        # Fused Adam: one kernel for all tensors of a network (CPU support since torch 2.4); foreach otherwise.
-        adam_kw: dict[str, Any] = {"fused": True} if _fused_adam_supported(self.device) else {"foreach": True}
-        self.actor_optimizer = torch.optim.Adam(self._actor_params, lr=config.actor_lr, **adam_kw)
+        options = adam_options(self.device)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, **options)
         self.critic_optimizer = torch.optim.Adam(
-            self._critic_params, lr=config.critic_lr, weight_decay=config.weight_decay, **adam_kw
+            self.critic.parameters(), lr=config.critic_lr, weight_decay=config.weight_decay, **options
         )
-        self._actor_step = _AdamStep(self.actor_optimizer)
-        self._critic_step = _AdamStep(self.critic_optimizer)
+        self._new_adam_steps()
+        nets = Networks(self.actor, self.critic, self.actor_target, self.critic_target)
         # Eq. (23) for both networks in one _foreach_lerp_ call: the tensor lists are built once.
-        a_f, a_o = _lerp_tensors(self.actor)
-        c_f, c_o = _lerp_tensors(self.critic)
-        at_f, at_o = _lerp_tensors(self.actor_target)
-        ct_f, ct_o = _lerp_tensors(self.critic_target)
+        (a_f, a_o), (c_f, c_o), (at_f, at_o), (ct_f, ct_o) = (_lerp_tensors(net) for net in nets)
         self._soft_src, self._soft_dst = a_f + c_f, at_f + ct_f
         self._copy_src, self._copy_dst = a_o + c_o, at_o + ct_o
-        self._manual = config.uses_manual_gradients()
-        self._smoothing = config.smoothing()
-        # The spatial term's perturbations: a generator of its own (saved in state_dict), so no other stream moves.
-        self._smooth_gen: Optional[torch.Generator] = None
-        if config.smooth_spatial > 0:
-            self._smooth_gen = torch.Generator(device=self.device).manual_seed(gen.initial_seed() + 1)
-        self._target_noise_gen: Optional[torch.Generator] = None
-        if config.target_noise > 0:
-            self._target_noise_gen = torch.Generator(device=self.device).manual_seed(gen.initial_seed() + 2)
+        # The options' draws come from generators of their own (saved in state_dict), so no other stream moves.
+        self._smooth_gen = self._option_generator(config.smooth_spatial > 0, gen.initial_seed() + 1)
+        self._target_noise_gen = self._option_generator(config.target_noise > 0, gen.initial_seed() + 2)
         # act() takes the hand-written forward wherever it covers the actor (whatever agent.gradients says):
         # the same addmm / activation kernels as Actor.forward, bit for bit, without the module calls.
         self._manual_forward = manual_grad.unsupported_reason(config.activation, config.batch_norm) is None
         self.precision = Precision(config.precision)
-        self._autocast_dtype: Optional[torch.dtype] = None
-        if self.precision is Precision.BFLOAT16:
-            self._autocast_dtype = torch.bfloat16
-            slow = native_bfloat16_missing(self.device)
-            if slow is not None:
-                warnings.warn(
-                    f"agent.precision=bfloat16 will be slower than float32 here: {slow}", SlowPrecisionWarning, 2
-                )
-        self._products = update_products(config.onednn_min_width, self.device, self._autocast_dtype is not None)
+        self._autocast_dtype = autocast_dtype(self.precision, self.device, stacklevel=2)
+        self.strategy: UpdateStrategy = (
+            ManualUpdate(nets, config, self._smooth_gen, self._autocast_dtype is not None, self.device)
+            if config.uses_manual_gradients()
+            else AutogradUpdate(nets, config, self._smooth_gen)
+        )
+
+    def _networks(self, gen: torch.Generator, mirror: Optional[tuple[Any, Any]]) -> tuple[Actor, Critic]:
+        cfg, hs = self.config, [int(h) for h in self.config.hidden_sizes]
+        if cfg.symmetric_actor and mirror is None:
+            raise ValueError("agent.symmetric_actor=true needs the task's left-right mirror signs; none were given")
+        signs = mirror if cfg.symmetric_actor else None
+        args = (self.obs_dim, self.action_dim, hs, cfg.activation, cfg.batch_norm, cfg.final_layer_init)
+        return Actor(*args, gen, signs).to(self.device), Critic(*args, cfg.action_input, gen).to(self.device)
+
+    def _option_generator(self, used: bool, seed: int) -> Optional[torch.Generator]:
+        return torch.Generator(device=self.device).manual_seed(seed) if used else None
+
+    def _new_adam_steps(self) -> None:
+        """(Re)bind the Adam steps to the optimizers' state tensors (Optimizer.load_state_dict replaces them)."""
+        self._actor_step = AdamStep(self.actor_optimizer, self.max_grad_norm)
+        self._critic_step = AdamStep(self.critic_optimizer, self.max_grad_norm)
 
     def products_summary(self) -> Optional[str]:
-        """For the run's start line: which kernels take the update's matrix products (``products.py``); None where
-        no layer is wide enough for ``agent.onednn_min_width`` to matter."""
-        weights = [
-            (int(m.weight.shape[0]), int(m.weight.shape[1]))
-            for net in (self.actor, self.critic)
-            for m in net.modules()
-            if isinstance(m, nn.Linear)
-        ]
-        if not self._manual:
-            why_not = "the update takes autograd's path, which keeps torch's kernels"
-        elif self._autocast_dtype is not None:
-            why_not = "agent.precision=bfloat16 leaves the kernels to autocast"
-        elif self._products is TORCH_PRODUCTS:  # the reason update_products found, asked again only here
-            why_not = onednn_unavailable_reason(self.device) or ""
-        else:
-            why_not = ""  # oneDNN takes the wide layers: describe names them, no reason needed
-        used = self._products if self._manual else TORCH_PRODUCTS
-        return describe_products(self.config.onednn_min_width, used, weights, why_not)
+        """The run's start line on the update's matrix kernels (``fast/products.py``), None where moot."""
+        return self.strategy.describe_products()
 
-    # ------------------------------------------------------------------ acting (eq. 24 / 25)
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
         """mu(s) for a batch (N, obs_dim) -> (N, action_dim) float32 in [-1, 1] (eq. 25; add noise for eq. 24).
@@ -617,8 +308,7 @@ class DDPG:
         """
         x = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
         single = x.ndim == 1
-        if single:
-            x = x.unsqueeze(0)
+        x = x.unsqueeze(0) if single else x
         if x.ndim != 2 or x.shape[1] != self.obs_dim:
             raise ValueError(f"obs must have shape (N, {self.obs_dim}), got {tuple(np.shape(obs))}")
         if self.config.batch_norm:
@@ -635,80 +325,28 @@ class DDPG:
         out = a.cpu().numpy()
         return out[0] if single else out
 
-    # ------------------------------------------------------------------ learning (eqs. 18, 21, 23)
     def update(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
         """One gradient step of critic (eq. 18) then actor (eq. 21), then the soft target update (eq. 23).
 
         Table 1's order: the actor step uses the critic just updated. No host synchronisation: the returned
-        metrics are 0-d tensors. Gradients by hand (``manual_grad.py``) or by autograd: ``agent.gradients``.
-        With ``agent.precision=bfloat16`` each of the two gradient computations runs under its own autocast
-        (``_lowered``), which lowers only the matrix products; the losses, the TD target and every parameter
-        and optimizer tensor stay float32.
+        metrics are 0-d tensors. The passes and gradients come from ``self.strategy`` (``agent.gradients``).
+        Under ``agent.precision=bfloat16`` each of the two gradient computations runs under its own autocast
+        (``fast/precision.py``), which lowers only the matrix products; the losses, the TD target and every
+        parameter and optimizer tensor stay float32.
         """
-        if self._manual:
-            return self._update_manual(batch)
-        return self._update_autograd(batch)
-
-    def _lowered(self) -> contextlib.AbstractContextManager[Any]:
-        """The precision of one gradient computation: autocast under ``agent.precision=bfloat16``, nothing in
-        float32. One per computation, never one around a whole update: autocast keeps its bfloat16 copy of each
-        parameter until its context exits, so under one context the actor's step would see the critic's
-        weights from before the critic's step."""
-        if self._autocast_dtype is None:
-            return contextlib.nullcontext()
-        return torch.autocast(self.device.type, dtype=self._autocast_dtype)
-
-    def _update_autograd(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
-        """``update`` with autograd's gradients (batch norm, any activation, the CAPS terms)."""
         obs, actions, rewards, next_obs, terms = batch[:5]
         boot_obs, discounts = _bootstrap(batch)
-        if self.config.batch_norm:
-            # BN must use batch statistics here even if someone left the networks in eval mode.
-            self.actor.train()
-            self.critic.train()
+        strategy = self.strategy
 
-        # Critic, eq. (18). Gradients come from autograd.grad and go straight into the optimizer's Adam
-        # kernel (_AdamStep): no .grad fields to zero or accumulate into, no Optimizer.step bookkeeping.
-        with self._lowered():
-            y = td_target(
-                rewards, terms, boot_obs, self._autograd_target_action, self.critic_target, self.gamma, discounts
-            )
-            q = self.critic(obs, actions).float()  # a no-op in float32
-            c_loss = critic_loss(q, y)
-            c_grads = torch.autograd.grad(c_loss, self._critic_params)
-        if self.max_grad_norm is not None:
-            _clip_grad_norm_(c_grads, self.max_grad_norm)
+        # Critic, eq. (18), then one Adam step (AdamStep: gradient clipping, then the optimizer's Adam kernel).
+        with lowered(self.device, self._autocast_dtype):
+            y = td_target(rewards, terms, boot_obs, self._target_action, strategy.target_q, self.gamma, discounts)
+            c_loss, q, c_grads = strategy.critic_gradients(obs, actions, y)
         self._critic_step(c_grads)
 
-        # Actor, eq. (21), through the critic just updated. Asking autograd for the actor's gradients only
-        # leaves every critic gradient untouched and skips computing the critic's weight gradients (the
-        # engine prunes those dW products); measured as fast as toggling requires_grad, and simpler.
-        with self._lowered():
-            a_loss = actor_loss(obs, self.actor, self.critic)
-            # The penalties below join the gradient only; the logged actor_loss stays eq. (21)'s.
-            extra = action_penalty(self.actor(obs), self.config.action_l2) if self.config.action_l2 > 0 else None
-            if self.config.preactivation_l2 > 0:
-                pull = preactivation_penalty(
-                    self.actor.preactivation(obs), self.config.preactivation_l2, self.config.preactivation_bound
-                )
-                extra = pull if extra is None else extra + pull
-            if self._smoothing:  # CAPS terms
-                penalty = smoothness_penalty(
-                    obs,
-                    next_obs,
-                    self.actor,
-                    self.config.smooth_temporal,
-                    self.config.smooth_spatial,
-                    self.config.smooth_sigma,
-                    self._smooth_gen,
-                )
-                if extra is not None:
-                    penalty = penalty + extra
-                a_grads = torch.autograd.grad(a_loss + penalty, self._actor_params)
-            else:
-                a_grads = torch.autograd.grad(a_loss if extra is None else a_loss + extra, self._actor_params)
-        if self.max_grad_norm is not None:
-            _clip_grad_norm_(a_grads, self.max_grad_norm)
+        # Actor, eq. (21), through the critic just updated.
+        with lowered(self.device, self._autocast_dtype):
+            a_loss, a_grads = strategy.actor_gradients(obs, next_obs)
         self._actor_step(a_grads)
 
         # Targets, eq. (23): both networks, parameters and BN running statistics, in one call.
@@ -718,90 +356,20 @@ class DDPG:
                 torch._foreach_copy_(self._copy_dst, self._copy_src)
         return UpdateMetrics(c_loss.detach(), a_loss.detach(), q.detach().mean())
 
-    def _smoothed(self, action: torch.Tensor) -> torch.Tensor:
+    def _target_action(self, obs: Tensor) -> Tensor:
+        """Eq. (18)'s mu'(s'), with TD3's smoothing under ``agent.target_noise`` > 0."""
+        action = self.strategy.target_action(obs)
         if self._target_noise_gen is None:
             return action
-        return smoothed_target_action(
-            action, self.config.target_noise, self.config.target_noise_clip, self._target_noise_gen
-        )
+        cfg = self.config
+        return smoothed_target_action(action, cfg.target_noise, cfg.target_noise_clip, self._target_noise_gen)
 
-    def _autograd_target_action(self, obs: torch.Tensor) -> torch.Tensor:
-        return self._smoothed(self.actor_target(obs))
-
-    def _target_action(self, obs: torch.Tensor) -> torch.Tensor:
-        return self._smoothed(manual_grad.actor_forward(self.actor_target, obs, self._products).action)
-
-    def _target_q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return manual_grad.critic_forward(self.critic_target, obs, action, self._products).q
-
-    @torch.no_grad()
-    def _update_manual(self, batch: ReplayBatch | NStepReplayBatch) -> UpdateMetrics:
-        """``update`` with the gradients of eqs. (18) and (21) from the hand-derived passes: the same steps in
-        the same order, nothing recorded for autograd."""
-        obs, actions, rewards, next_obs, terms = batch[:5]
-        boot_obs, discounts = _bootstrap(batch)
-        n = obs.shape[0]
-
-        # Critic, eq. (18): d/dQ of mean (Q - y)^2 is 2 (Q - y) / B.
-        with self._lowered():
-            y = td_target(rewards, terms, boot_obs, self._target_action, self._target_q, self.gamma, discounts)
-            fwd = manual_grad.critic_forward(self.critic, obs, actions, self._products)
-            c_loss = critic_loss(fwd.q, y)
-            c_grads = manual_grad.critic_backward(self.critic, fwd, (fwd.q - y).mul_(2.0 / n), self._products)
-        if self.max_grad_norm is not None:
-            _clip_grad_norm_(c_grads, self.max_grad_norm)
-        self._critic_step(c_grads)
-
-        # Actor, eq. (21): d/dQ of -mean Q(s, mu(s)) is -1 / B; back through the critic to a, then the actor.
-        with self._lowered():
-            pi = manual_grad.actor_forward(self.actor, obs, self._products)
-            q_pi = manual_grad.critic_forward(self.critic, obs, pi.action, self._products)
-            a_loss = q_pi.q.mean().neg()
-            grad_action = manual_grad.critic_action_grad(
-                self.critic, q_pi, q_pi.q.new_full((n,), -1.0 / n), self._products
-            )
-            if self._smoothing:  # CAPS: its action gradients join eq. (21)'s at mu(s); the logged loss stays (21)
-                grad_mu, others = manual_grad.smoothness_action_grads(
-                    self.actor,
-                    pi,
-                    next_obs,
-                    self.config.smooth_temporal,
-                    self.config.smooth_spatial,
-                    self.config.smooth_sigma,
-                    self._smooth_gen,
-                    self._products,
-                )
-                grad_action = grad_action + grad_mu
-            if self.config.action_l2 > 0:  # d/dmu of weight * mean(mu^2)
-                grad_action = grad_action + pi.action.mul(2.0 * self.config.action_l2 / pi.action.numel())
-            a_grads = manual_grad.actor_backward(self.actor, pi, grad_action, self._products)
-            if self._smoothing:
-                for fwd_other, grad_other in others:
-                    torch._foreach_add_(
-                        a_grads, manual_grad.actor_backward(self.actor, fwd_other, grad_other, self._products)
-                    )
-        if self.max_grad_norm is not None:
-            _clip_grad_norm_(a_grads, self.max_grad_norm)
-        self._actor_step(a_grads)
-
-        # Targets, eq. (23).
-        torch._foreach_lerp_(self._soft_dst, self._soft_src, self.tau)
-        if self._copy_dst:
-            torch._foreach_copy_(self._copy_dst, self._copy_src)
-        return UpdateMetrics(c_loss, a_loss, fwd.q.mean())
-
-    # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
         """Networks, targets and optimizer states: tensors and plain data only (torch.load(weights_only=True))."""
         return {
             "obs_dim": self.obs_dim,
             "action_dim": self.action_dim,
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "actor_target": self.actor_target.state_dict(),
-            "critic_target": self.critic_target.state_dict(),
-            "actor_optimizer": self.actor_optimizer.state_dict(),
-            "critic_optimizer": self.critic_optimizer.state_dict(),
+            **{name: getattr(self, name).state_dict() for name in _SAVED},
             **{key: generator.get_state() for key, generator, _ in self._option_generators()},
         }
 
@@ -821,155 +389,12 @@ class DDPG:
                 f"got (obs {state['obs_dim']}, action {state['action_dim']})"
             )
         # load_state_dict copies into the existing tensors, so the cached foreach lists stay valid.
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
-        self.actor_target.load_state_dict(state["actor_target"])
-        self.critic_target.load_state_dict(state["critic_target"])
-        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
-        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
-        for name, optimizer in (("actor_optimizer", self.actor_optimizer), ("critic_optimizer", self.critic_optimizer)):
-            _check_state_shapes(name, optimizer)
+        for name in _SAVED:
+            getattr(self, name).load_state_dict(state[name])
+        check_state_shapes("actor_optimizer", self.actor_optimizer)
+        check_state_shapes("critic_optimizer", self.critic_optimizer)
         for key, generator, option in self._option_generators():
             if key not in state:
                 raise ValueError(f"checkpoint has no {key} state, but {option}")
             generator.set_state(state[key])
-        # Optimizer.load_state_dict replaces the state tensors: re-cache them.
-        self._actor_step = _AdamStep(self.actor_optimizer)
-        self._critic_step = _AdamStep(self.critic_optimizer)
-
-
-def _check_state_shapes(name: str, optimizer: torch.optim.Optimizer) -> None:
-    """ValueError (one line) if a loaded moment tensor does not have its parameter's shape (Adam does not check)."""
-    for group in optimizer.param_groups:
-        for index, param in enumerate(group["params"]):
-            for key, value in optimizer.state.get(param, {}).items():
-                if isinstance(value, torch.Tensor) and value.dim() > 0 and value.shape != param.shape:
-                    raise ValueError(
-                        f"{name} {key} of parameter {index} has shape {tuple(value.shape)}, "
-                        f"the parameter {tuple(param.shape)}"
-                    )
-
-
-class _AdamStep:
-    """Apply one ``torch.optim.Adam`` step with given gradients, through the functional Adam kernel.
-
-    Same maths and same state as ``optimizer.step()`` (so ``optimizer.state_dict()`` stays the checkpoint
-    format, and ``param_groups[0]["lr"]`` changes take effect), without the per-step Python bookkeeping of
-    ``Optimizer.step`` and without ``.grad`` fields (with autograd.grad in ``DDPG.update``: measured 0.2-0.5 ms
-    faster per update than zero_grad / backward / step on this CPU, same weights bit for bit).
-    The state is created up front exactly as ``Adam`` creates it lazily on its first step.
-    """
-
-    def __init__(self, optimizer: torch.optim.Adam) -> None:
-        if len(optimizer.param_groups) != 1:
-            raise ValueError(f"optimizer must have one param group, got {len(optimizer.param_groups)}")
-        self.group = optimizer.param_groups[0]
-        if self.group["amsgrad"] or self.group["maximize"] or self.group["capturable"] or self.group["differentiable"]:
-            raise ValueError("optimizer must be plain Adam (no amsgrad, maximize, capturable, differentiable)")
-        self.params: list[torch.Tensor] = list(self.group["params"])
-        fused = bool(self.group["fused"])
-        for p in self.params:
-            state = optimizer.state[p]
-            if not state:
-                # As Adam._init_group: a 0-d float32 step on the param's device for fused, on the CPU otherwise.
-                state["step"] = torch.zeros((), dtype=torch.float32, device=p.device) if fused else torch.tensor(0.0)
-                state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-                state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-        self.exp_avgs = [optimizer.state[p]["exp_avg"] for p in self.params]
-        self.exp_avg_sqs = [optimizer.state[p]["exp_avg_sq"] for p in self.params]
-        self.fused = fused
-        self.foreach = bool(self.group["foreach"]) if not fused else False
-        self._step_counts: torch.Tensor | None = None
-        if fused:
-            # Every parameter's 0-d `step` becomes a view of one 1-d tensor, so that counting a step is one
-            # add_ instead of _foreach_add_ over 0-d tensors, which on the CPU falls back to one add_ and one
-            # scalar conversion per tensor (measured ~45 us of the ~65 us of a [64,64] Adam step). The values,
-            # their dtype and device, and the state_dict format are unchanged; Optimizer.step() still works
-            # (it adds 1 to each view once).
-            steps = [optimizer.state[p]["step"] for p in self.params]
-            counts = torch.stack([s.detach().to(torch.float32) for s in steps]).to(self.params[0].device)
-            for i, p in enumerate(self.params):
-                optimizer.state[p]["step"] = counts[i]
-            self._step_counts = counts
-        self.steps = [optimizer.state[p]["step"] for p in self.params]
-
-    @torch.no_grad()  # the autograd update calls this with grad mode on; Adam's in-place updates must not record
-    def __call__(self, grads: Sequence[torch.Tensor]) -> None:
-        g = self.group
-        beta1, beta2 = g["betas"]
-        if self.fused and not g.get("decoupled_weight_decay", False):
-            # What torch.optim.adam._fused_adam does for one device and dtype, minus its regrouping and
-            # checks: measured 60-200 us faster per DDPG update than the public functional adam() below.
-            # test_ddpg.py checks it against torch.optim.Adam.step bit for bit.
-            assert self._step_counts is not None
-            self._step_counts.add_(1)
-            torch._fused_adam_(
-                self.params,
-                list(grads),
-                self.exp_avgs,
-                self.exp_avg_sqs,
-                [],
-                self.steps,
-                amsgrad=False,
-                lr=g["lr"],
-                beta1=beta1,
-                beta2=beta2,
-                weight_decay=g["weight_decay"],
-                eps=g["eps"],
-                maximize=False,
-                grad_scale=None,
-                found_inf=None,
-            )
-            return
-        _functional_adam(
-            self.params,
-            list(grads),
-            self.exp_avgs,
-            self.exp_avg_sqs,
-            [],
-            self.steps,
-            foreach=self.foreach,
-            fused=self.fused,
-            amsgrad=False,
-            beta1=beta1,
-            beta2=beta2,
-            lr=g["lr"],
-            weight_decay=g["weight_decay"],
-            eps=g["eps"],
-            maximize=False,
-            # only where set: the keyword is newer than the oldest torch pyproject allows
-            **({"decoupled_weight_decay": True} if g.get("decoupled_weight_decay") else {}),  # type: ignore[arg-type]
-        )
-
-
-def _clip_grad_norm_(grads: Sequence[torch.Tensor], max_norm: float) -> None:
-    """Scale ``grads`` in place to a total 2-norm of at most ``max_norm`` (clip_grad_norm_'s maths, no sync)."""
-    total = torch.nn.utils.get_total_norm(grads, 2.0, foreach=True)
-    torch._foreach_mul_(list(grads), torch.clamp(max_norm / (total + 1e-6), max=1.0))
-
-
-def native_bfloat16_missing(device: torch.device) -> Optional[str]:
-    """Why bfloat16 products would be emulated on ``device`` (slower than float32), or None where they are native:
-    CUDA devices that support bfloat16, CPUs that oneDNN runs bfloat16 on natively (AVX512-BF16 or AMX)."""
-    if device.type == "cuda":
-        return None if torch.cuda.is_bf16_supported() else f"{torch.cuda.get_device_name(device)} has no bfloat16"
-    if device.type != "cpu":
-        return None
-    try:
-        native = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
-    except (AttributeError, RuntimeError):
-        native = False
-    return None if native else "this CPU has no native bfloat16 matrix instructions (AVX512-BF16 or AMX)"
-
-
-def _fused_adam_supported(device: torch.device) -> bool:
-    """Fused Adam exists for CUDA, and for CPU since torch 2.4; probe once rather than parse versions."""
-    if device.type == "cuda":
-        return True
-    try:
-        p = nn.Parameter(torch.zeros(1, device=device))
-        p.grad = torch.zeros(1, device=device)
-        torch.optim.Adam([p], fused=True).step()
-        return True
-    except (RuntimeError, TypeError):
-        return False
+        self._new_adam_steps()

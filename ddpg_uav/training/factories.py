@@ -12,9 +12,9 @@ from gymnasium.vector import VectorEnv
 
 from ddpg_uav.agent.buffer import ReplayBuffer
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, NoiseKind
+from ddpg_uav.agent.fast.threads import ThreadChoice, ThreadTuner, choose_threads
 from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from ddpg_uav.agent.nstep import NStepCollector
-from ddpg_uav.agent.threads import ThreadChoice, ThreadTuner, choose_threads
 from ddpg_uav.config import TrainConfig
 from ddpg_uav.errors import ConfigError
 from ddpg_uav.tasks import Task

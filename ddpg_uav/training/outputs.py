@@ -14,7 +14,7 @@ import numpy as np
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
-from ddpg_uav.agent.threads import ThreadTuner
+from ddpg_uav.agent.fast.threads import ThreadTuner
 from ddpg_uav.config import TrainConfig
 from ddpg_uav.errors import RunDirError
 from ddpg_uav.evaluation.episodes import EpisodeResults

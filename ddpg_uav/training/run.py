@@ -20,8 +20,8 @@ import numpy as np
 import torch
 
 from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics, resolve_device
+from ddpg_uav.agent.fast.threads import update_flops
 from ddpg_uav.agent.scaling import ActionScaler
-from ddpg_uav.agent.threads import update_flops
 from ddpg_uav.config import Config, config_from_plain, to_plain
 from ddpg_uav.errors import NumericalFault, ResumeNotExactWarning, RunDirError
 from ddpg_uav.policies import ObservationScaler, Policy, policy_payload
