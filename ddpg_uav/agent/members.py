@@ -44,13 +44,13 @@ BatchT = TypeVar("BatchT", ReplayBatch, NStepReplayBatch)
 # update does not implement; each one's extra terms or kernels would need a batched counterpart.
 _UNSUPPORTED: tuple[tuple[str, Callable[[AgentConfig], bool], str], ...] = (
     ("batch_norm", lambda c: bool(c.batch_norm), "=true (batch statistics per member)"),
-    ("smooth_temporal", lambda c: c.smooth_temporal > 0, "> 0 (CAPS)"),
-    ("smooth_spatial", lambda c: c.smooth_spatial > 0, "> 0 (CAPS)"),
+    ("smooth_temporal", lambda c: c.smooth_temporal > 0, " > 0 (CAPS)"),
+    ("smooth_spatial", lambda c: c.smooth_spatial > 0, " > 0 (CAPS)"),
     ("precision", lambda c: str(getattr(c.precision, "value", c.precision)) != "float32", "=bfloat16"),
     ("symmetric_actor", lambda c: bool(c.symmetric_actor), "=true"),
-    ("target_noise", lambda c: c.target_noise > 0, "> 0 (TD3 target smoothing)"),
-    ("action_l2", lambda c: c.action_l2 > 0, "> 0"),
-    ("preactivation_l2", lambda c: c.preactivation_l2 > 0, "> 0"),
+    ("target_noise", lambda c: c.target_noise > 0, " > 0 (TD3 target smoothing)"),
+    ("action_l2", lambda c: c.action_l2 > 0, " > 0"),
+    ("preactivation_l2", lambda c: c.preactivation_l2 > 0, " > 0"),
 )
 
 
@@ -102,11 +102,15 @@ def _stacked(modules: Sequence[torch.nn.Module], device: torch.device) -> list[T
 
 
 def _cloned(obj: Any) -> Any:
-    """A deep copy of a state dict's tensors (dicts, lists and tuples rebuilt, other values shared)."""
+    """A deep copy of a state dict's tensors: containers rebuilt as their own type (a module's ``OrderedDict`` with
+    its ``_metadata``), plain values shared."""
     if isinstance(obj, Tensor):
         return obj.detach().clone()
     if isinstance(obj, dict):
-        return {k: _cloned(v) for k, v in obj.items()}
+        out = copy.copy(obj)
+        for key, value in obj.items():
+            out[key] = _cloned(value)
+        return out
     if isinstance(obj, (list, tuple)):
         return type(obj)(_cloned(v) for v in obj)
     return obj
