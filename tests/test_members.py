@@ -329,3 +329,20 @@ def test_unsupported_options_are_refused_in_one_line(overrides: dict[str, Any], 
 
 def test_the_defaults_are_supported() -> None:
     assert unsupported_options(AgentConfig()) == []
+
+
+def test_the_benchmark_command_runs_and_writes_its_json(tmp_path: Any, capsys: pytest.CaptureFixture[str]) -> None:
+    from ddpg_uav.bench import members as bench
+
+    out = tmp_path / "members.json"
+    args = ["--sizes", "8", "--members", "1", "2", "--repeats", "1", "--block-s", "0.001", "--vmap", "2"]
+    results = bench.main([*args, "--json", str(out)])
+    assert "2 members (by hand)" in capsys.readouterr().out
+    assert [r["way"] for r in results["updates"][0]["rows"]][:3] == [
+        "single (fast default)",
+        "single (autograd)",
+        "1 members (by hand)",
+    ]
+    ways = results["gradients"][0]["ways"]
+    assert all(w["max_abs_gradient_difference_to_by_hand"] < 1e-5 for w in ways.values())
+    assert out.exists()
