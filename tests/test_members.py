@@ -346,3 +346,15 @@ def test_the_benchmark_command_runs_and_writes_its_json(tmp_path: Any, capsys: p
     ways = results["gradients"][0]["ways"]
     assert all(w["max_abs_gradient_difference_to_by_hand"] < 1e-5 for w in ways.values())
     assert out.exists()
+
+
+def test_one_member_by_hand_is_the_single_agent_bit_for_bit_with_torchs_kernels() -> None:
+    """N = 1 on the hand-derived path with torch's own kernels (``agent.onednn_min_width`` leaves [64, 64] to them):
+    a one-member batched product rounds as the plain one does on this CPU, so the weights are equal bit for bit (for
+    N > 1 only to float32 rounding: the tests above)."""
+    cfg = _config()
+    members, single = Members(OBS, ACT, cfg, CPU, [3]), DDPG(OBS, ACT, cfg, CPU, 3)
+    for batch in _batches(torch.Generator().manual_seed(8), 20):
+        members.update(stack_batches([batch]))
+        single.update(batch)
+    assert _max_difference(members.member_state_dict(0), single.state_dict()) == 0.0

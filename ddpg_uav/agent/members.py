@@ -11,8 +11,11 @@ layout of ``DDPG.state_dict()``, so a member's checkpoint is a single run's chec
 The gradients come by hand (``stacked.py``'s batched ``manual_grad`` chain) where they cover the networks (ReLU or
 tanh, ``agent.gradients`` auto or manual), through autograd over the same batched forward otherwise
 (``agent.gradients=autograd``, or another activation). Either equals each member's single ``DDPG.update`` to
-float32 rounding (tests/test_members.py), not bit for bit: a batched product sums in another order than a plain
-one, and ``agent.onednn_min_width`` (the single agent's oneDNN products) has no batched counterpart here.
+float32 rounding (tests/test_members.py), not bit for bit: a batched product of several members sums in another
+order than a plain one (one member by hand rounds as the single agent with torch's kernels does, bit for bit on
+this CPU). ``agent.onednn_min_width`` (the single agent's oneDNN products) is ignored: every product is a batched
+torch product (on the AVX2 box of bench/amd-epyc-avx2/members.json the single agent's oneDNN path was no faster
+than its torch kernels at [256, 256]; a per-member oneDNN loop for the wide layers is the thing to try on AVX-512).
 
 Adam is elementwise, so one fused Adam call over the stacked tensors is N Adams, as long as the members share a
 step count (the bias corrections); when they do not (a member reloaded or restarted) or when some members are
@@ -262,6 +265,10 @@ class Members:
     Args:
         obs_dim, action_dim, config, device: as ``DDPG``'s, shared by every member.
         seeds: one ``DDPG`` seed per member (an int or a CPU generator each), in member order.
+
+    ``actor``, ``critic``, ``actor_target``, ``critic_target`` are the stacked parameters (lists in
+    ``parameters()`` order, each (N, ...)), to read; a member's state goes in and out through
+    ``load_member_state_dict`` / ``member_state_dict``.
     """
 
     def __init__(

@@ -261,6 +261,7 @@ def run_benchmark(args: argparse.Namespace) -> dict[str, Any]:
     return {
         "command": "python -m ddpg_uav.bench.members " + " ".join(sys.argv[1:]),
         "machine": _machine(),
+        "note": args.note,
         "threads": args.threads,
         "block_s": args.block_s,
         "wall_s": time.perf_counter() - started,
@@ -313,6 +314,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "--vmap", type=int, nargs="*", default=[5, 20], help="member counts of the gradients-alone part"
     )
     parser.add_argument("--json", default=None, help="also write the results to this JSON file")
+    parser.add_argument("--note", default="", help="a line about the run (the box, its load) kept in the JSON")
     args = parser.parse_args(argv)
     results = run_benchmark(args)
     _print(results)
