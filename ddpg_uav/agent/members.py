@@ -33,9 +33,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ddpg_uav.agent import stacked
-from ddpg_uav.agent.buffer import NStepReplayBatch, ReplayBatch
-from ddpg_uav.agent.ddpg import DDPG, AgentConfig, UpdateMetrics, td_target
+# Only the package's public names (agent/__init__.py) and networks.py: ddpg.py's insides may move.
+from ddpg_uav.agent import DDPG, AgentConfig, NStepReplayBatch, ReplayBatch, UpdateMetrics, stacked, td_target
 from ddpg_uav.agent.networks import ActionInput, Activation, Actor
 from ddpg_uav.errors import ConfigError
 

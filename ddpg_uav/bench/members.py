@@ -31,7 +31,8 @@ import platform
 import statistics
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +44,6 @@ from torch.func import functional_call, grad, vmap
 from ddpg_uav.agent import DDPG, ActionInput, Activation, AgentConfig, ReplayBatch
 from ddpg_uav.agent import stacked as stacked_nets
 from ddpg_uav.agent.members import Members, stack_batches
-from ddpg_uav.training.loop import torch_settings_restored
 
 OBS_DIM, ACTION_DIM = 3, 1  # UAV position task: {D_T, delta_psi_T, N_y} (eq. 6) and {Na} (eq. 4)
 SINGLE_FAST, SINGLE_AUTOGRAD = "single (fast default)", "single (autograd)"
@@ -67,6 +67,19 @@ def _machine() -> dict[str, Any]:
         "torch": torch.__version__,
         "load_average_1_5_15min": list(os.getloadavg()),
     }
+
+
+@contextmanager
+def _torch_settings_restored() -> Iterator[None]:
+    """Torch's thread count and subnormal flushing put back as they were (here, not imported from training/, which
+    others reshape)."""
+    threads = torch.get_num_threads()
+    flush = torch.tensor(1e-39, dtype=torch.float32).mul(1.0).item() == 0.0  # torch has no getter
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+        torch.set_flush_denormal(flush)
 
 
 def _batches(n: int, batch_size: int, seed: int) -> list[ReplayBatch]:
@@ -249,7 +262,7 @@ def gradient_times(hidden: list[int], n: int, batch_size: int, repeats: int, blo
 def run_benchmark(args: argparse.Namespace) -> dict[str, Any]:
     """Everything this module prints, as a dict (torch's threads and subnormal flushing set as training sets them)."""
     started = time.perf_counter()
-    with torch_settings_restored():  # puts back the caller's threads and subnormal flushing
+    with _torch_settings_restored():  # puts back the caller's threads and subnormal flushing
         torch.set_num_threads(args.threads)
         torch.set_flush_denormal(True)  # as train.flush_denormal's default
         sizes = [update_times([h, h], args.members, args.batch_size, args.repeats, args.block_s) for h in args.sizes]
