@@ -5,7 +5,7 @@ Hydra's own message. Range checks (``dt > 0``, ``0 < tau <= 1``, ...) are not ex
 :func:`validate` runs them before any work and raises :class:`ConfigError` with one line naming the key.
 
 The dataclasses of the parts live with the code that uses them (:class:`~ddpg_uav.envs.params.PositionParams`,
-:class:`~ddpg_uav.agent.ddpg.AgentConfig`, :class:`TrainConfig`, :class:`EvalConfig`); this module only
+:class:`~ddpg_uav.agent.hyperparams.AgentConfig`, :class:`TrainConfig`, :class:`EvalConfig`); this module only
 assembles them into one tree and registers it.
 """
 
