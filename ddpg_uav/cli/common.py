@@ -21,7 +21,14 @@ from omegaconf import DictConfig
 
 from ddpg_uav.config import Config, task_config_from_plain, validate
 from ddpg_uav.envs.registry import check_env_id, task_name
-from ddpg_uav.errors import CheckpointError, ConfigError, NumericalFault, RunDirError, TrainingInterrupted
+from ddpg_uav.errors import (
+    CheckpointError,
+    ConfigError,
+    NumericalFault,
+    RunDirError,
+    TrainingInterrupted,
+    os_error_line,
+)
 from ddpg_uav.policies import SHIPPED_DIR, SHIPPED_TASKS, resolve_checkpoint
 from ddpg_uav.training.end_of_run import closing_lines
 from ddpg_uav.training.layout import create_unique_dir
@@ -31,6 +38,21 @@ from ddpg_uav.training.run import resume_hint
 from ddpg_uav.training.state import TrainSummary
 
 EXIT_CONFIG, EXIT_NUMERICAL, EXIT_IO = 2, 3, 4  # signals exit with 128 + signum (SIGINT 130, SIGTERM 143)
+
+
+@contextlib.contextmanager
+def report_exits(program: str) -> Iterator[None]:
+    """A command that writes a report (evaluate, export): a config error or an unusable checkpoint is one line
+    ``<program>: error: ...`` and exit 2; a dir that cannot be written (read-only, a full disk) is
+    ``<program>: cannot write: ...`` and exit 4."""
+    try:
+        yield
+    except (ConfigError, CheckpointError) as err:
+        print(f"{program}: error: {err}", file=sys.stderr)
+        sys.exit(EXIT_CONFIG)
+    except OSError as err:
+        print(f"{program}: cannot write: {os_error_line(err)}", file=sys.stderr)
+        sys.exit(EXIT_IO)
 
 
 class _Terminated(BaseException):

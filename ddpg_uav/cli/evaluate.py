@@ -27,7 +27,7 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig
 
-from ddpg_uav.cli.common import EXIT_IO, checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
+from ddpg_uav.cli.common import checkpoint_task, choose_checkpoint, explicit_override, fresh_dir, report_exits
 from ddpg_uav.config import (
     ConfigError,
     EvalConfig,
@@ -37,7 +37,6 @@ from ddpg_uav.config import (
     validate,
 )
 from ddpg_uav.envs.registry import task_name
-from ddpg_uav.errors import os_error_line
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.acmi import write_acmi_files
 from ddpg_uav.evaluation.episodes import EpisodeResults, PolicyFn, run_episodes, summarize
@@ -45,7 +44,7 @@ from ddpg_uav.evaluation.report import format_summary, report_label, time_to_goa
 from ddpg_uav.evaluation.video import write_episode_videos
 from ddpg_uav.policies import load_policy
 from ddpg_uav.tasks import Task
-from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.training.checkpoint import load_checkpoint
 from ddpg_uav.training.layout import check_writable
 
 
@@ -222,14 +221,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 
 @hydra.main(config_path="../../conf", config_name="evaluate", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> None:
-    try:
+    with report_exits("ddpg-uav-eval"):
         evaluate(cfg)
-    except (ConfigError, CheckpointError) as err:
-        print(f"ddpg-uav-eval: error: {err}", file=sys.stderr)
-        sys.exit(2)
-    except OSError as err:  # the report dir cannot be written (read-only, a full disk)
-        print(f"ddpg-uav-eval: cannot write: {os_error_line(err)}", file=sys.stderr)
-        sys.exit(EXIT_IO)
 
 
 def main() -> None:

@@ -30,7 +30,6 @@ import io
 import json
 import logging
 import math
-import sys
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager, redirect_stdout
@@ -43,7 +42,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ddpg_uav.cli.common import EXIT_IO, checkpoint_task, choose_checkpoint, explicit_override, fresh_dir
+from ddpg_uav.cli.common import checkpoint_task, choose_checkpoint, explicit_override, fresh_dir, report_exits
 from ddpg_uav.config import (
     ConfigError,
     ExportCommandConfig,
@@ -55,11 +54,10 @@ from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.observation import turn_step_scale
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
 from ddpg_uav.envs.registry import task_name
-from ddpg_uav.errors import os_error_line
 from ddpg_uav.files import atomic_path, atomic_write
 from ddpg_uav.policies import Policy, load_policy
 from ddpg_uav.tasks import Task
-from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
+from ddpg_uav.training.checkpoint import load_checkpoint
 from ddpg_uav.training.layout import check_writable
 
 ONNX_FILE, PROGRAM_FILE, SPEC_FILE = "policy.onnx", "policy.pt2", "policy.json"
@@ -342,17 +340,11 @@ def export(ex: ExportConfig, task_name: str, task_given: Optional[str]) -> list[
 
 @hydra.main(config_path="../../conf", config_name="export", version_base="1.3")
 def _hydra_main(cfg: DictConfig) -> None:
-    try:
+    with report_exits("ddpg-uav-export"):
         check_known_keys(cfg, ExportCommandConfig, {"export": ExportConfig})
         ex = OmegaConf.to_object(cfg.export)  # the task node is only named: its interpolations need an agent
         assert isinstance(ex, ExportConfig)
         export(ex, task_name(cfg.task), explicit_override("task"))
-    except (ConfigError, CheckpointError) as err:
-        print(f"ddpg-uav-export: error: {err}", file=sys.stderr)
-        sys.exit(2)
-    except OSError as err:  # the export dir cannot be written (read-only, a full disk)
-        print(f"ddpg-uav-export: cannot write: {os_error_line(err)}", file=sys.stderr)
-        sys.exit(EXIT_IO)
 
 
 def main() -> None:
