@@ -26,7 +26,7 @@ nothing: its rows are not in the batch, its weights, targets, moments and step c
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
@@ -487,18 +487,23 @@ class Members:
         torch._foreach_lerp_(dst, src, self.tau)
 
     # ------------------------------------------------------------------ checkpoints
-    @torch.no_grad()
-    def _write_member(self, k: int) -> None:
-        """Member ``k``'s networks, targets and Adam states into the private template agent."""
+    def _template_pairs(self) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
+        """(template agent's parameter, the members' stacked parameter) of the four networks, in order."""
         t = self._template
-        for module, params in (
+        for module, member_params in (
             (t.actor, self.actor),
             (t.critic, self.critic),
             (t.actor_target, self.actor_target),
             (t.critic_target, self.critic_target),
         ):
-            for p, s in zip(module.parameters(), params):
-                p.copy_(s[k])
+            yield from zip(module.parameters(), member_params)
+
+    @torch.no_grad()
+    def _write_member(self, k: int) -> None:
+        """Member ``k``'s networks, targets and Adam states into the private template agent."""
+        t = self._template
+        for p, s in self._template_pairs():
+            p.copy_(s[k])
         self._actor_adam.write_member(k, t.actor_optimizer)
         self._critic_adam.write_member(k, t.critic_optimizer)
 
@@ -518,14 +523,8 @@ class Members:
         t.load_state_dict(state)  # checks the dims and the tensors' shapes
         self._actor_adam.check_hyperparameters(t.actor_optimizer)
         self._critic_adam.check_hyperparameters(t.critic_optimizer)
-        for module, params in (
-            (t.actor, self.actor),
-            (t.critic, self.critic),
-            (t.actor_target, self.actor_target),
-            (t.critic_target, self.critic_target),
-        ):
-            for p, s in zip(module.parameters(), params):
-                s[k].copy_(p)
+        for p, s in self._template_pairs():
+            s[k].copy_(p)
         self._actor_adam.read_member(k, t.actor_optimizer)
         self._critic_adam.read_member(k, t.critic_optimizer)
 
