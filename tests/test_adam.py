@@ -7,23 +7,13 @@ import copy
 
 import pytest
 import torch
+from test_ddpg import random_batch  # the minibatch of the DDPG update tests
 from torch import nn
 
-from ddpg_uav.agent.buffer import ReplayBatch
 from ddpg_uav.agent.ddpg import DDPG, AgentConfig, critic_loss, td_target
 from ddpg_uav.agent.fast.adam import AdamStep, check_state_shapes, fused_adam_supported
 
 CPU = torch.device("cpu")
-
-
-def _batch(gen: torch.Generator, n: int = 32, obs_dim: int = 3, act_dim: int = 1) -> ReplayBatch:
-    return ReplayBatch(
-        torch.randn(n, obs_dim, generator=gen),
-        torch.rand(n, act_dim, generator=gen) * 2 - 1,
-        torch.randn(n, generator=gen),
-        torch.randn(n, obs_dim, generator=gen),
-        (torch.rand(n, generator=gen) < 0.2).float(),
-    )
 
 
 def _net_and_grads(seed: int) -> tuple[nn.Module, list[list[torch.Tensor]]]:
@@ -84,7 +74,7 @@ def test_adam_step_counts_stay_per_parameter_adam_state() -> None:
     update() counts once, Optimizer.step() counts once, and the state_dict round trip keeps the values."""
     cfg = AgentConfig(hidden_sizes=[8, 8])
     agent = DDPG(3, 1, cfg, CPU, seed=0)
-    agent.update(_batch(torch.Generator().manual_seed(0)))
+    agent.update(random_batch(torch.Generator().manual_seed(0)))
     opt = agent.actor_optimizer
     assert all(float(opt.state[p]["step"]) == 1.0 for p in agent.actor.parameters())
     for p in agent.actor.parameters():
@@ -95,7 +85,7 @@ def test_adam_step_counts_stay_per_parameter_adam_state() -> None:
         p.grad = None
     other = DDPG(3, 1, cfg, CPU, seed=1)
     other.load_state_dict(agent.state_dict())
-    other.update(_batch(torch.Generator().manual_seed(1)))
+    other.update(random_batch(torch.Generator().manual_seed(1)))
     assert all(float(other.actor_optimizer.state[p]["step"]) == 3.0 for p in other.actor.parameters())
     assert all(float(other.critic_optimizer.state[p]["step"]) == 2.0 for p in other.critic.parameters())
 
@@ -109,7 +99,7 @@ def test_foreach_adam_fallback_updates_like_torch_adam(monkeypatch, gradients: s
     agent = DDPG(3, 1, cfg, CPU, seed=0)
     assert not agent.critic_optimizer.param_groups[0]["fused"]
     reference = copy.deepcopy(agent.critic)
-    batch = _batch(torch.Generator().manual_seed(0))
+    batch = random_batch(torch.Generator().manual_seed(0))
     # the same critic step by the book: autograd gradients of eq. (18) into torch.optim.Adam (foreach)
     y = td_target(
         batch.rewards, batch.terminations, batch.next_observations, agent.actor_target, agent.critic_target, cfg.gamma

@@ -185,7 +185,8 @@ def test_soft_update_rejects_bad_tau() -> None:
         soft_update_(a, b, 1.5)
 
 
-def _batch(gen: torch.Generator, n: int = 32, obs_dim: int = 3, act_dim: int = 1) -> ReplayBatch:
+def random_batch(gen: torch.Generator, n: int = 32, obs_dim: int = 3, act_dim: int = 1) -> ReplayBatch:
+    """A minibatch of random transitions, a fifth of them terminal (tests/test_adam.py uses it too)."""
     return ReplayBatch(
         torch.randn(n, obs_dim, generator=gen),
         torch.rand(n, act_dim, generator=gen) * 2 - 1,
@@ -255,7 +256,7 @@ def test_update_matches_textbook_ddpg_and_actor_step_leaves_critic_alone(cfg: Ag
     agent = DDPG(3, 1, cfg, CPU, seed=0)
     ref = _reference_from(agent, cfg, fused=True)
     gen = torch.Generator().manual_seed(1)
-    batches = [_batch(gen) for _ in range(4)]
+    batches = [random_batch(gen) for _ in range(4)]
     agent.update(batches[0])
     _reference_update(ref, batches[0], cfg)
     # One step: identical kernels, so the online networks agree bit for bit. The critic equals a critic that
@@ -280,7 +281,7 @@ def test_update_matches_textbook_ddpg_and_actor_step_leaves_critic_alone(cfg: Ag
 
 def test_update_returns_0d_detached_tensors() -> None:
     agent = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0)
-    m = agent.update(_batch(torch.Generator().manual_seed(0)))
+    m = agent.update(random_batch(torch.Generator().manual_seed(0)))
     assert isinstance(m, UpdateMetrics)
     for t in m:
         assert isinstance(t, torch.Tensor) and t.ndim == 0 and not t.requires_grad
@@ -293,7 +294,7 @@ def test_targets_start_as_copies_in_eval_mode_without_grad() -> None:
         assert all(not p.requires_grad for p in tgt.parameters())
         for (n1, a), (n2, b) in zip(net.state_dict().items(), tgt.state_dict().items()):
             assert n1 == n2 and torch.equal(a, b)
-    agent.update(_batch(torch.Generator().manual_seed(0)))
+    agent.update(random_batch(torch.Generator().manual_seed(0)))
     assert not agent.actor_target.training and not agent.critic_target.training
 
 
@@ -301,7 +302,7 @@ def test_update_with_batch_norm_moves_target_statistics_by_tau() -> None:
     cfg = AgentConfig(hidden_sizes=[8, 8], batch_norm=True, tau=0.3)
     agent = DDPG(3, 1, cfg, CPU, seed=0)
     old = {n: b.clone() for n, b in agent.critic_target.named_buffers()}
-    agent.update(_batch(torch.Generator().manual_seed(0)))
+    agent.update(random_batch(torch.Generator().manual_seed(0)))
     online = dict(agent.critic.named_buffers())
     moved = 0
     for name, b in agent.critic_target.named_buffers():
@@ -313,7 +314,7 @@ def test_update_with_batch_norm_moves_target_statistics_by_tau() -> None:
 
 def test_act_eq25_is_eval_mode_no_grad_and_restores_mode() -> None:
     agent = DDPG(3, 2, AgentConfig(hidden_sizes=[8, 8], batch_norm=True), CPU, seed=0)
-    agent.update(ReplayBatch(*_batch(torch.Generator().manual_seed(0), act_dim=2)))  # non-trivial BN stats
+    agent.update(ReplayBatch(*random_batch(torch.Generator().manual_seed(0), act_dim=2)))  # non-trivial BN stats
     obs = np.random.default_rng(0).standard_normal((5, 3)).astype(np.float32)
     agent.actor.train()
     a = agent.act(obs)
@@ -338,7 +339,7 @@ def test_seeded_runs_are_bit_for_bit_repeatable() -> None:
     for agent in agents:
         gen = torch.Generator().manual_seed(5)
         for _ in range(10):
-            agent.update(_batch(gen))
+            agent.update(random_batch(gen))
     for a, b in zip(agents[0].state_dict()["critic"].values(), agents[1].state_dict()["critic"].values()):
         assert torch.equal(a, b)
     for a, b in zip(agents[0].actor_target.parameters(), agents[1].actor_target.parameters()):
@@ -356,14 +357,14 @@ def test_state_dict_roundtrip_weights_only_and_continues_identically() -> None:
     agent = DDPG(3, 1, cfg, CPU, seed=0)
     gen = torch.Generator().manual_seed(0)
     for _ in range(3):
-        agent.update(_batch(gen))
+        agent.update(random_batch(gen))
     f = io.BytesIO()
     torch.save(agent.state_dict(), f)
     f.seek(0)
     state = torch.load(f, weights_only=True)
     clone = DDPG(3, 1, cfg, CPU, seed=123)
     clone.load_state_dict(state)
-    b = _batch(gen)
+    b = random_batch(gen)
     agent.update(b)
     clone.update(b)
     for key in ("actor", "critic", "actor_target", "critic_target"):
@@ -390,7 +391,7 @@ def test_act_without_batch_norm_keeps_mode_and_equals_forward(activation: str) -
 def _assert_the_pull_moves_only_the_actor_step(plain: DDPG, pulled: DDPG) -> None:
     """One update of each from the same batch: the critic step is eq. (18) alone and the logged actor loss stays
     eq. (21)'s, while the pulled actor's step differs."""
-    batch = _batch(torch.Generator().manual_seed(0))
+    batch = random_batch(torch.Generator().manual_seed(0))
     plain_metrics, pulled_metrics = plain.update(batch), pulled.update(batch)
     for a, b in zip(plain.critic.parameters(), pulled.critic.parameters()):
         assert torch.equal(a, b)
@@ -435,7 +436,7 @@ def test_smoothing_takes_autograd_under_auto_and_the_hand_derived_path_only_when
 def test_smoothing_changes_only_the_actor_step_and_resumes_exactly() -> None:
     cfg = AgentConfig(hidden_sizes=[8, 8], smooth_temporal=0.5, smooth_spatial=0.5)
     plain, smooth = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0), DDPG(3, 1, cfg, CPU, seed=0)
-    batch = _batch(torch.Generator().manual_seed(0))
+    batch = random_batch(torch.Generator().manual_seed(0))
     plain.update(batch)
     smooth.update(batch)
     for a, b in zip(plain.critic.parameters(), smooth.critic.parameters()):  # the critic step is eq. (18) alone
@@ -444,7 +445,7 @@ def test_smoothing_changes_only_the_actor_step_and_resumes_exactly() -> None:
     # a copy restored from state_dict (networks, optimizers and the perturbation generator) continues identically
     copy_ = DDPG(3, 1, cfg, CPU, seed=1)
     copy_.load_state_dict(copy.deepcopy(smooth.state_dict()))  # a copy: Adam's load_state_dict keeps tensors as given
-    second = _batch(torch.Generator().manual_seed(1))
+    second = random_batch(torch.Generator().manual_seed(1))
     smooth.update(second)
     copy_.update(second)
     for a, b in zip(smooth.actor.parameters(), copy_.actor.parameters()):
@@ -458,7 +459,7 @@ def test_target_noise_changes_only_the_td_target_and_resumes_exactly(gradients: 
     plain, noisy = DDPG(3, 1, plain_cfg, CPU, seed=0), DDPG(3, 1, cfg, CPU, seed=0)
     for a, b in zip(plain.actor.parameters(), noisy.actor.parameters()):  # the same networks to start with
         assert torch.equal(a, b)
-    batch = _batch(torch.Generator().manual_seed(0))
+    batch = random_batch(torch.Generator().manual_seed(0))
     # the critic's first step by hand: eq. (18) towards Q'(s', clip(mu'(s') + clip(eps), -1, 1)), eps from the
     # agent's own generator (seeded from the network seed + 2)
     gen = torch.Generator().manual_seed(torch.Generator().manual_seed(0).initial_seed() + 2)
@@ -476,7 +477,7 @@ def test_target_noise_changes_only_the_td_target_and_resumes_exactly(gradients: 
     # a copy restored from state_dict (networks, optimizers and the noise generator) continues identically
     copy_ = DDPG(3, 1, cfg, CPU, seed=1)
     copy_.load_state_dict(copy.deepcopy(noisy.state_dict()))
-    second = _batch(torch.Generator().manual_seed(1))
+    second = random_batch(torch.Generator().manual_seed(1))
     noisy.update(second)
     copy_.update(second)
     for a, b in zip(noisy.critic.parameters(), copy_.critic.parameters()):
@@ -502,7 +503,7 @@ def test_a_symmetric_actor_trains_through_autograd_and_stays_symmetric() -> None
     gen = torch.Generator().manual_seed(1)
     before = copy.deepcopy(agent.actor.state_dict())
     for _ in range(5):
-        agent.update(_batch(gen))
+        agent.update(random_batch(gen))
     assert any(not torch.equal(before[k], v) for k, v in agent.actor.state_dict().items())
     signs = torch.tensor(mirror[0])
     s = torch.randn(256, 3, generator=gen)
@@ -535,6 +536,6 @@ def test_the_update_hands_off_to_the_strategy_the_config_names(kw: dict, manual:
     assert cfg.uses_manual_gradients() is manual
     assert isinstance(agent.strategy, ManualUpdate if manual else AutogradUpdate)
     before = copy.deepcopy(agent.state_dict())
-    agent.update(_batch(torch.Generator().manual_seed(0)))
+    agent.update(random_batch(torch.Generator().manual_seed(0)))
     for key in ("actor", "critic", "actor_target", "critic_target"):
         assert any(not torch.equal(before[key][k], v) for k, v in getattr(agent, key).state_dict().items()), key
