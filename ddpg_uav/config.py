@@ -26,6 +26,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from ddpg_uav.agent.ddpg import AgentConfig, resolve_device
+from ddpg_uav.agent.members import unsupported_options
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams, RewardForm, TurnModel
 from ddpg_uav.envs.registry import UAV_TASKS, check_env_id, mirror_signs, task_name, task_params
 from ddpg_uav.errors import CheckpointError, ConfigError
@@ -118,6 +119,10 @@ class TrainConfig:
     restart_below: Optional[float] = None
     restart_after: int = 30_000
     max_restarts: int = 3
+    # Seeds side by side (ddpg_uav/training/seed_group.py): members seed, seed + 1, ..., seed + num_seeds - 1 trained
+    # in one process, their updates batched over a member axis; each member writes a complete run dir
+    # <run dir>/seed_<its seed>/. 1: one run, today's layout.
+    num_seeds: int = 1
     num_envs: int = 1
     learning_starts: int = 0  # random-action warm-up transitions of each attempt; Table 1 has none
     updates_per_step: Optional[int] = None  # gradient updates per vector step; None: num_envs (one per transition)
@@ -312,6 +317,7 @@ def _require(ok: bool, key: str, allowed: str, value: Any) -> None:
 def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
     _require(train.total_steps >= 1, "train.total_steps", ">= 1", train.total_steps)
     _require(train.num_envs >= 1, "train.num_envs", ">= 1", train.num_envs)
+    _check_seeds_side_by_side(train, agent)
     _require(
         train.num_envs <= train.total_steps,
         "train.num_envs",
@@ -367,6 +373,16 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
         f"<= agent.buffer_size ({agent.buffer_size})",
         agent.batch_size,
     )
+
+
+def _check_seeds_side_by_side(train: TrainConfig, agent: AgentConfig) -> None:
+    _require(train.num_seeds >= 1, "train.num_seeds", ">= 1", train.num_seeds)
+    refused = unsupported_options(agent) if train.num_seeds > 1 else []
+    if refused:
+        raise ConfigError(
+            f"train.num_seeds={train.num_seeds}: seeds side by side do not support {', '.join(refused)}; "
+            "train those seeds one process each (train.num_seeds=1, one seed= per run)"
+        )
 
 
 def _check_eval(ev: EvalConfig) -> None:

@@ -49,6 +49,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "ddpg_uav.evaluation.report",
             "ddpg_uav.evaluation.figure_worker",
             "ddpg_uav.evaluation.across_seeds",
+            "ddpg_uav.evaluation.seed_records",
+            "ddpg_uav.training.seed_group",
         ),
     ),
     ("what the commands share", ("ddpg_uav.cli.common",)),

@@ -110,9 +110,13 @@ def _assert_same_layout(a: Any, b: Any, path: str = "") -> None:
         assert a == b, path
 
 
-@pytest.mark.parametrize("gradients", ["auto", "autograd"])
-def test_five_members_follow_their_single_agents_for_100_updates(gradients: str) -> None:
-    cfg = _config(gradients=gradients)
+@pytest.mark.parametrize(
+    "overrides",
+    [{"gradients": "auto"}, {"gradients": "autograd"}, {"gradients": "auto", "smooth_temporal": 0.05}],
+    ids=["auto", "autograd", "caps-temporal"],
+)
+def test_five_members_follow_their_single_agents_for_100_updates(overrides: dict[str, Any]) -> None:
+    cfg = _config(**overrides)
     seeds = [0, 1, 2, 3, 4]
     members = Members(OBS, ACT, cfg, CPU, seeds)
     singles = [DDPG(OBS, ACT, _reference(cfg), CPU, s) for s in seeds]
@@ -309,8 +313,7 @@ def test_update_checks_the_batch_against_the_active_members() -> None:
     ("overrides", "named"),
     [
         ({"batch_norm": True}, "agent.batch_norm=true (batch statistics per member)"),
-        ({"smooth_temporal": 0.05}, "agent.smooth_temporal > 0 (CAPS)"),
-        ({"smooth_spatial": 0.05}, "agent.smooth_spatial > 0 (CAPS)"),
+        ({"smooth_spatial": 0.05}, "agent.smooth_spatial > 0 (CAPS's spatial term)"),
         ({"precision": "bfloat16"}, "agent.precision=bfloat16"),
         ({"symmetric_actor": True}, "agent.symmetric_actor=true"),
         ({"target_noise": 0.2}, "agent.target_noise > 0 (TD3 target smoothing)"),

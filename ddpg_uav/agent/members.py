@@ -46,8 +46,7 @@ BatchT = TypeVar("BatchT", ReplayBatch, NStepReplayBatch)
 # update does not implement; each one's extra terms or kernels would need a batched counterpart.
 _UNSUPPORTED: tuple[tuple[str, Callable[[AgentConfig], bool], str], ...] = (
     ("batch_norm", lambda c: bool(c.batch_norm), "=true (batch statistics per member)"),
-    ("smooth_temporal", lambda c: c.smooth_temporal > 0, " > 0 (CAPS)"),
-    ("smooth_spatial", lambda c: c.smooth_spatial > 0, " > 0 (CAPS)"),
+    ("smooth_spatial", lambda c: c.smooth_spatial > 0, " > 0 (CAPS's spatial term)"),
     ("precision", lambda c: str(getattr(c.precision, "value", c.precision)) != "float32", "=bfloat16"),
     ("symmetric_actor", lambda c: bool(c.symmetric_actor), "=true"),
     ("target_noise", lambda c: c.target_noise > 0, " > 0 (TD3 target smoothing)"),
@@ -312,7 +311,9 @@ class Members:
         self._activation = Activation(self.config.activation)
         self._action_layer = 0 if ActionInput(self.config.action_input) is ActionInput.FIRST else 1
         # By hand where the hand-derived passes cover the networks and agent.gradients allows, as DDPG decides.
+        self._temporal = float(self.config.smooth_temporal)  # CAPS's temporal term: autograd, as DDPG's auto does
         self._manual = self.config.uses_manual_gradients() and self._activation.value in stacked.HAND_DERIVED
+        self._manual = self._manual and self._temporal == 0
         self.actor = _stacked([a.actor for a in agents], self.device)
         self.critic = _stacked([a.critic for a in agents], self.device)
         self.actor_target = _stacked([a.actor_target for a in agents], self.device)
@@ -469,7 +470,11 @@ class Members:
         # Asking for the actor's gradients only: the critic's weight gradients are never computed.
         pi = stacked.actor_forward(nets.actor, obs, act, False).action
         a_loss = stacked.critic_forward(critic, obs, pi, k, act, False).q.mean(1).neg()
-        a_grads = torch.autograd.grad(a_loss.sum(), nets.actor)
+        total = a_loss.sum()
+        if self._temporal > 0:  # CAPS: + lambda_T mean ||mu(s) - mu(s')|| per member; the logged loss stays eq. (21)'s
+            pi_next = stacked.actor_forward(nets.actor, batch.next_observations, act, False).action
+            total = total + self._temporal * torch.linalg.vector_norm(pi - pi_next, dim=-1).mean(1).sum()
+        a_grads = torch.autograd.grad(total, nets.actor)
         self._step(self._actor_adam, a_grads, members, everyone)
         return c_loss.detach(), a_loss.detach(), q.detach().mean(1)
 

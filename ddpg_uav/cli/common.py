@@ -14,7 +14,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Optional, TypeVar
 
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
@@ -31,11 +31,14 @@ from ddpg_uav.errors import (
 )
 from ddpg_uav.policies import SHIPPED_DIR, SHIPPED_TASKS, resolve_checkpoint
 from ddpg_uav.training.end_of_run import closing_lines
-from ddpg_uav.training.layout import create_unique_dir
+from ddpg_uav.training.layout import FINAL_CHECKPOINT, create_unique_dir, is_group_dir
 from ddpg_uav.training.loop import train
 from ddpg_uav.training.resume import resume_config
 from ddpg_uav.training.run import resume_hint
+from ddpg_uav.training.seed_group import GroupSummary, group_closing_lines, train_seeds
 from ddpg_uav.training.state import TrainSummary
+
+Outcome = TypeVar("Outcome", TrainSummary, GroupSummary)  # what a training function returns: one run's, a group's
 
 EXIT_CONFIG, EXIT_NUMERICAL, EXIT_IO = 2, 3, 4  # signals exit with 128 + signum (SIGINT 130, SIGTERM 143)
 
@@ -77,7 +80,7 @@ def _sigterm_raises() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def train_or_exit(cfg: Config, run_dir: Path, train_fn: Callable[[Config, Path], TrainSummary] = train) -> TrainSummary:
+def train_or_exit(cfg: Config, run_dir: Path, train_fn: Callable[[Config, Path], Outcome] = train) -> Outcome:  # type: ignore[assignment]
     """Run :func:`~ddpg_uav.training.loop.train`; turn each known failure into one line on stderr and its exit code."""
 
     def fail(kind: str, err: object, code: int) -> None:
@@ -86,6 +89,10 @@ def train_or_exit(cfg: Config, run_dir: Path, train_fn: Callable[[Config, Path],
 
     def last_checkpoint() -> str:
         latest = run_dir / "checkpoints" / "latest.pt"
+        if is_group_dir(run_dir):
+            return f"each running member's last checkpoint is its seed_<seed>/{FINAL_CHECKPOINT}; resume with: " + (
+                resume_hint(cfg, run_dir)
+            )
         if not latest.is_file():
             return "no checkpoint was written yet: start the run again"
         return f"the last checkpoint is {latest}; resume with: {resume_hint(cfg, run_dir)}"
@@ -120,6 +127,12 @@ def run_training(cfg: DictConfig, run_dir: Path, overrides: Sequence[str] = ()) 
     except (ConfigError, CheckpointError) as err:
         print(f"ddpg-uav-train: config error: {err}", file=sys.stderr)
         sys.exit(EXIT_CONFIG)
+    if typed.train.num_seeds > 1:
+        group = train_or_exit(typed, Path(run_dir), train_seeds)
+        print(group_closing_lines(group), flush=True)
+        if group.failed:
+            sys.exit(EXIT_NUMERICAL)
+        return None
     summary = train_or_exit(typed, Path(run_dir))
     print(closing_lines(summary), flush=True)
     return summary.best_eval_score

@@ -12,10 +12,12 @@ import tempfile
 from pathlib import Path
 from typing import Any, Optional
 
-from ddpg_uav.errors import RunDirError
+from ddpg_uav.errors import CheckpointError, RunDirError
 from ddpg_uav.files import atomic_write
 
 STATUS_FILE = "job_status.json"
+# The parent dir of seeds trained side by side (train.num_seeds > 1) holds this record of the group.
+GROUP_MANIFEST = "seed_group.json"
 CHECKPOINT_DIR = Path("checkpoints")
 FINAL_CHECKPOINT = CHECKPOINT_DIR / "latest.pt"
 BEST_CHECKPOINT = CHECKPOINT_DIR / "best.pt"
@@ -102,3 +104,25 @@ def remove_stale_temporaries(run_dir: Path) -> list[Path]:
                 tmp.unlink(missing_ok=True)
                 removed.append(tmp)
     return removed
+
+
+def is_group_dir(path: Path) -> bool:
+    """Whether ``path`` is the parent dir of seeds trained side by side (it holds ``seed_group.json``)."""
+    return (Path(path) / GROUP_MANIFEST).is_file()
+
+
+def read_manifest(run_dir: Path) -> dict[str, Any]:
+    """``<run dir>/seed_group.json``: ``{"config": <the group's plain config>, "seeds": [...]}``; a one-line
+    :class:`CheckpointError` if it is missing or not one."""
+    path = Path(run_dir) / GROUP_MANIFEST
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise CheckpointError(f"{path} cannot be read as a seed group's record: {err}") from None
+    if (
+        not isinstance(data, dict)
+        or not isinstance(data.get("config"), dict)
+        or not isinstance(data.get("seeds"), list)
+    ):
+        raise CheckpointError(f"{path} is not a seed group's record (no config or seeds)")
+    return data

@@ -98,7 +98,7 @@ class Trainer(TrainingRun):
     def run(self) -> TrainSummary:
         """Train until the budget is spent, a validation scores ``train.stop_at_success`` or a signal asks to
         stop; then test the final policy and best.pt on the held-out test starts."""
-        self.outputs = RunOutputs(self.run_dir, self.tc, self.task, self.plain_cfg, self.state.step, self.resumed)
+        self.open_outputs()
         try:
             with self.stop:
                 clock, times = time.perf_counter, self.loop_times
@@ -117,15 +117,25 @@ class Trainer(TrainingRun):
                     times.add_step((t0, t1, t2, t3, t4, clock()))
                 self.save("latest.pt", with_resume_state=True)  # end of the loop, or a signal asked to stop
             if self.stop.signum is not None:
-                raise TrainingInterrupted(
-                    self.stop.signum,
-                    f"{signal.Signals(self.stop.signum).name} at step "
-                    f"{self.state.step}: saved {self.ckpt_dir / 'latest.pt'}; resume with: "
-                    f"{resume_hint(self.cfg, self.run_dir)}",
-                )
+                raise self.interrupted(resume_hint(self.cfg, self.run_dir))
             return self.finish()
         finally:
             self.close()
+
+    def open_outputs(self, label: str = "") -> None:
+        """Open the TensorBoard events, figures and progress report (``label`` prefixes the progress lines)."""
+        self.outputs = RunOutputs(
+            self.run_dir, self.tc, self.task, self.plain_cfg, self.state.step, self.resumed, label
+        )
+
+    def interrupted(self, resume_command: str) -> TrainingInterrupted:
+        """The error that says which signal stopped the run, where latest.pt is and how to resume."""
+        assert self.stop.signum is not None
+        return TrainingInterrupted(
+            self.stop.signum,
+            f"{signal.Signals(self.stop.signum).name} at step {self.state.step}: saved "
+            f"{self.ckpt_dir / 'latest.pt'}; resume with: {resume_command}",
+        )
 
     def done(self) -> bool:
         s, tc = self.state, self.tc
@@ -140,16 +150,25 @@ class Trainer(TrainingRun):
     def select_action(self) -> tuple[np.ndarray, np.ndarray]:
         """(normalised s_t, a_t): uniform random actions during the warm-up, else a_t = mu(s_t) + N(t) (eq. 24)
         clipped to the action box."""
+        obs = self.scale_obs(self.state.obs)
+        return obs, self.action_from(None if self.warming_up() else self.agent.act(obs))
+
+    def warming_up(self) -> bool:
+        """Whether this attempt is still in its random-action warm-up (``train.learning_starts``)."""
+        return self.state.step - self.state.attempt_start < self.tc.learning_starts
+
+    def action_from(self, mean_action: Optional[np.ndarray]) -> np.ndarray:
+        """a_t from mu(s_t) (``mean_action``): mu(s_t) + N(t) clipped to the action box, or, during the warm-up
+        (``mean_action`` None), uniform random actions."""
         s = self.state
-        obs = self.scale_obs(s.obs)
-        if s.step - s.attempt_start < self.tc.learning_starts:
+        if mean_action is None:
             action = self.warmup_rng.uniform(-1.0, 1.0, size=(self.tc.num_envs, self.action_dim)).astype(np.float32)
         else:
             s.exploration = self.noise.sample()
-            action = np.clip(self.agent.act(obs) + s.exploration, -1.0, 1.0).astype(np.float32)
+            action = np.clip(mean_action + s.exploration, -1.0, 1.0).astype(np.float32)
         if not np.isfinite(action).all():  # NaN survives the clip; stop before it reaches D
             raise NumericalFault(f"non-finite action at step {s.step}: training stopped; {self._last_good_text()}")
-        return obs, action
+        return action
 
     def env_step(self, obs: np.ndarray, action: np.ndarray) -> Transition:
         """Execute a_t in every env; count the step, and restart the noise of each env whose episode ended."""
@@ -194,11 +213,15 @@ class Trainer(TrainingRun):
     def learn(self) -> None:
         """Once the warm-up is over: ``updates_per_step`` sampled minibatches, one update each (eqs. 18-23).
         (With n-step returns D is still empty for the first n - 1 vector steps of a run without warm-up.)"""
-        if self.state.step - self.state.attempt_start >= self.tc.learning_starts and len(self.buffer):
+        if self.learning():
             if self.tuner is None:
                 self._update()
             else:
                 self.tuner.run(self.updates_per_step, self._update)
+
+    def learning(self) -> bool:
+        """Whether this vector step updates: the warm-up is over and D holds a transition."""
+        return not self.warming_up() and len(self.buffer) > 0
 
     def _update(self) -> None:
         for batch in self.buffer.sample_many(self.updates_per_step, self.cfg.agent.batch_size):

@@ -46,10 +46,13 @@ def hparams_text(plain: dict[str, Any]) -> str:
 class Progress:
     """A tqdm bar on a terminal; plain periodic lines otherwise (CI logs)."""
 
-    def __init__(self, total: int, enabled: bool, initial: int = 0) -> None:
+    def __init__(self, total: int, enabled: bool, initial: int = 0, label: str = "") -> None:
         self.tty = enabled and sys.stdout.isatty()
-        self.bar = tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True, disable=not self.tty)
+        self.bar = tqdm(
+            total=total, initial=initial, unit="step", dynamic_ncols=True, disable=not self.tty, desc=label or None
+        )
         self.enabled = enabled
+        self.prefix = f"{label}: " if label else ""
 
     def update(self, n: int) -> None:
         self.bar.update(n)
@@ -58,7 +61,9 @@ class Progress:
         if self.tty:
             self.bar.set_postfix(fields, refresh=False)
         elif self.enabled:
-            print(f"step {step}/{total} | " + " | ".join(f"{k} {v}" for k, v in fields.items()), flush=True)
+            print(
+                f"{self.prefix}step {step}/{total} | " + " | ".join(f"{k} {v}" for k, v in fields.items()), flush=True
+            )
 
     def close(self) -> None:
         self.bar.close()
@@ -92,7 +97,16 @@ class StopSignals:
 class RunOutputs:
     """The TensorBoard events, validation figures and progress report of a run, open while its loop runs."""
 
-    def __init__(self, run_dir: Path, tc: TrainConfig, task: Task, plain_cfg: dict[str, Any], step: int, resumed: bool):
+    def __init__(
+        self,
+        run_dir: Path,
+        tc: TrainConfig,
+        task: Task,
+        plain_cfg: dict[str, Any],
+        step: int,
+        resumed: bool,
+        label: str = "",
+    ) -> None:
         self.run_dir = run_dir
         self.writer = make_writer(run_dir, step + 1 if resumed else None)
         try:
@@ -103,7 +117,7 @@ class RunOutputs:
         if not resumed:
             self.writer.add_text("hyperparameters", hparams_text(plain_cfg))
         self.last_log = (time.perf_counter(), step)  # (time, step) of the previous log
-        self.progress = Progress(tc.total_steps, tc.progress, initial=min(step, tc.total_steps))
+        self.progress = Progress(tc.total_steps, tc.progress, initial=min(step, tc.total_steps), label=label)
         self.total_steps = tc.total_steps
 
     def log_charts(self, s: LoopState, success_window: int, tuner: Optional[ThreadTuner]) -> dict[str, str]:

@@ -27,7 +27,14 @@ from ddpg_uav.config import (
 )
 from ddpg_uav.errors import CheckpointError, ConfigError
 from ddpg_uav.training.checkpoint import load_checkpoint, restoring_from
-from ddpg_uav.training.layout import check_writable, create_unique_dir, refuse_links
+from ddpg_uav.training.layout import (
+    GROUP_MANIFEST,
+    check_writable,
+    create_unique_dir,
+    is_group_dir,
+    read_manifest,
+    refuse_links,
+)
 
 # The keys a resume may change: they decide how long the run goes on and what the final evaluation does,
 # never what the continued training computes. Everything else comes from the run's saved config.
@@ -128,8 +135,7 @@ def resume_config(composed: DictConfig, overrides: Sequence[str]) -> Config:
     line's :data:`RESUMABLE_KEYS`. Any other override that changes a saved value is refused (one line), as is a
     ``task=`` naming another task; overrides equal to the saved values (``make train TASK=...``) pass."""
     run_dir = Path(str(composed.train.resume))
-    data = load_resume_checkpoint(str(run_dir))
-    saved = data["config"]
+    saved = saved_run_config(run_dir)
     effective = copy.deepcopy(saved)
     for override in overrides:
         key, value = _override_key(override)
@@ -166,6 +172,14 @@ def resume_config(composed: DictConfig, overrides: Sequence[str]) -> Config:
         node[leaf] = new
     effective["train"]["resume"] = str(run_dir)
     return validate(config_from_plain(effective))
+
+
+def saved_run_config(run_dir: Path) -> dict[str, Any]:
+    """The plain config a run dir was trained with: a single run's (its latest.pt), or, for the parent dir of seeds
+    trained side by side, the group's (``seed_group.json``)."""
+    if is_group_dir(run_dir):
+        return read_manifest(run_dir)["config"]
+    return load_resume_checkpoint(str(run_dir))["config"]
 
 
 def _saved_choices(run_dir: Path) -> dict[str, Any]:
@@ -213,8 +227,10 @@ def prepare_argv(argv: list[str]) -> list[str]:
     run_dir = values.get("hydra.run.dir")
     if resume not in (None, "", "null", "None"):
         target = Path(resume.strip("'\""))
-        if not (target / "checkpoints" / "latest.pt").is_file():
-            raise ConfigError(f"train.resume: {target} has no checkpoints/latest.pt (is it a run directory?)")
+        if not (target / "checkpoints" / "latest.pt").is_file() and not is_group_dir(target):
+            raise ConfigError(
+                f"train.resume: {target} has no checkpoints/latest.pt and no {GROUP_MANIFEST} (is it a run directory?)"
+            )
         if run_dir is not None and Path(run_dir.strip("'\"")).resolve() != target.resolve():
             raise ConfigError(f"train.resume continues {target} in place; drop hydra.run.dir={run_dir}")
         check_writable(target)

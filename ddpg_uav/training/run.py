@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics, resolve_device
-from ddpg_uav.agent.fast.threads import update_flops
+from ddpg_uav.agent.fast.threads import ThreadChoice, ThreadTuner, update_flops
 from ddpg_uav.agent.scaling import ActionScaler
 from ddpg_uav.config import Config, config_from_plain, to_plain
 from ddpg_uav.errors import NumericalFault, ResumeNotExactWarning, RunDirError
@@ -53,16 +53,14 @@ class TrainingRun:
         act_space = box(self.envs.single_action_space, "action")
         self.obs_dim, self.action_dim = int(np.prod(obs_space.shape)), int(np.prod(act_space.shape))
         update_cost = update_flops(self.obs_dim, self.action_dim, cfg.agent.hidden_sizes, cfg.agent.batch_size)
-        self.threads, self.tuner = make_threads(self.tc, self.device, update_cost)
+        self.threads, self.tuner = self._make_threads(update_cost)
         self.action_space = act_space
         self.scale_obs = ObservationScaler.for_space(obs_space, already_normalized=self.task.is_uav)
         self.action_low = np.asarray(act_space.low, np.float32)
         self.action_high = np.asarray(act_space.high, np.float32)
         self.to_env_action = ActionScaler(self.action_low, self.action_high)
         self._new_member(self.seeds)  # T1.1-2
-        products = self.agent.products_summary()
-        if products is not None:
-            print(products, flush=True)
+        self._announce_products()
         self.updates_per_step = self.tc.updates_per_step if self.tc.updates_per_step is not None else self.tc.num_envs
         self.mirror = self.task.mirror if self.tc.mirror_transitions else None
         self.plain_cfg = to_plain(cfg)
@@ -95,6 +93,16 @@ class TrainingRun:
         with restoring_from(Path(source) / FINAL_CHECKPOINT):
             trainer.load_state_dict(data, source=Path(source))
         return trainer
+
+    def _make_threads(self, update_cost: float) -> tuple[Optional[ThreadChoice], Optional[ThreadTuner]]:
+        """torch's thread count for the update of this cost (``factories.make_threads``)."""
+        return make_threads(self.tc, self.device, update_cost)
+
+    def _announce_products(self) -> None:
+        """Print the start line on the update's matrix kernels, where there is one."""
+        products = self.agent.products_summary()
+        if products is not None:
+            print(products, flush=True)
 
     def _new_member(self, streams: SeedStreams) -> None:
         """What one member learns with, from ``streams``: the replay buffer (T1.1), the n-step collector, the
@@ -247,8 +255,9 @@ def first_non_finite(metrics: Optional[UpdateMetrics]) -> Optional[tuple[str, fl
 def non_finite_weights(agent: DDPG) -> Optional[str]:
     """The name of the first network holding a non-finite parameter or buffer, else None (checkpoint time only:
     one host sync per tensor)."""
+    networks = agent.state_dict()
     for name in ("actor", "critic", "actor_target", "critic_target"):
-        for tensor in getattr(agent, name).state_dict().values():
+        for tensor in networks[name].values():
             if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
                 return f"{name} weights"
     return None
