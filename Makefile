@@ -9,7 +9,11 @@ ARGS ?=
 RUN ?=
 PORT ?= 6006
 # sweeps: make sweep TASK=position SEEDS=5 ARGS="agent.actor_lr=1e-4,1e-3" [JOBS=N] [LAUNCHER=ray_cluster] [DIR=...]
+# [SIDE_BY_SIDE=0]: each job (one per swept value) trains its SEEDS seeds side by side in one process
+# (train.num_seeds, seeds 0..SEEDS-1); SIDE_BY_SIDE=0 runs one job per seed instead
 SEEDS ?= 3
+SIDE_BY_SIDE ?= 1
+SWEEP_SEEDS := $(if $(filter 0,$(SIDE_BY_SIDE)),'seed=range($(SEEDS))',seed=0 train.num_seeds=$(SEEDS))
 NPROC := $(shell nproc 2>/dev/null || echo 1)
 JOBS ?= $(NPROC)
 THREADS ?= $(shell echo $$(( $(NPROC) / $(JOBS) > 0 ? $(NPROC) / $(JOBS) : 1 )))
@@ -81,7 +85,7 @@ $(CLUSTER_STAMP): $(SWEEP_STAMP)
 	touch $(CLUSTER_STAMP)
 
 sweep: $(if $(filter ray%,$(LAUNCHER)),$(CLUSTER_STAMP),$(SWEEP_STAMP)) ## seeds x swept keys: make sweep TASK=position SEEDS=5 ARGS="agent.actor_lr=1e-4,1e-3"
-	$(PY) -m ddpg_uav.cli.sweep -m task=$(TASK) 'seed=range($(SEEDS))' train.torch_threads=$(THREADS) \
+	$(PY) -m ddpg_uav.cli.sweep -m task=$(TASK) $(SWEEP_SEEDS) train.torch_threads=$(THREADS) \
 		$(LAUNCH_ARGS) hydra.sweep.dir=$(SWEEP_DIR) $(ARGS); status=$$?; \
 	$(PY) -m ddpg_uav.cli.aggregate $(SWEEP_DIR); exit $$status
 

@@ -345,8 +345,11 @@ def run_sweep(repo: UserRepo, argv: list[str]) -> None:
     sweeps = sorted((repo.root / "outputs" / "multirun" / task).iterdir())
     assert sweeps and RUN_DIR_NAME.match(sweeps[-1].name), sweeps
     repo.sweep_dir = sweeps[-1]
-    jobs = [p for p in repo.sweep_dir.iterdir() if (p / "eval" / "metrics.json").is_file()]
-    assert len(jobs) == seeds * values, result.stdout[-2000:]
+    side_by_side = variables.get("SIDE_BY_SIDE", "1") != "0"  # each job's seeds in one process: <job>/seed_<k>/
+    runs = repo.sweep_dir.glob("*/seed_*/eval/metrics.json" if side_by_side else "*/eval/metrics.json")
+    assert len(list(runs)) == seeds * values, result.stdout[-2000:]
+    groups = [p for p in repo.sweep_dir.iterdir() if (p / "seed_group.json").is_file()]
+    assert len(groups) == (values if side_by_side else 0)
     assert (repo.sweep_dir / "aggregate" / "summary.md").is_file()
 
 

@@ -301,3 +301,32 @@ def test_status_file_is_json(tmp_path: Path) -> None:
     layout.write_status(tmp_path, status="running", note=Path("x"))
     assert json.loads((tmp_path / layout.STATUS_FILE).read_text()) == {"status": "running", "note": "x"}
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_a_sweep_of_seeds_side_by_side_aggregates_its_members_and_reruns_nothing(tmp_path: Path) -> None:
+    """``make sweep``'s default: one job per swept value, each job's seeds in one process (train.num_seeds); the
+    aggregate counts every member as a seed of its job's group, and a rerun of the finished sweep trains nothing."""
+    sweep_dir = tmp_path / "multirun"
+    proc = run_sweep(sweep_dir, "seed=0", "train.num_seeds=2", "agent.tau=0.5,0.25")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for num in ("0", "1"):
+        assert (sweep_dir / num / "seed_group.json").is_file() and (sweep_dir / num / "members.md").is_file()
+        for seed in (0, 1):
+            member = sweep_dir / num / f"seed_{seed}"
+            assert (member / "eval" / "metrics.json").is_file() and (member / "checkpoints" / "latest.pt").is_file()
+        assert layout.is_finished(sweep_dir / num) and layout.read_status(sweep_dir / num)["status"] == "completed"
+    result = across_seeds.aggregate(sweep_dir)
+    rows = {r["group"]: r for r in result["rows"]}
+    assert set(rows) == {"agent.tau=0.5", "agent.tau=0.25"}
+    assert all(r["seeds"] == 2 and r["failed"] == 0 for r in rows.values())
+    assert sorted((j.name, j.seed) for j in result["jobs"]) == [
+        ("0/seed_0", 0),
+        ("0/seed_1", 1),
+        ("1/seed_0", 0),
+        ("1/seed_1", 1),
+    ]
+    latest = sweep_dir / "0" / "seed_1" / "checkpoints" / "latest.pt"
+    before = latest.stat().st_mtime_ns
+    again = run_sweep(sweep_dir, "seed=0", "train.num_seeds=2", "agent.tau=0.5,0.25")
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "is finished; skipped" in again.stdout and latest.stat().st_mtime_ns == before

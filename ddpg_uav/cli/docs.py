@@ -669,6 +669,53 @@ def threads_table(data: Mapping[str, Json], way: str = "update") -> str:
     return table(["[h, h], batch 256", "1 thread, ms / update", "2 threads", "2 threads / 1 thread"], rows, "lrrr")
 
 
+def members_update_table(data: Mapping[str, Json]) -> str:
+    """One update of N members side by side against one single update (``python -m ddpg_uav.bench.members``):
+    milliseconds (median of interleaved blocks), the ratio to one single update on its fast path, per member."""
+    (payload,) = data.values()
+    rows = []
+    for part in payload["updates"]:
+        for r in part["rows"]:
+            if r["way"].startswith("single") or "(by hand)" in r["way"]:
+                rows.append(
+                    [
+                        str(part["hidden_sizes"]),
+                        r["way"].replace(" members (by hand)", " members").replace("1 members", "1 member"),
+                        num(r["ms_median"], ".2f"),
+                        f"{r['over_single_fast']:.2f}x",
+                        f"{r['per_member_over_single_fast']:.2f}x",
+                    ]
+                )
+    head = caption(f"`{payload['command'].split(' --note')[0]}`, {payload['threads']} thread, batch 256.")
+    return head + table(["[h, h]", "way", "ms / update", "x one single update", "per member"], rows, "llrrr")
+
+
+def seed_group_table(data: Mapping[str, Json]) -> str:
+    """Whole training processes of N seeds side by side against one seed and, per seed, against SB3 one process per
+    core (``python -m ddpg_uav.bench.seed_group``): medians over interleaved repeats."""
+    (payload,) = data.values()
+    rows = []
+    for size in payload["sizes"]:
+        for r in size["rows"]:
+            vs = r.get("per_seed_x_sb3_median")
+            rows.append(
+                [
+                    str(size["hidden"]),
+                    str(r["members"]),
+                    f"{r['wall_s_median']:.0f} s",
+                    f"**{r['x_one_seed_median']:.2f}x**",
+                    f"{r['per_seed_s_median']:.1f} s",
+                    "-" if vs is None else f"{vs:.3f}x",
+                ]
+            )
+    head = caption(
+        f"`{payload['command']}` on {payload['cpu']}: {payload['steps']} transitions a seed, {payload['repeats']} "
+        f"interleaved repeats; SB3 {payload['cores']} processes side by side, one thread each."
+    )
+    header = ["[h, h]", "seeds", "wall (one process)", "x one seed", "per seed", "per seed x SB3"]
+    return head + table(header, rows, "lrrrrr")
+
+
 def scaling_table(data: Mapping[str, Json]) -> str:
     """Transitions and updates per second by the number of envs and updates per vector step (bench/results.json)."""
     (payload,) = data.values()
@@ -891,6 +938,8 @@ TABLES: dict[str, Table] = {
     "avx512-updates": Table(("bench/results.json",), lambda d: agent_table(d, AVX512_WAYS, AVX512_RATIO)),
     "avx512-runs": Table(("bench/results.json",), lambda d: equal_table(d, AVX512_ROWS)),
     "scaling": Table(("bench/results.json",), scaling_table),
+    "members-updates": Table((f"{AVX2}/members.json",), members_update_table),
+    "seed-group-runs": Table((f"{AVX2}/seed_group.json",), seed_group_table),
     "solve": Table(("bench/results.json",), solve_table),
     "memory": Table(("bench/results.json",), memory_table),
 }

@@ -87,10 +87,15 @@ QUICK = [
 ]
 
 
-def _sweep(task: str, config: str, seeds: int, jobs: int, sweep_dir: Path, extra: Sequence[str]) -> int:
-    """Train ``seeds`` seeds of one task and configuration as a Hydra multirun; ``extra`` (the quick budget,
-    ``--override``) comes last, so it wins over the configuration's own budget."""
+def _sweep(
+    task: str, config: str, seeds: int, jobs: int, sweep_dir: Path, extra: Sequence[str], side_by_side: bool = False
+) -> int:
+    """Train ``seeds`` seeds of one task and configuration as a Hydra multirun (``side_by_side``: one job, the
+    seeds in one process, ``train.num_seeds``); ``extra`` (the quick budget, ``--override``) comes last, so it
+    wins over the configuration's own budget."""
+    jobs = 1 if side_by_side else jobs
     threads = max(1, (os.cpu_count() or 1) // jobs)
+    seed_args = ["seed=0", f"train.num_seeds={seeds}"] if side_by_side else [f"seed=range({seeds})"]
     cmd = [
         sys.executable,
         "-m",
@@ -98,7 +103,7 @@ def _sweep(task: str, config: str, seeds: int, jobs: int, sweep_dir: Path, extra
         "-m",
         f"task={task}",
         f"experiment={config}",
-        f"seed=range({seeds})",
+        *seed_args,
         f"train.torch_threads={threads}",
         "train.progress=false",
         "hydra/launcher=joblib",
@@ -312,6 +317,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="training jobs side by side")
     parser.add_argument("--out", type=Path, default=Path("results"))
     parser.add_argument(
+        "--side-by-side",
+        action="store_true",
+        help="train each task and configuration's seeds in one process (train.num_seeds); the published results "
+        "were trained one process per seed, which the default keeps, bit for bit",
+    )
+    parser.add_argument(
         "--quick", action="store_true", help="small budgets (and 2 seeds unless --seeds): a few minutes"
     )
     parser.add_argument(
@@ -361,7 +372,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     for task in args.tasks:
         for config in [] if args.baselines_only else args.configs:
             sweep_dir = out / "runs" / task / config
-            failures += _sweep(task, config, seeds, args.jobs, sweep_dir, extra) != 0
+            failures += _sweep(task, config, seeds, args.jobs, sweep_dir, extra, args.side_by_side) != 0
             agg = aggregate(sweep_dir)
             records = _job_records(sweep_dir, agg)
             _write_config_results(out, task, config, records)

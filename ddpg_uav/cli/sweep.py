@@ -11,8 +11,9 @@ multirun safe to run long and to run again:
   ``Exception``, so Hydra's ``run_job`` would not catch it and, in a joblib worker, it takes the pool (and every
   other job of the sweep) down with it;
 * a job whose dir already holds a finished run (``checkpoints/latest.pt`` and ``eval/metrics.json``, which
-  training writes last) of the same config is skipped: rerunning a sweep with ``hydra.sweep.dir=<that dir>``
-  trains only what is missing. A job cut off midway resumes when training supports ``train.resume``.
+  training writes last; with seeds side by side, ``train.num_seeds``, every member's) of the same config is
+  skipped: rerunning a sweep with ``hydra.sweep.dir=<that dir>`` trains only what is missing. A job cut off
+  midway resumes when training supports ``train.resume``.
 
 Hydra runs every job of a batch even when one fails (the basic sweeper sends one batch by default and reads
 the results afterwards), then exits non-zero naming the first failure; ``python -m ddpg_uav.cli.aggregate`` reads
@@ -41,6 +42,7 @@ from ddpg_uav.errors import JobFailed, SweepError, error_line
 from ddpg_uav.training.layout import (
     FINAL_CHECKPOINT,
     is_finished,
+    is_group_dir,
     read_status,
     write_status,
 )
@@ -70,7 +72,8 @@ def config_digest(cfg: DictConfig) -> str:
 
 def _set_resume(cfg: DictConfig, run_dir: Path) -> bool:
     """Point ``train.resume`` at ``run_dir`` when it holds a checkpoint of a cut-off run and training has the key."""
-    if not (run_dir / FINAL_CHECKPOINT).is_file() or "resume" not in cfg.train or cfg.train.resume is not None:
+    saved = (run_dir / FINAL_CHECKPOINT).is_file() or is_group_dir(run_dir)
+    if not saved or "resume" not in cfg.train or cfg.train.resume is not None:
         return False
     with open_dict(cfg):
         cfg.train.resume = str(run_dir)

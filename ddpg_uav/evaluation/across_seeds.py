@@ -3,11 +3,13 @@
 Reads every job dir of a Hydra multirun (``<dir>/<job num>/``, found by its ``.hydra/overrides.yaml``): the test
 metrics of ``eval/metrics.json`` (the run's ``checkpoints/best.pt``, the policy ``make eval RUN=<job>`` loads) and the
 rolling training success rate (``charts/success_rate`` vs step, from the TensorBoard events). Jobs are grouped by
-their overrides less ``seed``; each group gets the mean, standard deviation and 95% interval of the mean (Student t
-over seeds) of the test success rate and the time-to-goal ratio, and the steps and wall seconds until the rolling
-success first reached 95%. Writes into ``<dir>/aggregate/``: ``summary.csv``, ``summary.md`` (the table and the failed
-jobs with their error line), ``jobs.csv`` (one row per job) and ``learning_curves.png`` (each seed's curve, and the
-mean and a +-1 std band over seeds per group on the steps they all reached).
+their overrides less ``seed``; a job of seeds trained side by side (``train.num_seeds``) counts as one job per
+member (``<job>/seed_<seed>/``), grouped with the job's other overrides. Each group gets the mean, standard
+deviation and 95% interval of the mean (Student t over seeds) of the test success rate and the time-to-goal
+ratio, and the steps and wall seconds until the rolling success first reached 95%. Writes into
+``<dir>/aggregate/``: ``summary.csv``, ``summary.md`` (the table and the failed jobs with their error line),
+``jobs.csv`` (one row per job) and ``learning_curves.png`` (each seed's curve, and the mean and a +-1 std band over
+seeds per group on the steps they all reached).
 
 A job without metrics (failed, cut off, still running) is listed with its error line and left out of the
 statistics; it never stops the aggregate.
@@ -28,7 +30,7 @@ import numpy as np
 import yaml
 
 from ddpg_uav.errors import AggregateError
-from ddpg_uav.training.layout import FINAL_METRICS, read_status
+from ddpg_uav.training.layout import FINAL_METRICS, group_member_dirs, is_group_dir, read_status
 
 CURVE_TAG = "charts/success_rate"
 SUCCESS_THRESHOLD = 0.95
@@ -201,11 +203,30 @@ def job_seed(job_dir: Path, overrides: Optional[Sequence[str]] = None) -> Option
     return (yaml.safe_load(config.read_text()) or {}).get("seed") if config.is_file() else None
 
 
+def load_jobs(sweep_dir: Path, job_dir: Path, tag: str, threshold: float) -> list[Job]:
+    """The job of a job dir; for seeds trained side by side (``train.num_seeds``), one job per member, each
+    grouped with the job's other overrides."""
+    if not is_group_dir(job_dir):
+        return [load_job(sweep_dir, job_dir, tag, threshold)]
+    shared = [o for o in job_overrides(job_dir) if _override_key(o) not in ("seed", "train.num_seeds")]
+    group = tuple(sorted(shared))
+    return [
+        _job_at(sweep_dir, member, [*shared, f"seed={member.name.removeprefix('seed_')}"], group, tag, threshold)
+        for member in group_member_dirs(job_dir)
+    ]
+
+
 def load_job(sweep_dir: Path, job_dir: Path, tag: str, threshold: float) -> Job:
     """One job: its overrides, seed, metrics and curve, or its error line."""
     overrides = job_overrides(job_dir)
-    seed = job_seed(job_dir, overrides)
     group = tuple(sorted(o for o in overrides if _override_key(o) != "seed"))
+    return _job_at(sweep_dir, job_dir, overrides, group, tag, threshold)
+
+
+def _job_at(
+    sweep_dir: Path, job_dir: Path, overrides: list[str], group: tuple[str, ...], tag: str, threshold: float
+) -> Job:
+    seed = job_seed(job_dir, overrides)
     job = Job(str(job_dir.relative_to(sweep_dir)), job_dir, overrides, seed, group)
     metrics_path = job_dir / FINAL_METRICS
     try:
@@ -446,7 +467,7 @@ def aggregate(
     job_dirs = find_jobs(sweep_dir)
     if not job_dirs:
         raise AggregateError(f"{sweep_dir} holds no Hydra job (no */.hydra/overrides.yaml): not a multirun dir")
-    jobs = [load_job(sweep_dir, d, tag, threshold) for d in job_dirs]
+    jobs = [job for d in job_dirs for job in load_jobs(sweep_dir, d, tag, threshold)]
     rows = summarize_groups(jobs, threshold)
     out = out_dir or sweep_dir / OUT_SUBDIR
     out.mkdir(parents=True, exist_ok=True)

@@ -84,12 +84,14 @@ def _fmt(value: Any, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
-def markdown(task: str, summary: dict[str, Any], records: Sequence[dict[str, Any]], command: str) -> str:
+def markdown(
+    task: str, summary: dict[str, Any], records: Sequence[dict[str, Any]], command: str, seeds: str = "fresh seeds"
+) -> str:
     """The table of one task's seeds, headline first."""
     s = summary
     lo, hi = s["learned_ci95"]
     lines = [
-        f"**{task}**: {s['learned']} of {s['seeds']} fresh seeds learn (best.pt >= {s['threshold']:.0%} test "
+        f"**{task}**: {s['learned']} of {s['seeds']} {seeds} learn (best.pt >= {s['threshold']:.0%} test "
         f"success; 95% Wilson interval {_fmt(lo, '.2f')}-{_fmt(hi, '.2f')}); wall median "
         f"{_fmt(s['wall_s_median'], '.0f')} s, max {_fmt(s['wall_s_max'], '.0f')} s; time over the optimum "
         f"median {_fmt(s['time_ratio_median'], '.3f')}x, worst {_fmt(s['time_ratio_worst'], '.3f')}x; command "

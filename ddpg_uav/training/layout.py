@@ -27,7 +27,13 @@ FINAL_POLICY_METRICS = Path("eval") / "final" / "metrics.json"
 
 
 def is_finished(run_dir: Path) -> bool:
-    """Whether ``run_dir`` holds a finished training run (its final checkpoint and its test metrics)."""
+    """Whether ``run_dir`` holds a finished training run (its final checkpoint and its test metrics); for seeds
+    trained side by side, whether every member's run is finished."""
+    if is_group_dir(run_dir):
+        try:
+            return all(is_finished(member) for member in group_member_dirs(run_dir))
+        except CheckpointError:
+            return False
     return (run_dir / FINAL_CHECKPOINT).is_file() and (run_dir / FINAL_METRICS).is_file()
 
 
@@ -126,3 +132,8 @@ def read_manifest(run_dir: Path) -> dict[str, Any]:
     ):
         raise CheckpointError(f"{path} is not a seed group's record (no config or seeds)")
     return data
+
+
+def group_member_dirs(run_dir: Path) -> list[Path]:
+    """The members' run dirs of seeds trained side by side, in seed order (``seed_group.json``)."""
+    return [Path(run_dir) / f"seed_{int(seed)}" for seed in read_manifest(run_dir)["seeds"]]

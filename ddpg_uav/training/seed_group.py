@@ -342,7 +342,7 @@ class SeedGroup:
         stats = summarize_seeds(records)
         task = Task.from_config(self.cfg.task).name
         command = f'make train TASK={task} ARGS="seed={self.cfg.seed} train.num_seeds={len(self.seeds)}"'
-        table = markdown(task, stats, records, command)
+        table = markdown(task, stats, records, command, seeds="seeds side by side")
         atomic_write(self.run_dir / MEMBERS_TABLE, table)
         payload = {"command": command, "summary": stats, "per_seed": records}
         atomic_write(self.run_dir / MEMBERS_JSON, json.dumps(payload, indent=2, default=str) + "\n")
