@@ -23,7 +23,7 @@ import pytest
 import torch
 
 from ddpg_uav.config import Config, validate
-from ddpg_uav.errors import ConfigError, NumericalFault
+from ddpg_uav.errors import CheckpointError, ConfigError, NumericalFault
 from ddpg_uav.policies import load_policy
 from ddpg_uav.training.checkpoint import load_checkpoint
 from ddpg_uav.training.loop import Trainer, train
@@ -125,6 +125,8 @@ def test_each_member_follows_the_single_run_of_its_seed(compose_config: Callable
     assert [row["seed"] for row in table["per_seed"]] == summary.seeds
     assert all(row["status"] == "ok" for row in table["per_seed"])
     assert table["summary"]["seeds"] == 5 and "| 24 |" in (group_dir / "members.md").read_text()
+    with pytest.raises(CheckpointError, match="side by side: give one member's run dir"):
+        load_policy(group_dir)
     manifest = json.loads((group_dir / "seed_group.json").read_text())
     assert manifest["seeds"] == summary.seeds and manifest["config"]["train"]["num_seeds"] == 5
 

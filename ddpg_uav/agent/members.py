@@ -10,7 +10,8 @@ layout of ``DDPG.state_dict()``, so a member's checkpoint is a single run's chec
 
 The gradients come by hand (``stacked.py``'s batched ``manual_grad`` chain) where they cover the networks (ReLU or
 tanh, ``agent.gradients`` auto or manual), through autograd over the same batched forward otherwise
-(``agent.gradients=autograd``, or another activation). Either equals each member's single ``DDPG.update`` to
+(``agent.gradients=autograd``, another activation, or CAPS's temporal term ``agent.smooth_temporal``, which the
+actor loss then carries per member as the single agent's does). Either equals each member's single ``DDPG.update`` to
 float32 rounding (tests/test_members.py), not bit for bit: a batched product of several members sums in another
 order than a plain one (one member by hand rounds as the single agent with torch's kernels does, bit for bit on
 this CPU). ``agent.onednn_min_width`` (the single agent's oneDNN products) is ignored: every product is a batched

@@ -26,6 +26,7 @@ from ddpg_uav.envs.observation import Eq6Adapter
 from ddpg_uav.envs.registry import VECTOR_ENVS, task_params
 from ddpg_uav.errors import ConfigError
 from ddpg_uav.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, one_line, restoring_from
+from ddpg_uav.training.layout import is_group_dir
 
 SHIPPED_DIR = Path(__file__).resolve().parent
 SHIPPED_TASKS = ("position", "attitude", "endpoint")
@@ -142,6 +143,11 @@ def resolve_checkpoint(task_or_path: str | Path) -> Path:
             candidate = path / "checkpoints" / name
             if candidate.is_file():
                 return candidate
+        if is_group_dir(path):  # seeds side by side: one run dir per member
+            members = ", ".join(p.name for p in sorted(path.glob("seed_*")) if p.is_dir())
+            raise CheckpointError(
+                f"{path} holds seeds trained side by side: give one member's run dir, {path}/seed_<seed> ({members})"
+            )
         raise CheckpointError(f"run dir {path} has no checkpoints/best.pt or checkpoints/latest.pt")
     if not path.exists():
         raise CheckpointError(
