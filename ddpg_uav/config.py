@@ -16,6 +16,7 @@ import difflib
 import math
 import re
 import typing
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -26,6 +27,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from ddpg_uav.agent.ddpg import AgentConfig, resolve_device
+from ddpg_uav.agent.hyperparams import ResearchExtras
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams, RewardForm, TurnModel
 from ddpg_uav.envs.registry import UAV_TASKS, check_env_id, mirror_signs, task_name, task_params
 from ddpg_uav.errors import CheckpointError, ConfigError
@@ -233,9 +235,41 @@ def task_config_from_plain(values: dict[str, Any]) -> Any:
     return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(_TASK_SCHEMAS[name]), values))
 
 
+# The keys that moved into a group, each old (flat) key and its new one: the old ones stay aliases on every
+# command line (renamed_overrides) and in every saved config (grouped_agent, grouped_config).
+EXTRAS_ALIASES: dict[str, str] = {
+    f"agent.{f.name}": f"agent.extras.{f.name}" for f in dataclasses.fields(ResearchExtras)
+}
+
+
+def grouped_agent(values: dict[str, Any]) -> dict[str, Any]:
+    """A plain ``agent`` section (a checkpoint's, a saved config.yaml's) in today's layout: the research extras it
+    holds flat, as every run before the ``agent.extras`` group saved them, moved into ``extras``. A key given both
+    ways with two values is refused (ValueError)."""
+    if not isinstance(values, dict):
+        return values  # not a section at all: the schema's merge says so
+    flat = {leaf: values[leaf] for leaf in (k.rpartition(".")[2] for k in EXTRAS_ALIASES) if leaf in values}
+    if not flat:
+        return values
+    extras = dict(values.get("extras") or {})
+    for leaf, value in flat.items():
+        if leaf in extras and extras[leaf] != value:
+            raise ValueError(f"agent.{leaf} ({value!r}) and agent.extras.{leaf} ({extras[leaf]!r}) are the same key")
+        extras[leaf] = value
+    return {**{k: v for k, v in values.items() if k not in flat}, "extras": extras}
+
+
+def grouped_config(plain: dict[str, Any]) -> dict[str, Any]:
+    """A plain config (a checkpoint's ``"config"``) in today's layout (:func:`grouped_agent`)."""
+    if isinstance(plain, dict) and isinstance(plain.get("agent"), dict):
+        return {**plain, "agent": grouped_agent(plain["agent"])}
+    return plain
+
+
 def agent_config_from_plain(values: dict[str, Any]) -> AgentConfig:
-    """Rebuild a typed :class:`AgentConfig` (enums included) from the plain dict a checkpoint stores."""
-    merged = OmegaConf.merge(OmegaConf.structured(AgentConfig), values)
+    """Rebuild a typed :class:`AgentConfig` (enums included) from the plain dict a checkpoint stores, flat
+    extras included (:func:`grouped_agent`)."""
+    merged = OmegaConf.merge(OmegaConf.structured(AgentConfig), grouped_agent(values))
     return OmegaConf.to_object(merged)  # type: ignore[return-value]
 
 
@@ -264,6 +298,21 @@ def _int_typed(schema: Any, key: str) -> bool:
 _INTEGRAL_FLOAT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+|[+-]?\d+\.0*")
 
 
+def renamed_overrides(args: Sequence[str]) -> list[str]:
+    """Hydra overrides with every old key of :data:`EXTRAS_ALIASES` under its new name (``agent.n_steps=3`` ->
+    ``agent.extras.n_steps=3``; ``+``, ``++`` and ``~`` kept, the value as given, multirun lists included), so
+    that the flat keys of the runs, docs and scripts written before the ``agent.extras`` group go on working.
+    Hydra's own flags (``-m``, ``--cfg``) and everything else pass as they are."""
+    out = []
+    for arg in args:
+        key, sep, value = arg.partition("=")
+        bare = key.lstrip("+~")
+        if not arg.startswith("-") and bare in EXTRAS_ALIASES:
+            arg = f"{key[: len(key) - len(bare)]}{EXTRAS_ALIASES[bare]}{sep}{value}"
+        out.append(arg)
+    return out
+
+
 def integral_overrides(args: list[str], schema: Any = None) -> list[str]:
     """``key=1e6`` -> ``key=1000000`` where ``key`` is an integer field of ``schema`` (default :class:`Config`;
     ``task.*`` if any task's schema has it as an integer) and the number is a whole one: the docs write buffer
@@ -284,11 +333,11 @@ def _integer_key(schema: Any, dotted: str) -> bool:
     group, _, leaf = dotted.rpartition(".")
     if not group:
         return _int_typed(schema, leaf)
-    if "." in group:
-        return False
     if group == "task":
         return any(_int_typed(task_schema, leaf) for task_schema in _TASK_SCHEMAS.values())
-    sub = typing.get_type_hints(schema).get(group) if dataclasses.is_dataclass(schema) else None
+    sub = schema
+    for part in group.split("."):  # agent.extras.n_steps: down the nested dataclasses
+        sub = typing.get_type_hints(sub).get(part) if dataclasses.is_dataclass(sub) else None
     return _int_typed(sub, leaf)
 
 
@@ -388,7 +437,7 @@ def _check_task_against_agent_and_train(typed: Config) -> None:
     # the options that use the task's left-right mirror: mirrored transitions and the symmetric actor
     mirror_users = (
         ("train.mirror_transitions", typed.train.mirror_transitions),
-        ("agent.symmetric_actor", typed.agent.symmetric_actor),
+        ("agent.extras.symmetric_actor", typed.agent.extras.symmetric_actor),
     )
     for key, wanted in mirror_users:
         _require(
@@ -464,10 +513,12 @@ def _schema_keys(schema: Any) -> list[str]:
 
 
 def _refuse_unknown(node: Any, known: list[str], prefix: str) -> None:
+    # a near miss of an old key points at its new name: agent.n_step -> agent.extras.n_steps
+    aliases = {old[len(prefix) :]: new for old, new in EXTRAS_ALIASES.items() if old.startswith(prefix)}
     for key in map(str, node.keys() if isinstance(node, DictConfig) else ()):
         if key not in known:
-            near = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
-            hint = f" (did you mean {prefix}{near[0]}?)" if near else ""
+            near = difflib.get_close_matches(key, [*known, *aliases], n=1, cutoff=0.6)
+            hint = f" (did you mean {aliases.get(near[0], prefix + near[0])}?)" if near else ""
             raise ConfigError(
                 f"{prefix}{key} is not a config key{hint}: the schema has no such key, so it would be ignored"
             )
@@ -480,7 +531,7 @@ def check_known_keys(cfg: DictConfig, schema: Any = None, groups: Optional[dict[
     top = _schema_keys(schema if schema is not None else Config)
     _refuse_unknown(cfg, [*top, "hydra"], "")
     if groups is None:
-        groups = {"agent": AgentConfig, "train": TrainConfig, "eval": EvalConfig}
+        groups = {"agent": AgentConfig, "agent.extras": ResearchExtras, "train": TrainConfig, "eval": EvalConfig}
         task_node = cfg.get("task")
         if isinstance(task_node, DictConfig):
             try:
@@ -488,7 +539,7 @@ def check_known_keys(cfg: DictConfig, schema: Any = None, groups: Optional[dict[
             except ValueError:
                 pass  # an unknown task: its own check names it
     for group, group_schema in groups.items():
-        _refuse_unknown(cfg.get(group), _schema_keys(group_schema), f"{group}.")
+        _refuse_unknown(OmegaConf.select(cfg, group), _schema_keys(group_schema), f"{group}.")
 
 
 def validate(cfg: DictConfig | Config) -> Config:

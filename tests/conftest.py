@@ -9,7 +9,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
 import ddpg_uav  # noqa: F401  (registers the envs)
-from ddpg_uav.config import CONFIG_DIR, register_configs
+from ddpg_uav.config import CONFIG_DIR, register_configs, renamed_overrides
 from ddpg_uav.training.loop import torch_settings_restored
 
 
@@ -27,7 +27,8 @@ def compose_config() -> Callable[..., DictConfig]:
     """compose_config("task=attitude", "agent.tau=0.1") -> the composed (untyped-checked) DictConfig.
 
     From the package defaults (``tuned=none``) unless the test names a ``tuned=`` option or asks for what a user
-    composes (``package_defaults=False``: the per-task defaults of conf/tuned/ apply)."""
+    composes (``package_defaults=False``: the per-task defaults of conf/tuned/ apply). The overrides take the
+    commands' own rewrite first (old keys under their new names: ``renamed_overrides``), as a user's do."""
     register_configs()
 
     def _compose(*overrides: str, config_name: str = "config", package_defaults: bool = True) -> DictConfig:
@@ -35,7 +36,7 @@ def compose_config() -> Callable[..., DictConfig]:
         if package_defaults and config_name == "config" and not any(o.startswith("tuned=") for o in overrides):
             extra = ["tuned=none"]  # the mechanism tests start from the dataclass defaults, not conf/tuned/
         with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-            return compose(config_name=config_name, overrides=[*extra, *overrides])
+            return compose(config_name=config_name, overrides=renamed_overrides([*extra, *overrides]))
 
     return _compose
 

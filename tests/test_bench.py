@@ -68,7 +68,7 @@ def test_equal_settings_compose_plain_ddpg_as_the_published_rows_ran(compose_con
         compose_config("task=position", *POSITION_DEFAULT_BEFORE, *OURS_QUIET, *published, package_defaults=False)
     )
     assert to_plain(got) == to_plain(then)
-    assert got.agent.smooth_temporal == 0 and not got.task.step_turn_obs and got.train.mirror_transitions
+    assert got.agent.extras.smooth_temporal == 0 and not got.task.step_turn_obs and got.train.mirror_transitions
 
 
 def test_equal_settings_interleave_the_bfloat16_runs_and_report_their_ratios(monkeypatch) -> None:

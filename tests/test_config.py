@@ -13,7 +13,7 @@ import pytest
 import torch
 from hydra.errors import ConfigCompositionException
 
-from ddpg_uav.agent.ddpg import AgentConfig, NoiseKind
+from ddpg_uav.agent.ddpg import AgentConfig, NoiseKind, ResearchExtras
 from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, TaskName, task_config_from_plain, to_plain, validate
 from ddpg_uav.envs.params import AttitudeParams, EndpointPotential, PositionParams
 
@@ -172,9 +172,11 @@ def test_wrong_type_fails_at_composition(compose_config, override) -> None:
         (["agent.batch_size=512", "agent.buffer_size=100"], "agent.batch_size"),
         (["agent.gradients=manual", "agent.batch_norm=true"], "agent.gradients"),
         (["task=gym", "train.mirror_transitions=true"], "train.mirror_transitions"),
-        (["task=gym", "agent.symmetric_actor=true"], "agent.symmetric_actor"),
-        (["task.turn_model=paper", "agent.symmetric_actor=true"], "agent.symmetric_actor"),
-        (["agent.symmetric_actor=true", "agent.gradients=manual"], "agent.gradients"),
+        (["task=gym", "agent.extras.symmetric_actor=true"], "agent.extras.symmetric_actor"),
+        (["task.turn_model=paper", "agent.extras.symmetric_actor=true"], "agent.extras.symmetric_actor"),
+        (["agent.extras.symmetric_actor=true", "agent.gradients=manual"], "agent.gradients"),
+        (["agent.extras.n_steps=0"], "agent.extras.n_steps"),
+        (["agent.extras.preactivation_bound=1"], "agent.extras.preactivation_bound"),
         (["agent.gradients=manual", "agent.activation=elu"], "agent.gradients"),
         (["train.num_envs=0"], "train.num_envs"),
         (["train.total_steps=0"], "train.total_steps"),
@@ -406,13 +408,12 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
     # the position task's changes to the preset: a longer discount (the shaping discount follows), CAPS's
     # temporal term, the resolution entry and no overload term in the potential
     position = user("task=position")
-    assert dataclasses.replace(position.agent, gamma=best.agent.gamma, smooth_temporal=0.0, n_steps=1) == best.agent
-    assert position.agent.n_steps == 3
+    assert dataclasses.replace(position.agent, gamma=best.agent.gamma, extras=ResearchExtras()) == best.agent
+    assert position.agent.extras == ResearchExtras(smooth_temporal=0.05, n_steps=3)
     assert (position.train.stop_at_time_ratio, position.train.max_command_rate) == (1.03, 1.0)
     assert position.train.prefer_shorter_flights
     assert (position.train.restart_below, position.train.restart_after, position.train.max_restarts) == (1.0, 30_000, 3)
     assert (position.agent.gamma, position.task.shaping_gamma) == (0.999, 0.999)
-    assert (position.agent.smooth_temporal, position.agent.smooth_spatial) == (0.05, 0.0)
     assert (
         dataclasses.replace(position.task, shaping_gamma=best.task.shaping_gamma, step_turn_obs=False, w_overload=0.5)
         == best.task
@@ -430,12 +431,13 @@ def test_make_train_defaults_are_the_tuned_settings_per_task(compose_config) -> 
             gamma=preset.gamma,
             hidden_sizes=preset.hidden_sizes,
             actor_lr=preset.actor_lr,
-            n_steps=preset.n_steps,
+            extras=preset.extras,
         )
         == preset
     )
     assert (endpoint.agent.gamma, endpoint.task.shaping_gamma) == (0.998, 0.998)
-    assert (endpoint.agent.hidden_sizes, endpoint.agent.actor_lr, endpoint.agent.n_steps) == ([128, 128], 3e-4, 3)
+    assert (endpoint.agent.hidden_sizes, endpoint.agent.actor_lr) == ([128, 128], 3e-4)
+    assert endpoint.agent.extras == ResearchExtras(n_steps=3)
     assert (endpoint.train.stop_at_success, endpoint.train.total_steps) == (None, 300_000)
     assert endpoint.train.prefer_shorter_flights and endpoint.task.time_cost == 0.002
     assert endpoint.task.step_turn_obs and not user("task=endpoint", "experiment=best").task.step_turn_obs

@@ -18,6 +18,7 @@ from ddpg_uav.agent.ddpg import (
     Activation,
     AgentConfig,
     AutogradUpdate,
+    ResearchExtras,
     UpdateMetrics,
     actor_loss,
     critic_loss,
@@ -401,40 +402,45 @@ def _assert_the_pull_moves_only_the_actor_step(plain: DDPG, pulled: DDPG) -> Non
 
 def test_preactivation_penalty_changes_only_the_actor_step_and_takes_autograd() -> None:
     plain = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], gradients="autograd"), CPU, seed=0)
-    config = AgentConfig(hidden_sizes=[8, 8], preactivation_l2=1.0)
+    config = AgentConfig(hidden_sizes=[8, 8], extras=ResearchExtras(preactivation_l2=1.0))
     assert not config.uses_manual_gradients()  # under gradients=auto
     _assert_the_pull_moves_only_the_actor_step(plain, DDPG(3, 1, config, CPU, seed=0))
-    with pytest.raises(ValueError, match="agent.preactivation_l2 must be >= 0, got -0.1"):
-        AgentConfig(preactivation_l2=-0.1)
-    with pytest.raises(ValueError, match="agent.preactivation_bound must be >= 0, got -1.0"):
-        AgentConfig(preactivation_l2=0.1, preactivation_bound=-1.0)
-    with pytest.raises(ValueError, match=r"agent.preactivation_bound must be 0 unless agent.preactivation_l2 > 0"):
-        AgentConfig(preactivation_bound=3.0)
-    with pytest.raises(ValueError, match="agent.gradients must be 'auto' or 'autograd' with preactivation_l2 > 0"):
-        AgentConfig(preactivation_l2=0.1, gradients="manual")
+    with pytest.raises(ValueError, match="agent.extras.preactivation_l2 must be >= 0, got -0.1"):
+        ResearchExtras(preactivation_l2=-0.1)
+    with pytest.raises(ValueError, match="agent.extras.preactivation_bound must be >= 0, got -1.0"):
+        ResearchExtras(preactivation_l2=0.1, preactivation_bound=-1.0)
+    with pytest.raises(
+        ValueError, match=r"agent.extras.preactivation_bound must be 0 unless agent.extras.preactivation_l2 > 0"
+    ):
+        ResearchExtras(preactivation_bound=3.0)
+    with pytest.raises(ValueError, match="'auto' or 'autograd' with agent.extras.preactivation_l2 > 0"):
+        AgentConfig(extras=ResearchExtras(preactivation_l2=0.1), gradients="manual")
 
 
 @pytest.mark.parametrize("gradients", ["manual", "autograd"])
 def test_action_penalty_changes_only_the_actor_step(gradients: str) -> None:
     plain = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], gradients=gradients), CPU, seed=0)
-    pulled = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8], gradients=gradients, action_l2=1.0), CPU, seed=0)
+    pulled = DDPG(
+        3, 1, AgentConfig(hidden_sizes=[8, 8], gradients=gradients, extras=ResearchExtras(action_l2=1.0)), CPU, seed=0
+    )
     _assert_the_pull_moves_only_the_actor_step(plain, pulled)
-    with pytest.raises(ValueError, match="agent.action_l2 must be >= 0, got -0.1"):
-        AgentConfig(action_l2=-0.1)
+    with pytest.raises(ValueError, match="agent.extras.action_l2 must be >= 0, got -0.1"):
+        ResearchExtras(action_l2=-0.1)
 
 
 def test_smoothing_takes_autograd_under_auto_and_the_hand_derived_path_only_when_asked() -> None:
-    assert not AgentConfig(smooth_temporal=0.1).uses_manual_gradients()  # the published CAPS runs' path
+    caps = ResearchExtras(smooth_temporal=0.1)
+    assert not AgentConfig(extras=caps).uses_manual_gradients()  # the published CAPS runs' path
     assert AgentConfig().uses_manual_gradients()
-    assert AgentConfig(smooth_spatial=0.1, gradients="manual").uses_manual_gradients()
+    assert AgentConfig(extras=ResearchExtras(smooth_spatial=0.1), gradients="manual").uses_manual_gradients()
     with pytest.raises(ValueError, match="agent.gradients must be 'auto' or 'autograd' with batch_norm=true"):
-        AgentConfig(smooth_spatial=0.1, gradients="manual", batch_norm=True)
-    with pytest.raises(ValueError, match="agent.smooth_sigma must be > 0"):
-        AgentConfig(smooth_sigma=0.0)
+        AgentConfig(extras=ResearchExtras(smooth_spatial=0.1), gradients="manual", batch_norm=True)
+    with pytest.raises(ValueError, match="agent.extras.smooth_sigma must be > 0"):
+        ResearchExtras(smooth_sigma=0.0)
 
 
 def test_smoothing_changes_only_the_actor_step_and_resumes_exactly() -> None:
-    cfg = AgentConfig(hidden_sizes=[8, 8], smooth_temporal=0.5, smooth_spatial=0.5)
+    cfg = AgentConfig(hidden_sizes=[8, 8], extras=ResearchExtras(smooth_temporal=0.5, smooth_spatial=0.5))
     plain, smooth = DDPG(3, 1, AgentConfig(hidden_sizes=[8, 8]), CPU, seed=0), DDPG(3, 1, cfg, CPU, seed=0)
     batch = random_batch(torch.Generator().manual_seed(0))
     plain.update(batch)
@@ -455,7 +461,7 @@ def test_smoothing_changes_only_the_actor_step_and_resumes_exactly() -> None:
 @pytest.mark.parametrize("gradients", ["autograd", "manual"])
 def test_target_noise_changes_only_the_td_target_and_resumes_exactly(gradients: str) -> None:
     plain_cfg = AgentConfig(hidden_sizes=[8, 8], gradients=gradients)
-    cfg = AgentConfig(hidden_sizes=[8, 8], gradients=gradients, target_noise=0.2)
+    cfg = AgentConfig(hidden_sizes=[8, 8], gradients=gradients, extras=ResearchExtras(target_noise=0.2))
     plain, noisy = DDPG(3, 1, plain_cfg, CPU, seed=0), DDPG(3, 1, cfg, CPU, seed=0)
     for a, b in zip(plain.actor.parameters(), noisy.actor.parameters()):  # the same networks to start with
         assert torch.equal(a, b)
@@ -487,17 +493,17 @@ def test_target_noise_changes_only_the_td_target_and_resumes_exactly(gradients: 
 
 
 def test_target_noise_off_draws_nothing_and_validates() -> None:
-    assert AgentConfig().target_noise == 0.0 and AgentConfig().target_noise_clip == 0.5
+    assert AgentConfig().extras.target_noise == 0.0 and AgentConfig().extras.target_noise_clip == 0.5
     assert "target_noise_generator" not in DDPG(3, 1, AgentConfig(hidden_sizes=[8]), CPU, seed=0).state_dict()
-    with pytest.raises(ValueError, match="agent.target_noise must be >= 0, got -0.1"):
-        AgentConfig(target_noise=-0.1)
-    with pytest.raises(ValueError, match="agent.target_noise_clip must be > 0, got 0"):
-        AgentConfig(target_noise_clip=0)
+    with pytest.raises(ValueError, match="agent.extras.target_noise must be >= 0, got -0.1"):
+        ResearchExtras(target_noise=-0.1)
+    with pytest.raises(ValueError, match="agent.extras.target_noise_clip must be > 0, got 0"):
+        ResearchExtras(target_noise_clip=0)
 
 
 def test_a_symmetric_actor_trains_through_autograd_and_stays_symmetric() -> None:
     mirror = ([1.0, -1.0, 1.0], [-1.0])  # eq. (6): distance, bearing, |N_a|
-    cfg = AgentConfig(hidden_sizes=[16, 16], batch_size=32, symmetric_actor=True)
+    cfg = AgentConfig(hidden_sizes=[16, 16], batch_size=32, extras=ResearchExtras(symmetric_actor=True))
     assert not cfg.uses_manual_gradients()
     agent = DDPG(3, 1, cfg, "cpu", seed=0, mirror=mirror)
     gen = torch.Generator().manual_seed(1)
@@ -511,9 +517,9 @@ def test_a_symmetric_actor_trains_through_autograd_and_stays_symmetric() -> None
         with torch.no_grad():
             torch.testing.assert_close(net(s * signs), -net(s), atol=1e-7, rtol=0)
         assert net.mirror() == mirror
-    with pytest.raises(ValueError, match=r"agent.gradients must be 'auto' or 'autograd' with symmetric_actor=true"):
-        AgentConfig(symmetric_actor=True, gradients="manual")
-    with pytest.raises(ValueError, match="agent.symmetric_actor=true needs the task's left-right mirror signs"):
+    with pytest.raises(ValueError, match=r"'auto' or 'autograd' with agent.extras.symmetric_actor=true"):
+        AgentConfig(extras=ResearchExtras(symmetric_actor=True), gradients="manual")
+    with pytest.raises(ValueError, match="agent.extras.symmetric_actor=true needs the task's left-right mirror signs"):
         DDPG(3, 1, cfg, "cpu", seed=0)
 
 
@@ -522,8 +528,8 @@ def test_a_symmetric_actor_trains_through_autograd_and_stays_symmetric() -> None
     [
         ({}, True),
         ({"gradients": "autograd"}, False),
-        ({"smooth_temporal": 0.1}, False),  # auto leaves CAPS to autograd
-        ({"smooth_temporal": 0.1, "gradients": "manual"}, True),
+        ({"extras": ResearchExtras(smooth_temporal=0.1)}, False),  # auto leaves CAPS to autograd
+        ({"extras": ResearchExtras(smooth_temporal=0.1), "gradients": "manual"}, True),
         ({"batch_norm": True}, False),
         ({"activation": "elu"}, False),
     ],

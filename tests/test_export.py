@@ -210,7 +210,7 @@ def test_the_graph_derives_the_turn_step_entries_and_gives_the_actions_on_env_ob
     """A policy trained with task.step_turn_obs (the position default) takes eq. (6)'s raw inputs: the graph
     appends clip(angle / (w dt), -1, 1) as the env does, so on the env's own observations the ONNX graph
     commands what the policy does, and policy.json names what it derives; a symmetric actor
-    (agent.symmetric_actor) exports its mirrored half inside the same graph."""
+    (agent.extras.symmetric_actor) exports its mirrored half inside the same graph."""
     task = Task.from_config(TURN_STEP_TASKS[name])
     env = gym.make_vec(task.env_id, 64, params=task.params)
     obs_dim = env.single_observation_space.shape[0]

@@ -28,7 +28,6 @@ def test_agent_config_defaults_and_validation_messages() -> None:
         "max_grad_norm": ({"max_grad_norm": 0.0}, "agent.max_grad_norm must be > 0 or null"),
         "activation": ({"activation": "swish"}, "agent.activation must be one of"),
         "noise_theta": ({"noise_theta": 30.0, "noise_dt": 0.1}, "agent.noise_theta must be < 2 / agent.noise_dt"),
-        "n_steps": ({"n_steps": 0}, "agent.n_steps must be an int >= 1, got 0"),
     }
     for kwargs, msg in cases.values():
         with pytest.raises(ValueError, match=msg.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from ddpg_uav.agent.buffer import ReplayBuffer
-from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode
+from ddpg_uav.agent.ddpg import DDPG, AgentConfig, GradientMode, ResearchExtras
 from ddpg_uav.agent.fast import manual_grad
 from ddpg_uav.agent.fast.manual_update import ManualUpdate
 from ddpg_uav.agent.networks import Actor, Critic
@@ -137,7 +137,7 @@ def test_manual_caps_updates_follow_the_autograd_ones_to_rounding() -> None:
     """Twenty updates with both CAPS terms under gradients=manual against gradients=autograd: the critic steps
     are the same, the actor steps agree to float32 rounding (autograd sums the parameter gradients of its
     separate actor passes in its own order), and the perturbation generator has drawn the same numbers."""
-    kw = {"smooth_temporal": 0.5, "smooth_spatial": 0.3}
+    kw = {"extras": ResearchExtras(smooth_temporal=0.5, smooth_spatial=0.3)}
     manual, m_metrics = _trained("manual", **kw)
     auto, a_metrics = _trained("autograd", **kw)
     assert _manual(manual) and not _manual(auto)
@@ -151,7 +151,10 @@ def test_manual_caps_updates_follow_the_autograd_ones_to_rounding() -> None:
     assert torch.equal(manual._smooth_gen.get_state(), auto._smooth_gen.get_state())
 
 
-@pytest.mark.parametrize("kw", [{"action_l2": 0.3}, {"action_l2": 0.3, "smooth_temporal": 0.5}])
+@pytest.mark.parametrize(
+    "kw",
+    [{"extras": ResearchExtras(action_l2=0.3)}, {"extras": ResearchExtras(action_l2=0.3, smooth_temporal=0.5)}],
+)
 def test_manual_action_penalty_updates_follow_the_autograd_ones_to_rounding(kw) -> None:
     """Twenty updates with the action penalty (alone and beside a CAPS term) under gradients=manual against
     gradients=autograd: the same networks to float32 rounding (autograd sums the actor passes' parameter

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import torch
 
-from ddpg_uav.agent import DDPG, AgentConfig, NStepReplayBatch, ReplayBatch
+from ddpg_uav.agent import DDPG, AgentConfig, NStepReplayBatch, ReplayBatch, ResearchExtras
 from ddpg_uav.agent.members import Members, MembersMetrics, stack_batches, unsupported_options
 from ddpg_uav.errors import ConfigError
 
@@ -144,7 +144,7 @@ def test_five_members_follow_their_single_agents_for_100_updates(gradients: str)
         {"max_grad_norm": 0.05, "weight_decay": 1e-2},
         {"activation": "elu"},  # no hand-derived passes: autograd through the batched forward
         {"hidden_sizes": [32, 48, 16], "gamma": 0.9, "tau": 0.1, "actor_lr": 1e-3},
-        {"n_steps": 3},
+        {"extras": ResearchExtras(n_steps=3)},
     ],
     ids=["second-tanh", "clip-decay", "elu", "three-layers", "n-step"],
 )
@@ -155,7 +155,7 @@ def test_members_follow_single_agents_under_options(overrides: dict[str, Any]) -
     singles = [DDPG(OBS, ACT, _reference(cfg), CPU, s) for s in seeds]
     gen = torch.Generator().manual_seed(1)
     for _ in range(20):
-        batches = _batches(gen, len(seeds), n_step=cfg.n_steps > 1)
+        batches = _batches(gen, len(seeds), n_step=cfg.extras.n_steps > 1)
         members.update(stack_batches(batches))
         for agent, b in zip(singles, batches):
             agent.update(b)
@@ -309,13 +309,13 @@ def test_update_checks_the_batch_against_the_active_members() -> None:
     ("overrides", "named"),
     [
         ({"batch_norm": True}, "agent.batch_norm=true (batch statistics per member)"),
-        ({"smooth_temporal": 0.05}, "agent.smooth_temporal > 0 (CAPS)"),
-        ({"smooth_spatial": 0.05}, "agent.smooth_spatial > 0 (CAPS)"),
+        ({"extras": ResearchExtras(smooth_temporal=0.05)}, "agent.extras.smooth_temporal > 0 (CAPS)"),
+        ({"extras": ResearchExtras(smooth_spatial=0.05)}, "agent.extras.smooth_spatial > 0 (CAPS)"),
         ({"precision": "bfloat16"}, "agent.precision=bfloat16"),
-        ({"symmetric_actor": True}, "agent.symmetric_actor=true"),
-        ({"target_noise": 0.2}, "agent.target_noise > 0 (TD3 target smoothing)"),
-        ({"action_l2": 0.1}, "agent.action_l2 > 0"),
-        ({"preactivation_l2": 0.1}, "agent.preactivation_l2 > 0"),
+        ({"extras": ResearchExtras(symmetric_actor=True)}, "agent.extras.symmetric_actor=true"),
+        ({"extras": ResearchExtras(target_noise=0.2)}, "agent.extras.target_noise > 0 (TD3 target smoothing)"),
+        ({"extras": ResearchExtras(action_l2=0.1)}, "agent.extras.action_l2 > 0"),
+        ({"extras": ResearchExtras(preactivation_l2=0.1)}, "agent.extras.preactivation_l2 > 0"),
     ],
 )
 def test_unsupported_options_are_refused_in_one_line(overrides: dict[str, Any], named: str) -> None:

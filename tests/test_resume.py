@@ -528,13 +528,13 @@ def test_gym_task_resume_is_inexact_with_a_warning(tmp_path: Path, monkeypatch: 
 
 
 def test_nstep_run_resumes_exactly_with_its_pending_returns(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """agent.n_steps=3: the decisions still waiting for their third reward at the checkpoint are in latest.pt,
+    """agent.extras.n_steps=3: the decisions still waiting for their third reward at the checkpoint are in latest.pt,
     so the resumed run stores and learns what the uninterrupted one did."""
     reference_dir, run_dir = tmp_path / "reference", tmp_path / "run"
-    train(_cfg("agent.n_steps=3"), reference_dir)
+    train(_cfg("agent.extras.n_steps=3"), reference_dir)
     saved = load_checkpoint(reference_dir / "checkpoints" / "latest.pt")["resume"]
     assert saved["nstep"]["n"] == 3 and saved["buffer"]["n_step"] is True
-    _crash_after_checkpoint(monkeypatch, 5, lambda: train(_cfg("agent.n_steps=3"), run_dir))
+    _crash_after_checkpoint(monkeypatch, 5, lambda: train(_cfg("agent.extras.n_steps=3"), run_dir))
     assert int(load_checkpoint(run_dir / "checkpoints" / "latest.pt")["resume"]["nstep"]["count"].sum()) > 0
     train(_resume_cfg(run_dir), run_dir)
     _assert_identical_runs(run_dir, reference_dir)

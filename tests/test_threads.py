@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from ddpg_uav.agent.buffer import ReplayBatch
-from ddpg_uav.agent.ddpg import DDPG, AgentConfig
+from ddpg_uav.agent.ddpg import DDPG, AgentConfig, ResearchExtras
 from ddpg_uav.agent.fast.threads import (
     MIN_FLOPS_PER_THREAD,
     SWITCH_MARGIN,
@@ -128,7 +128,13 @@ def _updates_at(threads: int, hidden: list[int], smooth_temporal: float) -> torc
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        agent = DDPG(4, 1, AgentConfig(hidden_sizes=hidden, smooth_temporal=smooth_temporal), "cpu", seed=0)
+        agent = DDPG(
+            4,
+            1,
+            AgentConfig(hidden_sizes=hidden, extras=ResearchExtras(smooth_temporal=smooth_temporal)),
+            "cpu",
+            seed=0,
+        )
         g = torch.Generator().manual_seed(0)
         batch = ReplayBatch(
             torch.randn(256, 4, generator=g),

@@ -205,19 +205,19 @@ SMOKE = {
     "one-env": ["train.num_envs=1"],
     "three-envs-two-updates": ["train.num_envs=3", "train.updates_per_step=2"],
     "mirrored": ["train.mirror_transitions=true"],
-    "caps": ["agent.smooth_temporal=0.1", "agent.smooth_spatial=0.1"],
-    "symmetric-actor": ["task=position", "agent.symmetric_actor=true"],
+    "caps": ["agent.extras.smooth_temporal=0.1", "agent.extras.smooth_spatial=0.1"],
+    "symmetric-actor": ["task=position", "agent.extras.symmetric_actor=true"],
     "paper-reward": ["task=position", "task.reward=paper"],
     "max-episodes": ["task=attitude", "task.max_steps=20", "train.max_episodes=5"],
-    "n-step": ["task=position", "agent.n_steps=3", "train.mirror_transitions=true", "train.num_envs=3"],
-    "n-step-no-warm-up": ["agent.n_steps=4", "train.learning_starts=0"],  # D is empty for the first 3 steps
+    "n-step": ["task=position", "agent.extras.n_steps=3", "train.mirror_transitions=true", "train.num_envs=3"],
+    "n-step-no-warm-up": ["agent.extras.n_steps=4", "train.learning_starts=0"],  # D is empty for the first 3 steps
 }
 
 
 def test_nstep_rows_reach_the_buffer_with_their_mirror_images(compose_config: Any, tmp_path: Path) -> None:
-    """agent.n_steps=3 beside train.mirror_transitions: every decision is stored once (with its mirror image)
+    """agent.extras.n_steps=3 beside train.mirror_transitions: every decision is stored once (with its mirror image)
     when its third reward is in or its episode ends, and each stored pair mirrors the bootstrap state too."""
-    cfg = _cfg(compose_config, "agent.n_steps=3", "train.mirror_transitions=true", "train.num_envs=2")
+    cfg = _cfg(compose_config, "agent.extras.n_steps=3", "train.mirror_transitions=true", "train.num_envs=2")
     trainer = Trainer(cfg, tmp_path)
     for _ in range(80):  # max_steps 50: every env ends an episode on the way
         obs, action = trainer.select_action()

@@ -17,8 +17,8 @@
 #   100 / 99.9% at 1.144x the optimum on average (1.189x before), shorter flights on four seeds of five; seeds 2
 #   and 4 reach their 100% validation pass only at 455k and 405k, hence the budget. The command is busier (12-19
 #   g/s against 7-16).
-# - agent.n_steps 3 (since 2026-12-20; docs/endpoint.md, "n-step returns"; bench/amd-epyc-zen5/endpoint_n_steps.json):
-#   eq. (18)'s target sums three rewards and bootstraps three decisions on. On the five seeds best.pt 100% each
+# - agent.extras.n_steps 3 (since 2026-12-20; docs/endpoint.md, "n-step returns";
+#   bench/amd-epyc-zen5/endpoint_n_steps.json): eq. (18)'s target sums three rewards and bootstraps three decisions on. On the five seeds best.pt 100% each
 #   after 100-150k transitions (265-455k before), rolling training success 95% within 10 minutes on every seed
 #   (two of five before), at 1.166x the optimum on average (1.144x before).
 # - task.time_cost 0.002, train.prefer_shorter_flights true, no stop and train.total_steps 300000 (since
@@ -34,7 +34,8 @@ agent:
   gamma: 0.998
   hidden_sizes: [128, 128]
   actor_lr: 3.0e-4
-  n_steps: 3
+  extras:
+    n_steps: 3
 task:
   step_turn_obs: true
   time_cost: 0.002

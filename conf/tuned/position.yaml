@@ -17,13 +17,13 @@
 #     a turn is not squeezed into 0.6% of eq. (6)'s bearing / pi;
 #   - task.w_overload 0: under shaping eq. (11)'s overload term is half of the potential and cancels out of
 #     the return, leaving the critic a term to learn and nothing to gain from it;
-#   - agent.smooth_temporal 0.05: CAPS's temporal term (Mysore et al. 2021), the actor's command close to its
+#   - agent.extras.smooth_temporal 0.05: CAPS's temporal term (Mysore et al. 2021), the actor's command close to its
 #     next decision's; the spatial term stays off (it spreads every turn's end over ~9 deg of bearing: time).
 # - every seed learns (docs/seeds.md; why a seed fails: docs/why_seeds_fail.md): with the settings above alone,
 #   2 of 7 fresh seeds loitered at 1-2% for the whole budget, their actor saturated at a full turn within the
 #   first thousand updates. Measured on the tuning seeds 0-9 only (bench/amd-epyc-zen5/seed_tuning.json; the
 #   evaluation seeds 1000-1019 were never looked at before the row in docs/seeds.md):
-#   - agent.n_steps 3: eq. (18)'s target sums three rewards and bootstraps three decisions on; seed 8, which
+#   - agent.extras.n_steps 3: eq. (18)'s target sums three rewards and bootstraps three decisions on; seed 8, which
 #     loiters at 2.1% with one-step targets, passes at 5k transitions;
 #   - the stop then asks for a pass that is 100%, calm (train.max_command_rate 1.0 per second: three-step runs
 #     otherwise stop at 5k as 45 g/s bang-bangs) and within 1.03x the minimum time (train.stop_at_time_ratio;
@@ -37,8 +37,9 @@ defaults:
   - /preset/best
 agent:
   gamma: 0.999
-  smooth_temporal: 0.05
-  n_steps: 3
+  extras:
+    smooth_temporal: 0.05
+    n_steps: 3
 task:
   step_turn_obs: true
   w_overload: 0.0

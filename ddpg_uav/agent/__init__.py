@@ -16,7 +16,7 @@ from ddpg_uav.agent.ddpg import (
     soft_update_,
     td_target,
 )
-from ddpg_uav.agent.hyperparams import AgentConfig, NoiseKind, resolve_device
+from ddpg_uav.agent.hyperparams import AgentConfig, NoiseKind, ResearchExtras, resolve_device
 from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic
 from ddpg_uav.agent.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from ddpg_uav.agent.nstep import NStepBatch, NStepCollector
@@ -38,6 +38,7 @@ __all__ = [
     "OrnsteinUhlenbeckNoise",
     "ReplayBatch",
     "ReplayBuffer",
+    "ResearchExtras",
     "UpdateMetrics",
     "UpdateStrategy",
     "actor_loss",

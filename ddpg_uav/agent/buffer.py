@@ -3,7 +3,7 @@
 One preallocated float32 tensor of shape (capacity, width) on the agent's device holds every transition as a
 row [s | a | r | terminated | s'], so that memory is exactly capacity x transition size (``nbytes``), adding N
 transitions is one or two slice copies, and sampling is one index tensor and one ``index_select``; the
-fields of a ``ReplayBatch`` are column views of that one gathered block. With n-step returns (``agent.n_steps``)
+fields of a ``ReplayBatch`` are column views of that one gathered block. With n-step returns (``agent.extras.n_steps``)
 a row also holds the state its target bootstraps from and that bootstrap's discount: [... | s_boot | gamma^m].
 
 Only `terminated` is stored, never `truncated`: a time-limit end must still bootstrap in the TD target
@@ -37,7 +37,7 @@ class ReplayBatch(NamedTuple):
 
 
 class NStepReplayBatch(NamedTuple):
-    """A ``ReplayBatch`` of n-step rows (``agent.n_steps`` > 1, ``ddpg_uav.agent.nstep``): ``rewards`` holds each
+    """A ``ReplayBatch`` of n-step rows (``agent.extras.n_steps`` > 1, ``ddpg_uav.agent.nstep``): ``rewards`` holds each
     row's discounted sum of m rewards, ``bootstrap_observations`` (B, obs_dim) the state m decisions on, whose
     termination ``terminations`` flags, and ``discounts`` (B,) gamma^m; ``next_observations`` stays s_{t+1}."""
 
@@ -280,7 +280,7 @@ class ReplayBuffer:
         if bool(state.get("n_step", False)) != self.n_step:
             raise ValueError(
                 f"replay buffer rows {'hold' if state.get('n_step') else 'lack'} n-step columns; this run "
-                f"{'uses' if self.n_step else 'does not use'} n-step returns (agent.n_steps)"
+                f"{'uses' if self.n_step else 'does not use'} n-step returns (agent.extras.n_steps)"
             )
         size, pos = int(state["size"]), int(state["pos"])
         storage = state["storage"]

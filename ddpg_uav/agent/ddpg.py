@@ -30,7 +30,7 @@ from ddpg_uav.agent.fast.adam import AdamStep, adam_options, check_state_shapes
 from ddpg_uav.agent.fast.manual_update import ManualUpdate
 from ddpg_uav.agent.fast.precision import autocast_dtype, lowered
 from ddpg_uav.agent.fast.products import TORCH_PRODUCTS, describe, linear_shapes
-from ddpg_uav.agent.hyperparams import AgentConfig, GradientMode, NoiseKind, Precision, resolve_device
+from ddpg_uav.agent.hyperparams import AgentConfig, GradientMode, NoiseKind, Precision, ResearchExtras, resolve_device
 from ddpg_uav.agent.networks import ActionInput, Activation, Actor, Critic, Networks, init_generator
 
 # What a checkpoint holds of the agent, in its order, besides the dims and the options' generators.
@@ -45,6 +45,7 @@ __all__ = [
     "GradientMode",
     "NoiseKind",
     "Precision",
+    "ResearchExtras",
     "UpdateMetrics",
     "UpdateStrategy",
     "actor_loss",
@@ -81,7 +82,7 @@ def td_target(
     replaces by the target actor mu', and the bootstrap is at the next state s'). Only `terminated` rows stop
     the bootstrap; truncated (time-limit) rows are stored with terminated = 0, so they bootstrap.
 
-    With n-step returns (``discounts`` given, ``agent.n_steps`` > 1) ``rewards`` are each row's discounted sum
+    With n-step returns (``discounts`` given, ``agent.extras.n_steps`` > 1) ``rewards`` are each row's discounted sum
     of m rewards, ``next_observations`` the state m decisions on and ``discounts`` gamma^m:
     y = R + gamma^m (1 - terminated) Q'(s_{t+m}, mu'(s_{t+m})); ``gamma`` is then unused.
     """
@@ -204,16 +205,15 @@ class AutogradUpdate:
 
     def _extra_terms(self, obs: Tensor, next_obs: Tensor) -> Optional[Tensor]:
         """The actor loss's research extras, CAPS + (action penalty + preactivation pull), those switched on."""
-        cfg, actor = self.config, self.nets.actor
-        extra = action_penalty(actor(obs), cfg.action_l2) if cfg.action_l2 > 0 else None
-        if cfg.preactivation_l2 > 0:
-            pull = preactivation_penalty(actor.preactivation(obs), cfg.preactivation_l2, cfg.preactivation_bound)
+        x, actor = self.config.extras, self.nets.actor
+        extra = action_penalty(actor(obs), x.action_l2) if x.action_l2 > 0 else None
+        if x.preactivation_l2 > 0:
+            pull = preactivation_penalty(actor.preactivation(obs), x.preactivation_l2, x.preactivation_bound)
             extra = pull if extra is None else extra + pull
         if not self._smoothing:
             return extra
-        caps = smoothness_penalty(
-            obs, next_obs, actor, cfg.smooth_temporal, cfg.smooth_spatial, cfg.smooth_sigma, self._smooth_gen
-        )
+        weights = (x.smooth_temporal, x.smooth_spatial, x.smooth_sigma)
+        caps = smoothness_penalty(obs, next_obs, actor, *weights, self._smooth_gen)
         return caps if extra is None else caps + extra
 
     def describe_products(self) -> Optional[str]:
@@ -230,7 +230,7 @@ class DDPG:
         device: where networks live; batches passed to ``update`` must be on it (the replay buffer's device).
         seed: int or CPU ``torch.Generator`` for the weight initialisation. Weights are drawn on the CPU and
             then moved, so a seed gives the same initial networks on every device.
-        mirror: the task's (observation, action) mirror signs; ``config.symmetric_actor`` needs them.
+        mirror: the task's (observation, action) mirror signs; ``config.extras.symmetric_actor`` needs them.
     """
 
     def __init__(
@@ -266,8 +266,8 @@ class DDPG:
         self._soft_src, self._soft_dst = a_f + c_f, at_f + ct_f
         self._copy_src, self._copy_dst = a_o + c_o, at_o + ct_o
         # The options' draws come from generators of their own (saved in state_dict), so no other stream moves.
-        self._smooth_gen = self._option_generator(config.smooth_spatial > 0, gen.initial_seed() + 1)
-        self._target_noise_gen = self._option_generator(config.target_noise > 0, gen.initial_seed() + 2)
+        self._smooth_gen = self._option_generator(config.extras.smooth_spatial > 0, gen.initial_seed() + 1)
+        self._target_noise_gen = self._option_generator(config.extras.target_noise > 0, gen.initial_seed() + 2)
         # act() takes the hand-written forward wherever it covers the actor (whatever agent.gradients says):
         # the same addmm / activation kernels as Actor.forward, bit for bit, without the module calls.
         self._manual_forward = manual_grad.unsupported_reason(config.activation, config.batch_norm) is None
@@ -281,9 +281,9 @@ class DDPG:
 
     def _networks(self, gen: torch.Generator, mirror: Optional[tuple[Any, Any]]) -> tuple[Actor, Critic]:
         cfg, hs = self.config, [int(h) for h in self.config.hidden_sizes]
-        if cfg.symmetric_actor and mirror is None:
-            raise ValueError("agent.symmetric_actor=true needs the task's left-right mirror signs; none were given")
-        signs = mirror if cfg.symmetric_actor else None
+        if cfg.extras.symmetric_actor and mirror is None:
+            raise ValueError("agent.extras.symmetric_actor=true needs the task's left-right mirror signs; none given")
+        signs = mirror if cfg.extras.symmetric_actor else None
         args = (self.obs_dim, self.action_dim, hs, cfg.activation, cfg.batch_norm, cfg.final_layer_init)
         return Actor(*args, gen, signs).to(self.device), Critic(*args, cfg.action_input, gen).to(self.device)
 
@@ -357,12 +357,12 @@ class DDPG:
         return UpdateMetrics(c_loss.detach(), a_loss.detach(), q.detach().mean())
 
     def _target_action(self, obs: Tensor) -> Tensor:
-        """Eq. (18)'s mu'(s'), with TD3's smoothing under ``agent.target_noise`` > 0."""
+        """Eq. (18)'s mu'(s'), with TD3's smoothing under ``agent.extras.target_noise`` > 0."""
         action = self.strategy.target_action(obs)
         if self._target_noise_gen is None:
             return action
-        cfg = self.config
-        return smoothed_target_action(action, cfg.target_noise, cfg.target_noise_clip, self._target_noise_gen)
+        x = self.config.extras
+        return smoothed_target_action(action, x.target_noise, x.target_noise_clip, self._target_noise_gen)
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, targets and optimizer states: tensors and plain data only (torch.load(weights_only=True))."""
@@ -376,8 +376,8 @@ class DDPG:
     def _option_generators(self) -> list[tuple[str, torch.Generator, str]]:
         """The generators that only an option draws from, as (state_dict key, generator, the option), those in use."""
         named = [
-            ("smooth_generator", self._smooth_gen, "agent.smooth_spatial > 0"),
-            ("target_noise_generator", self._target_noise_gen, "agent.target_noise > 0"),
+            ("smooth_generator", self._smooth_gen, "agent.extras.smooth_spatial > 0"),
+            ("target_noise_generator", self._target_noise_gen, "agent.extras.target_noise > 0"),
         ]
         return [(key, generator, option) for key, generator, option in named if generator is not None]
 

@@ -1,13 +1,13 @@
 """The research extras beyond the paper's DDPG, as the terms they add to its losses (each off by default; the
-``AgentConfig`` fields that switch them on are named in each docstring).
+``ResearchExtras`` fields, ``agent.extras.*``, that switch them on are named in each docstring).
 
-  smoothed_target_action  TD3's target policy smoothing in eq. (18)'s target (``agent.target_noise``)
-  smoothness_penalty      CAPS's temporal and spatial terms of the actor loss (``agent.smooth_*``)
-  action_penalty          the action penalty of the actor loss (``agent.action_l2``)
-  preactivation_penalty   the pull on the actor's output before its tanh (``agent.preactivation_l2``)
-The other extras are not loss terms: n-step returns (``agent.n_steps``) live in ``nstep.py``, the symmetric actor
-(``agent.symmetric_actor``) in ``networks.py``. ``ddpg.AutogradUpdate`` adds these terms to eqs. (18) and (21);
-``fast/manual_update.py`` takes the gradients of the CAPS and action terms by hand.
+  smoothed_target_action  TD3's target policy smoothing in eq. (18)'s target (``agent.extras.target_noise``)
+  smoothness_penalty      CAPS's temporal and spatial terms of the actor loss (``agent.extras.smooth_*``)
+  action_penalty          the action penalty of the actor loss (``agent.extras.action_l2``)
+  preactivation_penalty   the pull on the actor's output before its tanh (``agent.extras.preactivation_l2``)
+The other extras are not loss terms: n-step returns (``agent.extras.n_steps``) live in ``nstep.py``, the
+symmetric actor (``agent.extras.symmetric_actor``) in ``networks.py``. ``ddpg.AutogradUpdate`` adds these terms to
+eqs. (18) and (21); ``fast/manual_update.py`` takes the gradients of the CAPS and action terms by hand.
 """
 
 from __future__ import annotations

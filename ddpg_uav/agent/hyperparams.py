@@ -18,7 +18,7 @@ import torch
 from ddpg_uav.agent.fast import manual_grad
 from ddpg_uav.agent.networks import ActionInput, Activation
 
-__all__ = ["AgentConfig", "GradientMode", "NoiseKind", "Precision", "resolve_device"]
+__all__ = ["AgentConfig", "GradientMode", "NoiseKind", "Precision", "ResearchExtras", "resolve_device"]
 
 
 class NoiseKind(str, Enum):
@@ -77,6 +77,99 @@ def _finite(x: object) -> bool:
 
 
 @dataclass
+class ResearchExtras:
+    """The research extras beyond the paper's DDPG (``extras.py``, ``nstep.py``, ``networks.Actor``'s mirror), the
+    ``agent.extras`` group; each is off by default, so ``ResearchExtras()`` is the paper's DDPG. The flat keys they
+    had before the group (``agent.n_steps``, ...) stay aliases (``ddpg_uav.config.EXTRAS_ALIASES``).
+
+      smooth_temporal  0.0         CAPS lambda_T (Mysore et al. 2021): the actor loss gains
+                                   lambda_T * mean ||mu(s) - mu(s')||, s' the stored next state.
+      smooth_spatial   0.0         CAPS lambda_S: + lambda_S * mean ||mu(s) - mu(s + eps)||, eps ~ N(0, sigma^2).
+      smooth_sigma     0.05        sigma of that perturbation, in normalised observation units.
+                                   Either term > 0 takes the autograd path under ``agent.gradients=auto`` (the
+                                   published CAPS runs' gradients, bit for bit); ``agent.gradients=manual`` takes
+                                   them by hand, the same to float32 rounding.
+      target_noise     0.0         TD3's target policy smoothing (Fujimoto et al. 2018): eq. (18)'s mu'(s')
+                                   gains clip(N(0, target_noise^2), +-target_noise_clip), the sum clipped to
+                                   [-1, 1]; 0 = off (DDPG). Fujimoto et al. use 0.2.
+      target_noise_clip 0.5        the clip c of that noise (Fujimoto et al.: 0.5).
+      action_l2        0.0         the actor loss gains action_l2 * mean(mu(s)^2) (the action penalty of
+                                   OpenAI Baselines' HER DDPG, Andrychowicz et al. 2017, who use 1.0): a pull
+                                   towards 0 straight into the actor where the critic's action gradient is
+                                   weak; the critic and the env's reward are untouched. 0 = off.
+      preactivation_l2 0.0         the actor loss gains preactivation_l2 * mean_batch sum_entries z(s)^2, z the
+                                   actor's output before its tanh (rlkit's DDPG ``policy_pre_activation_weight``):
+                                   where the tanh saturates, its slope ~ 0 hides the action from eq. (21)'s
+                                   gradient and from CAPS's terms, and this pull keeps them reaching the actor;
+                                   the critic and the env's reward are untouched. 0 = off; > 0 takes the
+                                   autograd path.
+      preactivation_bound 0.0      the pull counts only the part of abs(z) beyond this bound,
+                                   max(abs(z) - bound, 0)^2 (0: rlkit's z^2), so that a command short of
+                                   tanh(bound) is not pulled at all.
+      symmetric_actor  False       the actor mirror-symmetric by construction under the task's left-right
+                                   mirror (``networks.Actor``'s ``mirror``: mu(S s) = A mu(s) exactly, so an
+                                   aircraft on the line of sight is commanded exactly 0); needs a task with a
+                                   mirror (the UAV tasks) and takes the autograd path.
+      n_steps          1           n-step returns (``nstep.py``; Stable-Baselines3's ``n_steps``, D4PG's n):
+                                   eq. (18)'s target sums the next n rewards and bootstraps n decisions on,
+                                   y = sum_{k<n} gamma^k r_{t+k} + gamma^n (1 - d) Q'(s_{t+n}, mu'(s_{t+n})),
+                                   fewer at an episode's end. 1 = DDPG's one-step target.
+    """
+
+    smooth_temporal: float = 0.0
+    smooth_spatial: float = 0.0
+    smooth_sigma: float = 0.05
+    target_noise: float = 0.0
+    target_noise_clip: float = 0.5
+    action_l2: float = 0.0
+    preactivation_l2: float = 0.0
+    preactivation_bound: float = 0.0
+    symmetric_actor: bool = False
+    n_steps: int = 1
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError("agent.extras.<key> must be <range>, got <value>") on the first bad field."""
+        _check_extras(self)
+
+    def smoothing(self) -> bool:
+        """Whether the actor loss carries a CAPS smoothness term."""
+        return self.smooth_temporal > 0 or self.smooth_spatial > 0
+
+
+def _check_extras(extras: Any) -> None:
+    """:meth:`ResearchExtras.validate` as a plain function, so that it works on a composed DictConfig too."""
+    if not isinstance(extras.symmetric_actor, bool):
+        raise _bad("extras.symmetric_actor", "a bool", extras.symmetric_actor)
+
+    def count(v: Any) -> bool:
+        return not isinstance(v, bool) and isinstance(v, int) and v >= 1
+
+    rules: list[tuple[str, Callable[[Any], bool], str]] = [
+        ("smooth_temporal", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("smooth_spatial", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("smooth_sigma", lambda v: _finite(v) and v > 0, "> 0"),
+        ("target_noise", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("target_noise_clip", lambda v: _finite(v) and v > 0, "> 0"),
+        ("action_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("preactivation_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("preactivation_bound", lambda v: _finite(v) and v >= 0, ">= 0"),
+        ("n_steps", count, "an int >= 1"),
+    ]
+    for key, ok, allowed in rules:
+        if not ok(getattr(extras, key)):
+            raise _bad(f"extras.{key}", allowed, getattr(extras, key))
+    if extras.preactivation_bound > 0 and not extras.preactivation_l2 > 0:
+        raise _bad(
+            "extras.preactivation_bound",
+            "0 unless agent.extras.preactivation_l2 > 0 (it bounds that pull)",
+            extras.preactivation_bound,
+        )
+
+
+@dataclass
 class AgentConfig:
     """DDPG hyperparameters; a plain dataclass that doubles as the Hydra schema of the `agent` group.
 
@@ -105,13 +198,6 @@ class AgentConfig:
       noise_dt         None        OU time step [s]; None = the env's decision cycle (0.1 s in the paper).
       gradients        auto        hand-derived gradients where they cover the networks, else autograd
                                    (``GradientMode``; same numbers, fewer operations: docs/performance.md).
-      smooth_temporal  0.0         CAPS lambda_T (Mysore et al. 2021): the actor loss gains
-                                   lambda_T * mean ||mu(s) - mu(s')||, s' the stored next state.
-      smooth_spatial   0.0         CAPS lambda_S: + lambda_S * mean ||mu(s) - mu(s + eps)||, eps ~ N(0, sigma^2).
-      smooth_sigma     0.05        sigma of that perturbation, in normalised observation units.
-                                   Either term > 0 takes the autograd path under ``gradients=auto`` (the
-                                   published CAPS runs' gradients, bit for bit); ``gradients=manual`` takes
-                                   them by hand, the same to float32 rounding.
       precision        float32     the update's matrix products (``Precision``): float32, or bfloat16 under
                                    autocast with float32 weights, optimizer state, targets and losses.
       onednn_min_width 256         the update's float32 products of every layer whose weight is at least this
@@ -119,31 +205,8 @@ class AgentConfig:
                                    (MKL in the x86 wheels, on AMD CPUs its AVX2 path: ``fast/products.py``); None =
                                    torch's everywhere. The same maths rounded in another order; acting and
                                    evaluation keep torch's kernels. CPU only, float32 only.
-      target_noise     0.0         TD3's target policy smoothing (Fujimoto et al. 2018): eq. (18)'s mu'(s')
-                                   gains clip(N(0, target_noise^2), +-target_noise_clip), the sum clipped to
-                                   [-1, 1]; 0 = off (DDPG). Fujimoto et al. use 0.2.
-      target_noise_clip 0.5        the clip c of that noise (Fujimoto et al.: 0.5).
-      action_l2        0.0         the actor loss gains action_l2 * mean(mu(s)^2) (the action penalty of
-                                   OpenAI Baselines' HER DDPG, Andrychowicz et al. 2017, who use 1.0): a pull
-                                   towards 0 straight into the actor where the critic's action gradient is
-                                   weak; the critic and the env's reward are untouched. 0 = off.
-      preactivation_l2 0.0         the actor loss gains preactivation_l2 * mean_batch sum_entries z(s)^2, z the
-                                   actor's output before its tanh (rlkit's DDPG ``policy_pre_activation_weight``):
-                                   where the tanh saturates, its slope ~ 0 hides the action from eq. (21)'s
-                                   gradient and from CAPS's terms, and this pull keeps them reaching the actor;
-                                   the critic and the env's reward are untouched. 0 = off; > 0 takes the
-                                   autograd path.
-      preactivation_bound 0.0      the pull counts only the part of abs(z) beyond this bound,
-                                   max(abs(z) - bound, 0)^2 (0: rlkit's z^2), so that a command short of
-                                   tanh(bound) is not pulled at all.
-      symmetric_actor  False       the actor mirror-symmetric by construction under the task's left-right
-                                   mirror (``networks.Actor``'s ``mirror``: mu(S s) = A mu(s) exactly, so an
-                                   aircraft on the line of sight is commanded exactly 0); needs a task with a
-                                   mirror (the UAV tasks) and takes the autograd path.
-      n_steps          1           n-step returns (``nstep.py``; Stable-Baselines3's ``n_steps``, D4PG's n):
-                                   eq. (18)'s target sums the next n rewards and bootstraps n decisions on,
-                                   y = sum_{k<n} gamma^k r_{t+k} + gamma^n (1 - d) Q'(s_{t+n}, mu'(s_{t+n})),
-                                   fewer at an episode's end. 1 = DDPG's one-step target.
+      extras           ResearchExtras()  the research terms beyond the paper's DDPG, all off by default
+                                   (``agent.extras.*``: :class:`ResearchExtras`).
     """
 
     hidden_sizes: list[int] = field(default_factory=_default_hidden_sizes)
@@ -165,18 +228,9 @@ class AgentConfig:
     noise_mu: float = 0.0
     noise_dt: Optional[float] = None
     gradients: GradientMode = GradientMode.AUTO
-    smooth_temporal: float = 0.0
-    smooth_spatial: float = 0.0
-    smooth_sigma: float = 0.05
     precision: Precision = Precision.FLOAT32
     onednn_min_width: Optional[int] = 256
-    target_noise: float = 0.0
-    target_noise_clip: float = 0.5
-    action_l2: float = 0.0
-    preactivation_l2: float = 0.0
-    preactivation_bound: float = 0.0
-    symmetric_actor: bool = False
-    n_steps: int = 1
+    extras: ResearchExtras = field(default_factory=ResearchExtras)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -203,31 +257,25 @@ class AgentConfig:
                 enum(getattr(self, key))
             except ValueError:
                 raise _bad(key, f"one of {[e.value for e in enum]}", getattr(self, key)) from None
-        for key in ("batch_norm", "symmetric_actor"):
-            if not isinstance(getattr(self, key), bool):
-                raise _bad(key, "a bool", getattr(self, key))
+        if not isinstance(self.batch_norm, bool):
+            raise _bad("batch_norm", "a bool", self.batch_norm)
         for key, ok, allowed in _value_rules(self):
             if not ok(getattr(self, key)):
                 raise _bad(key, allowed, getattr(self, key))
-        if self.preactivation_bound > 0 and not self.preactivation_l2 > 0:
-            raise _bad(
-                "preactivation_bound",
-                "0 unless agent.preactivation_l2 > 0 (it bounds that pull)",
-                self.preactivation_bound,
-            )
+        _check_extras(self.extras)
         why_not = self._manual_unsupported_reason()
         if GradientMode(self.gradients) is GradientMode.MANUAL and why_not is not None:
             raise _bad("gradients", f"'auto' or 'autograd' with {why_not}", self.gradients)
 
     def smoothing(self) -> bool:
         """Whether the actor loss carries a CAPS smoothness term."""
-        return self.smooth_temporal > 0 or self.smooth_spatial > 0
+        return ResearchExtras.smoothing(self.extras)
 
     def _manual_unsupported_reason(self) -> Optional[str]:
-        if self.symmetric_actor:
-            return "symmetric_actor=true (the hand-derived passes cover the plain actor)"
-        if self.preactivation_l2 > 0:
-            return "preactivation_l2 > 0 (the hand-derived passes keep the action, not its preactivation)"
+        if self.extras.symmetric_actor:
+            return "agent.extras.symmetric_actor=true (the hand-derived passes cover the plain actor)"
+        if self.extras.preactivation_l2 > 0:
+            return "agent.extras.preactivation_l2 > 0 (the hand-derived passes keep the action, not its preactivation)"
         return manual_grad.unsupported_reason(self.activation, self.batch_norm)
 
     def uses_manual_gradients(self) -> bool:
@@ -268,15 +316,6 @@ def _value_rules(cfg: AgentConfig) -> list[tuple[str, Callable[[Any], bool], str
         ("noise_mu", _finite, "finite"),
         ("noise_dt", optional_positive, "> 0 or null"),
         ("noise_theta", lambda v: dt is None or v * dt < 2.0, f"< 2 / agent.noise_dt ({2.0 / dt if dt else None})"),
-        ("smooth_temporal", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("smooth_spatial", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("smooth_sigma", lambda v: _finite(v) and v > 0, "> 0"),
-        ("target_noise", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("target_noise_clip", lambda v: _finite(v) and v > 0, "> 0"),
-        ("action_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("preactivation_l2", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("preactivation_bound", lambda v: _finite(v) and v >= 0, ">= 0"),
-        ("n_steps", count, "an int >= 1"),
     ]
 
 

@@ -46,13 +46,13 @@ BatchT = TypeVar("BatchT", ReplayBatch, NStepReplayBatch)
 # update does not implement; each one's extra terms or kernels would need a batched counterpart.
 _UNSUPPORTED: tuple[tuple[str, Callable[[AgentConfig], bool], str], ...] = (
     ("batch_norm", lambda c: bool(c.batch_norm), "=true (batch statistics per member)"),
-    ("smooth_temporal", lambda c: c.smooth_temporal > 0, " > 0 (CAPS)"),
-    ("smooth_spatial", lambda c: c.smooth_spatial > 0, " > 0 (CAPS)"),
+    ("extras.smooth_temporal", lambda c: c.extras.smooth_temporal > 0, " > 0 (CAPS)"),
+    ("extras.smooth_spatial", lambda c: c.extras.smooth_spatial > 0, " > 0 (CAPS)"),
     ("precision", lambda c: str(getattr(c.precision, "value", c.precision)) != "float32", "=bfloat16"),
-    ("symmetric_actor", lambda c: bool(c.symmetric_actor), "=true"),
-    ("target_noise", lambda c: c.target_noise > 0, " > 0 (TD3 target smoothing)"),
-    ("action_l2", lambda c: c.action_l2 > 0, " > 0"),
-    ("preactivation_l2", lambda c: c.preactivation_l2 > 0, " > 0"),
+    ("extras.symmetric_actor", lambda c: bool(c.extras.symmetric_actor), "=true"),
+    ("extras.target_noise", lambda c: c.extras.target_noise > 0, " > 0 (TD3 target smoothing)"),
+    ("extras.action_l2", lambda c: c.extras.action_l2 > 0, " > 0"),
+    ("extras.preactivation_l2", lambda c: c.extras.preactivation_l2 > 0, " > 0"),
 )
 
 

@@ -1,4 +1,4 @@
-"""n-step returns for the replay buffer (``agent.n_steps``): each vector step's one-step transitions, per env,
+"""n-step returns for the replay buffer (``agent.extras.n_steps``): each vector step's one-step transitions, per env,
 into transitions that bootstrap n decisions later.
 
 For a transition s_t, a_t the collector stores the first reward's next state s_{t+1} as usual (CAPS's temporal

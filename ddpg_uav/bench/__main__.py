@@ -81,7 +81,7 @@ def _equal_arguments(h: int, steps: int, threads: Optional[int]) -> tuple[list[s
     # entry or cancelled overload term; every transition stored with its mirror image as every published row
     # ran (it only adds a buffer write per step: SB3 has no such option)
     ours = (
-        "agent.smooth_temporal=0 task.step_turn_obs=false task.w_overload=0.5 train.mirror_transitions=true "
+        "agent.extras.smooth_temporal=0 task.step_turn_obs=false task.w_overload=0.5 train.mirror_transitions=true "
         f"agent.hidden_sizes=[{h},{h}] agent.batch_size=256 agent.buffer_size=1000000 agent.actor_lr=1e-3 "
         "agent.critic_lr=1e-3 agent.tau=0.005 agent.gamma=0.99 agent.noise=gaussian agent.noise_sigma=0.1 "
         "train.num_envs=1 train.updates_per_step=1 train.learning_starts=1000 "

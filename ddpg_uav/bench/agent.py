@@ -9,7 +9,7 @@ Prints, for batch 256 and the UAV position task's dims (obs 3, action 1):
   * the update at ``agent.precision=bfloat16`` beside float32 (native or emulated bfloat16: the CPU decides);
   * the update with torch's own kernels for every product (``agent.onednn_min_width=null``) and with oneDNN's
     for the hidden-to-hidden layers (``agent.onednn_min_width`` = the hidden width), and the ratio of the two;
-  * the update with CAPS's temporal term (``agent.smooth_temporal=0.05``) by hand (``agent.gradients=manual``)
+  * the update with CAPS's temporal term (``agent.extras.smooth_temporal=0.05``) by hand (``agent.gradients=manual``)
     and through autograd (what ``auto`` takes with it), and the ratio of the two;
   * side by side, in the same run, the "minimal eager update", the plainest correct PyTorch DDPG update
     (zero_grad / backward / fused ``Adam.step``, requires_grad toggling for the actor step, ``_foreach_lerp_``)
@@ -211,7 +211,8 @@ def _update_ways(
         )
         ways[name] = functools.partial(kernels_agent.update, fixed)
     for mode in (GradientMode.MANUAL, GradientMode.AUTOGRAD):
-        caps_cfg = dataclasses.replace(cfg, smooth_temporal=CAPS_TEMPORAL, gradients=mode)
+        caps = dataclasses.replace(cfg.extras, smooth_temporal=CAPS_TEMPORAL)
+        caps_cfg = dataclasses.replace(cfg, extras=caps, gradients=mode)
         caps_agent = DDPG(OBS_DIM, ACTION_DIM, caps_cfg, torch.device("cpu"), seed)
         ways[f"update (CAPS, {mode.value})"] = functools.partial(caps_agent.update, fixed)
     if bfloat16:

@@ -34,6 +34,7 @@ from ddpg_uav.config import (
     FlightModel,
     integral_overrides,
     register_configs,
+    renamed_overrides,
     validate,
 )
 from ddpg_uav.envs.registry import task_name
@@ -227,7 +228,7 @@ def _hydra_main(cfg: DictConfig) -> None:
 
 def main() -> None:
     register_configs()
-    sys.argv = [sys.argv[0], *integral_overrides(sys.argv[1:])]  # eval.episodes=1e3
+    sys.argv = [sys.argv[0], *integral_overrides(renamed_overrides(sys.argv[1:]))]  # eval.episodes=1e3
     _hydra_main()
 
 

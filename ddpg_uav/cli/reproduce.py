@@ -38,7 +38,7 @@ from typing import Any, Optional
 import numpy as np
 from hydra import compose, initialize_config_dir
 
-from ddpg_uav.config import CONFIG_DIR, Config, register_configs, validate
+from ddpg_uav.config import CONFIG_DIR, Config, register_configs, renamed_overrides, validate
 from ddpg_uav.envs.registry import task_params
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.across_seeds import aggregate
@@ -66,7 +66,7 @@ BUDGET = {
         "agent.gamma=0.998",
         "agent.hidden_sizes=[128,128]",
         "agent.actor_lr=3e-4",
-        "agent.n_steps=3",
+        "agent.extras.n_steps=3",
         "task.step_turn_obs=true",
         "task.time_cost=0.002",
         "train.total_steps=300000",
@@ -117,7 +117,7 @@ def _compose(task: str) -> Config:
     register_configs()
     overrides = [f"task={task}", "experiment=best", *BUDGET[(task, "best")]]
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return validate(compose(config_name="config", overrides=overrides))
+        return validate(compose(config_name="config", overrides=renamed_overrides(overrides)))
 
 
 def _baselines(task: str, seeds: Sequence[int], episodes: int) -> dict[str, Any]:

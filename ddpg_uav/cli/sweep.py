@@ -25,6 +25,7 @@ import hashlib
 import json
 import os
 import socket
+import sys
 import time
 import traceback
 from collections.abc import Callable
@@ -36,7 +37,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ddpg_uav.cli.common import run_training
-from ddpg_uav.config import register_configs, validate
+from ddpg_uav.config import register_configs, renamed_overrides, validate
 from ddpg_uav.errors import JobFailed, SweepError, error_line
 from ddpg_uav.training.layout import (
     FINAL_CHECKPOINT,
@@ -60,6 +61,9 @@ def config_digest(cfg: DictConfig) -> str:
     plain = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
     assert isinstance(plain, dict)
     plain.pop("hydra", None)
+    agent = plain.get("agent")
+    if isinstance(agent, dict) and isinstance(agent.get("extras"), dict):
+        agent.update(agent.pop("extras"))  # flat, as before agent.extras: a finished job of an older sweep is skipped
     for group, key in NON_IDENTITY_KEYS:
         section = plain.get(group)
         if isinstance(section, dict):
@@ -137,6 +141,7 @@ def _sweep_main(cfg: DictConfig) -> Any:
 
 def main() -> None:
     register_configs()
+    sys.argv = [sys.argv[0], *renamed_overrides(sys.argv[1:])]  # agent.n_steps=1,3: the flat keys, as aliases
     _sweep_main()
 
 

@@ -120,7 +120,7 @@ def policy_payload(
     """The part of a checkpoint that :func:`load_policy` reads: the actor and what it needs around it."""
     return {
         "actor": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
-        # the signs a symmetric actor (agent.symmetric_actor) mirrors with; None for a plain one
+        # the signs a symmetric actor (agent.extras.symmetric_actor) mirrors with; None for a plain one
         "actor_mirror": actor.mirror() if isinstance(actor, Actor) else None,
         "agent_config": agent_config,
         "obs_dim": int(observation_scaler.offset.shape[0]),

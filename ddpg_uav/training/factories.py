@@ -27,14 +27,16 @@ def make_envs(task: Task, num_envs: int) -> VectorEnv:
 
 
 def make_buffer(agent_cfg: AgentConfig, obs_dim: int, action_dim: int, device: torch.device, seed: int) -> ReplayBuffer:
-    return ReplayBuffer(agent_cfg.buffer_size, obs_dim, action_dim, device, seed=seed, n_step=agent_cfg.n_steps > 1)
+    return ReplayBuffer(
+        agent_cfg.buffer_size, obs_dim, action_dim, device, seed=seed, n_step=agent_cfg.extras.n_steps > 1
+    )
 
 
 def make_nstep(agent_cfg: AgentConfig, num_envs: int, obs_dim: int, action_dim: int) -> Optional[NStepCollector]:
-    """The n-step return collector of ``agent.n_steps`` > 1; None for DDPG's one-step transitions."""
-    if agent_cfg.n_steps == 1:
+    """The n-step return collector of ``agent.extras.n_steps`` > 1; None for DDPG's one-step transitions."""
+    if agent_cfg.extras.n_steps == 1:
         return None
-    return NStepCollector(agent_cfg.n_steps, agent_cfg.gamma, num_envs, obs_dim, action_dim)
+    return NStepCollector(agent_cfg.extras.n_steps, agent_cfg.gamma, num_envs, obs_dim, action_dim)
 
 
 def make_agent(
@@ -45,7 +47,8 @@ def make_agent(
     seed: int,
     mirror: Optional[tuple[np.ndarray, np.ndarray]] = None,
 ) -> DDPG:
-    """The agent of Table 1; ``mirror``, the task's mirror signs, shapes a symmetric actor (agent.symmetric_actor)."""
+    """The agent of Table 1; ``mirror``, the task's mirror signs, shapes a symmetric actor
+    (agent.extras.symmetric_actor)."""
     return DDPG(obs_dim, action_dim, agent_cfg, device, seed=seed, mirror=mirror)
 
 

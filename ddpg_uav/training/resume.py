@@ -21,8 +21,10 @@ from ddpg_uav.config import (
     Config,
     TaskName,
     config_from_plain,
+    grouped_config,
     integral_overrides,
     register_configs,
+    renamed_overrides,
     validate,
 )
 from ddpg_uav.errors import CheckpointError, ConfigError
@@ -59,7 +61,7 @@ def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def check_same_run(saved: dict[str, Any], plain_cfg: dict[str, Any], path: Path) -> None:
     """A resume must use the saved config, except :data:`RESUMABLE_KEYS` (one-line ConfigError otherwise)."""
-    old, new = _flat(saved), _flat(plain_cfg)
+    old, new = _flat(grouped_config(saved)), _flat(plain_cfg)
     for key in sorted(set(old) | set(new)):
         if key in RESUMABLE_KEYS or key == "train.resume" or key not in old or key not in new:
             continue  # keys missing on one side: a config written before they existed
@@ -80,6 +82,7 @@ def load_resume_checkpoint(resume: str) -> dict[str, Any]:
     config = data.get("config")
     if not isinstance(config, dict):
         raise CheckpointError(f"checkpoint {path} does not load: it has no config section")
+    data["config"] = config = grouped_config(config)  # a run saved before agent.extras: its flat keys, grouped
     for key in ("task", "agent", "train", "eval", "seed", "device"):
         if key not in config:
             raise CheckpointError(f"checkpoint {path} does not load: its config has no {key!r} entry")
@@ -195,8 +198,9 @@ def _quote(path: str) -> str:
 
 def prepare_argv(argv: list[str]) -> list[str]:
     """Before Hydra runs: ``train.resume=<dir>`` makes Hydra's run dir that dir, and stops Hydra from rewriting
-    its ``.hydra/`` (the saved config stays the run's record). A whole number written as a float (``1e6``) for
-    an integer key becomes that integer (:func:`~ddpg_uav.config.integral_overrides`). A fresh run's config is
+    its ``.hydra/`` (the saved config stays the run's record). An old key takes its new name
+    (:func:`~ddpg_uav.config.renamed_overrides`), and a whole number written as a float (``1e6``) for an integer
+    key becomes that integer (:func:`~ddpg_uav.config.integral_overrides`). A fresh run's config is
     composed and checked first (:func:`~ddpg_uav.config.validate`), so a bad value leaves no directory behind,
     and its run dir (``hydra.run.dir``) is created here, exclusively: two runs started in the same second get a
     dir each (``<time>``, ``<time>_1``, ...). An explicit ``hydra.run.dir`` is the user's and is only checked
@@ -205,8 +209,8 @@ def prepare_argv(argv: list[str]) -> list[str]:
     Raises :class:`ConfigError` / :class:`RunDirError` (one line) before any work.
     """
     if any(a.startswith("-") for a in argv[1:]):  # --help, --cfg, -m: leave Hydra's own modes alone
-        return argv
-    args = integral_overrides(argv[1:])  # agent.buffer_size=1e6, as the docs write it
+        return [argv[0], *renamed_overrides(argv[1:])]
+    args = integral_overrides(renamed_overrides(argv[1:]))  # agent.n_steps=3, agent.buffer_size=1e6
     argv = [argv[0], *args]
     values = dict(_override_key(a) for a in args if "=" in a)
     resume = values.get("train.resume")

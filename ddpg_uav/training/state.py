@@ -46,7 +46,7 @@ class SeedStreams(NamedTuple):
 
 class Transition(NamedTuple):
     """(s_t, a_t, r_t, s_{t+1}, terminated) of every env, observations normalised: what Table 1 stores in D;
-    ``ended`` (terminated or truncated) closes each env's pending n-step returns (``agent.n_steps``)."""
+    ``ended`` (terminated or truncated) closes each env's pending n-step returns (``agent.extras.n_steps``)."""
 
     obs: np.ndarray
     action: np.ndarray

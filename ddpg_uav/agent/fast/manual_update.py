@@ -36,7 +36,8 @@ class ManualUpdate:
     Args:
         nets: the agent's networks and targets.
         config: the agent's hyperparameters (the actor loss's extra terms; ``onednn_min_width``).
-        smooth_generator: CAPS's spatial perturbations (``agent.smooth_spatial`` > 0), drawn as autograd draws them.
+        smooth_generator: CAPS's spatial perturbations (``agent.extras.smooth_spatial`` > 0), drawn as autograd
+            draws them.
         autocast: the update runs under bfloat16 autocast (``agent.precision``): products stay torch's.
         device: where the networks live (oneDNN takes CPU float32 products only).
     """
@@ -74,7 +75,7 @@ class ManualUpdate:
         """Eq. (21)'s loss -mean Q(s, mu(s)) and the actor's gradient: d/dQ is -1 / B, back through the critic to a,
         then the actor; the extras' action gradients (CAPS, the action penalty) join it at mu(s), and the logged
         loss stays (21)'s."""
-        actor, critic, p, cfg = self.nets.actor, self.nets.critic, self.products, self.config
+        actor, critic, p, x = self.nets.actor, self.nets.critic, self.products, self.config.extras
         n = obs.shape[0]
         pi = manual_grad.actor_forward(actor, obs, p)
         q_pi = manual_grad.critic_forward(critic, obs, pi.action, p)
@@ -83,11 +84,11 @@ class ManualUpdate:
         others: list[tuple[manual_grad.ActorPass, Tensor]] = []
         if self._smoothing:  # CAPS: the passes on s' and s + sigma eps, and their terms' gradient at mu(s)
             grad_mu, others = manual_grad.smoothness_action_grads(
-                actor, pi, next_obs, cfg.smooth_temporal, cfg.smooth_spatial, cfg.smooth_sigma, self._smooth_gen, p
+                actor, pi, next_obs, x.smooth_temporal, x.smooth_spatial, x.smooth_sigma, self._smooth_gen, p
             )
             grad_action = grad_action + grad_mu
-        if cfg.action_l2 > 0:  # d/dmu of weight * mean(mu^2)
-            grad_action = grad_action + pi.action.mul(2.0 * cfg.action_l2 / pi.action.numel())
+        if x.action_l2 > 0:  # d/dmu of weight * mean(mu^2)
+            grad_action = grad_action + pi.action.mul(2.0 * x.action_l2 / pi.action.numel())
         grads = manual_grad.actor_backward(actor, pi, grad_action, p)
         for fwd_other, grad_other in others:
             torch._foreach_add_(grads, manual_grad.actor_backward(actor, fwd_other, grad_other, p))
