@@ -511,3 +511,104 @@ def test_a_whole_number_written_as_a_float_is_accepted_for_an_integer_key(compos
         compose_config(*integral_overrides(["agent.buffer_size=1.5e0"]))  # not a whole number: refused as before
     argv = prepare_argv(["train", "tuned=none", "agent.buffer_size=1e6", f"hydra.run.dir={tmp_path / 'run'}"])
     assert argv[2] == "agent.buffer_size=1000000"
+
+
+# One value of each research extra other than its default, as the command line writes it.
+EXTRAS_VALUES = {
+    "smooth_temporal": "0.1",
+    "smooth_spatial": "0.2",
+    "smooth_sigma": "0.1",
+    "target_noise": "0.2",
+    "target_noise_clip": "0.3",
+    "action_l2": "0.1",
+    "preactivation_l2": "0.01",
+    "preactivation_bound": "1",  # with agent.extras.preactivation_l2 > 0, which it bounds
+    "symmetric_actor": "true",
+    "n_steps": "3",
+}
+
+
+def _composed(*overrides: str):
+    """What a command composes from its command line: Hydra's compose after the commands' own rewrite."""
+    from hydra import compose, initialize_config_dir
+
+    from ddpg_uav.config import register_configs, renamed_overrides
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=renamed_overrides(["tuned=none", *overrides]))
+
+
+@pytest.mark.parametrize("key", list(EXTRAS_VALUES))
+def test_each_old_flat_key_composes_the_same_config_as_its_new_key(key: str) -> None:
+    """agent.<key>=v and ++agent.<key>=v, the flat keys of the runs before agent.extras, each compose what
+    agent.extras.<key>=v does; the value reaches the typed config. (+agent.<key>=v is refused as before: the key
+    exists, Hydra's + only adds one.)"""
+    from ddpg_uav.config import EXTRAS_ALIASES
+
+    assert (
+        set(EXTRAS_ALIASES) == {f"agent.{k}" for k in EXTRAS_VALUES} == {f"agent.{k}" for k in vars(ResearchExtras())}
+    )
+    value, pull = EXTRAS_VALUES[key], ["agent.extras.preactivation_l2=0.01"] if key == "preactivation_bound" else []
+    new = to_plain(validate(_composed(*pull, f"agent.extras.{key}={value}")))
+    assert new["agent"]["extras"][key] != to_plain(ResearchExtras())[key]
+    for prefix in ("", "++"):
+        assert to_plain(validate(_composed(*pull, f"{prefix}agent.{key}={value}"))) == new, prefix
+    with pytest.raises(ConfigCompositionException, match=f"An item is already at 'agent.extras.{key}'"):
+        _composed(f"+agent.{key}={value}")
+
+
+def test_the_alias_rewrite_keeps_hydras_forms_and_touches_nothing_else() -> None:
+    from ddpg_uav.config import integral_overrides, renamed_overrides
+
+    given = ["-m", "agent.n_steps=1,3", "~agent.target_noise", "++agent.action_l2=0.1", "agent.gamma=0.9", "seed=1"]
+    assert renamed_overrides(given) == [
+        "-m",
+        "agent.extras.n_steps=1,3",  # a multirun's list, as given
+        "~agent.extras.target_noise",
+        "++agent.extras.action_l2=0.1",
+        "agent.gamma=0.9",
+        "seed=1",
+    ]
+    kept = ["agent.extras.n_steps=3", "task.n_steps=3", "agent.n_stepsx=1", "--cfg", "job", "agent.noise=ou"]
+    assert renamed_overrides(kept) == kept
+    assert integral_overrides(["agent.extras.n_steps=3e0", "agent.extras.action_l2=1e0"]) == [
+        "agent.extras.n_steps=3",  # an integer key inside the group
+        "agent.extras.action_l2=1e0",
+    ]
+
+
+def test_a_key_no_schema_declares_is_refused_in_one_line_and_points_at_the_new_name(compose_config) -> None:
+    cases = {
+        "+agent.foo=1": "agent.foo is not a config key: the schema has no such key, so it would be ignored",
+        "+agent.extras.foo=1": "agent.extras.foo is not a config key: the schema",
+        "+agent.n_step=3": "agent.n_step is not a config key (did you mean agent.extras.n_steps?)",
+        "+agent.extras.n_step=3": "agent.extras.n_step is not a config key (did you mean agent.extras.n_steps?)",
+    }
+    for override, message in cases.items():
+        with pytest.raises(ConfigError) as err:
+            validate(compose_config(override))
+        assert str(err.value).startswith(message) and "\n" not in str(err.value), override
+    with pytest.raises(ConfigError, match=r"^agent.extras.n_steps must be an int >= 1, got 0$"):
+        validate(compose_config("agent.n_steps=0"))  # the old key's value is checked under its new name
+
+
+def _flat_layout(plain: dict) -> dict:
+    """A plain config as every run before agent.extras saved it: the extras flat in ``agent``."""
+    agent = dict(plain["agent"])
+    return {**plain, "agent": {**{k: v for k, v in agent.items() if k != "extras"}, **agent["extras"]}}
+
+
+def test_a_saved_config_with_the_extras_flat_loads_to_the_grouped_config(compose_config) -> None:
+    from ddpg_uav.config import agent_config_from_plain, config_from_plain, grouped_config
+    from ddpg_uav.errors import CheckpointError
+
+    typed = validate(compose_config("task=position", "agent.extras.n_steps=3", "agent.extras.symmetric_actor=true"))
+    old = _flat_layout(to_plain(typed))
+    assert "extras" not in old["agent"] and old["agent"]["n_steps"] == 3
+    assert config_from_plain(old) == typed == config_from_plain(to_plain(typed))
+    assert agent_config_from_plain(old["agent"]) == typed.agent
+    assert grouped_config(old) == to_plain(typed)
+    both = {**old, "agent": {**old["agent"], "extras": {"n_steps": 5}}}  # one key given twice, two values
+    with pytest.raises(CheckpointError, match=r"agent.n_steps \(3\) and agent.extras.n_steps \(5\) are the same key"):
+        config_from_plain(both)

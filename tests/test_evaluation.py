@@ -204,3 +204,15 @@ def test_a_shipped_name_that_is_also_a_local_dir_says_which_it_took(tmp_path, mo
     path, kind, what = choose_checkpoint("position", "position", tmp_path / "outputs")
     assert (path, kind) == (SHIPPED_DIR / "position.pt", "shipped")
     assert "shipped policy" in what and f"for the local {tmp_path / 'position'} give ./position" in what
+
+
+def test_the_evaluate_command_line_takes_the_old_flat_keys(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    from ddpg_uav.cli import evaluate
+
+    seen: list[list[str]] = []
+    monkeypatch.setattr(evaluate, "_hydra_main", lambda: seen.append(list(sys.argv)))
+    monkeypatch.setattr(sys, "argv", ["evaluate", "agent.n_steps=3", "eval.episodes=1e3"])
+    evaluate.main()
+    assert seen == [["evaluate", "agent.extras.n_steps=3", "eval.episodes=1000"]]

@@ -75,3 +75,25 @@ def test_a_policy_of_eq_6s_own_observation_or_a_signed_one_takes_no_other_width(
         EndpointParams(step_turn_obs=True, last_command_obs=False, w_overload=0.0)
     )
     assert endpoint is not None and (endpoint.eq6_width, endpoint.dropped_index) == (4, 3)
+
+
+@pytest.mark.parametrize("task", ["position", "attitude", "endpoint"])
+def test_a_shipped_policy_written_with_the_extras_flat_still_loads(task: str) -> None:
+    """The shipped policies were saved before agent.extras (their research extras flat in the agent section):
+    they load, with the extras they were trained with."""
+    from ddpg_uav.config import agent_config_from_plain, config_from_plain
+    from ddpg_uav.policies import SHIPPED_DIR, load_policy
+    from ddpg_uav.training.checkpoint import load_checkpoint
+
+    data = load_checkpoint(SHIPPED_DIR / f"{task}.pt")
+    saved = data["policy"]["agent_config"]
+    assert "extras" not in saved
+    extras = agent_config_from_plain(saved).extras
+    assert extras == config_from_plain(data["config"]).agent.extras
+    if task == "position":  # experiment=flyable's seed 0: a symmetric actor, CAPS and the preactivation pull
+        assert (extras.symmetric_actor, extras.smooth_temporal, extras.preactivation_bound) == (True, 0.3, 3.0)
+    if task == "endpoint":
+        assert extras.n_steps == 3
+    policy = load_policy(task)
+    assert (policy.actor.mirror() is not None) == extras.symmetric_actor
+    assert np.isfinite(policy(np.zeros((2, data["policy"]["obs_dim"]), dtype=np.float32))).all()

@@ -34,7 +34,7 @@ import ddpg_uav.training.checkpoint as checkpoint_module  # noqa: E402
 from ddpg_uav.agent.ddpg import DDPG, UpdateMetrics  # noqa: E402
 from ddpg_uav.cli import train as train_module  # noqa: E402
 from ddpg_uav.cli.common import train_or_exit  # noqa: E402
-from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, validate  # noqa: E402
+from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, renamed_overrides, validate  # noqa: E402
 from ddpg_uav.errors import ResumeNotExactWarning, RunDirError  # noqa: E402
 from ddpg_uav.evaluation import plotting  # noqa: E402
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
@@ -85,7 +85,7 @@ def _cfg(*extra: str) -> Config:
 def _resume_cfg(run_dir: Path, *extra: str) -> Config:
     """The config `make train TASK=attitude ARGS="train.resume=<run dir> <extra>"` resumes with."""
     task = [] if any(e.startswith("task=") for e in extra) else ["task=attitude"]
-    overrides = [*task, f"train.resume={run_dir}", *extra]
+    overrides = renamed_overrides([*task, f"train.resume={run_dir}", *extra])  # as the train command rewrites them
     return resume_config(_compose(*overrides), overrides)
 
 
@@ -771,3 +771,43 @@ def test_temporary_files_a_sigkill_left_mid_write_are_removed_on_resume(
     train(_resume_cfg(run_dir), run_dir)  # finished: nothing to do, but the leftovers go
     assert not any(path.exists() for path in left) and kept.exists()
     assert f"removed 2 temporary file(s) a cut-short write left in {run_dir}" in capsys.readouterr().out
+
+
+def _extras_flat(data: dict) -> None:
+    """A latest.pt as every run before agent.extras wrote it: the research extras flat in the agent section."""
+    for agent in (data["config"]["agent"], data["policy"]["agent_config"]):  # one dict in a saved file: once
+        agent.update(agent.pop("extras", {}))
+
+
+def test_a_run_saved_with_the_extras_flat_resumes_exactly_and_keeps_its_extras(reference: Path, tmp_path: Path) -> None:
+    """A run written before agent.extras (its checkpoint's extras flat) resumes as before: an override equal to
+    its saved value passes under either spelling, another value is refused under the new name, and training
+    longer is the uninterrupted run bit for bit."""
+    half = tmp_path / "half"
+    train(_cfg(f"train.total_steps={TOTAL // 2}"), half)
+    run_dir = _edited_copy(half, tmp_path, _extras_flat)
+    assert "n_steps" in load_checkpoint(run_dir / "checkpoints" / "latest.pt")["config"]["agent"]
+    for same in ("agent.n_steps=1", "agent.extras.n_steps=1"):
+        assert _resume_cfg(run_dir, same).agent.extras.n_steps == 1
+    for other in ("agent.n_steps=3", "agent.extras.n_steps=3"):
+        with pytest.raises(ConfigError, match=r"^train.resume: agent.extras.n_steps is 1 in the run at .*, got 3;"):
+            _resume_cfg(run_dir, other)
+    train(_resume_cfg(run_dir, f"train.total_steps={TOTAL}"), run_dir)
+    _assert_identical_runs(run_dir, reference)
+
+
+def test_the_train_command_line_takes_the_old_flat_keys(tmp_path: Path) -> None:
+    """prepare_argv, the train command's rewrite before Hydra: old keys under their new names, in Hydra's own
+    modes (-m, --cfg) too."""
+    run = f"hydra.run.dir={tmp_path / 'run'}"
+    assert prepare_argv(["train", *BASE, "agent.n_steps=3", "++agent.action_l2=1e-3", run])[1:] == [
+        *BASE,
+        "agent.extras.n_steps=3",
+        "++agent.extras.action_l2=1e-3",
+        run,
+    ]
+    assert prepare_argv(["train", "-m", "agent.n_steps=1,3", "agent.action_l2=2e0"])[1:] == [
+        "-m",
+        "agent.extras.n_steps=1,3",
+        "agent.extras.action_l2=2e0",
+    ]

@@ -301,3 +301,23 @@ def test_status_file_is_json(tmp_path: Path) -> None:
     layout.write_status(tmp_path, status="running", note=Path("x"))
     assert json.loads((tmp_path / layout.STATUS_FILE).read_text()) == {"status": "running", "note": "x"}
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_the_sweep_command_line_takes_the_old_flat_keys(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A sweep over an old key (agent.n_steps=1,3) sweeps its new one; Hydra's flags and the rest pass as given."""
+    seen: list[list[str]] = []
+    monkeypatch.setattr(sweep, "_sweep_main", lambda: seen.append(list(sys.argv)))
+    monkeypatch.setattr(sys, "argv", ["sweep", "-m", "agent.n_steps=1,3", "seed=range(2)", "agent.tau=0.1"])
+    sweep.main()
+    assert seen == [["sweep", "-m", "agent.extras.n_steps=1,3", "seed=range(2)", "agent.tau=0.1"]]
+
+
+def test_config_digest_is_the_digest_of_the_flat_layout(compose_config) -> None:
+    """A job dir of a sweep run before agent.extras recorded the digest of its config with the extras flat: the
+    same config gives the same digest today, so a rerun of that sweep skips its finished jobs."""
+    cfg = compose_config("agent.extras.n_steps=3", "agent.extras.smooth_temporal=0.1")
+    plain = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
+    plain["agent"].update(plain["agent"].pop("extras"))
+    assert "extras" not in plain["agent"] and plain["agent"]["n_steps"] == 3
+    assert sweep.config_digest(cfg) == sweep.config_digest(OmegaConf.create(plain))
+    assert sweep.config_digest(cfg) != sweep.config_digest(compose_config("agent.extras.n_steps=3"))
