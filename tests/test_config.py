@@ -367,7 +367,8 @@ def test_the_position_default_is_the_caps_row_it_was_chosen_from(compose_config)
 
 # The overrides docs/flyable.md gives for the flyable rows trained to 150k transitions, on `make train TASK=position`.
 FLYABLE_OVERRIDES = (
-    "agent.symmetric_actor=true agent.smooth_temporal=0.3 agent.preactivation_l2=0.001 agent.preactivation_bound=3 "
+    "agent.extras.symmetric_actor=true agent.extras.smooth_temporal=0.3 agent.extras.preactivation_l2=0.001 "
+    "agent.extras.preactivation_bound=3 "
     "task.time_cost=0.001 train.prefer_shorter_flights=true train.stop_at_success=null train.total_steps=150000 "
     "train.max_command_rate=0.195"
 )

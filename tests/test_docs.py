@@ -34,6 +34,7 @@ REFERENCE_TABLES = {
     ("docs/history.md", "| task | the default of | prefix |"),
     ("docs/configuration.md", "| task | `tuned/<task>.yaml` | why |"),
     ("docs/configuration.md", "| group | options | what |"),
+    ("docs/configuration.md", "| old key (alias) | key |"),
     ("docs/paper.md", "| # | where | the paper | what we do, and why |"),
     ("docs/reliability.md", "| fault | what the package does | test |"),
     ("docs/jsbsim-autopilot.md", "| column | meaning | from |"),
