@@ -208,7 +208,7 @@ def prepare_argv(argv: list[str]) -> list[str]:
 
     Raises :class:`ConfigError` / :class:`RunDirError` (one line) before any work.
     """
-    if any(a.startswith("-") for a in argv[1:]):  # --help, --cfg, -m: leave Hydra's own modes alone
+    if any(a.startswith("-") for a in argv[1:]):  # --help, --cfg, -m: Hydra's own modes, its keys only renamed
         return [argv[0], *renamed_overrides(argv[1:])]
     args = integral_overrides(renamed_overrides(argv[1:]))  # agent.n_steps=3, agent.buffer_size=1e6
     argv = [argv[0], *args]
