@@ -157,7 +157,7 @@ def test_a_numerical_fault_stops_its_member_only(
     ("override", "named"),
     [
         ("train.num_seeds=0", "train.num_seeds must be >= 1"),
-        ("agent.smooth_spatial=0.1", "agent.smooth_spatial > 0 (CAPS's spatial term)"),
+        ("agent.extras.smooth_spatial=0.1", "agent.extras.smooth_spatial > 0 (CAPS's spatial term)"),
         ("agent.batch_norm=true", "agent.batch_norm=true"),
     ],
 )

@@ -35,7 +35,7 @@ def ours_arguments(hidden: int, steps: int, members: int) -> list[str]:
     """Our overrides: the equal settings of the SB3 comparison at [hidden, hidden], ``members`` seeds side by side
     from seed 1000, the whole budget (no stop score, no restart)."""
     return (
-        "agent.smooth_temporal=0 agent.n_steps=1 task.step_turn_obs=false task.w_overload=0.5 "
+        "agent.extras.smooth_temporal=0 agent.extras.n_steps=1 task.step_turn_obs=false task.w_overload=0.5 "
         "train.mirror_transitions=true "
         f"agent.hidden_sizes=[{hidden},{hidden}] agent.batch_size=256 agent.buffer_size=1000000 agent.actor_lr=1e-3 "
         "agent.critic_lr=1e-3 agent.tau=0.005 agent.gamma=0.99 agent.noise=gaussian agent.noise_sigma=0.1 "
