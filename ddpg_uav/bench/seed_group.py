@@ -31,9 +31,9 @@ from typing import Any
 from ddpg_uav.bench.training import ours_command, run_process, sb3_command, temp_run_dir
 
 
-def ours_arguments(hidden: int, steps: int, members: int) -> list[str]:
+def ours_arguments(hidden: int, steps: int, members: int, threads: int = 0) -> list[str]:
     """Our overrides: the equal settings of the SB3 comparison at [hidden, hidden], ``members`` seeds side by side
-    from seed 1000, the whole budget (no stop score, no restart)."""
+    from seed 1000, the whole budget (no stop score, no restart), ``threads`` torch threads (0: automatic)."""
     return (
         "agent.extras.smooth_temporal=0 agent.extras.n_steps=1 task.step_turn_obs=false task.w_overload=0.5 "
         "train.mirror_transitions=true "
@@ -41,7 +41,7 @@ def ours_arguments(hidden: int, steps: int, members: int) -> list[str]:
         "agent.critic_lr=1e-3 agent.tau=0.005 agent.gamma=0.99 agent.noise=gaussian agent.noise_sigma=0.1 "
         "train.num_envs=1 train.updates_per_step=1 train.learning_starts=1000 train.stop_at_success=null "
         f"train.restart_below=null train.total_steps={steps} train.log_every={steps} seed=1000 "
-        f"train.num_seeds={members}"
+        f"train.num_seeds={members} train.torch_threads={threads}"
     ).split()
 
 
@@ -52,8 +52,8 @@ def sb3_arguments(hidden: int, steps: int, seed: int) -> list[str]:
     ).split()
 
 
-def ours_wall(hidden: int, steps: int, members: int, timeout_s: float) -> float:
-    run = run_process(ours_command(ours_arguments(hidden, steps, members), temp_run_dir()), timeout_s)
+def ours_wall(hidden: int, steps: int, members: int, threads: int, timeout_s: float) -> float:
+    run = run_process(ours_command(ours_arguments(hidden, steps, members, threads), temp_run_dir()), timeout_s)
     if run["returncode"] != 0:
         tail = "\n".join(line for _, line in run["lines"][-15:])
         raise RuntimeError(f"our run of {members} members at [{hidden},{hidden}] failed:\n{tail}")
@@ -87,14 +87,14 @@ def _median(values: Sequence[float]) -> float:
 
 
 def measure_size(
-    hidden: int, counts: Sequence[int], steps: int, repeats: int, cores: int, sb3: bool, timeout_s: float
+    hidden: int, counts: Sequence[int], steps: int, repeats: int, cores: int, sb3: bool, threads: int, timeout_s: float
 ) -> dict[str, Any]:
     """Every way at [hidden, hidden], interleaved over ``repeats``: our wall per N, SB3's per seed."""
     walls: dict[int, list[float]] = {n: [] for n in counts}
     sb3_per_seed: list[float] = []
     for r in range(repeats):
         for n in counts:
-            walls[n].append(ours_wall(hidden, steps, n, timeout_s))
+            walls[n].append(ours_wall(hidden, steps, n, threads, timeout_s))
             print(f"[{hidden},{hidden}] repeat {r + 1}/{repeats}: {n} member(s) {walls[n][-1]:.1f} s", flush=True)
         if sb3:
             sb3_per_seed.append(sb3_wall_per_seed(hidden, steps, cores, timeout_s))
@@ -139,6 +139,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--members-256", type=int, nargs="+", default=[1, 5], help="N at [256, 256]")
     parser.add_argument("--cores", type=int, default=os.cpu_count() or 1, help="SB3 processes side by side")
     parser.add_argument("--no-sb3", action="store_true", help="leave Stable-Baselines3 out")
+    parser.add_argument("--threads", type=int, default=0, help="our train.torch_threads (0: automatic)")
     parser.add_argument("--timeout", type=float, default=3600.0, help="seconds one process may take")
     parser.add_argument("--json", type=Path, default=None)
     return parser
@@ -151,13 +152,16 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "steps": args.steps,
         "repeats": args.repeats,
         "cores": args.cores,
+        "threads": args.threads,
         "cpu": _cpu_name(),
         "sizes": [],
     }
     for hidden in args.sizes:
         counts = args.members if hidden != 256 else args.members_256
         results["sizes"].append(
-            measure_size(hidden, counts, args.steps, args.repeats, args.cores, not args.no_sb3, args.timeout)
+            measure_size(
+                hidden, counts, args.steps, args.repeats, args.cores, not args.no_sb3, args.threads, args.timeout
+            )
         )
         if args.json is not None:  # after each size: a long run that is stopped keeps what it measured
             args.json.parent.mkdir(parents=True, exist_ok=True)
