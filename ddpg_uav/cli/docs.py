@@ -710,7 +710,8 @@ def seed_group_table(data: Mapping[str, Json]) -> str:
             )
     head = caption(
         f"`{payload['command']}` on {payload['cpu']}: {payload['steps']} transitions a seed, {payload['repeats']} "
-        f"interleaved repeats; SB3 {payload['cores']} processes side by side, one thread each."
+        f"interleaved repeats, ours at {payload.get('threads') or 'automatic'} torch thread(s); SB3 "
+        f"{payload['cores']} processes side by side, one thread each."
     )
     header = ["[h, h]", "seeds", "wall (one process)", "x one seed", "per seed", "per seed x SB3"]
     return head + table(header, rows, "lrrrrr")
