@@ -19,6 +19,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "ddpg_uav.sim",
             "ddpg_uav.envs",
             "ddpg_uav.reference.optimum",
+            "ddpg_uav.reference.optimal_control",
+            "ddpg_uav.reference.climb_baselines",
             "ddpg_uav.evaluation.trajectory",
             "ddpg_uav.evaluation.acmi",
             "ddpg_uav.evaluation.video",

@@ -1,5 +1,6 @@
 """The paper's two tasks and the endpoint task of its title as Gymnasium envs: ``UAVPosition-v0``,
-``UAVAttitude-v0`` and ``UAVEndpoint-v0``.
+``UAVAttitude-v0`` and ``UAVEndpoint-v0``; and the 3-D tasks of issue 47, the climb free: ``UAVPosition3D-v0``,
+``UAVEndpoint3D-v0`` (``Position3DVectorEnv``, ``Endpoint3DVectorEnv``).
 
 Each task is one native NumPy vector env (``PositionVectorEnv``, ``AttitudeVectorEnv``: all N aircraft in
 one object, no per-aircraft Python loop, same-step autoreset) and a one-aircraft ``gymnasium.Env`` view
@@ -20,17 +21,21 @@ from ddpg_uav.envs.endpoint import (
     endpoint_potential,
     endpoint_success,
 )
+from ddpg_uav.envs.endpoint3d import Endpoint3DEnv, Endpoint3DVectorEnv
 from ddpg_uav.envs.params import (
     AttitudeParams,
+    Endpoint3DParams,
     EndpointParams,
     EndpointPotential,
     FlightParams,
+    Position3DParams,
     PositionParams,
     RewardForm,
     Turbulence,
     TurnModel,
 )
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv, distance_and_bearing, position_success
+from ddpg_uav.envs.position3d import Position3DEnv, Position3DVectorEnv
 from ddpg_uav.envs.registry import ENV_IDS, VECTOR_ENVS, register_envs
 from ddpg_uav.envs.rewards import attitude_reward, position_reward, potential_shaping, terminal_reward
 from ddpg_uav.envs.single import UAVEnv
@@ -55,6 +60,12 @@ __all__ = [
     "AttitudeEnv",
     "EndpointVectorEnv",
     "EndpointEnv",
+    "Position3DParams",
+    "Endpoint3DParams",
+    "Position3DVectorEnv",
+    "Position3DEnv",
+    "Endpoint3DVectorEnv",
+    "Endpoint3DEnv",
     "endpoint_success",
     "endpoint_potential",
     "approach_path_length",

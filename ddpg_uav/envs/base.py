@@ -101,6 +101,7 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
     error_key: ClassVar[str]  # info key of the task's error measure ("distance" | "heading_error")
     extra_info_keys: ClassVar[tuple[str, ...]] = ()  # more per-aircraft info arrays, from _extra_info()
     target_shape: ClassVar[tuple[int, ...]]  # shape of one aircraft's target: (2,) or ()
+    action_dim: ClassVar[int] = 1  # the action's width: N_a / na_max (the 3-D tasks: (a_h, a_v))
 
     def __init__(self, num_envs: int = 1, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
         self.num_envs = check_num_envs(num_envs)
@@ -110,7 +111,7 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
         p = self.params
         n = self.num_envs
         self.single_observation_space = self._shaped_observation_space(p, *self._observation_bounds())
-        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.action_dim,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self.metadata = dict(self.metadata, render_fps=round(1.0 / p.dt))
@@ -150,6 +151,16 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
 
     def _target_info(self) -> np.ndarray:
         return self._target.copy()
+
+    def _render_target(self) -> FloatArray:
+        """The targets as the top-down frames draw them: (k, 2) [x, z], (k, 3) [x, z, psi_T] or (k,) psi_T."""
+        return self._target
+
+    def _commands(self, actions: Any) -> tuple[FloatArray, FloatArray]:
+        """The commands a step's ``actions`` give (checked; what :meth:`_fly` flies and the costs charge) and what
+        :meth:`_outcome` gets of them: here N_a (N,) = clip(a, -1, 1) na_max, and abs(N_a)."""
+        na = na_commands(actions, self.num_envs, self.params.na_max)
+        return na, np.abs(na)
 
     # ---- reset -------------------------------------------------------------------------------------------------
 
@@ -265,7 +276,8 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
             return None
         from ddpg_uav.envs.render import fleet_frames  # matplotlib only for envs that render
 
-        return fleet_frames(self._renderers, self.render_task, self.params, self._state, self._target, self._steps)
+        targets = self._render_target()
+        return fleet_frames(self._renderers, self.render_task, self.params, self._state, targets, self._steps)
 
     def step(self, actions: Any) -> tuple[Obs, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         """Advance every aircraft one decision (dt) and autoreset the ones whose episode ended (SAME_STEP)."""
@@ -275,8 +287,7 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
                 "terminated or was truncated)"
             )
         p = self.params
-        na = na_commands(actions, self.num_envs, p.na_max)
-        overload = np.abs(na)
+        na, overload = self._commands(actions)
         self._fly(na)
         self._steps += 1
 

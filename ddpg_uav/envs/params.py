@@ -1,4 +1,4 @@
-"""Typed task constants of the two envs; they double as Hydra structured-config schemas.
+"""Typed task constants of the envs; they double as Hydra structured-config schemas.
 
 Only plain scalars and enums (Hydra/OmegaConf schemas), every field has a default, and ``__post_init__``
 validates and raises ``ValueError("<field> must be <range>, got <value>")``, so a bad value fails at env
@@ -29,6 +29,8 @@ __all__ = [
     "AttitudeParams",
     "EndpointParams",
     "EndpointPotential",
+    "Position3DParams",
+    "Endpoint3DParams",
 ]
 
 
@@ -402,3 +404,92 @@ class EndpointParams(PositionParams):
         self.w_heading = _unit("w_heading", self.w_heading)
         self.heading_range = _positive("heading_range", self.heading_range)
         self.potential = _enum("potential", EndpointPotential, self.potential)
+
+
+@dataclass
+class Position3DParams(FlightParams):
+    """The 3-D position task (issue 47, ``UAVPosition3D-v0``): fly into the sphere of radius d_min around a point,
+    the climb free at constant speed (``ddpg_uav.sim.climb``). ``speed``, ``na_max``, ``dt``, ``g``, the arena
+    and the reward form are :class:`FlightParams`'; ``turn_model=paper`` and ``step_turn_obs`` do not apply.
+
+    Target at the arena centre (mid-height). Start at a horizontal distance uniform in [start_distance_min,
+    start_distance_max], uniform bearing and heading, level, at the target's altitude less a difference uniform
+    in [-altitude_difference_max, altitude_difference_max]: with the defaults some starts must spiral.
+    """
+
+    max_steps: int = 800
+    """Decisions per episode: 80 s (the planar position task's 50 s leave no time for a spiral)."""
+    nv_max: float = 2.0
+    """The overload a_v = 1 adds to N_y cos(gamma_c) [g]: dtheta/dt = g nv_max a_v / v, 5.6 deg/s at 200 m/s."""
+    theta_max: float = math.radians(30.0)
+    """Largest abs(theta) [rad], in (0, pi/2): the flight-path angle a_v is cut to keep (30 deg)."""
+    d_min: float = 500.0
+    """Radius of the success sphere [m] (3-D distance), the planar tasks' D_min."""
+    d_max: float = 16_000.0
+    """Observation scale and D_T^max of eq. (11) [m]: one episode's flight distance (800 x 0.1 s x 200 m/s)."""
+    w_distance: float = 0.5
+    """omega_D of eq. (11), in [0, 1]."""
+    w_overload: float = 0.5
+    """omega_N of eq. (11), in [0, 1], on the lateral overload abs(a_h) na_max."""
+    start_distance_min: float = 2_000.0
+    """Closest horizontal start distance [m]; > d_min."""
+    start_distance_max: float = 6_000.0
+    """Farthest horizontal start distance [m]."""
+    altitude_difference_max: float = 2_000.0
+    """Start altitude = target altitude - uniform in [-this, this] [m]; >= 0 and < arena_height / 2, so that every
+    start lies between the ground and the ceiling (arena_height)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.turn_model is not TurnModel.COORDINATED:
+            raise _fail("turn_model", "coordinated for the 3-D tasks (their action sets both overloads)", "paper")
+        if self.step_turn_obs:
+            raise _fail("step_turn_obs", "false for the 3-D tasks (they have no turn-step entries)", True)
+        self.nv_max = _positive("nv_max", self.nv_max)
+        if isinstance(self.theta_max, bool) or not isinstance(self.theta_max, Real):
+            raise _fail("theta_max", "in (0, pi/2) rad", self.theta_max)
+        if not 0.0 < float(self.theta_max) < 0.5 * math.pi:
+            raise _fail("theta_max", "in (0, pi/2) rad", self.theta_max)
+        self.theta_max = float(self.theta_max)
+        self.d_min = _positive("d_min", self.d_min)
+        self.d_max = _positive("d_max", self.d_max)
+        self.w_distance = _unit("w_distance", self.w_distance)
+        self.w_overload = _unit("w_overload", self.w_overload)
+        self.start_distance_min = _positive("start_distance_min", self.start_distance_min)
+        self.start_distance_max = _positive("start_distance_max", self.start_distance_max)
+        if self.start_distance_min <= self.d_min:
+            raise _fail("start_distance_min", f"> d_min ({self.d_min})", self.start_distance_min)
+        if self.start_distance_max < self.start_distance_min:
+            raise _fail(
+                "start_distance_max", f">= start_distance_min ({self.start_distance_min})", self.start_distance_max
+            )
+        half = 0.5 * min(self.arena_x, self.arena_z)
+        if self.start_distance_max >= half:
+            raise _fail("start_distance_max", f"< half the arena's smaller side ({half})", self.start_distance_max)
+        self.altitude_difference_max = _non_negative("altitude_difference_max", self.altitude_difference_max)
+        if self.altitude_difference_max >= self.flight_altitude:
+            raise _fail(
+                "altitude_difference_max", f"< arena_height / 2 ({self.flight_altitude})", self.altitude_difference_max
+            )
+
+    @property
+    def max_pitch_rate(self) -> float:
+        """Fastest change of theta, g nv_max / v [rad/s]."""
+        return self.g * self.nv_max / self.speed
+
+
+@dataclass
+class Endpoint3DParams(Position3DParams):
+    """The 3-D endpoint task (``UAVEndpoint3D-v0``): the sphere of :class:`Position3DParams` entered on a heading
+    psi_c within ``heading_tolerance`` of psi_T (uniform per episode)."""
+
+    max_steps: int = 1_000
+    """Decisions per episode: 100 s."""
+    d_max: float = 20_000.0
+    """Observation scale and D_T^max of eq. (11) [m]: one episode's flight distance."""
+    heading_tolerance: float = math.radians(10.0)
+    """Entry heading tolerance [rad], the planar endpoint task's 10 deg. In (0, pi)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.heading_tolerance = _open_half_turn("heading_tolerance", self.heading_tolerance)

@@ -19,8 +19,10 @@ import numpy as np
 from ddpg_uav.envs.attitude import AttitudeEnv, AttitudeVectorEnv
 from ddpg_uav.envs.base import UAVVectorEnv
 from ddpg_uav.envs.endpoint import EndpointEnv, EndpointVectorEnv
+from ddpg_uav.envs.endpoint3d import Endpoint3DEnv, Endpoint3DVectorEnv
 from ddpg_uav.envs.params import AttitudeParams, EndpointParams, FlightParams, PositionParams
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv
+from ddpg_uav.envs.position3d import Position3DEnv, Position3DVectorEnv
 from ddpg_uav.envs.single import UAVEnv
 from ddpg_uav.errors import ConfigError
 
@@ -28,7 +30,9 @@ __all__ = [
     "UAVParams",
     "TaskEnvs",
     "UAV_TASKS",
+    "CLIMB_TASKS",
     "ENV_IDS",
+    "CLIMB_ENV_IDS",
     "VECTOR_ENVS",
     "register_envs",
     "task_name",
@@ -62,6 +66,15 @@ UAV_TASKS: dict[str, TaskEnvs] = {
 """Task name -> its envs."""
 
 
+CLIMB_TASKS: dict[str, TaskEnvs] = {
+    "position3d": TaskEnvs("UAVPosition3D-v0", Position3DEnv, Position3DVectorEnv),
+    "endpoint3d": TaskEnvs("UAVEndpoint3D-v0", Endpoint3DEnv, Endpoint3DVectorEnv),
+}
+"""The 3-D tasks of issue 47 (the climb free): registered with Gymnasium by :func:`register_envs`, but not yet
+tasks a config can name (``ddpg_uav.config``'s TaskName has no entry for them); they join :data:`UAV_TASKS` when
+it does."""
+
+
 def _entry_point(env_type: type) -> str:
     return f"{env_type.__module__}:{env_type.__qualname__}"
 
@@ -69,21 +82,26 @@ def _entry_point(env_type: type) -> str:
 ENV_IDS: dict[str, tuple[str, str]] = {
     task.env_id: (_entry_point(task.env), _entry_point(task.vector_env)) for task in UAV_TASKS.values()
 }
-"""Gymnasium id -> (entry_point, vector_entry_point)."""
+"""Gymnasium id -> (entry_point, vector_entry_point) of the tasks a config can name."""
+
+CLIMB_ENV_IDS: dict[str, tuple[str, str]] = {
+    task.env_id: (_entry_point(task.env), _entry_point(task.vector_env)) for task in CLIMB_TASKS.values()
+}
+"""The same for the 3-D tasks (:data:`CLIMB_TASKS`)."""
 
 VECTOR_ENVS: dict[str, type[UAVVectorEnv[Any]]] = {name: task.vector_env for name, task in UAV_TASKS.items()}
 """Task name -> its native vector env class (which names its params type and mirror symmetry)."""
 
 
 def register_envs() -> None:
-    """Register ``UAVPosition-v0``, ``UAVAttitude-v0`` and ``UAVEndpoint-v0`` with Gymnasium; calling it again
-    does nothing.
+    """Register ``UAVPosition-v0``, ``UAVAttitude-v0``, ``UAVEndpoint-v0`` and the 3-D tasks ``UAVPosition3D-v0``
+    and ``UAVEndpoint3D-v0`` with Gymnasium; calling it again does nothing.
 
     Each takes ``params=`` (its task's params): ``gymnasium.make(id, params=p)`` gives the one-aircraft env,
     ``gymnasium.make_vec(id, num_envs=N, params=p)`` the native vector env. No ``max_episode_steps`` is
     registered: the envs truncate at ``params.max_steps`` themselves.
     """
-    for env_id, (entry_point, vector_entry_point) in ENV_IDS.items():
+    for env_id, (entry_point, vector_entry_point) in {**ENV_IDS, **CLIMB_ENV_IDS}.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry_point, vector_entry_point=vector_entry_point)
 

@@ -54,11 +54,13 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
         return obs[0], self._unbatch(info)
 
     def step(self, action: Any) -> tuple[Obs, float, bool, bool, dict[str, Any]]:
-        """One decision; ``action`` shape (1,), clipped to [-1, 1] if finite, ValueError if NaN/inf."""
+        """One decision; ``action`` of the action space's shape ((1,); (2,) in the 3-D tasks), clipped to [-1, 1] if
+        finite, ValueError if NaN/inf."""
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != (1,):
-            raise ValueError(f"action must have shape (1,), got {a.shape}")
-        obs, reward, terminated, truncated, info = self._vec.step(a.reshape(1, 1))
+        shape = self.action_space.shape
+        if a.shape != shape:
+            raise ValueError(f"action must have shape {shape}, got {a.shape}")
+        obs, reward, terminated, truncated, info = self._vec.step(a.reshape(1, -1))
         if self.render_mode is not None:
             self._track.append(info["state"][0].copy())
             self._show()
@@ -79,7 +81,7 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
 
             self._renderer = TopDownRenderer(self._vec.render_task, self.params)
         track = np.asarray(self._track)
-        target = self._vec._target[0]
+        target = self._vec._render_target()[0]
         return self._renderer.frame(
             track[:, 3], track[:, 5], float(track[-1, 2]), target, (len(track) - 1) * self.params.dt
         )

@@ -28,7 +28,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
-from ddpg_uav.sim.dynamics import G, STATE_DIM
+from ddpg_uav.sim.dynamics import STATE_DIM, G
 
 __all__ = [
     "climb_controls",
