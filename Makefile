@@ -28,6 +28,7 @@ BENCH_STAMP := $(VENV)/.installed-bench
 EXPORT_STAMP := $(VENV)/.installed-export
 VIDEO_STAMP := $(VENV)/.installed-video
 JSBSIM_STAMP := $(VENV)/.installed-jsbsim
+REFERENCE_STAMP := $(VENV)/.installed-reference
 LAUNCH_ARGS := $(if $(filter joblib,$(LAUNCHER)),hydra/launcher=joblib hydra.launcher.n_jobs=$(JOBS),hydra/launcher=$(LAUNCHER))
 
 .DEFAULT_GOAL := help
@@ -56,7 +57,7 @@ lint: $(STAMP) ## ruff (lint, format check, complexity <= 15) and mypy (typed de
 	$(VENV)/bin/ruff format --check ddpg_uav tests
 	$(VENV)/bin/mypy
 
-test: lint $(CLUSTER_STAMP) $(BENCH_STAMP) $(EXPORT_STAMP) $(VIDEO_STAMP) $(JSBSIM_STAMP) ## make lint, then the whole test suite, every extra installed (incl. the documented commands)
+test: lint $(CLUSTER_STAMP) $(BENCH_STAMP) $(EXPORT_STAMP) $(VIDEO_STAMP) $(JSBSIM_STAMP) $(REFERENCE_STAMP) ## make lint, then the whole test suite, every extra installed (incl. the documented commands)
 	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup --no-loadscope-reorder
 
 test-fast: $(STAMP) ## the suite without the tests marked slow (learning runs, the documented commands): a few minutes

@@ -1,0 +1,393 @@
+"""The 3-D tasks' reference: the minimum-time optimal control of the climb model, solved with CasADi and IPOPT.
+
+The model is ``ddpg_uav.sim.climb``'s, exactly, with continuous controls: at constant speed v, in units of the
+turn radius R = v^2 / (g na_max) and of time R / v (so a_h = 1 turns at 1 rad per unit time in level flight),
+
+    dtheta/dtau = (nv_max / na_max) a_v,  dpsi/dtau = -a_h / cos(theta),
+    dX/dtau = cos(theta) cos(psi),  dY/dtau = sin(theta),  dZ/dtau = -cos(theta) sin(psi),
+
+with (X, Y, Z) the position relative to the target, a_h, a_v in [-1, 1] and abs(theta) <= theta_max. The
+success set is the env's: X^2 + Y^2 + Z^2 <= (d_min / R)^2 and, for the endpoint task, the heading within the
+tolerance of psi_T, written cos(psi - psi_T) >= cos(tolerance) (no winding to choose). ``level=True`` forces
+the planar tasks' flight (theta = 0, a_v = 0, the height left out: the disc of eq. 10), which is what the
+closed-form optima of ``ddpg_uav.reference.optimum`` solve: the check of this solver.
+
+Transcription: direct multiple shooting, ``intervals`` equal intervals of a free final time, the controls held
+over each, one RK4 step per interval; IPOPT solves the NLP, built once per problem (:func:`solver_for`) with the
+start and psi_T as parameters. A local solver can stop at a local optimum, so every start is solved from several
+initial guesses (:func:`initial_guesses`): the path of each Dubins word (``ddpg_uav.sim.dubins``) from the start to
+the target pose (the target point on psi_T; on the line of sight for the position task), flown at the constant
+climb that makes up the height, and, where that climb would pass theta_max, the same word with as many extra full
+turns of its first arc as the height needs (a spiral). The best converged solution is the reference.
+
+``casadi`` is an optional extra (``pip install -e '.[reference]'``): importing this module does not need it,
+solving does.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import numpy.typing as npt
+
+from ddpg_uav.sim.dubins import WORDS, dubins_path_points, dubins_words
+
+__all__ = [
+    "ClimbProblem",
+    "ReferenceSolution",
+    "solver_for",
+    "initial_guesses",
+    "solve_reference",
+    "reference_time",
+    "dubins_airplane_time",
+    "start_key",
+    "ReferenceCache",
+]
+
+FloatArray = npt.NDArray[np.float64]
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class ClimbProblem:
+    """The constants of one minimum-time problem: the env params that shape it (the 3-D tasks' names)."""
+
+    speed: float = 200.0
+    na_max: float = 4.0
+    nv_max: float = 2.0
+    theta_max: float = math.radians(30.0)
+    d_min: float = 500.0
+    heading_tolerance: Optional[float] = None
+    """None: the position task (any heading); else the endpoint task's tolerance [rad]."""
+    level: bool = False
+    """True: the planar tasks' flight (theta = 0 forced), success on the horizontal distance."""
+    radius_floor: bool = False
+    """True: the Dubins airplane's horizontal turn bound (Owen, Beard and McLain 2014), abs(a_h) <= cos(theta)^2,
+    so that the horizontal turn radius never drops below R (in this model a climbing turn is tighter,
+    R cos(theta)^2): the variant whose low-altitude optimum has a closed form (:func:`dubins_airplane_time`)."""
+    g: float = 9.81
+    intervals: int = 60
+    """Multiple-shooting intervals of the free final time."""
+
+    def __post_init__(self) -> None:
+        for name in ("speed", "na_max", "nv_max", "d_min", "g"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not 0.0 < self.theta_max < 0.5 * math.pi:
+            raise ValueError(f"theta_max must be in (0, pi/2) rad, got {self.theta_max!r}")
+        if self.heading_tolerance is not None and not 0.0 < self.heading_tolerance < math.pi:
+            raise ValueError(f"heading_tolerance must be in (0, pi) rad or None, got {self.heading_tolerance!r}")
+        if isinstance(self.intervals, bool) or not isinstance(self.intervals, int) or self.intervals < 4:
+            raise ValueError(f"intervals must be an integer >= 4, got {self.intervals!r}")
+
+    @property
+    def radius(self) -> float:
+        """R = v^2 / (g na_max) [m], the unit of length."""
+        return self.speed**2 / (self.g * self.na_max)
+
+    @property
+    def time_unit(self) -> float:
+        """R / v [s], the unit of time."""
+        return self.radius / self.speed
+
+    @classmethod
+    def of_params(cls, params: Any, *, level: bool = False, intervals: int = 60) -> ClimbProblem:
+        """The problem of an env's params (``Position3DParams``, ``Endpoint3DParams``, or the planar tasks' with
+        ``level=True``: their nv_max and theta_max are left at the defaults, which level flight does not use)."""
+        return cls(
+            speed=params.speed,
+            na_max=params.na_max,
+            nv_max=getattr(params, "nv_max", 2.0),
+            theta_max=getattr(params, "theta_max", math.radians(30.0)),
+            d_min=params.d_min,
+            heading_tolerance=getattr(params, "heading_tolerance", None),
+            level=level,
+            g=params.g,
+            intervals=intervals,
+        )
+
+
+@dataclass(frozen=True)
+class ReferenceSolution:
+    """The best solution of one start: ``time`` [s] (inf where no guess converged), the path (N + 1, 6) in the env's
+    state columns (v, theta, psi_c, x, y, z) at the interval ends, the controls (N, 2) (a_h, a_v) of each interval,
+    the guess that gave it, and how many guesses converged."""
+
+    time: float
+    path: FloatArray
+    controls: FloatArray
+    guess: str
+    converged: int
+    tried: int
+
+
+def _rhs(problem: ClimbProblem, s: Any, u: Any) -> Any:
+    import casadi as ca
+
+    if problem.level:
+        psi = s[0]
+        return ca.vertcat(-u[0], ca.cos(psi), -ca.sin(psi))
+    theta, psi = s[0], s[1]
+    cos_t = ca.cos(theta)
+    rate = problem.nv_max / problem.na_max
+    return ca.vertcat(rate * u[1], -u[0] / cos_t, cos_t * ca.cos(psi), ca.sin(theta), -cos_t * ca.sin(psi))
+
+
+@functools.lru_cache(maxsize=8)
+def solver_for(problem: ClimbProblem) -> Any:
+    """The IPOPT solver of ``problem``'s NLP (built once): x = (states (nx, N + 1), controls (nu, N), tau_f),
+    p = (start state (nx,), psi_T). Level: states (psi, X, Z), controls (a_h); else (theta, psi, X, Y, Z), (a_h, a_v).
+    """
+    import casadi as ca
+
+    nx, nu, n = (3, 1, problem.intervals) if problem.level else (5, 2, problem.intervals)
+    states, controls, tau = ca.SX.sym("s", nx, n + 1), ca.SX.sym("u", nu, n), ca.SX.sym("tau")
+    start, psi_t = ca.SX.sym("s0", nx), ca.SX.sym("psi_T")
+    s, u = ca.SX.sym("s", nx), ca.SX.sym("u", nu)
+    h = ca.SX.sym("h")
+    f = ca.Function("f", [s, u], [_rhs(problem, s, u)])
+    k1 = f(s, u)
+    k2 = f(s + 0.5 * h * k1, u)
+    k3 = f(s + 0.5 * h * k2, u)
+    k4 = f(s + h * k3, u)
+    step = ca.Function("rk4", [s, u, h], [s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    shooting = step.map(n)(states[:, :-1], controls, tau / n) - states[:, 1:]
+    final = states[:, -1]
+    position = final[1:] if problem.level else final[2:]
+    d = problem.d_min / problem.radius
+    constraints = [states[:, 0] - start, ca.reshape(shooting, -1, 1), ca.sumsqr(position) - d * d]
+    if problem.heading_tolerance is not None:
+        psi = final[0] if problem.level else final[1]
+        constraints.append(math.cos(problem.heading_tolerance) - ca.cos(psi - psi_t))
+    if problem.radius_floor and not problem.level:
+        # theta is linear over an interval (a_v held), so abs(theta) peaks at one of its ends: the bound at both
+        # ends holds it all along
+        constraints.append((controls[0, :] ** 2 - ca.cos(states[0, :-1]) ** 4).T)
+        constraints.append((controls[0, :] ** 2 - ca.cos(states[0, 1:]) ** 4).T)
+    x = ca.vertcat(ca.reshape(states, -1, 1), ca.reshape(controls, -1, 1), tau)
+    nlp = {"x": x, "p": ca.vertcat(start, psi_t), "f": tau, "g": ca.vertcat(*constraints)}
+    options = {"print_time": False, "ipopt": {"print_level": 0, "max_iter": 400, "tol": 1e-10, "sb": "yes"}}
+    return ca.nlpsol("climb_reference", "ipopt", nlp, options)
+
+
+def _bounds(problem: ClimbProblem) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """(lbx, ubx, lbg, ubg) of :func:`solver_for`'s NLP."""
+    nx, nu, n = (3, 1, problem.intervals) if problem.level else (5, 2, problem.intervals)
+    state_low, state_high = np.full((n + 1, nx), -np.inf), np.full((n + 1, nx), np.inf)
+    if not problem.level:
+        state_low[:, 0], state_high[:, 0] = -problem.theta_max, problem.theta_max
+    lbx = np.concatenate([state_low.ravel(), -np.ones(n * nu), [1e-3]])
+    ubx = np.concatenate([state_high.ravel(), np.ones(n * nu), [np.inf]])
+    equalities = nx + nx * n
+    inequalities = 1 if problem.heading_tolerance is None else 2
+    if problem.radius_floor and not problem.level:
+        inequalities += 2 * n
+    lbg = np.concatenate([np.zeros(equalities), np.full(inequalities, -np.inf)])
+    ubg = np.zeros(equalities + inequalities)
+    return lbx, ubx, lbg, ubg
+
+
+def _goal_poses(problem: ClimbProblem, start: FloatArray, target: FloatArray) -> FloatArray:
+    """(3,) goal pose (x, z, psi) of the guesses: a point 0.9 d_min short of the target along the entry heading
+    (psi_T for the endpoint task, the line of sight from the start for the position task)."""
+    if problem.heading_tolerance is not None:
+        heading = float(target[3])
+    else:
+        heading = math.atan2(-(target[2] - start[5]), target[0] - start[3])
+    back = 0.9 * problem.d_min
+    return np.array([target[0] - back * math.cos(heading), target[2] + back * math.sin(heading), heading])
+
+
+def initial_guesses(problem: ClimbProblem, start: FloatArray, target: FloatArray) -> list[tuple[str, FloatArray]]:
+    """(name, x0) initial guesses of one start: each existing Dubins word to the goal pose, its height made up at a
+    constant climb; and where that climb passes 0.8 theta_max, also the word with as many extra full turns of its
+    first arc as make the height up at 0.8 theta_max (a spiral, ``<word>+<n>``). ``start`` is the env state (6,), ``target`` (x, y, z[, psi_T])."""
+    radius = problem.radius
+    pose = np.array([start[3], start[5], start[2]])
+    goal = _goal_poses(problem, start, target)
+    words = dubins_words(pose, goal, radius)[:, 0, :]
+    height = (float(target[1]) - float(start[4])) / radius
+    guesses = []
+    for word, segments in zip(WORDS, words):
+        if not np.isfinite(segments).all():
+            continue
+        length = float(segments.sum())
+        loops = 0
+        steepest = math.tan(0.8 * problem.theta_max)
+        if not problem.level and abs(height) > steepest * length:
+            loops = math.ceil((abs(height) / steepest - length) / _TWO_PI)
+        guesses.append((word, _guess_vector(problem, start, target, word, segments)))
+        if loops:  # and with the spiral that makes up the height at 0.8 theta_max
+            extra = segments + np.array([_TWO_PI * loops, 0.0, 0.0])
+            guesses.append((f"{word}+{loops}", _guess_vector(problem, start, target, word, extra)))
+    return guesses
+
+
+def _guess_vector(
+    problem: ClimbProblem, start: FloatArray, target: FloatArray, word: str, segments: FloatArray
+) -> FloatArray:
+    """The NLP's x0 along one word's path (``segments`` in units of R): states at N + 1 points evenly spaced along
+    it, the height made up at a constant theta, a_h from the heading's changes, a_v = 0."""
+    r, n = problem.radius, problem.intervals
+    pose = np.array([start[3], start[5], start[2]])
+    points = dubins_path_points(pose, word, segments, r, samples=n + 1)
+    length = max(float(segments.sum()), 1e-3)
+    height = (float(target[1]) - float(start[4])) / r
+    limit = 0.95 * problem.theta_max
+    theta = 0.0 if problem.level else float(np.clip(math.atan2(height, length), -limit, limit))
+    tau = length / math.cos(theta)
+    psi = np.unwrap(points[:, 2])
+    psi += float(start[2]) - psi[0]
+    x, z = (points[:, 0] - target[0]) / r, (points[:, 1] - target[2]) / r
+    a_h = np.clip(-np.diff(psi) / (tau / n) * math.cos(theta), -1.0, 1.0)
+    if problem.level:
+        states = np.column_stack([psi, x, z])
+        controls = a_h[:, None]
+    else:
+        y = (float(start[4]) - float(target[1])) / r + height * np.linspace(0.0, 1.0, n + 1)
+        states = np.column_stack([np.full(n + 1, theta), psi, x, y, z])
+        controls = np.column_stack([a_h, np.zeros(n)])
+    return np.concatenate([states.ravel(), controls.ravel(), [tau]])
+
+
+def _relative(problem: ClimbProblem, state: FloatArray, target: FloatArray) -> FloatArray:
+    """The NLP's start parameter: (psi, X, Z) or (theta, psi, X, Y, Z), positions relative to the target in R."""
+    r = problem.radius
+    x, y, z = (state[3] - target[0]) / r, (state[4] - target[1]) / r, (state[5] - target[2]) / r
+    if problem.level:
+        return np.array([state[2], x, z])
+    return np.array([state[1], state[2], x, y, z])
+
+
+def solve_reference(problem: ClimbProblem, start: npt.ArrayLike, target: npt.ArrayLike) -> ReferenceSolution:
+    """The minimum time from ``start`` (the env's (6,) state, v = problem.speed) to the success set around
+    ``target`` ((x, y, z) or (x, y, z, psi_T); the planar tasks' (x, z[, psi_T]) with ``level``): the best of
+    :func:`initial_guesses`, each solved by IPOPT."""
+    state = np.asarray(start, dtype=np.float64)
+    goal = _target_xyz(problem, target, state)
+    if state.shape != (6,) or not np.isfinite(state).all():
+        raise ValueError(f"start must be a finite (6,) state (v, theta, psi_c, x, y, z), got shape {state.shape}")
+    solver = solver_for(problem)
+    lbx, ubx, lbg, ubg = _bounds(problem)
+    p = np.concatenate([_relative(problem, state, goal), [goal[3] if goal.size > 3 else 0.0]])
+    best: Optional[tuple[float, FloatArray, str]] = None
+    converged, guesses = 0, initial_guesses(problem, state, goal)
+    for name, x0 in guesses:
+        out = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if not solver.stats()["success"]:
+            continue
+        converged += 1
+        x = np.asarray(out["x"]).ravel()
+        if best is None or x[-1] < best[0]:
+            best = (float(x[-1]), x, name)
+    if best is None:
+        return ReferenceSolution(math.inf, np.empty((0, 6)), np.empty((0, 2)), "", 0, len(guesses))
+    path, controls = _unpack(problem, best[1], goal)
+    return ReferenceSolution(best[0] * problem.time_unit, path, controls, best[2], converged, len(guesses))
+
+
+def _target_xyz(problem: ClimbProblem, target: npt.ArrayLike, state: FloatArray) -> FloatArray:
+    """(x, y, z[, psi_T]) of a target; a planar target (x, z[, psi_T]) of a ``level`` problem gets the start's y."""
+    t = np.asarray(target, dtype=np.float64).ravel()
+    width = 3 if problem.heading_tolerance is None else 4
+    if problem.level and t.size == width - 1:
+        t = np.concatenate([[t[0], state[4] if state.shape == (6,) else 0.0], t[1:]])
+    if t.size != width or not np.isfinite(t).all():
+        raise ValueError(f"target must be {width} finite numbers (x, y, z{', psi_T' if width == 4 else ''}), got {t}")
+    return t
+
+
+def _unpack(problem: ClimbProblem, x: FloatArray, target: FloatArray) -> tuple[FloatArray, FloatArray]:
+    nx, nu, n = (3, 1, problem.intervals) if problem.level else (5, 2, problem.intervals)
+    states = x[: nx * (n + 1)].reshape(n + 1, nx)
+    controls = x[nx * (n + 1) : -1].reshape(n, nu)
+    r = problem.radius
+    path = np.zeros((n + 1, 6))
+    path[:, 0] = problem.speed
+    if problem.level:
+        path[:, 2], path[:, 3], path[:, 4], path[:, 5] = states[:, 0], states[:, 1], 0.0, states[:, 2]
+        path[:, 4] = target[1]
+        path[:, 3] = states[:, 1] * r + target[0]
+        path[:, 5] = states[:, 2] * r + target[2]
+        return path, np.column_stack([controls[:, 0], np.zeros(n)])
+    path[:, 1], path[:, 2] = states[:, 0], states[:, 1]
+    path[:, 3:6] = states[:, 2:5] * r + target[:3]
+    return path, controls
+
+
+def reference_time(problem: ClimbProblem, start: npt.ArrayLike, target: npt.ArrayLike) -> float:
+    """:func:`solve_reference`'s time [s] alone."""
+    return solve_reference(problem, start, target).time
+
+
+def dubins_airplane_time(problem: ClimbProblem, start: npt.ArrayLike, target: npt.ArrayLike) -> float:
+    """The Dubins airplane's minimum time [s] from ``start`` (6,) to the pose ``target`` (x, y, z, psi_T), low-altitude
+    case (Chitsaz and LaValle 2007; Owen, Beard and McLain 2014): horizontal turn radius at least R, constant
+    speed v along the 3-D path, flight-path angle free up to theta_max. The horizontal path is the shortest Dubins
+    path of length L (``ddpg_uav.sim.dubins``) and the height h is made up at the constant angle atan(h / L), so
+    T = sqrt(L^2 + h^2) / v, valid when abs(h) <= L tan(theta_max) (else the case needs a spiral: ValueError).
+    It is the optimum of :class:`ClimbProblem` with ``radius_floor`` as nv_max grows and d_min and the
+    tolerance shrink (theta then jumps, and the target is a pose)."""
+    from ddpg_uav.sim.dubins import shortest_dubins
+
+    s, t = np.asarray(start, dtype=np.float64), np.asarray(target, dtype=np.float64)
+    length = float(shortest_dubins([s[3], s[5], s[2]], [t[0], t[2], t[3]], problem.radius).length[0])
+    height = float(t[1] - s[4])
+    if abs(height) > length * math.tan(problem.theta_max):
+        raise ValueError(f"height {height:.1f} m is not the low-altitude case over a {length:.1f} m Dubins path")
+    return math.hypot(length, height) / problem.speed
+
+
+def start_key(task: str, start: npt.ArrayLike, target: npt.ArrayLike) -> str:
+    """The cache key of one start: the task and the start state and target rounded to mm and micro-radians."""
+    values = [*np.asarray(start, dtype=np.float64).ravel(), *np.asarray(target, dtype=np.float64).ravel()]
+    return task + ":" + ",".join(f"{v:.6f}" for v in values)
+
+
+class ReferenceCache:
+    """Reference times by :func:`start_key`, kept in a JSON file (``results/climb/reference_cache.json``), so that a
+    report does not solve a start again; the problem each task was solved for is kept beside the times, and a cache
+    of another problem is refused."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        data: dict[str, Any] = json.loads(self.path.read_text()) if self.path.exists() else {}
+        self.problems: dict[str, dict[str, Any]] = dict(data.get("problems", {}))
+        self.times: dict[str, float] = {k: float(v) for k, v in data.get("times", {}).items()}
+
+    def time(self, task: str, problem: ClimbProblem, start: npt.ArrayLike, target: npt.ArrayLike) -> float:
+        """The cached time of a start, else solved (and cached)."""
+        described = asdict(problem)
+        known = self.problems.setdefault(task, described)
+        if known != described:
+            raise ValueError(f"the reference cache {self.path} holds task {task!r} for another problem: {known}")
+        key = start_key(task, start, target)
+        if key not in self.times:
+            self.times[key] = reference_time(problem, start, target)
+        return self.times[key]
+
+    def save(self) -> None:
+        from ddpg_uav.files import write_text
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        write_text(self.path, json.dumps({"problems": self.problems, "times": self.times}, indent=1) + "\n")
+
+
+def solve_many(
+    problem: ClimbProblem, starts: Iterable[npt.ArrayLike], targets: Iterable[npt.ArrayLike]
+) -> list[ReferenceSolution]:
+    """:func:`solve_reference` of each (start, target) pair."""
+    return [solve_reference(problem, s, t) for s, t in zip(starts, targets)]
+
+
+def describe(solution: ReferenceSolution) -> Mapping[str, Any]:
+    """A solution as JSON-ready numbers (its path left out)."""
+    return {"time": solution.time, "guess": solution.guess, "converged": solution.converged, "tried": solution.tried}
