@@ -375,10 +375,10 @@ class ReferenceCache:
         return self.times[key]
 
     def save(self) -> None:
-        from ddpg_uav.files import write_text
+        from ddpg_uav.files import atomic_write
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        write_text(self.path, json.dumps({"problems": self.problems, "times": self.times}, indent=1) + "\n")
+        atomic_write(self.path, json.dumps({"problems": self.problems, "times": self.times}, indent=1) + "\n")
 
 
 def solve_many(
