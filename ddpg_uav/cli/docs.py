@@ -884,7 +884,63 @@ AVX512_ROWS = (
     EqualRow(f"[256,256], 20k, {ONE_EACH}, again", "bench/results.json", "equal_256_rerun2", "[256,256]"),
 )
 
+def climb_checks_table(data: Mapping[str, Json]) -> str:
+    """docs/climb.md: the 3-D reference with level flight forced against the planar closed forms, and its
+    Dubins-airplane variant against the low-altitude closed form."""
+    d = data["results/climb/reference_checks.json"]
+    rows = []
+    for task in ("position", "endpoint"):
+        r = d[task]
+        rows.append(
+            [
+                f"{task}, level flight forced",
+                f"reference/optimum.py's {task}_min_time",
+                f"{r['within_1e-3']} of {r['starts']}",
+                sci(r["median_abs_relative"]),
+                sci(r["max_abs_relative"]),
+                f"{r['solve_s_per_start']:.2f} s",
+            ]
+        )
+    airplane = d["dubins_airplane"]
+    relative = [abs(row["relative"]) for row in airplane["rows"]]
+    rows.append(
+        [
+            f"Dubins airplane ({airplane['problem']})",
+            "low-altitude closed form",
+            f"{sum(r <= 1e-3 for r in relative)} of {airplane['starts']}",
+            sci(statistics.median(relative)),
+            sci(max(relative)),
+            "-",
+        ]
+    )
+    header = ["problem", "against", "within 1e-3", "median abs(rel.)", "max abs(rel.)", "solve / start"]
+    return table(header, rows) + f"\n\n`{d['command']}` ({d['wall_s']:.0f} s)"
+
+
+def climb_baselines_table(data: Mapping[str, Json]) -> str:
+    """docs/climb.md: the 3-D tasks' baselines on fixed starts, time over the optimal-control reference."""
+    d = data["results/climb/baselines.json"]
+    rows = []
+    for task in ("position3d", "endpoint3d"):
+        r = d[task]
+        for name, b in r["baselines"].items():
+            rows.append(
+                [
+                    task,
+                    name,
+                    percent(b["success"]),
+                    num(b["time_over_reference_median"], ".3f") + "x",
+                    num(b["time_over_reference_max"], ".3f") + "x",
+                    f"{r['reference_median_s']:.1f} s / {r['reference_max_s']:.1f} s ({r['max_steps_s']:.0f} s)",
+                ]
+            )
+    header = ["task", "baseline", "success", "time / ref., median", "worst", "reference median / max (episode)"]
+    return table(header, rows) + f"\n\n`{d['command']}`, {d['position3d']['starts']} starts each ({d['wall_s']:.0f} s)"
+
+
 TABLES: dict[str, Table] = {
+    "climb-checks": Table(("results/climb/reference_checks.json",), climb_checks_table),
+    "climb-baselines": Table(("results/climb/baselines.json",), climb_baselines_table),
     "seeds-headline": Table(tuple(f"results/seeds/{t}.json" for t in TASKS), seeds_headline),
     "seed-tuning": Table((f"{Z5}/seed_tuning.json",), _runs(SEED_TUNING_COLUMNS)),
     "why-seeds-fail": Table(("bench/why_seeds_fail.json",), why_seeds_fail_table),

@@ -29,7 +29,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Optional
@@ -174,7 +173,10 @@ def solver_for(problem: ClimbProblem) -> Any:
         constraints.append((controls[0, :] ** 2 - ca.cos(states[0, 1:]) ** 4).T)
     x = ca.vertcat(ca.reshape(states, -1, 1), ca.reshape(controls, -1, 1), tau)
     nlp = {"x": x, "p": ca.vertcat(start, psi_t), "f": tau, "g": ca.vertcat(*constraints)}
-    options = {"print_time": False, "ipopt": {"print_level": 0, "max_iter": 400, "tol": 1e-10, "sb": "yes"}}
+    options: dict[str, Any] = {
+        "print_time": False,
+        "ipopt": {"print_level": 0, "max_iter": 400, "tol": 1e-10, "sb": "yes"},
+    }
     return ca.nlpsol("climb_reference", "ipopt", nlp, options)
 
 
@@ -209,7 +211,8 @@ def _goal_poses(problem: ClimbProblem, start: FloatArray, target: FloatArray) ->
 def initial_guesses(problem: ClimbProblem, start: FloatArray, target: FloatArray) -> list[tuple[str, FloatArray]]:
     """(name, x0) initial guesses of one start: each existing Dubins word to the goal pose, its height made up at a
     constant climb; and where that climb passes 0.8 theta_max, also the word with as many extra full turns of its
-    first arc as make the height up at 0.8 theta_max (a spiral, ``<word>+<n>``). ``start`` is the env state (6,), ``target`` (x, y, z[, psi_T])."""
+    first arc as make the height up at 0.8 theta_max (a spiral, ``<word>+<n>``). ``start`` is the env state (6,),
+    ``target`` (x, y, z[, psi_T])."""
     radius = problem.radius
     pose = np.array([start[3], start[5], start[2]])
     goal = _goal_poses(problem, start, target)
@@ -379,15 +382,3 @@ class ReferenceCache:
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(self.path, json.dumps({"problems": self.problems, "times": self.times}, indent=1) + "\n")
-
-
-def solve_many(
-    problem: ClimbProblem, starts: Iterable[npt.ArrayLike], targets: Iterable[npt.ArrayLike]
-) -> list[ReferenceSolution]:
-    """:func:`solve_reference` of each (start, target) pair."""
-    return [solve_reference(problem, s, t) for s, t in zip(starts, targets)]
-
-
-def describe(solution: ReferenceSolution) -> Mapping[str, Any]:
-    """A solution as JSON-ready numbers (its path left out)."""
-    return {"time": solution.time, "guess": solution.guess, "converged": solution.converged, "tried": solution.tried}
