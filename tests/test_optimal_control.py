@@ -19,7 +19,7 @@ from ddpg_uav.reference.optimal_control import (  # noqa: E402
     solve_reference,
 )
 from ddpg_uav.reference.optimum import endpoint_min_time, position_min_time  # noqa: E402
-from ddpg_uav.sim.climb import climb_rk4_step  # noqa: E402
+from ddpg_uav.sim.climb_model import climb_rk4_step  # noqa: E402
 
 
 @pytest.mark.parametrize("env_type", [PositionVectorEnv, EndpointVectorEnv])

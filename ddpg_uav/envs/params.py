@@ -409,7 +409,7 @@ class EndpointParams(PositionParams):
 @dataclass
 class Position3DParams(FlightParams):
     """The 3-D position task (issue 47, ``UAVPosition3D-v0``): fly into the sphere of radius d_min around a point,
-    the climb free at constant speed (``ddpg_uav.sim.climb``). ``speed``, ``na_max``, ``dt``, ``g``, the arena
+    the climb free at constant speed (``ddpg_uav.sim.climb_model``). ``speed``, ``na_max``, ``dt``, ``g``, the arena
     and the reward form are :class:`FlightParams`'; ``turn_model=paper`` and ``step_turn_obs`` do not apply.
 
     Target at the arena centre (mid-height). Start at a horizontal distance uniform in [start_distance_min,

@@ -1,7 +1,7 @@
 """The 3-D position task (issue 47): reach a sphere around a point with the climb free (``UAVPosition3D-v0``).
 
 :class:`ClimbVectorEnv` is what the 3-D tasks share over base.py's hooks: the two-dimensional action
-(a_h, a_v) and its flight (``ddpg_uav.sim.climb``), the starts with an altitude difference, the target
+(a_h, a_v) and its flight (``ddpg_uav.sim.climb_model``), the starts with an altitude difference, the target
 (x, y, z[, psi_T]) and the geometry of the observation. The tasks are its subclasses: this module's
 :class:`Position3DVectorEnv` and ``endpoint3d.py``'s :class:`~ddpg_uav.envs.endpoint3d.Endpoint3DVectorEnv`.
 """
@@ -20,7 +20,7 @@ from ddpg_uav.envs.params import Position3DParams
 from ddpg_uav.envs.position import distance_and_bearing
 from ddpg_uav.envs.rewards import position_reward
 from ddpg_uav.envs.single import UAVEnv
-from ddpg_uav.sim.climb import climb_rk4_inplace, climb_workspace, pitch_command_bounds
+from ddpg_uav.sim.climb_model import climb_rk4_inplace, climb_workspace, pitch_command_bounds
 
 __all__ = [
     "climb_commands",
@@ -36,7 +36,7 @@ C = TypeVar("C", bound=Position3DParams)
 
 def climb_commands(actions: Any, num_envs: int, theta: FloatArray, p: Position3DParams) -> FloatArray:
     """The commands (num_envs, 2) (a_h, a_v) that ``actions`` (num_envs, 2) give: finite actions clipped to
-    [-1, 1], then a_v cut into :func:`~ddpg_uav.sim.climb.pitch_command_bounds` so abs(theta) stays within
+    [-1, 1], then a_v cut into :func:`~ddpg_uav.sim.climb_model.pitch_command_bounds` so abs(theta) stays within
     theta_max; NaN/inf or another shape refused (one-line ValueError)."""
     a = np.asarray(actions, dtype=np.float64)
     if a.shape != (num_envs, 2):
@@ -114,7 +114,7 @@ class ClimbVectorEnv(UAVVectorEnv[C]):
         return commands, commands  # _outcome shows the commands flown (after the a_v cut)
 
     def _fly(self, commands: FloatArray) -> None:
-        """In place: every aircraft one decision on under (a_h, a_v) (``ddpg_uav.sim.climb``), then the air mass's
+        """In place: every aircraft one decision on under (a_h, a_v) (``ddpg_uav.sim.climb_model``), then the air mass's
         motion (the planar tasks' wind and gusts)."""
         p = self.params
         np.multiply(commands[:, 0], p.na_max, out=self._neg_g_nh)
@@ -178,7 +178,7 @@ class Position3DVectorEnv(ClimbVectorEnv[Position3DParams]):
 
     ## Description
 
-    Issue 47's first 3-D task. Flight is eq. (3) with the climb free at constant speed (``ddpg_uav.sim.climb``):
+    Issue 47's first 3-D task. Flight is eq. (3) with the climb free at constant speed (``ddpg_uav.sim.climb_model``):
     N_x = sin(theta), N_y sin(gamma_c) = a_h na_max (the planar tasks' N_a), N_y cos(gamma_c) = cos(theta) +
     a_v nv_max, integrated with RK4 over each decision ``dt`` with the command held. The planar tasks' wind and
     turbulence options apply (horizontal, as there).
@@ -188,7 +188,7 @@ class Position3DVectorEnv(ClimbVectorEnv[Position3DParams]):
     ``Box(-1, 1, (N, 2), float32)``: (a_h, a_v). a_h = N_a / na_max, > 0 a right turn (psi_c decreases), turn
     rate g na_max a_h / (v cos theta); a_v > 0 pitches the path up at g nv_max a_v / v. Finite actions outside
     [-1, 1] are clipped to it, then a_v is cut so that abs(theta) <= theta_max after the decision
-    (``ddpg_uav.sim.climb.pitch_command_bounds``); NaN/inf or another shape raise ValueError.
+    (``ddpg_uav.sim.climb_model.pitch_command_bounds``); NaN/inf or another shape raise ValueError.
 
     ## Observation Space
 

@@ -1,6 +1,6 @@
 """The 3-D tasks' reference: the minimum-time optimal control of the climb model, solved with CasADi and IPOPT.
 
-The model is ``ddpg_uav.sim.climb``'s, exactly, with continuous controls: at constant speed v, in units of the
+The model is ``ddpg_uav.sim.climb_model``'s, exactly, with continuous controls: at constant speed v, in units of the
 turn radius R = v^2 / (g na_max) and of time R / v (so a_h = 1 turns at 1 rad per unit time in level flight),
 
     dtheta/dtau = (nv_max / na_max) a_v,  dpsi/dtau = -a_h / cos(theta),

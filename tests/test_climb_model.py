@@ -1,4 +1,4 @@
-"""The climb model of the 3-D tasks (ddpg_uav/sim/climb.py): eq. (3) with theta free at constant speed."""
+"""The climb model of the 3-D tasks (ddpg_uav/sim/climb_model.py): eq. (3) with theta free at constant speed."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ddpg_uav.sim.climb import (
+from ddpg_uav.sim.climb_model import (
     climb_controls,
     climb_derivatives,
     climb_rk4_inplace,

@@ -15,7 +15,7 @@ Put into eq. (3) (:func:`climb_derivatives`) this is
 
 with abs(theta) <= theta_max kept by cutting a_v (:func:`pitch_command_bounds`). From level flight with a_v = 0
 every operation of the integrator (:func:`climb_rk4_inplace`) is the one ``dynamics.rk4_inplace`` performs for the
-coordinated turn, in the same order, so the planar flight comes out bit for bit (tests/test_climb.py).
+coordinated turn, in the same order, so the planar flight comes out bit for bit (tests/test_climb_model.py).
 
 State columns are eq. (3)'s, as in ``dynamics``: (v, theta, psi_c, x, y, z); the integrator works on the
 structure-of-arrays (6, N) layout, the public :func:`climb_rk4_step` on (N, 6) rows.
