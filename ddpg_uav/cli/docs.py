@@ -884,6 +884,7 @@ AVX512_ROWS = (
     EqualRow(f"[256,256], 20k, {ONE_EACH}, again", "bench/results.json", "equal_256_rerun2", "[256,256]"),
 )
 
+
 def climb_checks_table(data: Mapping[str, Json]) -> str:
     """docs/climb.md: the 3-D reference with level flight forced against the planar closed forms, and its
     Dubins-airplane variant against the low-altitude closed form."""
