@@ -915,7 +915,7 @@ def climb_checks_table(data: Mapping[str, Json]) -> str:
         ]
     )
     header = ["problem", "against", "within 1e-3", "median abs(rel.)", "max abs(rel.)", "solve / start"]
-    return table(header, rows) + f"\n\n`{d['command']}` ({d['wall_s']:.0f} s)"
+    return table(header, rows) + f"\n`{d['command']}` ({d['wall_s']:.0f} s)\n"
 
 
 def climb_baselines_table(data: Mapping[str, Json]) -> str:
@@ -936,7 +936,7 @@ def climb_baselines_table(data: Mapping[str, Json]) -> str:
                 ]
             )
     header = ["task", "baseline", "success", "time / ref., median", "worst", "reference median / max (episode)"]
-    return table(header, rows) + f"\n\n`{d['command']}`, {d['position3d']['starts']} starts each ({d['wall_s']:.0f} s)"
+    return table(header, rows) + f"\n`{d['command']}`, {d['position3d']['starts']} starts each ({d['wall_s']:.0f} s)\n"
 
 
 TABLES: dict[str, Table] = {
