@@ -29,6 +29,9 @@ __all__ = [
     "AttitudeParams",
     "EndpointParams",
     "EndpointPotential",
+    "TargetMotion",
+    "InterceptParams",
+    "TailEntryParams",
 ]
 
 
@@ -402,3 +405,118 @@ class EndpointParams(PositionParams):
         self.w_heading = _unit("w_heading", self.w_heading)
         self.heading_range = _positive("heading_range", self.heading_range)
         self.potential = _enum("potential", EndpointPotential, self.potential)
+
+
+class TargetMotion(str, Enum):
+    """How the target aircraft of the moving-target tasks flies (``ddpg_uav.sim.target_motion``)."""
+
+    STRAIGHT = "straight"
+    """A constant heading."""
+    TURN = "turn"
+    """A constant turn rate g N_T / v_T, N_T uniform in [-target_na_max, target_na_max] per episode."""
+    WEAVE = "weave"
+    """A sinusoidal heading psi_T(t) = psi_mean + a sin(2 pi t / P + phase), a, P and the phase drawn per episode."""
+    EVADE = "evade"
+    """Straight, until we are in its rear hemisphere within ``evade_range``: then a full-rate turn away from our
+    side (g target_na_max / v_T), held while we stay there; straight again once we are not."""
+    MIXED = "mixed"
+    """Each episode one of the four above, uniformly (the training default)."""
+    straight = "straight"  # lower-case aliases for OmegaConf, see TurnModel
+    turn = "turn"
+    weave = "weave"
+    evade = "evade"
+    mixed = "mixed"
+
+
+@dataclass
+class InterceptParams(PositionParams):
+    """Intercept task (``UAVIntercept-v0``): reach within d_min of a target aircraft that flies at a constant speed.
+
+    Our aircraft is the position task's (eqs. 3-5, the coordinated turn, the same integrator); the target flies
+    level at the same height at speed_ratio * speed, speed_ratio uniform in [target_speed_min, target_speed_max],
+    as ``target_motion`` says. The target starts at the arena centre with a uniform heading; we start as in the
+    position task (``start_distance`` from it, uniform bearing and heading). Success: range <= d_min, any heading.
+    """
+
+    max_steps: int = 1_500
+    """Decisions per episode: 150 s. Over the starts of the straight and turning targets the longest optimal
+    time (:func:`ddpg_uav.reference.capture.capture_time`) is well under it (docs/intercept.md)."""
+    arena_x: float = 100_000.0
+    """Arena extent north [m]: 100 km, so that 150 s of flight at 200 m/s from the centre stays inside."""
+    arena_z: float = 100_000.0
+    """Arena extent east [m]: as arena_x."""
+    d_max: float = 10_000.0
+    """Observation scale of the range and D_T^max of eq. (11) [m] (eq. 11's distance term is not clipped)."""
+    start_distance_max: float = 5_000.0
+    """Farthest start [m] from the target."""
+    target_speed_min: float = 0.4
+    """Slowest target, as a fraction of our speed (issue 48: uniform in [0.4, 0.8])."""
+    target_speed_max: float = 0.8
+    """Fastest target, as a fraction of our speed; < 1, or a tail chase never closes."""
+    target_motion: TargetMotion = TargetMotion.MIXED
+    """How the target flies (:class:`TargetMotion`); ``mixed`` draws one of the four per episode."""
+    target_na_max: float = 2.0
+    """The target's largest lateral load [g]: its evasive turn, and the bound of the ``turn`` motion's load."""
+    weave_amplitude_min: float = math.radians(10.0)
+    """Smallest amplitude a of the ``weave`` heading [rad]."""
+    weave_amplitude_max: float = math.radians(30.0)
+    """Largest amplitude of the ``weave`` heading [rad]; a 2 pi / weave_period_min must be within the target's
+    turn rate g target_na_max / v_T at its fastest."""
+    weave_period_min: float = 30.0
+    """Shortest period P of the ``weave`` [s]."""
+    weave_period_max: float = 60.0
+    """Longest period of the ``weave`` [s]."""
+    evade_range: float = 3_000.0
+    """The ``evade`` target turns away once we are in its rear hemisphere within this range [m]."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.target_speed_min = _unit("target_speed_min", self.target_speed_min, open_low=True)
+        self.target_speed_max = _unit("target_speed_max", self.target_speed_max, open_low=True)
+        if self.target_speed_max >= 1.0:
+            raise _fail(
+                "target_speed_max",
+                "< 1 (a target as fast as we are is never caught from behind)",
+                self.target_speed_max,
+            )
+        if self.target_speed_max < self.target_speed_min:
+            raise _fail("target_speed_max", f">= target_speed_min ({self.target_speed_min})", self.target_speed_max)
+        self.target_motion = _enum("target_motion", TargetMotion, self.target_motion)
+        self.target_na_max = _positive("target_na_max", self.target_na_max)
+        self.weave_amplitude_min = _non_negative("weave_amplitude_min", self.weave_amplitude_min)
+        self.weave_amplitude_max = _open_half_turn("weave_amplitude_max", self.weave_amplitude_max)
+        if self.weave_amplitude_max < self.weave_amplitude_min:
+            raise _fail(
+                "weave_amplitude_max", f">= weave_amplitude_min ({self.weave_amplitude_min})", self.weave_amplitude_max
+            )
+        self.weave_period_min = _positive("weave_period_min", self.weave_period_min)
+        self.weave_period_max = _positive("weave_period_max", self.weave_period_max)
+        if self.weave_period_max < self.weave_period_min:
+            raise _fail("weave_period_max", f">= weave_period_min ({self.weave_period_min})", self.weave_period_max)
+        peak = self.weave_amplitude_max * 2.0 * math.pi / self.weave_period_min
+        if peak > self.target_turn_rate_min * (1.0 + 1e-12):
+            raise _fail(
+                "weave_amplitude_max",
+                f"<= {self.target_turn_rate_min * self.weave_period_min / (2 * math.pi):.4f} rad (the weave's peak "
+                f"rate a 2 pi / weave_period_min must be within the target's turn rate at its fastest)",
+                self.weave_amplitude_max,
+            )
+        self.evade_range = _positive("evade_range", self.evade_range)
+
+    @property
+    def target_turn_rate_min(self) -> float:
+        """The target's full turn rate g target_na_max / v_T at its fastest (v_T = target_speed_max * speed) [rad/s]."""
+        return self.g * self.target_na_max / (self.target_speed_max * self.speed)
+
+
+@dataclass
+class TailEntryParams(InterceptParams):
+    """Tail-entry task (``UAVTailEntry-v0``): the intercept task, but success needs its six o'clock: range <= d_min
+    with us in the target's rear hemisphere and our heading within ``heading_tolerance`` of the target's."""
+
+    heading_tolerance: float = math.radians(10.0)
+    """Largest abs(wrap(psi_T - psi_c)) at the entry [rad]: 10 deg (issue 48). In (0, pi)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.heading_tolerance = _open_half_turn("heading_tolerance", self.heading_tolerance)
