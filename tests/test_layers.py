@@ -19,6 +19,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "ddpg_uav.sim",
             "ddpg_uav.envs",
             "ddpg_uav.reference.optimum",
+            "ddpg_uav.reference.capture",
             "ddpg_uav.evaluation.trajectory",
             "ddpg_uav.evaluation.acmi",
             "ddpg_uav.evaluation.video",
@@ -28,7 +29,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ),
     ("agent", ("ddpg_uav.agent",)),
     ("config", ("ddpg_uav.config",)),
-    ("tasks", ("ddpg_uav.tasks", "ddpg_uav.reference.baselines")),
+    ("tasks", ("ddpg_uav.tasks", "ddpg_uav.reference.baselines", "ddpg_uav.reference.guidance")),
     (
         "run dir and checkpoints",
         ("ddpg_uav.training.layout", "ddpg_uav.training.checkpoint", "ddpg_uav.training.resume", "ddpg_uav.policies"),

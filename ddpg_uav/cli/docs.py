@@ -884,8 +884,27 @@ AVX512_ROWS = (
     EqualRow(f"[256,256], 20k, {ONE_EACH}, again", "bench/results.json", "equal_256_rerun2", "[256,256]"),
 )
 
+
+def moving_target_table(data: Mapping[str, Json]) -> str:
+    """docs/intercept.md: each guidance law's success and time over the optimum, per task and target motion."""
+    (payload,) = data.values()
+    rows = []
+    for r in payload["rows"]:
+        ratio = "-"
+        if r.get("ratio_median") is not None:
+            ratio = f"{r['ratio_median']:.3f}x / {r['ratio_max']:.2f}x ({r['ratio_starts']})"
+        bound = "-" if r.get("optimum_lower_bound_only") is None else str(r["optimum_lower_bound_only"])
+        time = "-" if r.get("time_median_s") is None else f"{r['time_median_s']:.1f} s"
+        rows.append([r["task"], r["motion"], f"`{r['law']}`", percent(r["success"]), time, ratio, bound])
+    header = ["task", "target", "law", "success", "time, median", "time / optimum, median / max (starts)",
+              "optimum only a bound"]  # fmt: skip
+    note = f"{payload['starts']} fixed starts per task and motion, `{payload['command']}`"
+    return table(header, rows) + "\n" + caption(note)
+
+
 TABLES: dict[str, Table] = {
     "seeds-headline": Table(tuple(f"results/seeds/{t}.json" for t in TASKS), seeds_headline),
+    "intercept-baselines": Table(("results/intercept/baselines.json",), moving_target_table),
     "seed-tuning": Table((f"{Z5}/seed_tuning.json",), _runs(SEED_TUNING_COLUMNS)),
     "why-seeds-fail": Table(("bench/why_seeds_fail.json",), why_seeds_fail_table),
     "reproduction": Table(reproduction_files(), reproduction_table),
