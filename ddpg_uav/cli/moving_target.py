@@ -27,7 +27,10 @@ from ddpg_uav.reference.capture import capture_time
 from ddpg_uav.reference.guidance import fly_first_episodes, guidance_laws_for, make_guidance_law
 
 MOTIONS = ("straight", "turn", "weave", "evade")
-ENVS = {"intercept": InterceptVectorEnv, "tail_entry": TailEntryVectorEnv}
+ENVS: dict[str, type[InterceptVectorEnv] | type[TailEntryVectorEnv]] = {
+    "intercept": InterceptVectorEnv,
+    "tail_entry": TailEntryVectorEnv,
+}
 EXACT_RESIDUAL = 1.0  # [m]: |f(T)| at the root within this, the optimum is exact (f continuous there)
 
 

@@ -132,7 +132,7 @@ class _MovingTargetVectorEnv(UAVVectorEnv[PT]):
     def _fly(self, na: FloatArray) -> None:
         """The target first, deciding from where we are at the decision's start, then our aircraft."""
         p = self.params
-        t = self._steps * p.dt
+        t = np.multiply(self._steps, p.dt, dtype=np.float64)
         advance_targets(self._target, t, p.dt, self._state[3], self._state[5], p.g, p.target_na_max, p.evade_range)
         super()._fly(na)
 

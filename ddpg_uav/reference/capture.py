@@ -217,7 +217,7 @@ def tail_entry_length(
         np.linspace(0.0, 1.0, radii), np.linspace(-1.0, 1.0, bearings), np.linspace(-1.0, 1.0, headings), indexing="ij"
     )
     coarse = [c.ravel()[None, :].repeat(len(starts), 0) for c in (r_grid, b_grid, h_grid)]
-    found = _lengths_to(starts, _rear_poses(targets, *coarse, d_min, tolerance), radius)
+    found = _lengths_to(starts, _rear_poses(targets, coarse[0], coarse[1], coarse[2], d_min, tolerance), radius)
     seeds = min(_SEEDS, found.shape[1])
     pick = np.argsort(found, axis=1)[:, :seeds]
     rows_start, rows_target = np.repeat(starts, seeds, axis=0), np.repeat(targets, seeds, axis=0)
