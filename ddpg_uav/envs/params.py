@@ -439,8 +439,9 @@ class InterceptParams(PositionParams):
     """
 
     max_steps: int = 1_500
-    """Decisions per episode: 150 s. Over the starts of the straight and turning targets the longest optimal
-    time (:func:`ddpg_uav.reference.capture.capture_time`) is well under it (docs/intercept.md)."""
+    """Decisions per episode: 150 s. A first choice: the guidance laws' median flights take 25-100 s
+    (docs/intercept.md); the worst start's optimum (:func:`ddpg_uav.reference.capture.capture_time`) against it is
+    not yet measured."""
     arena_x: float = 100_000.0
     """Arena extent north [m]: 100 km, so that 150 s of flight at 200 m/s from the centre stays inside."""
     arena_z: float = 100_000.0
