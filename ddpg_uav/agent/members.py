@@ -10,7 +10,8 @@ layout of ``DDPG.state_dict()``, so a member's checkpoint is a single run's chec
 
 The gradients come by hand (``stacked.py``'s batched ``manual_grad`` chain) where they cover the networks (ReLU or
 tanh, ``agent.gradients`` auto or manual), through autograd over the same batched forward otherwise
-(``agent.gradients=autograd``, or another activation). Either equals each member's single ``DDPG.update`` to
+(``agent.gradients=autograd``, another activation, or CAPS's temporal term ``agent.extras.smooth_temporal``, which the
+actor loss then carries per member as the single agent's does). Either equals each member's single ``DDPG.update`` to
 float32 rounding (tests/test_members.py), not bit for bit: a batched product of several members sums in another
 order than a plain one (one member by hand rounds as the single agent with torch's kernels does, bit for bit on
 this CPU). ``agent.onednn_min_width`` (the single agent's oneDNN products) is ignored: every product is a batched
@@ -46,12 +47,12 @@ BatchT = TypeVar("BatchT", ReplayBatch, NStepReplayBatch)
 # update does not implement; each one's extra terms or kernels would need a batched counterpart.
 _UNSUPPORTED: tuple[tuple[str, Callable[[AgentConfig], bool], str], ...] = (
     ("batch_norm", lambda c: bool(c.batch_norm), "=true (batch statistics per member)"),
-    ("smooth_spatial", lambda c: c.smooth_spatial > 0, " > 0 (CAPS's spatial term)"),
+    ("extras.smooth_spatial", lambda c: c.extras.smooth_spatial > 0, " > 0 (CAPS's spatial term)"),
     ("precision", lambda c: str(getattr(c.precision, "value", c.precision)) != "float32", "=bfloat16"),
-    ("symmetric_actor", lambda c: bool(c.symmetric_actor), "=true"),
-    ("target_noise", lambda c: c.target_noise > 0, " > 0 (TD3 target smoothing)"),
-    ("action_l2", lambda c: c.action_l2 > 0, " > 0"),
-    ("preactivation_l2", lambda c: c.preactivation_l2 > 0, " > 0"),
+    ("extras.symmetric_actor", lambda c: bool(c.extras.symmetric_actor), "=true"),
+    ("extras.target_noise", lambda c: c.extras.target_noise > 0, " > 0 (TD3 target smoothing)"),
+    ("extras.action_l2", lambda c: c.extras.action_l2 > 0, " > 0"),
+    ("extras.preactivation_l2", lambda c: c.extras.preactivation_l2 > 0, " > 0"),
 )
 
 
@@ -310,8 +311,9 @@ class Members:
         self.gamma, self.tau, self.max_grad_norm = first.gamma, first.tau, first.max_grad_norm
         self._activation = Activation(self.config.activation)
         self._action_layer = 0 if ActionInput(self.config.action_input) is ActionInput.FIRST else 1
-        # By hand where the hand-derived passes cover the networks and agent.gradients allows, as DDPG decides.
-        self._temporal = float(self.config.smooth_temporal)  # CAPS's temporal term: autograd, as DDPG's auto does
+        # By hand where the hand-derived passes cover the networks and agent.gradients allows, as DDPG decides;
+        # CAPS's temporal term through autograd, as DDPG's gradients=auto takes it.
+        self._temporal = float(self.config.extras.smooth_temporal)
         self._manual = self.config.uses_manual_gradients() and self._activation.value in stacked.HAND_DERIVED
         self._manual = self._manual and self._temporal == 0
         self.actor = _stacked([a.actor for a in agents], self.device)

@@ -26,6 +26,7 @@ from ddpg_uav.envs.observation import Eq6Adapter
 from ddpg_uav.envs.registry import VECTOR_ENVS, task_params
 from ddpg_uav.errors import ConfigError
 from ddpg_uav.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, one_line, restoring_from
+from ddpg_uav.training.layout import is_group_dir
 
 SHIPPED_DIR = Path(__file__).resolve().parent
 SHIPPED_TASKS = ("position", "attitude", "endpoint")
@@ -120,7 +121,7 @@ def policy_payload(
     """The part of a checkpoint that :func:`load_policy` reads: the actor and what it needs around it."""
     return {
         "actor": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
-        # the signs a symmetric actor (agent.symmetric_actor) mirrors with; None for a plain one
+        # the signs a symmetric actor (agent.extras.symmetric_actor) mirrors with; None for a plain one
         "actor_mirror": actor.mirror() if isinstance(actor, Actor) else None,
         "agent_config": agent_config,
         "obs_dim": int(observation_scaler.offset.shape[0]),
@@ -142,6 +143,11 @@ def resolve_checkpoint(task_or_path: str | Path) -> Path:
             candidate = path / "checkpoints" / name
             if candidate.is_file():
                 return candidate
+        if is_group_dir(path):  # seeds side by side: one run dir per member
+            members = ", ".join(p.name for p in sorted(path.glob("seed_*")) if p.is_dir())
+            raise CheckpointError(
+                f"{path} holds seeds trained side by side: give one member's run dir, {path}/seed_<seed> ({members})"
+            )
         raise CheckpointError(f"run dir {path} has no checkpoints/best.pt or checkpoints/latest.pt")
     if not path.exists():
         raise CheckpointError(
