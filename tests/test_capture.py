@@ -4,6 +4,7 @@ scan on random starts, the tail-entry search against a fine pose grid, and the p
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -16,8 +17,9 @@ from ddpg_uav.reference.capture import (
     tail_entry_length,
     target_pose_at,
 )
+from ddpg_uav.reference.guidance import make_guidance_law
 from ddpg_uav.reference.optimum import position_min_time, turn_radius
-from ddpg_uav.sim.dubins import shortest_dubins
+from ddpg_uav.sim.dubins import WORDS, dubins_actions, shortest_dubins
 
 V, NA, D_MIN, TOL = 200.0, 4.0, 500.0, math.radians(10.0)
 R = turn_radius(V, NA)
@@ -122,3 +124,50 @@ def test_first_crossing_finds_the_first_of_several_roots() -> None:
     found = first_crossing(gap, 2, 20.0, 0.5, 1e-6)
     np.testing.assert_allclose(found, 2.0 * math.pi / 3.0, atol=2e-6)
     assert np.isinf(first_crossing(lambda rows, t: 1.0 + 0.0 * t, 1, 5.0, 0.5, 1e-3)).all()
+
+
+# The intercept start where every guidance law took about 3x the optimum (seed 4800, start 26 of 200, straight
+# target; docs/intercept.md, "Why the worst start takes 3x"): our start (x, z, psi_c) and the target row.
+_WORST_START = np.array([47861.03625447886, 46510.356199344635, 1.8313737567984063])
+_WORST_TARGET = np.array(
+    [50000.0, 50000.0, -3.096805305940066, 154.55168640643828, 0.0, 0.0, 0.305, 0.16955, 3.39058, -3.02164]
+)
+
+
+def test_the_worst_baseline_start_has_the_optimum_it_claims_and_it_is_flown() -> None:
+    found = capture_time(_WORST_START[None], _WORST_TARGET[None], V, NA, D_MIN)
+    best = float(found.time[0])
+    assert best == pytest.approx(29.456, abs=0.01) and abs(found.residual[0]) < 1.0
+    # no earlier root of the gap with the fine closed-form disc optimum, every 0.05 s
+    times = np.arange(0.0, best - 0.02, 0.05)
+    poses = target_pose_at(np.repeat(_WORST_TARGET[None], len(times), 0), times)
+    fine = position_min_time(*_WORST_START, poses[:, 0], poses[:, 1], V, NA, D_MIN) * V
+    assert (fine - V * times > 0.0).all()
+    # independently: the Dubins distance to a dense ring of end poses around the target at T* is v T* ...
+    at = target_pose_at(_WORST_TARGET[None], np.array([best]))[0]
+    angle, heading = (a.ravel() for a in np.meshgrid(np.linspace(0, 2 * np.pi, 720), np.linspace(-np.pi, np.pi, 360)))
+    ends = np.stack([at[0] + D_MIN * np.cos(angle), at[1] + D_MIN * np.sin(angle), heading], 1)
+    paths = shortest_dubins(np.repeat(_WORST_START[None], len(ends), 0), ends, R)
+    k = int(np.argmin(paths.length))
+    assert paths.length[k] == pytest.approx(V * best, abs=2.0)
+    # ... and that path, flown in the env, ends the episode with a success at the decision after T*
+    env = InterceptVectorEnv(1, {"target_motion": "straight"})
+    state = np.array([[V, 0.0, _WORST_START[2], _WORST_START[0], 2500.0, _WORST_START[1]]])
+    actions = dubins_actions(paths.segments[k], WORDS[int(paths.word[k])], R, V, 0.1, 400)
+    success, flown = _episode(env, state, lambda obs, info, step: np.array([[actions[step]]], dtype=np.float32))
+    assert success and flown == pytest.approx(best, abs=0.1)
+    # lead pursuit turns the short way to the line of sight and ends in a stern chase: > 2.5x
+    law = make_guidance_law("lead_pursuit", "intercept", env.params)
+    success, flown = _episode(env, state, lambda obs, info, step: law(obs, info))
+    assert success and flown > 2.5 * best
+
+
+def _episode(env: InterceptVectorEnv, state: np.ndarray, act: Callable[..., np.ndarray]) -> tuple[bool, float]:
+    """(success, flight time [s]) of one episode from ``state`` and the worst start's target, ``act(obs, info,
+    step)`` choosing each action."""
+    obs, info = env.reset(seed=0, options={"state": state, "target": _WORST_TARGET})
+    for step in range(env.params.max_steps):
+        obs, _, terminated, truncated, info = env.step(act(obs, info, step))
+        if terminated[0] or truncated[0]:
+            return bool(info["success"][0]), (step + 1) * env.params.dt
+    return False, math.inf
