@@ -29,7 +29,15 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from ddpg_uav.agent.ddpg import AgentConfig, resolve_device
 from ddpg_uav.agent.hyperparams import ResearchExtras
 from ddpg_uav.agent.members import unsupported_options
-from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams, RewardForm, TurnModel
+from ddpg_uav.envs.params import (
+    AttitudeParams,
+    EndpointParams,
+    InterceptParams,
+    PositionParams,
+    RewardForm,
+    TailEntryParams,
+    TurnModel,
+)
 from ddpg_uav.envs.registry import UAV_TASKS, check_env_id, mirror_signs, task_name, task_params
 from ddpg_uav.errors import CheckpointError, ConfigError
 
@@ -43,11 +51,15 @@ class TaskName(str, Enum):
     POSITION = "position"
     ATTITUDE = "attitude"
     ENDPOINT = "endpoint"
+    INTERCEPT = "intercept"
+    TAIL_ENTRY = "tail_entry"
     GYM = "gym"
     # Lower-case aliases: OmegaConf parses enum values by member name (a checkpoint stores "position").
     position = "position"
     attitude = "attitude"
     endpoint = "endpoint"
+    intercept = "intercept"
+    tail_entry = "tail_entry"
     gym = "gym"
 
     def __str__(self) -> str:
@@ -79,6 +91,24 @@ class EndpointTaskConfig(EndpointParams):
 
     name: TaskName = TaskName.ENDPOINT
     env_id: str = UAV_TASKS["endpoint"].env_id
+
+
+@dataclass
+class InterceptTaskConfig(InterceptParams):
+    """``task=intercept``: come within d_min of a moving target aircraft (issue 48, docs/intercept.md); every field
+    of :class:`InterceptParams`."""
+
+    name: TaskName = TaskName.INTERCEPT
+    env_id: str = UAV_TASKS["intercept"].env_id
+
+
+@dataclass
+class TailEntryTaskConfig(TailEntryParams):
+    """``task=tail_entry``: enter a moving target aircraft's six o'clock (issue 48, docs/intercept.md); every field
+    of :class:`TailEntryParams`."""
+
+    name: TaskName = TaskName.TAIL_ENTRY
+    env_id: str = UAV_TASKS["tail_entry"].env_id
 
 
 @dataclass
@@ -218,6 +248,8 @@ _TASK_SCHEMAS = {
     TaskName.POSITION: PositionTaskConfig,
     TaskName.ATTITUDE: AttitudeTaskConfig,
     TaskName.ENDPOINT: EndpointTaskConfig,
+    TaskName.INTERCEPT: InterceptTaskConfig,
+    TaskName.TAIL_ENTRY: TailEntryTaskConfig,
     TaskName.GYM: GymTaskConfig,
 }
 
@@ -354,6 +386,8 @@ def register_configs() -> None:
     cs.store(group="task", name="position_schema", node=PositionTaskConfig)
     cs.store(group="task", name="attitude_schema", node=AttitudeTaskConfig)
     cs.store(group="task", name="endpoint_schema", node=EndpointTaskConfig)
+    cs.store(group="task", name="intercept_schema", node=InterceptTaskConfig)
+    cs.store(group="task", name="tail_entry_schema", node=TailEntryTaskConfig)
     cs.store(group="task", name="gym_schema", node=GymTaskConfig)
     cs.store(group="agent", name="ddpg_schema", node=AgentConfig)
 

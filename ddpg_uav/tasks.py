@@ -15,18 +15,18 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from matplotlib.figure import Figure
 
-from ddpg_uav.envs.params import AttitudeParams, EndpointParams
+from ddpg_uav.envs.params import AttitudeParams, EndpointParams, InterceptParams, TailEntryParams
 from ddpg_uav.envs.registry import UAVParams, mirror_signs, task_name, task_params
 from ddpg_uav.errors import ConfigError
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.trajectory import Trajectory
-from ddpg_uav.reference import optimum
+from ddpg_uav.reference import capture, optimum
 
 
 @dataclass(frozen=True)
 class Task:
-    """One task: ``position``, ``attitude`` (the paper's UAV tasks), ``endpoint`` (both at once) or ``gym`` (any
-    Gymnasium Box env).
+    """One task: ``position``, ``attitude`` (the paper's UAV tasks), ``endpoint`` (both at once), ``intercept``
+    and ``tail_entry`` (a moving target, docs/intercept.md) or ``gym`` (any Gymnasium Box env).
 
     ``params`` is the UAV task's params object (None for ``gym``); ``mirror`` its left-right mirror symmetry as
     (observation signs, action signs), None where the task declares none.
@@ -71,10 +71,19 @@ class Task:
             raise ConfigError(f"task.env_id {self.env_id!r} cannot be made: {err}") from None
 
     def min_time(self, start_states: np.ndarray, targets: np.ndarray) -> Optional[np.ndarray]:
-        """The physical minimum time [s] of each start (PAPER-NOTES item 6); None for ``gym``."""
+        """The physical minimum time [s] of each start (PAPER-NOTES item 6); None for ``gym``. The moving-target
+        tasks have one for the straight and turning targets only (``reference.capture.exact_capture_time``):
+        nan for a weaving or evading target and where the optimum is only a lower bound, so that those episodes
+        have no time ratio (a report's ratios are over the others)."""
         p = self.params
         if p is None:
             return None
+        if isinstance(p, InterceptParams):  # before the position task's branch: its params are PositionParams too
+            tolerance = p.heading_tolerance if isinstance(p, TailEntryParams) else None
+            return capture.exact_capture_time(
+                start_states[:, [3, 5, 2]], targets, p.speed, p.na_max, p.d_min, tolerance, p.g,
+                horizon=p.max_steps * p.dt,
+            )  # fmt: skip
         if isinstance(p, AttitudeParams):
             # eq. (9) heading error at the start; attitude_min_time wraps it
             error = targets - start_states[:, 2]

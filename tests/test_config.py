@@ -60,7 +60,13 @@ def test_each_uav_task_has_one_entry_in_the_registry_that_its_schema_and_gymnasi
     schema's defaults, Gymnasium's registration and the composed Task all read them from there."""
     import gymnasium
 
-    from ddpg_uav.config import AttitudeTaskConfig, EndpointTaskConfig, PositionTaskConfig
+    from ddpg_uav.config import (
+        AttitudeTaskConfig,
+        EndpointTaskConfig,
+        InterceptTaskConfig,
+        PositionTaskConfig,
+        TailEntryTaskConfig,
+    )
     from ddpg_uav.envs.registry import ENV_IDS, UAV_TASKS, VECTOR_ENVS
     from ddpg_uav.tasks import Task
 
@@ -68,9 +74,12 @@ def test_each_uav_task_has_one_entry_in_the_registry_that_its_schema_and_gymnasi
         "UAVPosition-v0": ("ddpg_uav.envs.position:PositionEnv", "ddpg_uav.envs.position:PositionVectorEnv"),
         "UAVAttitude-v0": ("ddpg_uav.envs.attitude:AttitudeEnv", "ddpg_uav.envs.attitude:AttitudeVectorEnv"),
         "UAVEndpoint-v0": ("ddpg_uav.envs.endpoint:EndpointEnv", "ddpg_uav.envs.endpoint:EndpointVectorEnv"),
+        "UAVIntercept-v0": ("ddpg_uav.envs.intercept:InterceptEnv", "ddpg_uav.envs.intercept:InterceptVectorEnv"),
+        "UAVTailEntry-v0": ("ddpg_uav.envs.intercept:TailEntryEnv", "ddpg_uav.envs.intercept:TailEntryVectorEnv"),
     }
     assert set(UAV_TASKS) == {name.value for name in TaskName} - {"gym"} == set(VECTOR_ENVS)
-    for schema in (PositionTaskConfig, AttitudeTaskConfig, EndpointTaskConfig):
+    schemas = (PositionTaskConfig, AttitudeTaskConfig, EndpointTaskConfig, InterceptTaskConfig, TailEntryTaskConfig)
+    for schema in schemas:
         entry = UAV_TASKS[schema.name.value]
         assert schema.env_id == entry.env_id and issubclass(schema, entry.params_type)
         assert gymnasium.spec(entry.env_id).vector_entry_point == ENV_IDS[entry.env_id][1]

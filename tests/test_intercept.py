@@ -169,3 +169,52 @@ def test_params_refuse_bad_values() -> None:
     assert TailEntryParams().heading_tolerance == pytest.approx(math.radians(10.0))
     with pytest.raises(ValueError, match="target"):
         InterceptVectorEnv(1).reset(options={"target": [C, C, 0.0, 100.0, 7.0, 0, 0, 0, 0, 0]})
+
+
+@pytest.mark.parametrize("task", ["intercept", "tail_entry"])
+def test_the_task_config_composes_with_its_tuned_defaults_and_names_its_env(compose_config: Any, task: str) -> None:
+    from ddpg_uav.config import TaskName, validate
+    from ddpg_uav.tasks import Task
+
+    typed = validate(compose_config(f"task={task}", package_defaults=False))  # conf/tuned/<task>.yaml applies
+    assert typed.task.name == TaskName(task) and typed.task.shaping_gamma == typed.agent.gamma == 0.998
+    composed = Task.from_config(typed.task)
+    params_type = TailEntryParams if task == "tail_entry" else InterceptParams
+    assert type(composed.params) is params_type and composed.mirror is not None
+    env = composed.make_vector_env(4)
+    assert isinstance(env, TailEntryVectorEnv if task == "tail_entry" else InterceptVectorEnv)
+    # the time ratio's optimum: the straight and turning targets have one, the weave and the evader none (nan)
+    _, info = env.reset(seed=3, options={"target": np.array([_target(C, C, 0.3, 120.0, code) for code in range(4)])})
+    best = composed.min_time(info["state"], info["target"])
+    assert best is not None and np.isfinite(best[:2]).all() and (best[:2] > 0).all() and np.isnan(best[2:]).all()
+
+
+@pytest.mark.parametrize("task", ["intercept", "tail_entry"])
+def test_a_300_transition_training_run_of_each_task_finishes(compose_config: Any, task: str, tmp_path: Any) -> None:
+    from ddpg_uav.config import validate
+    from ddpg_uav.training.loop import train
+
+    tiny = [
+        "train.total_steps=300", "train.learning_starts=60", "train.log_every=100", "train.eval_every=200",
+        "train.eval_episodes=2", "train.checkpoint_every=100000", "train.progress=false", "train.torch_threads=1",
+        "agent.batch_size=16", "agent.buffer_size=2000", "agent.hidden_sizes=[16,16]", "eval.episodes=2",
+        "eval.num_envs=2", "eval.figure_episodes=1", "task.max_steps=50", "task.target_motion=straight",
+    ]  # fmt: skip
+    summary = train(validate(compose_config(f"task={task}", *tiny, package_defaults=False)), tmp_path)
+    assert summary.steps == 300 and summary.metrics["episodes"] == 2
+    assert (tmp_path / "eval" / "trajectories.png").is_file() and (tmp_path / "eval" / "metrics.json").is_file()
+
+
+def test_the_figure_replays_the_target_as_the_env_flew_it() -> None:
+    from ddpg_uav.evaluation.plotting import target_track
+    from ddpg_uav.evaluation.trajectory import Trajectory
+
+    env = InterceptVectorEnv(1, {"target_motion": "evade"})
+    _, info = env.reset(seed=0, options={"target": np.array(_target(C + 2000.0, C, 0.0, 120.0, 3))})
+    row, states, flown = info["target"][0].copy(), [info["state"][0].copy()], [info["target_state"][0, [3, 5, 2]]]
+    for _ in range(80):
+        _, _, _, _, info = env.step(np.full((1, 1), 0.3, dtype=np.float32))
+        states.append(info["state"][0].copy())
+        flown.append(info["target_state"][0, [3, 5, 2]])
+    traj = Trajectory(np.array(states), np.zeros((80, 1)), np.zeros(80), row, False, env.params.dt)
+    np.testing.assert_allclose(target_track(traj, env.params), np.array(flown), atol=1e-6)

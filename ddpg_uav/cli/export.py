@@ -52,7 +52,7 @@ from ddpg_uav.config import (
 )
 from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.observation import turn_step_scale
-from ddpg_uav.envs.params import AttitudeParams, EndpointParams, PositionParams
+from ddpg_uav.envs.params import AttitudeParams, EndpointParams, InterceptParams, PositionParams
 from ddpg_uav.envs.registry import task_name
 from ddpg_uav.files import atomic_path, atomic_write
 from ddpg_uav.policies import Policy, load_policy
@@ -95,6 +95,15 @@ def _eq_6_fields(task: Task, obs_dim: int) -> list[InputField]:
             if p.signed_action_obs
             else InputField("overload_magnitude", "abs(N_a)", "g", float(p.na_max))
         )
+        if isinstance(p, InterceptParams):  # and TailEntryParams: ddpg_uav.envs.intercept's observation
+            return [
+                InputField("range", "R, the range to the target", "m", float(p.d_max)),
+                InputField("bearing_to_target", "delta (eq. 7; > 0: target to the left)", "rad", math.pi),
+                InputField("aspect", "A = wrap(lambda - psi_T) (0: dead astern of the target)", "rad", math.pi),
+                InputField("closure_rate", "V_c = v cos(delta) - v_T cos(A)", "m/s", float(p.speed)),
+                InputField("target_speed", "v_T", "m/s", float(p.speed)),
+                last_command,
+            ]
         if isinstance(p, EndpointParams):
             return [
                 InputField("distance_to_target", "D_T", "m", float(p.d_max)),

@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from ddpg_uav.envs.intercept import InterceptVectorEnv, TailEntryVectorEnv
 from ddpg_uav.evaluation.plotting import save_figure
 from ddpg_uav.files import atomic_write
-from ddpg_uav.reference.capture import capture_time, target_pose_at
+from ddpg_uav.reference.capture import EXACT_RESIDUAL, capture_time, target_pose_at
 from ddpg_uav.reference.guidance import fly_first_episodes, guidance_laws_for, make_guidance_law
 from ddpg_uav.sim.dubins import WORDS, dubins_path_points, shortest_dubins
 
@@ -37,7 +37,6 @@ ENVS: dict[str, type[InterceptVectorEnv] | type[TailEntryVectorEnv]] = {
     "intercept": InterceptVectorEnv,
     "tail_entry": TailEntryVectorEnv,
 }
-EXACT_RESIDUAL = 1.0  # [m]: |f(T)| at the root within this, the optimum is exact (f continuous there)
 
 
 def optimum(task: str, env: Any, starts: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,14 @@ from ddpg_uav.envs.attitude import AttitudeEnv, AttitudeVectorEnv
 from ddpg_uav.envs.base import UAVVectorEnv
 from ddpg_uav.envs.endpoint import EndpointEnv, EndpointVectorEnv
 from ddpg_uav.envs.intercept import InterceptEnv, InterceptVectorEnv, TailEntryEnv, TailEntryVectorEnv
-from ddpg_uav.envs.params import AttitudeParams, EndpointParams, FlightParams, PositionParams
+from ddpg_uav.envs.params import (
+    AttitudeParams,
+    EndpointParams,
+    FlightParams,
+    InterceptParams,
+    PositionParams,
+    TailEntryParams,
+)
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv
 from ddpg_uav.envs.single import UAVEnv
 from ddpg_uav.errors import ConfigError
@@ -29,8 +36,6 @@ __all__ = [
     "UAVParams",
     "TaskEnvs",
     "UAV_TASKS",
-    "MOVING_TARGET_TASKS",
-    "MOVING_TARGET_ENV_IDS",
     "ENV_IDS",
     "VECTOR_ENVS",
     "register_envs",
@@ -40,7 +45,7 @@ __all__ = [
     "check_env_id",
 ]
 
-UAVParams = Union[PositionParams, AttitudeParams, EndpointParams]
+UAVParams = Union[PositionParams, AttitudeParams, EndpointParams, InterceptParams, TailEntryParams]
 
 
 @dataclass(frozen=True)
@@ -61,16 +66,11 @@ UAV_TASKS: dict[str, TaskEnvs] = {
     "position": TaskEnvs("UAVPosition-v0", PositionEnv, PositionVectorEnv),
     "attitude": TaskEnvs("UAVAttitude-v0", AttitudeEnv, AttitudeVectorEnv),
     "endpoint": TaskEnvs("UAVEndpoint-v0", EndpointEnv, EndpointVectorEnv),
-}
-"""Task name -> its envs."""
-
-MOVING_TARGET_TASKS: dict[str, TaskEnvs] = {
     "intercept": TaskEnvs("UAVIntercept-v0", InterceptEnv, InterceptVectorEnv),
     "tail_entry": TaskEnvs("UAVTailEntry-v0", TailEntryEnv, TailEntryVectorEnv),
 }
-"""The moving-target tasks of issue 48 (``ddpg_uav.envs.intercept``): registered with Gymnasium by
-:func:`register_envs`, but not yet tasks of the config (no ``task=intercept`` schema, yaml or ``Task`` wiring):
-once ``ddpg_uav.config`` has their schemas they move into :data:`UAV_TASKS`."""
+"""Task name -> its envs (``intercept`` and ``tail_entry``: the moving-target tasks of issue 48,
+``ddpg_uav.envs.intercept``)."""
 
 
 def _entry_point(env_type: type) -> str:
@@ -82,30 +82,26 @@ ENV_IDS: dict[str, tuple[str, str]] = {
 }
 """Gymnasium id -> (entry_point, vector_entry_point)."""
 
-MOVING_TARGET_ENV_IDS: dict[str, tuple[str, str]] = {
-    task.env_id: (_entry_point(task.env), _entry_point(task.vector_env)) for task in MOVING_TARGET_TASKS.values()
-}
-"""Gymnasium id -> (entry_point, vector_entry_point) of :data:`MOVING_TARGET_TASKS`."""
-
 VECTOR_ENVS: dict[str, type[UAVVectorEnv[Any]]] = {name: task.vector_env for name, task in UAV_TASKS.items()}
 """Task name -> its native vector env class (which names its params type and mirror symmetry)."""
 
 
 def register_envs() -> None:
-    """Register ``UAVPosition-v0``, ``UAVAttitude-v0``, ``UAVEndpoint-v0`` and the moving-target tasks'
-    ``UAVIntercept-v0`` and ``UAVTailEntry-v0`` with Gymnasium; calling it again does nothing.
+    """Register ``UAVPosition-v0``, ``UAVAttitude-v0``, ``UAVEndpoint-v0``, ``UAVIntercept-v0`` and
+    ``UAVTailEntry-v0`` with Gymnasium; calling it again does nothing.
 
     Each takes ``params=`` (its task's params): ``gymnasium.make(id, params=p)`` gives the one-aircraft env,
     ``gymnasium.make_vec(id, num_envs=N, params=p)`` the native vector env. No ``max_episode_steps`` is
     registered: the envs truncate at ``params.max_steps`` themselves.
     """
-    for env_id, (entry_point, vector_entry_point) in {**ENV_IDS, **MOVING_TARGET_ENV_IDS}.items():
+    for env_id, (entry_point, vector_entry_point) in ENV_IDS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry_point, vector_entry_point=vector_entry_point)
 
 
 def task_name(task_cfg: Any) -> str:
-    """``position``, ``attitude``, ``endpoint`` or ``gym``: the name of a task config (typed or plain)."""
+    """``position``, ``attitude``, ``endpoint``, ``intercept``, ``tail_entry`` or ``gym``: the name of a task
+    config (typed or plain)."""
     name = task_cfg.name
     return name.value if hasattr(name, "value") else str(name)
 

@@ -73,7 +73,8 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
 
 
 def error_key(task: str) -> Optional[str]:
-    return {"position": "distance", "attitude": "heading_error", "endpoint": "distance"}.get(task)
+    known = {"position": "distance", "attitude": "heading_error", "endpoint": "distance"}
+    return {**known, "intercept": "distance", "tail_entry": "distance"}.get(task)
 
 
 def episode_chunks(episodes: int, num_envs: int, seed: int) -> list[tuple[int, int]]:

@@ -23,6 +23,10 @@ from ddpg_uav.evaluation.trajectory import Trajectory  # noqa: E402
 from ddpg_uav.files import atomic_path  # noqa: E402
 from ddpg_uav.reference.optimum import endpoint_entry  # noqa: E402
 from ddpg_uav.sim.dubins import WORDS, dubins_path_points, shortest_dubins  # noqa: E402
+from ddpg_uav.sim.target_motion import PSI as TARGET_PSI  # noqa: E402
+from ddpg_uav.sim.target_motion import X as TARGET_X  # noqa: E402
+from ddpg_uav.sim.target_motion import Z as TARGET_Z  # noqa: E402
+from ddpg_uav.sim.target_motion import advance_targets  # noqa: E402
 
 STATE_X, STATE_Z, STATE_PSI = 3, 5, 2
 
@@ -153,16 +157,72 @@ def endpoint_figure(trajectories: Sequence[Trajectory], params: Any) -> Figure:
     return fig
 
 
+def target_track(traj: Trajectory, params: Any) -> np.ndarray:
+    """(T+1, 3) poses (x, z, psi_T) of a moving target over a recorded episode: its row at the start
+    (``traj.target``) flown on as the env flies it (``advance_targets``, the evader reading our recorded states)."""
+    rows = np.array(traj.target, dtype=np.float64).reshape(1, -1)
+    poses = [rows[0, [TARGET_X, TARGET_Z, TARGET_PSI]].copy()]
+    for k in range(len(traj.states) - 1):
+        x, z = traj.states[k : k + 1, STATE_X], traj.states[k : k + 1, STATE_Z]
+        advance_targets(
+            rows, np.array([k * traj.dt]), traj.dt, x, z, params.g, params.target_na_max, params.evade_range
+        )
+        poses.append(rows[0, [TARGET_X, TARGET_Z, TARGET_PSI]].copy())
+    return np.array(poses)
+
+
+def moving_target_figure(task: str, trajectories: Sequence[Trajectory], params: Any) -> Figure:
+    """The moving-target tasks' test episodes: our track (red) and the target's (blue, dotted), the d_min circle
+    around the target where the episode ended (and its heading, for the tail entry); the range below."""
+    cols = max(len(trajectories), 1)
+    fig, axes = plt.subplots(2, cols, figsize=(3.6 * cols, 6.4), squeeze=False)
+    for col, traj in enumerate(trajectories):
+        top, bottom = axes[0, col], axes[1, col]
+        target = target_track(traj, params)
+        x_km, z_km = traj.states[:, STATE_X] / 1e3, traj.states[:, STATE_Z] / 1e3
+        top.plot(z_km, x_km, "r-", lw=1.5, label="trajectory")
+        top.plot(target[:, 1] / 1e3, target[:, 0] / 1e3, "b:", lw=1.5, label="target")
+        top.plot(z_km[0], x_km[0], "o", color="red", label="start")
+        top.plot(target[0, 1] / 1e3, target[0, 0] / 1e3, "o", color="blue")
+        tx, tz, psi_t = target[-1]
+        top.add_patch(plt.Circle((tz / 1e3, tx / 1e3), params.d_min / 1e3, fill=False, ls="--", color="k"))
+        if task == "tail_entry":
+            reach = 2.0 * params.d_min / 1e3
+            top.annotate(
+                "",
+                xy=(tz / 1e3 - reach * np.sin(psi_t), tx / 1e3 + reach * np.cos(psi_t)),
+                xytext=(tz / 1e3, tx / 1e3),
+                arrowprops={"arrowstyle": "->", "color": "tab:blue", "lw": 1.5},
+                annotation_clip=False,
+            )
+        top.set_aspect("equal", adjustable="datalim")
+        top.set_xlabel("z (east) [km]")
+        top.set_ylabel("x (north) [km]")
+        top.set_title(f"{'success' if traj.success else 'failure'}, {len(traj.rewards)} steps", fontsize=9)
+        distance = np.hypot(traj.states[:, STATE_X] - target[:, 0], traj.states[:, STATE_Z] - target[:, 1])
+        bottom.plot(np.arange(len(distance)) * traj.dt, distance / 1e3, "b-")
+        bottom.axhline(params.d_min / 1e3, color="k", ls="--", lw=1.0)
+        bottom.set_xlabel("time [s]")
+        bottom.set_ylabel("range [km]")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{task} task: test episodes, a = mu(s) (eq. 25); dashed: d_min around the target at the end")
+    fig.tight_layout()
+    return fig
+
+
 def episodes_figure(task: str, params: Any, trajectories: Sequence[Trajectory]) -> Figure:
     """The paper-style figure of a UAV task's test episodes: Fig. 8 for ``position`` (and ``endpoint``, with
-    the target heading), Fig. 9 for ``attitude``."""
+    the target heading), Fig. 9 for ``attitude``, :func:`moving_target_figure` for ``intercept`` and
+    ``tail_entry``."""
     if task == "position":
         return position_figure(trajectories, params)
     if task == "endpoint":
         return endpoint_figure(trajectories, params)
     if task == "attitude":
         return attitude_figure(trajectories)
-    raise ValueError(f"task must be 'position', 'attitude' or 'endpoint', got {task!r}")
+    if task in ("intercept", "tail_entry"):
+        return moving_target_figure(task, trajectories, params)
+    raise ValueError(f"task must be 'position', 'attitude', 'endpoint', 'intercept' or 'tail_entry', got {task!r}")
 
 
 def flight_model_figure(

@@ -19,6 +19,7 @@ from ddpg_uav.config import to_plain
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.episodes import EpisodeResults, episode_command_activity, summarize
 from ddpg_uav.files import atomic_path, atomic_write
+from ddpg_uav.sim.target_motion import TARGET_COLUMNS
 from ddpg_uav.sim.turbulence import Turbulence, intensity
 from ddpg_uav.tasks import Task, as_task
 
@@ -62,11 +63,13 @@ def steps_over_optimum(steps: np.ndarray, dt: float, best: np.ndarray) -> np.nda
         return steps * dt / np.maximum(best, dt)
 
 
-# A target's columns by its width: the attitude task's psi_T, the position task's point, the endpoint task's both.
+# A target's columns by its width: the attitude task's psi_T, the position task's point, the endpoint task's both,
+# the moving-target tasks' target row (ddpg_uav.sim.target_motion).
 _TARGET_COLUMNS = {
     1: ["target_heading"],
     2: ["target_x", "target_z"],
     3: ["target_x", "target_z", "target_heading"],
+    len(TARGET_COLUMNS): [f"target_{name}" for name in TARGET_COLUMNS],  # the moving target's row at the start
 }
 
 

@@ -58,11 +58,14 @@ __all__ = [
     "intercept_length",
     "tail_entry_length",
     "capture_time",
+    "EXACT_RESIDUAL",
+    "exact_capture_time",
 ]
 
 FloatArray = NDArray[np.float64]
 Gap = Callable[[NDArray[np.intp], FloatArray], FloatArray]  # (rows, times) -> f of those rows at those times
 _TWO_PI = 2.0 * math.pi
+EXACT_RESIDUAL = 1.0  # [m]: abs(f(T)) at the root within this, the optimum is exact (f continuous there)
 _SEEDS = 3  # local zooms start from each start's best few grid poses (the search over poses is not convex)
 
 
@@ -289,3 +292,23 @@ def capture_time(
         if finite.size:
             residual[rows_known[finite]] = gap(finite, found[finite])
     return Capture(time, residual)
+
+
+def exact_capture_time(
+    starts: ArrayLike,
+    targets: ArrayLike,
+    speed: float,
+    na_max: float,
+    d_min: float,
+    tolerance: Optional[float] = None,
+    g: float = G,
+    *,
+    horizon: float = 150.0,
+) -> FloatArray:
+    """:func:`capture_time`'s time where it is the optimum (abs(residual) <= :data:`EXACT_RESIDUAL`: the gap is
+    continuous at its root), nan elsewhere: for ``weave`` and ``evade`` rows and where the gap jumps at its root
+    (there the root is only a lower bound, module docstring); inf where no root lies within ``horizon``. What a
+    time over the optimum is measured against (``ddpg_uav.tasks.Task.min_time``)."""
+    found = capture_time(starts, targets, speed, na_max, d_min, tolerance, g, horizon=horizon)
+    keep = ~np.isfinite(found.time) | (np.abs(found.residual) <= EXACT_RESIDUAL)
+    return np.where(keep, found.time, np.nan)
