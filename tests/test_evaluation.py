@@ -60,7 +60,7 @@ def test_summarize_counts_success_and_steps() -> None:
 def test_episodes_figure_refuses_a_task_without_a_paper_layout() -> None:
     from ddpg_uav.evaluation import plotting
 
-    with pytest.raises(ValueError, match="'position', 'attitude' or 'endpoint', got 'gym'"):
+    with pytest.raises(ValueError, match="'endpoint', 'intercept' or 'tail_entry', got 'gym'"):
         plotting.episodes_figure("gym", None, [])
 
 
