@@ -21,6 +21,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "ddpg_uav.reference.optimum",
             "ddpg_uav.reference.optimal_control",
             "ddpg_uav.reference.climb_baselines",
+            "ddpg_uav.reference.capture",
             "ddpg_uav.evaluation.trajectory",
             "ddpg_uav.evaluation.acmi",
             "ddpg_uav.evaluation.video",
@@ -30,7 +31,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ),
     ("agent", ("ddpg_uav.agent",)),
     ("config", ("ddpg_uav.config",)),
-    ("tasks", ("ddpg_uav.tasks", "ddpg_uav.reference.baselines")),
+    ("tasks", ("ddpg_uav.tasks", "ddpg_uav.reference.baselines", "ddpg_uav.reference.guidance")),
     (
         "run dir and checkpoints",
         ("ddpg_uav.training.layout", "ddpg_uav.training.checkpoint", "ddpg_uav.training.resume", "ddpg_uav.policies"),

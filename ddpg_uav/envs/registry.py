@@ -20,7 +20,15 @@ from ddpg_uav.envs.attitude import AttitudeEnv, AttitudeVectorEnv
 from ddpg_uav.envs.base import UAVVectorEnv
 from ddpg_uav.envs.endpoint import EndpointEnv, EndpointVectorEnv
 from ddpg_uav.envs.endpoint3d import Endpoint3DEnv, Endpoint3DVectorEnv
-from ddpg_uav.envs.params import AttitudeParams, EndpointParams, FlightParams, PositionParams
+from ddpg_uav.envs.intercept import InterceptEnv, InterceptVectorEnv, TailEntryEnv, TailEntryVectorEnv
+from ddpg_uav.envs.params import (
+    AttitudeParams,
+    EndpointParams,
+    FlightParams,
+    InterceptParams,
+    PositionParams,
+    TailEntryParams,
+)
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv
 from ddpg_uav.envs.position3d import Position3DEnv, Position3DVectorEnv
 from ddpg_uav.envs.single import UAVEnv
@@ -41,7 +49,7 @@ __all__ = [
     "check_env_id",
 ]
 
-UAVParams = Union[PositionParams, AttitudeParams, EndpointParams]
+UAVParams = Union[PositionParams, AttitudeParams, EndpointParams, InterceptParams, TailEntryParams]
 
 
 @dataclass(frozen=True)
@@ -62,8 +70,11 @@ UAV_TASKS: dict[str, TaskEnvs] = {
     "position": TaskEnvs("UAVPosition-v0", PositionEnv, PositionVectorEnv),
     "attitude": TaskEnvs("UAVAttitude-v0", AttitudeEnv, AttitudeVectorEnv),
     "endpoint": TaskEnvs("UAVEndpoint-v0", EndpointEnv, EndpointVectorEnv),
+    "intercept": TaskEnvs("UAVIntercept-v0", InterceptEnv, InterceptVectorEnv),
+    "tail_entry": TaskEnvs("UAVTailEntry-v0", TailEntryEnv, TailEntryVectorEnv),
 }
-"""Task name -> its envs."""
+"""Task name -> its envs (``intercept`` and ``tail_entry``: the moving-target tasks of issue 48,
+``ddpg_uav.envs.intercept``)."""
 
 
 CLIMB_TASKS: dict[str, TaskEnvs] = {
@@ -94,8 +105,9 @@ VECTOR_ENVS: dict[str, type[UAVVectorEnv[Any]]] = {name: task.vector_env for nam
 
 
 def register_envs() -> None:
-    """Register ``UAVPosition-v0``, ``UAVAttitude-v0``, ``UAVEndpoint-v0`` and the 3-D tasks ``UAVPosition3D-v0``
-    and ``UAVEndpoint3D-v0`` with Gymnasium; calling it again does nothing.
+    """Register ``UAVPosition-v0``, ``UAVAttitude-v0``, ``UAVEndpoint-v0``, the 3-D tasks ``UAVPosition3D-v0`` and
+    ``UAVEndpoint3D-v0``, and the moving-target tasks ``UAVIntercept-v0`` and ``UAVTailEntry-v0`` with Gymnasium;
+    calling it again does nothing.
 
     Each takes ``params=`` (its task's params): ``gymnasium.make(id, params=p)`` gives the one-aircraft env,
     ``gymnasium.make_vec(id, num_envs=N, params=p)`` the native vector env. No ``max_episode_steps`` is
@@ -107,7 +119,8 @@ def register_envs() -> None:
 
 
 def task_name(task_cfg: Any) -> str:
-    """``position``, ``attitude``, ``endpoint`` or ``gym``: the name of a task config (typed or plain)."""
+    """``position``, ``attitude``, ``endpoint``, ``intercept``, ``tail_entry`` or ``gym``: the name of a task
+    config (typed or plain)."""
     name = task_cfg.name
     return name.value if hasattr(name, "value") else str(name)
 
