@@ -267,11 +267,36 @@ def user_repo(tmp_path_factory: pytest.TempPathFactory) -> UserRepo:
 
 
 def run_train(repo: UserRepo, argv: list[str]) -> None:
+    seeds = [
+        int(a.split("=", 1)[1])
+        for a in shlex.split(make_vars(argv).get("ARGS", ""))
+        if a.startswith("train.num_seeds=")
+    ]
+    if seeds and seeds[-1] > 1:
+        run_seeds_side_by_side(repo, argv, seeds[-1])
+        return
     run_dir = repo.train(argv)
     best, final = metrics_of(run_dir / "eval"), metrics_of(run_dir / "eval" / "final")
     assert best["policy"] == "best" and best["checkpoint"] == str(run_dir / "checkpoints" / "best.pt")
     assert final["policy"] == "final" and final["checkpoint"] == str(run_dir / "checkpoints" / "latest.pt")
     assert best["seed"] == final["seed"] and best["episodes"] == final["episodes"] == 50
+
+
+def run_seeds_side_by_side(repo: UserRepo, argv: list[str], seeds: int) -> None:
+    """``make train ARGS="train.num_seeds=N"``: the parent run dir it printed, a complete run dir per member
+    (seeds 0..N-1) and the members' table."""
+    result = repo.run(with_args(argv, TRAIN_BUDGET)).check()
+    printed = [line.split(":", 1)[1].strip() for line in result.lines if line.startswith("run dir:")]
+    assert printed, result.stdout[-2000:]
+    run_dir = Path(printed[-1])
+    task = make_vars(argv).get("TASK", "position")
+    assert run_dir.parent == repo.root / "outputs" / task and RUN_DIR_NAME.match(run_dir.name), run_dir
+    for seed in range(seeds):
+        member = run_dir / f"seed_{seed}"
+        best = metrics_of(member / "eval")
+        assert best["policy"] == "best" and best["checkpoint"] == str(member / "checkpoints" / "best.pt")
+    assert (run_dir / "members.md").is_file() and f"| {seeds - 1} |" in (run_dir / "members.md").read_text()
+    assert f"make eval RUN={run_dir / 'seed_0'}" in result.stdout
 
 
 def check_replays(result: Result, args: str) -> None:
@@ -345,7 +370,8 @@ def run_sweep(repo: UserRepo, argv: list[str]) -> None:
     sweeps = sorted((repo.root / "outputs" / "multirun" / task).iterdir())
     assert sweeps and RUN_DIR_NAME.match(sweeps[-1].name), sweeps
     repo.sweep_dir = sweeps[-1]
-    side_by_side = variables.get("SIDE_BY_SIDE", "1") != "0"  # each job's seeds in one process: <job>/seed_<k>/
+    # each job's seeds in one process (<job>/seed_<k>/), unless one seed or SIDE_BY_SIDE=0
+    side_by_side = variables.get("SIDE_BY_SIDE", "1") != "0" and seeds > 1
     runs = repo.sweep_dir.glob("*/seed_*/eval/metrics.json" if side_by_side else "*/eval/metrics.json")
     assert len(list(runs)) == seeds * values, result.stdout[-2000:]
     groups = [p for p in repo.sweep_dir.iterdir() if (p / "seed_group.json").is_file()]

@@ -493,6 +493,10 @@ class Endpoint3DParams(Position3DParams):
     heading_tolerance: float = math.radians(10.0)
     """Entry heading tolerance [rad], the planar endpoint task's 10 deg. In (0, pi)."""
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.heading_tolerance = _open_half_turn("heading_tolerance", self.heading_tolerance)
+
 
 class TargetMotion(str, Enum):
     """How the target aircraft of the moving-target tasks flies (``ddpg_uav.sim.target_motion``)."""

@@ -373,7 +373,11 @@ def _member_line(seed: int, summary: TrainSummary) -> str:
 
 def group_closing_lines(summary: GroupSummary) -> str:
     """What a finished group prints: the members' table, where it is, and how to read the members."""
-    lines = [summary.table.rstrip(), f"members' table: {summary.run_dir / MEMBERS_TABLE}"]
+    lines = [
+        summary.table.rstrip(),
+        f"members' table: {summary.run_dir / MEMBERS_TABLE}",
+        f"run dir: {summary.run_dir}",
+    ]
     for k, error in summary.errors.items():
         lines.append(f"seed {summary.seeds[k]}: numerical fault: {error}")
     lines.append(f"evaluate a member: make eval RUN={member_dir(summary.run_dir, summary.seeds[0])}")
