@@ -702,6 +702,7 @@ def seed_group_table(data: Mapping[str, Json]) -> str:
                 [
                     str(size["hidden"]),
                     str(r["members"]),
+                    str(len(r["wall_s"])),
                     f"{r['wall_s_median']:.0f} s",
                     f"**{r['x_one_seed_median']:.2f}x**",
                     f"{r['per_seed_s_median']:.1f} s",
@@ -709,12 +710,12 @@ def seed_group_table(data: Mapping[str, Json]) -> str:
                 ]
             )
     head = caption(
-        f"`{payload['command']}` on {payload['cpu']}: {payload['steps']} transitions a seed, {payload['repeats']} "
-        f"interleaved repeats, ours at {payload.get('threads') or 'automatic'} torch thread(s); SB3 "
-        f"{payload['cores']} processes side by side, one thread each."
+        f"`{payload['command']}` on {payload['cpu']}: {payload['steps']} transitions a seed, interleaved "
+        f"repeats, ours at {payload.get('threads') or 'automatic'} torch thread(s); SB3 {payload['cores']} "
+        f"processes side by side, one thread each. {payload.get('note', '')}".rstrip()
     )
-    header = ["[h, h]", "seeds", "wall (one process)", "x one seed", "per seed", "per seed x SB3"]
-    return head + table(header, rows, "lrrrrr")
+    header = ["[h, h]", "seeds", "repeats", "wall (one process)", "x one seed", "per seed", "per seed x SB3"]
+    return head + table(header, rows, "lrrrrrr")
 
 
 def scaling_table(data: Mapping[str, Json]) -> str:
