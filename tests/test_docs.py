@@ -27,6 +27,7 @@ LINKED = [*PAGES, REPO / "ddpg_uav" / "policies" / "README.md"]  # the pages who
 # generated block.
 REFERENCE_TABLES = {
     ("README.md", "| path | what |"),
+    ("docs/seeds-side-by-side.md", "| path | what |"),  # what a group run writes, not a result
     ("README.md", "| page | what |"),
     ("docs/results.md", "| page | the experiment | today's result |"),
     ("docs/performance.md", "| page | what |"),
