@@ -283,9 +283,14 @@ def run_train(repo: UserRepo, argv: list[str]) -> None:
 
 
 def run_seeds_side_by_side(repo: UserRepo, argv: list[str], seeds: int) -> None:
-    """``make train ARGS="train.num_seeds=N"``: the parent run dir it printed, a complete run dir per member
-    (seeds 0..N-1) and the members' table."""
-    result = repo.run(with_args(argv, TRAIN_BUDGET)).check()
+    """``make train ARGS="train.num_seeds=N"``, on at most two seeds (the suite's time): the parent run dir it
+    printed, a complete run dir per member (seeds 0..N-1) and the members' table."""
+    seeds = min(seeds, 2)
+    args = " ".join(
+        f"train.num_seeds={seeds}" if a.startswith("train.num_seeds=") else a
+        for a in shlex.split(make_vars(argv)["ARGS"])
+    )
+    result = repo.run(with_args(with_var(argv, "ARGS", args), TRAIN_BUDGET)).check()
     printed = [line.split(":", 1)[1].strip() for line in result.lines if line.startswith("run dir:")]
     assert printed, result.stdout[-2000:]
     run_dir = Path(printed[-1])
