@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 from numbers import Integral, Real
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
 from ddpg_uav.sim.turbulence import Turbulence, intensity
 
@@ -313,21 +313,7 @@ class PositionParams(FlightParams):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.d_min = _positive("d_min", self.d_min)
-        self.d_max = _positive("d_max", self.d_max)
-        self.w_distance = _unit("w_distance", self.w_distance)
-        self.w_overload = _unit("w_overload", self.w_overload)
-        self.start_distance_min = _positive("start_distance_min", self.start_distance_min)
-        self.start_distance_max = _positive("start_distance_max", self.start_distance_max)
-        if self.start_distance_min <= self.d_min:
-            raise _fail("start_distance_min", f"> d_min ({self.d_min})", self.start_distance_min)
-        if self.start_distance_max < self.start_distance_min:
-            raise _fail(
-                "start_distance_max", f">= start_distance_min ({self.start_distance_min})", self.start_distance_max
-            )
-        half = 0.5 * min(self.arena_x, self.arena_z)
-        if self.start_distance_max >= half:
-            raise _fail("start_distance_max", f"< half the arena's smaller side ({half})", self.start_distance_max)
+        _check_reach(self)
         if not isinstance(self.signed_action_obs, bool):
             raise _fail("signed_action_obs", "true or false", self.signed_action_obs)
         self.action_rate_cost = _non_negative("action_rate_cost", self.action_rate_cost)
@@ -454,21 +440,7 @@ class Position3DParams(FlightParams):
         if not 0.0 < float(self.theta_max) < 0.5 * math.pi:
             raise _fail("theta_max", "in (0, pi/2) rad", self.theta_max)
         self.theta_max = float(self.theta_max)
-        self.d_min = _positive("d_min", self.d_min)
-        self.d_max = _positive("d_max", self.d_max)
-        self.w_distance = _unit("w_distance", self.w_distance)
-        self.w_overload = _unit("w_overload", self.w_overload)
-        self.start_distance_min = _positive("start_distance_min", self.start_distance_min)
-        self.start_distance_max = _positive("start_distance_max", self.start_distance_max)
-        if self.start_distance_min <= self.d_min:
-            raise _fail("start_distance_min", f"> d_min ({self.d_min})", self.start_distance_min)
-        if self.start_distance_max < self.start_distance_min:
-            raise _fail(
-                "start_distance_max", f">= start_distance_min ({self.start_distance_min})", self.start_distance_max
-            )
-        half = 0.5 * min(self.arena_x, self.arena_z)
-        if self.start_distance_max >= half:
-            raise _fail("start_distance_max", f"< half the arena's smaller side ({half})", self.start_distance_max)
+        _check_reach(self)
         self.altitude_difference_max = _non_negative("altitude_difference_max", self.altitude_difference_max)
         if self.altitude_difference_max >= self.flight_altitude:
             raise _fail(
@@ -612,3 +584,21 @@ class TailEntryParams(InterceptParams):
     def __post_init__(self) -> None:
         super().__post_init__()
         self.heading_tolerance = _open_half_turn("heading_tolerance", self.heading_tolerance)
+
+
+def _check_reach(p: Union[PositionParams, Position3DParams]) -> None:
+    """The checks of a reach-a-point task's fields (the planar and the 3-D position tasks share them): the success
+    radius, the observation scale, eq. (11)'s weights and the start distances, in that order."""
+    p.d_min = _positive("d_min", p.d_min)
+    p.d_max = _positive("d_max", p.d_max)
+    p.w_distance = _unit("w_distance", p.w_distance)
+    p.w_overload = _unit("w_overload", p.w_overload)
+    p.start_distance_min = _positive("start_distance_min", p.start_distance_min)
+    p.start_distance_max = _positive("start_distance_max", p.start_distance_max)
+    if p.start_distance_min <= p.d_min:
+        raise _fail("start_distance_min", f"> d_min ({p.d_min})", p.start_distance_min)
+    if p.start_distance_max < p.start_distance_min:
+        raise _fail("start_distance_max", f">= start_distance_min ({p.start_distance_min})", p.start_distance_max)
+    half = 0.5 * min(p.arena_x, p.arena_z)
+    if p.start_distance_max >= half:
+        raise _fail("start_distance_max", f"< half the arena's smaller side ({half})", p.start_distance_max)
