@@ -14,13 +14,14 @@ import json
 import signal
 import subprocess
 import sys
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
 import torch
+from test_members import _max_difference, _one_ulp_up, _tensors  # nested tensors; a run one ulp off
+from test_resume import _wait_for  # a training subprocess reaching a point
 
 from ddpg_uav.config import Config, validate
 from ddpg_uav.errors import CheckpointError, ConfigError, NumericalFault
@@ -49,17 +50,6 @@ def _config(compose_config: Callable[..., Any], *overrides: str) -> Config:
     return validate(compose_config(*SMALL, *overrides, package_defaults=False))
 
 
-def _tensors(state: Any, prefix: str = "") -> Iterator[tuple[str, torch.Tensor]]:
-    if isinstance(state, torch.Tensor):
-        yield prefix, state
-    elif isinstance(state, dict):
-        for key, value in state.items():
-            yield from _tensors(value, f"{prefix}/{key}")
-    elif isinstance(state, (list, tuple)):
-        for i, value in enumerate(state):
-            yield from _tensors(value, f"{prefix}/{i}")
-
-
 def _checkpoint_tensors(run_dir: Path, name: str = "latest.pt") -> dict[str, torch.Tensor]:
     return dict(_tensors(load_checkpoint(run_dir / "checkpoints" / name)))
 
@@ -78,22 +68,10 @@ def test_one_seed_is_the_single_run_bit_for_bit(compose_config: Callable[..., An
     _assert_equal_runs(tmp_path / "plain", tmp_path / "one")
 
 
-def _one_ulp_up(trainer: Trainer) -> None:
-    """Every weight of the trainer's agent one float32 step up (targets with it): a run that differs from the
-    single run by float32 rounding and nothing else."""
-    agent = trainer.agent
-    with torch.no_grad():
-        for net, target in ((agent.actor, agent.actor_target), (agent.critic, agent.critic_target)):
-            for p, t in zip(net.parameters(), target.parameters()):
-                p.copy_(torch.nextafter(p, torch.full_like(p, float("inf"))))
-                t.copy_(p)
-
-
 def _agent_difference(a: Path, b: Path) -> float:
-    ta = dict(_tensors(load_checkpoint(a / "checkpoints" / "latest.pt")["agent"]))
-    tb = dict(_tensors(load_checkpoint(b / "checkpoints" / "latest.pt")["agent"]))
-    assert ta.keys() == tb.keys()
-    return max(float((ta[k].double() - tb[k].double()).abs().max()) for k in ta if ta[k].numel())
+    """The largest difference between two runs' final agents (every weight, target and Adam moment)."""
+    load = (load_checkpoint(run / "checkpoints" / "latest.pt")["agent"] for run in (a, b))
+    return _max_difference(*load)
 
 
 def test_each_member_follows_the_single_run_of_its_seed(compose_config: Callable[..., Any], tmp_path: Path) -> None:
@@ -108,7 +86,7 @@ def test_each_member_follows_the_single_run_of_its_seed(compose_config: Callable
         single, nudged = tmp_path / f"single_{seed}", tmp_path / f"nudged_{seed}"
         train(_config(compose_config, f"seed={seed}"), single)
         off_by_one_ulp = Trainer(_config(compose_config, f"seed={seed}"), nudged)
-        _one_ulp_up(off_by_one_ulp)
+        _one_ulp_up(off_by_one_ulp.agent)
         off_by_one_ulp.run()
         member = member_dir(group_dir, seed)
         ours = load_checkpoint(member / "checkpoints" / "latest.pt")
@@ -170,18 +148,6 @@ def test_what_members_cannot_do_is_refused_in_one_line(
     assert named in str(err.value) and "\n" not in str(err.value)
 
 
-def _wait_for(condition: Callable[[], bool], process: subprocess.Popen[str], what: str) -> None:
-    deadline = time.monotonic() + 240
-    while not condition():
-        if process.poll() is not None:
-            _, err = process.communicate()
-            pytest.fail(f"the run ended before {what}: {err[-2000:]}")
-        if time.monotonic() > deadline:
-            process.kill()
-            pytest.fail(f"no {what} within 240 s")
-        time.sleep(0.05)
-
-
 @pytest.mark.slow
 def test_sigkill_then_resume_of_the_group_matches_uninterrupted(
     compose_config: Callable[..., Any], tmp_path: Path
@@ -200,7 +166,7 @@ def test_sigkill_then_resume_of_the_group_matches_uninterrupted(
         cwd=tmp_path,
     )
     latest = [member_dir(run_dir, s) / "checkpoints" / "latest.pt" for s in (7, 8)]
-    _wait_for(lambda: all(p.is_file() for p in latest), first, "both members' first checkpoint")
+    _wait_for(lambda: all(p.is_file() for p in latest), first, "both members' first checkpoint", timeout=240)
     first.send_signal(signal.SIGKILL)
     first.communicate()
     assert first.returncode == -signal.SIGKILL
