@@ -27,8 +27,9 @@ from ddpg_uav.config import Config, validate
 from ddpg_uav.errors import CheckpointError, ConfigError, NumericalFault
 from ddpg_uav.policies import load_policy
 from ddpg_uav.training.checkpoint import load_checkpoint
+from ddpg_uav.training.layout import member_dir
 from ddpg_uav.training.loop import Trainer, train
-from ddpg_uav.training.seed_group import SeedGroup, member_dir, train_seeds
+from ddpg_uav.training.seed_group import SeedGroup, train_seeds
 
 ATOL = 1e-5
 # The position task's default (conf/tuned/position.yaml: CAPS's temporal term, 3-step returns, mirrored

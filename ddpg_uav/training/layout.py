@@ -134,6 +134,21 @@ def read_manifest(run_dir: Path) -> dict[str, Any]:
     return data
 
 
+def member_dir(run_dir: Path, seed: int) -> Path:
+    """Where the member of ``seed`` of seeds trained side by side writes its run: ``<run dir>/seed_<seed>/``."""
+    return Path(run_dir) / f"seed_{int(seed)}"
+
+
 def group_member_dirs(run_dir: Path) -> list[Path]:
     """The members' run dirs of seeds trained side by side, in seed order (``seed_group.json``)."""
-    return [Path(run_dir) / f"seed_{int(seed)}" for seed in read_manifest(run_dir)["seeds"]]
+    return [member_dir(run_dir, seed) for seed in read_manifest(run_dir)["seeds"]]
+
+
+def prepare_run_dir(run_dir: Path) -> None:
+    """Before a run writes into ``run_dir``: it can be written (:func:`check_writable`), holds no planted link
+    (:func:`refuse_links`), and the temporary files a cut-short write left there are removed (said in a line)."""
+    check_writable(run_dir)
+    refuse_links(run_dir)  # a run never writes through a link planted in its dir
+    stale = remove_stale_temporaries(run_dir)
+    if stale:
+        print(f"removed {len(stale)} temporary file(s) a cut-short write left in {run_dir}", flush=True)

@@ -44,7 +44,7 @@ from ddpg_uav.evaluation.episodes import EpisodeResults
 from ddpg_uav.tasks import mirrored_transitions
 from ddpg_uav.training.checkpoint import restoring_from
 from ddpg_uav.training.end_of_run import finished_summary, run_facts, test_reports
-from ddpg_uav.training.layout import FINAL_CHECKPOINT, check_writable, refuse_links, remove_stale_temporaries
+from ddpg_uav.training.layout import FINAL_CHECKPOINT, prepare_run_dir
 from ddpg_uav.training.outputs import RunOutputs, StopSignals
 from ddpg_uav.training.resume import load_resume_checkpoint
 from ddpg_uav.training.run import TrainingRun, first_non_finite, resume_hint
@@ -370,11 +370,7 @@ def train(cfg: Config, run_dir: Path) -> TrainSummary:
     """
     started = time.perf_counter()
     check_env_id(cfg.task)
-    check_writable(run_dir)
-    refuse_links(run_dir)  # a run never writes through a link planted in its dir
-    stale = remove_stale_temporaries(run_dir)
-    if stale:
-        print(f"removed {len(stale)} temporary file(s) a cut-short write left in {run_dir}", flush=True)
+    prepare_run_dir(run_dir)
     if cfg.train.resume:
         data = load_resume_checkpoint(cfg.train.resume)
         finished = finished_summary(data, cfg.train, run_dir)

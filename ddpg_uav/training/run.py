@@ -52,8 +52,8 @@ class TrainingRun:
         obs_space = box(self.envs.single_observation_space, "observation")
         act_space = box(self.envs.single_action_space, "action")
         self.obs_dim, self.action_dim = int(np.prod(obs_space.shape)), int(np.prod(act_space.shape))
-        update_cost = update_flops(self.obs_dim, self.action_dim, cfg.agent.hidden_sizes, cfg.agent.batch_size)
-        self.threads, self.tuner = self._make_threads(update_cost)
+        self.update_cost = update_flops(self.obs_dim, self.action_dim, cfg.agent.hidden_sizes, cfg.agent.batch_size)
+        self.threads, self.tuner = self._make_threads(self.update_cost)
         self.action_space = act_space
         self.scale_obs = ObservationScaler.for_space(obs_space, already_normalized=self.task.is_uav)
         self.action_low = np.asarray(act_space.low, np.float32)

@@ -38,7 +38,7 @@ from typing import Any, Optional
 import numpy as np
 from omegaconf import OmegaConf
 
-from ddpg_uav.agent.fast.threads import ThreadChoice, ThreadTuner, update_flops
+from ddpg_uav.agent.fast.threads import ThreadChoice, ThreadTuner
 from ddpg_uav.agent.members import Members, stack_batches
 from ddpg_uav.agent.networks import Actor
 from ddpg_uav.config import Config, to_plain
@@ -49,13 +49,7 @@ from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import restoring_from
 from ddpg_uav.training.end_of_run import finished_summary
 from ddpg_uav.training.factories import make_threads
-from ddpg_uav.training.layout import (
-    FINAL_CHECKPOINT,
-    GROUP_MANIFEST,
-    check_writable,
-    refuse_links,
-    remove_stale_temporaries,
-)
+from ddpg_uav.training.layout import FINAL_CHECKPOINT, GROUP_MANIFEST, member_dir, prepare_run_dir
 from ddpg_uav.training.loop import Trainer, torch_settings_restored
 from ddpg_uav.training.outputs import StopSignals
 from ddpg_uav.training.resume import load_resume_checkpoint
@@ -64,11 +58,6 @@ from ddpg_uav.training.state import SeedStreams, TrainSummary
 
 MEMBERS_TABLE = "members.md"
 MEMBERS_JSON = "members.json"
-
-
-def member_dir(run_dir: Path, seed: int) -> Path:
-    """Where the member of ``seed`` writes its run: ``<run dir>/seed_<seed>/``."""
-    return Path(run_dir) / f"seed_{seed}"
 
 
 def member_config(cfg: Config, k: int, resume: Optional[Path]) -> Config:
@@ -82,8 +71,9 @@ def member_config(cfg: Config, k: int, resume: Optional[Path]) -> Config:
 
 
 class MemberAgent:
-    """Member ``index`` of ``members``, seen as the ``DDPG`` a trainer talks to: acting, its networks for a
-    policy, and its checkpoint state (``DDPG.state_dict()``'s layout). The update is the group's."""
+    """Member ``index`` of ``members``, seen as the ``DDPG`` a trainer talks to: its actor for a policy and its
+    checkpoint state (``DDPG.state_dict()``'s layout). Acting and the update are the group's, batched over the
+    members (:meth:`SeedGroup._act`, :meth:`SeedGroup.learn`)."""
 
     def __init__(self, members: Members, index: int) -> None:
         self.members, self.index = members, index
@@ -92,12 +82,6 @@ class MemberAgent:
     def actor(self) -> Actor:
         """A fresh copy of the member's actor (a policy flies it; the member trains on)."""
         return self.members.member_actor(self.index)
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        """mu(s) of this member for a batch (B, obs_dim)."""
-        rows = np.zeros((self.members.num_members, *np.shape(obs)), np.float32)
-        rows[self.index] = obs
-        return self.members.act(rows)[self.index]
 
     def state_dict(self) -> dict[str, Any]:
         return self.members.member_state_dict(self.index)
@@ -166,8 +150,7 @@ class SeedGroup:
         for k, trainer in enumerate(self.trainers):
             trainer.attach(self.members, k)
         first = self.trainers[0]
-        cost = update_flops(first.obs_dim, first.action_dim, cfg.agent.hidden_sizes, cfg.agent.batch_size)
-        self.threads, self.tuner = make_threads(self.tc, first.device, cost * len(self.seeds))
+        self.threads, self.tuner = make_threads(self.tc, first.device, first.update_cost * len(self.seeds))
         self.updates_per_step = first.updates_per_step
         self.stop = StopSignals()
         print(
@@ -182,9 +165,7 @@ class SeedGroup:
         """Member ``k``'s trainer: a fresh one, or on a resume the one its latest.pt holds (its summary if it had
         already finished)."""
         directory = member_dir(self.run_dir, self.seeds[k])
-        check_writable(directory)
-        refuse_links(directory)
-        remove_stale_temporaries(directory)
+        prepare_run_dir(directory)
         saved = self.resuming and (directory / FINAL_CHECKPOINT).is_file()
         cfg = member_config(self.cfg, k, directory if saved else None)
         trainer = MemberTrainer(cfg, directory, self.started)
@@ -200,12 +181,7 @@ class SeedGroup:
     def _write_manifest(self) -> None:
         if self.resuming:
             return  # the record of the group as it started
-        plain = to_plain(self.cfg)
-        record = {
-            "config": plain,
-            "seeds": self.seeds,
-            "members": [member_dir(self.run_dir, s).name for s in self.seeds],
-        }
+        record = {"config": to_plain(self.cfg), "seeds": self.seeds}
         atomic_write(self.run_dir / GROUP_MANIFEST, json.dumps(record, indent=2) + "\n")
 
     # ---- the loop --------------------------------------------------------------------------------------------
@@ -389,7 +365,6 @@ def train_seeds(cfg: Config, run_dir: Path) -> GroupSummary:
     """Train ``cfg``'s ``train.num_seeds`` members side by side into ``run_dir``; with ``train.resume`` (the parent
     dir) continue each where it stopped. Raises as :func:`~ddpg_uav.training.loop.train` does."""
     started = time.perf_counter()
-    check_writable(run_dir)
-    refuse_links(run_dir)
+    prepare_run_dir(run_dir)
     with torch_settings_restored():
         return SeedGroup(cfg, run_dir, started).run()
