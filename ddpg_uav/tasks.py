@@ -6,7 +6,8 @@ figure and mirror symmetry), so that none of them re-derives it from the raw con
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Optional
 
@@ -21,6 +22,35 @@ from ddpg_uav.errors import ConfigError
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.trajectory import Trajectory
 from ddpg_uav.reference import capture, optimum
+
+# The optimum of a set of starts, kept for the few sets a process asks for again: a run's test starts are the same
+# for its best.pt and its final policy, and for every member of a seed group (docs/seeds-side-by-side.md), and the
+# position and endpoint optima cost about a second per 1000 starts.
+_MIN_TIMES: OrderedDict[tuple[Any, ...], Optional[np.ndarray]] = OrderedDict()
+_MIN_TIMES_KEPT = 8
+
+
+def _remembered(
+    compute: Callable[[Task, np.ndarray, np.ndarray], Optional[np.ndarray]],
+) -> Callable[[Task, np.ndarray, np.ndarray], Optional[np.ndarray]]:
+    """``compute`` once per (task, params, starts, targets): later calls get a copy of the same array."""
+
+    def min_time(task: Task, start_states: np.ndarray, targets: np.ndarray) -> Optional[np.ndarray]:
+        if task.params is None:
+            return compute(task, start_states, targets)
+        starts, goals = np.asarray(start_states), np.asarray(targets)
+        key = (task.name, repr(task.params), starts.dtype.str, starts.shape, starts.tobytes(), goals.dtype.str,
+               goals.shape, goals.tobytes())  # fmt: skip
+        if key not in _MIN_TIMES:
+            _MIN_TIMES[key] = compute(task, start_states, targets)
+            while len(_MIN_TIMES) > _MIN_TIMES_KEPT:
+                _MIN_TIMES.popitem(last=False)
+        _MIN_TIMES.move_to_end(key)
+        best = _MIN_TIMES[key]
+        return None if best is None else best.copy()
+
+    min_time.__doc__ = compute.__doc__
+    return min_time
 
 
 @dataclass(frozen=True)
@@ -70,6 +100,7 @@ class Task:
         except gym.error.Error as err:
             raise ConfigError(f"task.env_id {self.env_id!r} cannot be made: {err}") from None
 
+    @_remembered
     def min_time(self, start_states: np.ndarray, targets: np.ndarray) -> Optional[np.ndarray]:
         """The physical minimum time [s] of each start (PAPER-NOTES item 6); None for ``gym``. The moving-target
         tasks have one for the straight and turning targets only (``reference.capture.exact_capture_time``):
