@@ -57,7 +57,7 @@ def test_a_start_far_below_needs_a_spiral_and_its_controls_fly_into_the_sphere()
     assert np.abs(solution.path[:, 1]).max() <= problem.theta_max + 1e-7  # IPOPT relaxes its bounds by 1e-8
     # the controls flown through the env's integrator (the same RK4, one step per interval) end in the sphere
     state = start[None]
-    dt = solution.time / problem.intervals
+    dt = solution.time / len(solution.controls)  # the refined solve's intervals
     for a_h, a_v in solution.controls:
         state = climb_rk4_step(state, [a_h], [a_v], dt, problem.na_max, problem.nv_max)
     np.testing.assert_allclose(state[0], solution.path[-1], atol=1e-4)
@@ -99,5 +99,7 @@ def test_bad_input_gets_a_one_line_error() -> None:
         ClimbProblem(theta_max=0.0)
     with pytest.raises(ValueError, match="intervals must be an integer >= 4"):
         ClimbProblem(intervals=2)
+    with pytest.raises(ValueError, match="refine must be an integer >= 1"):
+        ClimbProblem(refine=0)
     with pytest.raises(ValueError, match="target must be 3 finite numbers"):
         solve_reference(ClimbProblem(), np.array([200.0, 0, 0, 0, 0, 0]), [1.0, np.nan, 2.0])

@@ -18,7 +18,11 @@ start and psi_T as parameters. A local solver can stop at a local optimum, so ev
 initial guesses (:func:`initial_guesses`): the path of each Dubins word (``ddpg_uav.sim.dubins``) from the start to
 the target pose (the target point on psi_T; on the line of sight for the position task), flown at the constant
 climb that makes up the height, and, where that climb would pass theta_max, the same word with as many extra full
-turns of its first arc as the height needs (a spiral). The best converged solution is the reference.
+turns of its first arc as the height needs (a spiral).
+
+A switch of the controls inside an interval costs time of the order of the interval squared (up to 1e-2 relative
+on 60 intervals), so the best converged solution is solved again on ``refine`` times as many intervals, from
+itself: that is the reference.
 
 ``casadi`` is an optional extra (``pip install -e '.[reference]'``): importing this module does not need it,
 solving does.
@@ -26,6 +30,7 @@ solving does.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -73,7 +78,10 @@ class ClimbProblem:
     R cos(theta)^2): the variant whose low-altitude optimum has a closed form (:func:`dubins_airplane_time`)."""
     g: float = 9.81
     intervals: int = 60
-    """Multiple-shooting intervals of the free final time."""
+    """Multiple-shooting intervals of the free final time, of every guess's solve."""
+    refine: int = 3
+    """The best guess's solution is solved again on ``refine`` times as many intervals, from itself (1: not): a
+    switch of the controls inside an interval costs O((tau / intervals)^2) of time, here up to 1e-2 relative."""
 
     def __post_init__(self) -> None:
         for name in ("speed", "na_max", "nv_max", "d_min", "g"):
@@ -86,6 +94,8 @@ class ClimbProblem:
             raise ValueError(f"heading_tolerance must be in (0, pi) rad or None, got {self.heading_tolerance!r}")
         if isinstance(self.intervals, bool) or not isinstance(self.intervals, int) or self.intervals < 4:
             raise ValueError(f"intervals must be an integer >= 4, got {self.intervals!r}")
+        if isinstance(self.refine, bool) or not isinstance(self.refine, int) or self.refine < 1:
+            raise ValueError(f"refine must be an integer >= 1, got {self.refine!r}")
 
     @property
     def radius(self) -> float:
@@ -117,8 +127,9 @@ class ClimbProblem:
 @dataclass(frozen=True)
 class ReferenceSolution:
     """The best solution of one start: ``time`` [s] (inf where no guess converged), the path (N + 1, 6) in the env's
-    state columns (v, theta, psi_c, x, y, z) at the interval ends, the controls (N, 2) (a_h, a_v) of each interval,
-    the guess that gave it, and how many guesses converged."""
+    state columns (v, theta, psi_c, x, y, z) at the interval ends, the controls (N, 2) (a_h, a_v) of each interval
+    (N = intervals x refine, or intervals where the refined solve did not converge), the guess that gave it, how
+    many guesses converged and how many were tried."""
 
     time: float
     path: FloatArray
@@ -140,10 +151,13 @@ def _rhs(problem: ClimbProblem, s: Any, u: Any) -> Any:
     return ca.vertcat(rate * u[1], -u[0] / cos_t, cos_t * ca.cos(psi), ca.sin(theta), -cos_t * ca.sin(psi))
 
 
-@functools.lru_cache(maxsize=8)
-def solver_for(problem: ClimbProblem) -> Any:
+@functools.lru_cache(maxsize=16)
+def solver_for(problem: ClimbProblem, polish: bool = False) -> Any:
     """The IPOPT solver of ``problem``'s NLP (built once): x = (states (nx, N + 1), controls (nu, N), tau_f),
     p = (start state (nx,), psi_T). Level: states (psi, X, Z), controls (a_h); else (theta, psi, X, Y, Z), (a_h, a_v).
+    ``polish``: for a start that is already a solution (on coarser intervals), a small barrier (mu_init 1e-4) and
+    the start kept where it is (bound_push, bound_frac 1e-6), so that IPOPT stays in its basin: with the defaults it
+    pushes the start 1e-2 off the bounds and can leave it (measured: up to 3% slower local optima in 3-D).
     """
     import casadi as ca
 
@@ -177,6 +191,8 @@ def solver_for(problem: ClimbProblem) -> Any:
         "print_time": False,
         "ipopt": {"print_level": 0, "max_iter": 400, "tol": 1e-10, "sb": "yes"},
     }
+    if polish:
+        options["ipopt"].update({"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6})
     return ca.nlpsol("climb_reference", "ipopt", nlp, options)
 
 
@@ -293,8 +309,35 @@ def solve_reference(problem: ClimbProblem, start: npt.ArrayLike, target: npt.Arr
             best = (float(x[-1]), x, name)
     if best is None:
         return ReferenceSolution(math.inf, np.empty((0, 6)), np.empty((0, 2)), "", 0, len(guesses))
-    path, controls = _unpack(problem, best[1], goal)
-    return ReferenceSolution(best[0] * problem.time_unit, path, controls, best[2], converged, len(guesses))
+    solved, x = _refined(problem, best[1], p)
+    path, controls = _unpack(solved, x, goal)
+    return ReferenceSolution(float(x[-1]) * problem.time_unit, path, controls, best[2], converged, len(guesses))
+
+
+def _refined(problem: ClimbProblem, x: FloatArray, p: FloatArray) -> tuple[ClimbProblem, FloatArray]:
+    """The problem on ``problem.refine`` times its intervals and its solution from ``x`` (:func:`_resampled`), or
+    ``problem`` and ``x`` where refine is 1 or that solve does not converge."""
+    if problem.refine == 1:
+        return problem, x
+    fine = dataclasses.replace(problem, intervals=problem.intervals * problem.refine, refine=1)
+    solver = solver_for(fine, polish=True)
+    lbx, ubx, lbg, ubg = _bounds(fine)
+    out = solver(x0=_resampled(problem, x, fine.intervals), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    if not solver.stats()["success"]:
+        return problem, x
+    return fine, np.asarray(out["x"]).ravel()
+
+
+def _resampled(problem: ClimbProblem, x: FloatArray, intervals: int) -> FloatArray:
+    """A solution ``x`` of ``problem``'s NLP on ``intervals`` intervals (a multiple of its own): the states
+    interpolated linearly in time, each interval's controls held over the intervals it splits into."""
+    nx, nu, n = (3, 1, problem.intervals) if problem.level else (5, 2, problem.intervals)
+    states = x[: nx * (n + 1)].reshape(n + 1, nx)
+    controls = x[nx * (n + 1) : -1].reshape(n, nu)
+    coarse, fine = np.linspace(0.0, 1.0, n + 1), np.linspace(0.0, 1.0, intervals + 1)
+    resampled = np.column_stack([np.interp(fine, coarse, column) for column in states.T])
+    held = controls[np.arange(intervals) * n // intervals]
+    return np.concatenate([resampled.ravel(), held.ravel(), x[-1:]])
 
 
 def _target_xyz(problem: ClimbProblem, target: npt.ArrayLike, state: FloatArray) -> FloatArray:
