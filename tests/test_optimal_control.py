@@ -12,6 +12,7 @@ pytest.importorskip("casadi")
 from ddpg_uav.envs.endpoint import EndpointVectorEnv  # noqa: E402
 from ddpg_uav.envs.position import PositionVectorEnv  # noqa: E402
 from ddpg_uav.reference.optimal_control import (  # noqa: E402
+    ENDPOINT_GUESSES,
     ClimbProblem,
     ReferenceCache,
     dubins_airplane_time,
@@ -35,6 +36,49 @@ def test_with_level_flight_forced_it_is_the_planar_closed_form_optimum(env_type:
     problem = ClimbProblem.of_params(p, level=True)
     times = np.array([solve_reference(problem, start, target).time for start, target in zip(s, t)])
     np.testing.assert_allclose(times, exact, rtol=1e-3)
+
+
+# Starts 916, 331 and 24 of UAVEndpoint-v0's reset(seed=2024) (--check-planar 1000), (state, target (x, z, psi_T)):
+# with the guesses aimed at the target along psi_T alone, every guess of the first two converged to a longer local
+# optimum (4.8x and 1.18x the closed form: the optimum enters the disc on the start's own turn, or after one turn
+# and one the other way, RL), and the third's RLR path, whose switches fall inside intervals, came out 1.8e-3 long on
+# 60 intervals (the refined solve brings it to 2e-4).
+FORMER_FAILURES = [
+    ([200.0, 0.0, -2.628046, 25575.313237, 2500.0, 23067.874852], [25000.0, 25000.0, -2.001914]),
+    ([200.0, 0.0, -1.019671, 27918.559251, 2500.0, 23794.825518], [25000.0, 25000.0, -1.803277]),
+    ([200.0, 0.0, 1.672892, 23057.00075, 2500.0, 27088.599605], [25000.0, 25000.0, 2.362138]),
+]
+
+
+def _endpoint_exact(start: np.ndarray, target: np.ndarray) -> float:
+    p = EndpointVectorEnv(1).params
+    return float(
+        endpoint_min_time(start[3], start[5], start[2], *target, p.speed, p.na_max, p.d_min, p.heading_tolerance)
+    )
+
+
+@pytest.mark.parametrize("start, target", FORMER_FAILURES)
+def test_endpoint_starts_whose_optimum_enters_the_disc_elsewhere_find_it(start: list, target: list) -> None:
+    s, t = np.array(start), np.array(target)
+    solution = solve_reference(ClimbProblem.of_params(EndpointVectorEnv(1).params, level=True), s, t)
+    assert solution.time == pytest.approx(_endpoint_exact(s, t), rel=1e-3)
+    assert solution.tried == ENDPOINT_GUESSES and solution.controls.shape == (180, 2)
+
+
+@pytest.mark.parametrize("height", [0.0, 300.0, -300.0])
+def test_in_3d_the_entry_guesses_find_the_level_optimum_made_up_to_the_height(height: float) -> None:
+    """The first former failure in 3-D, the target at the start's altitude or 300 m off it: flying the level optimum
+    (length L) at a constant climb takes about sqrt(L^2 + h^2) / v, which the reference must not exceed (the guesses
+    aimed at the target alone gave 5.1x and 3.8x the level optimum)."""
+    from ddpg_uav.envs.params import Endpoint3DParams
+
+    p = Endpoint3DParams()
+    s, t = np.array(FORMER_FAILURES[0][0]), np.array(FORMER_FAILURES[0][1])
+    exact = _endpoint_exact(s, t)
+    target = np.array([t[0], s[4] + height, t[1], t[2]])
+    solution = solve_reference(ClimbProblem.of_params(p), s, target)
+    assert solution.time <= math.hypot(exact * p.speed, height) / p.speed * (1.0 + 1e-3)
+    assert "@" in solution.guess  # an entry guess's, not one aimed at the target
 
 
 def _spiral_start() -> tuple[np.ndarray, np.ndarray]:

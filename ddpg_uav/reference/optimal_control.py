@@ -15,10 +15,13 @@ closed-form optima of ``ddpg_uav.reference.optimum`` solve: the check of this so
 Transcription: direct multiple shooting, ``intervals`` equal intervals of a free final time, the controls held
 over each, one RK4 step per interval; IPOPT solves the NLP, built once per problem (:func:`solver_for`) with the
 start and psi_T as parameters. A local solver can stop at a local optimum, so every start is solved from several
-initial guesses (:func:`initial_guesses`): the path of each Dubins word (``ddpg_uav.sim.dubins``) from the start to
-the target pose (the target point on psi_T; on the line of sight for the position task), flown at the constant
-climb that makes up the height, and, where that climb would pass theta_max, the same word with as many extra full
-turns of its first arc as the height needs (a spiral).
+initial guesses (:func:`initial_guesses`), each the path of a Dubins word (``ddpg_uav.sim.dubins``) flown at the
+constant climb that makes up the height, and, where that climb would pass theta_max, the same word with as many
+extra full turns of its first arc as the height needs (a spiral): to a pose just inside the success set on the
+target's approach (psi_T for the endpoint task, the line of sight for the position task); and, for the endpoint
+task, to other poses of its success set, where the optimum often enters it (elsewhere on the disc, at an edge of
+the heading window, or turning inside it): the best pose of each word over a grid of the disc and the window, and
+the first entries of the one- and two-segment paths. The endpoint task solves the few shortest of them.
 
 A switch of the controls inside an interval costs time of the order of the interval squared (up to 1e-2 relative
 on 60 intervals), so the best converged solution is solved again on ``refine`` times as many intervals, from
@@ -224,30 +227,162 @@ def _goal_poses(problem: ClimbProblem, start: FloatArray, target: FloatArray) ->
     return np.array([target[0] - back * math.cos(heading), target[2] + back * math.sin(heading), heading])
 
 
-def initial_guesses(problem: ClimbProblem, start: FloatArray, target: FloatArray) -> list[tuple[str, FloatArray]]:
-    """(name, x0) initial guesses of one start: each existing Dubins word to the goal pose, its height made up at a
-    constant climb; and where that climb passes 0.8 theta_max, also the word with as many extra full turns of its
-    first arc as make the height up at 0.8 theta_max (a spiral, ``<word>+<n>``). ``start`` is the env state (6,),
-    ``target`` (x, y, z[, psi_T])."""
-    radius = problem.radius
+# The endpoint task's entry guesses: Dubins words to the poses of a polar grid of the disc (rings as fractions of
+# d_min, and the centre) times headings (fractions of the tolerance about psi_T), the best pose of each word; and
+# the first entries of the paths of one or two segments, the first of two at _FIRST_ARCS angles a turn.
+_ENTRY_RINGS = (0.5, 0.98)
+_ENTRY_BEARINGS = 24
+_ENTRY_HEADINGS = (-0.95, 0.0, 0.95)
+_FIRST_ARCS = 720
+ENDPOINT_GUESSES = 3
+"""How many guesses of an endpoint start are solved: the shortest (:func:`initial_guesses`)."""
+
+
+def _disc_poses(problem: ClimbProblem, target: FloatArray) -> FloatArray:
+    """(K, 3) poses (x, z, psi) of the endpoint task's success set seen from above: a polar grid of the disc times
+    headings in the window."""
+    d, tol, psi_t = problem.d_min, float(problem.heading_tolerance or 0.0), float(target[3])
+    bearings = np.linspace(0.0, _TWO_PI, _ENTRY_BEARINGS, endpoint=False)
+    radius = np.concatenate([[0.0], np.repeat(np.array(_ENTRY_RINGS) * d, bearings.size)])
+    bearing = np.concatenate([[0.0], np.tile(bearings, len(_ENTRY_RINGS))])
+    heading = psi_t + tol * np.array(_ENTRY_HEADINGS)
+    x = np.repeat(target[0] + radius * np.cos(bearing), heading.size)
+    z = np.repeat(target[2] + radius * np.sin(bearing), heading.size)
+    return np.column_stack([x, z, np.tile(heading, radius.size)])
+
+
+def _arc(x: Any, z: Any, psi: Any, side: float, phi: Any, r: float) -> tuple[Any, Any, Any]:
+    """The pose (x, z, psi) after an arc of angle ``phi`` [rad] of radius r, to the left (side 1) or right (-1)."""
+    heading = psi + side * phi
+    return (
+        x + side * r * (np.sin(heading) - np.sin(psi)),
+        z + side * r * (np.cos(heading) - np.cos(psi)),
+        heading,
+    )
+
+
+def _first_of_both(start_a: Any, width_a: Any, start_b: Any, width_b: Any) -> Any:
+    """The first angle b >= 0 in both arcs [start, start + width] (mod 2 pi, width in [0, 2 pi]), inf where
+    they do not meet: 0 or where one of them begins."""
+    best = np.full(np.broadcast(start_a, start_b).shape, np.inf)
+    for b in (np.zeros_like(best), np.mod(start_a, _TWO_PI), np.mod(start_b, _TWO_PI)):
+        both = (np.mod(b - start_a, _TWO_PI) <= width_a) & (np.mod(b - start_b, _TWO_PI) <= width_b)
+        best = np.where(both, np.minimum(best, b), best)
+    return best
+
+
+def _arc_entry(problem: ClimbProblem, target: FloatArray, x: Any, z: Any, psi: Any, side: float) -> Any:
+    """The angle [rad] of the tightest turn to the left (side 1) or right (-1) from poses until they first end the
+    endpoint task seen from above (the disc of d_min, the heading within the tolerance of psi_T), inf where they
+    never do: the first angle of both the arc inside the disc (circle-disc intersection) and the heading window."""
+    r, tol = problem.radius, float(problem.heading_tolerance or 0.0)
+    # the circle's centre and the polar angle about it of the start point, in (x, -z), where psi is a polar angle
+    cx, cy = x - side * r * np.sin(psi), -z + side * r * np.cos(psi)
+    polar = psi - side * 0.5 * math.pi
+    wx, wy = target[0] - cx, -target[2] - cy
+    rho = np.hypot(wx, wy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = (r * r + rho * rho - problem.d_min**2) / (2.0 * r * rho)
+    half = np.arccos(np.clip(k, -1.0, 1.0))
+    width = np.where(k <= 1.0, 2.0 * half, -1.0)  # -1: the circle misses the disc
+    middle = side * (np.arctan2(wy, wx) - polar)  # the turn angle to the point of the circle nearest the target
+    in_disc = middle - half
+    in_window = side * (target[3] - psi) - tol
+    return _first_of_both(in_disc, width, in_window, 2.0 * tol)
+
+
+def _straight_entry(problem: ClimbProblem, target: FloatArray, x: Any, z: Any, psi: Any) -> Any:
+    """Length [m] flown straight on from poses until they first end the endpoint task seen from above, inf where
+    they never do."""
+    fx, fz = np.cos(psi), -np.sin(psi)
+    along = (target[0] - x) * fx + (target[2] - z) * fz
+    chord_sq = problem.d_min**2 - ((target[0] - x) ** 2 + (target[2] - z) ** 2 - along**2)
+    half = np.sqrt(np.maximum(chord_sq, 0.0))
+    off = np.abs(np.mod(psi - target[3] + math.pi, _TWO_PI) - math.pi)
+    hit = (chord_sq >= 0.0) & (along + half >= 0.0) & (off <= float(problem.heading_tolerance or 0.0))
+    return np.where(hit, np.maximum(along - half, 0.0), np.inf)
+
+
+def _first_entries(problem: ClimbProblem, start: FloatArray, target: FloatArray) -> list[tuple[str, FloatArray]]:
+    """(word, segments) of the shortest path of each family of one or two segments (S, L, R, LS, RS, LR, RL) into
+    the endpoint task's set seen from above, where one enters it: a Dubins word with its last segments 0. The
+    second segment's entry is exact (:func:`_straight_entry`, :func:`_arc_entry`), the first arc of two sampled."""
+    r = problem.radius
+    x, z, psi = float(start[3]), float(start[5]), float(start[2])
+    out: list[tuple[str, FloatArray]] = []
+    run = float(_straight_entry(problem, target, x, z, psi))
+    if math.isfinite(run):
+        out.append(("LSL", np.array([0.0, run / r, 0.0])))
+    first = np.linspace(0.0, _TWO_PI, _FIRST_ARCS, endpoint=False)
+    for side, word in ((1.0, "LRL"), (-1.0, "RLR")):
+        turn = float(_arc_entry(problem, target, x, z, psi, side))
+        if math.isfinite(turn):
+            out.append((word, np.array([turn, 0.0, 0.0])))
+        px, pz, heading = _arc(x, z, psi, side, first, r)  # the first arc of two, then straight on
+        runs = _straight_entry(problem, target, px, pz, heading) / r
+        if np.isfinite(runs).any():
+            k = int(np.argmin(first + runs))
+            out.append(("LSL" if side > 0 else "RSR", np.array([first[k], runs[k], 0.0])))
+        turns = _arc_entry(problem, target, px, pz, heading, -side)  # or an arc the other way
+        if np.isfinite(turns).any():
+            k = int(np.argmin(first + turns))
+            out.append((word, np.array([first[k], turns[k], 0.0])))
+    return out
+
+
+def _entry_words(problem: ClimbProblem, start: FloatArray, target: FloatArray) -> list[tuple[str, str, FloatArray]]:
+    """(name, word, segments) of the endpoint task's entry guesses: the best disc pose of each Dubins word
+    (``<word>@disc``) and the first entries of one or two segments (``<word>@entry``)."""
     pose = np.array([start[3], start[5], start[2]])
-    goal = _goal_poses(problem, start, target)
-    words = dubins_words(pose, goal, radius)[:, 0, :]
-    height = (float(target[1]) - float(start[4])) / radius
-    guesses = []
-    for word, segments in zip(WORDS, words):
-        if not np.isfinite(segments).all():
-            continue
-        length = float(segments.sum())
-        loops = 0
-        steepest = math.tan(0.8 * problem.theta_max)
-        if not problem.level and abs(height) > steepest * length:
-            loops = math.ceil((abs(height) / steepest - length) / _TWO_PI)
-        guesses.append((word, _guess_vector(problem, start, target, word, segments)))
-        if loops:  # and with the spiral that makes up the height at 0.8 theta_max
-            extra = segments + np.array([_TWO_PI * loops, 0.0, 0.0])
-            guesses.append((f"{word}+{loops}", _guess_vector(problem, start, target, word, extra)))
-    return guesses
+    words = dubins_words(pose, _disc_poses(problem, target), problem.radius)  # (6, K, 3)
+    lengths = words.sum(axis=2)
+    best = np.argmin(lengths, axis=1)
+    out = [(f"{w}@disc", w, words[i, best[i]]) for i, w in enumerate(WORDS) if np.isfinite(lengths[i, best[i]])]
+    return out + [(f"{w}@entry", w, segments) for w, segments in _first_entries(problem, start, target)]
+
+
+def _climbs(problem: ClimbProblem, word: str, segments: FloatArray, height: float) -> list[tuple[str, FloatArray]]:
+    """(suffix, segments) of one word's guesses: as it is, and where its constant climb would pass 0.8 theta_max
+    also with as many extra full turns of its first arc as make the height up at 0.8 theta_max (``+<n>``)."""
+    length = float(segments.sum())
+    steepest = math.tan(0.8 * problem.theta_max)
+    out = [("", segments)]
+    if not problem.level and abs(height) > steepest * length:
+        loops = math.ceil((abs(height) / steepest - length) / _TWO_PI)
+        out.append((f"+{loops}", segments + np.array([_TWO_PI * loops, 0.0, 0.0])))
+    return out
+
+
+def initial_guesses(problem: ClimbProblem, start: FloatArray, target: FloatArray) -> list[tuple[str, FloatArray]]:
+    """(name, x0) initial guesses of one start, each a Dubins path (:func:`_guess_vector`) flown at the constant
+    climb that makes up the height: each existing word to the goal pose of :func:`_goal_poses` (``<word>``), for
+    the endpoint task also the entry guesses of :func:`_entry_words` (``<word>@disc``, ``<word>@entry``), and of
+    each, where that climb would pass 0.8 theta_max, also the word with as many extra full turns of its first arc
+    as make the height up at 0.8 theta_max (a spiral, ``+<n>``). The position task solves them all. The endpoint
+    task solves the :data:`ENDPOINT_GUESSES` shortest, by max(sqrt(L^2 + h^2), abs(h) / sin(theta_max)) for a
+    path of length L and a height h (a guess too steep to climb needs a detour): level, of them all (there the
+    length is the guess's time); in 3-D, of the entry guesses, besides every aimed one (a climbing or diving turn
+    is tighter, R cos(theta)^2, and a height is made up by detours: the planar length ranks them less well).
+    ``start`` is the env state (6,), ``target`` (x, y, z[, psi_T])."""
+    pose = np.array([start[3], start[5], start[2]])
+    height = (float(target[1]) - float(start[4])) / problem.radius
+    words = dubins_words(pose, _goal_poses(problem, start, target), problem.radius)[:, 0, :]
+    aimed = [(word, word, segments) for word, segments in zip(WORDS, words) if np.isfinite(segments).all()]
+    entries = _entry_words(problem, start, target) if problem.heading_tolerance is not None else []
+    least = abs(height) / math.sin(problem.theta_max)
+
+    def climbs(plans: list[tuple[str, str, FloatArray]]) -> list[tuple[str, str, FloatArray]]:
+        return [(n + suffix, w, s) for n, w, plain in plans for suffix, s in _climbs(problem, w, plain, height)]
+
+    def shortest(guesses: list[tuple[str, str, FloatArray]]) -> list[tuple[str, str, FloatArray]]:
+        ranked = sorted(guesses, key=lambda guess: max(math.hypot(float(guess[2].sum()), height), least))
+        return ranked[:ENDPOINT_GUESSES]
+
+    if problem.level and entries:
+        chosen = shortest(climbs(aimed + entries))
+    else:
+        chosen = climbs(aimed) + shortest(climbs(entries))
+    return [(name, _guess_vector(problem, start, target, word, segments)) for name, word, segments in chosen]
 
 
 def _guess_vector(
