@@ -7,7 +7,8 @@ figure and mirror symmetry), so that none of them re-derives it from the raw con
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -15,31 +16,40 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from matplotlib.figure import Figure
 
-from ddpg_uav.envs.params import AttitudeParams, EndpointParams, InterceptParams, TailEntryParams
+from ddpg_uav.envs.params import AttitudeParams, EndpointParams, InterceptParams, Position3DParams, TailEntryParams
 from ddpg_uav.envs.registry import UAVParams, mirror_signs, task_name, task_params
 from ddpg_uav.errors import ConfigError
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.trajectory import Trajectory
-from ddpg_uav.reference import capture, optimum
+from ddpg_uav.reference import capture, climb_times, optimum
+from ddpg_uav.reference.optimal_control import ReferenceCache
 
 
 @dataclass(frozen=True)
 class Task:
     """One task: ``position``, ``attitude`` (the paper's UAV tasks), ``endpoint`` (both at once), ``intercept``
-    and ``tail_entry`` (a moving target, docs/intercept.md) or ``gym`` (any Gymnasium Box env).
+    and ``tail_entry`` (a moving target, docs/intercept.md), ``position3d`` and ``endpoint3d`` (the climb free,
+    docs/climb.md) or ``gym`` (any Gymnasium Box env).
 
     ``params`` is the UAV task's params object (None for ``gym``); ``mirror`` its left-right mirror symmetry as
-    (observation signs, action signs), None where the task declares none.
+    (observation signs, action signs), None where the task declares none; ``reference_cache`` (the 3-D tasks):
+    where :meth:`min_time` keeps each start's solved reference, None to solve every call's starts again.
     """
 
     name: str
     config: Any
     params: Optional[UAVParams]
     mirror: Optional[tuple[np.ndarray, np.ndarray]]
+    reference_cache: Optional[ReferenceCache] = field(default=None, compare=False, repr=False)
 
     @classmethod
-    def from_config(cls, task_cfg: Any) -> Task:
-        return cls(task_name(task_cfg), task_cfg, task_params(task_cfg), mirror_signs(task_cfg))
+    def from_config(cls, task_cfg: Any, reference_file: Optional[Path] = None) -> Task:
+        """The task of a config; ``reference_file``: the 3-D tasks' :class:`ReferenceCache` file (read if it
+        exists; ``climb_times.REFERENCE_FILE`` in a run dir), ignored by the other tasks."""
+        params = task_params(task_cfg)
+        climbs = isinstance(params, Position3DParams)
+        cache = ReferenceCache(reference_file) if climbs and reference_file is not None else None
+        return cls(task_name(task_cfg), task_cfg, params, mirror_signs(task_cfg), cache)
 
     @property
     def env_id(self) -> str:
@@ -74,10 +84,15 @@ class Task:
         """The physical minimum time [s] of each start (PAPER-NOTES item 6); None for ``gym``. The moving-target
         tasks have one for the straight and turning targets only (``reference.capture.exact_capture_time``):
         nan for a weaving or evading target and where the optimum is only a lower bound, so that those episodes
-        have no time ratio (a report's ratios are over the others)."""
+        have no time ratio (a report's ratios are over the others). The 3-D tasks' is the optimal-control
+        reference, solved per start (``reference.climb_times``: 0.3-0.8 s a start, each solved once where
+        ``reference_cache`` is set; nan where it did not converge), validation and reports alike; it needs the
+        ``reference`` extra (casadi), a one-line ConfigError without it."""
         p = self.params
         if p is None:
             return None
+        if isinstance(p, Position3DParams):  # and Endpoint3DParams
+            return climb_times.reference_times(self.name, p, start_states, targets, self.reference_cache)
         if isinstance(p, InterceptParams):  # before the position task's branch: its params are PositionParams too
             tolerance = p.heading_tolerance if isinstance(p, TailEntryParams) else None
             return capture.exact_capture_time(

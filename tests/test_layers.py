@@ -20,6 +20,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "ddpg_uav.envs",
             "ddpg_uav.reference.optimum",
             "ddpg_uav.reference.optimal_control",
+            "ddpg_uav.reference.climb_times",
             "ddpg_uav.reference.climb_baselines",
             "ddpg_uav.reference.capture",
             "ddpg_uav.evaluation.trajectory",

@@ -25,6 +25,7 @@ from ddpg_uav.agent.scaling import ActionScaler
 from ddpg_uav.config import Config, config_from_plain, to_plain
 from ddpg_uav.errors import NumericalFault, ResumeNotExactWarning, RunDirError
 from ddpg_uav.policies import ObservationScaler, Policy, policy_payload
+from ddpg_uav.reference.climb_times import REFERENCE_FILE
 from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import check_compatible, restoring_from, save_checkpoint, task_shape
 from ddpg_uav.training.factories import box, make_agent, make_buffer, make_envs, make_noise, make_nstep, make_threads
@@ -43,7 +44,8 @@ class TrainingRun:
     def __init__(self, cfg: Config, run_dir: Path, started: Optional[float] = None) -> None:
         self.started = time.perf_counter() if started is None else started
         self.cfg, self.run_dir, self.tc = cfg, Path(run_dir), cfg.train
-        self.task = Task.from_config(cfg.task)
+        # the 3-D tasks' reference time of each validation and test start, solved once (reference/climb_times.py)
+        self.task = Task.from_config(cfg.task, reference_file=self.run_dir / REFERENCE_FILE)
         torch.set_flush_denormal(self.tc.flush_denormal)  # a no-op (False) on CPUs without FTZ/DAZ
         self.device = resolve_device(cfg.device)
         self.seeds = SeedStreams.of(cfg.seed)

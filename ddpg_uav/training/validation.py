@@ -16,7 +16,9 @@ from ddpg_uav.tasks import Task
 
 class Validator:
     """Flies validation passes; the optimum of the starts is computed once a run (every pass flies the same
-    starts), again only if the starts differ."""
+    starts), again only if the starts differ. The 3-D tasks' optimum is the exact CasADi reference of each start
+    (``Task.min_time``), not a bound: solved at the first pass (0.3-0.8 s a start, progress on stdout) and kept
+    in the run dir's ``reference_times.json``, which the test reports and a later ``make eval`` read too."""
 
     def __init__(self, cfg: Config, task: Task) -> None:
         self.cfg, self.task = cfg, task
