@@ -10,6 +10,7 @@ from typing import Any, Optional
 import numpy as np
 from gymnasium.vector import VectorEnv
 
+from ddpg_uav.envs.params import Position3DParams
 from ddpg_uav.evaluation.trajectory import Trajectory
 from ddpg_uav.tasks import Task, as_task
 
@@ -36,6 +37,9 @@ class EpisodeResults:
     # Per-episode figures a flight model other than the point mass reports (the JSBSim env's ``deviations``:
     # altitude and speed errors); None for the point mass.
     flight_quality: Optional[dict[str, np.ndarray]] = None
+    # The 3-D tasks' second command, N_v = a_v nv_max, counted as N_a is (None for every other task).
+    vertical_command_variation: Optional[np.ndarray] = None
+    vertical_command_sign_flips: Optional[np.ndarray] = None
 
 
 def command_activity(
@@ -48,7 +52,9 @@ def command_activity(
     - ``command_sign_flip_fraction`` = the fraction of the steps - 1 consecutive decision pairs whose N_a have
       opposite signs (a zero command flips nothing).
 
-    An episode of one decision has no pair: its rate and flip fraction are 0.
+    An episode of one decision has no pair: its rate and flip fraction are 0. A two-wide action (the 3-D tasks'
+    (a_h, a_v)) counts each command on its own: N_a = a_h na_max under these names, N_v = a_v nv_max under the
+    same names prefixed ``vertical_`` (:func:`episode_command_activity`).
     """
     pairs = np.maximum(np.asarray(steps) - 1, 0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -74,7 +80,8 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
 
 def error_key(task: str) -> Optional[str]:
     known = {"position": "distance", "attitude": "heading_error", "endpoint": "distance"}
-    return {**known, "intercept": "distance", "tail_entry": "distance"}.get(task)
+    others = {"intercept": "distance", "tail_entry": "distance", "position3d": "distance", "endpoint3d": "distance"}
+    return {**known, **others}.get(task)
 
 
 def episode_chunks(episodes: int, num_envs: int, seed: int) -> list[tuple[int, int]]:
@@ -125,6 +132,11 @@ def run_episodes(
         done_so_far += n
         if on_chunk is not None:
             on_chunk(done_so_far)
+    return _joined(chunks, trajectories, task.dt)
+
+
+def _joined(chunks: list[dict[str, np.ndarray]], trajectories: list[Trajectory], dt: float) -> EpisodeResults:
+    """The chunks' per-episode arrays, one after the other, as one :class:`EpisodeResults`."""
 
     def cat(field: str) -> Optional[np.ndarray]:
         return np.concatenate([c[field] for c in chunks]) if field in chunks[0] else None
@@ -140,8 +152,10 @@ def run_episodes(
         trajectories,
         cat("command_variation"),
         cat("command_sign_flips"),
-        task.dt,
+        dt,
         {k: np.concatenate([c["quality/" + k] for c in chunks]) for k in quality_keys} if quality_keys else None,
+        cat("vertical_command_variation"),
+        cat("vertical_command_sign_flips"),
     )
 
 
@@ -161,8 +175,9 @@ def _run_chunk(
     try:
         options = None if starts is None else {"state": starts[0], "target": starts[1]}
         obs, info = env.reset(seed=seed, options=options)
-        out = _chunk_outcomes(n, info, params is not None)
-        commands = None if params is None else _CommandCounter(n, params.na_max)
+        nv_max = params.nv_max if isinstance(params, Position3DParams) else None  # the 3-D tasks' N_v = a_v nv_max
+        out = _chunk_outcomes(n, info, params is not None, nv_max is not None)
+        commands = None if params is None else _CommandCounter(n, params.na_max, nv_max)
         recording = _Recording(info, n_rec)
         active = np.ones(n, dtype=bool)
         while active.any():
@@ -186,8 +201,9 @@ def _run_chunk(
     return out, recording.trajectories(out, task.dt)
 
 
-def _chunk_outcomes(n: int, info: dict[str, Any], uav: bool) -> dict[str, np.ndarray]:
-    """The per-episode arrays a chunk fills, zeroed; a UAV task's also hold its starts from the reset's ``info``."""
+def _chunk_outcomes(n: int, info: dict[str, Any], uav: bool, vertical: bool = False) -> dict[str, np.ndarray]:
+    """The per-episode arrays a chunk fills, zeroed; a UAV task's also hold its starts from the reset's ``info``
+    (and, with ``vertical``, the counts of a second command)."""
     out = {"returns": np.zeros(n), "steps": np.zeros(n, dtype=np.int64)}
     if uav:
         out.update(
@@ -198,23 +214,34 @@ def _chunk_outcomes(n: int, info: dict[str, Any], uav: bool) -> dict[str, np.nda
             command_variation=np.zeros(n),
             command_sign_flips=np.zeros(n, dtype=np.int64),
         )
+    if uav and vertical:
+        out.update(vertical_command_variation=np.zeros(n), vertical_command_sign_flips=np.zeros(n, dtype=np.int64))
     return out
 
 
 class _CommandCounter:
     """How much each episode's N_a command moves: the change and the sign flips between consecutive decisions,
-    of N_a as the env applies it (a clipped to [-1, 1], times na_max)."""
+    of N_a as the env applies it (a clipped to [-1, 1], times na_max; the first column of a wider action). With
+    ``nv_max`` (the 3-D tasks) the second column too, N_v = a_v nv_max (a_v clipped to [-1, 1]: the command as
+    the policy gives it, before the env's cut that keeps abs(theta) <= theta_max)."""
 
-    def __init__(self, n: int, na_max: float) -> None:
-        self.na_max = na_max
+    def __init__(self, n: int, na_max: float, nv_max: Optional[float] = None) -> None:
+        self.na_max, self.nv_max = na_max, nv_max
         self.previous_na = np.zeros(n)
+        self.previous_nv = np.zeros(n)
 
     def count(self, action: np.ndarray, paired: np.ndarray, out: dict[str, np.ndarray]) -> None:
         """Add this decision's change from the previous one to ``out``'s counts where ``paired``."""
-        na = self.na_max * np.clip(np.asarray(action, dtype=np.float64)[:, 0], -1.0, 1.0)
+        a = np.asarray(action, dtype=np.float64)
+        na = self.na_max * np.clip(a[:, 0], -1.0, 1.0)
         out["command_variation"][paired] += np.abs(na - self.previous_na)[paired]
         out["command_sign_flips"][paired] += (na * self.previous_na < 0.0)[paired]
         self.previous_na = na
+        if self.nv_max is not None:
+            nv = self.nv_max * np.clip(a[:, 1], -1.0, 1.0)
+            out["vertical_command_variation"][paired] += np.abs(nv - self.previous_nv)[paired]
+            out["vertical_command_sign_flips"][paired] += (nv * self.previous_nv < 0.0)[paired]
+            self.previous_nv = nv
 
 
 class _Recording:
@@ -249,10 +276,16 @@ class _Recording:
 
 
 def episode_command_activity(results: EpisodeResults) -> Optional[dict[str, np.ndarray]]:
-    """:func:`command_activity` of every episode of ``results``; None where it was not recorded (task=gym)."""
+    """:func:`command_activity` of every episode of ``results`` (N_a; the 3-D tasks' N_v too, its names prefixed
+    ``vertical_``); None where it was not recorded (task=gym)."""
     if results.command_variation is None or results.command_sign_flips is None:
         return None
-    return command_activity(results.command_variation, results.command_sign_flips, results.steps, results.dt)
+    activity = command_activity(results.command_variation, results.command_sign_flips, results.steps, results.dt)
+    variation, flips = results.vertical_command_variation, results.vertical_command_sign_flips
+    if variation is not None and flips is not None:
+        vertical = command_activity(variation, flips, results.steps, results.dt)
+        activity.update({f"vertical_{name}": values for name, values in vertical.items()})
+    return activity
 
 
 def summarize(results: EpisodeResults, time_ratio: Optional[np.ndarray] = None) -> dict[str, Any]:

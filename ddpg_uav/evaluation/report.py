@@ -71,9 +71,23 @@ _TARGET_COLUMNS = {
     3: ["target_x", "target_z", "target_heading"],
     len(TARGET_COLUMNS): [f"target_{name}" for name in TARGET_COLUMNS],  # the moving target's row at the start
 }
+# The 3-D tasks' targets: a point in space (x, y, z), the endpoint task's with psi_T (widths 3 and 4 of their own).
+_CLIMB_TARGET_COLUMNS = {
+    "position3d": ["target_x", "target_y", "target_z"],
+    "endpoint3d": ["target_x", "target_y", "target_z", "target_heading"],
+}
 
 
-def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional[np.ndarray]) -> Path:
+def target_columns(task: str, width: int) -> list[str]:
+    """The episodes.csv columns of a ``task``'s target of ``width`` entries."""
+    return _CLIMB_TARGET_COLUMNS.get(task) or _TARGET_COLUMNS[width]
+
+
+def write_episodes_csv(
+    path: Path, results: EpisodeResults, time_ratio: Optional[np.ndarray], task: Optional[str] = None
+) -> Path:
+    """One row per episode: its return, steps, outcome, start, target (``task`` names the target's columns where
+    its width alone does not), time ratio and command activity."""
     columns = ["episode", "return", "steps"]
     rows: list[list[Any]] = [list(range(len(results.returns))), results.returns.tolist(), results.steps.tolist()]
     if results.success is not None:
@@ -83,7 +97,7 @@ def write_episodes_csv(path: Path, results: EpisodeResults, time_ratio: Optional
         columns += ["start_v", "start_theta", "start_psi", "start_x", "start_y", "start_z"]
         rows += [results.start_states[:, i].tolist() for i in range(6)]
         targets = np.atleast_2d(results.targets.T).T
-        columns += _TARGET_COLUMNS[targets.shape[1]]
+        columns += target_columns(task or "", targets.shape[1])
         rows += [targets[:, i].tolist() for i in range(targets.shape[1])]
     if time_ratio is not None:
         columns.append("time_ratio")
@@ -144,7 +158,7 @@ def write_report(
     out_dir.mkdir(parents=True, exist_ok=True)
     ratio = time_to_goal_ratio(task, results)
     metrics = {**summarize(results, ratio), **extra, "task": to_plain(task.config)}
-    paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio)]
+    paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio, task.name)]
     atomic_write(paths[0], json.dumps(metrics, indent=2, default=float) + "\n")
     figure_path = out_dir / figure_name(task)
     ratio_path = out_dir / TIME_RATIO_FIGURE
@@ -217,6 +231,15 @@ def format_summary(metrics: dict[str, Any]) -> str:
                 f"mean abs(dN_a/dt) {metrics['command_rate_mean']:.3g} /s, sign flips "
                 f"{metrics['command_sign_flip_fraction_mean']:.1%} of decisions, total variation "
                 f"{metrics['command_total_variation_mean']:.3g} per episode",
+            )
+        )
+    if "vertical_command_rate_mean" in metrics:  # the 3-D tasks' second command, N_v = a_v nv_max
+        rows.append(
+            (
+                "command N_v",
+                f"mean abs(dN_v/dt) {metrics['vertical_command_rate_mean']:.3g} /s, sign flips "
+                f"{metrics['vertical_command_sign_flip_fraction_mean']:.1%} of decisions, total variation "
+                f"{metrics['vertical_command_total_variation_mean']:.3g} per episode",
             )
         )
     rows.append(("mean return", f"{metrics['mean_return']:.3f}"))

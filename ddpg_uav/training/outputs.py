@@ -22,8 +22,10 @@ from ddpg_uav.evaluation.figure_worker import FigureRenderer, background_possibl
 from ddpg_uav.tasks import Task
 from ddpg_uav.training.state import LoopState
 
-# How busy the validation policy's N_a command is (ddpg_uav.evaluation.episodes.command_activity), logged as eval/<key>.
-COMMAND_SCALARS = ("command_rate_mean", "command_sign_flip_fraction_mean", "command_total_variation_mean")
+# How busy the validation policy's N_a command is (ddpg_uav.evaluation.episodes.command_activity), logged as eval/<key>;
+# the 3-D tasks' N_v under the same names prefixed vertical_ (absent for the other tasks, so not logged).
+_N_A_SCALARS = ("command_rate_mean", "command_sign_flip_fraction_mean", "command_total_variation_mean")
+COMMAND_SCALARS: tuple[str, ...] = (*_N_A_SCALARS, *(f"vertical_{key}" for key in _N_A_SCALARS))
 
 
 def make_writer(run_dir: Path, purge_step: Optional[int]) -> SummaryWriter:

@@ -72,7 +72,7 @@ class LoopState:
     episodes: int = 0
     best_score: Optional[float] = None
     best_time_ratio: Optional[float] = None  # best.pt's validation mean time over the optimum (UAV tasks)
-    best_command_rate: Optional[float] = None  # best.pt's validation mean abs(dN_a/dt) [1/s] (UAV tasks)
+    best_command_rate: Optional[float] = None  # best.pt's validation command rate [1/s] (stop_rules.command_rate_of)
     passes_at_stop_score: int = 0  # consecutive validation passes that counted toward the stop, up to the latest
     attempt: int = 0  # restarts so far (train.restart_below); each attempt is a fresh agent from attempt_start on
     attempt_start: int = 0

@@ -63,6 +63,14 @@ def reached_stop_score(tc: TrainConfig, best_score: Optional[float], passes_at_s
     return passes_at_stop_score >= tc.stop_after_passes
 
 
+def command_rate_of(summary: dict[str, Any]) -> Optional[float]:
+    """A validation pass's command rate, what ``train.max_command_rate`` limits: the mean abs(dN_a/dt) [1/s], and for
+    the 3-D tasks the busier of it and the vertical command's mean abs(dN_v/dt); None where none was measured."""
+    rates = [summary.get(key) for key in ("command_rate_mean", "vertical_command_rate_mean")]
+    measured = [rate for rate in rates if rate is not None]
+    return max(measured) if measured else None
+
+
 def score_of(summary: dict[str, Any]) -> float:
     """A validation's score: its success rate, or the mean return of a task without success (task=gym)."""
     return float(summary.get("success_rate", summary["mean_return"]))
@@ -101,7 +109,7 @@ def replaces_best(
 def take_if_best(tc: TrainConfig, s: LoopState, summary: dict[str, Any]) -> bool:
     """Whether the pass of ``summary`` replaces best.pt (:func:`replaces_best`); if it does, the loop state
     records its score, time ratio and command rate as best.pt's."""
-    score, ratio, rate = score_of(summary), summary.get("time_ratio_mean"), summary.get("command_rate_mean")
+    score, ratio, rate = score_of(summary), summary.get("time_ratio_mean"), command_rate_of(summary)
     if not replaces_best(
         score,
         ratio,
@@ -120,15 +128,13 @@ def take_if_best(tc: TrainConfig, s: LoopState, summary: dict[str, Any]) -> bool
 def count_toward_stop(tc: TrainConfig, s: LoopState, summary: dict[str, Any]) -> None:
     """The run of consecutive passes that counted toward the stop (:func:`counts_toward_stop`), ended or
     lengthened by the pass of ``summary``."""
-    at_stop = counts_toward_stop(
-        tc, score_of(summary), summary.get("time_ratio_mean"), summary.get("command_rate_mean")
-    )
+    at_stop = counts_toward_stop(tc, score_of(summary), summary.get("time_ratio_mean"), command_rate_of(summary))
     s.passes_at_stop_score = s.passes_at_stop_score + 1 if at_stop else 0
 
 
 def note_attempt_score(tc: TrainConfig, s: LoopState, summary: dict[str, Any]) -> None:
     """The current attempt's best score, counting a pass only within the stop rule's limits (what
     :func:`restart_due` compares with ``train.restart_below``)."""
-    if within_stop_limits(tc, summary.get("time_ratio_mean"), summary.get("command_rate_mean")):
+    if within_stop_limits(tc, summary.get("time_ratio_mean"), command_rate_of(summary)):
         score = score_of(summary)
         s.attempt_best_score = score if s.attempt_best_score is None else max(s.attempt_best_score, score)
