@@ -37,6 +37,7 @@ from ddpg_uav.config import (
     renamed_overrides,
     validate,
 )
+from ddpg_uav.envs.params import Position3DParams
 from ddpg_uav.envs.registry import task_name
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.acmi import write_acmi_files
@@ -44,6 +45,7 @@ from ddpg_uav.evaluation.episodes import EpisodeResults, PolicyFn, run_episodes,
 from ddpg_uav.evaluation.report import format_summary, report_label, time_to_goal_ratio, write_report
 from ddpg_uav.evaluation.video import write_episode_videos
 from ddpg_uav.policies import load_policy
+from ddpg_uav.reference.climb_times import REFERENCE_FILE
 from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import load_checkpoint
 from ddpg_uav.training.layout import check_writable
@@ -162,6 +164,36 @@ def report_dir(ev: EvalConfig, checkpoint_path: Path, task: str) -> Path:
     return out_dir
 
 
+def check_outputs(ev: EvalConfig, task: Task) -> None:
+    """ConfigError (one line) for an output the task cannot give: a replay, a video or JSBSim without an aircraft
+    (``task=gym``), a top-down video of a 3-D flight (its replay is ``eval.acmi``), JSBSim for a task it has no
+    env for."""
+    on_jsbsim = ev.flight_model is FlightModel.JSBSIM
+    for key, wanted in (("acmi", ev.acmi), ("video", ev.video), ("flight_model=jsbsim", on_jsbsim)):
+        if wanted and task.params is None:
+            shown = key if "=" in key else f"{key}=true"
+            raise ConfigError(f"eval.{shown} needs a UAV task (it flies an aircraft); task {task.name} has none")
+    if ev.video and isinstance(task.params, Position3DParams):
+        raise ConfigError(
+            f"eval.video=true draws the planar tasks' top-down view; task {task.name} climbs: its replay is "
+            "eval.acmi=true (Tacview)"
+        )
+    if on_jsbsim:
+        from ddpg_uav.jsbsim.envs import JSBSIM_ENVS  # the jsbsim wheel itself only when an aircraft is built
+
+        if task.name not in JSBSIM_ENVS:
+            raise ConfigError(
+                f"eval.flight_model=jsbsim flies the tasks {', '.join(JSBSIM_ENVS)}; task {task.name} has no JSBSim env"
+            )
+
+
+def reference_file(checkpoint_path: Path, out_dir: Path) -> Path:
+    """Where the 3-D tasks' reference times are kept: the run dir's file (``climb_times.REFERENCE_FILE``, its
+    training's test starts already solved) for a checkpoint of a run, else the report's own."""
+    in_run = checkpoint_path.parent.name == "checkpoints"
+    return (checkpoint_path.parent.parent if in_run else out_dir) / REFERENCE_FILE
+
+
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Test the chosen policy (module docstring) and write its report; returns its metrics."""
     typed = validate(cfg)
@@ -172,10 +204,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     task_cfg = flight_conditions(checkpoint_task(checkpoint_path, checkpoint, explicit_override("task")), typed.task)
     task = Task.from_config(task_cfg)
     on_jsbsim = ev.flight_model is FlightModel.JSBSIM
-    for key, wanted in (("acmi", ev.acmi), ("video", ev.video), ("flight_model=jsbsim", on_jsbsim)):
-        if wanted and task.params is None:
-            shown = key if "=" in key else f"{key}=true"
-            raise ConfigError(f"eval.{shown} needs a UAV task (it flies an aircraft); task {task.name} has none")
+    check_outputs(ev, task)
     if on_jsbsim:  # JSBSim's atmosphere is still: so is the point-mass reference, whatever the policy trained in
         if any(explicit_override(f"task.{key}") is not None for key in WIND_KEYS):
             raise ConfigError(
@@ -183,14 +212,14 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             )
         still = {"wind_speed": 0.0, "wind_speed_max": None, "wind_direction": None, "turbulence": "none"}
         task_cfg = dataclasses.replace(task_cfg, **still)
-        task = Task.from_config(task_cfg)
     policy: PolicyFn = load_policy(checkpoint_path)
     out_dir = report_dir(ev, checkpoint_path, task_name(task_cfg))
+    task = Task.from_config(task_cfg, reference_file=reference_file(checkpoint_path, out_dir))  # in the air flown
     seed = evaluation_seed(checkpoint, typed.seed, explicit_override("seed") is not None) + ev.seed_offset
     started = time.perf_counter()
     if on_jsbsim:
         check_aircraft(task, ev.aircraft)  # a model that cannot fly the task fails now, not after the point mass
-    results = run_episodes(policy, task_cfg, ev.episodes, seed, ev.num_envs, ev.figure_episodes)
+    results = run_episodes(policy, task, ev.episodes, seed, ev.num_envs, ev.figure_episodes)
     flown: dict[str, Any] = {}
     if on_jsbsim:
         point_mass = results
@@ -203,7 +232,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         **flown,
         "wall_time_s": time.perf_counter() - started,
     }
-    metrics, paths = write_report(out_dir, task_cfg, results, extra)
+    metrics, paths = write_report(out_dir, task, results, extra)
     if on_jsbsim:
         fig = plotting.flight_model_figure(
             task.name, task.params, results.trajectories, point_mass.trajectories, f"JSBSim {ev.aircraft}"

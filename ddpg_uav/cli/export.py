@@ -10,7 +10,9 @@ Writes, into ``outputs/export/<task>/<time>/`` (or ``export.out_dir``):
 
 Both graphs take raw relative quantities and return the command in the env's units: for the position task
 (D_T [m], delta_psi_T [rad], abs(N_a) [g]) -> N_a [g]; for the attitude task (delta_psi_c [rad]) -> N_a [g];
-for ``task=gym`` the env's own observation -> its action. The normalisation (D_T / d_max, angle / pi,
+for the 3-D position task (D_T [m], delta_psi_T, delta_theta_T, theta [rad], N_a, N_v [g]) -> (N_a, N_v) [g]
+(the endpoint one also takes delta_psi_c after the bearing); for ``task=gym`` the env's own observation -> its
+action. The normalisation (D_T / d_max, angle / pi,
 abs(N_a) / na_max, then the observation scaler) and the action scaling (tanh output u in [-1, 1] to
 low + (u + 1)(high - low) / 2) are inside the graph; the batch size is dynamic; the weights are float32
 whatever precision trained them. A policy trained with ``task.step_turn_obs`` takes the same raw inputs: the
@@ -52,7 +54,14 @@ from ddpg_uav.config import (
 )
 from ddpg_uav.envs import VECTOR_ENVS
 from ddpg_uav.envs.observation import turn_step_scale
-from ddpg_uav.envs.params import AttitudeParams, EndpointParams, InterceptParams, PositionParams
+from ddpg_uav.envs.params import (
+    AttitudeParams,
+    Endpoint3DParams,
+    EndpointParams,
+    InterceptParams,
+    Position3DParams,
+    PositionParams,
+)
 from ddpg_uav.envs.registry import task_name
 from ddpg_uav.files import atomic_path, atomic_write
 from ddpg_uav.policies import Policy, load_policy
@@ -87,8 +96,30 @@ def input_fields(task: Task, obs_dim: int) -> list[InputField]:
     return fields if dropped is None else [f for i, f in enumerate(fields) if i != dropped]
 
 
+def _climb_fields(p: Position3DParams) -> list[InputField]:
+    """The 3-D tasks' inputs (``ddpg_uav.envs.position3d`` / ``endpoint3d``'s observation): each of the two
+    commands just flown in g, as the planar tasks' last command is."""
+    heading = [InputField("heading_error", "delta_psi_c = wrap(psi_T - psi_c) (eq. 9; > 0: turn left)", "rad", math.pi)]
+    return [
+        InputField("distance_to_target", "D_T, the 3-D distance", "m", float(p.d_max)),
+        InputField("bearing_to_target", "delta_psi_T, horizontal (eq. 7; > 0: target to the left)", "rad", math.pi),
+        *(heading if isinstance(p, Endpoint3DParams) else []),
+        InputField(
+            "elevation_to_target",
+            "delta_theta_T = atan2(y_T - y, horizontal distance) - theta (> 0: target above the path)",
+            "rad",
+            math.pi,
+        ),
+        InputField("flight_path_angle", "theta", "rad", float(p.theta_max)),
+        InputField("overload", "N_a = a_h na_max, the lateral command just flown (> 0: right turn)", "g", p.na_max),
+        InputField("vertical_overload", "N_v = a_v nv_max, the vertical command just flown (cut)", "g", p.nv_max),
+    ]
+
+
 def _eq_6_fields(task: Task, obs_dim: int) -> list[InputField]:
     p = task.params
+    if isinstance(p, Position3DParams):
+        return _climb_fields(p)
     if isinstance(p, PositionParams):
         last_command = (
             InputField("overload", "N_a, the command just applied (> 0: right turn)", "g", float(p.na_max))
@@ -143,7 +174,8 @@ def turn_step_inputs(task: Task) -> Optional[TurnStepInputs]:
 class ExportedPolicy(torch.nn.Module):
     """Raw inputs -> command in one graph: divide by each field's divisor, apply the observation scaler, run
     the actor (eval mode), map its [-1, 1] output to the env's action bounds, and multiply by ``output_gain``
-    (the UAV envs take a in [-1, 1] and fly N_a = a na_max: gain na_max gives N_a in g), clipped to the bounds.
+    (the UAV envs take a in [-1, 1] and fly N_a = a na_max: gain na_max gives N_a in g; the 3-D tasks' gains
+    [na_max, nv_max] give (N_a, N_v)), clipped to the bounds.
     With ``turn_steps`` the normalised inputs gain the entries ``step_turn_obs`` appends before the scaler."""
 
     inv_divisor: torch.Tensor
@@ -161,7 +193,7 @@ class ExportedPolicy(torch.nn.Module):
         self,
         policy: Policy,
         divisors: Sequence[float],
-        output_gain: float = 1.0,
+        output_gain: float | Sequence[float] = 1.0,
         turn_steps: Optional[TurnStepInputs] = None,
     ) -> None:
         super().__init__()
@@ -174,9 +206,10 @@ class ExportedPolicy(torch.nn.Module):
         self.register_buffer("scale", torch.as_tensor(scaler.scale, dtype=torch.float32))
         self.register_buffer("low", low)
         self.register_buffer("half_range", 0.5 * (high - low))
-        self.register_buffer("gain", torch.tensor(output_gain, dtype=torch.float32))
-        self.register_buffer("out_low", low * output_gain)
-        self.register_buffer("out_high", high * output_gain)
+        gain = torch.tensor(output_gain, dtype=torch.float32)  # () or, one per action entry, (action_dim,)
+        self.register_buffer("gain", gain)
+        self.register_buffer("out_low", low * gain)
+        self.register_buffer("out_high", high * gain)
         self.turn_steps = turn_steps
         if turn_steps is not None:
             self.register_buffer("turn_index", torch.tensor(turn_steps.indices, dtype=torch.long))
@@ -193,9 +226,22 @@ class ExportedPolicy(torch.nn.Module):
         return torch.minimum(torch.maximum(command, self.out_low), self.out_high)
 
 
-def output_gain(task: Task) -> float:
-    """What the exported command is in: N_a [g] = env action * na_max for the UAV tasks, else the env action."""
+def output_gain(task: Task) -> float | list[float]:
+    """What the exported command is in: N_a [g] = env action * na_max for the UAV tasks, else the env action; the
+    3-D tasks' two, [na_max, nv_max]: (N_a, N_v) [g] from (a_h, a_v)."""
+    if isinstance(task.params, Position3DParams):
+        return [float(task.params.na_max), float(task.params.nv_max)]
     return float(task.params.na_max) if task.params is not None else 1.0
+
+
+def output_unit(task: Task) -> str:
+    """policy.json's words for the exported command's unit."""
+    if isinstance(task.params, Position3DParams):
+        return (
+            "g: (N_a, N_v), N_a = a_h na_max (> 0: right turn), N_v = a_v nv_max (> 0: the path pitches up), "
+            "before the env's cut of a_v that keeps abs(theta) <= theta_max"
+        )
+    return "g (N_a of eq. 3; > 0: right turn)" if task.is_uav else "the env's action units"
 
 
 def normalized_inputs(
@@ -263,9 +309,9 @@ def policy_spec(task: Task, policy: Policy, fields: Sequence[InputField], checkp
             "name": output,
             "shape": ["batch", int(policy.action_low.shape[0])],
             "dtype": "float32",
-            "unit": "g (N_a of eq. 3; > 0: right turn)" if uav else "the env's action units",
-            "low": (policy.action_low * output_gain(task)).tolist(),
-            "high": (policy.action_high * output_gain(task)).tolist(),
+            "unit": output_unit(task),
+            "low": (policy.action_low * np.asarray(output_gain(task))).tolist(),
+            "high": (policy.action_high * np.asarray(output_gain(task))).tolist(),
             "mapping": "(low + (tanh output + 1) (high - low) / 2) * gain, clipped to [low, high], inside the graph",
             "gain": output_gain(task),
         },

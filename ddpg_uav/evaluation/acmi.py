@@ -5,11 +5,14 @@ north. A replay places that frame at :data:`ORIGIN` (the arena's corner x = z = 
 ``ReferenceLongitude`` of the file): latitude and longitude offsets are north / M and east / (N cos(lat0)),
 with M and N the WGS-84 meridional and prime-vertical radii at lat0, so a 10 km arena is placed to well under a
 metre of what Tacview measures. Heading (clockwise from north, Tacview's yaw) is -psi_c; roll is the bank angle
-of the coordinated turn, atan(N_a) (right wing down for N_a > 0, a right turn); pitch is theta.
+of the coordinated turn, atan(N_a) (right wing down for N_a > 0, a right turn); pitch is theta. The 3-D tasks'
+two commands (a_h, a_v) bank the aircraft by atan2(N_a, cos(theta) + N_v) (N_y sin(gamma_c) = N_a,
+N_y cos(gamma_c) = cos(theta) + N_v: ``ddpg_uav.sim.climb_model``).
 
 Objects: ``1`` the aircraft, ``2`` the target (position task: the target point, with the success ring as its
-``Radius``; attitude task: a marker 5 km ahead of the start on the target heading). One frame per decision,
-``#<t>`` at multiples of dt.
+``Radius``; the 3-D tasks: the target point at its own altitude, the success sphere as its ``Radius``; attitude
+task: a marker 5 km ahead of the start on the target heading). One frame per decision, ``#<t>`` at multiples
+of dt.
 """
 
 from __future__ import annotations
@@ -74,15 +77,20 @@ def acmi_text(
     title: str,
     ring_radius: Optional[float] = None,
     origin: GeoOrigin = ORIGIN,
+    nv_max: Optional[float] = None,
 ) -> str:
     """The ACMI 2.2 text of one recorded episode (``trajectory.states``: rows (v, theta, psi, x, y, z));
-    ``ring_radius``: the position task's success ring D_min [m], drawn as the target's Radius."""
+    ``ring_radius``: the position task's success ring D_min [m], drawn as the target's Radius; ``nv_max``: the 3-D
+    tasks' (their actions (a_h, a_v))."""
     s = np.asarray(trajectory.states, dtype=np.float64)
     dlat, dlon = local_to_geo(s[:, 3], s[:, 5], origin)
     altitude = origin.altitude + s[:, 4]
     # the command flown during step k is actions[k]; the last state keeps the last command's bank
-    na = np.clip(np.asarray(trajectory.actions, dtype=np.float64).reshape(-1), -1.0, 1.0) * na_max
-    bank = np.degrees(np.arctan(np.concatenate([na, na[-1:]] if na.size else [np.zeros(1)])))
+    if nv_max is None:
+        na = np.clip(np.asarray(trajectory.actions, dtype=np.float64).reshape(-1), -1.0, 1.0) * na_max
+        bank = np.degrees(np.arctan(np.concatenate([na, na[-1:]] if na.size else [np.zeros(1)])))
+    else:
+        bank = _climb_bank(trajectory, s, na_max, nv_max)
     heading = np.mod(-np.degrees(s[:, 2]), 360.0)
     pitch = np.degrees(s[:, 1])
     lines = [
@@ -106,9 +114,23 @@ def acmi_text(
     return "\n".join(lines) + "\n"
 
 
+def _climb_bank(trajectory: Trajectory, s: np.ndarray, na_max: float, nv_max: float) -> np.ndarray:
+    """The bank angle [deg] at each recorded state of a 3-D flight: atan2(N_a, cos(theta) + N_v) of the command
+    flown from it (the last state keeps the last command's)."""
+    a = np.clip(np.asarray(trajectory.actions, dtype=np.float64).reshape(-1, 2), -1.0, 1.0)
+    if not a.size:
+        return np.zeros(1)
+    a = np.concatenate([a, a[-1:]])
+    return np.degrees(np.arctan2(a[:, 0] * na_max, np.cos(s[: len(a), 1]) + a[:, 1] * nv_max))
+
+
 def _target_line(trajectory: Trajectory, task: str, s: np.ndarray, origin: GeoOrigin, altitude: float) -> str:
     target = np.asarray(trajectory.target, dtype=np.float64).reshape(-1)
-    if task in ("position", "endpoint"):
+    if task in ("position3d", "endpoint3d"):  # (x, y, z[, psi_T]): the point at its own altitude
+        lat, lon = local_to_geo(target[0:1], target[2:3], origin)
+        altitude = origin.altitude + float(target[1])
+        name = "Target" if task == "position3d" else f"Target entry heading {math.degrees(-target[3]) % 360.0:.0f} deg"
+    elif task in ("position", "endpoint"):
         lat, lon = local_to_geo(target[0:1], target[1:2], origin)
         name = "Target" if task == "position" else f"Target entry heading {math.degrees(-target[2]) % 360.0:.0f} deg"
     else:  # attitude: a marker ahead of the start on the target heading psi_T
@@ -132,8 +154,9 @@ def write_acmi_files(
     for k, trajectory in enumerate(trajectories):
         outcome = "success" if trajectory.success else "no success"
         title = f"{label}: {task} episode {k} ({outcome})"
-        ring = float(params.d_min) if task in ("position", "endpoint") else None
-        text = acmi_text(trajectory, task, float(params.na_max), title, ring, origin)
+        ring = float(params.d_min) if task in ("position", "endpoint", "position3d", "endpoint3d") else None
+        nv_max = float(params.nv_max) if task in ("position3d", "endpoint3d") else None
+        text = acmi_text(trajectory, task, float(params.na_max), title, ring, origin, nv_max)
         path = acmi_dir / f"episode_{k}.acmi"
         path.write_text(text)
         paths.append(path)

@@ -210,10 +210,61 @@ def moving_target_figure(task: str, trajectories: Sequence[Trajectory], params: 
     return fig
 
 
+def horizontal_distance_flown(states: np.ndarray) -> np.ndarray:
+    """(T+1,) the horizontal path length [m] flown from the start to each recorded state."""
+    steps = np.hypot(np.diff(states[:, STATE_X]), np.diff(states[:, STATE_Z]))
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def climb_figure(task: str, trajectories: Sequence[Trajectory], params: Any) -> Figure:
+    """The 3-D tasks' test episodes: the plan view (Fig. 8's: track, start, end, the success sphere's circle at
+    the target's height and, for ``endpoint3d``, the target heading) above the side view, altitude against the
+    horizontal distance flown, with the target's altitude and the sphere's vertical extent around it."""
+    cols = max(len(trajectories), 1)
+    fig, axes = plt.subplots(2, cols, figsize=(3.6 * cols, 6.4), squeeze=False)
+    d_min = params.d_min / 1e3
+    for col, traj in enumerate(trajectories):
+        top, bottom = axes[0, col], axes[1, col]
+        x_km, z_km = traj.states[:, STATE_X] / 1e3, traj.states[:, STATE_Z] / 1e3
+        tx, ty, tz = (float(v) / 1e3 for v in traj.target[:3])
+        top.plot(z_km, x_km, "r-", lw=1.5, label="trajectory")
+        top.plot(z_km[0], x_km[0], "o", color="red", label="start")
+        top.plot(z_km[-1], x_km[-1], "o", color="green", label="end")
+        top.add_patch(plt.Circle((tz, tx), d_min, fill=False, ls="--", color="k", label="success sphere"))
+        top.plot(tz, tx, "k+")
+        if task == "endpoint3d":
+            psi_t, reach = float(traj.target[3]), 2.0 * d_min
+            top.annotate(
+                "",
+                xy=(tz - reach * np.sin(psi_t), tx + reach * np.cos(psi_t)),  # psi_c along (dx, dz) = (cos, -sin)
+                xytext=(tz + reach * np.sin(psi_t), tx - reach * np.cos(psi_t)),
+                arrowprops={"arrowstyle": "->", "color": "tab:blue", "lw": 1.5},
+                annotation_clip=False,
+            )
+        top.set_aspect("equal", adjustable="datalim")
+        top.set_xlabel("z (east) [km]")
+        top.set_ylabel("x (north) [km]")
+        top.set_title(f"{'success' if traj.success else 'failure'}, {len(traj.rewards)} steps", fontsize=9)
+        flown = horizontal_distance_flown(traj.states) / 1e3
+        bottom.axhspan(ty - d_min, ty + d_min, color="0.9", label="target altitude +- d_min")
+        bottom.axhline(ty, color="k", ls="--", lw=1.0)
+        bottom.plot(flown, traj.states[:, 4] / 1e3, "r-", lw=1.5)
+        bottom.plot(flown[0], traj.states[0, 4] / 1e3, "o", color="red")
+        bottom.plot(flown[-1], traj.states[-1, 4] / 1e3, "o", color="green")
+        bottom.set_xlabel("horizontal distance flown [km]")
+        bottom.set_ylabel("altitude y [km]")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    axes[1, 0].legend(fontsize=7, loc="best")
+    arrow = "; blue arrow: target heading" if task == "endpoint3d" else ""
+    fig.suptitle(f"{task} task: test episodes, a = mu(s) (eq. 25); plan view above, side view below{arrow}")
+    fig.tight_layout()
+    return fig
+
+
 def episodes_figure(task: str, params: Any, trajectories: Sequence[Trajectory]) -> Figure:
     """The paper-style figure of a UAV task's test episodes: Fig. 8 for ``position`` (and ``endpoint``, with
     the target heading), Fig. 9 for ``attitude``, :func:`moving_target_figure` for ``intercept`` and
-    ``tail_entry``."""
+    ``tail_entry``, :func:`climb_figure` for ``position3d`` and ``endpoint3d``."""
     if task == "position":
         return position_figure(trajectories, params)
     if task == "endpoint":
@@ -222,7 +273,12 @@ def episodes_figure(task: str, params: Any, trajectories: Sequence[Trajectory]) 
         return attitude_figure(trajectories)
     if task in ("intercept", "tail_entry"):
         return moving_target_figure(task, trajectories, params)
-    raise ValueError(f"task must be 'position', 'attitude', 'endpoint', 'intercept' or 'tail_entry', got {task!r}")
+    if task in ("position3d", "endpoint3d"):
+        return climb_figure(task, trajectories, params)
+    raise ValueError(
+        f"task must be 'position3d', 'endpoint3d', 'position', 'attitude', 'endpoint', 'intercept' or 'tail_entry', "
+        f"got {task!r}"
+    )
 
 
 def flight_model_figure(
