@@ -31,8 +31,10 @@ from ddpg_uav.agent.hyperparams import ResearchExtras
 from ddpg_uav.agent.members import unsupported_options
 from ddpg_uav.envs.params import (
     AttitudeParams,
+    Endpoint3DParams,
     EndpointParams,
     InterceptParams,
+    Position3DParams,
     PositionParams,
     RewardForm,
     TailEntryParams,
@@ -40,6 +42,7 @@ from ddpg_uav.envs.params import (
 )
 from ddpg_uav.envs.registry import UAV_TASKS, check_env_id, mirror_signs, task_name, task_params
 from ddpg_uav.errors import CheckpointError, ConfigError
+from ddpg_uav.reference.climb_times import require_casadi
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "conf"  # the repo's conf/ (editable install)
 
@@ -53,6 +56,8 @@ class TaskName(str, Enum):
     ENDPOINT = "endpoint"
     INTERCEPT = "intercept"
     TAIL_ENTRY = "tail_entry"
+    POSITION3D = "position3d"
+    ENDPOINT3D = "endpoint3d"
     GYM = "gym"
     # Lower-case aliases: OmegaConf parses enum values by member name (a checkpoint stores "position").
     position = "position"
@@ -60,6 +65,8 @@ class TaskName(str, Enum):
     endpoint = "endpoint"
     intercept = "intercept"
     tail_entry = "tail_entry"
+    position3d = "position3d"
+    endpoint3d = "endpoint3d"
     gym = "gym"
 
     def __str__(self) -> str:
@@ -112,6 +119,24 @@ class TailEntryTaskConfig(TailEntryParams):
 
 
 @dataclass
+class Position3DTaskConfig(Position3DParams):
+    """``task=position3d``: reach a sphere around a point with the climb free, a two-wide action (a_h, a_v) (issue
+    47, docs/climb.md); every field of :class:`Position3DParams`."""
+
+    name: TaskName = TaskName.POSITION3D
+    env_id: str = UAV_TASKS["position3d"].env_id
+
+
+@dataclass
+class Endpoint3DTaskConfig(Endpoint3DParams):
+    """``task=endpoint3d``: that sphere entered on a heading (issue 47, docs/climb.md); every field of
+    :class:`Endpoint3DParams`."""
+
+    name: TaskName = TaskName.ENDPOINT3D
+    env_id: str = UAV_TASKS["endpoint3d"].env_id
+
+
+@dataclass
 class GymTaskConfig:
     """``task=gym task.env_id=Pendulum-v1``: any Gymnasium env with Box observation and action spaces."""
 
@@ -139,8 +164,8 @@ class TrainConfig:
     # shortest against the optimum (the mean time ratio on the same starts); false: the later one. UAV tasks only.
     prefer_shorter_flights: bool = False
     # Of validation passes tied on the score, best.pt keeps one whose command is no busier than this (mean
-    # abs(dN_a/dt) over the validation flights [1/s]) before a busier one, and prefer_shorter_flights decides
-    # between two of a kind; null = no limit. UAV tasks only.
+    # abs(dN_a/dt) over the validation flights [1/s]; the 3-D tasks: the busier of it and abs(dN_v/dt)) before a
+    # busier one, and prefer_shorter_flights decides between two of a kind; null = no limit. UAV tasks only.
     max_command_rate: Optional[float] = None
     # The restart rule: an attempt whose best validation score (of the passes within stop_at_time_ratio and
     # max_command_rate, where set) is still below restart_below once it has trained restart_after transitions
@@ -250,6 +275,8 @@ _TASK_SCHEMAS = {
     TaskName.ENDPOINT: EndpointTaskConfig,
     TaskName.INTERCEPT: InterceptTaskConfig,
     TaskName.TAIL_ENTRY: TailEntryTaskConfig,
+    TaskName.POSITION3D: Position3DTaskConfig,
+    TaskName.ENDPOINT3D: Endpoint3DTaskConfig,
     TaskName.GYM: GymTaskConfig,
 }
 
@@ -388,6 +415,8 @@ def register_configs() -> None:
     cs.store(group="task", name="endpoint_schema", node=EndpointTaskConfig)
     cs.store(group="task", name="intercept_schema", node=InterceptTaskConfig)
     cs.store(group="task", name="tail_entry_schema", node=TailEntryTaskConfig)
+    cs.store(group="task", name="position3d_schema", node=Position3DTaskConfig)
+    cs.store(group="task", name="endpoint3d_schema", node=Endpoint3DTaskConfig)
     cs.store(group="task", name="gym_schema", node=GymTaskConfig)
     cs.store(group="agent", name="ddpg_schema", node=AgentConfig)
 
@@ -596,7 +625,8 @@ def validate(cfg: DictConfig | Config) -> Config:
     """Run every range check; return the config as typed dataclass objects.
 
     Raises :class:`ConfigError` (one line, naming the key) on the first value out of range or key no schema
-    declares, before any work.
+    declares, before any work; for the 3-D tasks also without the ``reference`` extra (casadi), which their time
+    over the optimum needs.
     """
     if isinstance(cfg, DictConfig):
         check_known_keys(cfg)
@@ -614,9 +644,11 @@ def validate(cfg: DictConfig | Config) -> Config:
         typed = cfg
         _validated_agent(typed.agent)
     try:
-        task_params(typed.task)
+        params = task_params(typed.task)
     except ValueError as err:
         raise ConfigError(f"task.{err}") from None
+    if isinstance(params, Position3DParams):  # validation and reports measure their flights against it
+        require_casadi()
     check_env_id(typed.task)
     _check_task_against_agent_and_train(typed)
     _check_train(typed.train, typed.agent)

@@ -31,7 +31,9 @@ def test_groups_exist() -> None:
 @pytest.mark.parametrize("task,agent,experiment", list(itertools.product(TASKS, AGENTS, EXPERIMENTS)))
 def test_every_combination_composes_and_validates(compose_config, task, agent, experiment) -> None:
     overrides = [f"task={task}", f"agent={agent}"] + ([f"experiment={experiment}"] if experiment else [])
-    if experiment == "flyable" and task in ("attitude", "gym"):
+    if task in ("position3d", "endpoint3d"):
+        pytest.importorskip("casadi")  # their time over the optimum: validate refuses them without the extra
+    if experiment == "flyable" and task in ("attitude", "gym", "position3d", "endpoint3d"):
         # the position task's preset prices time, a key these tasks do not have: refused as it composes
         with pytest.raises(ConfigCompositionException, match="experiment/flyable"):
             compose_config(*overrides, package_defaults=False)
@@ -62,8 +64,10 @@ def test_each_uav_task_has_one_entry_in_the_registry_that_its_schema_and_gymnasi
 
     from ddpg_uav.config import (
         AttitudeTaskConfig,
+        Endpoint3DTaskConfig,
         EndpointTaskConfig,
         InterceptTaskConfig,
+        Position3DTaskConfig,
         PositionTaskConfig,
         TailEntryTaskConfig,
     )
@@ -76,9 +80,19 @@ def test_each_uav_task_has_one_entry_in_the_registry_that_its_schema_and_gymnasi
         "UAVEndpoint-v0": ("ddpg_uav.envs.endpoint:EndpointEnv", "ddpg_uav.envs.endpoint:EndpointVectorEnv"),
         "UAVIntercept-v0": ("ddpg_uav.envs.intercept:InterceptEnv", "ddpg_uav.envs.intercept:InterceptVectorEnv"),
         "UAVTailEntry-v0": ("ddpg_uav.envs.intercept:TailEntryEnv", "ddpg_uav.envs.intercept:TailEntryVectorEnv"),
+        "UAVPosition3D-v0": ("ddpg_uav.envs.position3d:Position3DEnv", "ddpg_uav.envs.position3d:Position3DVectorEnv"),
+        "UAVEndpoint3D-v0": ("ddpg_uav.envs.endpoint3d:Endpoint3DEnv", "ddpg_uav.envs.endpoint3d:Endpoint3DVectorEnv"),
     }
     assert set(UAV_TASKS) == {name.value for name in TaskName} - {"gym"} == set(VECTOR_ENVS)
-    schemas = (PositionTaskConfig, AttitudeTaskConfig, EndpointTaskConfig, InterceptTaskConfig, TailEntryTaskConfig)
+    schemas = (
+        PositionTaskConfig,
+        AttitudeTaskConfig,
+        EndpointTaskConfig,
+        InterceptTaskConfig,
+        TailEntryTaskConfig,
+        Position3DTaskConfig,
+        Endpoint3DTaskConfig,
+    )
     for schema in schemas:
         entry = UAV_TASKS[schema.name.value]
         assert schema.env_id == entry.env_id and issubclass(schema, entry.params_type)
@@ -306,10 +320,12 @@ def test_shaping_discount_follows_the_agents(compose_config, task, default_gamma
     assert printed.task.shaping_gamma == 0.5
 
 
-@pytest.mark.parametrize("task", ["position", "attitude", "endpoint", "gym"])
+@pytest.mark.parametrize("task", ["position", "attitude", "endpoint", "gym", "position3d", "endpoint3d"])
 @pytest.mark.parametrize("experiment", ["paper", "best"])
 def test_presets_ignore_the_per_task_defaults(compose_config, task, experiment) -> None:
     """An experiment preset sets every key it depends on: the same config with or without conf/tuned/."""
+    if task.endswith("3d"):
+        pytest.importorskip("casadi")  # validate refuses the 3-D tasks without the reference extra
     extra = ["train.mirror_transitions=false"] if (task, experiment) == ("gym", "best") else []
     with_tuned = to_plain(
         validate(compose_config(f"task={task}", f"experiment={experiment}", *extra, package_defaults=False))
@@ -469,7 +485,7 @@ def test_a_checkpoint_without_a_later_key_keeps_what_it_trained_with(compose_con
     assert not hasattr(task_config_from_plain(position), "potential")
 
 
-@pytest.mark.parametrize("task", ["position", "attitude", "gym"])
+@pytest.mark.parametrize("task", ["position", "attitude", "gym", "position3d"])
 def test_run_dirs_are_named_after_the_task(task) -> None:
     """${task.name} in conf/config.yaml renders the task's value, not its enum member name."""
     from hydra import compose, initialize_config_dir

@@ -23,9 +23,11 @@ from ddpg_uav.envs.endpoint3d import Endpoint3DEnv, Endpoint3DVectorEnv
 from ddpg_uav.envs.intercept import InterceptEnv, InterceptVectorEnv, TailEntryEnv, TailEntryVectorEnv
 from ddpg_uav.envs.params import (
     AttitudeParams,
+    Endpoint3DParams,
     EndpointParams,
     FlightParams,
     InterceptParams,
+    Position3DParams,
     PositionParams,
     TailEntryParams,
 )
@@ -38,9 +40,7 @@ __all__ = [
     "UAVParams",
     "TaskEnvs",
     "UAV_TASKS",
-    "CLIMB_TASKS",
     "ENV_IDS",
-    "CLIMB_ENV_IDS",
     "VECTOR_ENVS",
     "register_envs",
     "task_name",
@@ -49,7 +49,9 @@ __all__ = [
     "check_env_id",
 ]
 
-UAVParams = Union[PositionParams, AttitudeParams, EndpointParams, InterceptParams, TailEntryParams]
+UAVParams = Union[
+    PositionParams, AttitudeParams, EndpointParams, InterceptParams, TailEntryParams, Position3DParams, Endpoint3DParams
+]
 
 
 @dataclass(frozen=True)
@@ -72,18 +74,12 @@ UAV_TASKS: dict[str, TaskEnvs] = {
     "endpoint": TaskEnvs("UAVEndpoint-v0", EndpointEnv, EndpointVectorEnv),
     "intercept": TaskEnvs("UAVIntercept-v0", InterceptEnv, InterceptVectorEnv),
     "tail_entry": TaskEnvs("UAVTailEntry-v0", TailEntryEnv, TailEntryVectorEnv),
-}
-"""Task name -> its envs (``intercept`` and ``tail_entry``: the moving-target tasks of issue 48,
-``ddpg_uav.envs.intercept``)."""
-
-
-CLIMB_TASKS: dict[str, TaskEnvs] = {
     "position3d": TaskEnvs("UAVPosition3D-v0", Position3DEnv, Position3DVectorEnv),
     "endpoint3d": TaskEnvs("UAVEndpoint3D-v0", Endpoint3DEnv, Endpoint3DVectorEnv),
 }
-"""The 3-D tasks of issue 47 (the climb free): registered with Gymnasium by :func:`register_envs`, but not yet
-tasks a config can name (``ddpg_uav.config``'s TaskName has no entry for them); they join :data:`UAV_TASKS` when
-it does."""
+"""Task name -> its envs (``intercept`` and ``tail_entry``: the moving-target tasks of issue 48,
+``ddpg_uav.envs.intercept``; ``position3d`` and ``endpoint3d``: the 3-D tasks of issue 47, the climb free, with
+a two-wide action (a_h, a_v), ``ddpg_uav.envs.position3d`` and ``endpoint3d``)."""
 
 
 def _entry_point(env_type: type) -> str:
@@ -93,12 +89,7 @@ def _entry_point(env_type: type) -> str:
 ENV_IDS: dict[str, tuple[str, str]] = {
     task.env_id: (_entry_point(task.env), _entry_point(task.vector_env)) for task in UAV_TASKS.values()
 }
-"""Gymnasium id -> (entry_point, vector_entry_point) of the tasks a config can name."""
-
-CLIMB_ENV_IDS: dict[str, tuple[str, str]] = {
-    task.env_id: (_entry_point(task.env), _entry_point(task.vector_env)) for task in CLIMB_TASKS.values()
-}
-"""The same for the 3-D tasks (:data:`CLIMB_TASKS`)."""
+"""Gymnasium id -> (entry_point, vector_entry_point)."""
 
 VECTOR_ENVS: dict[str, type[UAVVectorEnv[Any]]] = {name: task.vector_env for name, task in UAV_TASKS.items()}
 """Task name -> its native vector env class (which names its params type and mirror symmetry)."""
@@ -113,14 +104,14 @@ def register_envs() -> None:
     ``gymnasium.make_vec(id, num_envs=N, params=p)`` the native vector env. No ``max_episode_steps`` is
     registered: the envs truncate at ``params.max_steps`` themselves.
     """
-    for env_id, (entry_point, vector_entry_point) in {**ENV_IDS, **CLIMB_ENV_IDS}.items():
+    for env_id, (entry_point, vector_entry_point) in ENV_IDS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry_point, vector_entry_point=vector_entry_point)
 
 
 def task_name(task_cfg: Any) -> str:
-    """``position``, ``attitude``, ``endpoint``, ``intercept``, ``tail_entry`` or ``gym``: the name of a task
-    config (typed or plain)."""
+    """``position``, ``attitude``, ``endpoint``, ``intercept``, ``tail_entry``, ``position3d``, ``endpoint3d`` or
+    ``gym``: the name of a task config (typed or plain)."""
     name = task_cfg.name
     return name.value if hasattr(name, "value") else str(name)
 
