@@ -100,6 +100,20 @@ def test_the_reference_time_is_the_optimal_control_solution() -> None:
     assert best is not None and best[0] == reference_time(problem, info["state"][0], info["target"][0]) > 0
 
 
+def test_starts_solved_on_two_processes_get_the_times_of_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    _casadi()
+    _, info = Position3DVectorEnv(3).reset(seed=11)
+    lines: list[str] = []
+    one = climb_times.reference_times("position3d", Position3DParams(), info["state"], info["target"], say=print)
+    monkeypatch.setattr(climb_times, "PARALLEL_FROM", 2)
+    assert climb_times.reference_workers(3, workers=2) == 2 and climb_times.reference_workers(1, workers=2) == 1
+    two = climb_times.reference_times(
+        "position3d", Position3DParams(), info["state"], info["target"], say=lines.append, workers=2
+    )
+    np.testing.assert_array_equal(one, two)  # each start's solve is the same computation in either process
+    assert "on 2 processes" in lines[0] and lines[-1].startswith("position3d: reference 3/3 starts solved")
+
+
 def test_each_of_the_two_commands_is_counted_as_the_planar_tasks_command_is() -> None:
     """a = (+-0.5, +-0.25) alternating every decision, 20 decisions an episode (no start is reached in 400 m): 19
     pairs, each moving N_a = a_h na_max by 4 g and N_v = a_v nv_max by 1 g, each pair a sign flip."""

@@ -7,6 +7,9 @@
 # transitions with no stop. Two of the endpoint task's keys the 3-D tasks do not have, so they are left out:
 # task.step_turn_obs and the price on time, task.time_cost. The shaping potential is the env's own
 # (max(L_h, abs(y_T - y) / sin(theta_max)), docs/climb.md).
+# - train.eval_episodes 200 (the preset's 1000): each validation start's reference is an optimal-control solve
+#   (0.3-1.5 s a start, on every CPU: ddpg_uav/reference/climb_times.py), so 1000 would spend 5-15 minutes of each
+#   run solving; the test report keeps its 1000 starts.
 defaults:
   - /preset/best
 agent:
@@ -16,6 +19,7 @@ agent:
   extras:
     n_steps: 3
 train:
+  eval_episodes: 200
   stop_at_success: null
   prefer_shorter_flights: true
   total_steps: 300000

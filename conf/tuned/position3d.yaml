@@ -10,6 +10,9 @@
 #   the optimal-control reference (train.stop_at_time_ratio; Task.min_time in ddpg_uav/tasks.py); of the 100%
 #   passes best.pt keeps the calm shortest;
 # - train.total_steps 300000, no restart rule (its 30k threshold was measured on the planar task).
+# - train.eval_episodes 200 (the preset's 1000): each validation start's reference is an optimal-control solve
+#   (0.3-1.5 s a start, on every CPU: ddpg_uav/reference/climb_times.py), so 1000 would spend 5-15 minutes of each
+#   run solving; the test report keeps its 1000 starts.
 defaults:
   - /preset/best
 agent:
@@ -20,6 +23,7 @@ agent:
 task:
   w_overload: 0.0
 train:
+  eval_episodes: 200
   total_steps: 300000
   stop_at_success: 1.0
   stop_at_time_ratio: 1.03

@@ -544,12 +544,16 @@ class ReferenceCache:
         self.problems: dict[str, dict[str, Any]] = dict(data.get("problems", {}))
         self.times: dict[str, float] = {k: float(v) for k, v in data.get("times", {}).items()}
 
-    def time(self, task: str, problem: ClimbProblem, start: npt.ArrayLike, target: npt.ArrayLike) -> float:
-        """The cached time of a start, else solved (and cached)."""
+    def check(self, task: str, problem: ClimbProblem) -> None:
+        """ValueError if this cache holds ``task`` for another problem; else ``task`` is now of ``problem``."""
         described = asdict(problem)
         known = self.problems.setdefault(task, described)
         if known != described:
             raise ValueError(f"the reference cache {self.path} holds task {task!r} for another problem: {known}")
+
+    def time(self, task: str, problem: ClimbProblem, start: npt.ArrayLike, target: npt.ArrayLike) -> float:
+        """The cached time of a start, else solved (and cached)."""
+        self.check(task, problem)
         key = start_key(task, start, target)
         if key not in self.times:
             self.times[key] = reference_time(problem, start, target)
