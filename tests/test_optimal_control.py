@@ -112,8 +112,8 @@ def test_a_start_far_below_needs_a_spiral_and_its_controls_fly_into_the_sphere()
 
 def test_the_dubins_airplane_variant_is_the_low_altitude_closed_form() -> None:
     """Horizontal radius held at R (abs(a_h) <= cos(theta)^2), theta all but free (nv_max = 200), a pose target
-    (d_min = 1 m, tolerance 1e-3 rad): the success set's slack (~2 m) bounds the difference."""
-    problem = ClimbProblem(nv_max=200.0, d_min=1.0, heading_tolerance=1e-3, radius_floor=True, intervals=80)
+    (d_min = 0.1 m, tolerance 1e-4 rad): the success set's slack (~0.2 m) bounds the difference, from below."""
+    problem = ClimbProblem(nv_max=200.0, d_min=0.1, heading_tolerance=1e-4, radius_floor=True, intervals=80)
     rng = np.random.default_rng(0)
     for _ in range(3):
         start = np.array([200.0, 0.0, rng.uniform(-3, 3), *(25e3 + rng.uniform(-4e3, 4e3, 1)), 2500.0, 25e3])
@@ -121,7 +121,7 @@ def test_the_dubins_airplane_variant_is_the_low_altitude_closed_form() -> None:
         start[5] += rng.uniform(-4e3, 4e3)
         target = np.array([25e3, 2500.0, 25e3, rng.uniform(-3, 3)])
         closed = dubins_airplane_time(problem, start, target)
-        assert solve_reference(problem, start, target).time == pytest.approx(closed, rel=1.5e-3)
+        assert closed * (1.0 - 3e-4) <= solve_reference(problem, start, target).time <= closed * (1.0 + 1e-5)
     with pytest.raises(ValueError, match="not the low-altitude case"):
         dubins_airplane_time(problem, np.array([200.0, 0, 0, 24e3, 0.0, 25e3]), np.array([25e3, 2500.0, 25e3, 0.0]))
 

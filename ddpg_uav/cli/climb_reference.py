@@ -67,7 +67,7 @@ def _planar(task: str, n: int) -> dict[str, Any]:
 
 
 def _dubins_airplane(n: int) -> dict[str, Any]:
-    problem = ClimbProblem(nv_max=200.0, d_min=1.0, heading_tolerance=1e-3, radius_floor=True, intervals=80)
+    problem = ClimbProblem(nv_max=200.0, d_min=0.1, heading_tolerance=1e-4, radius_floor=True, intervals=80)
     rng = np.random.default_rng(0)
     rows = []
     for _ in range(n):
@@ -77,7 +77,7 @@ def _dubins_airplane(n: int) -> dict[str, Any]:
         target = np.array([25e3, 2500.0, 25e3, rng.uniform(-3, 3)])
         closed, solved = dubins_airplane_time(problem, start, target), solve_reference(problem, start, target).time
         rows.append({"closed_form_s": closed, "reference_s": solved, "relative": (solved - closed) / closed})
-    return {"starts": n, "problem": "nv_max=200, d_min=1 m, tolerance=1e-3 rad, radius_floor", "rows": rows}
+    return {"starts": n, "problem": "nv_max=200, d_min=0.1 m, tolerance=1e-4 rad, radius_floor", "rows": rows}
 
 
 def check_planar(n: int) -> dict[str, Any]:
