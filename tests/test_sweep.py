@@ -176,6 +176,27 @@ def test_run_job_refuses_a_dir_of_another_config(compose_config, tmp_path: Path)
         sweep.run_job(compose_config("agent.tau=0.5"), failed, lambda c: None)
 
 
+def test_run_job_skips_a_finished_run_whose_config_only_lacks_keys_added_since(compose_config, tmp_path: Path) -> None:
+    """A run finished before a key was added to the config took that key's default: its digest differs, but its
+    saved config (latest.pt) equals today's wherever both have a key, the rule a resume applies, so it is the same
+    run and skipped; a saved value that differs is still another config."""
+    from ddpg_uav.config import to_plain
+    from ddpg_uav.training.checkpoint import save_checkpoint
+
+    cfg = compose_config("seed=4")
+    older = to_plain(cfg)
+    del older["train"]["num_seeds"]  # a key this run's code did not have yet
+    for name, saved in (("older", older), ("other", {**older, "agent": {**older["agent"], "tau": 0.5}})):
+        run_dir = tmp_path / name
+        _finish(run_dir)
+        save_checkpoint({"resume": {}, "config": saved}, run_dir / "checkpoints" / "latest.pt")
+        layout.write_status(run_dir, overrides=["seed=4"], config_digest="digest-of-then", status="completed")
+    assert sweep.run_job(cfg, tmp_path / "older", lambda c: pytest.fail("trained again")) is None
+    assert layout.read_status(tmp_path / "older")["config_digest"] == sweep.config_digest(cfg)
+    with pytest.raises(errors.SweepError, match="finished run of another config"):
+        sweep.run_job(cfg, tmp_path / "other", lambda c: None)
+
+
 def test_run_job_raises_config_errors_as_exceptions(compose_config, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="agent.tau"):
         sweep.run_job(compose_config("agent.tau=5.0"), tmp_path, lambda c: pytest.fail("trained"))

@@ -38,8 +38,8 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ddpg_uav.cli.common import run_training
-from ddpg_uav.config import register_configs, renamed_overrides, validate
-from ddpg_uav.errors import JobFailed, SweepError, error_line
+from ddpg_uav.config import register_configs, renamed_overrides, to_plain, validate
+from ddpg_uav.errors import CheckpointError, ConfigError, JobFailed, SweepError, error_line
 from ddpg_uav.training.layout import (
     FINAL_CHECKPOINT,
     is_finished,
@@ -47,6 +47,7 @@ from ddpg_uav.training.layout import (
     read_status,
     write_status,
 )
+from ddpg_uav.training.resume import changed_keys, saved_run_config
 
 # Keys that say where or how verbosely a run works, not what it computes: a rerun may change them freely.
 NON_IDENTITY_KEYS = (
@@ -74,6 +75,18 @@ def config_digest(cfg: DictConfig) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def _saved_config_is(cfg: DictConfig, run_dir: Path) -> bool:
+    """Whether the run saved in ``run_dir`` was trained with ``cfg`` where both have a key (``changed_keys``, the
+    rule a resume applies): a config digest also changes when keys are added to the config, and a run finished
+    before they existed took their defaults. False when the dir holds no saved run config."""
+    try:
+        saved = saved_run_config(run_dir)
+    except (CheckpointError, ConfigError, OSError):
+        return False
+    plain = {key: value for key, value in to_plain(cfg).items() if key != "hydra"}
+    return not changed_keys(saved, plain, ignore=[".".join(key) for key in NON_IDENTITY_KEYS])
+
+
 def _set_resume(cfg: DictConfig, run_dir: Path) -> bool:
     """Point ``train.resume`` at ``run_dir`` when it holds a checkpoint of a cut-off run and training has the key."""
     saved = (run_dir / FINAL_CHECKPOINT).is_file() or is_group_dir(run_dir)
@@ -95,7 +108,7 @@ def run_job(cfg: DictConfig, run_dir: Path, task: Optional[Callable[[DictConfig]
     previous = read_status(run_dir)
     common = {"overrides": overrides, "config_digest": digest, "host": socket.gethostname(), "pid": os.getpid()}
     known = previous.get("config_digest") if previous else None
-    if previous is not None and known is not None and known != digest:
+    if previous is not None and known is not None and known != digest and not _saved_config_is(cfg, run_dir):
         # a job number names another config when the sweep's overrides changed: never mix two runs in one dir
         state = "finished run" if is_finished(run_dir) else f"{previous.get('status', 'unknown')} job"
         raise SweepError(
@@ -103,7 +116,10 @@ def run_job(cfg: DictConfig, run_dir: Path, task: Optional[Callable[[DictConfig]
             f"rerun the same sweep, or sweep into a new hydra.sweep.dir"
         )
     if is_finished(run_dir):
-        print(f"ddpg-uav-sweep: {run_dir} is finished; skipped", flush=True)
+        older = " (its config predates keys added since, and equals this one where both have a key)"
+        print(
+            f"ddpg-uav-sweep: {run_dir} is finished; skipped{older if known not in (None, digest) else ''}", flush=True
+        )
         write_status(
             run_dir,
             **{**(previous or {}), **common, "status": "completed", "skipped_at": time.strftime("%Y-%m-%dT%H:%M:%S")},

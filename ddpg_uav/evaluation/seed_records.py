@@ -19,11 +19,20 @@ FINAL_METRICS = Path("eval") / "metrics.json"
 THRESHOLD = 0.99
 
 
+def _shown(run_dir: Path) -> str:
+    """``run_dir`` relative to the working directory where it lies below it (a committed table then names no
+    machine's absolute path), else as given."""
+    try:
+        return str(Path(run_dir).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(run_dir)
+
+
 def seed_record(run_dir: Path) -> dict[str, Any]:
     """One seed's row: its best.pt test figures, or ``status`` saying why there are none."""
     overrides = run_dir / ".hydra" / "overrides.yaml"
     seed = job_seed(run_dir, None if overrides.is_file() else [])
-    record: dict[str, Any] = {"seed": seed, "run_dir": str(run_dir)}
+    record: dict[str, Any] = {"seed": seed, "run_dir": _shown(run_dir)}
     try:
         metrics = json.loads((run_dir / FINAL_METRICS).read_text())
     except (OSError, ValueError):

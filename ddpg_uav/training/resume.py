@@ -66,17 +66,24 @@ def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def changed_keys(saved: dict[str, Any], plain_cfg: dict[str, Any], ignore: Sequence[str] = ()) -> list[str]:
+    """The dotted keys whose values differ between a run's saved config and a composed one (both plain), sorted;
+    keys missing on one side (a config written before they existed, which took their defaults) and ``ignore``
+    are not compared."""
+    old, new = _flat(grouped_config(saved)), _flat(plain_cfg)
+    return [key for key in sorted(set(old) & set(new)) if key not in ignore and old[key] != new[key]]
+
+
 def check_same_run(saved: dict[str, Any], plain_cfg: dict[str, Any], path: Path) -> None:
     """A resume must use the saved config, except :data:`RESUMABLE_KEYS` (one-line ConfigError otherwise)."""
-    old, new = _flat(grouped_config(saved)), _flat(plain_cfg)
-    for key in sorted(set(old) | set(new)):
-        if key in RESUMABLE_KEYS or key == "train.resume" or key not in old or key not in new:
-            continue  # keys missing on one side: a config written before they existed
-        if old[key] != new[key]:
-            raise ConfigError(
-                f"train.resume: {key} is {old[key]!r} in the run at {path}, got {new[key]!r}; a resume "
-                f"keeps the saved config except {', '.join(RESUMABLE_KEYS)}"
-            )
+    changed = changed_keys(saved, plain_cfg, ignore=(*RESUMABLE_KEYS, "train.resume"))
+    if changed:
+        key = changed[0]
+        old, new = _flat(grouped_config(saved))[key], _flat(plain_cfg)[key]
+        raise ConfigError(
+            f"train.resume: {key} is {old!r} in the run at {path}, got {new!r}; a resume "
+            f"keeps the saved config except {', '.join(RESUMABLE_KEYS)}"
+        )
 
 
 def load_resume_checkpoint(resume: str) -> dict[str, Any]:
