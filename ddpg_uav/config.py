@@ -229,6 +229,7 @@ class EvalConfig:
     validation_seed_offset: int = 2_000_000
     num_envs: int = 1_000  # episodes run side by side in one vector env
     figure_episodes: int = 4  # trajectories in the paper-style figure (Fig. 8 / Fig. 9 show four)
+    figures: bool = True  # false: draw no figure (report PNGs, TensorBoard trajectories), e.g. for big sweeps
     acmi: bool = False  # make eval: also a Tacview replay of each recorded episode, <report>/acmi/episode_<k>.acmi
     video: bool = False  # make eval: also an animation of each recorded episode, <report>/video/episode_<k>.gif
     video_every: int = 5  # decisions per animation frame: 5 at dt = 0.1 s plays the flight 5x faster at 10 fps

@@ -162,6 +162,35 @@ def test_a_report_draws_the_time_ratio_histogram_of_its_successes(tmp_path: Path
     assert not (tmp_path / "c" / TIME_RATIO_FIGURE).exists() and len(paths) == 3
 
 
+def test_a_report_without_figures_writes_the_same_metrics_and_csv_and_claims_no_figure(tmp_path: Path) -> None:
+    """eval.figures=false: metrics.json and episodes.csv byte for byte as with figures, no figure written nor
+    returned, and none left from an earlier report in the same dir (a link there is removed, not followed)."""
+    from ddpg_uav.evaluation.report import TIME_RATIO_FIGURE, write_report
+    from ddpg_uav.reference.baselines import make_baseline
+    from ddpg_uav.tasks import Task
+
+    task = Task.from_config(AttitudeTaskConfig())
+    results = run_episodes(make_baseline("bang_bang", "attitude", task.params), task, 4, 0, 4, record=1)
+    assert results.success.all()  # so a report with figures draws time_ratio.png too
+    with_figures, without = tmp_path / "figures", tmp_path / "none"
+    metrics, paths = write_report(with_figures, task, results, {"seed": 3})
+    assert {p.name for p in paths} == {"metrics.json", "episodes.csv", "trajectories.png", TIME_RATIO_FIGURE}
+    plain, plain_paths = write_report(without, task, results, {"seed": 3}, figures=False)
+    assert plain == metrics and plain_paths == [without / "metrics.json", without / "episodes.csv"]
+    assert sorted(p.name for p in without.iterdir()) == ["episodes.csv", "metrics.json"]
+    for name in ("metrics.json", "episodes.csv"):
+        assert (without / name).read_bytes() == (with_figures / name).read_bytes(), name
+    outside = tmp_path / "outside.png"
+    outside.write_text("not yours")
+    (with_figures / "trajectories.png").unlink()
+    (with_figures / "trajectories.png").symlink_to(outside)
+    # over the report with figures (and its figure of the same results, which a copy would have used)
+    _, paths = write_report(with_figures, task, results, {"seed": 3}, with_figures / TIME_RATIO_FIGURE, False)
+    assert [p.name for p in paths] == ["metrics.json", "episodes.csv"]
+    assert sorted(p.name for p in with_figures.iterdir()) == ["episodes.csv", "metrics.json"]
+    assert outside.read_text() == "not yours"
+
+
 def test_a_report_replaces_symlinks_planted_in_its_dir_and_never_writes_through_them(tmp_path: Path) -> None:
     from ddpg_uav.evaluation.report import TIME_RATIO_FIGURE, write_report
     from ddpg_uav.reference.baselines import make_baseline
@@ -216,3 +245,35 @@ def test_the_evaluate_command_line_takes_the_old_flat_keys(monkeypatch: pytest.M
     monkeypatch.setattr(sys, "argv", ["evaluate", "agent.n_steps=3", "eval.episodes=1e3"])
     evaluate.main()
     assert seen == [["evaluate", "agent.extras.n_steps=3", "eval.episodes=1000"]]
+
+
+def test_make_eval_without_figures_writes_and_prints_only_the_metrics_and_csv(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``make eval ARGS="eval.figures=false"`` (the command's function, in this process): the report's two files,
+    each named in a ``wrote`` line, and no figure written or claimed."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import open_dict
+
+    from ddpg_uav.cli.evaluate import evaluate
+    from ddpg_uav.config import CONFIG_DIR, register_configs
+    from ddpg_uav.policies import SHIPPED_DIR
+
+    out = tmp_path / "report"
+    overrides = ["eval.episodes=4", "eval.num_envs=4", "eval.figures=false", f"eval.out_dir={out}"]
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(
+            config_name="evaluate",
+            overrides=["task=attitude", f"eval.run={SHIPPED_DIR / 'attitude.pt'}", *overrides],
+            return_hydra_config=True,
+        )
+    HydraConfig.instance().set_config(cfg)
+    with open_dict(cfg):
+        del cfg["hydra"]
+    metrics = evaluate(cfg)
+    assert metrics["episodes"] == 4 and metrics["success_rate"] > 0  # a success: time_ratio.png had been drawn
+    wrote = [line for line in capsys.readouterr().out.splitlines() if line.startswith("wrote ")]
+    assert wrote == [f"wrote {out / 'metrics.json'}", f"wrote {out / 'episodes.csv'}"]
+    assert sorted(p.name for p in out.iterdir()) == ["episodes.csv", "metrics.json"]

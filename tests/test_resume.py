@@ -310,8 +310,10 @@ def test_resume_keeps_saved_config_and_accepts_longer_budget(reference: Path) ->
         "train.max_command_rate=0.2",
         "train.stop_at_success=1.0",
         "train.stop_at_time_ratio=1.01",
+        "eval.figures=false",
     )
     assert (cfg.train.total_steps, cfg.eval.episodes, cfg.train.prefer_shorter_flights) == (5000, 7, True)
+    assert not cfg.eval.figures  # what the resumed run draws, not what it trains
     assert (cfg.train.max_command_rate, cfg.train.stop_at_success, cfg.train.stop_at_time_ratio) == (0.2, 1.0, 1.01)
     assert cfg.task.max_steps == 60 and cfg.agent.hidden_sizes == [16, 16] and cfg.train.num_envs == 2
     assert cfg.train.resume == str(reference)

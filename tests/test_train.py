@@ -490,6 +490,58 @@ def test_stop_at_time_ratio_and_max_command_rate_choose_the_pass_that_stops_the_
     assert not reached_stop_score(unstopped.train, 1.0, 5)
 
 
+def _leaves(tree: object, where: str = "") -> dict[str, object]:
+    """Every leaf of a loaded checkpoint by its path (``agent.actor.fc1.weight``, ``progress.step``)."""
+    if isinstance(tree, dict):
+        return {k: v for key, value in tree.items() for k, v in _leaves(value, f"{where}{key}.").items()}
+    if isinstance(tree, (list, tuple)):
+        return {k: v for i, value in enumerate(tree) for k, v in _leaves(value, f"{where}{i}.").items()}
+    return {where: tree}
+
+
+def test_eval_figures_false_draws_no_figure_and_changes_no_bit(compose_config, tmp_path: Path) -> None:
+    """The same run with figures and without (eval.figures): every checkpoint tensor equal, the reports' CSV byte
+    for byte and their metrics equal (wall times aside), the validation scalars equal; no PNG in the reports and
+    no TensorBoard image without."""
+    import torch
+
+    base = [*STOP_RUN, "train.stop_at_success=null", "train.total_steps=600", "train.eval_episodes=4"]
+    runs = {flag: tmp_path / f"figures_{flag}" for flag in ("true", "false")}
+    for flag, run in runs.items():
+        train(validate(compose_config(*base, f"eval.figures={flag}")), run)
+    on, off = runs["true"], runs["false"]
+    for name in ("latest.pt", "best.pt"):
+        a = _leaves(torch.load(on / "checkpoints" / name, weights_only=True))
+        b = _leaves(torch.load(off / "checkpoints" / name, weights_only=True))
+        assert a.keys() == b.keys(), name
+        tensors = [key for key, value in a.items() if isinstance(value, torch.Tensor)]
+        assert len(tensors) > 10 and all(torch.equal(a[key], b[key]) for key in tensors), name
+        clocks = ("progress.wall_time_s.", "progress.loop_time_s.", "config.eval.figures.")
+        assert {k: v for k, v in a.items() if k not in tensors and not k.startswith(clocks)} == {
+            k: v for k, v in b.items() if k not in tensors and not k.startswith(clocks)
+        }, name
+    for report in ("eval", "eval/final"):
+        assert (on / report / "episodes.csv").read_bytes() == (off / report / "episodes.csv").read_bytes()
+        metrics = [
+            json.loads((run / report / "metrics.json").read_text().replace(str(run), "<run>")) for run in runs.values()
+        ]
+        for m in metrics:
+            m.pop("train_wall_time_s"), m.pop("train_loop_time_s")
+        assert metrics[0] == metrics[1], report
+        assert (on / report / "trajectories.png").is_file() and not list((off / report).glob("*.png")), report
+    events = {}
+    for flag, run in runs.items():
+        events[flag] = EventAccumulator(str(run))
+        events[flag].Reload()
+    assert [image.step for image in events["true"].Images("eval/trajectories")] == [300, 600]
+    assert events["false"].Tags()["images"] == []
+    scalars = [tag for tag in events["true"].Tags()["scalars"] if tag.startswith(("eval/", "losses/"))]
+    assert "eval/success_rate" in scalars and set(scalars) <= set(events["false"].Tags()["scalars"])
+    for tag in scalars:
+        values = [[(e.step, e.value) for e in events[flag].Scalars(tag)] for flag in runs]
+        assert values[0] == values[1], tag
+
+
 def test_true_next_observations_replaces_only_ended_rows() -> None:
     next_obs = np.array([[1.0], [2.0], [3.0]])
     final = np.empty(3, dtype=object)

@@ -4,7 +4,7 @@ Runs ``eval.episodes`` test episodes with a = mu(s) (eq. 25, no noise) from seed
 (``seed``: as given, else the seed the checkpoint was trained with, so a run is tested on its own test starts)
 and writes a new report (``metrics.json``, ``episodes.csv``, the paper-style figure ``trajectories.png``:
 Fig. 8 or Fig. 9 layout, ``returns.png`` for ``task=gym``; and ``time_ratio.png``, the successful flights' time
-over the optimum) into ``<run>/evals/<time>/`` (a run's own
+over the optimum; no figure with ``eval.figures=false``) into ``<run>/evals/<time>/`` (a run's own
 ``eval/`` reports stay as training wrote them), ``outputs/eval/<task>/<time>/`` for a shipped policy, or
 ``eval.out_dir``. Without ``eval.run`` it takes the newest run of the task under ``eval.outputs_root``, else the
 policy shipped with the package; the first line printed says which, and the report names it.
@@ -12,7 +12,8 @@ policy shipped with the package; the first line printed says which, and the repo
 ``eval.flight_model=jsbsim`` (``make jsbsim``) flies the same test starts on JSBSim's 6-DoF aircraft through
 the autopilot of ``ddpg_uav.jsbsim`` and on the point mass: the report is the JSBSim flights', with the point
 mass's headline beside it (``point_mass`` in metrics.json), altitude and speed deviations (``flight_quality``)
-and ``flight_models.png`` (both tracks of the first episodes overlaid), in ``outputs/jsbsim/<task>/<time>/``.
+and ``flight_models.png`` (both tracks of the first episodes overlaid; with ``eval.figures``), in
+``outputs/jsbsim/<task>/<time>/``.
 """
 
 from __future__ import annotations
@@ -232,12 +233,14 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         **flown,
         "wall_time_s": time.perf_counter() - started,
     }
-    metrics, paths = write_report(out_dir, task, results, extra)
-    if on_jsbsim:
+    metrics, paths = write_report(out_dir, task, results, extra, figures=ev.figures)
+    if on_jsbsim and ev.figures:
         fig = plotting.flight_model_figure(
             task.name, task.params, results.trajectories, point_mass.trajectories, f"JSBSim {ev.aircraft}"
         )
         paths.append(plotting.save_figure(fig, out_dir / "flight_models.png"))
+    elif on_jsbsim:  # none drawn: nor one left from another report in eval.out_dir
+        (out_dir / "flight_models.png").unlink(missing_ok=True)
     if ev.acmi:
         label = f"{metrics['policy']} policy {checkpoint_path.name}"
         paths = [*paths, *write_acmi_files(out_dir, results.trajectories, task.name, task.params, label)]

@@ -259,7 +259,9 @@ def _figures(out: Path, task: str, config: str, sweep_dir: Path, records: list[d
         return
     best = max(ok, key=lambda r: (r["success_rate"], -(r["time_ratio_mean"] or np.inf)))
     report = REPORT["final"]
-    shutil.copy(Path(best["run_dir"]) / report / "trajectories.png", figures / f"{task}_{config}_episodes.png")
+    episodes = Path(best["run_dir"]) / report / "trajectories.png"
+    if episodes.is_file():  # none where the runs were given eval.figures=false
+        shutil.copy(episodes, figures / f"{task}_{config}_episodes.png")
     ratios = []
     for record in ok:
         with (Path(record["run_dir"]) / report / "episodes.csv").open() as handle:

@@ -1,4 +1,5 @@
-"""Test reports: ``metrics.json``, ``episodes.csv`` and the paper-style figure of a batch of test episodes.
+"""Test reports: ``metrics.json``, ``episodes.csv`` and the paper-style figure of a batch of test episodes (no
+figure with ``eval.figures=false``).
 
 Every report names the policy it tested (``policy``, ``checkpoint``), so two numbers for one run can always be
 told apart: a training run writes ``<run>/eval/`` for ``checkpoints/best.pt`` (what ``make eval RUN=<run>`` and
@@ -147,40 +148,53 @@ def write_report(
     results: EpisodeResults,
     extra: dict[str, Any],
     figure_of_same_results: Optional[Path] = None,
+    figures: bool = True,
 ) -> tuple[dict[str, Any], list[Path]]:
     """Write metrics.json, episodes.csv, the figure and (a UAV task with a success) the time-ratio histogram
     ``time_ratio.png`` into ``out_dir``, each atomically (a symlink in its place is replaced, never written
-    through); return the metrics and the paths.
+    through); return the metrics and the paths written.
 
     ``figure_of_same_results``: the figure another report drew of these same ``results``, copied with its
-    histogram instead of drawn again (the pictures are the same; drawing them costs ~1 s)."""
+    histogram instead of drawn again (the pictures are the same; drawing them costs ~1 s). ``figures=False``
+    (``eval.figures``): metrics.json and episodes.csv only, the same bytes. A figure of this name that the call
+    did not write (an earlier report's in the same dir) is removed: it pictures other results."""
     task = as_task(task)
     out_dir.mkdir(parents=True, exist_ok=True)
     ratio = time_to_goal_ratio(task, results)
     metrics = {**summarize(results, ratio), **extra, "task": to_plain(task.config)}
     paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio, task.name)]
     atomic_write(paths[0], json.dumps(metrics, indent=2, default=float) + "\n")
+    if figures:
+        paths += _report_figures(out_dir, task, results, ratio, figure_of_same_results)
+    for stale in (out_dir / figure_name(task), out_dir / TIME_RATIO_FIGURE):
+        if stale not in paths:
+            stale.unlink(missing_ok=True)
+    return metrics, paths
+
+
+def _report_figures(
+    out_dir: Path, task: Task, results: EpisodeResults, ratio: Optional[np.ndarray], same: Optional[Path]
+) -> list[Path]:
+    """Draw (or copy from ``same``'s dir) the report's figure and time-ratio histogram; the paths written."""
     figure_path = out_dir / figure_name(task)
     ratio_path = out_dir / TIME_RATIO_FIGURE
-    if figure_of_same_results is not None:
-        _copy(figure_of_same_results, figure_path)
-        paths.append(figure_path)
-        same_ratios = figure_of_same_results.parent / TIME_RATIO_FIGURE
-        if same_ratios.is_file():
-            _copy(same_ratios, ratio_path)
-            paths.append(ratio_path)
-        return metrics, paths
+    if same is not None:
+        _copy(same, figure_path)
+        if not (same.parent / TIME_RATIO_FIGURE).is_file():
+            return [figure_path]
+        _copy(same.parent / TIME_RATIO_FIGURE, ratio_path)
+        return [figure_path, ratio_path]
     if task.is_uav:
         fig = task.figure(results.trajectories)
     else:
         fig = plotting.histogram(
             results.returns, f"{task.env_id}: {len(results.returns)} test episodes", "episode return"
         )
-    paths.append(plotting.save_figure(fig, figure_path))
+    paths = [plotting.save_figure(fig, figure_path)]
     ratios = time_ratio_figure(task, results, ratio)
     if ratios is not None:
         paths.append(plotting.save_figure(ratios, ratio_path))
-    return metrics, paths
+    return paths
 
 
 def flight_air(task: Any) -> Optional[str]:

@@ -67,7 +67,7 @@ def test_reports(
             run_dir / FINAL_METRICS.parent,
             {**facts, "final_policy": headline(final_metrics)},
             task,
-            figure_of_same_results=final_figure if best_is_final else None,
+            figure_of_same_results=final_figure if best_is_final and cfg.eval.figures else None,
         )
     except OSError as err:
         raise RunDirError(
@@ -99,10 +99,15 @@ def labelled_report(
     figure_of_same_results: Optional[Path] = None,
 ) -> dict[str, Any]:
     """Write the test report of the policy saved as ``checkpoint`` into ``out_dir``, naming it (``write_report``
-    says what ``figure_of_same_results`` is)."""
+    says what ``figure_of_same_results`` is); its figures only with ``eval.figures``."""
     label = {**report_label(checkpoint, kind), "seed": cfg.seed + cfg.eval.seed_offset}
     metrics, _ = write_report(
-        out_dir, task if task is not None else cfg.task, results, {**label, **extra}, figure_of_same_results
+        out_dir,
+        task if task is not None else cfg.task,
+        results,
+        {**label, **extra},
+        figure_of_same_results,
+        figures=cfg.eval.figures,
     )
     return metrics
 

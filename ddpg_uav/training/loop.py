@@ -125,7 +125,14 @@ class Trainer(TrainingRun):
     def open_outputs(self, label: str = "") -> None:
         """Open the TensorBoard events, figures and progress report (``label`` prefixes the progress lines)."""
         self.outputs = RunOutputs(
-            self.run_dir, self.tc, self.task, self.plain_cfg, self.state.step, self.resumed, label
+            self.run_dir,
+            self.tc,
+            self.task,
+            self.plain_cfg,
+            self.state.step,
+            self.resumed,
+            label,
+            self.cfg.eval.figures,
         )
 
     def interrupted(self, resume_command: str) -> TrainingInterrupted:

@@ -108,11 +108,13 @@ class RunOutputs:
         step: int,
         resumed: bool,
         label: str = "",
+        figures: bool = True,
     ) -> None:
         self.run_dir = run_dir
+        self.draw_figures = figures and task.is_uav  # eval.figures=false: the same events, less the images
         self.writer = make_writer(run_dir, step + 1 if resumed else None)
         try:
-            self.figures = FigureRenderer(background=task.is_uav and background_possible())
+            self.figures = FigureRenderer(background=self.draw_figures and background_possible())
         except BaseException:
             self.writer.close()
             raise
@@ -156,12 +158,13 @@ class RunOutputs:
         self.progress.report(s.step, self.total_steps, fields)
 
     def log_validation(self, step: int, summary: dict[str, Any], task: Task, results: EpisodeResults) -> None:
-        """A validation pass's ``eval/`` scalars and, for the UAV tasks, its trajectory figure."""
+        """A validation pass's ``eval/`` scalars and, for the UAV tasks, its trajectory figure (with
+        ``eval.figures``)."""
         self.writer.add_scalar("eval/mean_return", summary["mean_return"], step)
         for key in ("success_rate", "time_ratio_mean", *COMMAND_SCALARS):
             if summary.get(key) is not None:  # no mean time ratio while no validation flight succeeds
                 self.writer.add_scalar(f"eval/{key}", summary[key], step)
-        if task.is_uav:
+        if self.draw_figures:
             self.figures.draw(self.writer, "eval/trajectories", step, task.name, task.params, results.trajectories)
 
     def log_tests(self, step: int, reports: dict[str, dict[str, Any]]) -> None:

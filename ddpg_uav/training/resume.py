@@ -53,6 +53,7 @@ RESUMABLE_KEYS = (
     "eval.episodes",
     "eval.num_envs",
     "eval.figure_episodes",
+    "eval.figures",
 )
 
 
