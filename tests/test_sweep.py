@@ -146,6 +146,7 @@ def _finish(run_dir: Path) -> None:
 def test_config_digest_ignores_where_and_how_verbosely(compose_config) -> None:
     base = sweep.config_digest(compose_config("train.progress=true"))
     assert sweep.config_digest(compose_config("train.progress=false", "eval.outputs_root=/elsewhere")) == base
+    assert sweep.config_digest(compose_config("eval.figures=false")) == base  # the same metrics, no pictures
     assert sweep.config_digest(compose_config("agent.tau=0.1")) != base
 
 

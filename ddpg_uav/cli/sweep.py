@@ -55,6 +55,7 @@ NON_IDENTITY_KEYS = (
     ("eval", "outputs_root"),
     ("eval", "run"),
     ("eval", "out_dir"),
+    ("eval", "figures"),  # drawn or not, the same metrics and weights (and a job of an older sweep is skipped)
 )
 
 
