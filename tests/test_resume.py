@@ -22,7 +22,6 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402
@@ -36,7 +35,6 @@ from ddpg_uav.cli import train as train_module  # noqa: E402
 from ddpg_uav.cli.common import train_or_exit  # noqa: E402
 from ddpg_uav.config import CONFIG_DIR, Config, ConfigError, register_configs, renamed_overrides, validate  # noqa: E402
 from ddpg_uav.errors import ResumeNotExactWarning, RunDirError  # noqa: E402
-from ddpg_uav.evaluation import plotting  # noqa: E402
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from ddpg_uav.training.loop import (
     Trainer,  # noqa: E402
@@ -49,7 +47,8 @@ from ddpg_uav.training.resume import (
 
 TOTAL = 1200
 # Tiny nets, short episodes (T = 60, so autoresets happen), a warm-up that spans the first checkpoint, one
-# update per vector step, no evaluation during training (figures are the slow part), one torch thread.
+# update per vector step, no evaluation during training, no figures (eval.figures: the slow part of a report,
+# no effect on weights), one torch thread.
 BASE = [
     "tuned=none",
     "task=attitude",
@@ -69,6 +68,7 @@ BASE = [
     "eval.episodes=2",
     "eval.num_envs=2",
     "eval.figure_episodes=1",
+    "eval.figures=false",
 ]
 
 
@@ -89,18 +89,11 @@ def _resume_cfg(run_dir: Path, *extra: str) -> Config:
     return resume_config(_compose(*overrides), overrides)
 
 
-def _tiny_figure(*args: Any, **kwargs: Any):
-    return plt.figure(figsize=(1, 1))
-
-
 @pytest.fixture(scope="module", autouse=True)
-def fast_figures() -> Iterator[None]:
-    """In-process runs skip drawing the trajectory figure (seconds each on this machine; no effect on weights),
-    and the test process gets its torch thread count back (the runs use train.torch_threads=1)."""
+def torch_threads_back() -> Iterator[None]:
+    """The test process gets its torch thread count back (the runs use train.torch_threads=1)."""
     threads = torch.get_num_threads()
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(plotting, "attitude_figure", _tiny_figure)
-        yield
+    yield
     torch.set_num_threads(threads)
 
 
@@ -310,10 +303,10 @@ def test_resume_keeps_saved_config_and_accepts_longer_budget(reference: Path) ->
         "train.max_command_rate=0.2",
         "train.stop_at_success=1.0",
         "train.stop_at_time_ratio=1.01",
-        "eval.figures=false",
+        "eval.figures=true",
     )
     assert (cfg.train.total_steps, cfg.eval.episodes, cfg.train.prefer_shorter_flights) == (5000, 7, True)
-    assert not cfg.eval.figures  # what the resumed run draws, not what it trains
+    assert cfg.eval.figures  # what the resumed run draws (the run drew none), not what it trains
     assert (cfg.train.max_command_rate, cfg.train.stop_at_success, cfg.train.stop_at_time_ratio) == (0.2, 1.0, 1.01)
     assert cfg.task.max_steps == 60 and cfg.agent.hidden_sizes == [16, 16] and cfg.train.num_envs == 2
     assert cfg.train.resume == str(reference)
@@ -502,9 +495,8 @@ def test_env_state_round_trip_is_exact() -> None:
             gym.make_vec(env_id, num_envs=2).set_state(a.get_state())
 
 
-def test_gym_task_resume_is_inexact_with_a_warning(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_gym_task_resume_is_inexact_with_a_warning(tmp_path: Path) -> None:
     """A generic Gymnasium env's internals are not plain data: its episodes restart on resume (warned)."""
-    monkeypatch.setattr(plotting, "histogram", _tiny_figure)
     run_dir = tmp_path / "run"
     gym_args = [
         "task=gym",
@@ -520,6 +512,7 @@ def test_gym_task_resume_is_inexact_with_a_warning(tmp_path: Path, monkeypatch: 
         "agent.hidden_sizes=[16,16]",
         "eval.episodes=1",
         "eval.num_envs=1",
+        "eval.figures=false",
     ]
     train(validate(_compose(*gym_args)), run_dir)
     assert load_checkpoint(run_dir / "checkpoints" / "latest.pt")["resume"]["env"] is None
