@@ -113,6 +113,7 @@ def test_a_tiny_run_end_to_end(compose_config: Any, tmp_path: Path) -> None:
             "eval.episodes=2",
             "eval.num_envs=3",
             "eval.figure_episodes=1",
+            "eval.figures=false",  # the run's pictures; the command's own are checked below
         )
     )
     run = tmp_path / "run"

@@ -35,6 +35,7 @@ BUDGET = [
     "train.checkpoint_every=100000",
     "eval.episodes=200",
     "eval.num_envs=200",
+    "eval.figures=false",
 ]
 
 

@@ -238,6 +238,7 @@ def test_training_restores_the_callers_torch_settings(tmp_path, monkeypatch) -> 
                     "train.eval_episodes=2",
                     "train.torch_threads=1",
                     "train.flush_denormal=true",
+                    "eval.figures=false",
                 ],
             )
         )

@@ -33,7 +33,8 @@ from ddpg_uav.training.seed_group import SeedGroup, train_seeds
 
 ATOL = 1e-5
 # The position task's default (conf/tuned/position.yaml: CAPS's temporal term, 3-step returns, mirrored
-# transitions, 4 envs, 1000 warm-up transitions), cut to 104 updates after the warm-up and small evaluations.
+# transitions, 4 envs, 1000 warm-up transitions), cut to 104 updates after the warm-up and small evaluations,
+# no figures drawn.
 SMALL = [
     "task=position",
     "train.total_steps=1100",
@@ -44,6 +45,7 @@ SMALL = [
     "train.progress=false",
     "eval.episodes=10",
     "eval.num_envs=10",
+    "eval.figures=false",  # the tests compare tensors and reports, not pictures
 ]
 
 

@@ -25,7 +25,7 @@ from ddpg_uav.evaluation import across_seeds
 from ddpg_uav.training import layout
 
 # Tiny budget: 120 transitions, episodes of 20 decisions (so the rolling success rate gets logged), no
-# in-loop evaluation, one final checkpoint; two jobs in parallel on this machine's two cores.
+# in-loop evaluation, one final checkpoint, no figures; two jobs in parallel on this machine's two cores.
 TINY = [
     "tuned=none",
     "task=position",
@@ -45,6 +45,7 @@ TINY = [
     "eval.episodes=4",
     "eval.num_envs=4",
     "eval.figure_episodes=1",
+    "eval.figures=false",
 ]
 
 

@@ -146,7 +146,13 @@ def test_evaluate_cli_writes_into_chosen_dir(trained_run: Path, tmp_path: Path) 
 def test_evaluate_flies_the_policy_in_the_wind_the_command_line_sets(tmp_path: Path) -> None:
     out = tmp_path / "windy"
     wind = ["task.wind_speed=15", "task.wind_direction=90", "task.turbulence=light"]
-    budget = ["eval.episodes=20", "eval.num_envs=20", "eval.figure_episodes=1", f"eval.out_dir={out}"]
+    budget = [
+        "eval.episodes=20",
+        "eval.num_envs=20",
+        "eval.figure_episodes=1",
+        "eval.figures=false",
+        f"eval.out_dir={out}",
+    ]
     cmd = [sys.executable, "-m", "ddpg_uav.cli.evaluate", "task=position", *wind, *budget]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -242,6 +248,7 @@ def test_train_function_repeatable_bit_for_bit(compose_config, tmp_path: Path) -
         "agent.hidden_sizes=[16,16]",
         "eval.episodes=4",
         "eval.num_envs=4",
+        "eval.figures=false",
     ]
     first = train(validate(compose_config(*overrides)), tmp_path / "a")
     second = train(validate(compose_config(*overrides)), tmp_path / "b")
@@ -270,6 +277,7 @@ def test_mirror_transitions_store_each_transition_and_its_mirror_image(compose_c
             "eval.num_envs=2",
             "train.eval_episodes=2",
             "train.mirror_transitions=true",
+            "eval.figures=false",
         )
     )
     summary = train(cfg, tmp_path)
@@ -325,6 +333,7 @@ STOP_RUN = [
     "agent.hidden_sizes=[16,16]",
     "eval.episodes=4",
     "eval.num_envs=4",
+    "eval.figures=false",  # no pictures drawn: the tests below look at best.pt, steps and metrics
     "train.stop_at_success=0.9",
 ]
 
@@ -344,7 +353,7 @@ def test_stop_at_success_ends_training_at_the_first_validation_that_scores_it(
         return results, ({**summary, "success_rate": 1.0} if len(calls) == 2 else summary)
 
     monkeypatch.setattr(Trainer, "validation", second_validation_perfect)
-    summary = train(validate(compose_config(*base)), tmp_path / "stop")
+    summary = train(validate(compose_config(*base, "eval.figures=true")), tmp_path / "stop")  # its figures compared
     assert summary.steps == 600 and summary.metrics["train_steps"] == 600 and summary.best_eval_score == 1.0
     # the final validation is the step-600 one: the same weights on the same starts are not flown again
     assert len(calls) == 2

@@ -35,6 +35,7 @@ TINY = [
     "eval.episodes=2",
     "eval.num_envs=2",
     "eval.figure_episodes=1",
+    "eval.figures=false",  # no test here looks at a picture
     "train.eval_episodes=2",
 ]
 
