@@ -25,7 +25,7 @@ from ddpg_uav.evaluation import across_seeds
 from ddpg_uav.training import layout
 
 # Tiny budget: 120 transitions, episodes of 20 decisions (so the rolling success rate gets logged), no
-# in-loop evaluation, one final checkpoint; two jobs in parallel on this machine's two cores.
+# in-loop evaluation, one final checkpoint, no figures; two jobs in parallel on this machine's two cores.
 TINY = [
     "tuned=none",
     "task=position",
@@ -45,6 +45,7 @@ TINY = [
     "eval.episodes=4",
     "eval.num_envs=4",
     "eval.figure_episodes=1",
+    "eval.figures=false",
 ]
 
 
@@ -146,6 +147,7 @@ def _finish(run_dir: Path) -> None:
 def test_config_digest_ignores_where_and_how_verbosely(compose_config) -> None:
     base = sweep.config_digest(compose_config("train.progress=true"))
     assert sweep.config_digest(compose_config("train.progress=false", "eval.outputs_root=/elsewhere")) == base
+    assert sweep.config_digest(compose_config("eval.figures=false")) == base  # the same metrics, no pictures
     assert sweep.config_digest(compose_config("agent.tau=0.1")) != base
 
 

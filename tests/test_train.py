@@ -146,7 +146,13 @@ def test_evaluate_cli_writes_into_chosen_dir(trained_run: Path, tmp_path: Path) 
 def test_evaluate_flies_the_policy_in_the_wind_the_command_line_sets(tmp_path: Path) -> None:
     out = tmp_path / "windy"
     wind = ["task.wind_speed=15", "task.wind_direction=90", "task.turbulence=light"]
-    budget = ["eval.episodes=20", "eval.num_envs=20", "eval.figure_episodes=1", f"eval.out_dir={out}"]
+    budget = [
+        "eval.episodes=20",
+        "eval.num_envs=20",
+        "eval.figure_episodes=1",
+        "eval.figures=false",
+        f"eval.out_dir={out}",
+    ]
     cmd = [sys.executable, "-m", "ddpg_uav.cli.evaluate", "task=position", *wind, *budget]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -242,6 +248,7 @@ def test_train_function_repeatable_bit_for_bit(compose_config, tmp_path: Path) -
         "agent.hidden_sizes=[16,16]",
         "eval.episodes=4",
         "eval.num_envs=4",
+        "eval.figures=false",
     ]
     first = train(validate(compose_config(*overrides)), tmp_path / "a")
     second = train(validate(compose_config(*overrides)), tmp_path / "b")
@@ -270,6 +277,7 @@ def test_mirror_transitions_store_each_transition_and_its_mirror_image(compose_c
             "eval.num_envs=2",
             "train.eval_episodes=2",
             "train.mirror_transitions=true",
+            "eval.figures=false",
         )
     )
     summary = train(cfg, tmp_path)
@@ -325,6 +333,7 @@ STOP_RUN = [
     "agent.hidden_sizes=[16,16]",
     "eval.episodes=4",
     "eval.num_envs=4",
+    "eval.figures=false",  # no pictures drawn: the tests below look at best.pt, steps and metrics
     "train.stop_at_success=0.9",
 ]
 
@@ -344,7 +353,7 @@ def test_stop_at_success_ends_training_at_the_first_validation_that_scores_it(
         return results, ({**summary, "success_rate": 1.0} if len(calls) == 2 else summary)
 
     monkeypatch.setattr(Trainer, "validation", second_validation_perfect)
-    summary = train(validate(compose_config(*base)), tmp_path / "stop")
+    summary = train(validate(compose_config(*base, "eval.figures=true")), tmp_path / "stop")  # its figures compared
     assert summary.steps == 600 and summary.metrics["train_steps"] == 600 and summary.best_eval_score == 1.0
     # the final validation is the step-600 one: the same weights on the same starts are not flown again
     assert len(calls) == 2
@@ -488,6 +497,58 @@ def test_stop_at_time_ratio_and_max_command_rate_choose_the_pass_that_stops_the_
     # without a stop score it stops nothing (a per-task default limit must not refuse train.stop_at_success=null)
     unstopped = validate(compose_config(*base, "train.stop_at_success=null", "train.stop_at_time_ratio=1.01"))
     assert not reached_stop_score(unstopped.train, 1.0, 5)
+
+
+def _leaves(tree: object, where: str = "") -> dict[str, object]:
+    """Every leaf of a loaded checkpoint by its path (``agent.actor.fc1.weight``, ``progress.step``)."""
+    if isinstance(tree, dict):
+        return {k: v for key, value in tree.items() for k, v in _leaves(value, f"{where}{key}.").items()}
+    if isinstance(tree, (list, tuple)):
+        return {k: v for i, value in enumerate(tree) for k, v in _leaves(value, f"{where}{i}.").items()}
+    return {where: tree}
+
+
+def test_eval_figures_false_draws_no_figure_and_changes_no_bit(compose_config, tmp_path: Path) -> None:
+    """The same run with figures and without (eval.figures): every checkpoint tensor equal, the reports' CSV byte
+    for byte and their metrics equal (wall times aside), the validation scalars equal; no PNG in the reports and
+    no TensorBoard image without."""
+    import torch
+
+    base = [*STOP_RUN, "train.stop_at_success=null", "train.total_steps=600", "train.eval_episodes=4"]
+    runs = {flag: tmp_path / f"figures_{flag}" for flag in ("true", "false")}
+    for flag, run in runs.items():
+        train(validate(compose_config(*base, f"eval.figures={flag}")), run)
+    on, off = runs["true"], runs["false"]
+    for name in ("latest.pt", "best.pt"):
+        a = _leaves(torch.load(on / "checkpoints" / name, weights_only=True))
+        b = _leaves(torch.load(off / "checkpoints" / name, weights_only=True))
+        assert a.keys() == b.keys(), name
+        tensors = [key for key, value in a.items() if isinstance(value, torch.Tensor)]
+        assert len(tensors) > 10 and all(torch.equal(a[key], b[key]) for key in tensors), name
+        clocks = ("progress.wall_time_s.", "progress.loop_time_s.", "config.eval.figures.")
+        assert {k: v for k, v in a.items() if k not in tensors and not k.startswith(clocks)} == {
+            k: v for k, v in b.items() if k not in tensors and not k.startswith(clocks)
+        }, name
+    for report in ("eval", "eval/final"):
+        assert (on / report / "episodes.csv").read_bytes() == (off / report / "episodes.csv").read_bytes()
+        metrics = [
+            json.loads((run / report / "metrics.json").read_text().replace(str(run), "<run>")) for run in runs.values()
+        ]
+        for m in metrics:
+            m.pop("train_wall_time_s"), m.pop("train_loop_time_s")
+        assert metrics[0] == metrics[1], report
+        assert (on / report / "trajectories.png").is_file() and not list((off / report).glob("*.png")), report
+    events = {}
+    for flag, run in runs.items():
+        events[flag] = EventAccumulator(str(run))
+        events[flag].Reload()
+    assert [image.step for image in events["true"].Images("eval/trajectories")] == [300, 600]
+    assert events["false"].Tags()["images"] == []
+    scalars = [tag for tag in events["true"].Tags()["scalars"] if tag.startswith(("eval/", "losses/"))]
+    assert "eval/success_rate" in scalars and set(scalars) <= set(events["false"].Tags()["scalars"])
+    for tag in scalars:
+        values = [[(e.step, e.value) for e in events[flag].Scalars(tag)] for flag in runs]
+        assert values[0] == values[1], tag
 
 
 def test_true_next_observations_replaces_only_ended_rows() -> None:
