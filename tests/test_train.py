@@ -17,11 +17,13 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 import ddpg_uav
+from ddpg_uav import tasks
 from ddpg_uav.config import ConfigError, task_config_from_plain, validate
 from ddpg_uav.envs import Turbulence
 from ddpg_uav.evaluation.episodes import run_episodes
 from ddpg_uav.evaluation.report import time_to_goal_ratio
 from ddpg_uav.policies import load_policy
+from ddpg_uav.reference import optimum
 from ddpg_uav.tasks import Task
 from ddpg_uav.training.checkpoint import CheckpointError, load_checkpoint
 from ddpg_uav.training.loop import Trainer, train
@@ -403,10 +405,14 @@ def test_prefer_shorter_flights_keeps_the_tied_pass_with_the_shortest_validation
     def scripted(self, *args, **kwargs):
         results, summary = real_validation(self, *args, **kwargs)
         ours = self.validator.time_ratio(results)
-        flown.append((summary, ours, time_to_goal_ratio(self.task, results), id(self.validator._optimum)))
+        flown.append((summary, ours, time_to_goal_ratio(self.task, results)))
         return results, {**summary, "success_rate": 1.0, "time_ratio_mean": ratios[len(flown) - 1]}
 
     monkeypatch.setattr(Trainer, "validation", scripted)
+    solved: list[int] = []
+    solve = optimum.attitude_min_time
+    monkeypatch.setattr(tasks, "_MIN_TIMES", type(tasks._MIN_TIMES)())  # no set of starts solved before this test
+    monkeypatch.setattr(optimum, "attitude_min_time", lambda error, *a: solved.append(len(error)) or solve(error, *a))
     for prefer, best_step, best_ratio in ((True, 600, 1.1), (False, 900, 1.2)):
         ratios[:], flown[:] = [1.3, 1.1, 1.2], []
         run = tmp_path / f"prefer_{prefer}"
@@ -416,10 +422,12 @@ def test_prefer_shorter_flights_keeps_the_tied_pass_with_the_shortest_validation
         metrics = json.loads((run / "eval" / "metrics.json").read_text())
         assert metrics["train_steps"] == 900 and metrics["checkpoint"].endswith("best.pt")
     # the real validation's time ratios: the test report's formula, on every pass (the optimum computed once)
-    for summary, ours, reference, _ in flown:
+    for summary, ours, reference in flown:
         np.testing.assert_array_equal(ours, reference)
         assert "time_ratio_mean" in summary
-    assert len({cached for *_, cached in flown}) == 1
+    # the optimum of each set of starts solved once: the 4 validation starts and the 4 test starts of the first run
+    # (every pass, and best.pt's and the final policy's reports, fly the same); the second run flies the same sets
+    assert solved == [4, 4]
     events = EventAccumulator(str(tmp_path / "prefer_False"))
     events.Reload()
     logged = [(e.step, e.value) for e in events.Scalars("eval/time_ratio_mean")]

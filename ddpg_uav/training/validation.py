@@ -9,20 +9,19 @@ import numpy as np
 
 from ddpg_uav.config import Config
 from ddpg_uav.evaluation.episodes import EpisodeResults, run_episodes, summarize
-from ddpg_uav.evaluation.report import steps_over_optimum
+from ddpg_uav.evaluation.report import time_to_goal_ratio
 from ddpg_uav.policies import Policy
 from ddpg_uav.tasks import Task
 
 
 class Validator:
-    """Flies validation passes; the optimum of the starts is computed once a run (every pass flies the same
-    starts), again only if the starts differ. The 3-D tasks' optimum is the exact CasADi reference of each start
-    (``Task.min_time``), not a bound: solved at the first pass (0.3-0.8 s a start, progress on stdout) and kept
-    in the run dir's ``reference_times.json``, which the test reports and a later ``make eval`` read too."""
+    """Flies validation passes. The optimum of the starts is ``Task.min_time``'s, which solves a set of starts once
+    a process (every pass flies the same starts). The 3-D tasks' optimum is the exact CasADi reference of each
+    start, not a bound: solved at the first pass (0.3-0.8 s a start, progress on stdout) and kept in the run dir's
+    ``reference_times.json``, which the test reports and a later ``make eval`` read too."""
 
     def __init__(self, cfg: Config, task: Task) -> None:
         self.cfg, self.task = cfg, task
-        self._optimum: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None
 
     def fly(self, policy: Policy, episodes: int, record: int) -> tuple[EpisodeResults, dict[str, Any]]:
         seed = self.cfg.seed + self.cfg.eval.validation_seed_offset
@@ -30,15 +29,6 @@ class Validator:
         return results, summarize(results, self.time_ratio(results))
 
     def time_ratio(self, results: EpisodeResults) -> Optional[np.ndarray]:
-        """Each validation flight's time over its start's optimum (None without an optimum)."""
-        if results.start_states is None or results.targets is None:
-            return None
-        cached = self._optimum
-        if cached is None or not (
-            np.array_equal(cached[0], results.start_states) and np.array_equal(cached[1], results.targets)
-        ):
-            best = self.task.min_time(results.start_states, results.targets)
-            if best is None:
-                return None
-            cached = self._optimum = (results.start_states, results.targets, best)
-        return steps_over_optimum(results.steps, self.task.dt, cached[2])
+        """Each validation flight's time over its start's optimum, the test report's formula (None without an
+        optimum)."""
+        return time_to_goal_ratio(self.task, results)
