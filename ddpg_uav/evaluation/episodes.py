@@ -79,9 +79,11 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
 
 
 def error_key(task: str) -> Optional[str]:
-    known = {"position": "distance", "attitude": "heading_error", "endpoint": "distance"}
-    others = {"intercept": "distance", "tail_entry": "distance", "position3d": "distance", "endpoint3d": "distance"}
-    return {**known, **others}.get(task)
+    if task == "attitude":
+        return "heading_error"
+    return (
+        "distance" if task in ("position", "endpoint", "intercept", "tail_entry", "position3d", "endpoint3d") else None
+    )
 
 
 def episode_chunks(episodes: int, num_envs: int, seed: int) -> list[tuple[int, int]]:
@@ -226,22 +228,18 @@ class _CommandCounter:
     the policy gives it, before the env's cut that keeps abs(theta) <= theta_max)."""
 
     def __init__(self, n: int, na_max: float, nv_max: Optional[float] = None) -> None:
-        self.na_max, self.nv_max = na_max, nv_max
-        self.previous_na = np.zeros(n)
-        self.previous_nv = np.zeros(n)
+        # (action column, gain, prefix of its counts' names) of each command counted
+        self.commands = [(0, na_max, "")] + ([] if nv_max is None else [(1, nv_max, "vertical_")])
+        self.previous = [np.zeros(n) for _ in self.commands]
 
     def count(self, action: np.ndarray, paired: np.ndarray, out: dict[str, np.ndarray]) -> None:
         """Add this decision's change from the previous one to ``out``'s counts where ``paired``."""
         a = np.asarray(action, dtype=np.float64)
-        na = self.na_max * np.clip(a[:, 0], -1.0, 1.0)
-        out["command_variation"][paired] += np.abs(na - self.previous_na)[paired]
-        out["command_sign_flips"][paired] += (na * self.previous_na < 0.0)[paired]
-        self.previous_na = na
-        if self.nv_max is not None:
-            nv = self.nv_max * np.clip(a[:, 1], -1.0, 1.0)
-            out["vertical_command_variation"][paired] += np.abs(nv - self.previous_nv)[paired]
-            out["vertical_command_sign_flips"][paired] += (nv * self.previous_nv < 0.0)[paired]
-            self.previous_nv = nv
+        for k, (column, gain, prefix) in enumerate(self.commands):
+            command, previous = gain * np.clip(a[:, column], -1.0, 1.0), self.previous[k]
+            out[f"{prefix}command_variation"][paired] += np.abs(command - previous)[paired]
+            out[f"{prefix}command_sign_flips"][paired] += (command * previous < 0.0)[paired]
+            self.previous[k] = command
 
 
 class _Recording:
