@@ -238,24 +238,16 @@ def format_summary(metrics: dict[str, Any]) -> str:
         rows.append(("air", air))
     if "success_rate" in metrics:
         rows += _success_rows(metrics)
-    if "command_rate_mean" in metrics:
-        rows.append(
-            (
-                "command N_a",
-                f"mean abs(dN_a/dt) {metrics['command_rate_mean']:.3g} /s, sign flips "
-                f"{metrics['command_sign_flip_fraction_mean']:.1%} of decisions, total variation "
-                f"{metrics['command_total_variation_mean']:.3g} per episode",
+    for prefix, name in (("", "N_a"), ("vertical_", "N_v")):  # N_v: the 3-D tasks' second command, a_v nv_max
+        if f"{prefix}command_rate_mean" in metrics:
+            rows.append(
+                (
+                    f"command {name}",
+                    f"mean abs(d{name}/dt) {metrics[f'{prefix}command_rate_mean']:.3g} /s, sign flips "
+                    f"{metrics[f'{prefix}command_sign_flip_fraction_mean']:.1%} of decisions, total variation "
+                    f"{metrics[f'{prefix}command_total_variation_mean']:.3g} per episode",
+                )
             )
-        )
-    if "vertical_command_rate_mean" in metrics:  # the 3-D tasks' second command, N_v = a_v nv_max
-        rows.append(
-            (
-                "command N_v",
-                f"mean abs(dN_v/dt) {metrics['vertical_command_rate_mean']:.3g} /s, sign flips "
-                f"{metrics['vertical_command_sign_flip_fraction_mean']:.1%} of decisions, total variation "
-                f"{metrics['vertical_command_total_variation_mean']:.3g} per episode",
-            )
-        )
     rows.append(("mean return", f"{metrics['mean_return']:.3f}"))
     rows += _flight_model_rows(metrics)
     width = max(len(k) for k, _ in rows)
