@@ -152,3 +152,38 @@ def test_an_endpoint_replay_marks_the_target_point_its_ring_and_entry_heading(tm
     assert acmi["props"]["2"]["Radius"] == "500"
     heading = math.degrees(-float(trajectory.target[2])) % 360.0
     assert acmi["props"]["2"]["Name"] == f"Target entry heading {heading:.0f} deg"
+
+
+@pytest.mark.parametrize("motion", ["turn", "evade"])
+def test_a_moving_target_replay_flies_the_target_as_the_env_did(tmp_path: Path, motion: str) -> None:
+    from ddpg_uav.config import InterceptTaskConfig
+    from ddpg_uav.evaluation.acmi import write_acmi_files
+    from ddpg_uav.reference.guidance import make_guidance_law
+    from ddpg_uav.sim.target_motion import RATE, SPEED
+
+    task = Task.from_config(InterceptTaskConfig(target_motion=motion))
+    law = make_guidance_law("pure_pursuit", "intercept", task.params)
+    env = task.make_vector_env(1)
+    obs, info = env.reset(seed=6)
+    flown = [info["target_state"][0].copy()]  # (v_T, 0, psi_T, x, y, z) at each decision, as the env flew it
+    for _ in range(60):
+        obs, _, _, _, info = env.step(law(obs))
+        flown.append(info["target_state"][0].copy())
+    trajectory = run_episodes(law, task, 1, seed=6, num_envs=1, record=1).trajectories[0]
+    (path,) = write_acmi_files(tmp_path, [trajectory], "intercept", task.params, "test")
+    acmi = parse_acmi(path.read_text())
+    assert all("2" in objects for _, objects in acmi["frames"])  # the target in every frame
+    track = np.array([objects["2"] for _, objects in acmi["frames"]])
+    north, east = geo_to_local(track[:, 1], track[:, 0])
+    n = min(len(flown), len(track))  # the episode may end (and the env start another) before 60 decisions
+    assert n > 20
+    flown = np.array(flown[:n])
+    assert np.abs(north[:n] - flown[:, 3]).max() <= 0.1 and np.abs(east[:n] - flown[:, 5]).max() <= 0.1
+    np.testing.assert_allclose(track[:, 2], trajectory.states[:, 4], atol=0.1)  # level, at our height
+    heading_error = (track[:n, 5] + np.degrees(flown[:, 2]) + 180.0) % 360.0 - 180.0
+    assert np.abs(heading_error).max() <= 1e-6
+    assert acmi["props"]["2"]["Type"] == "Air+FixedWing" and acmi["props"]["2"]["Radius"] == "500"
+    if motion == "turn":  # a constant rate: a constant bank, atan(-v_T rate / g)
+        row = trajectory.target
+        expected = math.degrees(math.atan(-row[SPEED] * row[RATE] / task.params.g))
+        np.testing.assert_allclose(track[:, 3], expected, atol=1e-5)

@@ -114,3 +114,29 @@ def test_eval_video_every_below_one_is_refused(compose_config: Any) -> None:
     """`make eval ARGS="eval.video=true"` itself runs with the README's commands (tests/test_documented_commands.py)."""
     with pytest.raises(ConfigError, match="eval.video_every must be >= 1, got 0"):
         validate(compose_config("task=attitude", "eval.video=true", "eval.video_every=0"))
+
+
+@pytest.mark.parametrize(("env_id", "task"), [("UAVIntercept-v0", "intercept"), ("UAVTailEntry-v0", "tail_entry")])
+def test_a_moving_target_animation_is_the_env_s_own_frames(env_id: str, task: str) -> None:
+    from ddpg_uav.evaluation.trajectory import Trajectory
+    from ddpg_uav.reference.guidance import make_guidance_law
+
+    env = gym.make(env_id, render_mode="rgb_array", params={"target_motion": "turn"})
+    obs, info = env.reset(seed=3)
+    params = env.unwrapped.params
+    law = make_guidance_law("pure_pursuit", task, params)
+    row, states, actions, frames = info["target"].copy(), [info["state"].copy()], [], [env.render()]
+    for _ in range(25):
+        action = law(obs[None])[0]
+        obs, _, terminated, truncated, info = env.step(action)
+        states.append(info["state"].copy())
+        actions.append(action)
+        frames.append(env.render())
+        assert not (terminated or truncated)
+    trajectory = Trajectory(np.array(states), np.array(actions), np.zeros(25), row, False, params.dt)
+    drawn = episode_frames(trajectory, task, params, every=1)
+    assert len(drawn) == len(frames)
+    for ours, envs in zip(drawn, frames):
+        np.testing.assert_array_equal(ours, envs)  # the target drawn where the env had it, frame by frame
+    # the env's frames follow the moving target (the view centres on it): so do the animation's, which replay it
+    assert not np.array_equal(trajectory.target[:2], info["target"][:2])

@@ -277,7 +277,8 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
         from ddpg_uav.envs.render import fleet_frames  # matplotlib only for envs that render
 
         targets = self._render_target()
-        return fleet_frames(self._renderers, self.render_task, self.params, self._state, targets, self._steps)
+        name = getattr(self, "task_name", None)  # a task drawn in another's view says its own name
+        return fleet_frames(self._renderers, self.render_task, self.params, self._state, targets, self._steps, name)
 
     def step(self, actions: Any) -> tuple[Obs, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         """Advance every aircraft one decision (dt) and autoreset the ones whose episode ended (SAME_STEP)."""

@@ -27,12 +27,14 @@ AIRCRAFT = Path([(0.0, 1.0), (-0.5, -0.6), (0.0, -0.3), (0.5, -0.6), (0.0, 1.0)]
 
 
 class TopDownRenderer:
-    """Frames (H, W, 3) uint8 of one aircraft; ``task`` is ``"position"``, ``"attitude"`` or ``"endpoint"``."""
+    """Frames (H, W, 3) uint8 of one aircraft; ``task`` is ``"position"``, ``"attitude"`` or ``"endpoint"`` (the
+    view drawn: the moving-target tasks draw theirs as the endpoint task's, a ring and a heading, at the target's
+    pose of the frame), ``name`` the task named in each frame's title (``task`` if None)."""
 
-    def __init__(self, task: str, params: Any, pixels: int = FRAME_PIXELS) -> None:
+    def __init__(self, task: str, params: Any, pixels: int = FRAME_PIXELS, name: Optional[str] = None) -> None:
         if task not in ("position", "attitude", "endpoint"):
             raise ValueError(f"task must be 'position', 'attitude' or 'endpoint', got {task!r}")
-        self.task, self.params = task, params
+        self.task, self.params, self.name = task, params, name or task
         self.fig = Figure(figsize=(pixels / 100, pixels / 100), dpi=100)
         self.canvas = FigureCanvasAgg(self.fig)
         self.ax = self.fig.add_axes((0.14, 0.11, 0.82, 0.82))
@@ -102,7 +104,7 @@ class TopDownRenderer:
         # marker angle counter-clockwise on the plot = psi_c counter-clockwise from north (north up, east right)
         self.aircraft.set_marker(MarkerStyle(AIRCRAFT).rotated(deg=math.degrees(psi)))
         heading = math.degrees(-psi) % 360.0
-        self.title.set_text(f"{self.task} task   t = {time_s:5.1f} s   heading {heading:5.1f} deg")
+        self.title.set_text(f"{self.name} task   t = {time_s:5.1f} s   heading {heading:5.1f} deg")
         self.canvas.restore_region(self._background)
         for artist in (self.track, self.aircraft, self.title):
             self.fig.draw_artist(artist)
@@ -119,11 +121,13 @@ def fleet_frames(
     state: np.ndarray,
     target: np.ndarray,
     steps: np.ndarray,
+    name: Optional[str] = None,
 ) -> tuple[np.ndarray, ...]:
     """One frame per aircraft of a vector env, of where each is now (``state`` (6, N), no track: the
-    one-aircraft env keeps it), ``renderers`` made as more aircraft need one."""
+    one-aircraft env keeps it), ``renderers`` made as more aircraft need one (``task``, ``name``: as
+    :class:`TopDownRenderer`'s)."""
     while len(renderers) < state.shape[1]:
-        renderers.append(TopDownRenderer(task, params))
+        renderers.append(TopDownRenderer(task, params, name=name))
     return tuple(
         renderers[i].frame(
             state[3, i : i + 1], state[5, i : i + 1], float(state[2, i]), target[i], steps[i] * params.dt

@@ -79,7 +79,9 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
         if self._renderer is None:
             from ddpg_uav.envs.render import TopDownRenderer  # matplotlib only for envs that render
 
-            self._renderer = TopDownRenderer(self._vec.render_task, self.params)
+            self._renderer = TopDownRenderer(
+                self._vec.render_task, self.params, name=getattr(self._vec, "task_name", None)
+            )
         track = np.asarray(self._track)
         target = self._vec._render_target()[0]
         return self._renderer.frame(

@@ -11,8 +11,10 @@ N_y cos(gamma_c) = cos(theta) + N_v: ``ddpg_uav.sim.climb_model``).
 
 Objects: ``1`` the aircraft, ``2`` the target (position task: the target point, with the success ring as its
 ``Radius``; the 3-D tasks: the target point at its own altitude, the success sphere as its ``Radius``; attitude
-task: a marker 5 km ahead of the start on the target heading). One frame per decision, ``#<t>`` at multiples
-of dt.
+task: a marker 5 km ahead of the start on the target heading; the moving-target tasks: the target aircraft, a
+second track replayed from its start row as the env flew it (``trajectory.target_track``), banked by its own
+turn, atan(-v_T dpsi_T/dt / g), with the d_min disc as its ``Radius``). One frame per decision, ``#<t>`` at
+multiples of dt.
 """
 
 from __future__ import annotations
@@ -24,7 +26,10 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ddpg_uav.evaluation.trajectory import Trajectory
+from ddpg_uav.envs.base import wrap_angle
+from ddpg_uav.evaluation.trajectory import Trajectory, target_track
+from ddpg_uav.reference.guidance import GUIDANCE_TASKS
+from ddpg_uav.sim.target_motion import SPEED
 
 WGS84_A = 6_378_137.0  # semi-major axis [m]
 WGS84_E2 = 6.694379990141317e-3  # first eccentricity squared
@@ -78,10 +83,13 @@ def acmi_text(
     ring_radius: Optional[float] = None,
     origin: GeoOrigin = ORIGIN,
     nv_max: Optional[float] = None,
+    target_poses: Optional[np.ndarray] = None,
+    g: float = 9.81,
 ) -> str:
     """The ACMI 2.2 text of one recorded episode (``trajectory.states``: rows (v, theta, psi, x, y, z));
     ``ring_radius``: the position task's success ring D_min [m], drawn as the target's Radius; ``nv_max``: the 3-D
-    tasks' (their actions (a_h, a_v))."""
+    tasks' (their actions (a_h, a_v)); ``target_poses``: a moving target's (x, z, psi_T) at each recorded state
+    (``trajectory.target_track``), its speed the start row's, banked as gravity ``g`` [m/s^2] says."""
     s = np.asarray(trajectory.states, dtype=np.float64)
     dlat, dlon = local_to_geo(s[:, 3], s[:, 5], origin)
     altitude = origin.altitude + s[:, 4]
@@ -101,17 +109,39 @@ def acmi_text(
         f"0,Title={title}",
         "0,Author=ddpg-uav",
     ]
-    target = _target_line(trajectory, task, s, origin, altitude[0])
-    if ring_radius is not None:
-        target += f",Radius={_fmt(ring_radius)}"
+    radius = f",Radius={_fmt(ring_radius)}" if ring_radius is not None else ""
+    moving = None if target_poses is None else _moving_target_lines(trajectory, target_poses, altitude, origin, g)
     for k in range(s.shape[0]):
         lines.append(f"#{_fmt(round(k * trajectory.dt, 6))}")
         t = "|".join(_fmt(v) for v in (dlon[k], dlat[k], altitude[k], bank[k], pitch[k], heading[k]))
         props = ",Type=Air+FixedWing,Name=UAV,Color=Blue" if k == 0 else ""
         lines.append(f"1,T={t}{props}")
-        if k == 0:
-            lines.append(target)
+        if moving is not None:
+            lines.append(moving[k] + (f",Type=Air+FixedWing,Name=Target,Color=Red{radius}" if k == 0 else ""))
+        elif k == 0:
+            lines.append(_target_line(trajectory, task, s, origin, altitude[0]) + radius)
     return "\n".join(lines) + "\n"
+
+
+def _moving_target_lines(
+    trajectory: Trajectory, poses: np.ndarray, altitude: np.ndarray, origin: GeoOrigin, g: float
+) -> list[str]:
+    """Object 2's ``T=`` line at each recorded state of a moving target: its (x, z, psi_T) ``poses`` at our
+    altitude (it flies level at our height), banked by the turn it flies over the next decision (the last state
+    keeps the last one's)."""
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.shape != (len(altitude), 3):
+        raise ValueError(f"target_poses must have shape ({len(altitude)}, 3) (x, z, psi_T), got {poses.shape}")
+    dlat, dlon = local_to_geo(poses[:, 0], poses[:, 1], origin)
+    speed = float(np.asarray(trajectory.target, dtype=np.float64).reshape(-1)[SPEED])
+    rate = wrap_angle(np.diff(poses[:, 2])) / trajectory.dt
+    rate = np.concatenate([rate, rate[-1:]]) if rate.size else np.zeros(1)
+    bank = np.degrees(np.arctan(-speed * rate / g))  # N_T = -v_T dpsi_T/dt / g, > 0 a right turn
+    heading = np.mod(-np.degrees(poses[:, 2]), 360.0)
+    return [
+        "2,T=" + "|".join(_fmt(v) for v in (dlon[k], dlat[k], altitude[k], bank[k], 0.0, heading[k]))
+        for k in range(len(altitude))
+    ]
 
 
 def _climb_bank(trajectory: Trajectory, s: np.ndarray, na_max: float, nv_max: float) -> np.ndarray:
@@ -147,16 +177,19 @@ def write_acmi_files(
     out_dir: Path, trajectories: list[Trajectory], task: str, params: Any, label: str, origin: GeoOrigin = ORIGIN
 ) -> list[Path]:
     """``<out_dir>/acmi/episode_<k>.acmi`` for each recorded episode; the position and endpoint tasks' target
-    carries the success ring ``d_min`` as its Radius (the endpoint task's name gives its entry heading)."""
+    carries the success ring ``d_min`` as its Radius (the endpoint task's name gives its entry heading), the
+    moving-target tasks' target flies its own track with the d_min disc."""
     acmi_dir = out_dir / "acmi"
     acmi_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for k, trajectory in enumerate(trajectories):
         outcome = "success" if trajectory.success else "no success"
         title = f"{label}: {task} episode {k} ({outcome})"
-        ring = float(params.d_min) if task in ("position", "endpoint", "position3d", "endpoint3d") else None
+        moving = task in GUIDANCE_TASKS
+        ring = float(params.d_min) if moving or task in ("position", "endpoint", "position3d", "endpoint3d") else None
         nv_max = float(params.nv_max) if task in ("position3d", "endpoint3d") else None
-        text = acmi_text(trajectory, task, float(params.na_max), title, ring, origin, nv_max)
+        poses = target_track(trajectory, params) if moving else None
+        text = acmi_text(trajectory, task, float(params.na_max), title, ring, origin, nv_max, poses, float(params.g))
         path = acmi_dir / f"episode_{k}.acmi"
         path.write_text(text)
         paths.append(path)

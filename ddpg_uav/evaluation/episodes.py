@@ -286,6 +286,13 @@ def episode_command_activity(results: EpisodeResults) -> Optional[dict[str, np.n
     return activity
 
 
+def steps_over_optimum(steps: np.ndarray, dt: float, best: np.ndarray) -> np.ndarray:
+    """Each episode's flight time steps * dt over its start's optimal time ``best`` [s]."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # an optimum below one decision cycle cannot be beaten by the discrete policy: floor it at dt
+        return steps * dt / np.maximum(best, dt)
+
+
 def summarize(results: EpisodeResults, time_ratio: Optional[np.ndarray] = None) -> dict[str, Any]:
     """Scalar statistics of a batch of test episodes (what metrics.json holds, less the config)."""
     n = len(results.returns)

@@ -19,16 +19,10 @@ from matplotlib.figure import Figure  # noqa: E402
 from ddpg_uav.envs import wrap_angle  # noqa: E402
 from ddpg_uav.envs.params import PositionParams  # noqa: E402
 from ddpg_uav.envs.rewards import attitude_reward, position_reward  # noqa: E402
-from ddpg_uav.evaluation.trajectory import Trajectory  # noqa: E402
+from ddpg_uav.evaluation.trajectory import STATE_PSI, STATE_X, STATE_Z, Trajectory, target_track  # noqa: E402
 from ddpg_uav.files import atomic_path  # noqa: E402
 from ddpg_uav.reference.optimum import endpoint_entry  # noqa: E402
 from ddpg_uav.sim.dubins import WORDS, dubins_path_points, shortest_dubins  # noqa: E402
-from ddpg_uav.sim.target_motion import PSI as TARGET_PSI  # noqa: E402
-from ddpg_uav.sim.target_motion import X as TARGET_X  # noqa: E402
-from ddpg_uav.sim.target_motion import Z as TARGET_Z  # noqa: E402
-from ddpg_uav.sim.target_motion import advance_targets  # noqa: E402
-
-STATE_X, STATE_Z, STATE_PSI = 3, 5, 2
 
 
 def paper_position_reward(traj: Trajectory, params: PositionParams) -> np.ndarray:
@@ -155,20 +149,6 @@ def endpoint_figure(trajectories: Sequence[Trajectory], params: Any) -> Figure:
     fig.axes[0].legend(fontsize=7, loc="best")
     fig.suptitle("Endpoint task: test episodes, a = mu(s) (eq. 25); blue arrow: target heading; dashed: optimal path")
     return fig
-
-
-def target_track(traj: Trajectory, params: Any) -> np.ndarray:
-    """(T+1, 3) poses (x, z, psi_T) of a moving target over a recorded episode: its row at the start
-    (``traj.target``) flown on as the env flies it (``advance_targets``, the evader reading our recorded states)."""
-    rows = np.array(traj.target, dtype=np.float64).reshape(1, -1)
-    poses = [rows[0, [TARGET_X, TARGET_Z, TARGET_PSI]].copy()]
-    for k in range(len(traj.states) - 1):
-        x, z = traj.states[k : k + 1, STATE_X], traj.states[k : k + 1, STATE_Z]
-        advance_targets(
-            rows, np.array([k * traj.dt]), traj.dt, x, z, params.g, params.target_na_max, params.evade_range
-        )
-        poses.append(rows[0, [TARGET_X, TARGET_Z, TARGET_PSI]].copy())
-    return np.array(poses)
 
 
 def moving_target_figure(task: str, trajectories: Sequence[Trajectory], params: Any) -> Figure:

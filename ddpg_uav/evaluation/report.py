@@ -18,7 +18,8 @@ import numpy as np
 
 from ddpg_uav.config import to_plain
 from ddpg_uav.evaluation import plotting
-from ddpg_uav.evaluation.episodes import EpisodeResults, episode_command_activity, summarize
+from ddpg_uav.evaluation.by_motion import BY_MOTION_KEY, format_breakdown, motion_breakdown
+from ddpg_uav.evaluation.episodes import EpisodeResults, episode_command_activity, steps_over_optimum, summarize
 from ddpg_uav.files import atomic_path, atomic_write
 from ddpg_uav.sim.target_motion import TARGET_COLUMNS
 from ddpg_uav.sim.turbulence import Turbulence, intensity
@@ -55,13 +56,6 @@ def time_to_goal_ratio(task: Task | Any, results: EpisodeResults) -> Optional[np
     best = task.min_time(results.start_states, results.targets)
     assert best is not None  # None only for task=gym
     return steps_over_optimum(results.steps, task.dt, best)
-
-
-def steps_over_optimum(steps: np.ndarray, dt: float, best: np.ndarray) -> np.ndarray:
-    """Each episode's flight time steps * dt over its start's optimal time ``best`` [s]."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # an optimum below one decision cycle cannot be beaten by the discrete policy: floor it at dt
-        return steps * dt / np.maximum(best, dt)
 
 
 # A target's columns by its width: the attitude task's psi_T, the position task's point, the endpoint task's both,
@@ -162,6 +156,9 @@ def write_report(
     out_dir.mkdir(parents=True, exist_ok=True)
     ratio = time_to_goal_ratio(task, results)
     metrics = {**summarize(results, ratio), **extra, "task": to_plain(task.config)}
+    by_motion = motion_breakdown(task, results)  # the moving-target tasks: per motion, beside the guidance laws
+    if by_motion is not None:
+        metrics[BY_MOTION_KEY] = by_motion
     paths = [out_dir / "metrics.json", write_episodes_csv(out_dir / "episodes.csv", results, ratio, task.name)]
     atomic_write(paths[0], json.dumps(metrics, indent=2, default=float) + "\n")
     if figures:
@@ -251,7 +248,11 @@ def format_summary(metrics: dict[str, Any]) -> str:
     rows.append(("mean return", f"{metrics['mean_return']:.3f}"))
     rows += _flight_model_rows(metrics)
     width = max(len(k) for k, _ in rows)
-    return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
+    lines = [f"{k.ljust(width)}  {v}" for k, v in rows]
+    if BY_MOTION_KEY in metrics:  # the moving-target tasks: by motion, the guidance laws on the same starts
+        lines += ["by target motion (the guidance laws flown from the same starts):"]
+        lines += ["  " + line for line in format_breakdown(metrics[BY_MOTION_KEY])]
+    return "\n".join(lines)
 
 
 def _success_rows(metrics: dict[str, Any]) -> list[tuple[str, Any]]:

@@ -11,23 +11,32 @@ import numpy as np
 from PIL import Image
 
 from ddpg_uav.envs.render import TopDownRenderer
-from ddpg_uav.evaluation.trajectory import Trajectory
+from ddpg_uav.evaluation.trajectory import Trajectory, target_track
+from ddpg_uav.reference.guidance import GUIDANCE_TASKS
 
 FRAMES_PER_SECOND = 10
 
 
 def episode_frames(trajectory: Trajectory, task: str, params: Any, every: int = 5) -> list[np.ndarray]:
-    """Frames after decisions 0, every, 2 every, ... and the last one (H, W, 3) uint8."""
+    """Frames after decisions 0, every, 2 every, ... and the last one (H, W, 3) uint8. A moving target
+    (``intercept``, ``tail_entry``) is drawn where it is at each frame (``target_track``: its start row flown on as
+    the env flew it), in the endpoint task's view: its d_min ring and its heading."""
     if every < 1:
         raise ValueError(f"every must be >= 1, got {every}")
     s = np.asarray(trajectory.states)
     last = s.shape[0] - 1
     steps = sorted({*range(0, last + 1, every), last})
-    renderer = TopDownRenderer(task, params)
+    moving = task in GUIDANCE_TASKS
+    poses = target_track(trajectory, params) if moving else None
+    renderer = TopDownRenderer("endpoint" if moving else task, params, name=task)
     try:
         return [
             renderer.frame(
-                s[: k + 1, 3], s[: k + 1, 5], float(s[k, 2]), np.asarray(trajectory.target), k * trajectory.dt
+                s[: k + 1, 3],
+                s[: k + 1, 5],
+                float(s[k, 2]),
+                poses[k] if poses is not None else np.asarray(trajectory.target),
+                k * trajectory.dt,
             )
             for k in steps
         ]

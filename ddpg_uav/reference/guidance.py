@@ -120,11 +120,15 @@ def make_guidance_law(name: str, task: str, params: Any) -> GuidanceLaw:
 
 
 def fly_first_episodes(
-    env: InterceptVectorEnv | Any, policy: BaselinePolicy, seed: int
+    env: InterceptVectorEnv | Any,
+    policy: BaselinePolicy,
+    seed: Optional[int],
+    options: Optional[Mapping[str, Any]] = None,
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Each env's first episode from ``env.reset(seed=seed)`` under ``policy``: (success, flight time [s],
-    start states (N, 6), target rows (N, 10) at the start). Later episodes (the autoreset's) are not counted."""
-    obs, info = env.reset(seed=seed)
+    """Each env's first episode from ``env.reset(seed=seed, options=options)`` under ``policy`` (``options``: the
+    env's fixed starts, ``{"state": ..., "target": ...}``): (success, flight time [s], start states (N, 6), target
+    rows (N, 10) at the start). Later episodes (the autoreset's) are not counted."""
+    obs, info = env.reset(seed=seed, options=dict(options) if options is not None else None)
     starts, targets = info["state"].copy(), info["target"].copy()
     n = env.num_envs
     ended = np.zeros(n, dtype=bool)
