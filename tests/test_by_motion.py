@@ -111,7 +111,9 @@ def test_the_report_writes_and_prints_the_breakdown(compose_config: Any, tmp_pat
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved[BY_MOTION_KEY] == json.loads(json.dumps(metrics[BY_MOTION_KEY]))
     text = format_summary({**metrics, "seed": 2})
-    assert "by target motion" in text
+    assert "by target motion, the guidance laws flown from the same starts:" in text
+    on_jsbsim = format_summary({**metrics, "seed": 2, "flight_model": "jsbsim"})
+    assert "(the policy on JSBSim, the laws on the point mass)" in on_jsbsim  # which flight model flew which row
     for motion in saved[BY_MOTION_KEY]:
         for law in guidance_laws_for("intercept"):
             assert any(line.split()[:2] == [motion, law] for line in text.splitlines())

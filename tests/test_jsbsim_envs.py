@@ -135,3 +135,40 @@ def test_an_aircraft_that_cannot_fly_the_task_is_refused_in_one_line() -> None:
     with pytest.raises(ConfigError, match=r"^eval.aircraft=nonesuch: JSBSim could not load the aircraft model"):
         check_aircraft(task, "nonesuch")
     check_aircraft(task, "f16")
+
+
+@pytest.mark.parametrize("task", ["intercept", "tail_entry"])
+def test_a_moving_target_flies_its_own_motion_beside_the_jsbsim_aircraft(task: str) -> None:
+    from ddpg_uav.envs.intercept import InterceptVectorEnv, TailEntryVectorEnv
+    from ddpg_uav.jsbsim.envs import JSBSIM_ENVS
+
+    point_type = InterceptVectorEnv if task == "intercept" else TailEntryVectorEnv
+    params = {"target_motion": "turn"}
+    on_jsbsim, point_mass = JSBSIM_ENVS[task](2, params), point_type(2, params)
+    _, info_a = on_jsbsim.reset(seed=4)
+    _, info_b = point_mass.reset(seed=4)
+    np.testing.assert_array_equal(info_a["target_state"], info_b["target_state"])
+    for _ in range(50):  # 5 s straight: a turning target's path does not depend on ours
+        _, _, _, _, info_a = on_jsbsim.step(np.zeros((2, 1)))
+        _, _, _, _, info_b = point_mass.step(np.zeros((2, 1)))
+    flat = [0, 1, 2, 3, 5]  # the target flies at our height (column 4): the JSBSim aircraft holds it to a metre
+    np.testing.assert_allclose(info_a["target_state"][:, flat], info_b["target_state"][:, flat], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(info_a["state"][:, [3, 5]], info_b["state"][:, [3, 5]], atol=20.0)
+    on_jsbsim.close()
+
+
+def test_pure_pursuit_on_jsbsim_catches_an_evader_the_point_mass_catches() -> None:
+    from ddpg_uav.config import InterceptTaskConfig
+    from ddpg_uav.jsbsim.envs import JSBSimInterceptEnv
+    from ddpg_uav.reference.guidance import make_guidance_law
+
+    task = Task.from_config(InterceptTaskConfig(target_motion="evade"))
+    law = make_guidance_law("pure_pursuit", "intercept", task.params)
+    plain = run_episodes(law, task, 2, seed=11, num_envs=2, record=2)
+    assert plain.success.all() and plain.start_states is not None and plain.targets is not None
+    flown = run_episodes(law, task, 2, 11, 2, 2, starts=(plain.start_states, plain.targets),
+                         make_env=lambda n: JSBSimInterceptEnv(n, task.params))  # fmt: skip
+    assert flown.success.all()
+    # the evader turns away from where our aircraft is, and JSBSim's rolls in and out lag the point mass's: the
+    # chase is the same within a quarter of its time (measured: 228 / 218 and 433 / 379 decisions)
+    np.testing.assert_allclose(flown.steps, plain.steps, rtol=0.25)

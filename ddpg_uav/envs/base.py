@@ -289,6 +289,7 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
             )
         p = self.params
         na, overload = self._commands(actions)
+        self._move_targets()
         self._fly(na)
         self._steps += 1
 
@@ -316,6 +317,10 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
             self._phi = phi
         self._costs.charge(reward, command_cost)  # after the endings: the last decision's costs are paid too
         return out_obs, reward, terminated, truncated, info
+
+    def _move_targets(self) -> None:
+        """In place: the targets one decision on, before the aircraft fly it (a fixed target: nothing). Apart from
+        :meth:`_fly` so that another flight model of our aircraft keeps a moving target's motion."""
 
     def _fly(self, na: FloatArray) -> None:
         """In place: every aircraft's state one decision dt on under the commands N_a (the flight model: the RK4

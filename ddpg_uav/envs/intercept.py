@@ -129,12 +129,11 @@ class _MovingTargetVectorEnv(UAVVectorEnv[PT]):
         target[:, MEAN_HEADING] = target[:, PSI] - target[:, AMPLITUDE] * np.sin(target[:, PHASE])
         return ring_starts(p, u[:3]), target
 
-    def _fly(self, na: FloatArray) -> None:
-        """The target first, deciding from where we are at the decision's start, then our aircraft."""
+    def _move_targets(self) -> None:
+        """The target first (before our aircraft flies the decision), deciding from where we are at its start."""
         p = self.params
         t = np.multiply(self._steps, p.dt, dtype=np.float64)
         advance_targets(self._target, t, p.dt, self._state[3], self._state[5], p.g, p.target_na_max, p.evade_range)
-        super()._fly(na)
 
     def _potential(self, geometry: Geometry, overload: FloatArray) -> FloatArray:
         raise NotImplementedError

@@ -5,7 +5,8 @@ turning targets have an exact optimum, the weave and the evader have none and ar
 (issue 48). :func:`motion_breakdown` gives, per motion present in a report's episodes, the policy's success (with
 its Wilson interval), median flight time and time over the optimum, and each law of
 ``ddpg_uav.reference.guidance`` flown from exactly those starts (our state and the target's row at the start),
-with the policy's time over the law's on the starts both completed: below 1 the policy is the faster.
+with the policy's time over the law's on the starts both completed: below 1 the policy is the faster. The laws
+fly the point mass (the task's own env) whatever flew the policy: a JSBSim report's table says so.
 """
 
 from __future__ import annotations

@@ -277,6 +277,10 @@ def flight_model_figure(
             tz, tx = ours.target[1] / 1e3, ours.target[0] / 1e3
             top.add_patch(plt.Circle((tz, tx), params.d_min / 1e3, fill=False, ls=":", color="k", label="ring"))
             top.plot(tz, tx, "k+")
+        elif task in ("intercept", "tail_entry"):  # the target's track in each flight (an evader reacts to ours)
+            for traj, style, name in ((ref, "b:", "target (point mass)"), (ours, "b-", f"target ({label})")):
+                track = target_track(traj, params)
+                top.plot(track[:, 1] / 1e3, track[:, 0] / 1e3, style, lw=0.9, label=name)
         top.set_aspect("equal", adjustable="datalim")
         top.set_xlabel("z (east) [km]")
         top.set_ylabel("x (north) [km]")

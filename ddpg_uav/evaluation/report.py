@@ -250,7 +250,8 @@ def format_summary(metrics: dict[str, Any]) -> str:
     width = max(len(k) for k, _ in rows)
     lines = [f"{k.ljust(width)}  {v}" for k, v in rows]
     if BY_MOTION_KEY in metrics:  # the moving-target tasks: by motion, the guidance laws on the same starts
-        lines += ["by target motion (the guidance laws flown from the same starts):"]
+        on = " (the policy on JSBSim, the laws on the point mass)" if metrics.get("flight_model") == "jsbsim" else ""
+        lines += [f"by target motion, the guidance laws flown from the same starts{on}:"]
         lines += ["  " + line for line in format_breakdown(metrics[BY_MOTION_KEY])]
     return "\n".join(lines)
 

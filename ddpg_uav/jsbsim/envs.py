@@ -11,6 +11,8 @@ An evaluation env: only each aircraft's first episode is flown (the held-out sta
 episode ends the env autoresets as the point-mass env does, but the new episode's aircraft is parked at its
 start and not flown (a JSBSim trim and flight the evaluation would discard); its steps report the parked state.
 The flights are in still air (JSBSim's atmosphere, no wind): a task with wind or turbulence is refused.
+The moving-target tasks' target keeps its own motion (``_move_targets``, the env's code: scripted, level, exact
+to rounding, the evader reading where our JSBSim aircraft is); only our aircraft is on JSBSim.
 
 Per aircraft it keeps the first episode's flight-quality figures (:attr:`JSBSimFlight.deviations`): mean and
 largest absolute altitude deviation from the start altitude [m] and speed deviation from the task speed [m/s].
@@ -25,6 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ddpg_uav.envs import AttitudeVectorEnv, EndpointVectorEnv, PositionVectorEnv, Turbulence, UAVVectorEnv
+from ddpg_uav.envs.intercept import InterceptVectorEnv, TailEntryVectorEnv
 from ddpg_uav.jsbsim.aircraft import JSBSimAircraft
 
 __all__ = [
@@ -32,6 +35,8 @@ __all__ = [
     "JSBSimPositionEnv",
     "JSBSimAttitudeEnv",
     "JSBSimEndpointEnv",
+    "JSBSimInterceptEnv",
+    "JSBSimTailEntryEnv",
     "JSBSIM_ENVS",
     "DEVIATION_KEYS",
 ]
@@ -139,9 +144,19 @@ class JSBSimEndpointEnv(JSBSimFlight, EndpointVectorEnv):
     """The endpoint task (``UAVEndpoint-v0``) flown on JSBSim."""
 
 
+class JSBSimInterceptEnv(JSBSimFlight, InterceptVectorEnv):
+    """The intercept task (``UAVIntercept-v0``): our aircraft on JSBSim, the target flying its own motion."""
+
+
+class JSBSimTailEntryEnv(JSBSimFlight, TailEntryVectorEnv):
+    """The tail-entry task (``UAVTailEntry-v0``): our aircraft on JSBSim, the target flying its own motion."""
+
+
 JSBSIM_ENVS: dict[str, type[JSBSimFlight]] = {
     "position": JSBSimPositionEnv,
     "attitude": JSBSimAttitudeEnv,
     "endpoint": JSBSimEndpointEnv,
+    "intercept": JSBSimInterceptEnv,
+    "tail_entry": JSBSimTailEntryEnv,
 }
 """Task name -> its vector env on JSBSim."""
