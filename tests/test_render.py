@@ -16,9 +16,9 @@ from PIL import Image
 import ddpg_uav
 from ddpg_uav.config import ConfigError, PositionTaskConfig, validate
 from ddpg_uav.envs import checks
-from ddpg_uav.envs.params import AttitudeParams
+from ddpg_uav.envs.params import AttitudeParams, Endpoint3DParams, Position3DParams
 from ddpg_uav.envs.position import PositionEnv, PositionVectorEnv
-from ddpg_uav.envs.render import FRAME_PIXELS, TopDownRenderer
+from ddpg_uav.envs.render import CLIMB_PIXELS, FRAME_PIXELS, ClimbRenderer, TopDownRenderer, make_renderer
 from ddpg_uav.evaluation.episodes import run_episodes
 from ddpg_uav.evaluation.video import episode_frames, write_gif
 from ddpg_uav.tasks import Task
@@ -140,3 +140,89 @@ def test_a_moving_target_animation_is_the_env_s_own_frames(env_id: str, task: st
         np.testing.assert_array_equal(ours, envs)  # the target drawn where the env had it, frame by frame
     # the env's frames follow the moving target (the view centres on it): so do the animation's, which replay it
     assert not np.array_equal(trajectory.target[:2], info["target"][:2])
+
+
+CLIMB_ENVS = [("UAVPosition3D-v0", "position3d"), ("UAVEndpoint3D-v0", "endpoint3d")]
+
+
+def _blue(frame: np.ndarray) -> np.ndarray:
+    """Where a frame has the aircraft's colour (a boolean mask of its pixels)."""
+    return np.abs(frame.astype(int) - BLUE).sum(axis=-1) < 30
+
+
+def _climbing_flight(env: Any, steps: int, below: float, frames: list[np.ndarray] | None = None) -> Any:
+    """A right turn pitched up (a = (0.5, 1)) from 700 m south of the target and ``below`` [m] under it, heading
+    south-east, away from it (no success in the first decisions); its ``Trajectory``, the env's frames in
+    ``frames``."""
+    from ddpg_uav.evaluation.trajectory import Trajectory
+
+    p = env.unwrapped.params
+    start = [p.speed, 0.0, -2.5, 0.5 * p.arena_x - 700.0, p.flight_altitude - below, 0.5 * p.arena_z]
+    _, info = env.reset(seed=2, options={"state": start})
+    row, states, actions = np.array(info["target"]), [info["state"].copy()], []
+    if frames is not None:
+        frames.append(env.render())
+    action = np.array([0.5, 1.0], dtype=np.float32)
+    for _ in range(steps):
+        _, _, terminated, truncated, info = env.step(action)
+        states.append(info["state"].copy())
+        actions.append(action)
+        if frames is not None:
+            frames.append(env.render())
+        assert not (terminated or truncated)
+    return Trajectory(np.array(states), np.array(actions), np.zeros(steps), row, False, p.dt)
+
+
+@pytest.mark.parametrize("env_id", [env_id for env_id, _ in CLIMB_ENVS])
+def test_the_3d_envs_pass_check_env_with_rgb_array_and_draw_both_views(env_id: str) -> None:
+    env = gym.make(env_id, render_mode="rgb_array")
+    check_env(env.unwrapped)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (CLIMB_PIXELS[1], CLIMB_PIXELS[0], 3) and frame.dtype == np.uint8
+    side = env.unwrapped._renderer.side
+    assert side.get_ylim()[0] < 0.0 < env.unwrapped.params.arena_height / 1e3 < side.get_ylim()[1]  # ground, ceiling
+    env.close()
+    envs = gym.make_vec(env_id, num_envs=2, render_mode="rgb_array")
+    envs.reset(seed=1)
+    frames = envs.render()
+    assert len(frames) == 2 and all(f.shape == frame.shape for f in frames) and not np.array_equal(*frames)
+
+
+def test_a_climbing_flight_s_side_view_draws_the_aircraft_higher_at_the_end() -> None:
+    """The aircraft's marker in the side view sits where the altitude puts it: about 1.2 km higher after 15 s of
+    climbing, above where it started."""
+    env = gym.make("UAVPosition3D-v0")
+    trajectory = _climbing_flight(env, 150, 1_000.0)
+    s = trajectory.states
+    climbed = s[-1, 4] - s[0, 4]
+    assert climbed > 1_000.0
+    renderer = ClimbRenderer("position3d", env.unwrapped.params)
+
+    def marker_row(states: np.ndarray) -> float:
+        """The mean image row of the side view's aircraft marker: its blue pixels near the track's right end."""
+        frame = renderer.track_frame(states, trajectory.target, 0.0)
+        box = renderer.side.get_window_extent()
+        top, bottom = frame.shape[0] - int(box.y1), frame.shape[0] - int(box.y0)
+        rows, cols = np.nonzero(_blue(frame[top:bottom, int(box.x0) : int(box.x1)]))
+        near_end = cols >= cols.max() - 12
+        return top + float(rows[near_end].mean())
+
+    first, last = marker_row(s[:1]), marker_row(s)
+    pixels_per_km = renderer.side.get_window_extent().height / np.ptp(renderer.side.get_ylim())
+    assert first - last == pytest.approx(climbed / 1e3 * pixels_per_km, abs=4.0)  # image rows count down
+    renderer.close()
+
+
+def test_a_3d_renderer_refuses_another_view_or_target_in_one_line() -> None:
+    with pytest.raises(ValueError, match="task must be one of"):
+        ClimbRenderer("position", Position3DParams())
+    with pytest.raises(ValueError, match="view must be one of"):
+        make_renderer("gym", Position3DParams())
+    renderer = ClimbRenderer("endpoint3d", Endpoint3DParams())
+    state = np.array([[200.0, 0.0, 0.0, 20_000.0, 2_000.0, 20_000.0]])
+    with pytest.raises(ValueError, match=r"endpoint3d's target must have shape \(4,\)"):
+        renderer.track_frame(state, np.array([25_000.0, 2_500.0, 25_000.0]), 0.0)
+    with pytest.raises(ValueError, match=r"states must have shape \(k >= 1, 6\)"):
+        renderer.track_frame(state[0], np.array([25_000.0, 2_500.0, 25_000.0, 0.0]), 0.0)
+    renderer.close()

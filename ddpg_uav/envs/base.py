@@ -49,7 +49,7 @@ from ddpg_uav.envs.rewards import potential_shaping, terminal_reward
 from ddpg_uav.sim.dynamics import STATE_DIM
 
 if TYPE_CHECKING:
-    from ddpg_uav.envs.render import TopDownRenderer
+    from ddpg_uav.envs.render import FlightRenderer
 
 __all__ = ["wrap_angle", "UAVVectorEnv"]
 
@@ -95,7 +95,9 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
         "render_fps": 10,
         "autoreset_mode": AutoresetMode.SAME_STEP,
     }
-    render_task: ClassVar[str]  # "position" | "attitude" | "endpoint": what a frame draws around the aircraft
+    # "position" | "attitude" | "endpoint" (a plan view) | "position3d" | "endpoint3d" (plan and side view): what a
+    # frame draws around the aircraft (ddpg_uav.envs.render.make_renderer)
+    render_task: ClassVar[str]
     params_type: ClassVar[type[FlightParams]]
     single_observation_space: spaces.Box
     error_key: ClassVar[str]  # info key of the task's error measure ("distance" | "heading_error")
@@ -123,7 +125,7 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
         self._target = np.zeros((n, *self.target_shape))
         self._phi = np.zeros(n)
         self._steps = np.zeros(n, dtype=np.int64)
-        self._renderers: list[TopDownRenderer] = []  # one per aircraft, made at the first render()
+        self._renderers: list[FlightRenderer] = []  # one per aircraft, made at the first render()
         self._autoreset = True  # the single-aircraft view turns it off: gymnasium.Env does not autoreset
         self._needs_reset = True
 
@@ -153,7 +155,8 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
         return self._target.copy()
 
     def _render_target(self) -> FloatArray:
-        """The targets as the top-down frames draw them: (k, 2) [x, z], (k, 3) [x, z, psi_T] or (k,) psi_T."""
+        """The targets as the frames draw them: (k, 2) [x, z], (k, 3) [x, z, psi_T] or (k,) psi_T; the 3-D tasks'
+        (k, 3) [x, y, z] or (k, 4) [x, y, z, psi_T]."""
         return self._target
 
     def _commands(self, actions: Any) -> tuple[FloatArray, FloatArray]:

@@ -81,7 +81,7 @@ class Endpoint3DVectorEnv(ClimbVectorEnv[Endpoint3DParams]):
     params_type = Endpoint3DParams
     error_key = "distance"
     extra_info_keys = ("heading_error",)
-    render_task = "endpoint"
+    render_task = "endpoint3d"
     target_shape = (4,)
     mirror_signs = ((1.0, -1.0, -1.0, 1.0, 1.0, -1.0, 1.0), (-1.0, 1.0))
 

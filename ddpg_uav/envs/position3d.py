@@ -132,11 +132,6 @@ class ClimbVectorEnv(UAVVectorEnv[C]):
         """(k, 2) commands; a reset hands base.py's zeros (k,): no command yet."""
         return np.broadcast_to(commands.reshape(k, -1), (k, 2))
 
-    def _render_target(self) -> FloatArray:
-        """Top-down frames draw [x, z] (and psi_T)."""
-        columns = [0, 2, *range(3, self.target_shape[0])]
-        return self._target[:, columns]
-
     def _parse_target(self, value: Any) -> FloatArray:
         n, width = self.num_envs, self.target_shape[0]
         names = "[x, y, z]" if width == 3 else "[x, y, z, psi_T]"
@@ -238,14 +233,15 @@ class Position3DVectorEnv(ClimbVectorEnv[Position3DParams]):
 
     ``num_envs`` (int >= 1), ``params`` (:class:`~ddpg_uav.envs.params.Position3DParams`: ``speed``, ``na_max``,
     ``nv_max``, ``theta_max``, ``d_min``, ``max_steps``, ...; a mapping of its fields, or None), ``render_mode``
-    (None or ``"rgb_array"``: the top-down frame). ``gymnasium.make_vec("UAVPosition3D-v0", num_envs=N)`` returns
-    this class. ``reset(options={"state": (N, 6) or (6,), "target": (N, 3) or (3,) [x, y, z]})`` sets starts.
-    Randomness only from ``self.np_random``; ``state_dict`` / ``load_state_dict`` resume exactly.
+    (None or ``"rgb_array"``: the plan view over the side view, ``ddpg_uav.envs.render.ClimbRenderer``).
+    ``gymnasium.make_vec("UAVPosition3D-v0", num_envs=N)`` returns this class.
+    ``reset(options={"state": (N, 6) or (6,), "target": (N, 3) or (3,) [x, y, z]})`` sets starts. Randomness
+    only from ``self.np_random``; ``state_dict`` / ``load_state_dict`` resume exactly.
     """
 
     params_type = Position3DParams
     error_key = "distance"
-    render_task = "position"
+    render_task = "position3d"
     target_shape = (3,)
     # mirrored through the vertical plane along the line of sight: the bearing and a_h change sign
     mirror_signs = ((1.0, -1.0, 1.0, 1.0, -1.0, 1.0), (-1.0, 1.0))

@@ -16,7 +16,7 @@ from ddpg_uav.envs.checks import RENDER_MODES, check_render_mode
 from ddpg_uav.envs.observation import Obs
 
 if TYPE_CHECKING:
-    from ddpg_uav.envs.render import TopDownRenderer
+    from ddpg_uav.envs.render import FlightRenderer
 
 __all__ = ["UAVEnv"]
 
@@ -30,7 +30,7 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
 
     metadata: dict[str, Any] = {"render_modes": RENDER_MODES, "render_fps": 10}
     vector_type: ClassVar[type[UAVVectorEnv[Any]]]
-    _renderer: Optional[TopDownRenderer] = None
+    _renderer: Optional[FlightRenderer] = None
     _window: Any = None  # the pyplot image of render_mode="human"
 
     def __init__(self, params: P | Mapping[str, Any] | None = None, render_mode: str | None = None):
@@ -67,8 +67,9 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), self._unbatch(info)
 
     def render(self) -> Optional[np.ndarray]:
-        """``rgb_array``: the top-down frame (H, W, 3) uint8 of the episode so far (track, aircraft, target);
-        ``human``: the same frame is shown in a window at every step (this returns None); no render mode: None."""
+        """``rgb_array``: the frame (H, W, 3) uint8 of the episode so far (track, aircraft, target): the plan view,
+        over the side view in the 3-D tasks (``ddpg_uav.envs.render``); ``human``: the same frame is shown in a
+        window at every step (this returns None); no render mode: None."""
         if self.render_mode != "rgb_array":
             return None
         return self._frame()
@@ -77,16 +78,14 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
         if not getattr(self, "_track", None):
             raise ResetNeeded("call reset() before render(): there is no flight to draw yet")
         if self._renderer is None:
-            from ddpg_uav.envs.render import TopDownRenderer  # matplotlib only for envs that render
+            from ddpg_uav.envs.render import make_renderer  # matplotlib only for envs that render
 
-            self._renderer = TopDownRenderer(
+            self._renderer = make_renderer(
                 self._vec.render_task, self.params, name=getattr(self._vec, "task_name", None)
             )
         track = np.asarray(self._track)
         target = self._vec._render_target()[0]
-        return self._renderer.frame(
-            track[:, 3], track[:, 5], float(track[-1, 2]), target, (len(track) - 1) * self.params.dt
-        )
+        return self._renderer.track_frame(track, target, (len(track) - 1) * self.params.dt)
 
     def _show(self) -> None:
         if self.render_mode != "human":
