@@ -216,13 +216,13 @@ def test_a_replay_banks_by_both_commands_and_puts_the_target_at_its_altitude() -
     assert target.split("|")[2].split(",")[0] == "3000" and "Radius=500" in target
 
 
-@pytest.mark.parametrize(("key", "message"), [("acmi", None), ("video", "eval.acmi=true"), ("jsbsim", "no JSBSim env")])
+@pytest.mark.parametrize(("key", "message"), [("acmi", None), ("jsbsim", "no JSBSim env")])
 def test_make_eval_refuses_in_one_line_what_a_3d_flight_cannot_give(key: str, message: str | None) -> None:
     from ddpg_uav.cli.evaluate import check_outputs
     from ddpg_uav.config import EvalConfig, FlightModel, Position3DTaskConfig
     from ddpg_uav.tasks import Task
 
-    ev = EvalConfig(acmi=key == "acmi", video=key == "video")
+    ev = EvalConfig(acmi=key == "acmi")
     if key == "jsbsim":
         ev.flight_model = FlightModel.JSBSIM
     task = Task.from_config(Position3DTaskConfig())
@@ -231,3 +231,35 @@ def test_make_eval_refuses_in_one_line_what_a_3d_flight_cannot_give(key: str, me
         return
     with pytest.raises(ConfigError, match=message):
         check_outputs(ev, task)
+
+
+@pytest.mark.parametrize("task_name", TASKS)
+def test_make_eval_writes_a_3d_flight_s_gif(tmp_path: Path, task_name: str) -> None:
+    """eval.video=true on a 3-D task: check_outputs lets it through and the recorded episodes become GIFs of the
+    plan view over the side view (tests/test_render.py checks their frames against the env's own)."""
+    from PIL import Image
+
+    from ddpg_uav.cli.evaluate import check_outputs
+    from ddpg_uav.config import Endpoint3DTaskConfig, EvalConfig, Position3DTaskConfig
+    from ddpg_uav.envs.render import CLIMB_PIXELS
+    from ddpg_uav.evaluation.episodes import run_episodes
+    from ddpg_uav.evaluation.video import write_episode_videos
+    from ddpg_uav.tasks import Task
+
+    config = Position3DTaskConfig if task_name == "position3d" else Endpoint3DTaskConfig
+    task = Task.from_config(config(max_steps=40))
+    ev = EvalConfig(video=True, figure_episodes=1)
+    check_outputs(ev, task)
+
+    def climb(obs: np.ndarray) -> np.ndarray:
+        """A climbing right turn, a = (0.3, 1), whatever the observation."""
+        return np.tile(np.array([0.3, 1.0], dtype=np.float32), (len(obs), 1))
+
+    results = run_episodes(climb, task, 1, seed=0, num_envs=1, record=ev.figure_episodes)
+    (gif,) = write_episode_videos(tmp_path, results.trajectories, task.name, task.params, ev.video_every)
+    assert gif == tmp_path / "video" / "episode_0.gif"
+    steps = len(results.trajectories[0].states) - 1
+    with Image.open(gif) as image:
+        assert image.size == CLIMB_PIXELS and image.n_frames == steps // ev.video_every + 1 + (
+            steps % ev.video_every != 0
+        )

@@ -189,6 +189,32 @@ def test_the_3d_envs_pass_check_env_with_rgb_array_and_draw_both_views(env_id: s
     assert len(frames) == 2 and all(f.shape == frame.shape for f in frames) and not np.array_equal(*frames)
 
 
+@pytest.mark.parametrize(("env_id", "task"), CLIMB_ENVS)
+def test_a_3d_animation_is_the_env_s_own_frames(env_id: str, task: str) -> None:
+    env = gym.make(env_id, render_mode="rgb_array")
+    frames: list[np.ndarray] = []
+    trajectory = _climbing_flight(env, 60, 100.0, frames)
+    # the flight outgrew the side view's first length, 1.3 times the 700 m to the target: so the frames after
+    # its background was drawn again are compared too
+    assert env.unwrapped._renderer.side.get_xlim()[1] == pytest.approx(1.5 * 1.3 * 0.7)
+    drawn = episode_frames(trajectory, task, env.unwrapped.params, every=1)
+    assert len(drawn) == len(frames) == 61
+    for ours, envs in zip(drawn, frames):
+        np.testing.assert_array_equal(ours, envs)
+    env.close()
+
+
+def test_a_3d_animation_has_a_frame_every_k_decisions_and_the_last(tmp_path: Path) -> None:
+    env = gym.make("UAVEndpoint3D-v0")
+    trajectory = _climbing_flight(env, 23, 1_000.0)
+    frames = episode_frames(trajectory, "endpoint3d", env.unwrapped.params, every=5)
+    assert len(frames) == 23 // 5 + 2  # decisions 0, 5, 10, 15, 20 and the last, 23
+    assert all(f.shape == (CLIMB_PIXELS[1], CLIMB_PIXELS[0], 3) for f in frames)
+    gif = write_gif(tmp_path / "a.gif", frames)
+    with Image.open(gif) as image:
+        assert image.n_frames == len(frames)
+
+
 def test_a_climbing_flight_s_side_view_draws_the_aircraft_higher_at_the_end() -> None:
     """The aircraft's marker in the side view sits where the altitude puts it: about 1.2 km higher after 15 s of
     climbing, above where it started."""

@@ -38,7 +38,6 @@ from ddpg_uav.config import (
     renamed_overrides,
     validate,
 )
-from ddpg_uav.envs.params import Position3DParams
 from ddpg_uav.envs.registry import task_name
 from ddpg_uav.evaluation import plotting
 from ddpg_uav.evaluation.acmi import write_acmi_files
@@ -167,18 +166,13 @@ def report_dir(ev: EvalConfig, checkpoint_path: Path, task: str) -> Path:
 
 def check_outputs(ev: EvalConfig, task: Task) -> None:
     """ConfigError (one line) for an output the task cannot give: a replay, a video or JSBSim without an aircraft
-    (``task=gym``), a top-down video of a 3-D flight (its replay is ``eval.acmi``), JSBSim for a task it has no
-    env for."""
+    (``task=gym``), JSBSim for a task it has no env for. The 3-D tasks' videos draw the plan view over the side
+    view (``ddpg_uav.envs.render.ClimbRenderer``)."""
     on_jsbsim = ev.flight_model is FlightModel.JSBSIM
     for key, wanted in (("acmi", ev.acmi), ("video", ev.video), ("flight_model=jsbsim", on_jsbsim)):
         if wanted and task.params is None:
             shown = key if "=" in key else f"{key}=true"
             raise ConfigError(f"eval.{shown} needs a UAV task (it flies an aircraft); task {task.name} has none")
-    if ev.video and isinstance(task.params, Position3DParams):
-        raise ConfigError(
-            f"eval.video=true draws the planar tasks' top-down view; task {task.name} climbs: its replay is "
-            "eval.acmi=true (Tacview)"
-        )
     if on_jsbsim:
         from ddpg_uav.jsbsim.envs import JSBSIM_ENVS  # the jsbsim wheel itself only when an aircraft is built
 

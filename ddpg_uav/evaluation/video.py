@@ -1,6 +1,7 @@
 """Animations of recorded flights (``make eval ARGS="eval.video=true"``): one GIF per episode, drawn by the
-envs' own top-down renderer (:mod:`ddpg_uav.envs.render`), so a video and ``render_mode="rgb_array"`` show
-the same picture. GIF because Pillow (a matplotlib dependency) writes it with nothing else installed."""
+envs' own renderers (:mod:`ddpg_uav.envs.render`: the top-down view, the 3-D tasks' plan view over their side
+view), so a video and ``render_mode="rgb_array"`` show the same picture. GIF because Pillow (a matplotlib
+dependency) writes it with nothing else installed."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from ddpg_uav.envs.render import TopDownRenderer
+from ddpg_uav.envs.render import make_renderer
 from ddpg_uav.evaluation.trajectory import Trajectory, target_track
 from ddpg_uav.reference.guidance import GUIDANCE_TASKS
 
@@ -20,7 +21,9 @@ FRAMES_PER_SECOND = 10
 def episode_frames(trajectory: Trajectory, task: str, params: Any, every: int = 5) -> list[np.ndarray]:
     """Frames after decisions 0, every, 2 every, ... and the last one (H, W, 3) uint8. A moving target
     (``intercept``, ``tail_entry``) is drawn where it is at each frame (``target_track``: its start row flown on as
-    the env flew it), in the endpoint task's view: its d_min ring and its heading."""
+    the env flew it), in the endpoint task's view: its d_min ring and its heading. The 3-D tasks (``position3d``,
+    ``endpoint3d``) are drawn as their envs draw them (``ClimbRenderer``): the plan view over the side view,
+    altitude against the horizontal distance flown."""
     if every < 1:
         raise ValueError(f"every must be >= 1, got {every}")
     s = np.asarray(trajectory.states)
@@ -28,16 +31,11 @@ def episode_frames(trajectory: Trajectory, task: str, params: Any, every: int = 
     steps = sorted({*range(0, last + 1, every), last})
     moving = task in GUIDANCE_TASKS
     poses = target_track(trajectory, params) if moving else None
-    renderer = TopDownRenderer("endpoint" if moving else task, params, name=task)
+    renderer = make_renderer("endpoint" if moving else task, params, name=task)
+    target = np.asarray(trajectory.target)
     try:
         return [
-            renderer.frame(
-                s[: k + 1, 3],
-                s[: k + 1, 5],
-                float(s[k, 2]),
-                poses[k] if poses is not None else np.asarray(trajectory.target),
-                k * trajectory.dt,
-            )
+            renderer.track_frame(s[: k + 1], poses[k] if poses is not None else target, k * trajectory.dt)
             for k in steps
         ]
     finally:
