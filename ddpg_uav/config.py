@@ -167,6 +167,10 @@ class TrainConfig:
     # abs(dN_a/dt) over the validation flights [1/s]; the 3-D tasks: the busier of it and abs(dN_v/dt)) before a
     # busier one, and prefer_shorter_flights decides between two of a kind; null = no limit. UAV tasks only.
     max_command_rate: Optional[float] = None
+    # Validation scores at or above this tie when best.pt is chosen, so that among the passes good enough
+    # max_command_rate and prefer_shorter_flights decide (a later 99.7% pass with shorter flights then replaces
+    # an earlier 100% one); null: a higher score always wins. UAV tasks only.
+    tie_scores_from: Optional[float] = None
     # The restart rule: an attempt whose best validation score (of the passes within stop_at_time_ratio and
     # max_command_rate, where set) is still below restart_below once it has trained restart_after transitions
     # starts over as a fresh member (new networks, targets, optimizer state, empty
@@ -468,6 +472,13 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
             "> 0 or null",
             train.max_command_rate,
         )
+    if train.tie_scores_from is not None:
+        _require(
+            math.isfinite(train.tie_scores_from) and 0.0 < train.tie_scores_from <= 1.0,
+            "train.tie_scores_from",
+            "in (0, 1] (a validation success rate) or null",
+            train.tie_scores_from,
+        )
     if train.updates_per_step is not None:
         _require(
             train.updates_per_step >= 1,
@@ -538,6 +549,12 @@ def _check_task_against_agent_and_train(typed: Config) -> None:
             "train.max_command_rate",
             "null for task=gym (a generic env has no N_a command)",
             typed.train.max_command_rate,
+        )
+        _require(
+            typed.train.tie_scores_from is None,
+            "train.tie_scores_from",
+            "null for task=gym (a generic env has no success rate)",
+            typed.train.tie_scores_from,
         )
         return
     # Under the printed mapping (eq. 5) N_a -> -N_a flips a pitch-up into a pitch-down, not a left turn into a

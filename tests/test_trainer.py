@@ -478,3 +478,34 @@ def test_restart_builds_the_agent_of_seed_and_attempt(compose_config: Any, tmp_p
             assert torch.equal(value, theirs.state_dict()[key]), key
     assert len(trainer.buffer) == 0 and trainer.state.attempt == 1
     assert trainer.warmup_rng.bit_generator.state == np.random.default_rng(streams.warmup).bit_generator.state
+
+
+@pytest.mark.parametrize(
+    "score,ratio,rate,best_score,best_ratio,best_rate,expected",
+    [
+        (0.997, 1.06, 0.3, 1.0, 1.13, 0.4, True),  # good enough both: the shorter flights win, not the 100%
+        (0.997, 1.20, 0.3, 1.0, 1.13, 0.4, False),  # ... a longer one does not
+        (0.997, 1.06, 2.0, 1.0, 1.13, 0.4, False),  # ... nor a busy one over a calm best.pt
+        (0.990, 1.01, 0.3, 0.995, 1.13, 0.4, False),  # below the tie a higher score still wins
+        (1.0, 1.30, 0.3, 0.993, 1.05, 0.4, True),  # ... and a pass reaching it beats one below it
+    ],
+)
+def test_tie_scores_from_lets_the_good_enough_passes_tie(
+    score, ratio, rate, best_score, best_ratio, best_rate, expected
+) -> None:
+    assert replaces_best(score, ratio, best_score, best_ratio, True, rate, best_rate, 1.0, 0.995) is expected
+    # without it the score decides first, as before
+    assert replaces_best(score, ratio, best_score, best_ratio, True, rate, best_rate, 1.0, None) is (
+        score > best_score or (score == best_score and expected)
+    )
+
+
+def test_tie_scores_from_is_checked_in_one_line(compose_config) -> None:
+    from ddpg_uav.config import ConfigError, validate
+
+    for bad in ("0", "1.5", "nan"):
+        with pytest.raises(ConfigError, match=r"train.tie_scores_from must be in \(0, 1\]"):
+            validate(compose_config("task=position", f"train.tie_scores_from={bad}"))
+    with pytest.raises(ConfigError, match="train.tie_scores_from must be null for task=gym"):
+        validate(compose_config("task=gym", "train.tie_scores_from=0.99"))
+    assert validate(compose_config("task=intercept", "train.tie_scores_from=0.995")).train.tie_scores_from == 0.995

@@ -48,6 +48,7 @@ RESUMABLE_KEYS = (
     "train.stop_at_time_ratio",
     "train.prefer_shorter_flights",
     "train.max_command_rate",
+    "train.tie_scores_from",
     "train.progress",
     "train.torch_threads",
     "eval.episodes",

@@ -1,7 +1,7 @@
 """When a run stops, which validation pass becomes best.pt, and when an attempt starts over: the rules of
 ``train.stop_at_success``, ``stop_after_passes``, ``stop_at_time_ratio``, ``max_command_rate``,
-``prefer_shorter_flights`` and ``restart_below``, as pure functions of the config, the loop state and a pass's
-summary."""
+``prefer_shorter_flights``, ``tie_scores_from`` and ``restart_below``, as pure functions of the config, the loop
+state and a pass's summary."""
 
 from __future__ import annotations
 
@@ -85,13 +85,17 @@ def replaces_best(
     command_rate: Optional[float] = None,
     best_command_rate: Optional[float] = None,
     max_command_rate: Optional[float] = None,
+    tie_scores_from: Optional[float] = None,
 ) -> bool:
     """Whether a validation pass replaces best.pt: a higher score always; an equal one if it is the later pass
     (trained longer: validation success often ties at 1.0 while the flights still get shorter), or with
     ``prefer_shorter_flights`` only if its flights are no longer than best.pt's (a mean time ratio of None, no
     successful flight or no optimum, never beats a number). With ``max_command_rate``, of two passes tied on the
     score one whose command rate is at most that limit (calm) comes before a busier one, before the flights are
-    compared; a rate of None is not calm."""
+    compared; a rate of None is not calm. With ``tie_scores_from``, scores at or above it compare as equal (each
+    counts as ``tie_scores_from``): the passes good enough are then told apart by the command and the flights."""
+    if best_score is not None and tie_scores_from is not None:
+        score, best_score = min(score, tie_scores_from), min(best_score, tie_scores_from)
     if best_score is None or score > best_score:
         return True
     if score < best_score:
@@ -119,6 +123,7 @@ def take_if_best(tc: TrainConfig, s: LoopState, summary: dict[str, Any]) -> bool
         rate,
         s.best_command_rate,
         tc.max_command_rate,
+        tc.tie_scores_from,
     ):
         return False
     s.best_score, s.best_time_ratio, s.best_command_rate = score, ratio, rate
