@@ -13,7 +13,10 @@
 - the mean time over the optimum of each seed's successful test flights, median and worst across seeds;
 - the command activity (mean abs(dN_a/dt) [1/s]), median and worst;
 - per seed: test success, time ratio, command rate, wall time, transitions trained, whether the run reached its
-  stop score (``reached_stop_score``) and the best validation score it saw.
+  stop score (``reached_stop_score``) and the best validation score it saw;
+- for a moving-target task (a report with ``by_target_motion``), per target motion: the seeds at ``--threshold``
+  on that motion, success, time over the optimum and time over proportional navigation (``pn4``), median and
+  worst, with PN's success (:func:`~ddpg_uav.evaluation.seed_records.summarize_motions`).
 
 A seed whose run failed or never finished counts as a seed that did not learn, and is named. Output:
 ``<out>/<task>.json`` (the numbers), ``<out>/<task>.md`` (the table docs/seeds.md quotes) and ``<out>/<task>.png``
