@@ -51,6 +51,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "ddpg_uav.training.phase_times",
             "ddpg_uav.evaluation.episodes",
             "ddpg_uav.evaluation.report",
+            "ddpg_uav.evaluation.by_motion",
             "ddpg_uav.evaluation.figure_worker",
             "ddpg_uav.evaluation.across_seeds",
             "ddpg_uav.evaluation.seed_records",

@@ -218,7 +218,6 @@ def test_the_fake_tables_have_the_keys_of_the_real_one() -> None:
 
     real = by_motion.outcome_row(np.array([True, False]), np.array([100, 90]), np.array([9.0, 8.0]), 0.1)
     assert set(_row(1.0, 1.1)) == set(real)
-    assert seed_records.BY_MOTION_KEY == by_motion.BY_MOTION_KEY
     assert seed_records.PN_LAW in by_motion.guidance_laws_for("intercept")
     assert seed_records.PN_LAW in by_motion.guidance_laws_for("tail_entry")
 

@@ -35,6 +35,7 @@ from ddpg_uav.sim.target_motion import (
 )
 
 __all__ = [
+    "MOVING_TARGET_TASKS",
     "Geometry",
     "relative_geometry",
     "tail_entry_success",
@@ -45,6 +46,8 @@ __all__ = [
     "TailEntryEnv",
 ]
 
+MOVING_TARGET_TASKS: tuple[str, ...] = ("intercept", "tail_entry")
+"""The tasks whose target moves (each env's ``task_name``): their replays and videos fly it along its track."""
 PT = TypeVar("PT", bound=InterceptParams)
 _MOTION_CODE = {TargetMotion(name): code for code, name in enumerate(MOTIONS)}
 

@@ -27,8 +27,8 @@ from typing import Any, Optional
 import numpy as np
 
 from ddpg_uav.envs.base import wrap_angle
+from ddpg_uav.envs.intercept import MOVING_TARGET_TASKS
 from ddpg_uav.evaluation.trajectory import Trajectory, target_track
-from ddpg_uav.reference.guidance import GUIDANCE_TASKS
 from ddpg_uav.sim.target_motion import SPEED
 
 WGS84_A = 6_378_137.0  # semi-major axis [m]
@@ -185,7 +185,7 @@ def write_acmi_files(
     for k, trajectory in enumerate(trajectories):
         outcome = "success" if trajectory.success else "no success"
         title = f"{label}: {task} episode {k} ({outcome})"
-        moving = task in GUIDANCE_TASKS
+        moving = task in MOVING_TARGET_TASKS
         ring = float(params.d_min) if moving or task in ("position", "endpoint", "position3d", "endpoint3d") else None
         nv_max = float(params.nv_max) if task in ("position3d", "endpoint3d") else None
         poses = target_track(trajectory, params) if moving else None

@@ -18,16 +18,13 @@ from typing import Any, Optional
 import numpy as np
 
 from ddpg_uav.evaluation.across_seeds import job_seed
+from ddpg_uav.evaluation.by_motion import BY_MOTION_KEY
 from ddpg_uav.evaluation.episodes import wilson_interval
 from ddpg_uav.sim.target_motion import MOTIONS
 from ddpg_uav.training.layout import read_status
 
 FINAL_METRICS = Path("eval") / "metrics.json"
 THRESHOLD = 0.99
-BY_MOTION_KEY = "by_target_motion"
-"""The metrics.json key of a report's split by target motion (``by_motion.BY_MOTION_KEY``; spelled out here, not
-imported, because by_motion pulls in the envs and the guidance laws that reading a table does not need, and a
-test checks that the two agree)."""
 PN_LAW = "pn4"
 """The law the weave and the evader are judged against (issue 48: "proportional navigation"): PN with N = 4. Of
 the two PN laws it is the faster on the intercept's straight targets at the same success (docs/intercept.md's

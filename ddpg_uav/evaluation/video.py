@@ -11,9 +11,9 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from ddpg_uav.envs.intercept import MOVING_TARGET_TASKS
 from ddpg_uav.envs.render import make_renderer
 from ddpg_uav.evaluation.trajectory import Trajectory, target_track
-from ddpg_uav.reference.guidance import GUIDANCE_TASKS
 
 FRAMES_PER_SECOND = 10
 
@@ -29,7 +29,7 @@ def episode_frames(trajectory: Trajectory, task: str, params: Any, every: int = 
     s = np.asarray(trajectory.states)
     last = s.shape[0] - 1
     steps = sorted({*range(0, last + 1, every), last})
-    moving = task in GUIDANCE_TASKS
+    moving = task in MOVING_TARGET_TASKS
     poses = target_track(trajectory, params) if moving else None
     renderer = make_renderer("endpoint" if moving else task, params, name=task)
     target = np.asarray(trajectory.target)

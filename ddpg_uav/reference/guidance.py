@@ -37,12 +37,12 @@ from typing import Any, ClassVar, Optional
 import numpy as np
 from numpy.typing import NDArray
 
-from ddpg_uav.envs.intercept import InterceptVectorEnv
+from ddpg_uav.envs.intercept import MOVING_TARGET_TASKS, InterceptVectorEnv
 from ddpg_uav.reference.baselines import BaselinePolicy
 
 __all__ = ["GUIDANCE_TASKS", "GUIDANCE_LAWS", "GuidanceLaw", "guidance_laws_for", "make_guidance_law"]
 
-GUIDANCE_TASKS: tuple[str, ...] = ("intercept", "tail_entry")
+GUIDANCE_TASKS: tuple[str, ...] = MOVING_TARGET_TASKS
 _WIDTH = len(InterceptVectorEnv.mirror_signs[0])
 
 
