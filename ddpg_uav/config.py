@@ -444,6 +444,29 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
     _require(train.learning_starts >= 0, "train.learning_starts", ">= 0", train.learning_starts)
     if train.max_episodes is not None:
         _require(train.max_episodes >= 1, "train.max_episodes", ">= 1 or null", train.max_episodes)
+    _check_stop_rules(train)
+    if train.updates_per_step is not None:
+        _require(
+            train.updates_per_step >= 1,
+            "train.updates_per_step",
+            ">= 1 or null (null: one update per transition; 0 would never learn)",
+            train.updates_per_step,
+        )
+    for key in ("log_every", "eval_every", "eval_episodes", "checkpoint_every", "success_window"):
+        value = getattr(train, key)
+        _require(value >= 1, f"train.{key}", ">= 1", value)
+    if train.torch_threads is not None:
+        _require(train.torch_threads >= 0, "train.torch_threads", ">= 0 (0 = auto) or null", train.torch_threads)
+    _require(
+        agent.batch_size <= agent.buffer_size,
+        "agent.batch_size",
+        f"<= agent.buffer_size ({agent.buffer_size})",
+        agent.batch_size,
+    )
+
+
+def _check_stop_rules(train: TrainConfig) -> None:
+    """The stop, best.pt and restart rules' keys (``ddpg_uav.training.stop_rules``)."""
     if train.stop_at_success is not None:
         _require(
             0.0 < train.stop_at_success <= 1.0, "train.stop_at_success", "in (0, 1] or null", train.stop_at_success
@@ -479,24 +502,6 @@ def _check_train(train: TrainConfig, agent: AgentConfig) -> None:
             "in (0, 1] (a validation success rate) or null",
             train.tie_scores_from,
         )
-    if train.updates_per_step is not None:
-        _require(
-            train.updates_per_step >= 1,
-            "train.updates_per_step",
-            ">= 1 or null (null: one update per transition; 0 would never learn)",
-            train.updates_per_step,
-        )
-    for key in ("log_every", "eval_every", "eval_episodes", "checkpoint_every", "success_window"):
-        value = getattr(train, key)
-        _require(value >= 1, f"train.{key}", ">= 1", value)
-    if train.torch_threads is not None:
-        _require(train.torch_threads >= 0, "train.torch_threads", ">= 0 (0 = auto) or null", train.torch_threads)
-    _require(
-        agent.batch_size <= agent.buffer_size,
-        "agent.batch_size",
-        f"<= agent.buffer_size ({agent.buffer_size})",
-        agent.batch_size,
-    )
 
 
 def _check_seeds_side_by_side(train: TrainConfig, agent: AgentConfig) -> None:
