@@ -97,3 +97,20 @@ def test_a_shipped_policy_written_with_the_extras_flat_still_loads(task: str) ->
     policy = load_policy(task)
     assert (policy.actor.mirror() is not None) == extras.symmetric_actor
     assert np.isfinite(policy(np.zeros((2, data["policy"]["obs_dim"]), dtype=np.float32))).all()
+
+
+def test_the_shipped_intercept_policy_intercepts_every_kind_of_target() -> None:
+    """``load_policy("intercept")`` (issue 48): the default's seed 0, on fresh starts of every target motion."""
+    from ddpg_uav.config import InterceptTaskConfig
+    from ddpg_uav.evaluation.episodes import run_episodes
+    from ddpg_uav.policies import load_policy
+    from ddpg_uav.sim.target_motion import MOTION
+    from ddpg_uav.tasks import Task
+
+    policy = load_policy("intercept")
+    assert policy.meta["task"]["name"] == "intercept"
+    task = Task.from_config(InterceptTaskConfig(step_turn_obs=True))  # mixed motions, the policy's observation
+    results = run_episodes(policy, task, 48, seed=4321, num_envs=48, record=0)
+    assert results.success is not None and results.targets is not None
+    assert set(results.targets[:, MOTION].astype(int)) == {0, 1, 2, 3}  # straight, turn, weave, evade
+    assert results.success.mean() >= 0.95

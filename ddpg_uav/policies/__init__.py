@@ -29,7 +29,7 @@ from ddpg_uav.training.checkpoint import CheckpointError, check_compatible, load
 from ddpg_uav.training.layout import is_group_dir
 
 SHIPPED_DIR = Path(__file__).resolve().parent
-SHIPPED_TASKS = ("position", "attitude", "endpoint")
+SHIPPED_TASKS = ("position", "attitude", "endpoint", "intercept")
 
 
 @dataclass(frozen=True)
@@ -159,9 +159,10 @@ def resolve_checkpoint(task_or_path: str | Path) -> Path:
 def load_policy(
     task_or_path: str | Path, device: str | torch.device = "cpu", expected_obs_dim: int | None = None
 ) -> Policy:
-    """Load a deterministic policy: a shipped task name (``"position"``, ``"attitude"``, ``"endpoint"``), a
-    checkpoint file, or a run directory. Loading never runs code from the file (``weights_only=True``); a file whose
-    actor does not fit the shape it declares, or (with ``expected_obs_dim``) another task's, is refused."""
+    """Load a deterministic policy: a shipped task name (``"position"``, ``"attitude"``, ``"endpoint"``,
+    ``"intercept"``), a checkpoint file, or a run directory. Loading never runs code from the file
+    (``weights_only=True``); a file whose actor does not fit the shape it declares, or (with ``expected_obs_dim``)
+    another task's, is refused."""
     path = resolve_checkpoint(task_or_path)
     data = load_checkpoint(path, map_location=device)
     with restoring_from(path):  # a hand-edited file: a missing key or a wrong shape, in one line
