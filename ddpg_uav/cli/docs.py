@@ -961,7 +961,7 @@ def moving_target_table(data: Mapping[str, Json]) -> str:
 TABLES: dict[str, Table] = {
     "climb-checks": Table(("results/climb/reference_checks.json",), climb_checks_table),
     "climb-baselines": Table(("results/climb/baselines.json",), climb_baselines_table),
-    "seeds-headline": Table(tuple(f"results/seeds/{t}.json" for t in TASKS), seeds_headline),
+    "seeds-headline": Table(tuple(f"results/seeds/{t}.json" for t in (*TASKS, "intercept")), seeds_headline),
     "intercept-baselines": Table(("results/intercept/baselines.json",), moving_target_table),
     "seed-tuning": Table((f"{Z5}/seed_tuning.json",), _runs(SEED_TUNING_COLUMNS)),
     "why-seeds-fail": Table(("bench/why_seeds_fail.json",), why_seeds_fail_table),
