@@ -98,6 +98,8 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
     # "position" | "attitude" | "endpoint" (a plan view) | "position3d" | "endpoint3d" (plan and side view): what a
     # frame draws around the aircraft (ddpg_uav.envs.render.make_renderer)
     render_task: ClassVar[str]
+    # the task a frame's title names where it is drawn in another task's view (the moving targets'); None: render_task
+    task_name: ClassVar[Optional[str]] = None
     params_type: ClassVar[type[FlightParams]]
     single_observation_space: spaces.Box
     error_key: ClassVar[str]  # info key of the task's error measure ("distance" | "heading_error")
@@ -280,8 +282,9 @@ class UAVVectorEnv(ObservationLayout, VectorEnv[Obs, Obs, np.ndarray], Generic[P
         from ddpg_uav.envs.render import fleet_frames  # matplotlib only for envs that render
 
         targets = self._render_target()
-        name = getattr(self, "task_name", None)  # a task drawn in another's view says its own name
-        return fleet_frames(self._renderers, self.render_task, self.params, self._state, targets, self._steps, name)
+        return fleet_frames(
+            self._renderers, self.render_task, self.params, self._state, targets, self._steps, self.task_name
+        )
 
     def step(self, actions: Any) -> tuple[Obs, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         """Advance every aircraft one decision (dt) and autoreset the ones whose episode ended (SAME_STEP)."""

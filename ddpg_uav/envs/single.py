@@ -80,9 +80,7 @@ class UAVEnv(gym.Env[Obs, Obs], Generic[P]):
         if self._renderer is None:
             from ddpg_uav.envs.render import make_renderer  # matplotlib only for envs that render
 
-            self._renderer = make_renderer(
-                self._vec.render_task, self.params, name=getattr(self._vec, "task_name", None)
-            )
+            self._renderer = make_renderer(self._vec.render_task, self.params, name=self._vec.task_name)
         track = np.asarray(self._track)
         target = self._vec._render_target()[0]
         return self._renderer.track_frame(track, target, (len(track) - 1) * self.params.dt)

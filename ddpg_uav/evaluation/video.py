@@ -12,6 +12,7 @@ import numpy as np
 from PIL import Image
 
 from ddpg_uav.envs.intercept import MOVING_TARGET_TASKS
+from ddpg_uav.envs.registry import VECTOR_ENVS
 from ddpg_uav.envs.render import make_renderer
 from ddpg_uav.evaluation.trajectory import Trajectory, target_track
 
@@ -29,9 +30,8 @@ def episode_frames(trajectory: Trajectory, task: str, params: Any, every: int = 
     s = np.asarray(trajectory.states)
     last = s.shape[0] - 1
     steps = sorted({*range(0, last + 1, every), last})
-    moving = task in MOVING_TARGET_TASKS
-    poses = target_track(trajectory, params) if moving else None
-    renderer = make_renderer("endpoint" if moving else task, params, name=task)
+    poses = target_track(trajectory, params) if task in MOVING_TARGET_TASKS else None
+    renderer = make_renderer(VECTOR_ENVS[task].render_task, params, name=task)  # the view the task's env draws
     target = np.asarray(trajectory.target)
     try:
         return [
