@@ -11,7 +11,7 @@ rows, summary and table are exactly what they were before: the keys appear only 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Optional
 
@@ -97,19 +97,15 @@ def learned(record: dict[str, Any], threshold: float = THRESHOLD) -> bool:
     return record["status"] == "ok" and (record.get("success_rate") or 0.0) >= threshold
 
 
-def _median_max(values: Sequence[Optional[float]]) -> tuple[Optional[float], Optional[float]]:
+def _median_worst(
+    values: Sequence[Optional[float]], worst: Callable[[list[float]], float] = max
+) -> tuple[Optional[float], Optional[float]]:
+    """The median and the worst (``worst``: ``max`` for a time or a rate, ``min`` for a success rate) of the finite
+    values; (None, None) without one."""
     finite = [float(v) for v in values if v is not None and np.isfinite(v)]
     if not finite:
         return None, None
-    return float(np.median(finite)), float(np.max(finite))
-
-
-def _median_min(values: Sequence[Optional[float]]) -> tuple[Optional[float], Optional[float]]:
-    """The median and the smallest of the finite values (a success rate's worst is its lowest)."""
-    finite = [float(v) for v in values if v is not None and np.isfinite(v)]
-    if not finite:
-        return None, None
-    return float(np.median(finite)), float(np.min(finite))
+    return float(np.median(finite)), float(worst(finite))
 
 
 def _motions_of(records: Sequence[dict[str, Any]]) -> list[str]:
@@ -127,10 +123,10 @@ def summarize_motions(records: Sequence[dict[str, Any]], threshold: float = THRE
     out = {}
     for motion in _motions_of(records):
         rows = [r[MOTION_KEY][motion] for r in records if r["status"] == "ok" and motion in r.get(MOTION_KEY, {})]
-        success = _median_min([row["success_rate"] for row in rows])
-        ratio = _median_max([row["time_ratio_mean"] for row in rows])
-        over_pn = _median_max([row["time_over_pn"] for row in rows])
-        pn_success = _median_min([row["pn_success_rate"] for row in rows])
+        success = _median_worst([row["success_rate"] for row in rows], min)
+        ratio = _median_worst([row["time_ratio_mean"] for row in rows])
+        over_pn = _median_worst([row["time_over_pn"] for row in rows])
+        pn_success = _median_worst([row["pn_success_rate"] for row in rows], min)
         out[motion] = {
             "seeds": len(records),
             "tested": len(rows),
@@ -151,9 +147,9 @@ def summarize_seeds(records: Sequence[dict[str, Any]], threshold: float = THRESH
     wins = sum(learned(r, threshold) for r in records)
     n = len(records)
     lo, hi = wilson_interval(wins, n) if n else (None, None)
-    wall = _median_max([r.get("wall_s") for r in records])
-    ratio = _median_max([r.get("time_ratio_mean") for r in records])
-    rate = _median_max([r.get("command_rate_mean") for r in records])
+    wall = _median_worst([r.get("wall_s") for r in records])
+    ratio = _median_worst([r.get("time_ratio_mean") for r in records])
+    rate = _median_worst([r.get("command_rate_mean") for r in records])
     return {
         "seeds": n,
         "threshold": threshold,
