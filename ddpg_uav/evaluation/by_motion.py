@@ -119,10 +119,9 @@ def format_breakdown(table: dict[str, Any]) -> list[str]:
         f"{'motion':9} {'flown by':13} {'success':>8} {'time med':>9} {'/opt mean':>10} {'ours/law med':>13}",
     ]
     for motion, entry in table.items():
-        rows = [("policy", entry["policy"], None), *((law, row, row) for law, row in entry["laws"].items())]
-        for name, row, law in rows:
+        for name, row in [("policy", entry["policy"]), *entry["laws"].items()]:
             time = "-" if row["time_median_s"] is None else f"{row['time_median_s']:.1f} s"
-            over = "" if law is None else _ratio(law["policy_time_over_law_median"])
+            over = _ratio(row["policy_time_over_law_median"]) if "policy_time_over_law_median" in row else ""
             lines.append(
                 f"{motion:9} {name:13} {_percent(row['success_rate']):>8} {time:>9} "
                 f"{_ratio(row['time_ratio_mean']):>10} {over:>13}"

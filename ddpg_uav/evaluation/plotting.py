@@ -17,6 +17,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ddpg_uav.envs import wrap_angle  # noqa: E402
+from ddpg_uav.envs.intercept import MOVING_TARGET_TASKS  # noqa: E402
 from ddpg_uav.envs.params import PositionParams  # noqa: E402
 from ddpg_uav.envs.rewards import attitude_reward, position_reward  # noqa: E402
 from ddpg_uav.evaluation.trajectory import STATE_PSI, STATE_X, STATE_Z, Trajectory, target_track  # noqa: E402
@@ -277,7 +278,7 @@ def flight_model_figure(
             tz, tx = ours.target[1] / 1e3, ours.target[0] / 1e3
             top.add_patch(plt.Circle((tz, tx), params.d_min / 1e3, fill=False, ls=":", color="k", label="ring"))
             top.plot(tz, tx, "k+")
-        elif task in ("intercept", "tail_entry"):  # the target's track in each flight (an evader reacts to ours)
+        elif task in MOVING_TARGET_TASKS:  # the target's track in each flight (an evader reacts to ours)
             for traj, style, name in ((ref, "b:", "target (point mass)"), (ours, "b-", f"target ({label})")):
                 track = target_track(traj, params)
                 top.plot(track[:, 1] / 1e3, track[:, 0] / 1e3, style, lw=0.9, label=name)
